@@ -1,0 +1,223 @@
+//! The scenario as the rest of the workspace sees it, after parsing and validation.
+//!
+//! **Invariant:** a `Scenario` that left [`crate::validate`] has only valid node and type
+//! indices, finite non-negative costs and coordinates, no self-loops or duplicate edges, at
+//! least one robot, and every robot's goal reachable from its start in the full graph.
+
+use serde::{Deserialize, Serialize};
+use tcgre::{cost_from_f64, Cost};
+
+/// A point in the plane.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    pub x: f64,
+    pub y: f64,
+}
+
+impl Point {
+    pub fn distance(self, other: Point) -> f64 {
+        ((self.x - other.x).powi(2) + (self.y - other.y).powi(2)).sqrt()
+    }
+}
+
+/// One undirected edge of a scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EdgeSpec {
+    pub u: usize,
+    pub v: usize,
+    /// Support nodes; empty means not risky.
+    pub support: Vec<usize>,
+    /// Explicit crossing cost per robot type; derived from the types when absent.
+    pub cost: Option<Vec<f64>>,
+    /// Explicit supported cost `c_hat[receiver_type][supporter_type]`; derived when absent.
+    pub c_hat: Option<Vec<Vec<f64>>>,
+}
+
+impl EdgeSpec {
+    pub fn is_risky(&self) -> bool {
+        !self.support.is_empty()
+    }
+}
+
+/// A robot type (SPEC sections 2-4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotType {
+    pub name: String,
+    /// Cost factor kappa >= 1.
+    pub kappa: f64,
+    /// Risk factor rho >= 1 (risky edges cost rho times more alone).
+    pub rho: f64,
+    /// Sensing coefficient sigma.
+    pub sigma: f64,
+    /// Communication coefficient tau.
+    pub tau: f64,
+    /// `beta[supporter_type]`: the reduced crossing cost is `beta * c` when a robot of this
+    /// type is supported by one of `supporter_type`.
+    pub beta: Vec<f64>,
+    /// Support cost factor when this type supports: `c_prime = gamma * b_e`.
+    pub gamma: f64,
+}
+
+/// One robot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RobotSpec {
+    pub robot_type: usize,
+    pub start: usize,
+    pub goal: usize,
+}
+
+/// Run parameters (SPEC sections 3-5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunParams {
+    /// Sensing factor f_s: radius = f_s * sigma * side.
+    pub sensing_factor: f64,
+    /// Communication factor f_c: distance = f_c * tau * side.
+    pub comm_factor: f64,
+    /// Step limit T; `None` means 5 * |V|.
+    pub step_limit: Option<u32>,
+    /// Weight of C3 in Alg. 2.
+    pub alpha: f64,
+    /// Candidate cap per robot in Alg. 2.
+    pub candidate_cap: usize,
+    /// Epsilon of the epsilon-greedy variant (probability of taking the best choice).
+    pub epsilon: f64,
+    /// Seed of every random stream of a run (radio losses, epsilon choices).
+    pub seed: u64,
+    /// A robot at its goal stays available as a supporter.
+    pub finished_robots_support: bool,
+    /// Probability that one delivery of one radio message is lost.
+    pub loss_probability: f64,
+    /// RHOC-A* horizon H.
+    pub horizon: usize,
+}
+
+impl Default for RunParams {
+    fn default() -> Self {
+        RunParams {
+            sensing_factor: 0.25,
+            comm_factor: 0.5,
+            step_limit: None,
+            alpha: 1.0,
+            candidate_cap: 3,
+            epsilon: 0.8,
+            seed: 0,
+            finished_robots_support: false,
+            loss_probability: 0.0,
+            horizon: 3,
+        }
+    }
+}
+
+/// A validated scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scenario {
+    pub name: String,
+    /// Side L of the square the nodes live in (sensing and communication scale with it).
+    pub side: f64,
+    /// Number of nodes; ids are `0..n_nodes`.
+    pub n_nodes: usize,
+    /// Coordinates, one per node; `None` for a TCGRE instance without coordinates, which can be
+    /// solved but not simulated.
+    pub coordinates: Option<Vec<Point>>,
+    pub edges: Vec<EdgeSpec>,
+    pub types: Vec<RobotType>,
+    pub robots: Vec<RobotSpec>,
+    pub params: RunParams,
+}
+
+/// Per-type costs of one edge, in fixed point.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EdgeCosts {
+    pub cost: Vec<Cost>,
+    /// `n_types * n_types`, receiver-major; empty when not risky.
+    pub c_hat: Vec<Cost>,
+}
+
+impl Scenario {
+    pub fn n_types(&self) -> usize {
+        self.types.len()
+    }
+
+    pub fn step_limit(&self) -> u32 {
+        self.params.step_limit.unwrap_or(5 * self.n_nodes as u32)
+    }
+
+    /// Euclidean length of an edge (0 without coordinates).
+    pub fn base_length(&self, edge: &EdgeSpec) -> f64 {
+        match &self.coordinates {
+            Some(points) => points[edge.u].distance(points[edge.v]),
+            None => 0.0,
+        }
+    }
+
+    /// The fixed-point costs of an edge: explicit ones where given, else SPEC section 2's
+    /// derivation `c = kappa * b` (times rho if risky), `c_hat = beta * c + gamma_sup * b`.
+    pub fn edge_costs(&self, edge: &EdgeSpec) -> EdgeCosts {
+        let n_types = self.n_types();
+        let base = self.base_length(edge);
+        let alone: Vec<f64> = match &edge.cost {
+            Some(explicit) => explicit.clone(),
+            None => self
+                .types
+                .iter()
+                .map(|t| if edge.is_risky() { t.rho * t.kappa * base } else { t.kappa * base })
+                .collect(),
+        };
+        let mut c_hat = Vec::new();
+        if edge.is_risky() {
+            for receiver in 0..n_types {
+                for supporter in 0..n_types {
+                    let value = match &edge.c_hat {
+                        Some(explicit) => explicit[receiver][supporter],
+                        None => {
+                            self.types[receiver].beta[supporter] * alone[receiver]
+                                + self.types[supporter].gamma * base
+                        }
+                    };
+                    c_hat.push(cost_from_f64(value));
+                }
+            }
+        }
+        EdgeCosts { cost: alone.into_iter().map(cost_from_f64).collect(), c_hat }
+    }
+
+    /// The full-knowledge TCGRE problem of this scenario.
+    pub fn to_problem(&self) -> tcgre::Problem {
+        let edges = self
+            .edges
+            .iter()
+            .map(|edge| {
+                let costs = self.edge_costs(edge);
+                tcgre::Edge {
+                    u: edge.u as u32,
+                    v: edge.v as u32,
+                    cost: costs.cost,
+                    support: edge.support.iter().map(|&s| s as u32).collect(),
+                    c_hat: costs.c_hat,
+                }
+            })
+            .collect();
+        let graph = tcgre::Graph::new(self.n_nodes, self.n_types(), edges);
+        let robots = self
+            .robots
+            .iter()
+            .map(|r| tcgre::Robot {
+                robot_type: r.robot_type,
+                start: r.start as u32,
+                goal: r.goal as u32,
+                frozen: false,
+            })
+            .collect();
+        tcgre::Problem { graph, robots }
+    }
+
+    /// Sensing radius of a robot type.
+    pub fn sensing_radius(&self, robot_type: usize) -> f64 {
+        self.params.sensing_factor * self.types[robot_type].sigma * self.side
+    }
+
+    /// Transmission distance of a robot type.
+    pub fn comm_distance(&self, robot_type: usize) -> f64 {
+        self.params.comm_factor * self.types[robot_type].tau * self.side
+    }
+}
