@@ -1,11 +1,15 @@
 //! The scenario as the rest of the workspace sees it, after parsing and validation.
 //!
-//! **Invariant:** a `Scenario` that left [`crate::validate`] has only valid node and type
-//! indices, finite non-negative costs and coordinates, no self-loops or duplicate edges, at
-//! least one robot, and every robot's goal reachable from its start in the full graph.
+//! **Invariant:** a `Scenario` that left [`crate::validate()`] (every parser and the generator
+//! end there) has only valid node and type indices, finite non-negative costs (at most
+//! [`crate::MAX_COST`]) and coordinates, no self-loops or duplicate edges, at least one robot,
+//! and every robot's goal reachable from its start in the full graph.
 
+use petgraph::unionfind::UnionFind;
 use serde::{Deserialize, Serialize};
 use tcgre::{cost_from_f64, Cost};
+
+use crate::error::ScenarioError;
 
 /// A point in the plane.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -160,7 +164,13 @@ impl Scenario {
             None => self
                 .types
                 .iter()
-                .map(|t| if edge.is_risky() { t.rho * t.kappa * base } else { t.kappa * base })
+                .map(|t| {
+                    if edge.is_risky() {
+                        t.rho * t.kappa * base
+                    } else {
+                        t.kappa * base
+                    }
+                })
                 .collect(),
         };
         let mut c_hat = Vec::new();
@@ -178,7 +188,10 @@ impl Scenario {
                 }
             }
         }
-        EdgeCosts { cost: alone.into_iter().map(cost_from_f64).collect(), c_hat }
+        EdgeCosts {
+            cost: alone.into_iter().map(cost_from_f64).collect(),
+            c_hat,
+        }
     }
 
     /// The full-knowledge TCGRE problem of this scenario.
@@ -219,5 +232,149 @@ impl Scenario {
     /// Transmission distance of a robot type.
     pub fn comm_distance(&self, robot_type: usize) -> f64 {
         self.params.comm_factor * self.types[robot_type].tau * self.side
+    }
+}
+
+/// Queries beyond the model itself: validation, fingerprint, connectivity.
+impl Scenario {
+    /// Runs the checks every parser runs ([`crate::validate()`]); errors name the field but
+    /// no line, and the origin is the scenario's name.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        crate::validate::validate(self, &format!("scenario {:?}", self.name))
+    }
+
+    /// A stable 16-hex-digit hash (FNV-1a, 64 bits) of [`crate::to_toml`]'s text of this
+    /// scenario. It identifies a scenario in run reports: it is stable across builds and
+    /// platforms for a given format version ([`crate::FORMAT_VERSION`]), and changes when
+    /// anything that `to_toml` writes changes, including the name and the run parameters.
+    pub fn fingerprint(&self) -> String {
+        const OFFSET_BASIS: u64 = 0xcbf2_9ce4_8422_2325;
+        const PRIME: u64 = 0x0000_0100_0000_01b3;
+        let hash = crate::to_toml(self)
+            .bytes()
+            .fold(OFFSET_BASIS, |hash, byte| {
+                (hash ^ u64::from(byte)).wrapping_mul(PRIME)
+            });
+        format!("{hash:016x}")
+    }
+
+    /// The simulator needs coordinates (sensing and radio range are distances); a TCGRE
+    /// instance without `x`/`y` can only be solved.
+    pub fn check_simulatable(&self) -> Result<(), ScenarioError> {
+        if self.coordinates.is_none() {
+            return Err(ScenarioError::NotSimulatable {
+                name: self.name.clone(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The connected component of every node, labelled by the smallest node id in it. Edges
+    /// naming nodes that do not exist are ignored (they cannot pass validation anyway).
+    pub fn component_labels(&self) -> Vec<usize> {
+        let mut components = UnionFind::<usize>::new(self.n_nodes);
+        for edge in &self.edges {
+            if edge.u < self.n_nodes && edge.v < self.n_nodes {
+                components.union(edge.u, edge.v);
+            }
+        }
+        let mut label_of_root = vec![usize::MAX; self.n_nodes];
+        (0..self.n_nodes)
+            .map(|node| {
+                let root = components.find(node);
+                if label_of_root[root] == usize::MAX {
+                    label_of_root[root] = node;
+                }
+                label_of_root[root]
+            })
+            .collect()
+    }
+
+    /// Whether the full graph is connected (a graph without nodes counts as connected).
+    pub fn is_connected(&self) -> bool {
+        self.component_labels().iter().all(|&label| label == 0)
+    }
+
+    /// Whether `a` and `b` are joined by a path in the full graph (false if either does not
+    /// exist).
+    pub fn are_connected(&self, a: usize, b: usize) -> bool {
+        let labels = self.component_labels();
+        match (labels.get(a), labels.get(b)) {
+            (Some(label_a), Some(label_b)) => label_a == label_b,
+            _ => false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_components() -> Scenario {
+        Scenario {
+            name: "split".into(),
+            side: 1.0,
+            n_nodes: 5,
+            coordinates: None,
+            edges: [(0, 1), (1, 2), (3, 4)]
+                .into_iter()
+                .map(|(u, v)| EdgeSpec {
+                    u,
+                    v,
+                    support: vec![],
+                    cost: Some(vec![1.0]),
+                    c_hat: None,
+                })
+                .collect(),
+            types: vec![crate::default_robot_type(1)],
+            robots: vec![RobotSpec {
+                robot_type: 0,
+                start: 0,
+                goal: 2,
+            }],
+            params: RunParams::default(),
+        }
+    }
+
+    #[test]
+    fn components_are_labelled_by_their_smallest_node() {
+        let scenario = two_components();
+        assert_eq!(scenario.component_labels(), vec![0, 0, 0, 3, 3]);
+        assert!(!scenario.is_connected());
+        assert!(scenario.are_connected(2, 0));
+        assert!(!scenario.are_connected(2, 3));
+        assert!(!scenario.are_connected(2, 99));
+        let mut joined = scenario.clone();
+        joined.edges.push(EdgeSpec {
+            u: 4,
+            v: 2,
+            support: vec![],
+            cost: Some(vec![1.0]),
+            c_hat: None,
+        });
+        assert!(joined.is_connected());
+    }
+
+    #[test]
+    fn only_scenarios_with_coordinates_are_simulatable() {
+        let mut scenario = two_components();
+        scenario.validate().unwrap();
+        let error = scenario.check_simulatable().unwrap_err();
+        assert_eq!(
+            error.to_string(),
+            "scenario \"split\" has no coordinates: it can be solved but not simulated"
+        );
+        scenario.coordinates = Some(vec![Point { x: 0.0, y: 0.0 }; 5]);
+        scenario.check_simulatable().unwrap();
+    }
+
+    #[test]
+    fn in_memory_validation_names_the_scenario_and_field() {
+        let mut scenario = two_components();
+        scenario.robots[0].goal = 4;
+        assert_eq!(
+            scenario.validate().unwrap_err().to_string(),
+            "scenario \"split\": robots[0].goal: goal 4 is unreachable from start 0 in the full graph"
+        );
     }
 }

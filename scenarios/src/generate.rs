@@ -1,0 +1,398 @@
+//! The SPEC section 7 generator: nodes uniform in a square, Erdos-Renyi edges (redrawn until
+//! connected), a fraction of them risky with one support node each, robots with distinct starts
+//! and distinct goals, and the robot types of SPEC section 2.
+//!
+//! The random stream is ChaCha8 keyed with the seed (its 8 little-endian bytes followed by 24
+//! zero bytes), read through this module's own two helpers, [`unit_f64`] and [`below`], so the
+//! output depends on nothing but the ChaCha8 block function: no distribution code of `rand`.
+//! Draws are taken in this order, which is part of the output's definition:
+//!
+//! 1. node coordinates, node by node, x then y, each `side * unit_f64()`;
+//! 2. the edge set: for every pair `i < j` in lexicographic order, an edge if
+//!    `unit_f64() < edge_prob`; the whole set is drawn again while the graph is disconnected;
+//! 3. the risky edges: `round(risky_fraction * |E|)` of them by a partial Fisher-Yates shuffle
+//!    of the edge indices;
+//! 4. for each risky edge in index order, one support node uniform over the union of the two
+//!    endpoints' neighbourhoods (so it may be an endpoint itself);
+//! 5. the starts: a partial Fisher-Yates shuffle of the nodes;
+//! 6. the goals: the same, drawn again until no robot's goal is its own start.
+//!
+//! **Invariant:** the same [`GeneratorConfig`] always gives the same [`Scenario`], hence the
+//! same [`crate::to_toml`] bytes and [`Scenario::fingerprint`].
+
+use std::collections::BTreeSet;
+
+use petgraph::unionfind::UnionFind;
+use rand_chacha::ChaCha8Rng;
+use rand_core::{RngCore, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{InvalidKind, ScenarioError};
+use crate::model::{EdgeSpec, Point, RobotSpec, RobotType, RunParams, Scenario};
+use crate::validate::validate;
+
+/// How many times the edge set is drawn before giving up on a connected graph.
+pub const MAX_EDGE_DRAWS: usize = 10_000;
+
+/// The largest graph the generator makes (it draws one number per node pair).
+pub const MAX_GENERATED_NODES: usize = 5_000;
+
+/// Every number of the generator. The defaults are SPEC section 7's experiment with two types.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GeneratorConfig {
+    /// The scenario's name; `None` makes one from the numbers below.
+    pub name: Option<String>,
+    /// Number of nodes (at least 2).
+    pub n_nodes: usize,
+    /// Probability that a node pair is an edge (greater than 0, at most 1).
+    pub edge_prob: f64,
+    /// Fraction of the edges that are risky (0 to 1), rounded to the nearest count.
+    pub risky_fraction: f64,
+    /// Number of robots (1 to `n_nodes`; starts are distinct, goals are distinct).
+    pub n_robots: usize,
+    /// Number of robot types, 1 to 3: the first `n_types` rows of [`default_types`].
+    pub n_types: usize,
+    /// Seed of the graph, the risky edges and the robots.
+    pub seed: u64,
+    /// Side L of the square the nodes are placed in.
+    pub side: f64,
+    /// Run parameters, copied into the scenario as they are.
+    pub params: RunParams,
+}
+
+impl Default for GeneratorConfig {
+    fn default() -> Self {
+        GeneratorConfig {
+            name: None,
+            n_nodes: 20,
+            edge_prob: 0.5,
+            risky_fraction: 0.2,
+            n_robots: 7,
+            n_types: 2,
+            seed: 0,
+            side: 1.0,
+            params: RunParams::default(),
+        }
+    }
+}
+
+/// SPEC section 2's suggested types, the first `n_types` of ground, aerial, legged, with
+/// beta = 0.5 for every supporter type and gamma = 0.1. `n_types` is capped at 3.
+pub fn default_types(n_types: usize) -> Vec<RobotType> {
+    const TABLE: [(&str, f64, f64, f64, f64); 3] = [
+        // name, kappa, rho, sigma (sensing), tau (communication)
+        ("ground", 1.0, 3.0, 1.0, 1.0),
+        ("aerial", 1.2, 1.5, 1.5, 1.5),
+        ("legged", 1.5, 2.0, 0.8, 1.2),
+    ];
+    let n_types = n_types.min(TABLE.len());
+    TABLE[..n_types]
+        .iter()
+        .map(|&(name, kappa, rho, sigma, tau)| RobotType {
+            name: name.to_string(),
+            kappa,
+            rho,
+            sigma,
+            tau,
+            beta: vec![0.5; n_types],
+            gamma: 0.1,
+        })
+        .collect()
+}
+
+/// Generates the scenario of `config`.
+///
+/// # Panics
+///
+/// If the configuration is invalid (see [`try_generate`], which returns the error instead).
+pub fn generate(config: &GeneratorConfig) -> Scenario {
+    match try_generate(config) {
+        Ok(scenario) => scenario,
+        Err(error) => panic!("invalid generator configuration: {error}"),
+    }
+}
+
+/// A uniform float in `[0, 1)` from the top 53 bits of one draw.
+pub fn unit_f64(rng: &mut impl RngCore) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A uniform integer in `0..n` by rejection: draws below `2^64 mod n` are thrown away so that
+/// every residue is equally likely.
+///
+/// # Panics
+///
+/// If `n` is 0.
+pub fn below(rng: &mut impl RngCore, n: u64) -> u64 {
+    assert!(n > 0, "below(0) has no value to return");
+    let zone = n.wrapping_neg() % n;
+    loop {
+        let draw = rng.next_u64();
+        if draw >= zone {
+            return draw % n;
+        }
+    }
+}
+
+/// The generator's random stream for `seed`.
+pub fn rng_for_seed(seed: u64) -> ChaCha8Rng {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&seed.to_le_bytes());
+    ChaCha8Rng::from_seed(key)
+}
+
+/// The first `count` entries of a uniformly shuffled `items` (partial Fisher-Yates).
+fn sample<T>(rng: &mut impl RngCore, mut items: Vec<T>, count: usize) -> Vec<T> {
+    for i in 0..count {
+        let j = i + below(rng, (items.len() - i) as u64) as usize;
+        items.swap(i, j);
+    }
+    items.truncate(count);
+    items
+}
+
+fn config_error(field: &str, value: String, range: &'static str) -> ScenarioError {
+    ScenarioError::Invalid {
+        origin: "generator config".to_string(),
+        line: None,
+        field: field.to_string(),
+        kind: InvalidKind::OutOfRange { value, range },
+    }
+}
+
+fn check_config(c: &GeneratorConfig) -> Result<(), ScenarioError> {
+    if !(2..=MAX_GENERATED_NODES).contains(&c.n_nodes) {
+        return Err(config_error(
+            "n_nodes",
+            c.n_nodes.to_string(),
+            "from 2 to 5000",
+        ));
+    }
+    if !(c.edge_prob > 0.0 && c.edge_prob <= 1.0) {
+        return Err(config_error(
+            "edge_prob",
+            c.edge_prob.to_string(),
+            "greater than 0 and at most 1",
+        ));
+    }
+    if !(0.0..=1.0).contains(&c.risky_fraction) {
+        return Err(config_error(
+            "risky_fraction",
+            c.risky_fraction.to_string(),
+            "between 0 and 1",
+        ));
+    }
+    if c.n_robots == 0 || c.n_robots > c.n_nodes {
+        return Err(config_error(
+            "n_robots",
+            c.n_robots.to_string(),
+            "from 1 to n_nodes",
+        ));
+    }
+    if !(1..=3).contains(&c.n_types) {
+        return Err(config_error("n_types", c.n_types.to_string(), "1, 2 or 3"));
+    }
+    if !(c.side.is_finite() && c.side > 0.0) {
+        return Err(config_error(
+            "side",
+            c.side.to_string(),
+            "finite and greater than 0",
+        ));
+    }
+    Ok(())
+}
+
+/// Generates the scenario of `config`, or says which number of the configuration is out of
+/// range (including the run parameters, checked like a scenario file's).
+pub fn try_generate(config: &GeneratorConfig) -> Result<Scenario, ScenarioError> {
+    check_config(config)?;
+    let n_nodes = config.n_nodes;
+    let mut rng = rng_for_seed(config.seed);
+
+    let coordinates: Vec<Point> = (0..n_nodes)
+        .map(|_| {
+            let x = config.side * unit_f64(&mut rng);
+            let y = config.side * unit_f64(&mut rng);
+            Point { x, y }
+        })
+        .collect();
+
+    let mut pairs = Vec::new();
+    let mut connected = false;
+    for _ in 0..MAX_EDGE_DRAWS {
+        pairs.clear();
+        for i in 0..n_nodes {
+            for j in i + 1..n_nodes {
+                if unit_f64(&mut rng) < config.edge_prob {
+                    pairs.push((i, j));
+                }
+            }
+        }
+        let mut components = UnionFind::<usize>::new(n_nodes);
+        for &(i, j) in &pairs {
+            components.union(i, j);
+        }
+        if (1..n_nodes).all(|node| components.equiv(0, node)) {
+            connected = true;
+            break;
+        }
+    }
+    if !connected {
+        return Err(ScenarioError::Invalid {
+            origin: "generator config".to_string(),
+            line: None,
+            field: "edge_prob".to_string(),
+            kind: InvalidKind::NeverConnected {
+                draws: MAX_EDGE_DRAWS,
+            },
+        });
+    }
+
+    let mut neighbours: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n_nodes];
+    for &(i, j) in &pairs {
+        neighbours[i].insert(j);
+        neighbours[j].insert(i);
+    }
+    let n_risky = ((config.risky_fraction * pairs.len() as f64).round() as usize).min(pairs.len());
+    let mut risky = sample(&mut rng, (0..pairs.len()).collect(), n_risky);
+    risky.sort_unstable();
+    let mut edges: Vec<EdgeSpec> = pairs
+        .iter()
+        .map(|&(u, v)| EdgeSpec {
+            u,
+            v,
+            support: Vec::new(),
+            cost: None,
+            c_hat: None,
+        })
+        .collect();
+    for edge_idx in risky {
+        let (u, v) = pairs[edge_idx];
+        let candidates: Vec<usize> = neighbours[u].union(&neighbours[v]).copied().collect();
+        let support = candidates[below(&mut rng, candidates.len() as u64) as usize];
+        edges[edge_idx].support = vec![support];
+    }
+
+    let starts = sample(&mut rng, (0..n_nodes).collect(), config.n_robots);
+    let goals = loop {
+        let goals = sample(&mut rng, (0..n_nodes).collect(), config.n_robots);
+        if goals.iter().zip(&starts).all(|(goal, start)| goal != start) {
+            break goals;
+        }
+    };
+    let robots = starts
+        .iter()
+        .zip(&goals)
+        .enumerate()
+        .map(|(robot_idx, (&start, &goal))| RobotSpec {
+            robot_type: robot_idx % config.n_types,
+            start,
+            goal,
+        })
+        .collect();
+
+    let name = config.name.clone().unwrap_or_else(|| {
+        format!(
+            "generated-n{}-p{}-r{}-k{}-h{}-seed{}",
+            n_nodes,
+            config.edge_prob,
+            config.risky_fraction,
+            config.n_robots,
+            config.n_types,
+            config.seed
+        )
+    });
+    let scenario = Scenario {
+        name,
+        side: config.side,
+        n_nodes,
+        coordinates: Some(coordinates),
+        edges,
+        types: default_types(config.n_types),
+        robots,
+        params: config.params.clone(),
+    };
+    validate(&scenario, "generator config")?;
+    Ok(scenario)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn below_stays_below_and_covers_the_range() {
+        let mut rng = rng_for_seed(1);
+        let mut seen = [false; 7];
+        for _ in 0..1000 {
+            let draw = below(&mut rng, 7);
+            assert!(draw < 7);
+            seen[draw as usize] = true;
+        }
+        assert!(seen.iter().all(|&s| s));
+        assert_eq!(below(&mut rng, 1), 0);
+    }
+
+    #[test]
+    fn unit_f64_is_in_the_unit_interval() {
+        let mut rng = rng_for_seed(2);
+        for _ in 0..1000 {
+            let x = unit_f64(&mut rng);
+            assert!((0.0..1.0).contains(&x));
+        }
+    }
+
+    #[test]
+    fn the_stream_is_fixed() {
+        // ChaCha8 keyed with the seed bytes: if this changes, every generated scenario changes.
+        let mut rng = rng_for_seed(0);
+        let first = rng.next_u64();
+        let mut again = rng_for_seed(0);
+        assert_eq!(first, again.next_u64());
+        assert_ne!(first, rng_for_seed(1).next_u64());
+    }
+
+    #[test]
+    fn bad_configs_are_errors_not_panics() {
+        for config in [
+            GeneratorConfig {
+                n_nodes: 1,
+                ..Default::default()
+            },
+            GeneratorConfig {
+                edge_prob: 0.0,
+                ..Default::default()
+            },
+            GeneratorConfig {
+                edge_prob: f64::NAN,
+                ..Default::default()
+            },
+            GeneratorConfig {
+                risky_fraction: 1.5,
+                ..Default::default()
+            },
+            GeneratorConfig {
+                n_robots: 21,
+                ..Default::default()
+            },
+            GeneratorConfig {
+                n_types: 4,
+                ..Default::default()
+            },
+            GeneratorConfig {
+                side: -1.0,
+                ..Default::default()
+            },
+            GeneratorConfig {
+                params: RunParams {
+                    epsilon: 2.0,
+                    ..Default::default()
+                },
+                ..Default::default()
+            },
+        ] {
+            assert!(try_generate(&config).is_err(), "{config:?}");
+        }
+    }
+}
