@@ -1,0 +1,300 @@
+//! An agent's end of the iceoryx2 bus.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::EventOpenError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+
+use super::{
+    config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame,
+    service_name, wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello,
+    Sent, WakeListener, WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START,
+    UP_DATA, UP_WAKE, WAIT_SLICE,
+};
+use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Peer};
+
+/// How often an agent looks again for a world that is not there yet.
+const OPEN_RETRY: Duration = Duration::from_millis(10);
+
+type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+/// An agent's end of the iceoryx2 bus, built by [`IoxAgent::open`] and used through
+/// [`AgentLink`]. `!Send`: it stays on the thread that opened it.
+pub struct IoxAgent {
+    agent_idx: AgentIdx,
+    n_agents: usize,
+    options: BusOptions,
+    next_seq_out: u64,
+    next_seq_in: u64,
+    /// Set by the world's BYE: nothing more comes, nothing more may be sent.
+    world_closed: bool,
+    down_subscriber: DataSubscriber,
+    down_listener: WakeListener,
+    up_publisher: DataPublisher,
+    up_notifier: WakeNotifier,
+    down_data: DataService,
+    _down_wake: EventService,
+    _up_data: DataService,
+    _up_wake: EventService,
+    // Declared last so that it is dropped after every port and service it owns.
+    _node: Node<ipc::Service>,
+}
+
+impl std::fmt::Debug for IoxAgent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IoxAgent")
+            .field("agent_idx", &self.agent_idx)
+            .field("n_agents", &self.n_agents)
+            .finish_non_exhaustive()
+    }
+}
+
+impl IoxAgent {
+    /// Opens agent `agent_idx`'s end of the bus on `prefix`: waits (up to
+    /// [`BusOptions::open_timeout`]) for the world's services, opens them, creates this agent's
+    /// ports, says HELLO and waits for the world's START, which comes once every agent said
+    /// HELLO. Returns a link on which nothing is lost in either direction.
+    pub fn open(prefix: &str, agent_idx: AgentIdx, options: BusOptions) -> Result<Self, BusError> {
+        let mut config = config_for(prefix)?;
+        // The world removes dead nodes (at creation and in `dead_agents`); N agents each
+        // scanning all N nodes on creation, on every service open and on exit costs O(N^2).
+        config.global.node.cleanup_dead_nodes_on_creation = false;
+        config.global.node.cleanup_dead_nodes_on_destruction = false;
+        config.global.service.cleanup_dead_nodes_on_open = false;
+        let deadline = Instant::now() + options.open_timeout;
+        let node = create_node(&config, &format!("hpr-agent-{agent_idx}"))?;
+        let open_timeout = options.open_timeout;
+        let no_world = || BusError::NoWorld {
+            prefix: prefix.to_string(),
+            timeout: open_timeout,
+        };
+
+        // The world creates the uplink last, so once it opens, everything else exists.
+        let up_data = loop {
+            let opened = node
+                .service_builder(&service_name(UP_DATA)?)
+                .publish_subscribe::<[u8]>()
+                .user_header::<FrameHeader>()
+                .enable_safe_overflow(false)
+                .open();
+            match opened {
+                Ok(service) => break service,
+                Err(
+                    PublishSubscribeOpenError::DoesNotExist
+                    | PublishSubscribeOpenError::HangsInCreation
+                    | PublishSubscribeOpenError::Interrupt,
+                ) if Instant::now() < deadline => std::thread::sleep(OPEN_RETRY),
+                Err(PublishSubscribeOpenError::DoesNotExist) => return Err(no_world()),
+                Err(e) => return Err(BusError::iceoryx(format!("opening service {UP_DATA}"), e)),
+            }
+        };
+        let n_agents = up_data.static_config().max_publishers();
+        if agent_idx >= n_agents {
+            return Err(BusError::AgentOutOfRange {
+                agent_idx,
+                n_agents,
+            });
+        }
+        let down_data_name = down_data(agent_idx);
+        let down_data = node
+            .service_builder(&service_name(&down_data_name)?)
+            .publish_subscribe::<[u8]>()
+            .user_header::<FrameHeader>()
+            .enable_safe_overflow(false)
+            .open()
+            .map_err(|e| BusError::iceoryx(format!("opening service {down_data_name}"), e))?;
+        let down_wake_name = down_wake(agent_idx);
+        let down_wake = open_event(&node, &down_wake_name)?;
+        let up_wake = open_event(&node, UP_WAKE)?;
+
+        // Receiving ports first: START can only be missed by a port that does not exist yet.
+        let down_subscriber = down_data.subscriber_builder().create().map_err(|e| {
+            BusError::iceoryx(format!("creating the subscriber of {down_data_name}"), e)
+        })?;
+        let down_listener = down_wake.listener_builder().create().map_err(|e| {
+            BusError::iceoryx(format!("creating the listener of {down_wake_name}"), e)
+        })?;
+        let up_publisher = create_publisher(&up_data, &options, UP_DATA)?;
+        let up_notifier = up_wake
+            .notifier_builder()
+            .create()
+            .map_err(|e| BusError::iceoryx(format!("creating the notifier of {UP_WAKE}"), e))?;
+
+        let hello = Hello {
+            node_id: node.id().value(),
+            pid: std::process::id(),
+        };
+        let mut agent = IoxAgent {
+            agent_idx,
+            n_agents,
+            options,
+            next_seq_out: 0,
+            next_seq_in: 0,
+            world_closed: false,
+            down_subscriber,
+            down_listener,
+            up_publisher,
+            up_notifier,
+            down_data,
+            _down_wake: down_wake,
+            _up_data: up_data,
+            _up_wake: up_wake,
+            _node: node,
+        };
+        agent.send_frame(KIND_HELLO, &hello.encode())?;
+        agent.wait_for_start(deadline, no_world)?;
+        Ok(agent)
+    }
+
+    /// The number of agents on this bus.
+    pub fn n_agents(&self) -> usize {
+        self.n_agents
+    }
+
+    fn wait_for_start(
+        &mut self,
+        deadline: Instant,
+        no_world: impl Fn() -> BusError,
+    ) -> Result<(), BusError> {
+        let mut buf = Vec::new();
+        loop {
+            let world_left = self.world_left();
+            if let Some(header) = self.receive_checked(&mut buf)? {
+                if header.kind != KIND_START {
+                    return Err(BusError::Protocol {
+                        peer: Peer::World,
+                        detail: format!("frame kind {} before START", header.kind),
+                    });
+                }
+                return Ok(());
+            }
+            if world_left {
+                return Err(BusError::WorldGone);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(no_world());
+            }
+            self.wait_slice(deadline - now)?;
+        }
+    }
+
+    fn send_frame(&mut self, kind: u32, msg: &[u8]) -> Result<(), BusError> {
+        let header = FrameHeader {
+            seq: self.next_seq_out,
+            agent_idx: self.agent_idx as u32,
+            kind,
+        };
+        match send_frame(&self.up_publisher, &self.up_notifier, header, msg, UP_DATA)? {
+            Sent::Delivered => {
+                self.next_seq_out += 1;
+                Ok(())
+            }
+            Sent::NoReceiver => Err(BusError::WorldGone),
+            Sent::TimedOut => Err(BusError::SendTimeout {
+                peer: Peer::World,
+                timeout: self.options.send_timeout,
+            }),
+        }
+    }
+
+    /// The next downlink frame, with its index and sequence checked.
+    fn receive_checked(&mut self, buf: &mut Vec<u8>) -> Result<Option<FrameHeader>, BusError> {
+        let what = || down_data(self.agent_idx);
+        let Some((header, _)) = receive_frame(&self.down_subscriber, buf, &what())? else {
+            return Ok(None);
+        };
+        if header.agent_idx as AgentIdx != self.agent_idx {
+            return Err(BusError::Protocol {
+                peer: Peer::World,
+                detail: format!(
+                    "a frame for agent {} on agent {}'s link",
+                    header.agent_idx, self.agent_idx
+                ),
+            });
+        }
+        if header.seq != self.next_seq_in {
+            return Err(BusError::SequenceGap {
+                peer: Peer::World,
+                expected: self.next_seq_in,
+                got: header.seq,
+            });
+        }
+        self.next_seq_in += 1;
+        Ok(Some(header))
+    }
+
+    /// Whether the world's publisher has left the downlink. Read before a receive that then
+    /// finds nothing, it proves nothing more will come: the world publishes before it drops.
+    fn world_left(&self) -> bool {
+        self.down_data.dynamic_config().number_of_publishers() == 0
+    }
+
+    fn wait_slice(&self, remaining: Duration) -> Result<(), BusError> {
+        wait_for_wake(
+            &self.down_listener,
+            remaining.min(WAIT_SLICE),
+            &down_wake(self.agent_idx),
+        )
+    }
+}
+
+fn open_event(node: &Node<ipc::Service>, name: &str) -> Result<EventService, BusError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .open()
+        .map_err(|e: EventOpenError| BusError::iceoryx(format!("opening service {name}"), e))
+}
+
+impl AgentLink for IoxAgent {
+    fn agent_idx(&self) -> AgentIdx {
+        self.agent_idx
+    }
+
+    fn send(&mut self, msg: &[u8]) -> Result<(), BusError> {
+        if self.world_closed {
+            return Err(BusError::WorldGone);
+        }
+        check_len(msg, &self.options)?;
+        self.send_frame(KIND_DATA, msg)
+    }
+
+    fn recv_into(
+        &mut self,
+        buf: &mut Vec<u8>,
+        timeout: Duration,
+    ) -> Result<Option<usize>, BusError> {
+        if self.world_closed {
+            return Err(BusError::WorldGone);
+        }
+        let deadline = Instant::now() + timeout;
+        loop {
+            let world_left = self.world_left();
+            if let Some(header) = self.receive_checked(buf)? {
+                if header.kind == KIND_BYE {
+                    self.world_closed = true;
+                    buf.clear();
+                    // The world may already have given up waiting; then nobody needs the ack.
+                    let _ = self.send_frame(KIND_BYE_ACK, &[]);
+                    return Err(BusError::WorldGone);
+                }
+                if header.kind != KIND_DATA {
+                    return Err(BusError::Protocol {
+                        peer: Peer::World,
+                        detail: format!("frame kind {} after START", header.kind),
+                    });
+                }
+                return Ok(Some(buf.len()));
+            }
+            if world_left {
+                return Err(BusError::WorldGone);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            self.wait_slice(deadline - now)?;
+        }
+    }
+}

@@ -1,0 +1,344 @@
+//! The iceoryx2 bus: one world process and N agent processes on one host.
+//!
+//! Services (all under the run's prefix, `config.global.prefix`, so concurrent runs never meet):
+//!
+//! | service           | pattern                | writers            | readers    |
+//! |-------------------|------------------------|--------------------|------------|
+//! | `hpr/down/<i>`    | publish-subscribe `[u8]` | the world        | agent `i`  |
+//! | `hpr/down/<i>/wake` | event                | the world          | agent `i`  |
+//! | `hpr/up`          | publish-subscribe `[u8]` | every agent (N)  | the world  |
+//! | `hpr/up/wake`     | event                  | every agent (N)    | the world  |
+//!
+//! Every sample carries a `FrameHeader`: the frame kind (data, HELLO, START, BYE), the agent it
+//! concerns and a per-link sequence number that the receiver checks, so a lost or reordered
+//! message is an error ([`BusError::SequenceGap`]), never silent.
+//!
+//! Why it is built this way (the measured pitfalls of iceoryx2 0.10 are in
+//! `../shared/ICEORYX2-NOTES.md`):
+//!
+//! - Lossless: safe overflow is off and each publisher has a backpressure handler that retries
+//!   until [`BusOptions::send_timeout`] and then fails, so a full buffer blocks the sender
+//!   instead of overwriting, and a stuck receiver costs a timeout, not a hang.
+//! - Lossless only once attached: a subscriber joins a publisher's connection on its own
+//!   schedule, and a sample that arrives at a full, unattached connection is dropped. Hence the
+//!   HELLO/START barrier: each agent creates its receiving ports, then sends HELLO; the world
+//!   receives all N (which attaches the uplinks) and answers each with START; an agent returns
+//!   from [`IoxAgent::open`] only after START. The world refuses to send or receive application
+//!   messages before [`IoxWorld::wait_for_agents`] succeeded.
+//! - Lossless only while the sender lives: segments are mapped by the receiver when it first
+//!   reads from them, and a publisher's segments vanish with it. A message that the receiver
+//!   has not read when its sender drops is lost if it sits in a segment the receiver never
+//!   mapped (iceoryx2 logs "Lost chunk"): at the first message of a link, or after the sender
+//!   grew its segment for a longer message. Hence [`crate::WorldLink::shutdown`]: the world
+//!   sends BYE and waits until every agent acknowledged it, i.e. read everything before it.
+//!   An agent should likewise not exit right after sending a message longer than any before;
+//!   in this project agents exit after the world's BYE.
+//! - Wake-ups: a subscriber cannot be waited on, so each data service has an event service, and
+//!   a sender notifies after publishing. Receivers always drain the subscriber before waiting and
+//!   wait in slices of [`WAIT_SLICE`]: a lost wake-up then costs one slice, never a hang.
+//! - Signals: nodes are built with [`SignalHandlingMode::Disabled`]; signals are the launcher's.
+//! - Ports are `!Send`: an [`IoxWorld`] or [`IoxAgent`] lives on the thread that built it.
+//! - Configuration comes from [`Config::default`] plus the prefix and [`ROOT_DIR`], never from
+//!   config files found on the machine.
+//! - Start-up cost: only the world scans for dead nodes; agents do not (each of N agents
+//!   scanning N nodes on creation, on each service open and on exit made 64 agents take 450 ms
+//!   instead of 120 ms to be ready).
+
+mod agent;
+mod hygiene;
+mod world;
+
+use std::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+pub use agent::IoxAgent;
+pub use hygiene::{cleanup_stale, remove_prefix_leftovers, unique_prefix};
+pub use world::IoxWorld;
+
+use crate::{BusError, BusOptions};
+
+/// Where iceoryx2 keeps its regular files (service configs, node details, port tags), instead
+/// of its default `/tmp/iceoryx2/`. iceoryx2 `fsync`s each of them; on this project's machines
+/// /tmp is a disk and that made creating a world of 16 agents take 400 ms instead of 11 ms. It
+/// must be a tmpfs, and /dev/shm is one wherever iceoryx2 works. Its shared memory proper goes
+/// to /dev/shm itself. Like the prefix, the world and its agents must agree on it.
+pub const ROOT_DIR: &str = "/dev/shm/hpr_iceoryx2/";
+
+/// The longest a receiver blocks on an event before it looks at its subscriber again. Bounds
+/// the cost of a lost wake-up (see the module docs).
+pub const WAIT_SLICE: Duration = Duration::from_millis(20);
+
+/// Filters iceoryx2's own log messages: `IOX2_LOG_LEVEL` if set, else warnings and errors. With
+/// the `tracing` feature they reach the process's tracing subscriber.
+pub fn init_iceoryx_logging() {
+    set_log_level_from_env_or(LogLevel::Warn);
+}
+
+/// The version of the frame layout and the HELLO/START handshake.
+const BUS_VERSION: u32 = 1;
+/// First bytes of a HELLO payload.
+const HELLO_MAGIC: [u8; 4] = *b"HPRB";
+
+const KIND_DATA: u32 = 0;
+const KIND_HELLO: u32 = 1;
+const KIND_START: u32 = 2;
+/// World to agent: nothing follows; acknowledge with `KIND_BYE_ACK`.
+const KIND_BYE: u32 = 3;
+/// Agent to world: every frame before the BYE was read.
+const KIND_BYE_ACK: u32 = 4;
+
+/// The user header of every sample. Its type name carries the layout version: a world and an
+/// agent built with different layouts fail to open each other's services (`IncompatibleTypes`).
+#[derive(Debug, Default, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hpr_bus_FrameHeader_v1")]
+pub(crate) struct FrameHeader {
+    /// Position of this frame on its link (world to agent i, or agent i to world), from 0.
+    seq: u64,
+    /// On the uplink the sender, on a downlink the receiver.
+    agent_idx: u32,
+    /// One of the `KIND_` constants.
+    kind: u32,
+}
+
+type DataPublisher = Publisher<ipc::Service, [u8], FrameHeader>;
+type DataSubscriber = Subscriber<ipc::Service, [u8], FrameHeader>;
+type DataService = PubSubFactory<ipc::Service, [u8], FrameHeader>;
+type WakeNotifier = Notifier<ipc::Service>;
+type WakeListener = Listener<ipc::Service>;
+
+const UP_DATA: &str = "hpr/up";
+const UP_WAKE: &str = "hpr/up/wake";
+
+fn down_data(agent_idx: usize) -> String {
+    format!("hpr/down/{agent_idx}")
+}
+
+fn down_wake(agent_idx: usize) -> String {
+    format!("hpr/down/{agent_idx}/wake")
+}
+
+fn service_name(name: &str) -> Result<ServiceName, BusError> {
+    ServiceName::new(name).map_err(|e| BusError::iceoryx(format!("naming service {name}"), e))
+}
+
+/// The iceoryx2 configuration of one run: the defaults, with the run's prefix.
+fn config_for(prefix: &str) -> Result<Config, BusError> {
+    validate_prefix(prefix)?;
+    let mut config = Config::default();
+    let root_dir = Path::new(ROOT_DIR.as_bytes()).expect("ROOT_DIR is a valid iceoryx2 path");
+    config.global.set_root_path(&root_dir);
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|_| BusError::InvalidPrefix {
+            prefix: prefix.to_string(),
+            reason: "iceoryx2 rejects it as a file name",
+        })?;
+    Ok(config)
+}
+
+fn validate_prefix(prefix: &str) -> Result<(), BusError> {
+    let invalid = |reason| {
+        Err(BusError::InvalidPrefix {
+            prefix: prefix.to_string(),
+            reason,
+        })
+    };
+    if prefix.is_empty() {
+        return invalid("it is empty");
+    }
+    if prefix.len() > 64 {
+        return invalid("it is longer than 64 bytes");
+    }
+    if !prefix
+        .bytes()
+        .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-' || b == b'.')
+    {
+        return invalid("only ASCII letters, digits, '_', '-' and '.' are allowed");
+    }
+    Ok(())
+}
+
+fn create_node(config: &Config, name: &str) -> Result<Node<ipc::Service>, BusError> {
+    let node_name =
+        NodeName::new(name).map_err(|e| BusError::iceoryx(format!("naming node {name}"), e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| BusError::iceoryx(format!("creating node {name}"), e))
+}
+
+/// A publisher that blocks on a full receiver buffer for at most `send_timeout`, then fails the
+/// send with `SendError::UnableToDeliver`.
+fn create_publisher(
+    service: &DataService,
+    options: &BusOptions,
+    what: &str,
+) -> Result<DataPublisher, BusError> {
+    let send_timeout = options.send_timeout;
+    service
+        .publisher_builder()
+        .initial_max_slice_len(options.initial_max_message_len.max(1))
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .max_loaned_samples(2)
+        .set_backpressure_handler(move |info: &BackpressureInfo| {
+            if info.elapsed_time >= send_timeout {
+                BackpressureAction::DiscardDataAndFail
+            } else {
+                BackpressureAction::Retry
+            }
+        })
+        .create()
+        .map_err(|e| BusError::iceoryx(format!("creating the publisher of {what}"), e))
+}
+
+/// What became of one send.
+enum Sent {
+    /// Delivered to the receiver's buffer.
+    Delivered,
+    /// No receiver is connected any more: the other end dropped its port.
+    NoReceiver,
+    /// The receiver's buffer stayed full for the whole send timeout.
+    TimedOut,
+}
+
+/// Publishes one frame and wakes the receiver.
+fn send_frame(
+    publisher: &DataPublisher,
+    notifier: &WakeNotifier,
+    header: FrameHeader,
+    msg: &[u8],
+    what: &str,
+) -> Result<Sent, BusError> {
+    let mut sample = publisher
+        .loan_slice_uninit(msg.len())
+        .map_err(|e| BusError::iceoryx(format!("loaning {} bytes on {what}", msg.len()), e))?;
+    *sample.user_header_mut() = header;
+    let sample = sample.write_from_slice(msg);
+    match sample.send() {
+        Ok(0) => Ok(Sent::NoReceiver),
+        Ok(_) => {
+            // The data is in place before the notification, so a woken receiver finds it.
+            notifier
+                .notify()
+                .map_err(|e| BusError::iceoryx(format!("notifying on {what}"), e))?;
+            Ok(Sent::Delivered)
+        }
+        Err(SendError::UnableToDeliver) => Ok(Sent::TimedOut),
+        Err(e) => Err(BusError::iceoryx(format!("sending on {what}"), e)),
+    }
+}
+
+/// Takes the next frame off the subscriber, copying its payload into `buf` (cleared first).
+/// Returns its header and the id of the publisher that sent it.
+fn receive_frame(
+    subscriber: &DataSubscriber,
+    buf: &mut Vec<u8>,
+    what: &str,
+) -> Result<Option<(FrameHeader, u128)>, BusError> {
+    let sample = subscriber
+        .receive()
+        .map_err(|e| BusError::iceoryx(format!("receiving on {what}"), e))?;
+    Ok(sample.map(|sample| {
+        buf.clear();
+        buf.extend_from_slice(sample.payload());
+        (*sample.user_header(), sample.origin().value())
+    }))
+}
+
+/// Blocks until a notification or `slice`, whichever comes first.
+fn wait_for_wake(listener: &WakeListener, slice: Duration, what: &str) -> Result<(), BusError> {
+    use iceoryx2::port::listener::ListenerWaitError;
+    match listener.timed_wait(|_| {}, slice) {
+        Ok(_) => Ok(()),
+        // A signal for another part of the process (the launcher's handler): just look again.
+        Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(e) => Err(BusError::iceoryx(format!("waiting on {what}"), e)),
+    }
+}
+
+/// The HELLO an agent sends: who it is, so the world can watch its node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Hello {
+    node_id: u128,
+    pid: u32,
+}
+
+impl Hello {
+    const LEN: usize = 4 + 4 + 16 + 4;
+
+    fn encode(&self) -> [u8; Self::LEN] {
+        let mut bytes = [0u8; Self::LEN];
+        bytes[0..4].copy_from_slice(&HELLO_MAGIC);
+        bytes[4..8].copy_from_slice(&BUS_VERSION.to_le_bytes());
+        bytes[8..24].copy_from_slice(&self.node_id.to_le_bytes());
+        bytes[24..28].copy_from_slice(&self.pid.to_le_bytes());
+        bytes
+    }
+
+    fn decode(bytes: &[u8]) -> Result<Hello, String> {
+        if bytes.len() != Self::LEN || bytes[0..4] != HELLO_MAGIC {
+            return Err(format!(
+                "a HELLO of {} bytes without the bus magic",
+                bytes.len()
+            ));
+        }
+        let version = u32::from_le_bytes(bytes[4..8].try_into().expect("4 bytes"));
+        if version != BUS_VERSION {
+            return Err(format!(
+                "bus version {version}, this world speaks {BUS_VERSION}"
+            ));
+        }
+        Ok(Hello {
+            node_id: u128::from_le_bytes(bytes[8..24].try_into().expect("16 bytes")),
+            pid: u32::from_le_bytes(bytes[24..28].try_into().expect("4 bytes")),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hello_round_trips_and_rejects_strangers() {
+        let hello = Hello {
+            node_id: 0x0123_4567_89ab_cdef_0011_2233_4455_6677,
+            pid: 4242,
+        };
+        assert_eq!(Hello::decode(&hello.encode()), Ok(hello));
+        let mut wrong_version = hello.encode();
+        wrong_version[4] = 99;
+        assert!(Hello::decode(&wrong_version)
+            .unwrap_err()
+            .contains("version 99"));
+        assert!(Hello::decode(b"HPRB").is_err());
+        assert!(Hello::decode(&[0; Hello::LEN]).is_err());
+    }
+
+    #[test]
+    fn prefixes_are_checked() {
+        assert!(validate_prefix("hpr_1a_0_17f_").is_ok());
+        assert!(validate_prefix("a-b.c").is_ok());
+        for bad in ["", "a/b", "a b", "ä", &"x".repeat(65)] {
+            assert!(validate_prefix(bad).is_err(), "{bad:?} accepted");
+        }
+    }
+
+    #[test]
+    fn unique_prefixes_are_valid_and_distinct() {
+        let first = unique_prefix("hpr");
+        let second = unique_prefix("hpr");
+        assert_ne!(first, second);
+        assert!(first.ends_with('_'));
+        assert!(validate_prefix(&first).is_ok());
+    }
+}

@@ -1,0 +1,484 @@
+//! The world's end of the iceoryx2 bus.
+
+use std::collections::HashSet;
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+
+use super::{
+    config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame,
+    service_name, wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello,
+    Sent, WakeListener, WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START,
+    UP_DATA, UP_WAKE, WAIT_SLICE,
+};
+use crate::memory::gone_indices;
+use crate::{check_len, AgentIdx, BusError, BusOptions, Peer, WorldLink};
+
+/// Room in each service's node count for nodes that died and are not cleaned up yet.
+const SPARE_NODES: usize = 2;
+
+/// How often a shutdown that waits for acknowledgements looks for agents that died.
+const SHUTDOWN_LIVENESS_PERIOD: Duration = Duration::from_millis(100);
+
+/// The world's end of the iceoryx2 bus. Create it before the agents open theirs, call
+/// [`IoxWorld::wait_for_agents`], then use it through [`WorldLink`]. `!Send`: it stays on the
+/// thread that created it.
+pub struct IoxWorld {
+    prefix: String,
+    config: Config,
+    options: BusOptions,
+    n_agents: usize,
+    agents: Vec<AgentState>,
+    ready: bool,
+    downlinks: Vec<Downlink>,
+    up_subscriber: DataSubscriber,
+    up_listener: WakeListener,
+    _up_data: DataService,
+    _up_wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    // Declared last so that it is dropped after every port and service it owns.
+    _node: Node<ipc::Service>,
+}
+
+struct Downlink {
+    publisher: DataPublisher,
+    notifier: WakeNotifier,
+    _data: DataService,
+    _wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+}
+
+#[derive(Debug, Default)]
+struct AgentState {
+    /// Set by the agent's HELLO.
+    hello: Option<Hello>,
+    /// The publisher the agent's HELLO came from; later frames must come from it too.
+    publisher_id: u128,
+    gone: bool,
+    next_seq_out: u64,
+    next_seq_in: u64,
+}
+
+impl std::fmt::Debug for IoxWorld {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IoxWorld")
+            .field("prefix", &self.prefix)
+            .field("n_agents", &self.n_agents)
+            .field("ready", &self.ready)
+            .finish_non_exhaustive()
+    }
+}
+
+impl IoxWorld {
+    /// Removes what crashed earlier runs left on `prefix` ([`super::cleanup_stale`]), then
+    /// creates every service of the bus, sized for `n_agents`, and the world's ports. Fails with
+    /// an iceoryx2 `AlreadyExists` error if another world lives on the same prefix.
+    pub fn create(prefix: &str, n_agents: usize, options: BusOptions) -> Result<Self, BusError> {
+        let config = config_for(prefix)?;
+        super::cleanup_stale(prefix)?;
+        let node = create_node(&config, "hpr-world")?;
+        let buffer_size = options.buffer_size.max(1);
+
+        // The downlinks first and the uplink last: an agent waits for the uplink, so once it
+        // exists every downlink does too.
+        let mut downlinks = Vec::with_capacity(n_agents);
+        for agent_idx in 0..n_agents {
+            let data_name = down_data(agent_idx);
+            let data = node
+                .service_builder(&service_name(&data_name)?)
+                .publish_subscribe::<[u8]>()
+                .user_header::<FrameHeader>()
+                .enable_safe_overflow(false)
+                .history_size(0)
+                .subscriber_max_buffer_size(buffer_size)
+                .subscriber_max_borrowed_samples(2)
+                .max_publishers(1)
+                // One subscriber: a second agent with the same index fails to open.
+                .max_subscribers(1)
+                .max_nodes(2 + SPARE_NODES)
+                .create()
+                .map_err(|e| BusError::iceoryx(format!("creating service {data_name}"), e))?;
+            let wake_name = down_wake(agent_idx);
+            let wake = node
+                .service_builder(&service_name(&wake_name)?)
+                .event()
+                .max_notifiers(1)
+                .max_listeners(1)
+                .max_nodes(2 + SPARE_NODES)
+                .create()
+                .map_err(|e| BusError::iceoryx(format!("creating service {wake_name}"), e))?;
+            let publisher = create_publisher(&data, &options, &data_name)?;
+            let notifier = wake.notifier_builder().create().map_err(|e| {
+                BusError::iceoryx(format!("creating the notifier of {wake_name}"), e)
+            })?;
+            downlinks.push(Downlink {
+                publisher,
+                notifier,
+                _data: data,
+                _wake: wake,
+            });
+        }
+
+        let up_wake = node
+            .service_builder(&service_name(UP_WAKE)?)
+            .event()
+            .max_notifiers(n_agents.max(1))
+            .max_listeners(1)
+            .max_nodes(n_agents + 1 + SPARE_NODES)
+            .create()
+            .map_err(|e| BusError::iceoryx(format!("creating service {UP_WAKE}"), e))?;
+        let up_listener = up_wake
+            .listener_builder()
+            .create()
+            .map_err(|e| BusError::iceoryx(format!("creating the listener of {UP_WAKE}"), e))?;
+        let up_data = node
+            .service_builder(&service_name(UP_DATA)?)
+            .publish_subscribe::<[u8]>()
+            .user_header::<FrameHeader>()
+            .enable_safe_overflow(false)
+            .history_size(0)
+            .subscriber_max_buffer_size(buffer_size)
+            .subscriber_max_borrowed_samples(2)
+            // Exactly N: the agents read the number of agents from here.
+            .max_publishers(n_agents.max(1))
+            .max_subscribers(1)
+            .max_nodes(n_agents + 1 + SPARE_NODES)
+            .create()
+            .map_err(|e| BusError::iceoryx(format!("creating service {UP_DATA}"), e))?;
+        let up_subscriber = up_data
+            .subscriber_builder()
+            .create()
+            .map_err(|e| BusError::iceoryx(format!("creating the subscriber of {UP_DATA}"), e))?;
+
+        Ok(IoxWorld {
+            prefix: prefix.to_string(),
+            config,
+            options,
+            n_agents,
+            agents: (0..n_agents).map(|_| AgentState::default()).collect(),
+            ready: n_agents == 0,
+            downlinks,
+            up_subscriber,
+            up_listener,
+            _up_data: up_data,
+            _up_wake: up_wake,
+            _node: node,
+        })
+    }
+
+    /// The prefix this bus lives under.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// The barrier: waits until every agent said HELLO, then sends each one START. Only after
+    /// this succeeded are both directions of every link attached and lossless, so the world can
+    /// send and receive application messages only afterwards. Fails with
+    /// [`BusError::BarrierTimeout`] naming the missing agents.
+    pub fn wait_for_agents(&mut self, timeout: Duration) -> Result<(), BusError> {
+        if self.ready {
+            return Ok(());
+        }
+        let deadline = Instant::now() + timeout;
+        let mut buf = Vec::new();
+        let mut arrived = self
+            .agents
+            .iter()
+            .filter(|agent| agent.hello.is_some())
+            .count();
+        while arrived < self.n_agents {
+            match receive_frame(&self.up_subscriber, &mut buf, UP_DATA)? {
+                Some((header, publisher_id)) => {
+                    let agent_idx = self.check_header(&header)?;
+                    let agent = &mut self.agents[agent_idx];
+                    let peer = Peer::Agent(agent_idx);
+                    if header.kind != KIND_HELLO || agent.hello.is_some() {
+                        return Err(BusError::Protocol {
+                            peer,
+                            detail: format!(
+                                "frame kind {} before START; only one HELLO is expected",
+                                header.kind
+                            ),
+                        });
+                    }
+                    if header.seq != 0 {
+                        return Err(BusError::SequenceGap {
+                            peer,
+                            expected: 0,
+                            got: header.seq,
+                        });
+                    }
+                    let hello = Hello::decode(&buf)
+                        .map_err(|detail| BusError::Protocol { peer, detail })?;
+                    agent.hello = Some(hello);
+                    agent.publisher_id = publisher_id;
+                    agent.next_seq_in = 1;
+                    arrived += 1;
+                }
+                None => {
+                    let now = Instant::now();
+                    if now >= deadline {
+                        let missing = (0..self.n_agents)
+                            .filter(|&agent_idx| self.agents[agent_idx].hello.is_none())
+                            .collect();
+                        return Err(BusError::BarrierTimeout {
+                            timeout,
+                            arrived,
+                            n_agents: self.n_agents,
+                            missing,
+                        });
+                    }
+                    wait_for_wake(&self.up_listener, (deadline - now).min(WAIT_SLICE), UP_WAKE)?;
+                }
+            }
+        }
+        for agent_idx in 0..self.n_agents {
+            self.send_frame_to(agent_idx, KIND_START, &[])?;
+        }
+        self.ready = true;
+        Ok(())
+    }
+
+    /// The agent that sent this uplink frame, after checking the index.
+    fn check_header(&self, header: &FrameHeader) -> Result<AgentIdx, BusError> {
+        let agent_idx = header.agent_idx as AgentIdx;
+        if agent_idx >= self.n_agents {
+            return Err(BusError::Protocol {
+                peer: Peer::Agent(agent_idx),
+                detail: format!(
+                    "agent index {agent_idx} on a bus of {} agents",
+                    self.n_agents
+                ),
+            });
+        }
+        Ok(agent_idx)
+    }
+
+    fn send_frame_to(
+        &mut self,
+        agent_idx: AgentIdx,
+        kind: u32,
+        msg: &[u8],
+    ) -> Result<(), BusError> {
+        let header = FrameHeader {
+            seq: self.agents[agent_idx].next_seq_out,
+            agent_idx: agent_idx as u32,
+            kind,
+        };
+        let downlink = &self.downlinks[agent_idx];
+        let what = down_data(agent_idx);
+        match send_frame(&downlink.publisher, &downlink.notifier, header, msg, &what)? {
+            Sent::Delivered => {
+                self.agents[agent_idx].next_seq_out += 1;
+                Ok(())
+            }
+            Sent::NoReceiver => {
+                self.agents[agent_idx].gone = true;
+                Err(BusError::AgentGone(agent_idx))
+            }
+            Sent::TimedOut => {
+                // A receiver that stays full may be a dead process whose subscriber is still
+                // registered: look before blaming a slow agent.
+                self.refresh_liveness()?;
+                if self.agents[agent_idx].gone {
+                    Err(BusError::AgentGone(agent_idx))
+                } else {
+                    Err(BusError::SendTimeout {
+                        peer: Peer::Agent(agent_idx),
+                        timeout: self.options.send_timeout,
+                    })
+                }
+            }
+        }
+    }
+
+    /// The next uplink frame after START, checked: its sender, publisher and sequence number.
+    /// Returns the sender and the frame kind; the payload is in `buf`.
+    fn next_uplink_frame(
+        &mut self,
+        buf: &mut Vec<u8>,
+    ) -> Result<Option<(AgentIdx, u32)>, BusError> {
+        loop {
+            let Some((header, publisher_id)) = receive_frame(&self.up_subscriber, buf, UP_DATA)?
+            else {
+                return Ok(None);
+            };
+            let agent_idx = self.check_header(&header)?;
+            let agent = &mut self.agents[agent_idx];
+            if publisher_id != agent.publisher_id {
+                // A second process claiming this index after START (a restarted agent, a
+                // stray test): it is not part of the run, and must not end it either.
+                tracing::warn!(prefix = %self.prefix, agent_idx, kind = header.kind,
+                    "dropping a frame from a publisher that did not take part in the start-up");
+                continue;
+            }
+            if header.seq != agent.next_seq_in {
+                return Err(BusError::SequenceGap {
+                    peer: Peer::Agent(agent_idx),
+                    expected: agent.next_seq_in,
+                    got: header.seq,
+                });
+            }
+            agent.next_seq_in += 1;
+            return Ok(Some((agent_idx, header.kind)));
+        }
+    }
+
+    /// Lists the run's nodes once: an agent that said HELLO and whose node is now dead or
+    /// missing is gone. Dead nodes' resources are removed on the way, which also unblocks
+    /// anything waiting on them.
+    fn refresh_liveness(&mut self) -> Result<(), BusError> {
+        let mut alive = HashSet::new();
+        let mut dead = Vec::new();
+        Node::<ipc::Service>::list(&self.config, |node_state| {
+            match node_state {
+                NodeState::Alive(view) => {
+                    alive.insert(view.id().value());
+                }
+                NodeState::Dead(view) => dead.push(view),
+                // Not readable or half-built: assume alive, look again next time.
+                NodeState::Inaccessible(node_id) | NodeState::Undefined(node_id) => {
+                    alive.insert(node_id.value());
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| BusError::iceoryx("listing the run's nodes", e))?;
+
+        for agent in &mut self.agents {
+            if let Some(hello) = agent.hello {
+                if !alive.contains(&hello.node_id) {
+                    agent.gone = true;
+                }
+            }
+        }
+        for view in dead {
+            let node_id = view.id().value();
+            if let Err(e) = view.try_remove_stale_resources() {
+                tracing::warn!(prefix = %self.prefix, node_id, error = ?e,
+                    "could not remove the resources of a dead node");
+            }
+        }
+        Ok(())
+    }
+}
+
+impl WorldLink for IoxWorld {
+    fn n_agents(&self) -> usize {
+        self.n_agents
+    }
+
+    fn send(&mut self, to: AgentIdx, msg: &[u8]) -> Result<(), BusError> {
+        if to >= self.n_agents {
+            return Err(BusError::AgentOutOfRange {
+                agent_idx: to,
+                n_agents: self.n_agents,
+            });
+        }
+        if !self.ready {
+            return Err(BusError::NotReady(
+                "call IoxWorld::wait_for_agents before sending",
+            ));
+        }
+        if self.agents[to].gone {
+            return Err(BusError::AgentGone(to));
+        }
+        check_len(msg, &self.options)?;
+        self.send_frame_to(to, KIND_DATA, msg)
+    }
+
+    fn recv_into(
+        &mut self,
+        buf: &mut Vec<u8>,
+        timeout: Duration,
+    ) -> Result<Option<AgentIdx>, BusError> {
+        if !self.ready {
+            return Err(BusError::NotReady(
+                "call IoxWorld::wait_for_agents before receiving",
+            ));
+        }
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some((agent_idx, kind)) = self.next_uplink_frame(buf)? {
+                if kind != KIND_DATA {
+                    return Err(BusError::Protocol {
+                        peer: Peer::Agent(agent_idx),
+                        detail: format!("frame kind {kind} after START"),
+                    });
+                }
+                return Ok(Some(agent_idx));
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            wait_for_wake(&self.up_listener, (deadline - now).min(WAIT_SLICE), UP_WAKE)?;
+        }
+    }
+
+    fn dead_agents(&mut self) -> Result<Vec<AgentIdx>, BusError> {
+        self.refresh_liveness()?;
+        let gone: Vec<bool> = self.agents.iter().map(|agent| agent.gone).collect();
+        Ok(gone_indices(&gone))
+    }
+
+    fn is_gone(&self, agent_idx: AgentIdx) -> bool {
+        self.agents.get(agent_idx).is_some_and(|agent| agent.gone)
+    }
+
+    fn shutdown(mut self, timeout: Duration) -> Result<(), BusError> {
+        if !self.ready {
+            // Before START no application message was sent: nothing to lose.
+            return Ok(());
+        }
+        let deadline = Instant::now() + timeout;
+        let mut unconfirmed = Vec::new();
+        let mut waiting = vec![false; self.n_agents];
+        for (agent_idx, waiting_for_agent) in waiting.iter_mut().enumerate() {
+            if self.agents[agent_idx].gone {
+                continue;
+            }
+            match self.send_frame_to(agent_idx, KIND_BYE, &[]) {
+                Ok(()) => *waiting_for_agent = true,
+                Err(BusError::AgentGone(_)) => {}
+                // Its buffer stayed full: it is not reading, so it would not acknowledge either.
+                Err(BusError::SendTimeout { .. }) => unconfirmed.push(agent_idx),
+                Err(error) => return Err(error),
+            }
+        }
+        let mut buf = Vec::new();
+        let mut liveness_checked = Instant::now();
+        while waiting.contains(&true) {
+            if let Some((agent_idx, kind)) = self.next_uplink_frame(&mut buf)? {
+                // Data that crossed the BYE is discarded, as documented.
+                if kind == KIND_BYE_ACK {
+                    waiting[agent_idx] = false;
+                }
+                continue;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            if now - liveness_checked >= SHUTDOWN_LIVENESS_PERIOD {
+                self.refresh_liveness()?;
+                for (agent_idx, agent) in self.agents.iter().enumerate() {
+                    if agent.gone {
+                        waiting[agent_idx] = false;
+                    }
+                }
+                liveness_checked = now;
+            }
+            wait_for_wake(&self.up_listener, (deadline - now).min(WAIT_SLICE), UP_WAKE)?;
+        }
+        unconfirmed.extend((0..self.n_agents).filter(|&agent_idx| waiting[agent_idx]));
+        unconfirmed.sort_unstable();
+        if unconfirmed.is_empty() {
+            Ok(())
+        } else {
+            Err(BusError::ShutdownIncomplete {
+                timeout,
+                unconfirmed,
+            })
+        }
+    }
+}

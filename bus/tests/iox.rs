@@ -1,0 +1,302 @@
+//! Behaviour only the iceoryx2 bus has: the start-up barrier, prefixes, a second world, and an
+//! agent process killed with SIGKILL.
+
+mod common;
+
+use std::process::{Child, Command, Stdio};
+use std::thread;
+use std::time::Duration;
+
+use bus::{AgentLink, BusError, BusOptions, IoxAgent, IoxWorld, WorldLink};
+use common::{assert_clean_after_run, prefix_files, PrefixGuard, WATCHDOG};
+
+fn short_open(timeout_ms: u64) -> BusOptions {
+    BusOptions {
+        open_timeout: Duration::from_millis(timeout_ms),
+        ..BusOptions::default()
+    }
+}
+
+/// Echoes every message back until the world is gone or nothing came for a watchdog period.
+fn echo_until_world_gone(agent: &mut IoxAgent) {
+    let mut buf = Vec::new();
+    loop {
+        match agent.recv_into(&mut buf, WATCHDOG) {
+            Ok(Some(_)) => agent.send(&buf).expect("echoing"),
+            Ok(None) | Err(BusError::WorldGone) => return,
+            Err(e) => panic!("agent {} failed: {e}", agent.agent_idx()),
+        }
+    }
+}
+
+#[test]
+fn second_world_on_the_same_prefix_fails() {
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let world = IoxWorld::create(&prefix, 2, BusOptions::default()).unwrap();
+    let second = IoxWorld::create(&prefix, 2, BusOptions::default());
+    assert!(
+        matches!(second, Err(BusError::Iceoryx { .. })),
+        "a second world was created"
+    );
+    drop(world);
+    assert_clean_after_run(&prefix);
+}
+
+#[test]
+fn nothing_moves_before_the_barrier() {
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let mut world = IoxWorld::create(&prefix, 1, BusOptions::default()).unwrap();
+    assert!(matches!(
+        world.send(0, b"early"),
+        Err(BusError::NotReady(_))
+    ));
+    assert!(matches!(
+        world.recv(Duration::ZERO),
+        Err(BusError::NotReady(_))
+    ));
+    drop(world);
+    assert_clean_after_run(&prefix);
+}
+
+#[test]
+fn barrier_timeout_names_the_missing_agents() {
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let mut world = IoxWorld::create(&prefix, 3, BusOptions::default()).unwrap();
+    thread::scope(|scope| {
+        for agent_idx in [0, 2] {
+            let prefix = &prefix;
+            scope.spawn(move || {
+                // START never comes, since agent 1 never says hello.
+                let opened = IoxAgent::open(prefix, agent_idx, short_open(1500));
+                assert!(
+                    matches!(opened, Err(BusError::NoWorld { .. })),
+                    "got {opened:?}"
+                );
+            });
+        }
+        let error = world
+            .wait_for_agents(Duration::from_millis(500))
+            .unwrap_err();
+        match error {
+            BusError::BarrierTimeout {
+                arrived,
+                n_agents,
+                missing,
+                ..
+            } => {
+                assert_eq!((arrived, n_agents, missing), (2, 3, vec![1]));
+            }
+            other => panic!("expected a barrier timeout, got {other}"),
+        }
+    });
+    drop(world);
+    assert_clean_after_run(&prefix);
+}
+
+#[test]
+fn an_agent_without_a_world_gives_up() {
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let opened = IoxAgent::open(&prefix, 0, short_open(100));
+    assert!(
+        matches!(opened, Err(BusError::NoWorld { .. })),
+        "got {opened:?}"
+    );
+    assert_clean_after_run(&prefix);
+}
+
+#[test]
+fn agent_index_out_of_range_and_duplicates_fail_to_open() {
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let mut world = IoxWorld::create(&prefix, 1, BusOptions::default()).unwrap();
+    let out_of_range = IoxAgent::open(&prefix, 1, short_open(1000));
+    assert!(matches!(
+        out_of_range,
+        Err(BusError::AgentOutOfRange {
+            agent_idx: 1,
+            n_agents: 1
+        })
+    ));
+    thread::scope(|scope| {
+        let prefix = &prefix;
+        let (opened_tx, opened_rx) = std::sync::mpsc::channel::<()>();
+        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+        scope.spawn(move || {
+            let mut agent = IoxAgent::open(prefix, 0, BusOptions::default()).unwrap();
+            opened_tx.send(()).unwrap();
+            done_rx.recv().unwrap();
+            agent.send(b"bye").unwrap();
+        });
+        world.wait_for_agents(WATCHDOG).unwrap();
+        opened_rx.recv().unwrap();
+        // Agent 0's downlink allows one subscriber: a second agent 0 cannot attach.
+        let duplicate = IoxAgent::open(prefix, 0, short_open(1000));
+        assert!(
+            matches!(duplicate, Err(BusError::Iceoryx { .. })),
+            "got {duplicate:?}"
+        );
+        done_tx.send(()).unwrap();
+        assert_eq!(world.recv(WATCHDOG).unwrap().unwrap(), (0, b"bye".to_vec()));
+    });
+    drop(world);
+    assert_clean_after_run(&prefix);
+}
+
+#[test]
+fn bad_prefixes_are_rejected_and_fresh_ones_are_clean() {
+    for prefix in ["", "has/slash", "has space", &"x".repeat(65)] {
+        assert!(
+            matches!(
+                IoxWorld::create(prefix, 1, BusOptions::default()),
+                Err(BusError::InvalidPrefix { .. })
+            ),
+            "prefix {prefix:?} accepted"
+        );
+    }
+    let first = bus::unique_prefix("bust");
+    let second = bus::unique_prefix("bust");
+    assert_ne!(first, second);
+    assert_eq!(bus::cleanup_stale(&first).unwrap(), 0);
+    assert_eq!(bus::remove_prefix_leftovers(&first).unwrap(), 0);
+}
+
+/// Dropping the world without a shutdown is abrupt: messages not yet read may be lost (even
+/// START), but no agent hangs: each one ends with `WorldGone`.
+#[test]
+fn an_abrupt_world_drop_does_not_hang_agents() {
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let mut world = IoxWorld::create(&prefix, 2, BusOptions::default()).unwrap();
+    thread::scope(|scope| {
+        for agent_idx in 0..2 {
+            let prefix = &prefix;
+            scope.spawn(move || {
+                let mut agent = match IoxAgent::open(prefix, agent_idx, BusOptions::default()) {
+                    Ok(agent) => agent,
+                    Err(BusError::WorldGone) => return,
+                    Err(e) => panic!("opening agent {agent_idx}: {e}"),
+                };
+                loop {
+                    match agent.recv(WATCHDOG) {
+                        Ok(Some(_)) => continue,
+                        Err(BusError::WorldGone) => return,
+                        other => panic!("agent {agent_idx}: expected WorldGone, got {other:?}"),
+                    }
+                }
+            });
+        }
+        world.wait_for_agents(WATCHDOG).unwrap();
+        world.broadcast(b"last").unwrap();
+        drop(world);
+    });
+    assert_clean_after_run(&prefix);
+}
+
+/// Environment variable that turns [`child_agent_process`] into a real agent: `prefix,idx`.
+const CHILD_AGENT: &str = "BUS_TEST_CHILD_AGENT";
+
+/// Not a test on its own: when run by [`killed_agent_process_is_detected_and_cleaned`] with
+/// [`CHILD_AGENT`] set, it is the agent process that gets killed. Otherwise it does nothing.
+#[test]
+fn child_agent_process() {
+    let Ok(spec) = std::env::var(CHILD_AGENT) else {
+        return;
+    };
+    let (prefix, agent_idx) = spec.split_once(',').expect("prefix,idx");
+    let mut agent = IoxAgent::open(prefix, agent_idx.parse().unwrap(), BusOptions::default())
+        .expect("opening the child agent");
+    echo_until_world_gone(&mut agent);
+}
+
+/// Kills the child on drop, so a failing test leaves no process behind.
+struct ChildGuard(Child);
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn killed_agent_process_is_detected_and_cleaned() {
+    bus::init_iceoryx_logging();
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let options = BusOptions {
+        buffer_size: 4,
+        send_timeout: Duration::from_millis(200),
+        ..BusOptions::default()
+    };
+    let mut world = IoxWorld::create(&prefix, 2, options.clone()).unwrap();
+    let mut child = ChildGuard(
+        Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "child_agent_process",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env(CHILD_AGENT, format!("{prefix},1"))
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("spawning the child agent"),
+    );
+    thread::scope(|scope| {
+        let prefix = &prefix;
+        let agent_options = options.clone();
+        scope.spawn(move || {
+            let mut agent = IoxAgent::open(prefix, 0, agent_options).unwrap();
+            echo_until_world_gone(&mut agent);
+        });
+        world.wait_for_agents(WATCHDOG).unwrap();
+        world.broadcast(b"ping").unwrap();
+        let mut echoes = vec![
+            world.recv(WATCHDOG).unwrap().unwrap(),
+            world.recv(WATCHDOG).unwrap().unwrap(),
+        ];
+        echoes.sort();
+        assert_eq!(echoes, vec![(0, b"ping".to_vec()), (1, b"ping".to_vec())]);
+        let child_files = prefix_files(prefix).len();
+
+        child.0.kill().expect("killing the child agent");
+        child.0.wait().expect("reaping the child agent");
+
+        // The dead agent's subscriber is still registered: sends fill its buffer, then block
+        // for the send timeout, after which the bus finds the dead node instead of hanging.
+        let mut sent = 0;
+        let error = loop {
+            match world.send(1, b"anyone?") {
+                Ok(()) => sent += 1,
+                Err(error) => break error,
+            }
+            assert!(
+                sent <= 4,
+                "more sends than the buffer holds went to a dead agent"
+            );
+        };
+        assert!(
+            matches!(error, BusError::AgentGone(1)),
+            "expected AgentGone, got {error}"
+        );
+        assert_eq!(world.dead_agents().unwrap(), vec![1]);
+        assert!(matches!(world.send(1, b"x"), Err(BusError::AgentGone(1))));
+        assert!(
+            prefix_files(prefix).len() < child_files,
+            "the dead agent's files were not removed"
+        );
+
+        // The survivor is unaffected, and the shutdown does not wait for the dead.
+        world.broadcast(b"still there?").unwrap();
+        assert_eq!(
+            world.recv(WATCHDOG).unwrap().unwrap(),
+            (0, b"still there?".to_vec())
+        );
+        world.shutdown(WATCHDOG).unwrap();
+    });
+    assert_clean_after_run(&prefix);
+}
