@@ -76,9 +76,8 @@ pub fn charge_step(
     same_group: &dyn Fn(usize, usize) -> bool,
 ) -> StepCharge {
     let n_robots = robot_types.len();
-    let mut costs: Vec<Cost> = (0..n_robots)
-        .map(|r| moves[r].map_or(0, |e| graph.edges[e as usize].cost[robot_types[r]]))
-        .collect();
+    let mut costs: Vec<Cost> =
+        (0..n_robots).map(|r| moves[r].map_or(0, |e| graph.edges[e as usize].cost[robot_types[r]])).collect();
     let mut busy = vec![false; n_robots];
     let mut accepted = Vec::new();
     let mut rejected = Vec::new();

@@ -1,1 +1,335 @@
-//! TODO
+//! Single-robot shortest paths: [`DistanceTable`] holds, for one robot type and one target
+//! node, the cost of reaching the target from every node and the next hop of a shortest path;
+//! [`DistanceCache`] keeps such tables for one graph so that repeated solves on the same graph
+//! (Alg. 2 runs one solve per sub-goal combination) compute each table once.
+//!
+//! Two edge weightings exist ([`Weights`]): the robot crossing alone, and an *optimistic* one in
+//! which a risky edge costs the cheaper of crossing alone and the best supported cost over a set
+//! of supporter types. The optimistic table is a lower bound on what the robot can pay in any
+//! joint plan whose supporters have those types, so it is an admissible (and consistent) A*
+//! heuristic for the joint searches.
+//!
+//! Tie-break: among shortest paths a table prefers the one with the fewest edges, then at every
+//! node the lowest neighbour id, then the lowest edge index. Preferring fewer edges also keeps
+//! the next hops acyclic when some edges cost zero.
+//!
+//! Costs are assumed non-negative (Dijkstra's precondition).
+
+use crate::model::{Cost, Edge, Graph, Node};
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap};
+
+/// The cost of an unreachable node in a [`DistanceTable`].
+pub const UNREACHABLE: Cost = Cost::MAX;
+
+/// How edges are weighted for one robot type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Weights {
+    /// The robot crosses every edge alone: `c[e][type]`.
+    Alone,
+    /// A risky edge costs `min(c[e][type], min over t in supporter_types of c_hat[e][type][t])`.
+    /// `supporter_types` is a bit set (bit t = type t may support). An empty set equals
+    /// [`Weights::Alone`].
+    Optimistic { supporter_types: u64 },
+}
+
+impl Weights {
+    /// The optimistic weighting for a team whose possible supporters have the given types.
+    pub fn optimistic_for(types: impl IntoIterator<Item = usize>) -> Weights {
+        let supporter_types = types.into_iter().fold(0u64, |mask, t| mask | (1u64 << t));
+        if supporter_types == 0 {
+            Weights::Alone
+        } else {
+            Weights::Optimistic { supporter_types }
+        }
+    }
+}
+
+/// What one table is computed for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct TableKey {
+    pub robot_type: usize,
+    pub target: Node,
+    pub weights: Weights,
+}
+
+/// A shortest path as node and edge sequences (`nodes.len() == edges.len() + 1`).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Path {
+    pub nodes: Vec<Node>,
+    pub edges: Vec<u32>,
+}
+
+/// Cost-to-target of every node for one [`TableKey`], with a shortest-path tree.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DistanceTable {
+    key: TableKey,
+    cost: Vec<Cost>,
+    hops: Vec<u32>,
+    /// Next hop `(node, edge index)` toward the target; `None` at the target and where
+    /// unreachable.
+    next: Vec<Option<(Node, u32)>>,
+}
+
+/// The weight of `edge_idx` for `robot_type` under `weights`.
+pub fn edge_weight(graph: &Graph, edge_idx: u32, robot_type: usize, weights: Weights) -> Cost {
+    let edge = &graph.edges[edge_idx as usize];
+    let alone = edge.cost[robot_type];
+    match weights {
+        Weights::Alone => alone,
+        Weights::Optimistic { supporter_types } => {
+            if !edge.is_risky() {
+                return alone;
+            }
+            (0..graph.n_types)
+                .filter(|t| supporter_types & (1u64 << t) != 0)
+                .filter_map(|t| edge.supported_cost(graph.n_types, robot_type, t))
+                .fold(alone, Cost::min)
+        }
+    }
+}
+
+impl DistanceTable {
+    /// Runs Dijkstra from `key.target` (the graph is undirected, so distances *to* the target
+    /// equal distances from it).
+    pub fn compute(graph: &Graph, key: TableKey) -> DistanceTable {
+        let n_nodes = graph.n_nodes;
+        let mut cost = vec![UNREACHABLE; n_nodes];
+        let mut hops = vec![u32::MAX; n_nodes];
+        let mut next = vec![None; n_nodes];
+        let target = key.target as usize;
+        if target >= n_nodes {
+            return DistanceTable { key, cost, hops, next };
+        }
+        let weights: Vec<Cost> =
+            (0..graph.edges.len() as u32).map(|e| edge_weight(graph, e, key.robot_type, key.weights)).collect();
+        let mut settled = vec![false; n_nodes];
+        let mut heap = BinaryHeap::new();
+        cost[target] = 0;
+        hops[target] = 0;
+        heap.push(Reverse((0, 0u32, key.target)));
+        while let Some(Reverse((node_cost, node_hops, node))) = heap.pop() {
+            if settled[node as usize] {
+                continue;
+            }
+            settled[node as usize] = true;
+            for &(neighbour, edge_idx) in graph.neighbours(node) {
+                if neighbour == node {
+                    continue;
+                }
+                let candidate = (node_cost + weights[edge_idx as usize], node_hops + 1);
+                let slot = neighbour as usize;
+                if !settled[slot] && candidate < (cost[slot], hops[slot]) {
+                    cost[slot] = candidate.0;
+                    hops[slot] = candidate.1;
+                    heap.push(Reverse((candidate.0, candidate.1, neighbour)));
+                }
+            }
+        }
+        // Next hops are chosen after the search so that the tie-break is the documented one
+        // (lowest neighbour, then lowest edge) rather than whatever relaxation came first.
+        for node in 0..n_nodes {
+            if node == target || cost[node] == UNREACHABLE {
+                continue;
+            }
+            next[node] = graph.neighbours(node as Node).iter().copied().find(|&(neighbour, edge_idx)| {
+                let slot = neighbour as usize;
+                neighbour as usize != node
+                    && cost[slot] != UNREACHABLE
+                    && cost[slot] + weights[edge_idx as usize] == cost[node]
+                    && hops[slot] + 1 == hops[node]
+            });
+        }
+        DistanceTable { key, cost, hops, next }
+    }
+
+    pub fn key(&self) -> TableKey {
+        self.key
+    }
+
+    pub fn target(&self) -> Node {
+        self.key.target
+    }
+
+    /// Cost from `node` to the target, `None` if unreachable.
+    pub fn cost(&self, node: Node) -> Option<Cost> {
+        let cost = self.cost_or_unreachable(node);
+        (cost != UNREACHABLE).then_some(cost)
+    }
+
+    /// Cost from `node` to the target, [`UNREACHABLE`] if there is no path.
+    #[inline]
+    pub fn cost_or_unreachable(&self, node: Node) -> Cost {
+        self.cost.get(node as usize).copied().unwrap_or(UNREACHABLE)
+    }
+
+    /// Edges on the table's shortest path from `node` (`u32::MAX` if unreachable).
+    #[inline]
+    pub fn hops(&self, node: Node) -> u32 {
+        self.hops.get(node as usize).copied().unwrap_or(u32::MAX)
+    }
+
+    /// The first step `(next node, edge index)` of the shortest path from `node`; `None` at
+    /// the target or when unreachable.
+    #[inline]
+    pub fn next_hop(&self, node: Node) -> Option<(Node, u32)> {
+        self.next.get(node as usize).copied().flatten()
+    }
+
+    /// The shortest path from `node` to the target, `None` if unreachable.
+    pub fn path_from(&self, node: Node) -> Option<Path> {
+        self.cost(node)?;
+        let mut path = Path { nodes: vec![node], edges: Vec::new() };
+        let mut current = node;
+        while let Some((next, edge_idx)) = self.next_hop(current) {
+            path.nodes.push(next);
+            path.edges.push(edge_idx);
+            current = next;
+        }
+        Some(path)
+    }
+}
+
+/// Identifies a table inside a [`DistanceCache`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct TableId(usize);
+
+/// Distance tables for one graph, computed on demand and kept.
+///
+/// The cache keeps a copy of the graph it was filled for; [`DistanceCache::bind`] (every
+/// solver's `solve_with` calls it) compares it with the solve's graph and clears the tables when
+/// they differ, so handing a cache to a solve on another graph is safe, only slower. (An exact
+/// comparison costs about what hashing the graph would, and cannot collide.)
+#[derive(Clone, Debug, Default)]
+pub struct DistanceCache {
+    bound: Option<(usize, usize, Vec<Edge>)>,
+    index: BTreeMap<TableKey, TableId>,
+    tables: Vec<DistanceTable>,
+}
+
+impl DistanceCache {
+    pub fn new() -> DistanceCache {
+        DistanceCache::default()
+    }
+
+    /// Prepares the cache for `graph`, dropping every table if it was filled for another graph.
+    pub fn bind(&mut self, graph: &Graph) {
+        let same = self.bound.as_ref().is_some_and(|(n_nodes, n_types, edges)| {
+            *n_nodes == graph.n_nodes && *n_types == graph.n_types && *edges == graph.edges
+        });
+        if !same {
+            self.clear();
+            self.bound = Some((graph.n_nodes, graph.n_types, graph.edges.clone()));
+        }
+    }
+
+    pub fn clear(&mut self) {
+        self.bound = None;
+        self.index.clear();
+        self.tables.clear();
+    }
+
+    /// Number of tables held.
+    pub fn len(&self) -> usize {
+        self.tables.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.tables.is_empty()
+    }
+
+    /// The table for `key` on `graph`, computed if missing. The caller must have called
+    /// [`DistanceCache::bind`] with this graph.
+    pub fn ensure(&mut self, graph: &Graph, key: TableKey) -> TableId {
+        debug_assert!(self.bound.is_some(), "DistanceCache::ensure before bind");
+        if let Some(&id) = self.index.get(&key) {
+            return id;
+        }
+        let id = TableId(self.tables.len());
+        self.tables.push(DistanceTable::compute(graph, key));
+        self.index.insert(key, id);
+        id
+    }
+
+    /// Shorthand for [`DistanceCache::ensure`] with [`Weights::Alone`].
+    pub fn ensure_alone(&mut self, graph: &Graph, robot_type: usize, target: Node) -> TableId {
+        self.ensure(graph, TableKey { robot_type, target, weights: Weights::Alone })
+    }
+
+    pub fn get(&self, id: TableId) -> &DistanceTable {
+        &self.tables[id.0]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn edge(u: Node, v: Node, cost: Cost, support: Vec<Node>, c_hat: Cost) -> Edge {
+        let risky = !support.is_empty();
+        Edge { u, v, cost: vec![cost], support, c_hat: if risky { vec![c_hat] } else { vec![] } }
+    }
+
+    #[test]
+    fn shortest_paths_and_ties() {
+        // 0-1-3 and 0-2-3 both cost 2; the tie goes to the lower neighbour id (1).
+        let graph = Graph::new(
+            5,
+            1,
+            vec![
+                edge(0, 1, 1, vec![], 0),
+                edge(1, 3, 1, vec![], 0),
+                edge(0, 2, 1, vec![], 0),
+                edge(2, 3, 1, vec![], 0),
+            ],
+        );
+        let table = DistanceTable::compute(&graph, TableKey { robot_type: 0, target: 3, weights: Weights::Alone });
+        assert_eq!(table.cost(0), Some(2));
+        assert_eq!(table.cost(4), None);
+        assert_eq!(table.hops(0), 2);
+        let path = table.path_from(0).unwrap();
+        assert_eq!(path.nodes, vec![0, 1, 3]);
+        assert_eq!(path.edges, vec![0, 1]);
+        assert_eq!(table.path_from(3).unwrap().nodes, vec![3]);
+    }
+
+    #[test]
+    fn zero_cost_edges_do_not_cycle() {
+        let graph =
+            Graph::new(3, 1, vec![edge(0, 1, 0, vec![], 0), edge(1, 2, 0, vec![], 0), edge(0, 2, 0, vec![], 0)]);
+        let table = DistanceTable::compute(&graph, TableKey { robot_type: 0, target: 2, weights: Weights::Alone });
+        assert_eq!(table.path_from(0).unwrap().nodes, vec![0, 2]);
+        assert_eq!(table.path_from(1).unwrap().nodes, vec![1, 2]);
+    }
+
+    #[test]
+    fn optimistic_weights_use_c_hat() {
+        let graph = Graph::new(2, 1, vec![edge(0, 1, 10, vec![0], 4)]);
+        let alone = DistanceTable::compute(&graph, TableKey { robot_type: 0, target: 1, weights: Weights::Alone });
+        let optimistic = DistanceTable::compute(
+            &graph,
+            TableKey { robot_type: 0, target: 1, weights: Weights::optimistic_for([0]) },
+        );
+        assert_eq!(alone.cost(0), Some(10));
+        assert_eq!(optimistic.cost(0), Some(4));
+        assert_eq!(Weights::optimistic_for([]), Weights::Alone);
+    }
+
+    #[test]
+    fn cache_reuses_and_rebinds() {
+        let graph = Graph::new(2, 1, vec![edge(0, 1, 10, vec![], 0)]);
+        let mut cache = DistanceCache::new();
+        cache.bind(&graph);
+        let a = cache.ensure_alone(&graph, 0, 1);
+        let b = cache.ensure_alone(&graph, 0, 1);
+        assert_eq!(a, b);
+        assert_eq!(cache.len(), 1);
+        cache.bind(&graph);
+        assert_eq!(cache.len(), 1);
+        let other = Graph::new(2, 1, vec![edge(0, 1, 7, vec![], 0)]);
+        cache.bind(&other);
+        assert!(cache.is_empty());
+        let id = cache.ensure_alone(&other, 0, 1);
+        assert_eq!(cache.get(id).cost(0), Some(7));
+    }
+}

@@ -6,16 +6,21 @@
 //! **Invariant:** this crate never does I/O and never reads a clock; every search breaks ties
 //! explicitly, so the same problem always gives the same plan.
 
+pub mod ces;
 pub mod check;
+mod common;
+mod coord;
+pub mod dist;
+pub mod jsg;
 pub mod model;
 pub mod nocoord;
-pub mod jsg;
-pub mod ces;
 pub mod rhoca;
-pub mod dist;
 
 pub use check::{charge_step, check_plan, CheckedCost, PlanError, StepCharge, SupportClaim};
-pub use model::{cost_from_f64, cost_to_f64, Cost, Edge, Graph, JointPlan, Node, Problem, Robot, Solution, Support, COST_SCALE};
+pub use dist::DistanceCache;
+pub use model::{
+    cost_from_f64, cost_to_f64, Cost, Edge, Graph, JointPlan, Node, Problem, Robot, Solution, Support, COST_SCALE,
+};
 
 /// Which solver to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]

@@ -1,3 +1,411 @@
-//! TODO
-use crate::{Problem, Solution, SolveError};
-pub fn solve(_problem: &Problem, _horizon: usize) -> Result<Solution, SolveError> { todo!() }
+//! RHOC-A*, receding-horizon optimistic cooperative A*.
+//!
+//! The plan is built one joint step at a time from the robots' current nodes:
+//!
+//! 1. **Pairing.** For every robot pair the best single coordination between them from where
+//!    they stand (module `coord`) gives a saving over both walking alone. Pairs with a positive
+//!    saving are matched (exact maximum-weight matching; at equal weight the pairs of the
+//!    previous step are kept, which stops pairs from flapping).
+//! 2. **Pair search.** Each chosen pair runs an A* in its joint space (2-robot joint steps with
+//!    supports, as in JSG) to depth H. The search is guided by the optimistic heuristic (each
+//!    robot's cost to its goal as if every risky edge were supported by the partner's type,
+//!    which is admissible), and any state within the horizon may end the plan at the value
+//!    `g + V(state)`, where `V` is the cost of the pair's best continuation with at most one
+//!    more coordination (or none). `V` is a cost the pair can actually achieve, so while the
+//!    pair stays together the cost it has paid plus the value of its plan never increases, and
+//!    the search never stalls in front of an unsupported risky edge (with an optimistic value
+//!    at the horizon, waiting would always look at least as good as crossing). Among plans of
+//!    equal value the deepest wins, so a pair never plans to do nothing while a plan that moves
+//!    is as good.
+//! 3. **Recede.** Every pair executes the first step of its plan (with its support, if any);
+//!    robots without a pair take one step along their shortest path. Repeat. Finally the plan
+//!    takes every support its moves allow anyway (`common::add_incidental_supports`).
+//!
+//! Completeness: the loop stops when every robot is home, when a joint state (positions and
+//! pairs) repeats, or after a step cap; in the last two cases every robot finishes along its
+//! shortest path. The result is compared with the no-coordination plan and the cheaper one is
+//! returned (ties: RHOC-A*'s), so RHOC-A* always ends with every robot home and never costs
+//! more than no coordination.
+
+use crate::common::{
+    add_incidental_supports, assemble, goal_tables, max_weight_matching, path_cost, support_saving, types_used,
+    KeyHasher, MoveLists, MoveOption, Track,
+};
+use crate::coord::{ensure_tables, PairCandidates};
+use crate::dist::{DistanceCache, DistanceTable, TableKey, Weights, UNREACHABLE};
+use crate::model::{Cost, Node, Problem, Solution, Support};
+use crate::nocoord::no_coordination_solution_with;
+use crate::SolveError;
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap, HashSet};
+use std::hash::BuildHasherDefault;
+
+/// The horizon used when a caller has no preference.
+pub const DEFAULT_HORIZON: usize = 4;
+
+/// Knobs of RHOC-A*.
+#[derive(Clone, Debug)]
+pub struct RhocaOptions {
+    /// Depth H of each pair's joint search (0 is treated as 1).
+    pub horizon: usize,
+    /// States one pair search may expand; past it the best plan found so far is used.
+    pub max_pair_expansions: usize,
+}
+
+impl Default for RhocaOptions {
+    fn default() -> Self {
+        RhocaOptions { horizon: DEFAULT_HORIZON, max_pair_expansions: 20_000 }
+    }
+}
+
+/// Solves `problem` with RHOC-A* and horizon `horizon`.
+pub fn solve(problem: &Problem, horizon: usize) -> Result<Solution, SolveError> {
+    solve_with(problem, horizon, &mut DistanceCache::new())
+}
+
+/// [`solve`] reusing `cache`'s distance tables.
+pub fn solve_with(problem: &Problem, horizon: usize, cache: &mut DistanceCache) -> Result<Solution, SolveError> {
+    solve_with_options(problem, &RhocaOptions { horizon, ..RhocaOptions::default() }, cache)
+}
+
+/// [`solve`] with every option.
+pub fn solve_with_options(
+    problem: &Problem,
+    options: &RhocaOptions,
+    cache: &mut DistanceCache,
+) -> Result<Solution, SolveError> {
+    let fallback = no_coordination_solution_with(problem, cache)?;
+    let robots = &problem.robots;
+    let n_robots = robots.len();
+    let graph = &problem.graph;
+    if n_robots < 2 || !graph.edges.iter().any(|e| e.is_risky()) {
+        return Ok(fallback);
+    }
+    let goal_ids = goal_tables(problem, cache)?;
+    let node_tables = ensure_tables(problem, cache);
+    // Heuristic tables: robot r guided as if its partner (of type t) supported every risky edge.
+    let mut optimistic_ids = vec![None; n_robots * graph.n_types];
+    for (robot_idx, robot) in robots.iter().enumerate() {
+        if robot.frozen {
+            continue;
+        }
+        for (other_idx, other) in robots.iter().enumerate() {
+            let slot = robot_idx * graph.n_types + other.robot_type;
+            if other_idx == robot_idx || optimistic_ids[slot].is_some() {
+                continue;
+            }
+            let key = TableKey {
+                robot_type: robot.robot_type,
+                target: robot.goal,
+                weights: Weights::optimistic_for([other.robot_type]),
+            };
+            optimistic_ids[slot] = Some(cache.ensure(graph, key));
+        }
+    }
+    let cache: &DistanceCache = cache;
+    let goal: Vec<&DistanceTable> = goal_ids.iter().map(|&id| cache.get(id)).collect();
+    let planner = Planner {
+        problem,
+        horizon: options.horizon.max(1),
+        max_pair_expansions: options.max_pair_expansions.max(1),
+        candidates: PairCandidates::new(problem, cache, &node_tables, goal.clone()),
+        optimistic: optimistic_ids.iter().map(|id| id.map(|id| cache.get(id))).collect(),
+        goal,
+        moves: MoveLists::new(graph, types_used(problem)),
+    };
+    let solution = planner.run();
+    Ok(if solution.total_cost <= fallback.total_cost { solution } else { fallback })
+}
+
+struct Planner<'a> {
+    problem: &'a Problem,
+    horizon: usize,
+    max_pair_expansions: usize,
+    candidates: PairCandidates<'a>,
+    /// `[robot * n_types + partner type]`: optimistic table toward the robot's goal.
+    optimistic: Vec<Option<&'a DistanceTable>>,
+    goal: Vec<&'a DistanceTable>,
+    moves: MoveLists,
+}
+
+/// One state record of a pair search.
+#[derive(Clone, Copy)]
+struct PairRecord {
+    g: Cost,
+    /// The first joint step of the best plan to this state: choice per robot (0 = stay,
+    /// k = option k-1); `None` at the root.
+    first: Option<(usize, usize)>,
+    closed: bool,
+}
+
+const TERMINAL: u8 = 0;
+const REGULAR: u8 = 1;
+
+impl<'a> Planner<'a> {
+    fn run(&self) -> Solution {
+        let robots = &self.problem.robots;
+        let n_robots = robots.len();
+        let graph = &self.problem.graph;
+        let mut positions: Vec<Node> = robots.iter().map(|r| r.start).collect();
+        let mut tracks: Vec<Track> = robots.iter().map(|r| Track::new(r.start)).collect();
+        let mut robot_costs = vec![0 as Cost; n_robots];
+        let mut supports = Vec::new();
+        let mut previous_pairs: Vec<(usize, usize)> = Vec::new();
+        let mut seen: HashSet<Vec<u32>> = HashSet::new();
+        let max_hops = robots.iter().zip(&self.goal).map(|(r, t)| t.hops(r.start) as usize).max().unwrap_or(0);
+        let step_cap = 2 * (graph.n_nodes + max_hops) + 2 * self.horizon + 8;
+
+        for step in 0..step_cap {
+            if positions.iter().zip(robots).all(|(&p, r)| p == r.goal) {
+                break;
+            }
+            let mut state: Vec<u32> = positions.clone();
+            state.extend(previous_pairs.iter().flat_map(|&(a, b)| [a as u32, b as u32]));
+            if !seen.insert(state) {
+                break;
+            }
+            let pairs = self.select_pairs(&positions, &previous_pairs);
+            let mut moves: Vec<Option<MoveOption>> = vec![None; n_robots];
+            let mut decided = vec![false; n_robots];
+            let mut planned_pairs = Vec::new();
+            for &(a, b) in &pairs {
+                if let Some((move_a, move_b)) = self.plan_pair(a, b, positions[a], positions[b]) {
+                    moves[a] = move_a;
+                    moves[b] = move_b;
+                    decided[a] = true;
+                    decided[b] = true;
+                    planned_pairs.push((a, b));
+                }
+            }
+            for robot_idx in 0..n_robots {
+                if decided[robot_idx] || robots[robot_idx].frozen {
+                    continue;
+                }
+                if let Some((to, edge)) = self.goal[robot_idx].next_hop(positions[robot_idx]) {
+                    let edge_data = &graph.edges[edge as usize];
+                    let cost = edge_data.cost[robots[robot_idx].robot_type];
+                    moves[robot_idx] = Some(MoveOption { edge, to, cost, risky: edge_data.is_risky() });
+                }
+            }
+            // Supports inside pairs, exactly where the pair searches counted them.
+            for &(a, b) in &planned_pairs {
+                for (receiver, supporter) in [(a, b), (b, a)] {
+                    let (Some(crossing), None) = (moves[receiver], moves[supporter]) else { continue };
+                    let saving = support_saving(
+                        graph,
+                        crossing.edge,
+                        robots[receiver].robot_type,
+                        robots[supporter].robot_type,
+                        positions[supporter],
+                    );
+                    if saving > 0 {
+                        robot_costs[receiver] -= saving;
+                        supports.push(Support {
+                            step,
+                            receiver,
+                            supporter,
+                            edge: crossing.edge,
+                            support_node: positions[supporter],
+                        });
+                    }
+                }
+            }
+            for robot_idx in 0..n_robots {
+                match moves[robot_idx] {
+                    Some(m) => {
+                        tracks[robot_idx].cross(m.edge, m.to);
+                        robot_costs[robot_idx] += m.cost;
+                        positions[robot_idx] = m.to;
+                    }
+                    None => tracks[robot_idx].wait(1),
+                }
+            }
+            previous_pairs = planned_pairs;
+        }
+        // Whoever is not home yet (step cap or a repeated state) finishes alone.
+        for robot_idx in 0..n_robots {
+            let path = self.goal[robot_idx].path_from(positions[robot_idx]).expect("the goal stays reachable");
+            robot_costs[robot_idx] += path_cost(graph, robots[robot_idx].robot_type, &path);
+            tracks[robot_idx].follow(&path);
+        }
+        let mut plan = assemble(tracks, supports);
+        add_incidental_supports(self.problem, &mut plan, &mut robot_costs);
+        Solution { plan, total_cost: robot_costs.iter().sum(), robot_costs }
+    }
+
+    fn select_pairs(&self, positions: &[Node], previous_pairs: &[(usize, usize)]) -> Vec<(usize, usize)> {
+        let robots = &self.problem.robots;
+        let n_robots = robots.len();
+        let mut weighted = Vec::new();
+        for a in 0..n_robots {
+            for b in a + 1..n_robots {
+                if robots[a].frozen && robots[b].frozen {
+                    continue;
+                }
+                let alone = self.goal[a]
+                    .cost_or_unreachable(positions[a])
+                    .saturating_add(self.goal[b].cost_or_unreachable(positions[b]));
+                let saving = alone - self.candidates.pair_value(a, b, positions[a], positions[b]);
+                if saving > 0 {
+                    // Scaled so that the bonus for an existing pair only breaks exact ties.
+                    let kept = Cost::from(previous_pairs.contains(&(a, b)));
+                    weighted.push((a, b, saving * (n_robots as Cost + 1) + kept));
+                }
+            }
+        }
+        max_weight_matching(n_robots, &weighted)
+    }
+
+    fn heuristic(&self, robot: usize, partner: usize, node: Node) -> Cost {
+        let n_types = self.problem.graph.n_types;
+        match self.optimistic[robot * n_types + self.problem.robots[partner].robot_type] {
+            Some(table) => table.cost_or_unreachable(node),
+            None => self.goal[robot].cost_or_unreachable(node),
+        }
+    }
+
+    fn options(&self, robot: usize, node: Node) -> &[MoveOption] {
+        let robot = &self.problem.robots[robot];
+        if robot.frozen {
+            &[]
+        } else {
+            self.moves.at(robot.robot_type, node)
+        }
+    }
+
+    /// The first joint step of pair `(a, b)`'s best plan within the horizon, `None` if the
+    /// best plan is to hand over to the continuation right away.
+    fn plan_pair(
+        &self,
+        a: usize,
+        b: usize,
+        at_a: Node,
+        at_b: Node,
+    ) -> Option<(Option<MoveOption>, Option<MoveOption>)> {
+        let graph = &self.problem.graph;
+        let robots = &self.problem.robots;
+        let (type_a, type_b) = (robots[a].robot_type, robots[b].robot_type);
+        let n_nodes = graph.n_nodes as u64;
+        let depths = self.horizon as u64 + 1;
+        let encode =
+            |pa: Node, pb: Node, depth: usize| (u64::from(pa) * n_nodes + u64::from(pb)) * depths + depth as u64;
+        let decode = |key: u64| {
+            let depth = (key % depths) as usize;
+            let pair = key / depths;
+            ((pair / n_nodes) as Node, (pair % n_nodes) as Node, depth)
+        };
+        let mut records: HashMap<u64, PairRecord, BuildHasherDefault<KeyHasher>> = HashMap::default();
+        let mut heap = BinaryHeap::new();
+        let root = encode(at_a, at_b, 0);
+        records.insert(root, PairRecord { g: 0, first: None, closed: false });
+        let root_h = self.heuristic(a, b, at_a).saturating_add(self.heuristic(b, a, at_b));
+        heap.push(Reverse((root_h, Reverse(0usize), REGULAR, root)));
+        let mut upper_bound = UNREACHABLE;
+        let mut best_terminal: Option<(Cost, Reverse<usize>, u64)> = None;
+        let mut chosen = None;
+        let mut expansions = 0usize;
+        while let Some(Reverse((value, Reverse(depth), kind, key))) = heap.pop() {
+            if kind == TERMINAL {
+                chosen = Some(key);
+                break;
+            }
+            let record = records.get_mut(&key).expect("queued states are recorded");
+            if record.closed {
+                continue;
+            }
+            record.closed = true;
+            let record = *record;
+            expansions += 1;
+            if expansions > self.max_pair_expansions {
+                break;
+            }
+            debug_assert!(value >= record.g);
+            let (pa, pb, _) = decode(key);
+            let terminal = record.g.saturating_add(self.candidates.pair_value(a, b, pa, pb));
+            heap.push(Reverse((terminal, Reverse(depth), TERMINAL, key)));
+            upper_bound = upper_bound.min(terminal);
+            let entry = (terminal, Reverse(depth), key);
+            if best_terminal.is_none_or(|best| entry < best) {
+                best_terminal = Some(entry);
+            }
+            if depth == self.horizon {
+                continue;
+            }
+            let options_a = self.options(a, pa);
+            let options_b = self.options(b, pb);
+            for choice_a in 0..=options_a.len() {
+                for choice_b in 0..=options_b.len() {
+                    if choice_a == 0 && choice_b == 0 {
+                        continue;
+                    }
+                    let move_a = (choice_a > 0).then(|| options_a[choice_a - 1]);
+                    let move_b = (choice_b > 0).then(|| options_b[choice_b - 1]);
+                    let mut cost = move_a.map_or(0, |m| m.cost) + move_b.map_or(0, |m| m.cost);
+                    match (move_a, move_b) {
+                        (Some(m), None) if m.risky => cost -= support_saving(graph, m.edge, type_a, type_b, pb),
+                        (None, Some(m)) if m.risky => cost -= support_saving(graph, m.edge, type_b, type_a, pa),
+                        _ => {}
+                    }
+                    let next_a = move_a.map_or(pa, |m| m.to);
+                    let next_b = move_b.map_or(pb, |m| m.to);
+                    let h = self.heuristic(a, b, next_a).saturating_add(self.heuristic(b, a, next_b));
+                    let g = record.g + cost;
+                    let f = g.saturating_add(h);
+                    if f > upper_bound || h == UNREACHABLE {
+                        continue;
+                    }
+                    let child = encode(next_a, next_b, depth + 1);
+                    let child_record =
+                        records.entry(child).or_insert(PairRecord { g: UNREACHABLE, first: None, closed: false });
+                    if child_record.closed || g >= child_record.g {
+                        continue;
+                    }
+                    child_record.g = g;
+                    child_record.first = if depth == 0 { Some((choice_a, choice_b)) } else { record.first };
+                    heap.push(Reverse((f, Reverse(depth + 1), REGULAR, child)));
+                }
+            }
+        }
+        let chosen = chosen.or(best_terminal.map(|(_, _, key)| key))?;
+        let (choice_a, choice_b) = records[&chosen].first?;
+        let move_a = (choice_a > 0).then(|| self.options(a, at_a)[choice_a - 1]);
+        let move_b = (choice_b > 0).then(|| self.options(b, at_b)[choice_b - 1]);
+        Some((move_a, move_b))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::check::check_plan;
+    use crate::model::{Edge, Graph, Robot};
+
+    fn edge(u: Node, v: Node, cost: Cost, support: Vec<Node>) -> Edge {
+        let c_hat = if support.is_empty() { vec![] } else { vec![cost / 2] };
+        Edge { u, v, cost: vec![cost], support, c_hat }
+    }
+
+    #[test]
+    fn chains_two_supports() {
+        // demo6: the optimum (60) needs two supports, one in each direction.
+        let graph = Graph::new(
+            6,
+            1,
+            vec![
+                edge(0, 1, 10, vec![0, 2]),
+                edge(1, 2, 10, vec![]),
+                edge(1, 3, 10, vec![]),
+                edge(2, 4, 10, vec![2, 5]),
+                edge(3, 4, 10, vec![3, 5]),
+                edge(4, 5, 10, vec![]),
+            ],
+        );
+        let robots = vec![Robot { robot_type: 0, start: 0, goal: 5, frozen: false }; 2];
+        let problem = Problem { graph, robots };
+        let solution = solve(&problem, DEFAULT_HORIZON).unwrap();
+        let checked = check_plan(&problem, &solution.plan).unwrap();
+        assert_eq!(checked.total, solution.total_cost);
+        assert_eq!(checked.per_robot, solution.robot_costs);
+        assert!(solution.total_cost < 80, "cost {}", solution.total_cost);
+    }
+}
