@@ -33,10 +33,7 @@ fn tick<W: WorldLink>(world: &mut W, msg: &[u8], buf: &mut Vec<u8>) {
         world.send(agent_idx, msg).expect("world send");
     }
     for _ in 0..world.n_agents() {
-        world
-            .recv_into(buf, PATIENCE)
-            .expect("world recv")
-            .expect("an answer");
+        world.recv_into(buf, PATIENCE).expect("world recv").expect("an answer");
         black_box(&buf);
     }
 }
@@ -52,18 +49,11 @@ fn lockstep(c: &mut Criterion) {
 
     for n_agents in AGENT_COUNTS {
         let (mut world, agents) = memory::pair(n_agents);
-        let handles: Vec<_> = agents
-            .into_iter()
-            .map(|mut agent| thread::spawn(move || echo(&mut agent)))
-            .collect();
+        let handles: Vec<_> = agents.into_iter().map(|mut agent| thread::spawn(move || echo(&mut agent))).collect();
         let mut buf = Vec::new();
-        group.bench_function(BenchmarkId::new("memory", n_agents), |b| {
-            b.iter(|| tick(&mut world, &msg, &mut buf))
-        });
+        group.bench_function(BenchmarkId::new("memory", n_agents), |b| b.iter(|| tick(&mut world, &msg, &mut buf)));
         drop(world);
-        handles
-            .into_iter()
-            .for_each(|handle| handle.join().expect("agent thread"));
+        handles.into_iter().for_each(|handle| handle.join().expect("agent thread"));
     }
 
     for n_agents in AGENT_COUNTS {
@@ -73,21 +63,16 @@ fn lockstep(c: &mut Criterion) {
             .map(|agent_idx| {
                 let prefix = prefix.clone();
                 thread::spawn(move || {
-                    let mut agent =
-                        IoxAgent::open(&prefix, agent_idx, BusOptions::default()).expect("agent");
+                    let mut agent = IoxAgent::open(&prefix, agent_idx, BusOptions::default()).expect("agent");
                     echo(&mut agent);
                 })
             })
             .collect();
         world.wait_for_agents(PATIENCE).expect("barrier");
         let mut buf = Vec::new();
-        group.bench_function(BenchmarkId::new("iox", n_agents), |b| {
-            b.iter(|| tick(&mut world, &msg, &mut buf))
-        });
+        group.bench_function(BenchmarkId::new("iox", n_agents), |b| b.iter(|| tick(&mut world, &msg, &mut buf)));
         drop(world);
-        handles
-            .into_iter()
-            .for_each(|handle| handle.join().expect("agent thread"));
+        handles.into_iter().for_each(|handle| handle.join().expect("agent thread"));
         bus::remove_prefix_leftovers(&prefix).expect("removing the run's files");
     }
     group.finish();

@@ -12,15 +12,9 @@ const PATIENCE: Duration = Duration::from_secs(60);
 
 fn main() -> Result<(), BusError> {
     bus::init_iceoryx_logging();
-    let agent_counts: Vec<usize> = std::env::args()
-        .skip(1)
-        .map(|arg| arg.parse().expect("agent counts are numbers"))
-        .collect();
-    let agent_counts = if agent_counts.is_empty() {
-        vec![2, 8, 32, 64]
-    } else {
-        agent_counts
-    };
+    let agent_counts: Vec<usize> =
+        std::env::args().skip(1).map(|arg| arg.parse().expect("agent counts are numbers")).collect();
+    let agent_counts = if agent_counts.is_empty() { vec![2, 8, 32, 64] } else { agent_counts };
 
     println!("agents  create     ready      shutdown   shm files");
     for n_agents in agent_counts {
@@ -43,12 +37,7 @@ fn main() -> Result<(), BusError> {
         world.wait_for_agents(PATIENCE)?;
         let ready = started.elapsed();
         let shm_files = std::fs::read_dir("/dev/shm")
-            .map(|entries| {
-                entries
-                    .flatten()
-                    .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
-                    .count()
-            })
+            .map(|entries| entries.flatten().filter(|e| e.file_name().to_string_lossy().starts_with(&prefix)).count())
             .unwrap_or(0);
         let shutdown_started = Instant::now();
         world.shutdown(PATIENCE)?;

@@ -70,9 +70,7 @@ use std::time::Duration;
 pub mod iox;
 pub mod memory;
 
-pub use iox::{
-    cleanup_stale, init_iceoryx_logging, remove_prefix_leftovers, unique_prefix, IoxAgent, IoxWorld,
-};
+pub use iox::{cleanup_stale, init_iceoryx_logging, remove_prefix_leftovers, unique_prefix, IoxAgent, IoxWorld};
 pub use memory::{MemoryAgent, MemoryWorld};
 
 /// The index of an agent on the bus, `0..n_agents`. The bus knows nothing about robots; the
@@ -103,10 +101,7 @@ impl fmt::Display for Peer {
 pub enum BusError {
     /// The world addressed an agent index that the bus was not built for.
     #[error("agent index {agent_idx} is out of range: the bus has {n_agents} agents")]
-    AgentOutOfRange {
-        agent_idx: AgentIdx,
-        n_agents: usize,
-    },
+    AgentOutOfRange { agent_idx: AgentIdx, n_agents: usize },
     /// The agent dropped its end, exited or died; nothing more can be sent to it.
     #[error("agent {0} is gone (its end was dropped or its process exited or died)")]
     AgentGone(AgentIdx),
@@ -130,31 +125,18 @@ pub enum BusError {
     #[error("the bus is not ready: {0}")]
     NotReady(&'static str),
     /// Not every agent said hello before the timeout.
-    #[error(
-        "only {arrived} of {n_agents} agents said hello within {timeout:?}; missing: {missing:?}"
-    )]
-    BarrierTimeout {
-        timeout: Duration,
-        arrived: usize,
-        n_agents: usize,
-        missing: Vec<AgentIdx>,
-    },
+    #[error("only {arrived} of {n_agents} agents said hello within {timeout:?}; missing: {missing:?}")]
+    BarrierTimeout { timeout: Duration, arrived: usize, n_agents: usize, missing: Vec<AgentIdx> },
     /// Not every agent confirmed [`WorldLink::shutdown`] in time.
     #[error("{} agents did not confirm the shutdown within {timeout:?}: {unconfirmed:?}", unconfirmed.len())]
-    ShutdownIncomplete {
-        timeout: Duration,
-        unconfirmed: Vec<AgentIdx>,
-    },
+    ShutdownIncomplete { timeout: Duration, unconfirmed: Vec<AgentIdx> },
     /// The world's services did not appear, or its START did not come, within the agent's
     /// open timeout.
     #[error("the world on prefix {prefix:?} did not answer within {timeout:?}")]
     NoWorld { prefix: String, timeout: Duration },
     /// The prefix cannot be used as an iceoryx2 file name prefix.
     #[error("invalid bus prefix {prefix:?}: {reason}")]
-    InvalidPrefix {
-        prefix: String,
-        reason: &'static str,
-    },
+    InvalidPrefix { prefix: String, reason: &'static str },
     /// An iceoryx2 call failed; `operation` names what the bus was doing.
     #[error("iceoryx2 failed while {operation}: {detail}")]
     Iceoryx { operation: String, detail: String },
@@ -162,10 +144,7 @@ pub enum BusError {
 
 impl BusError {
     pub(crate) fn iceoryx(operation: impl Into<String>, detail: impl fmt::Debug) -> Self {
-        BusError::Iceoryx {
-            operation: operation.into(),
-            detail: format!("{detail:?}"),
-        }
+        BusError::Iceoryx { operation: operation.into(), detail: format!("{detail:?}") }
     }
 }
 
@@ -212,11 +191,7 @@ pub trait WorldLink {
 
     /// Receives the next message from any agent into `buf` (cleared first) and returns the
     /// sender, or `None` once `timeout` has passed without a message.
-    fn recv_into(
-        &mut self,
-        buf: &mut Vec<u8>,
-        timeout: Duration,
-    ) -> Result<Option<AgentIdx>, BusError>;
+    fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<AgentIdx>, BusError>;
 
     /// Like [`WorldLink::recv_into`], with a fresh buffer.
     fn recv(&mut self, timeout: Duration) -> Result<Option<(AgentIdx, Vec<u8>)>, BusError> {
@@ -271,11 +246,7 @@ pub trait AgentLink {
 
     /// Receives the next message from the world into `buf` (cleared first) and returns its
     /// length, or `None` once `timeout` has passed without a message.
-    fn recv_into(
-        &mut self,
-        buf: &mut Vec<u8>,
-        timeout: Duration,
-    ) -> Result<Option<usize>, BusError>;
+    fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError>;
 
     /// Like [`AgentLink::recv_into`], with a fresh buffer.
     fn recv(&mut self, timeout: Duration) -> Result<Option<Vec<u8>>, BusError> {
@@ -287,10 +258,7 @@ pub trait AgentLink {
 /// Checks the message length against the options; shared by both implementations.
 pub(crate) fn check_len(msg: &[u8], options: &BusOptions) -> Result<(), BusError> {
     if msg.len() > options.max_message_len {
-        return Err(BusError::MessageTooLarge {
-            len: msg.len(),
-            max: options.max_message_len,
-        });
+        return Err(BusError::MessageTooLarge { len: msg.len(), max: options.max_message_len });
     }
     Ok(())
 }

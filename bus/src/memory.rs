@@ -32,12 +32,7 @@ pub fn pair_with(n_agents: usize, options: BusOptions) -> (MemoryWorld, Vec<Memo
             options: options.clone(),
         })
         .collect();
-    let world = MemoryWorld {
-        gone: vec![false; n_agents],
-        uplink,
-        downlinks,
-        options,
-    };
+    let world = MemoryWorld { gone: vec![false; n_agents], uplink, downlinks, options };
     (world, agents)
 }
 
@@ -66,10 +61,7 @@ impl WorldLink for MemoryWorld {
 
     fn send(&mut self, to: AgentIdx, msg: &[u8]) -> Result<(), BusError> {
         let n_agents = self.n_agents();
-        let downlink = self.downlinks.get(to).ok_or(BusError::AgentOutOfRange {
-            agent_idx: to,
-            n_agents,
-        })?;
+        let downlink = self.downlinks.get(to).ok_or(BusError::AgentOutOfRange { agent_idx: to, n_agents })?;
         if self.gone[to] {
             return Err(BusError::AgentGone(to));
         }
@@ -81,11 +73,7 @@ impl WorldLink for MemoryWorld {
         result
     }
 
-    fn recv_into(
-        &mut self,
-        buf: &mut Vec<u8>,
-        timeout: Duration,
-    ) -> Result<Option<AgentIdx>, BusError> {
+    fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<AgentIdx>, BusError> {
         // Gone agents do not end the world's wait: the world learns about them from
         // `dead_agents`, as it does over iceoryx2.
         self.uplink.recv(buf, timeout, false)
@@ -131,15 +119,10 @@ impl AgentLink for MemoryAgent {
 
     fn send(&mut self, msg: &[u8]) -> Result<(), BusError> {
         check_len(msg, &self.options)?;
-        self.uplink
-            .send(self.agent_idx, msg, &self.options, Peer::World)
+        self.uplink.send(self.agent_idx, msg, &self.options, Peer::World)
     }
 
-    fn recv_into(
-        &mut self,
-        buf: &mut Vec<u8>,
-        timeout: Duration,
-    ) -> Result<Option<usize>, BusError> {
+    fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
         Ok(self.downlink.recv(buf, timeout, true)?.map(|_| buf.len()))
     }
 }
@@ -152,11 +135,7 @@ impl Drop for MemoryAgent {
 }
 
 pub(crate) fn gone_indices(gone: &[bool]) -> Vec<AgentIdx> {
-    gone.iter()
-        .enumerate()
-        .filter(|(_, gone)| **gone)
-        .map(|(agent_idx, _)| agent_idx)
-        .collect()
+    gone.iter().enumerate().filter(|(_, gone)| **gone).map(|(agent_idx, _)| agent_idx).collect()
 }
 
 /// A bounded queue with one receiver and `n_senders` senders, each with its own quota.
@@ -196,13 +175,7 @@ impl Mailbox {
         self.state.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    fn send(
-        &self,
-        slot: usize,
-        msg: &[u8],
-        options: &BusOptions,
-        receiver: Peer,
-    ) -> Result<(), BusError> {
+    fn send(&self, slot: usize, msg: &[u8], options: &BusOptions, receiver: Peer) -> Result<(), BusError> {
         let deadline = Instant::now() + options.send_timeout;
         let mut state = self.lock();
         loop {
@@ -217,16 +190,9 @@ impl Mailbox {
             }
             let now = Instant::now();
             if now >= deadline {
-                return Err(BusError::SendTimeout {
-                    peer: receiver,
-                    timeout: options.send_timeout,
-                });
+                return Err(BusError::SendTimeout { peer: receiver, timeout: options.send_timeout });
             }
-            state = self
-                .writable
-                .wait_timeout(state, deadline - now)
-                .unwrap_or_else(PoisonError::into_inner)
-                .0;
+            state = self.writable.wait_timeout(state, deadline - now).unwrap_or_else(PoisonError::into_inner).0;
         }
         state.queue.push_back((slot, msg.to_vec()));
         state.in_flight[slot] += 1;
@@ -260,11 +226,7 @@ impl Mailbox {
             if now >= deadline {
                 return Ok(None);
             }
-            state = self
-                .readable
-                .wait_timeout(state, deadline - now)
-                .unwrap_or_else(PoisonError::into_inner)
-                .0;
+            state = self.readable.wait_timeout(state, deadline - now).unwrap_or_else(PoisonError::into_inner).0;
         }
     }
 
@@ -292,30 +254,14 @@ mod tests {
 
     #[test]
     fn quotas_are_per_sender() {
-        let options = BusOptions {
-            buffer_size: 1,
-            send_timeout: Duration::from_millis(10),
-            ..BusOptions::default()
-        };
+        let options = BusOptions { buffer_size: 1, send_timeout: Duration::from_millis(10), ..BusOptions::default() };
         let (mut world, mut agents) = pair_with(2, options);
         agents[0].send(b"a").unwrap();
         // Agent 0's room is used up, agent 1's is not.
-        assert!(matches!(
-            agents[0].send(b"b"),
-            Err(BusError::SendTimeout {
-                peer: Peer::World,
-                ..
-            })
-        ));
+        assert!(matches!(agents[0].send(b"b"), Err(BusError::SendTimeout { peer: Peer::World, .. })));
         agents[1].send(b"c").unwrap();
-        assert_eq!(
-            world.recv(Duration::ZERO).unwrap(),
-            Some((0, b"a".to_vec()))
-        );
-        assert_eq!(
-            world.recv(Duration::ZERO).unwrap(),
-            Some((1, b"c".to_vec()))
-        );
+        assert_eq!(world.recv(Duration::ZERO).unwrap(), Some((0, b"a".to_vec())));
+        assert_eq!(world.recv(Duration::ZERO).unwrap(), Some((1, b"c".to_vec())));
         agents[0].send(b"d").unwrap();
     }
 }

@@ -17,24 +17,15 @@ fn encode(a: u32, b: u32) -> Vec<u8> {
 
 fn decode(bytes: &[u8]) -> (u32, u32) {
     assert_eq!(bytes.len(), 8, "a message of the wrong length");
-    (
-        u32::from_le_bytes(bytes[0..4].try_into().unwrap()),
-        u32::from_le_bytes(bytes[4..8].try_into().unwrap()),
-    )
+    (u32::from_le_bytes(bytes[0..4].try_into().unwrap()), u32::from_le_bytes(bytes[4..8].try_into().unwrap()))
 }
 
 fn world_recv<W: WorldLink>(world: &mut W) -> (usize, Vec<u8>) {
-    world
-        .recv(WATCHDOG)
-        .expect("world recv")
-        .expect("no message within the watchdog")
+    world.recv(WATCHDOG).expect("world recv").expect("no message within the watchdog")
 }
 
 fn agent_recv<A: AgentLink>(agent: &mut A) -> Vec<u8> {
-    agent
-        .recv(WATCHDOG)
-        .expect("agent recv")
-        .expect("no message within the watchdog")
+    agent.recv(WATCHDOG).expect("agent recv").expect("no message within the watchdog")
 }
 
 /// Messages from each agent arrive in the order sent, interleaved arbitrarily; the world's
@@ -56,9 +47,7 @@ fn ordering_per_sender<H: Harness>(harness: &H) {
             }
             for seq in 0..COUNT {
                 for agent_idx in 0..N {
-                    world
-                        .send(agent_idx, &encode(agent_idx as u32, seq))
-                        .unwrap();
+                    world.send(agent_idx, &encode(agent_idx as u32, seq)).unwrap();
                 }
             }
             // Wait for each agent to confirm, so the world outlives their reads.
@@ -73,11 +62,7 @@ fn ordering_per_sender<H: Harness>(harness: &H) {
                 agent.send(&encode(me, seq)).unwrap();
             }
             for seq in 0..COUNT {
-                assert_eq!(
-                    decode(&agent_recv(agent)),
-                    (me, seq),
-                    "the world's messages out of order"
-                );
+                assert_eq!(decode(&agent_recv(agent)), (me, seq), "the world's messages out of order");
             }
             agent.send(&encode(me, u32::MAX)).unwrap();
             Then::AwaitShutdown
@@ -94,17 +79,12 @@ fn variable_sizes<H: Harness>(harness: &H) {
         |world| {
             for (round, &len) in SIZES.iter().enumerate() {
                 for agent_idx in 0..2 {
-                    world
-                        .send(agent_idx, &pattern(round as u32 + agent_idx as u32, len))
-                        .unwrap();
+                    world.send(agent_idx, &pattern(round as u32 + agent_idx as u32, len)).unwrap();
                 }
                 for _ in 0..2 {
                     let (from, msg) = world_recv(world);
                     assert_eq!(msg.len(), len, "echo of the wrong length from agent {from}");
-                    assert!(
-                        msg == pattern(round as u32 + from as u32 + 100, len),
-                        "echo corrupted"
-                    );
+                    assert!(msg == pattern(round as u32 + from as u32 + 100, len), "echo corrupted");
                 }
             }
         },
@@ -112,15 +92,9 @@ fn variable_sizes<H: Harness>(harness: &H) {
             let me = agent.agent_idx() as u32;
             let mut buf = Vec::new();
             for (round, &len) in SIZES.iter().enumerate() {
-                let got = agent
-                    .recv_into(&mut buf, WATCHDOG)
-                    .unwrap()
-                    .expect("a message");
+                let got = agent.recv_into(&mut buf, WATCHDOG).unwrap().expect("a message");
                 assert_eq!(got, len);
-                assert!(
-                    buf == pattern(round as u32 + me, len),
-                    "message of {len} bytes corrupted"
-                );
+                assert!(buf == pattern(round as u32 + me, len), "message of {len} bytes corrupted");
                 agent.send(&pattern(round as u32 + me + 100, len)).unwrap();
             }
             Then::AwaitShutdown
@@ -160,21 +134,14 @@ fn many_agents<H: Harness>(harness: &H) {
 /// A sender far faster than its receiver, with tiny buffers, loses nothing: it blocks.
 fn no_loss_under_burst<H: Harness>(harness: &H) {
     const COUNT: u32 = 3000;
-    let options = BusOptions {
-        buffer_size: 4,
-        ..BusOptions::default()
-    };
+    let options = BusOptions { buffer_size: 4, ..BusOptions::default() };
     harness.run(
         1,
         options,
         |world| {
             for seq in 0..COUNT {
                 let (_, msg) = world_recv(world);
-                assert_eq!(
-                    decode(&msg),
-                    (0, seq),
-                    "uplink burst lost or reordered a message"
-                );
+                assert_eq!(decode(&msg), (0, seq), "uplink burst lost or reordered a message");
                 if seq % 500 == 0 {
                     std::thread::sleep(Duration::from_millis(5));
                 }
@@ -189,11 +156,7 @@ fn no_loss_under_burst<H: Harness>(harness: &H) {
                 agent.send(&encode(0, seq)).unwrap();
             }
             for seq in 0..COUNT {
-                assert_eq!(
-                    decode(&agent_recv(agent)),
-                    (1, seq),
-                    "downlink burst lost or reordered"
-                );
+                assert_eq!(decode(&agent_recv(agent)), (1, seq), "downlink burst lost or reordered");
                 if seq % 500 == 0 {
                     std::thread::sleep(Duration::from_millis(5));
                 }
@@ -239,9 +202,7 @@ fn round_trip_lockstep<H: Harness>(harness: &H) {
         |world| {
             for tick in 0..TICKS {
                 for agent_idx in 0..N {
-                    world
-                        .send(agent_idx, &encode(tick, agent_idx as u32 * 1000))
-                        .unwrap();
+                    world.send(agent_idx, &encode(tick, agent_idx as u32 * 1000)).unwrap();
                 }
                 let mut sum = 0;
                 for _ in 0..N {
@@ -269,11 +230,7 @@ fn round_trip_lockstep<H: Harness>(harness: &H) {
 /// after exactly `buffer_size` messages went through; nothing was overwritten.
 fn full_buffer_times_out<H: Harness>(harness: &H) {
     const BUFFER: usize = 3;
-    let options = BusOptions {
-        buffer_size: BUFFER,
-        send_timeout: Duration::from_millis(100),
-        ..BusOptions::default()
-    };
+    let options = BusOptions { buffer_size: BUFFER, send_timeout: Duration::from_millis(100), ..BusOptions::default() };
     let stalled = Barrier::new(2);
     harness.run(
         1,
@@ -285,19 +242,10 @@ fn full_buffer_times_out<H: Harness>(harness: &H) {
                     Ok(()) => sent += 1,
                     Err(error) => break error,
                 }
-                assert!(
-                    sent < 1000,
-                    "sends never blocked: the buffer is not bounded"
-                );
+                assert!(sent < 1000, "sends never blocked: the buffer is not bounded");
             };
-            assert!(
-                matches!(error, BusError::SendTimeout { .. }),
-                "unexpected error {error}"
-            );
-            assert_eq!(
-                sent as usize, BUFFER,
-                "the buffer held a different number of messages"
-            );
+            assert!(matches!(error, BusError::SendTimeout { .. }), "unexpected error {error}");
+            assert_eq!(sent as usize, BUFFER, "the buffer held a different number of messages");
             assert!(!world.is_gone(0));
             stalled.wait();
             // The agent now drains; the link works again, in order.
@@ -338,14 +286,8 @@ fn departed_agent_is_detected<H: Harness>(harness: &H) {
             // Agent 1's last message was sent before its end was dropped; it must still arrive.
             let mut got = vec![world_recv(world), world_recv(world)];
             got.sort();
-            assert_eq!(
-                got,
-                vec![(0, b"still here".to_vec()), (1, b"last words".to_vec())]
-            );
-            assert!(matches!(
-                world.send(1, b"hello?"),
-                Err(BusError::AgentGone(1))
-            ));
+            assert_eq!(got, vec![(0, b"still here".to_vec()), (1, b"last words".to_vec())]);
+            assert!(matches!(world.send(1, b"hello?"), Err(BusError::AgentGone(1))));
             world.broadcast(b"bye").unwrap();
         },
         |agent| {
@@ -364,33 +306,18 @@ fn departed_agent_is_detected<H: Harness>(harness: &H) {
 
 /// Sending to an index the bus was not built for, or an oversized message, is a clear error.
 fn bad_sends_are_errors<H: Harness>(harness: &H) {
-    let options = BusOptions {
-        max_message_len: 100,
-        ..BusOptions::default()
-    };
+    let options = BusOptions { max_message_len: 100, ..BusOptions::default() };
     harness.run(
         1,
         options,
         |world| {
-            assert!(matches!(
-                world.send(1, b"x"),
-                Err(BusError::AgentOutOfRange {
-                    agent_idx: 1,
-                    n_agents: 1
-                })
-            ));
-            assert!(matches!(
-                world.send(0, &[0; 101]),
-                Err(BusError::MessageTooLarge { len: 101, max: 100 })
-            ));
+            assert!(matches!(world.send(1, b"x"), Err(BusError::AgentOutOfRange { agent_idx: 1, n_agents: 1 })));
+            assert!(matches!(world.send(0, &[0; 101]), Err(BusError::MessageTooLarge { len: 101, max: 100 })));
             world.send(0, &[0; 100]).unwrap();
             assert_eq!(world_recv(world).1, b"ok");
         },
         |agent| {
-            assert!(matches!(
-                agent.send(&[0; 101]),
-                Err(BusError::MessageTooLarge { .. })
-            ));
+            assert!(matches!(agent.send(&[0; 101]), Err(BusError::MessageTooLarge { .. })));
             assert_eq!(agent_recv(agent).len(), 100);
             agent.send(b"ok").unwrap();
             Then::AwaitShutdown

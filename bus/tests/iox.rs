@@ -11,10 +11,7 @@ use bus::{AgentLink, BusError, BusOptions, IoxAgent, IoxWorld, WorldLink};
 use common::{assert_clean_after_run, prefix_files, PrefixGuard, WATCHDOG};
 
 fn short_open(timeout_ms: u64) -> BusOptions {
-    BusOptions {
-        open_timeout: Duration::from_millis(timeout_ms),
-        ..BusOptions::default()
-    }
+    BusOptions { open_timeout: Duration::from_millis(timeout_ms), ..BusOptions::default() }
 }
 
 /// Echoes every message back until the world is gone or nothing came for a watchdog period.
@@ -35,10 +32,7 @@ fn second_world_on_the_same_prefix_fails() {
     let _guard = PrefixGuard(prefix.clone());
     let world = IoxWorld::create(&prefix, 2, BusOptions::default()).unwrap();
     let second = IoxWorld::create(&prefix, 2, BusOptions::default());
-    assert!(
-        matches!(second, Err(BusError::Iceoryx { .. })),
-        "a second world was created"
-    );
+    assert!(matches!(second, Err(BusError::Iceoryx { .. })), "a second world was created");
     drop(world);
     assert_clean_after_run(&prefix);
 }
@@ -48,14 +42,8 @@ fn nothing_moves_before_the_barrier() {
     let prefix = bus::unique_prefix("bust");
     let _guard = PrefixGuard(prefix.clone());
     let mut world = IoxWorld::create(&prefix, 1, BusOptions::default()).unwrap();
-    assert!(matches!(
-        world.send(0, b"early"),
-        Err(BusError::NotReady(_))
-    ));
-    assert!(matches!(
-        world.recv(Duration::ZERO),
-        Err(BusError::NotReady(_))
-    ));
+    assert!(matches!(world.send(0, b"early"), Err(BusError::NotReady(_))));
+    assert!(matches!(world.recv(Duration::ZERO), Err(BusError::NotReady(_))));
     drop(world);
     assert_clean_after_run(&prefix);
 }
@@ -71,22 +59,12 @@ fn barrier_timeout_names_the_missing_agents() {
             scope.spawn(move || {
                 // START never comes, since agent 1 never says hello.
                 let opened = IoxAgent::open(prefix, agent_idx, short_open(1500));
-                assert!(
-                    matches!(opened, Err(BusError::NoWorld { .. })),
-                    "got {opened:?}"
-                );
+                assert!(matches!(opened, Err(BusError::NoWorld { .. })), "got {opened:?}");
             });
         }
-        let error = world
-            .wait_for_agents(Duration::from_millis(500))
-            .unwrap_err();
+        let error = world.wait_for_agents(Duration::from_millis(500)).unwrap_err();
         match error {
-            BusError::BarrierTimeout {
-                arrived,
-                n_agents,
-                missing,
-                ..
-            } => {
+            BusError::BarrierTimeout { arrived, n_agents, missing, .. } => {
                 assert_eq!((arrived, n_agents, missing), (2, 3, vec![1]));
             }
             other => panic!("expected a barrier timeout, got {other}"),
@@ -101,10 +79,7 @@ fn an_agent_without_a_world_gives_up() {
     let prefix = bus::unique_prefix("bust");
     let _guard = PrefixGuard(prefix.clone());
     let opened = IoxAgent::open(&prefix, 0, short_open(100));
-    assert!(
-        matches!(opened, Err(BusError::NoWorld { .. })),
-        "got {opened:?}"
-    );
+    assert!(matches!(opened, Err(BusError::NoWorld { .. })), "got {opened:?}");
     assert_clean_after_run(&prefix);
 }
 
@@ -114,13 +89,7 @@ fn agent_index_out_of_range_and_duplicates_fail_to_open() {
     let _guard = PrefixGuard(prefix.clone());
     let mut world = IoxWorld::create(&prefix, 1, BusOptions::default()).unwrap();
     let out_of_range = IoxAgent::open(&prefix, 1, short_open(1000));
-    assert!(matches!(
-        out_of_range,
-        Err(BusError::AgentOutOfRange {
-            agent_idx: 1,
-            n_agents: 1
-        })
-    ));
+    assert!(matches!(out_of_range, Err(BusError::AgentOutOfRange { agent_idx: 1, n_agents: 1 })));
     thread::scope(|scope| {
         let prefix = &prefix;
         let (opened_tx, opened_rx) = std::sync::mpsc::channel::<()>();
@@ -135,10 +104,7 @@ fn agent_index_out_of_range_and_duplicates_fail_to_open() {
         opened_rx.recv().unwrap();
         // Agent 0's downlink allows one subscriber: a second agent 0 cannot attach.
         let duplicate = IoxAgent::open(prefix, 0, short_open(1000));
-        assert!(
-            matches!(duplicate, Err(BusError::Iceoryx { .. })),
-            "got {duplicate:?}"
-        );
+        assert!(matches!(duplicate, Err(BusError::Iceoryx { .. })), "got {duplicate:?}");
         done_tx.send(()).unwrap();
         assert_eq!(world.recv(WATCHDOG).unwrap().unwrap(), (0, b"bye".to_vec()));
     });
@@ -150,10 +116,7 @@ fn agent_index_out_of_range_and_duplicates_fail_to_open() {
 fn bad_prefixes_are_rejected_and_fresh_ones_are_clean() {
     for prefix in ["", "has/slash", "has space", &"x".repeat(65)] {
         assert!(
-            matches!(
-                IoxWorld::create(prefix, 1, BusOptions::default()),
-                Err(BusError::InvalidPrefix { .. })
-            ),
+            matches!(IoxWorld::create(prefix, 1, BusOptions::default()), Err(BusError::InvalidPrefix { .. })),
             "prefix {prefix:?} accepted"
         );
     }
@@ -207,8 +170,8 @@ fn child_agent_process() {
         return;
     };
     let (prefix, agent_idx) = spec.split_once(',').expect("prefix,idx");
-    let mut agent = IoxAgent::open(prefix, agent_idx.parse().unwrap(), BusOptions::default())
-        .expect("opening the child agent");
+    let mut agent =
+        IoxAgent::open(prefix, agent_idx.parse().unwrap(), BusOptions::default()).expect("opening the child agent");
     echo_until_world_gone(&mut agent);
 }
 
@@ -227,20 +190,11 @@ fn killed_agent_process_is_detected_and_cleaned() {
     bus::init_iceoryx_logging();
     let prefix = bus::unique_prefix("bust");
     let _guard = PrefixGuard(prefix.clone());
-    let options = BusOptions {
-        buffer_size: 4,
-        send_timeout: Duration::from_millis(200),
-        ..BusOptions::default()
-    };
+    let options = BusOptions { buffer_size: 4, send_timeout: Duration::from_millis(200), ..BusOptions::default() };
     let mut world = IoxWorld::create(&prefix, 2, options.clone()).unwrap();
     let mut child = ChildGuard(
         Command::new(std::env::current_exe().unwrap())
-            .args([
-                "--exact",
-                "child_agent_process",
-                "--nocapture",
-                "--test-threads=1",
-            ])
+            .args(["--exact", "child_agent_process", "--nocapture", "--test-threads=1"])
             .env(CHILD_AGENT, format!("{prefix},1"))
             .stdout(Stdio::null())
             .spawn()
@@ -255,10 +209,7 @@ fn killed_agent_process_is_detected_and_cleaned() {
         });
         world.wait_for_agents(WATCHDOG).unwrap();
         world.broadcast(b"ping").unwrap();
-        let mut echoes = vec![
-            world.recv(WATCHDOG).unwrap().unwrap(),
-            world.recv(WATCHDOG).unwrap().unwrap(),
-        ];
+        let mut echoes = vec![world.recv(WATCHDOG).unwrap().unwrap(), world.recv(WATCHDOG).unwrap().unwrap()];
         echoes.sort();
         assert_eq!(echoes, vec![(0, b"ping".to_vec()), (1, b"ping".to_vec())]);
         let child_files = prefix_files(prefix).len();
@@ -274,28 +225,16 @@ fn killed_agent_process_is_detected_and_cleaned() {
                 Ok(()) => sent += 1,
                 Err(error) => break error,
             }
-            assert!(
-                sent <= 4,
-                "more sends than the buffer holds went to a dead agent"
-            );
+            assert!(sent <= 4, "more sends than the buffer holds went to a dead agent");
         };
-        assert!(
-            matches!(error, BusError::AgentGone(1)),
-            "expected AgentGone, got {error}"
-        );
+        assert!(matches!(error, BusError::AgentGone(1)), "expected AgentGone, got {error}");
         assert_eq!(world.dead_agents().unwrap(), vec![1]);
         assert!(matches!(world.send(1, b"x"), Err(BusError::AgentGone(1))));
-        assert!(
-            prefix_files(prefix).len() < child_files,
-            "the dead agent's files were not removed"
-        );
+        assert!(prefix_files(prefix).len() < child_files, "the dead agent's files were not removed");
 
         // The survivor is unaffected, and the shutdown does not wait for the dead.
         world.broadcast(b"still there?").unwrap();
-        assert_eq!(
-            world.recv(WATCHDOG).unwrap().unwrap(),
-            (0, b"still there?".to_vec())
-        );
+        assert_eq!(world.recv(WATCHDOG).unwrap().unwrap(), (0, b"still there?".to_vec()));
         world.shutdown(WATCHDOG).unwrap();
     });
     assert_clean_after_run(&prefix);

@@ -1,1 +1,39 @@
-//! placeholder
+//! The `hpr` executable's library: building a run from a scenario ([`run`]), the in-process
+//! harness ([`harness`]), writing a run folder ([`output`]) and the `solve` report ([`solve`]).
+//!
+//! **Boundary:** this is the shell around the pure crates: it reads files, reads the clock
+//! (only into `timing`), spawns processes and handles signals. Nothing it measures reaches a
+//! result other than `timing`.
+
+pub mod drive;
+pub mod generate_args;
+pub mod harness;
+pub mod output;
+pub mod run;
+pub mod solve;
+
+/// Exit codes of `hpr`.
+pub mod exit {
+    /// The input could be read but has no solution (e.g. `solve` on an unsolvable instance).
+    pub const UNSOLVABLE: i32 = 1;
+    /// Malformed input: a bad scenario file, a bad flag value.
+    pub const BAD_INPUT: i32 = 2;
+}
+
+/// An error that carries the exit code it should end the program with.
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct ExitError {
+    pub code: i32,
+    pub message: String,
+}
+
+impl ExitError {
+    pub fn bad_input(message: impl Into<String>) -> ExitError {
+        ExitError { code: exit::BAD_INPUT, message: message.into() }
+    }
+
+    pub fn unsolvable(message: impl Into<String>) -> ExitError {
+        ExitError { code: exit::UNSOLVABLE, message: message.into() }
+    }
+}

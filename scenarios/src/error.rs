@@ -17,21 +17,11 @@ pub enum ScenarioError {
 
     /// The text is not TOML or JSON at all, or (JSON) a value has the wrong type.
     #[error("{}: {message}", Place::new(.origin, .line, .column, ""))]
-    Syntax {
-        origin: String,
-        line: Option<usize>,
-        column: Option<usize>,
-        message: String,
-    },
+    Syntax { origin: String, line: Option<usize>, column: Option<usize>, message: String },
 
     /// The text parsed but a field is wrong: `field` is its path, like `edges[3].v`.
     #[error("{}: {kind}", Place::new(.origin, .line, &None, .field))]
-    Invalid {
-        origin: String,
-        line: Option<usize>,
-        field: String,
-        kind: InvalidKind,
-    },
+    Invalid { origin: String, line: Option<usize>, field: String, kind: InvalidKind },
 
     /// The scenario is fine for the full-knowledge solvers but has no coordinates, so nothing
     /// can be sensed or transmitted.
@@ -73,19 +63,13 @@ pub enum InvalidKind {
     #[error("missing field{hint}")]
     Missing { hint: String },
     #[error("expected {expected}, found {found}")]
-    WrongType {
-        expected: &'static str,
-        found: String,
-    },
+    WrongType { expected: &'static str, found: String },
     #[error("unsupported format version {found} (this build reads version {supported})")]
     UnsupportedFormat { found: i64, supported: i64 },
     #[error("node {node} does not exist (the scenario has {n_nodes} nodes)")]
     UnknownNode { node: usize, n_nodes: usize },
     #[error("n_nodes = {n_nodes} but {n_coordinates} nodes are listed")]
-    NodeCountMismatch {
-        n_nodes: usize,
-        n_coordinates: usize,
-    },
+    NodeCountMismatch { n_nodes: usize, n_coordinates: usize },
     #[error("the scenario has no nodes")]
     NoNodes,
     #[error("{n_nodes} nodes is more than the limit of {limit}")]
@@ -107,11 +91,7 @@ pub enum InvalidKind {
     #[error("type {robot_type} does not exist (the scenario has {n_types} types)")]
     UnknownType { robot_type: usize, n_types: usize },
     #[error("{found} entries, expected {expected} ({what})")]
-    WrongLength {
-        found: usize,
-        expected: usize,
-        what: &'static str,
-    },
+    WrongLength { found: usize, expected: usize, what: &'static str },
     #[error("the scenario has no robot types")]
     NoTypes,
     #[error("the scenario has no robots")]
@@ -121,11 +101,7 @@ pub enum InvalidKind {
     #[error("missing field: without coordinates every edge needs explicit costs")]
     CostNeedsCoordinates,
     #[error("derived cost {value} of type {robot_type} is not a finite number up to {limit}")]
-    DerivedCostTooLarge {
-        robot_type: usize,
-        value: f64,
-        limit: f64,
-    },
+    DerivedCostTooLarge { robot_type: usize, value: f64, limit: f64 },
     #[error("goal {goal} is unreachable from start {start} in the full graph")]
     Unreachable { start: usize, goal: usize },
     #[error("{found} values for {expected} nodes")]
@@ -150,12 +126,7 @@ struct Place<'a> {
 
 impl<'a> Place<'a> {
     fn new(origin: &'a str, line: &Option<usize>, column: &Option<usize>, field: &'a str) -> Self {
-        Place {
-            origin,
-            line: *line,
-            column: *column,
-            field,
-        }
+        Place { origin, line: *line, column: *column, field }
     }
 }
 
@@ -190,9 +161,7 @@ impl LineIndex {
 
     /// The 1-based line holding byte `offset` (offsets past the end count as the last line).
     pub(crate) fn line(&self, offset: usize) -> usize {
-        self.line_starts
-            .partition_point(|&start| start <= offset)
-            .max(1)
+        self.line_starts.partition_point(|&start| start <= offset).max(1)
     }
 
     /// The 1-based line and column of byte `offset` of `text`.
@@ -233,10 +202,7 @@ mod tests {
             origin: "scenarios/bad.toml".into(),
             line: Some(12),
             field: "edges[3].v".into(),
-            kind: InvalidKind::UnknownNode {
-                node: 42,
-                n_nodes: 20,
-            },
+            kind: InvalidKind::UnknownNode { node: 42, n_nodes: 20 },
         };
         assert_eq!(
             error.to_string(),
@@ -248,9 +214,6 @@ mod tests {
             field: "starts".into(),
             kind: InvalidKind::NoRobots,
         };
-        assert_eq!(
-            no_line.to_string(),
-            "x.json: starts: the scenario has no robots"
-        );
+        assert_eq!(no_line.to_string(), "x.json: starts: the scenario has no robots");
     }
 }

@@ -163,42 +163,22 @@ fn config_error(field: &str, value: String, range: &'static str) -> ScenarioErro
 
 fn check_config(c: &GeneratorConfig) -> Result<(), ScenarioError> {
     if !(2..=MAX_GENERATED_NODES).contains(&c.n_nodes) {
-        return Err(config_error(
-            "n_nodes",
-            c.n_nodes.to_string(),
-            "from 2 to 5000",
-        ));
+        return Err(config_error("n_nodes", c.n_nodes.to_string(), "from 2 to 5000"));
     }
     if !(c.edge_prob > 0.0 && c.edge_prob <= 1.0) {
-        return Err(config_error(
-            "edge_prob",
-            c.edge_prob.to_string(),
-            "greater than 0 and at most 1",
-        ));
+        return Err(config_error("edge_prob", c.edge_prob.to_string(), "greater than 0 and at most 1"));
     }
     if !(0.0..=1.0).contains(&c.risky_fraction) {
-        return Err(config_error(
-            "risky_fraction",
-            c.risky_fraction.to_string(),
-            "between 0 and 1",
-        ));
+        return Err(config_error("risky_fraction", c.risky_fraction.to_string(), "between 0 and 1"));
     }
     if c.n_robots == 0 || c.n_robots > c.n_nodes {
-        return Err(config_error(
-            "n_robots",
-            c.n_robots.to_string(),
-            "from 1 to n_nodes",
-        ));
+        return Err(config_error("n_robots", c.n_robots.to_string(), "from 1 to n_nodes"));
     }
     if !(1..=3).contains(&c.n_types) {
         return Err(config_error("n_types", c.n_types.to_string(), "1, 2 or 3"));
     }
     if !(c.side.is_finite() && c.side > 0.0) {
-        return Err(config_error(
-            "side",
-            c.side.to_string(),
-            "finite and greater than 0",
-        ));
+        return Err(config_error("side", c.side.to_string(), "finite and greater than 0"));
     }
     Ok(())
 }
@@ -243,9 +223,7 @@ pub fn try_generate(config: &GeneratorConfig) -> Result<Scenario, ScenarioError>
             origin: "generator config".to_string(),
             line: None,
             field: "edge_prob".to_string(),
-            kind: InvalidKind::NeverConnected {
-                draws: MAX_EDGE_DRAWS,
-            },
+            kind: InvalidKind::NeverConnected { draws: MAX_EDGE_DRAWS },
         });
     }
 
@@ -257,16 +235,8 @@ pub fn try_generate(config: &GeneratorConfig) -> Result<Scenario, ScenarioError>
     let n_risky = ((config.risky_fraction * pairs.len() as f64).round() as usize).min(pairs.len());
     let mut risky = sample(&mut rng, (0..pairs.len()).collect(), n_risky);
     risky.sort_unstable();
-    let mut edges: Vec<EdgeSpec> = pairs
-        .iter()
-        .map(|&(u, v)| EdgeSpec {
-            u,
-            v,
-            support: Vec::new(),
-            cost: None,
-            c_hat: None,
-        })
-        .collect();
+    let mut edges: Vec<EdgeSpec> =
+        pairs.iter().map(|&(u, v)| EdgeSpec { u, v, support: Vec::new(), cost: None, c_hat: None }).collect();
     for edge_idx in risky {
         let (u, v) = pairs[edge_idx];
         let candidates: Vec<usize> = neighbours[u].union(&neighbours[v]).copied().collect();
@@ -285,22 +255,13 @@ pub fn try_generate(config: &GeneratorConfig) -> Result<Scenario, ScenarioError>
         .iter()
         .zip(&goals)
         .enumerate()
-        .map(|(robot_idx, (&start, &goal))| RobotSpec {
-            robot_type: robot_idx % config.n_types,
-            start,
-            goal,
-        })
+        .map(|(robot_idx, (&start, &goal))| RobotSpec { robot_type: robot_idx % config.n_types, start, goal })
         .collect();
 
     let name = config.name.clone().unwrap_or_else(|| {
         format!(
             "generated-n{}-p{}-r{}-k{}-h{}-seed{}",
-            n_nodes,
-            config.edge_prob,
-            config.risky_fraction,
-            config.n_robots,
-            config.n_types,
-            config.seed
+            n_nodes, config.edge_prob, config.risky_fraction, config.n_robots, config.n_types, config.seed
         )
     });
     let scenario = Scenario {
@@ -356,41 +317,14 @@ mod tests {
     #[test]
     fn bad_configs_are_errors_not_panics() {
         for config in [
-            GeneratorConfig {
-                n_nodes: 1,
-                ..Default::default()
-            },
-            GeneratorConfig {
-                edge_prob: 0.0,
-                ..Default::default()
-            },
-            GeneratorConfig {
-                edge_prob: f64::NAN,
-                ..Default::default()
-            },
-            GeneratorConfig {
-                risky_fraction: 1.5,
-                ..Default::default()
-            },
-            GeneratorConfig {
-                n_robots: 21,
-                ..Default::default()
-            },
-            GeneratorConfig {
-                n_types: 4,
-                ..Default::default()
-            },
-            GeneratorConfig {
-                side: -1.0,
-                ..Default::default()
-            },
-            GeneratorConfig {
-                params: RunParams {
-                    epsilon: 2.0,
-                    ..Default::default()
-                },
-                ..Default::default()
-            },
+            GeneratorConfig { n_nodes: 1, ..Default::default() },
+            GeneratorConfig { edge_prob: 0.0, ..Default::default() },
+            GeneratorConfig { edge_prob: f64::NAN, ..Default::default() },
+            GeneratorConfig { risky_fraction: 1.5, ..Default::default() },
+            GeneratorConfig { n_robots: 21, ..Default::default() },
+            GeneratorConfig { n_types: 4, ..Default::default() },
+            GeneratorConfig { side: -1.0, ..Default::default() },
+            GeneratorConfig { params: RunParams { epsilon: 2.0, ..Default::default() }, ..Default::default() },
         ] {
             assert!(try_generate(&config).is_err(), "{config:?}");
         }

@@ -58,15 +58,7 @@ enum CHatRule {
 /// The one robot type of a TCGRE instance. Its cost factors are never used (every edge has
 /// explicit costs); sigma and tau scale sensing and radio range when x/y are given.
 pub fn instance_robot_type() -> RobotType {
-    RobotType {
-        name: "tcgre".to_string(),
-        kappa: 1.0,
-        rho: 1.0,
-        sigma: 1.0,
-        tau: 1.0,
-        beta: vec![0.5],
-        gamma: 0.0,
-    }
+    RobotType { name: "tcgre".to_string(), kappa: 1.0, rho: 1.0, sigma: 1.0, tau: 1.0, beta: vec![0.5], gamma: 0.0 }
 }
 
 /// Names validator paths (TOML naming) the way the instance JSON does.
@@ -114,10 +106,7 @@ fn json_path(path: &str) -> String {
 fn json_message(error: &serde_json::Error) -> String {
     let message = error.to_string();
     let suffix = format!(" at line {} column {}", error.line(), error.column());
-    message
-        .strip_suffix(&suffix)
-        .unwrap_or(&message)
-        .to_string()
+    message.strip_suffix(&suffix).unwrap_or(&message).to_string()
 }
 
 /// Parses and validates a TCGRE instance (SPEC section 8) into a one-type scenario with
@@ -148,27 +137,15 @@ pub fn parse_instance_json(text: &str, origin: &str) -> Result<Scenario, Scenari
                 if values.len() != instance.num_nodes {
                     return Err(invalid(
                         field,
-                        InvalidKind::CoordinateCount {
-                            found: values.len(),
-                            expected: instance.num_nodes,
-                        },
+                        InvalidKind::CoordinateCount { found: values.len(), expected: instance.num_nodes },
                     ));
                 }
             }
-            Some(
-                xs.iter()
-                    .zip(ys)
-                    .map(|(&x, &y)| Point { x, y })
-                    .collect::<Vec<_>>(),
-            )
+            Some(xs.iter().zip(ys).map(|(&x, &y)| Point { x, y }).collect::<Vec<_>>())
         }
     };
     let side = instance.side.unwrap_or_else(|| {
-        let largest = coordinates
-            .iter()
-            .flatten()
-            .flat_map(|p| [p.x, p.y])
-            .fold(0.0_f64, f64::max);
+        let largest = coordinates.iter().flatten().flat_map(|p| [p.x, p.y]).fold(0.0_f64, f64::max);
         if largest > 0.0 {
             largest
         } else {
@@ -187,60 +164,36 @@ pub fn parse_instance_json(text: &str, origin: &str) -> Result<Scenario, Scenari
                 CHatRule::Half => edge.cost / 2.0,
                 CHatRule::Explicit => match edge.c_hat {
                     Some(value) => value,
-                    None => {
-                        return Err(invalid(
-                            &format!("edges[{edge_idx}].c_hat"),
-                            InvalidKind::MissingExplicitCHat,
-                        ))
-                    }
+                    None => return Err(invalid(&format!("edges[{edge_idx}].c_hat"), InvalidKind::MissingExplicitCHat)),
                 },
             };
             Some(vec![vec![value]])
         };
-        edges.push(EdgeSpec {
-            u: edge.u,
-            v: edge.v,
-            support,
-            cost: Some(vec![edge.cost]),
-            c_hat,
-        });
+        edges.push(EdgeSpec { u: edge.u, v: edge.v, support, cost: Some(vec![edge.cost]), c_hat });
     }
 
     if instance.goals.len() != instance.starts.len() {
         return Err(invalid(
             "goals",
-            InvalidKind::GoalCount {
-                found: instance.goals.len(),
-                expected: instance.starts.len(),
-            },
+            InvalidKind::GoalCount { found: instance.goals.len(), expected: instance.starts.len() },
         ));
     }
     let robots = instance
         .starts
         .iter()
         .zip(&instance.goals)
-        .map(|(&start, &goal)| RobotSpec {
-            robot_type: 0,
-            start,
-            goal,
-        })
+        .map(|(&start, &goal)| RobotSpec { robot_type: 0, start, goal })
         .collect();
 
     let scenario = Scenario {
-        name: instance
-            .name
-            .clone()
-            .unwrap_or_else(|| name_from_origin(origin)),
+        name: instance.name.clone().unwrap_or_else(|| name_from_origin(origin)),
         side,
         n_nodes: instance.num_nodes,
         coordinates,
         edges,
         types: vec![instance_robot_type()],
         robots,
-        params: RunParams {
-            finished_robots_support: true,
-            ..RunParams::default()
-        },
+        params: RunParams { finished_robots_support: true, ..RunParams::default() },
     };
     validate_located(&scenario, origin, &JsonLocator)?;
     Ok(scenario)
@@ -289,9 +242,6 @@ mod tests {
         assert_eq!(with_rule("floor_half").unwrap(), 3.0);
         assert_eq!(with_rule("half").unwrap(), 3.5);
         assert_eq!(with_rule("explicit").unwrap(), 2.0);
-        assert!(matches!(
-            with_rule("quarter"),
-            Err(ScenarioError::Syntax { .. })
-        ));
+        assert!(matches!(with_rule("quarter"), Err(ScenarioError::Syntax { .. })));
     }
 }

@@ -33,13 +33,10 @@ pub const BUILTIN: [(&str, &str); 3] = [
 
 /// The shipped scenario called `name` (see [`BUILTIN`]), or `None` if there is none.
 pub fn builtin(name: &str) -> Option<Scenario> {
-    BUILTIN
-        .iter()
-        .find(|(builtin_name, _)| *builtin_name == name)
-        .map(|(builtin_name, text)| {
-            parse_toml(text, &format!("scenarios/{builtin_name}.toml"))
-                .expect("shipped scenarios are valid (tests/shipped.rs loads each one)")
-        })
+    BUILTIN.iter().find(|(builtin_name, _)| *builtin_name == name).map(|(builtin_name, text)| {
+        parse_toml(text, &format!("scenarios/{builtin_name}.toml"))
+            .expect("shipped scenarios are valid (tests/shipped.rs loads each one)")
+    })
 }
 
 /// The paper preset: 20 nodes, 7 robots of 2 types, the text of `scenarios/default.toml`
@@ -51,18 +48,13 @@ pub fn builtin_default() -> Scenario {
 /// Loads a scenario file: `.toml` is the scenario format, `.json` a TCGRE instance.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
     let origin = path.display().to_string();
-    let extension = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
+    let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let parse: fn(&str, &str) -> Result<Scenario, ScenarioError> = match extension.as_deref() {
         Some("toml") => parse_toml,
         Some("json") => parse_instance_json,
         _ => return Err(ScenarioError::UnsupportedExtension { origin }),
     };
-    let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Io {
-        origin: origin.clone(),
-        message: error.to_string(),
-    })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|error| ScenarioError::Io { origin: origin.clone(), message: error.to_string() })?;
     parse(&text, &origin)
 }

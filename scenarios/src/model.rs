@@ -164,13 +164,7 @@ impl Scenario {
             None => self
                 .types
                 .iter()
-                .map(|t| {
-                    if edge.is_risky() {
-                        t.rho * t.kappa * base
-                    } else {
-                        t.kappa * base
-                    }
-                })
+                .map(|t| if edge.is_risky() { t.rho * t.kappa * base } else { t.kappa * base })
                 .collect(),
         };
         let mut c_hat = Vec::new();
@@ -180,18 +174,14 @@ impl Scenario {
                     let value = match &edge.c_hat {
                         Some(explicit) => explicit[receiver][supporter],
                         None => {
-                            self.types[receiver].beta[supporter] * alone[receiver]
-                                + self.types[supporter].gamma * base
+                            self.types[receiver].beta[supporter] * alone[receiver] + self.types[supporter].gamma * base
                         }
                     };
                     c_hat.push(cost_from_f64(value));
                 }
             }
         }
-        EdgeCosts {
-            cost: alone.into_iter().map(cost_from_f64).collect(),
-            c_hat,
-        }
+        EdgeCosts { cost: alone.into_iter().map(cost_from_f64).collect(), c_hat }
     }
 
     /// The full-knowledge TCGRE problem of this scenario.
@@ -250,11 +240,8 @@ impl Scenario {
     pub fn fingerprint(&self) -> String {
         const OFFSET_BASIS: u64 = 0xcbf2_9ce4_8422_2325;
         const PRIME: u64 = 0x0000_0100_0000_01b3;
-        let hash = crate::to_toml(self)
-            .bytes()
-            .fold(OFFSET_BASIS, |hash, byte| {
-                (hash ^ u64::from(byte)).wrapping_mul(PRIME)
-            });
+        let hash =
+            crate::to_toml(self).bytes().fold(OFFSET_BASIS, |hash, byte| (hash ^ u64::from(byte)).wrapping_mul(PRIME));
         format!("{hash:016x}")
     }
 
@@ -262,9 +249,7 @@ impl Scenario {
     /// instance without `x`/`y` can only be solved.
     pub fn check_simulatable(&self) -> Result<(), ScenarioError> {
         if self.coordinates.is_none() {
-            return Err(ScenarioError::NotSimulatable {
-                name: self.name.clone(),
-            });
+            return Err(ScenarioError::NotSimulatable { name: self.name.clone() });
         }
         Ok(())
     }
@@ -318,20 +303,10 @@ mod tests {
             coordinates: None,
             edges: [(0, 1), (1, 2), (3, 4)]
                 .into_iter()
-                .map(|(u, v)| EdgeSpec {
-                    u,
-                    v,
-                    support: vec![],
-                    cost: Some(vec![1.0]),
-                    c_hat: None,
-                })
+                .map(|(u, v)| EdgeSpec { u, v, support: vec![], cost: Some(vec![1.0]), c_hat: None })
                 .collect(),
             types: vec![crate::default_robot_type(1)],
-            robots: vec![RobotSpec {
-                robot_type: 0,
-                start: 0,
-                goal: 2,
-            }],
+            robots: vec![RobotSpec { robot_type: 0, start: 0, goal: 2 }],
             params: RunParams::default(),
         }
     }
@@ -345,13 +320,7 @@ mod tests {
         assert!(!scenario.are_connected(2, 3));
         assert!(!scenario.are_connected(2, 99));
         let mut joined = scenario.clone();
-        joined.edges.push(EdgeSpec {
-            u: 4,
-            v: 2,
-            support: vec![],
-            cost: Some(vec![1.0]),
-            c_hat: None,
-        });
+        joined.edges.push(EdgeSpec { u: 4, v: 2, support: vec![], cost: Some(vec![1.0]), c_hat: None });
         assert!(joined.is_connected());
     }
 
@@ -360,10 +329,7 @@ mod tests {
         let mut scenario = two_components();
         scenario.validate().unwrap();
         let error = scenario.check_simulatable().unwrap_err();
-        assert_eq!(
-            error.to_string(),
-            "scenario \"split\" has no coordinates: it can be solved but not simulated"
-        );
+        assert_eq!(error.to_string(), "scenario \"split\" has no coordinates: it can be solved but not simulated");
         scenario.coordinates = Some(vec![Point { x: 0.0, y: 0.0 }; 5]);
         scenario.check_simulatable().unwrap();
     }

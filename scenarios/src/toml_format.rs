@@ -24,9 +24,7 @@ use crate::validate::{parent_path, validate_located, Locator};
 /// The version of the TOML format this build reads and writes (the `format` key).
 pub const FORMAT_VERSION: i64 = 1;
 
-const ROOT_FIELDS: &[&str] = &[
-    "format", "name", "side", "n_nodes", "nodes", "types", "edges", "robots", "params",
-];
+const ROOT_FIELDS: &[&str] = &["format", "name", "side", "n_nodes", "nodes", "types", "edges", "robots", "params"];
 const TYPE_FIELDS: &[&str] = &["name", "kappa", "rho", "sigma", "tau", "beta", "gamma"];
 const EDGE_FIELDS: &[&str] = &["u", "v", "support", "cost", "c_hat"];
 const ROBOT_FIELDS: &[&str] = &["type", "start", "goal"];
@@ -86,11 +84,7 @@ pub fn parse_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
             message: format!("TOML syntax error: {}", error.message().trim_end()),
         }
     })?;
-    let mut reader = Reader {
-        origin,
-        lines,
-        offsets: BTreeMap::new(),
-    };
+    let mut reader = Reader { origin, lines, offsets: BTreeMap::new() };
     let scenario = reader.scenario(root.get_ref())?;
     validate_located(&scenario, origin, &reader)?;
     Ok(scenario)
@@ -144,12 +138,7 @@ impl Reader<'_> {
             Some(offset) => Some(self.lines.line(offset)),
             None => self.locate(path).1,
         };
-        ScenarioError::Invalid {
-            origin: self.origin.to_string(),
-            line,
-            field: path.to_string(),
-            kind,
-        }
+        ScenarioError::Invalid { origin: self.origin.to_string(), line, field: path.to_string(), kind }
     }
 
     fn record(&mut self, path: &str, span: Range<usize>) {
@@ -160,28 +149,18 @@ impl Reader<'_> {
         self.error_at(
             path,
             Some(value.span().start),
-            InvalidKind::WrongType {
-                expected,
-                found: describe(value.get_ref()),
-            },
+            InvalidKind::WrongType { expected, found: describe(value.get_ref()) },
         )
     }
 
     /// Rejects keys outside `allowed`: a misspelt key must not silently do nothing.
-    fn check_fields(
-        &self,
-        table: &DeTable<'_>,
-        path: &str,
-        allowed: &[&str],
-    ) -> Result<(), ScenarioError> {
+    fn check_fields(&self, table: &DeTable<'_>, path: &str, allowed: &[&str]) -> Result<(), ScenarioError> {
         for (key, _) in table.iter() {
             if !allowed.contains(&key.get_ref().as_ref()) {
                 return Err(self.error_at(
                     &join(path, key.get_ref()),
                     Some(key.span().start),
-                    InvalidKind::UnknownField {
-                        expected: allowed.join(", "),
-                    },
+                    InvalidKind::UnknownField { expected: allowed.join(", ") },
                 ));
             }
         }
@@ -189,20 +168,10 @@ impl Reader<'_> {
     }
 
     fn missing(&self, path: &str, hint: &str) -> ScenarioError {
-        self.error_at(
-            path,
-            None,
-            InvalidKind::Missing {
-                hint: hint.to_string(),
-            },
-        )
+        self.error_at(path, None, InvalidKind::Missing { hint: hint.to_string() })
     }
 
-    fn table<'v, 'i>(
-        &mut self,
-        value: &'v Value<'i>,
-        path: &str,
-    ) -> Result<&'v DeTable<'i>, ScenarioError> {
+    fn table<'v, 'i>(&mut self, value: &'v Value<'i>, path: &str) -> Result<&'v DeTable<'i>, ScenarioError> {
         self.record(path, value.span());
         match value.get_ref() {
             DeValue::Table(table) => Ok(table),
@@ -210,11 +179,7 @@ impl Reader<'_> {
         }
     }
 
-    fn array<'v, 'i>(
-        &mut self,
-        value: &'v Value<'i>,
-        path: &str,
-    ) -> Result<&'v DeArray<'i>, ScenarioError> {
+    fn array<'v, 'i>(&mut self, value: &'v Value<'i>, path: &str) -> Result<&'v DeArray<'i>, ScenarioError> {
         self.record(path, value.span());
         match value.get_ref() {
             DeValue::Array(array) => Ok(array),
@@ -222,18 +187,12 @@ impl Reader<'_> {
         }
     }
 
-    fn integer(
-        &mut self,
-        value: &Value<'_>,
-        path: &str,
-        expected: &'static str,
-    ) -> Result<i128, ScenarioError> {
+    fn integer(&mut self, value: &Value<'_>, path: &str, expected: &'static str) -> Result<i128, ScenarioError> {
         self.record(path, value.span());
         match value.get_ref() {
             DeValue::Integer(integer) => {
                 let digits: String = integer.as_str().chars().filter(|&c| c != '_').collect();
-                i128::from_str_radix(&digits, integer.radix())
-                    .map_err(|_| self.wrong_type(value, path, expected))
+                i128::from_str_radix(&digits, integer.radix()).map_err(|_| self.wrong_type(value, path, expected))
             }
             _ => Err(self.wrong_type(value, path, expected)),
         }
@@ -250,10 +209,7 @@ impl Reader<'_> {
             self.error_at(
                 path,
                 Some(value.span().start),
-                InvalidKind::WrongType {
-                    expected,
-                    found: format!("integer {integer}"),
-                },
+                InvalidKind::WrongType { expected, found: format!("integer {integer}") },
             )
         })
     }
@@ -273,14 +229,9 @@ impl Reader<'_> {
                 if text.contains("nan") {
                     Ok(f64::NAN)
                 } else if text.contains("inf") {
-                    Ok(if negative {
-                        f64::NEG_INFINITY
-                    } else {
-                        f64::INFINITY
-                    })
+                    Ok(if negative { f64::NEG_INFINITY } else { f64::INFINITY })
                 } else {
-                    text.parse::<f64>()
-                        .map_err(|_| self.wrong_type(value, path, "a number"))
+                    text.parse::<f64>().map_err(|_| self.wrong_type(value, path, "a number"))
                 }
             }
             DeValue::Integer(_) => Ok(self.integer(value, path, "a number")? as f64),
@@ -306,11 +257,7 @@ impl Reader<'_> {
 
     fn numbers(&mut self, value: &Value<'_>, path: &str) -> Result<Vec<f64>, ScenarioError> {
         let array = self.array(value, path)?;
-        array
-            .iter()
-            .enumerate()
-            .map(|(i, item)| self.number(item, &format!("{path}[{i}]")))
-            .collect()
+        array.iter().enumerate().map(|(i, item)| self.number(item, &format!("{path}[{i}]"))).collect()
     }
 
     fn scenario(&mut self, root: &DeTable<'_>) -> Result<Scenario, ScenarioError> {
@@ -342,30 +289,24 @@ impl Reader<'_> {
             None => None,
         };
         let declared = match root.get("n_nodes") {
-            Some(value) => {
-                Some(self.unsigned::<usize>(value, "n_nodes", "a node count (an integer >= 0)")?)
-            }
+            Some(value) => Some(self.unsigned::<usize>(value, "n_nodes", "a node count (an integer >= 0)")?),
             None => None,
         };
-        let n_nodes =
-            match (&coordinates, declared) {
-                (Some(points), Some(n_nodes)) if n_nodes != points.len() => {
-                    return Err(self.error_at(
-                        "n_nodes",
-                        None,
-                        InvalidKind::NodeCountMismatch {
-                            n_nodes,
-                            n_coordinates: points.len(),
-                        },
-                    ));
-                }
-                (Some(points), _) => points.len(),
-                (None, Some(n_nodes)) => n_nodes,
-                (None, None) => return Err(self.missing(
-                    "nodes",
-                    " (give nodes = [[x, y], ...], or n_nodes = N for a graph without coordinates)",
-                )),
-            };
+        let n_nodes = match (&coordinates, declared) {
+            (Some(points), Some(n_nodes)) if n_nodes != points.len() => {
+                return Err(self.error_at(
+                    "n_nodes",
+                    None,
+                    InvalidKind::NodeCountMismatch { n_nodes, n_coordinates: points.len() },
+                ));
+            }
+            (Some(points), _) => points.len(),
+            (None, Some(n_nodes)) => n_nodes,
+            (None, None) => {
+                return Err(self
+                    .missing("nodes", " (give nodes = [[x, y], ...], or n_nodes = N for a graph without coordinates)"))
+            }
+        };
 
         let types = match root.get("types") {
             Some(value) => self.types(value)?,
@@ -397,16 +338,7 @@ impl Reader<'_> {
             Some(value) => self.params(value)?,
             None => RunParams::default(),
         };
-        Ok(Scenario {
-            name,
-            side,
-            n_nodes,
-            coordinates,
-            edges,
-            types,
-            robots,
-            params,
-        })
+        Ok(Scenario { name, side, n_nodes, coordinates, edges, types, robots, params })
     }
 
     fn nodes(&mut self, value: &Value<'_>) -> Result<Vec<Point>, ScenarioError> {
@@ -419,11 +351,7 @@ impl Reader<'_> {
                 return Err(self.error_at(
                     &path,
                     Some(item.span().start),
-                    InvalidKind::WrongLength {
-                        found: pair.len(),
-                        expected: 2,
-                        what: "a node is [x, y]",
-                    },
+                    InvalidKind::WrongLength { found: pair.len(), expected: 2, what: "a node is [x, y]" },
                 ));
             }
             let x = self.number(&pair[0], &format!("{path}[0]"))?;
@@ -513,22 +441,14 @@ impl Reader<'_> {
             }
             None => None,
         };
-        Ok(EdgeSpec {
-            u,
-            v,
-            support,
-            cost,
-            c_hat,
-        })
+        Ok(EdgeSpec { u, v, support, cost, c_hat })
     }
 
     fn robot(&mut self, value: &Value<'_>, path: &str) -> Result<RobotSpec, ScenarioError> {
         let table = self.table(value, path)?;
         self.check_fields(table, path, ROBOT_FIELDS)?;
         let robot_type = match table.get("type") {
-            Some(v) => {
-                self.unsigned(v, &format!("{path}.type"), "a type index (an integer >= 0)")?
-            }
+            Some(v) => self.unsigned(v, &format!("{path}.type"), "a type index (an integer >= 0)")?,
             None => 0,
         };
         let mut node = |key: &str| -> Result<usize, ScenarioError> {
@@ -540,11 +460,7 @@ impl Reader<'_> {
         };
         let start = node("start")?;
         let goal = node("goal")?;
-        Ok(RobotSpec {
-            robot_type,
-            start,
-            goal,
-        })
+        Ok(RobotSpec { robot_type, start, goal })
     }
 
     fn params(&mut self, value: &Value<'_>) -> Result<RunParams, ScenarioError> {
@@ -563,11 +479,8 @@ impl Reader<'_> {
             }
         }
         if let Some(v) = table.get("step_limit") {
-            params.step_limit = Some(self.unsigned(
-                v,
-                "params.step_limit",
-                "a step count (an integer from 0 to 4294967295)",
-            )?);
+            params.step_limit =
+                Some(self.unsigned(v, "params.step_limit", "a step count (an integer from 0 to 4294967295)")?);
         }
         if let Some(v) = table.get("candidate_cap") {
             params.candidate_cap = self.unsigned(v, "params.candidate_cap", "an integer >= 1")?;
@@ -579,15 +492,12 @@ impl Reader<'_> {
             params.finished_robots_support = self.boolean(v, "params.finished_robots_support")?;
         }
         if let Some(v) = table.get("seed") {
-            const SEED: &str =
-                "a seed (an integer from 0 to 2^64 - 1, or such a number in a string)";
+            const SEED: &str = "a seed (an integer from 0 to 2^64 - 1, or such a number in a string)";
             // TOML integers are i64, so seeds above i64::MAX are written as strings.
             params.seed = match v.get_ref() {
                 DeValue::String(_) => {
                     let text = self.string(v, "params.seed")?;
-                    text.trim()
-                        .parse::<u64>()
-                        .map_err(|_| self.wrong_type(v, "params.seed", SEED))?
+                    text.trim().parse::<u64>().map_err(|_| self.wrong_type(v, "params.seed", SEED))?
                 }
                 _ => self.unsigned(v, "params.seed", SEED)?,
             };
@@ -642,19 +552,13 @@ pub fn to_toml(scenario: &Scenario) -> String {
 }
 
 fn write_toml(s: &Scenario, out: &mut String) -> std::fmt::Result {
-    writeln!(
-        out,
-        "# HPR-TCGRE scenario; the format is described in docs/scenario-format.md."
-    )?;
+    writeln!(out, "# HPR-TCGRE scenario; the format is described in docs/scenario-format.md.")?;
     writeln!(out, "format = {FORMAT_VERSION}")?;
     writeln!(out, "name = {}", quoted(&s.name))?;
     writeln!(out, "side = {}", float(s.side))?;
     writeln!(out)?;
 
-    writeln!(
-        out,
-        "# Robot types; beta[j] applies when a robot of this type is supported by type j."
-    )?;
+    writeln!(out, "# Robot types; beta[j] applies when a robot of this type is supported by type j.")?;
     writeln!(out, "types = [")?;
     for t in &s.types {
         writeln!(
@@ -674,10 +578,7 @@ fn write_toml(s: &Scenario, out: &mut String) -> std::fmt::Result {
 
     match &s.coordinates {
         Some(points) => {
-            writeln!(
-                out,
-                "# [x, y] per node; a node's id is its position in this list."
-            )?;
+            writeln!(out, "# [x, y] per node; a node's id is its position in this list.")?;
             writeln!(out, "nodes = [")?;
             for (node, p) in points.iter().enumerate() {
                 writeln!(out, "  [{}, {}], # {node}", float(p.x), float(p.y))?;
@@ -685,19 +586,13 @@ fn write_toml(s: &Scenario, out: &mut String) -> std::fmt::Result {
             writeln!(out, "]")?;
         }
         None => {
-            writeln!(
-                out,
-                "# No coordinates: this scenario can be solved but not simulated."
-            )?;
+            writeln!(out, "# No coordinates: this scenario can be solved but not simulated.")?;
             writeln!(out, "n_nodes = {}", s.n_nodes)?;
         }
     }
     writeln!(out)?;
 
-    writeln!(
-        out,
-        "# Undirected edges; a non-empty support list makes an edge risky."
-    )?;
+    writeln!(out, "# Undirected edges; a non-empty support list makes an edge risky.")?;
     writeln!(out, "edges = [")?;
     for e in &s.edges {
         write!(out, "  {{ u = {}, v = {}", e.u, e.v)?;
@@ -719,11 +614,7 @@ fn write_toml(s: &Scenario, out: &mut String) -> std::fmt::Result {
 
     writeln!(out, "robots = [")?;
     for (robot_idx, r) in s.robots.iter().enumerate() {
-        writeln!(
-            out,
-            "  {{ type = {}, start = {}, goal = {} }}, # robot {robot_idx}",
-            r.robot_type, r.start, r.goal
-        )?;
+        writeln!(out, "  {{ type = {}, start = {}, goal = {} }}, # robot {robot_idx}", r.robot_type, r.start, r.goal)?;
     }
     writeln!(out, "]")?;
     writeln!(out)?;
@@ -744,11 +635,7 @@ fn write_toml(s: &Scenario, out: &mut String) -> std::fmt::Result {
     } else {
         writeln!(out, "seed = \"{}\"", p.seed)?;
     }
-    writeln!(
-        out,
-        "finished_robots_support = {}",
-        p.finished_robots_support
-    )?;
+    writeln!(out, "finished_robots_support = {}", p.finished_robots_support)?;
     writeln!(out, "loss_probability = {}", float(p.loss_probability))?;
     writeln!(out, "horizon = {}", p.horizon)?;
     Ok(())
@@ -780,14 +667,7 @@ mod tests {
         assert_eq!(scenario.side, 1.0);
         assert_eq!(scenario.types, vec![default_robot_type(1)]);
         assert_eq!(scenario.params, RunParams::default());
-        assert_eq!(
-            scenario.robots,
-            vec![RobotSpec {
-                robot_type: 0,
-                start: 0,
-                goal: 1
-            }]
-        );
+        assert_eq!(scenario.robots, vec![RobotSpec { robot_type: 0, start: 0, goal: 1 }]);
         assert_eq!(parse_toml(&to_toml(&scenario), "x").unwrap(), scenario);
     }
 
@@ -807,10 +687,7 @@ mod tests {
         let tables = "nodes = [[0.0, 0.0], [1.0, 0.0]]\n\
                       [[robots]]\nstart = 0\ngoal = 1\n\
                       [[edges]]\nsupport = [0]\nv = 1\nu = 0\n";
-        assert_eq!(
-            parse_toml(inline, "x.toml").unwrap(),
-            parse_toml(tables, "x.toml").unwrap()
-        );
+        assert_eq!(parse_toml(inline, "x.toml").unwrap(), parse_toml(tables, "x.toml").unwrap());
     }
 
     #[test]

@@ -51,17 +51,8 @@ pub fn validate(scenario: &Scenario, origin: &str) -> Result<(), ScenarioError> 
     validate_located(scenario, origin, &NoLocation)
 }
 
-pub(crate) fn validate_located(
-    scenario: &Scenario,
-    origin: &str,
-    locator: &dyn Locator,
-) -> Result<(), ScenarioError> {
-    Checker {
-        scenario,
-        origin,
-        locator,
-    }
-    .run()
+pub(crate) fn validate_located(scenario: &Scenario, origin: &str, locator: &dyn Locator) -> Result<(), ScenarioError> {
+    Checker { scenario, origin, locator }.run()
 }
 
 struct Checker<'a> {
@@ -73,12 +64,7 @@ struct Checker<'a> {
 impl Checker<'_> {
     fn error(&self, path: &str, kind: InvalidKind) -> ScenarioError {
         let (field, line) = self.locator.locate(path);
-        ScenarioError::Invalid {
-            origin: self.origin.to_string(),
-            line,
-            field,
-            kind,
-        }
+        ScenarioError::Invalid { origin: self.origin.to_string(), line, field, kind }
     }
 
     fn fail<T>(&self, path: &str, kind: InvalidKind) -> Result<T, ScenarioError> {
@@ -86,25 +72,13 @@ impl Checker<'_> {
     }
 
     /// `value` must be finite and at least `min` (`min >= 0`).
-    fn at_least(
-        &self,
-        value: f64,
-        path: &str,
-        min: f64,
-        range: &'static str,
-    ) -> Result<(), ScenarioError> {
+    fn at_least(&self, value: f64, path: &str, min: f64, range: &'static str) -> Result<(), ScenarioError> {
         if !value.is_finite() {
             self.fail(path, InvalidKind::NonFinite { value })
         } else if value < 0.0 {
             self.fail(path, InvalidKind::Negative { value })
         } else if value < min {
-            self.fail(
-                path,
-                InvalidKind::OutOfRange {
-                    value: value.to_string(),
-                    range,
-                },
-            )
+            self.fail(path, InvalidKind::OutOfRange { value: value.to_string(), range })
         } else {
             Ok(())
         }
@@ -117,13 +91,7 @@ impl Checker<'_> {
     fn probability(&self, value: f64, path: &str) -> Result<(), ScenarioError> {
         self.non_negative(value, path)?;
         if value > 1.0 {
-            return self.fail(
-                path,
-                InvalidKind::OutOfRange {
-                    value: value.to_string(),
-                    range: "between 0 and 1",
-                },
-            );
+            return self.fail(path, InvalidKind::OutOfRange { value: value.to_string(), range: "between 0 and 1" });
         }
         Ok(())
     }
@@ -131,26 +99,14 @@ impl Checker<'_> {
     fn cost(&self, value: f64, path: &str) -> Result<(), ScenarioError> {
         self.non_negative(value, path)?;
         if value > MAX_COST {
-            return self.fail(
-                path,
-                InvalidKind::TooLarge {
-                    value,
-                    limit: MAX_COST,
-                },
-            );
+            return self.fail(path, InvalidKind::TooLarge { value, limit: MAX_COST });
         }
         Ok(())
     }
 
     fn node(&self, node: usize, path: &str) -> Result<(), ScenarioError> {
         if node >= self.scenario.n_nodes {
-            return self.fail(
-                path,
-                InvalidKind::UnknownNode {
-                    node,
-                    n_nodes: self.scenario.n_nodes,
-                },
-            );
+            return self.fail(path, InvalidKind::UnknownNode { node, n_nodes: self.scenario.n_nodes });
         }
         Ok(())
     }
@@ -171,39 +127,20 @@ impl Checker<'_> {
             return self.fail("side", InvalidKind::NonFinite { value: s.side });
         }
         if s.side <= 0.0 {
-            return self.fail(
-                "side",
-                InvalidKind::OutOfRange {
-                    value: s.side.to_string(),
-                    range: "greater than 0",
-                },
-            );
+            return self.fail("side", InvalidKind::OutOfRange { value: s.side.to_string(), range: "greater than 0" });
         }
-        let count_path = if s.coordinates.is_some() {
-            "nodes"
-        } else {
-            "n_nodes"
-        };
+        let count_path = if s.coordinates.is_some() { "nodes" } else { "n_nodes" };
         if s.n_nodes == 0 {
             return self.fail(count_path, InvalidKind::NoNodes);
         }
         if s.n_nodes > MAX_NODES {
-            return self.fail(
-                count_path,
-                InvalidKind::TooManyNodes {
-                    n_nodes: s.n_nodes,
-                    limit: MAX_NODES,
-                },
-            );
+            return self.fail(count_path, InvalidKind::TooManyNodes { n_nodes: s.n_nodes, limit: MAX_NODES });
         }
         if let Some(points) = &s.coordinates {
             if points.len() != s.n_nodes {
                 return self.fail(
                     "n_nodes",
-                    InvalidKind::NodeCountMismatch {
-                        n_nodes: s.n_nodes,
-                        n_coordinates: points.len(),
-                    },
+                    InvalidKind::NodeCountMismatch { n_nodes: s.n_nodes, n_coordinates: points.len() },
                 );
             }
             for (node, point) in points.iter().enumerate() {
@@ -258,14 +195,7 @@ impl Checker<'_> {
             }
             let pair = (edge.u.min(edge.v), edge.u.max(edge.v));
             if let Some(&first) = seen.get(&pair) {
-                return self.fail(
-                    &path,
-                    InvalidKind::DuplicateEdge {
-                        u: edge.u,
-                        v: edge.v,
-                        first,
-                    },
-                );
+                return self.fail(&path, InvalidKind::DuplicateEdge { u: edge.u, v: edge.v, first });
             }
             seen.insert(pair, edge_idx);
             for (j, &node) in edge.support.iter().enumerate() {
@@ -280,11 +210,7 @@ impl Checker<'_> {
                     if costs.len() != n_types {
                         return self.fail(
                             &format!("{path}.cost"),
-                            InvalidKind::WrongLength {
-                                found: costs.len(),
-                                expected: n_types,
-                                what: "one per type",
-                            },
+                            InvalidKind::WrongLength { found: costs.len(), expected: n_types, what: "one per type" },
                         );
                     }
                     for (h, &cost) in costs.iter().enumerate() {
@@ -342,10 +268,7 @@ impl Checker<'_> {
             if robot.robot_type >= s.types.len() {
                 return self.fail(
                     &format!("{path}.type"),
-                    InvalidKind::UnknownType {
-                        robot_type: robot.robot_type,
-                        n_types: s.types.len(),
-                    },
+                    InvalidKind::UnknownType { robot_type: robot.robot_type, n_types: s.types.len() },
                 );
             }
             self.node(robot.start, &format!("{path}.start"))?;
@@ -362,22 +285,11 @@ impl Checker<'_> {
         self.probability(p.epsilon, "params.epsilon")?;
         self.probability(p.loss_probability, "params.loss_probability")?;
         if p.candidate_cap == 0 {
-            return self.fail(
-                "params.candidate_cap",
-                InvalidKind::OutOfRange {
-                    value: "0".into(),
-                    range: "at least 1",
-                },
-            );
+            return self
+                .fail("params.candidate_cap", InvalidKind::OutOfRange { value: "0".into(), range: "at least 1" });
         }
         if p.horizon == 0 {
-            return self.fail(
-                "params.horizon",
-                InvalidKind::OutOfRange {
-                    value: "0".into(),
-                    range: "at least 1",
-                },
-            );
+            return self.fail("params.horizon", InvalidKind::OutOfRange { value: "0".into(), range: "at least 1" });
         }
         Ok(())
     }
@@ -393,13 +305,7 @@ impl Checker<'_> {
                 None => s
                     .types
                     .iter()
-                    .map(|t| {
-                        if edge.is_risky() {
-                            t.rho * t.kappa * base
-                        } else {
-                            t.kappa * base
-                        }
-                    })
+                    .map(|t| if edge.is_risky() { t.rho * t.kappa * base } else { t.kappa * base })
                     .collect(),
             };
             let too_large = |value: f64| !(value.is_finite() && value <= MAX_COST);
@@ -407,27 +313,18 @@ impl Checker<'_> {
                 if too_large(value) {
                     return self.fail(
                         &format!("edges[{edge_idx}]"),
-                        InvalidKind::DerivedCostTooLarge {
-                            robot_type,
-                            value,
-                            limit: MAX_COST,
-                        },
+                        InvalidKind::DerivedCostTooLarge { robot_type, value, limit: MAX_COST },
                     );
                 }
             }
             if edge.is_risky() && edge.c_hat.is_none() {
                 for (receiver, receiver_type) in s.types.iter().enumerate() {
                     for (supporter, supporter_type) in s.types.iter().enumerate() {
-                        let value = receiver_type.beta[supporter] * alone[receiver]
-                            + supporter_type.gamma * base;
+                        let value = receiver_type.beta[supporter] * alone[receiver] + supporter_type.gamma * base;
                         if too_large(value) {
                             return self.fail(
                                 &format!("edges[{edge_idx}]"),
-                                InvalidKind::DerivedCostTooLarge {
-                                    robot_type: receiver,
-                                    value,
-                                    limit: MAX_COST,
-                                },
+                                InvalidKind::DerivedCostTooLarge { robot_type: receiver, value, limit: MAX_COST },
                             );
                         }
                     }
@@ -447,10 +344,7 @@ impl Checker<'_> {
             if !components.equiv(robot.start, robot.goal) {
                 return self.fail(
                     &format!("robots[{robot_idx}].goal"),
-                    InvalidKind::Unreachable {
-                        start: robot.start,
-                        goal: robot.goal,
-                    },
+                    InvalidKind::Unreachable { start: robot.start, goal: robot.goal },
                 );
             }
         }
@@ -467,10 +361,7 @@ mod tests {
         assert_eq!(parent_path("edges[3].v"), Some("edges[3]"));
         assert_eq!(parent_path("edges[3]"), Some("edges"));
         assert_eq!(parent_path("edges"), None);
-        assert_eq!(
-            parent_path("edges[3].c_hat[1][0]"),
-            Some("edges[3].c_hat[1]")
-        );
+        assert_eq!(parent_path("edges[3].c_hat[1][0]"), Some("edges[3].c_hat[1]"));
         assert_eq!(parent_path("params.seed"), Some("params"));
     }
 }

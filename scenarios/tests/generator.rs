@@ -8,10 +8,7 @@ use scenarios::generate::{default_types, generate, try_generate, GeneratorConfig
 use scenarios::{parse_toml, to_toml, RunParams, Scenario};
 
 fn config(seed: u64) -> GeneratorConfig {
-    GeneratorConfig {
-        seed,
-        ..Default::default()
-    }
+    GeneratorConfig { seed, ..Default::default() }
 }
 
 #[test]
@@ -20,23 +17,16 @@ fn same_seed_same_bytes() {
         let first = to_toml(&generate(&config(seed)));
         let second = to_toml(&generate(&config(seed)));
         assert_eq!(first, second);
-        assert_eq!(
-            generate(&config(seed)).fingerprint(),
-            generate(&config(seed)).fingerprint()
-        );
+        assert_eq!(generate(&config(seed)).fingerprint(), generate(&config(seed)).fingerprint());
     }
 }
 
 #[test]
 fn different_seeds_differ() {
-    let texts: BTreeSet<String> = (0..20)
-        .map(|seed| to_toml(&generate(&config(seed))))
-        .collect();
+    let texts: BTreeSet<String> = (0..20).map(|seed| to_toml(&generate(&config(seed)))).collect();
     assert_eq!(texts.len(), 20);
     // Also the graphs themselves, not only the names that carry the seed.
-    let graphs: BTreeSet<String> = (0..20)
-        .map(|seed| format!("{:?}", generate(&config(seed)).edges))
-        .collect();
+    let graphs: BTreeSet<String> = (0..20).map(|seed| format!("{:?}", generate(&config(seed)).edges)).collect();
     assert_eq!(graphs.len(), 20);
 }
 
@@ -51,36 +41,22 @@ fn check_generated(config: &GeneratorConfig, scenario: &Scenario) {
 
     let points = scenario.coordinates.as_ref().unwrap();
     assert_eq!(points.len(), config.n_nodes);
-    assert!(points
-        .iter()
-        .all(|p| (0.0..config.side).contains(&p.x) && (0.0..config.side).contains(&p.y)));
+    assert!(points.iter().all(|p| (0.0..config.side).contains(&p.x) && (0.0..config.side).contains(&p.y)));
 
     let n_edges = scenario.edges.len();
     let n_risky = scenario.edges.iter().filter(|e| e.is_risky()).count();
-    assert_eq!(
-        n_risky,
-        (config.risky_fraction * n_edges as f64).round() as usize
-    );
+    assert_eq!(n_risky, (config.risky_fraction * n_edges as f64).round() as usize);
     for edge in &scenario.edges {
         assert!(edge.u < edge.v, "pairs are written in order");
-        assert!(
-            edge.cost.is_none() && edge.c_hat.is_none(),
-            "costs are derived"
-        );
+        assert!(edge.cost.is_none() && edge.c_hat.is_none(), "costs are derived");
         if edge.is_risky() {
             assert_eq!(edge.support.len(), 1);
             let support = edge.support[0];
             // The support node is a neighbour of one of the endpoints (maybe the other endpoint).
             let adjacent = |node: usize, of: usize| {
-                scenario
-                    .edges
-                    .iter()
-                    .any(|e| (e.u, e.v) == (node, of) || (e.v, e.u) == (node, of))
+                scenario.edges.iter().any(|e| (e.u, e.v) == (node, of) || (e.v, e.u) == (node, of))
             };
-            assert!(
-                adjacent(support, edge.u) || adjacent(support, edge.v),
-                "{edge:?}"
-            );
+            assert!(adjacent(support, edge.u) || adjacent(support, edge.v), "{edge:?}");
         }
     }
 
@@ -99,11 +75,7 @@ fn check_generated(config: &GeneratorConfig, scenario: &Scenario) {
 fn paper_settings_hold_for_many_seeds() {
     for n_types in 1..=3 {
         for seed in 0..30 {
-            let config = GeneratorConfig {
-                seed,
-                n_types,
-                ..Default::default()
-            };
+            let config = GeneratorConfig { seed, n_types, ..Default::default() };
             check_generated(&config, &generate(&config));
         }
     }
@@ -123,45 +95,24 @@ fn twenty_percent_of_the_edges_are_risky() {
 
 #[test]
 fn edge_density_is_about_edge_prob() {
-    let total: usize = (0..50)
-        .map(|seed| generate(&config(seed)).edges.len())
-        .sum();
+    let total: usize = (0..50).map(|seed| generate(&config(seed)).edges.len()).sum();
     let density = total as f64 / (50.0 * 190.0);
     assert!((density - 0.5).abs() < 0.02, "{density}");
 }
 
 #[test]
 fn every_node_can_be_a_start_or_goal_when_robots_fill_the_graph() {
-    let config = GeneratorConfig {
-        n_nodes: 6,
-        n_robots: 6,
-        edge_prob: 0.6,
-        ..Default::default()
-    };
+    let config = GeneratorConfig { n_nodes: 6, n_robots: 6, edge_prob: 0.6, ..Default::default() };
     for seed in 0..20 {
-        check_generated(
-            &config,
-            &generate(&GeneratorConfig {
-                seed,
-                ..config.clone()
-            }),
-        );
+        check_generated(&config, &generate(&GeneratorConfig { seed, ..config.clone() }));
     }
 }
 
 #[test]
 fn sparse_configs_redraw_until_connected() {
-    let config = GeneratorConfig {
-        n_nodes: 12,
-        edge_prob: 0.25,
-        n_robots: 3,
-        ..Default::default()
-    };
+    let config = GeneratorConfig { n_nodes: 12, edge_prob: 0.25, n_robots: 3, ..Default::default() };
     for seed in 0..10 {
-        let scenario = generate(&GeneratorConfig {
-            seed,
-            ..config.clone()
-        });
+        let scenario = generate(&GeneratorConfig { seed, ..config.clone() });
         assert!(scenario.is_connected());
     }
 }
@@ -169,41 +120,19 @@ fn sparse_configs_redraw_until_connected() {
 #[test]
 #[should_panic(expected = "invalid generator configuration")]
 fn generate_panics_on_a_bad_config() {
-    generate(&GeneratorConfig {
-        n_types: 0,
-        ..Default::default()
-    });
+    generate(&GeneratorConfig { n_types: 0, ..Default::default() });
 }
 
 #[test]
 fn try_generate_names_the_bad_number() {
-    let error = try_generate(&GeneratorConfig {
-        n_robots: 30,
-        ..Default::default()
-    })
-    .unwrap_err();
-    assert_eq!(
-        error.to_string(),
-        "generator config: n_robots: 30 is out of range: it must be from 1 to n_nodes"
-    );
+    let error = try_generate(&GeneratorConfig { n_robots: 30, ..Default::default() }).unwrap_err();
+    assert_eq!(error.to_string(), "generator config: n_robots: 30 is out of range: it must be from 1 to n_nodes");
 }
 
 fn arbitrary_params() -> impl Strategy<Value = RunParams> {
     (
-        (
-            0.0..2.0f64,
-            0.0..2.0f64,
-            proptest::option::of(0u32..1000),
-            0.0..5.0f64,
-            1usize..6,
-        ),
-        (
-            0.0..=1.0f64,
-            any::<u64>(),
-            any::<bool>(),
-            0.0..=1.0f64,
-            1usize..6,
-        ),
+        (0.0..2.0f64, 0.0..2.0f64, proptest::option::of(0u32..1000), 0.0..5.0f64, 1usize..6),
+        (0.0..=1.0f64, any::<u64>(), any::<bool>(), 0.0..=1.0f64, 1usize..6),
     )
         .prop_map(
             |(
@@ -225,32 +154,20 @@ fn arbitrary_params() -> impl Strategy<Value = RunParams> {
 }
 
 fn arbitrary_config() -> impl Strategy<Value = GeneratorConfig> {
-    (
-        2usize..25,
-        0.35..=1.0f64,
-        0.0..=1.0f64,
-        1..=3usize,
-        any::<u64>(),
-        0.01..100.0f64,
-        arbitrary_params(),
-    )
-        .prop_flat_map(
-            |(n_nodes, edge_prob, risky_fraction, n_types, seed, side, params)| {
-                (1..=n_nodes, proptest::option::of("\\PC{0,12}")).prop_map(
-                    move |(n_robots, name)| GeneratorConfig {
-                        name,
-                        n_nodes,
-                        edge_prob,
-                        risky_fraction,
-                        n_robots,
-                        n_types,
-                        seed,
-                        side,
-                        params: params.clone(),
-                    },
-                )
-            },
-        )
+    (2usize..25, 0.35..=1.0f64, 0.0..=1.0f64, 1..=3usize, any::<u64>(), 0.01..100.0f64, arbitrary_params())
+        .prop_flat_map(|(n_nodes, edge_prob, risky_fraction, n_types, seed, side, params)| {
+            (1..=n_nodes, proptest::option::of("\\PC{0,12}")).prop_map(move |(n_robots, name)| GeneratorConfig {
+                name,
+                n_nodes,
+                edge_prob,
+                risky_fraction,
+                n_robots,
+                n_types,
+                seed,
+                side,
+                params: params.clone(),
+            })
+        })
 }
 
 proptest! {

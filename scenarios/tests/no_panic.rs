@@ -7,10 +7,7 @@ use scenarios::{parse_instance_json, parse_toml, BUILTIN};
 fn seeds() -> Vec<String> {
     let mut texts: Vec<String> = BUILTIN.iter().map(|(_, text)| text.to_string()).collect();
     let vectors = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/vectors");
-    let mut paths: Vec<_> = std::fs::read_dir(vectors)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
+    let mut paths: Vec<_> = std::fs::read_dir(vectors).unwrap().map(|e| e.unwrap().path()).collect();
     paths.sort();
     texts.extend(paths.iter().map(|p| std::fs::read_to_string(p).unwrap()));
     texts
@@ -18,10 +15,7 @@ fn seeds() -> Vec<String> {
 
 /// Runs both parsers; panics only if they do.
 fn parse_both(text: &str) {
-    for result in [
-        parse_toml(text, "fuzz.toml"),
-        parse_instance_json(text, "fuzz.json"),
-    ] {
+    for result in [parse_toml(text, "fuzz.toml"), parse_instance_json(text, "fuzz.json")] {
         match result {
             Ok(scenario) => {
                 // Anything accepted must also survive the other public queries.
@@ -133,12 +127,7 @@ fn apply(text: &str, mutation: &Mutation) -> String {
                 return text.to_string();
             }
             let (start, end) = numbers[nth % numbers.len()];
-            format!(
-                "{}{}{}",
-                &text[..start],
-                TOKENS[token % TOKENS.len()],
-                &text[end..]
-            )
+            format!("{}{}{}", &text[..start], TOKENS[token % TOKENS.len()], &text[end..])
         }
         Mutation::Duplicate { at, len } => {
             let start = char_boundary(text, *at);
@@ -151,8 +140,7 @@ fn apply(text: &str, mutation: &Mutation) -> String {
 fn mutation() -> impl Strategy<Value = Mutation> {
     prop_oneof![
         (any::<usize>(), 1usize..40).prop_map(|(at, len)| Mutation::Delete { at, len }),
-        (any::<usize>(), "\\PC{0,6}|[\\[\\]{}=,\"#\n0-9.-]{1,4}")
-            .prop_map(|(at, text)| Mutation::Insert { at, text }),
+        (any::<usize>(), "\\PC{0,6}|[\\[\\]{}=,\"#\n0-9.-]{1,4}").prop_map(|(at, text)| Mutation::Insert { at, text }),
         (any::<usize>(), any::<usize>()).prop_map(|(nth, token)| Mutation::Token { nth, token }),
         (any::<usize>(), 1usize..200).prop_map(|(at, len)| Mutation::Duplicate { at, len }),
     ]

@@ -1,19 +1,13 @@
 //! `parse_toml(to_toml(s)) == s`, and the fingerprint built on it.
 
 use proptest::prelude::*;
-use scenarios::{
-    builtin_default, parse_toml, to_toml, EdgeSpec, Point, RobotSpec, RobotType, RunParams,
-    Scenario,
-};
+use scenarios::{builtin_default, parse_toml, to_toml, EdgeSpec, Point, RobotSpec, RobotType, RunParams, Scenario};
 
 #[test]
 fn shipped_scenarios_round_trip() {
     for (name, _) in scenarios::BUILTIN {
         let scenario = scenarios::builtin(name).unwrap();
-        assert_eq!(
-            parse_toml(&to_toml(&scenario), "again.toml").unwrap(),
-            scenario
-        );
+        assert_eq!(parse_toml(&to_toml(&scenario), "again.toml").unwrap(), scenario);
     }
 }
 
@@ -21,9 +15,7 @@ fn shipped_scenarios_round_trip() {
 fn fingerprint_is_16_hex_digits_and_pinned() {
     let fingerprint = builtin_default().fingerprint();
     assert_eq!(fingerprint.len(), 16);
-    assert!(fingerprint
-        .chars()
-        .all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase()));
+    assert!(fingerprint.chars().all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase()));
     // If this changes, to_toml's output changed: bump FORMAT_VERSION and update the docs.
     assert_eq!(fingerprint, PINNED_DEFAULT_FINGERPRINT);
 
@@ -52,13 +44,7 @@ fn scenario_without_coordinates_round_trips() {
                 cost: Some(vec![3.5, 1e-7]),
                 c_hat: Some(vec![vec![1.0, 2.0], vec![0.0, 0.1]]),
             },
-            EdgeSpec {
-                u: 2,
-                v: 1,
-                support: vec![],
-                cost: Some(vec![1e9, 0.0]),
-                c_hat: None,
-            },
+            EdgeSpec { u: 2, v: 1, support: vec![], cost: Some(vec![1e9, 0.0]), c_hat: None },
         ],
         types: vec![
             RobotType {
@@ -80,23 +66,8 @@ fn scenario_without_coordinates_round_trips() {
                 gamma: 3.0,
             },
         ],
-        robots: vec![
-            RobotSpec {
-                robot_type: 1,
-                start: 0,
-                goal: 2,
-            },
-            RobotSpec {
-                robot_type: 0,
-                start: 2,
-                goal: 2,
-            },
-        ],
-        params: RunParams {
-            step_limit: Some(0),
-            seed: u64::MAX,
-            ..RunParams::default()
-        },
+        robots: vec![RobotSpec { robot_type: 1, start: 0, goal: 2 }, RobotSpec { robot_type: 0, start: 2, goal: 2 }],
+        params: RunParams { step_limit: Some(0), seed: u64::MAX, ..RunParams::default() },
     };
     scenario.validate().unwrap();
     let text = to_toml(&scenario);
@@ -129,16 +100,14 @@ fn arbitrary_scenario() -> impl Strategy<Value = Scenario> {
                     proptest::collection::vec(float_in(0.0, 1.0), n_types),
                     float_in(0.0, 1.0),
                 )
-                    .prop_map(|(name, kappa, rho, sigma, tau, beta, gamma)| {
-                        RobotType {
-                            name,
-                            kappa,
-                            rho,
-                            sigma,
-                            tau,
-                            beta,
-                            gamma,
-                        }
+                    .prop_map(|(name, kappa, rho, sigma, tau, beta, gamma)| RobotType {
+                        name,
+                        kappa,
+                        rho,
+                        sigma,
+                        tau,
+                        beta,
+                        gamma,
                     }),
                 n_types,
             );
@@ -146,20 +115,13 @@ fn arbitrary_scenario() -> impl Strategy<Value = Scenario> {
                 (float_in(0.0, 100.0), float_in(0.0, 100.0)).prop_map(|(x, y)| Point { x, y }),
                 n_nodes,
             );
-            let coordinates = if with_coordinates {
-                points.prop_map(Some).boxed()
-            } else {
-                Just(None).boxed()
-            };
+            let coordinates = if with_coordinates { points.prop_map(Some).boxed() } else { Just(None).boxed() };
             // A path 0-1-..-(n-1) keeps every goal reachable; each edge is risky or not.
             let edges = proptest::collection::vec(
                 (
                     proptest::option::of(0..n_nodes),
                     proptest::collection::vec(float_in(0.0, 1e6), n_types),
-                    proptest::collection::vec(
-                        proptest::collection::vec(float_in(0.0, 1e6), n_types),
-                        n_types,
-                    ),
+                    proptest::collection::vec(proptest::collection::vec(float_in(0.0, 1e6), n_types), n_types),
                     any::<bool>(),
                 ),
                 n_nodes - 1,
@@ -182,12 +144,10 @@ fn arbitrary_scenario() -> impl Strategy<Value = Scenario> {
                     .collect::<Vec<_>>()
             });
             let robots = proptest::collection::vec(
-                (0..n_types, 0..n_nodes, 0..n_nodes).prop_map(|(robot_type, start, goal)| {
-                    RobotSpec {
-                        robot_type,
-                        start,
-                        goal,
-                    }
+                (0..n_types, 0..n_nodes, 0..n_nodes).prop_map(|(robot_type, start, goal)| RobotSpec {
+                    robot_type,
+                    start,
+                    goal,
                 }),
                 1..5,
             );
@@ -199,38 +159,27 @@ fn arbitrary_scenario() -> impl Strategy<Value = Scenario> {
                 any::<u64>(),
                 float_in(0.0, 1.0),
             )
-                .prop_map(
-                    |(sensing_factor, comm_factor, step_limit, alpha, seed, epsilon)| RunParams {
-                        sensing_factor,
-                        comm_factor,
-                        step_limit,
-                        alpha,
-                        seed,
-                        epsilon,
-                        ..RunParams::default()
-                    },
-                );
-            (
-                "\\PC{0,16}",
-                float_in(1e-3, 1e3),
-                coordinates,
-                edges,
-                types,
-                robots,
-                params,
+                .prop_map(|(sensing_factor, comm_factor, step_limit, alpha, seed, epsilon)| RunParams {
+                    sensing_factor,
+                    comm_factor,
+                    step_limit,
+                    alpha,
+                    seed,
+                    epsilon,
+                    ..RunParams::default()
+                });
+            ("\\PC{0,16}", float_in(1e-3, 1e3), coordinates, edges, types, robots, params).prop_map(
+                move |(name, side, coordinates, edges, types, robots, params)| Scenario {
+                    name,
+                    side,
+                    n_nodes,
+                    coordinates,
+                    edges,
+                    types,
+                    robots,
+                    params,
+                },
             )
-                .prop_map(
-                    move |(name, side, coordinates, edges, types, robots, params)| Scenario {
-                        name,
-                        side,
-                        n_nodes,
-                        coordinates,
-                        edges,
-                        types,
-                        robots,
-                        params,
-                    },
-                )
         },
     )
 }

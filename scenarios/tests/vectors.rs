@@ -12,10 +12,7 @@ fn vector_files() -> Vec<std::path::PathBuf> {
         .filter(|path| path.extension().is_some_and(|e| e == "json"))
         .collect();
     files.sort();
-    assert!(
-        files.len() >= 5,
-        "expected the shared vectors, found {files:?}"
-    );
+    assert!(files.len() >= 5, "expected the shared vectors, found {files:?}");
     files
 }
 
@@ -27,12 +24,7 @@ fn every_vector_loads_and_round_trips_through_toml() {
         assert!(scenario.coordinates.is_none());
         assert!(scenario.check_simulatable().is_err());
         assert!(scenario.params.finished_robots_support);
-        assert_eq!(
-            parse_toml(&to_toml(&scenario), "again.toml").unwrap(),
-            scenario,
-            "{}",
-            path.display()
-        );
+        assert_eq!(parse_toml(&to_toml(&scenario), "again.toml").unwrap(), scenario, "{}", path.display());
     }
 }
 
@@ -40,15 +32,9 @@ fn every_vector_loads_and_round_trips_through_toml() {
 fn no_coordination_cost_matches_the_reference() {
     for path in vector_files() {
         let scenario = load(&path).unwrap();
-        let json: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         let expected = json["expected"]["no_coordination_cost"].as_i64().unwrap();
-        assert_eq!(
-            common::no_coordination_cost(&scenario),
-            expected * COST_SCALE,
-            "{}",
-            path.display()
-        );
+        assert_eq!(common::no_coordination_cost(&scenario), expected * COST_SCALE, "{}", path.display());
     }
 }
 
@@ -59,10 +45,7 @@ fn demo6_costs_are_explicit_with_floor_half() {
     assert_eq!(scenario.n_nodes, 6);
     assert_eq!(scenario.robots.len(), 2);
     let first = &scenario.edges[0];
-    assert_eq!(
-        (first.u, first.v, first.support.clone()),
-        (0, 1, vec![0, 2])
-    );
+    assert_eq!((first.u, first.v, first.support.clone()), (0, 1, vec![0, 2]));
     assert_eq!(first.cost, Some(vec![10.0]));
     assert_eq!(first.c_hat, Some(vec![vec![5.0]]));
     let costs = scenario.edge_costs(first);
@@ -81,10 +64,7 @@ fn odd_costs_round_down_with_floor_half() {
     let text = r#"{"num_nodes": 2, "edges": [{"u": 0, "v": 1, "cost": 9, "support": [0]}],
                    "starts": [0], "goals": [1], "expected": {"optimal_cost": 9}}"#;
     let scenario = scenarios::parse_instance_json(text, "odd.json").unwrap();
-    assert_eq!(
-        scenario.edge_costs(&scenario.edges[0]).c_hat,
-        vec![4 * COST_SCALE]
-    );
+    assert_eq!(scenario.edge_costs(&scenario.edges[0]).c_hat, vec![4 * COST_SCALE]);
 }
 
 #[test]

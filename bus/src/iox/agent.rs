@@ -7,10 +7,9 @@ use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 
 use super::{
-    config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame,
-    service_name, wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello,
-    Sent, WakeListener, WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START,
-    UP_DATA, UP_WAKE, WAIT_SLICE,
+    config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame, service_name,
+    wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener, WakeNotifier,
+    KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_DATA, UP_WAKE, WAIT_SLICE,
 };
 use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Peer};
 
@@ -65,10 +64,7 @@ impl IoxAgent {
         let deadline = Instant::now() + options.open_timeout;
         let node = create_node(&config, &format!("hpr-agent-{agent_idx}"))?;
         let open_timeout = options.open_timeout;
-        let no_world = || BusError::NoWorld {
-            prefix: prefix.to_string(),
-            timeout: open_timeout,
-        };
+        let no_world = || BusError::NoWorld { prefix: prefix.to_string(), timeout: open_timeout };
 
         // The world creates the uplink last, so once it opens, everything else exists.
         let up_data = loop {
@@ -91,10 +87,7 @@ impl IoxAgent {
         };
         let n_agents = up_data.static_config().max_publishers();
         if agent_idx >= n_agents {
-            return Err(BusError::AgentOutOfRange {
-                agent_idx,
-                n_agents,
-            });
+            return Err(BusError::AgentOutOfRange { agent_idx, n_agents });
         }
         let down_data_name = down_data(agent_idx);
         let down_data = node
@@ -109,22 +102,21 @@ impl IoxAgent {
         let up_wake = open_event(&node, UP_WAKE)?;
 
         // Receiving ports first: START can only be missed by a port that does not exist yet.
-        let down_subscriber = down_data.subscriber_builder().create().map_err(|e| {
-            BusError::iceoryx(format!("creating the subscriber of {down_data_name}"), e)
-        })?;
-        let down_listener = down_wake.listener_builder().create().map_err(|e| {
-            BusError::iceoryx(format!("creating the listener of {down_wake_name}"), e)
-        })?;
+        let down_subscriber = down_data
+            .subscriber_builder()
+            .create()
+            .map_err(|e| BusError::iceoryx(format!("creating the subscriber of {down_data_name}"), e))?;
+        let down_listener = down_wake
+            .listener_builder()
+            .create()
+            .map_err(|e| BusError::iceoryx(format!("creating the listener of {down_wake_name}"), e))?;
         let up_publisher = create_publisher(&up_data, &options, UP_DATA)?;
         let up_notifier = up_wake
             .notifier_builder()
             .create()
             .map_err(|e| BusError::iceoryx(format!("creating the notifier of {UP_WAKE}"), e))?;
 
-        let hello = Hello {
-            node_id: node.id().value(),
-            pid: std::process::id(),
-        };
+        let hello = Hello { node_id: node.id().value(), pid: std::process::id() };
         let mut agent = IoxAgent {
             agent_idx,
             n_agents,
@@ -152,11 +144,7 @@ impl IoxAgent {
         self.n_agents
     }
 
-    fn wait_for_start(
-        &mut self,
-        deadline: Instant,
-        no_world: impl Fn() -> BusError,
-    ) -> Result<(), BusError> {
+    fn wait_for_start(&mut self, deadline: Instant, no_world: impl Fn() -> BusError) -> Result<(), BusError> {
         let mut buf = Vec::new();
         loop {
             let world_left = self.world_left();
@@ -181,21 +169,14 @@ impl IoxAgent {
     }
 
     fn send_frame(&mut self, kind: u32, msg: &[u8]) -> Result<(), BusError> {
-        let header = FrameHeader {
-            seq: self.next_seq_out,
-            agent_idx: self.agent_idx as u32,
-            kind,
-        };
+        let header = FrameHeader { seq: self.next_seq_out, agent_idx: self.agent_idx as u32, kind };
         match send_frame(&self.up_publisher, &self.up_notifier, header, msg, UP_DATA)? {
             Sent::Delivered => {
                 self.next_seq_out += 1;
                 Ok(())
             }
             Sent::NoReceiver => Err(BusError::WorldGone),
-            Sent::TimedOut => Err(BusError::SendTimeout {
-                peer: Peer::World,
-                timeout: self.options.send_timeout,
-            }),
+            Sent::TimedOut => Err(BusError::SendTimeout { peer: Peer::World, timeout: self.options.send_timeout }),
         }
     }
 
@@ -208,18 +189,11 @@ impl IoxAgent {
         if header.agent_idx as AgentIdx != self.agent_idx {
             return Err(BusError::Protocol {
                 peer: Peer::World,
-                detail: format!(
-                    "a frame for agent {} on agent {}'s link",
-                    header.agent_idx, self.agent_idx
-                ),
+                detail: format!("a frame for agent {} on agent {}'s link", header.agent_idx, self.agent_idx),
             });
         }
         if header.seq != self.next_seq_in {
-            return Err(BusError::SequenceGap {
-                peer: Peer::World,
-                expected: self.next_seq_in,
-                got: header.seq,
-            });
+            return Err(BusError::SequenceGap { peer: Peer::World, expected: self.next_seq_in, got: header.seq });
         }
         self.next_seq_in += 1;
         Ok(Some(header))
@@ -232,11 +206,7 @@ impl IoxAgent {
     }
 
     fn wait_slice(&self, remaining: Duration) -> Result<(), BusError> {
-        wait_for_wake(
-            &self.down_listener,
-            remaining.min(WAIT_SLICE),
-            &down_wake(self.agent_idx),
-        )
+        wait_for_wake(&self.down_listener, remaining.min(WAIT_SLICE), &down_wake(self.agent_idx))
     }
 }
 
@@ -260,11 +230,7 @@ impl AgentLink for IoxAgent {
         self.send_frame(KIND_DATA, msg)
     }
 
-    fn recv_into(
-        &mut self,
-        buf: &mut Vec<u8>,
-        timeout: Duration,
-    ) -> Result<Option<usize>, BusError> {
+    fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
         if self.world_closed {
             return Err(BusError::WorldGone);
         }

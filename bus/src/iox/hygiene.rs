@@ -16,9 +16,7 @@ use crate::BusError;
 pub fn unique_prefix(tag: &str) -> String {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let count = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let nanos = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64);
+    let nanos = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
     format!("{tag}_{:x}_{count:x}_{nanos:x}_", std::process::id())
 }
 
@@ -86,8 +84,7 @@ fn remove_matching(dir: &Path, prefix: &str, recursive: bool) -> usize {
             if recursive {
                 removed += remove_matching(&entry.path(), prefix, true);
             }
-        } else if entry.file_name().to_string_lossy().starts_with(prefix)
-            && std::fs::remove_file(entry.path()).is_ok()
+        } else if entry.file_name().to_string_lossy().starts_with(prefix) && std::fs::remove_file(entry.path()).is_ok()
         {
             removed += 1;
         }

@@ -135,39 +135,29 @@ fn config_for(prefix: &str) -> Result<Config, BusError> {
     let mut config = Config::default();
     let root_dir = Path::new(ROOT_DIR.as_bytes()).expect("ROOT_DIR is a valid iceoryx2 path");
     config.global.set_root_path(&root_dir);
-    config.global.prefix =
-        FileName::new(prefix.as_bytes()).map_err(|_| BusError::InvalidPrefix {
-            prefix: prefix.to_string(),
-            reason: "iceoryx2 rejects it as a file name",
-        })?;
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|_| BusError::InvalidPrefix {
+        prefix: prefix.to_string(),
+        reason: "iceoryx2 rejects it as a file name",
+    })?;
     Ok(config)
 }
 
 fn validate_prefix(prefix: &str) -> Result<(), BusError> {
-    let invalid = |reason| {
-        Err(BusError::InvalidPrefix {
-            prefix: prefix.to_string(),
-            reason,
-        })
-    };
+    let invalid = |reason| Err(BusError::InvalidPrefix { prefix: prefix.to_string(), reason });
     if prefix.is_empty() {
         return invalid("it is empty");
     }
     if prefix.len() > 64 {
         return invalid("it is longer than 64 bytes");
     }
-    if !prefix
-        .bytes()
-        .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-' || b == b'.')
-    {
+    if !prefix.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-' || b == b'.') {
         return invalid("only ASCII letters, digits, '_', '-' and '.' are allowed");
     }
     Ok(())
 }
 
 fn create_node(config: &Config, name: &str) -> Result<Node<ipc::Service>, BusError> {
-    let node_name =
-        NodeName::new(name).map_err(|e| BusError::iceoryx(format!("naming node {name}"), e))?;
+    let node_name = NodeName::new(name).map_err(|e| BusError::iceoryx(format!("naming node {name}"), e))?;
     NodeBuilder::new()
         .name(&node_name)
         .config(config)
@@ -178,11 +168,7 @@ fn create_node(config: &Config, name: &str) -> Result<Node<ipc::Service>, BusErr
 
 /// A publisher that blocks on a full receiver buffer for at most `send_timeout`, then fails the
 /// send with `SendError::UnableToDeliver`.
-fn create_publisher(
-    service: &DataService,
-    options: &BusOptions,
-    what: &str,
-) -> Result<DataPublisher, BusError> {
+fn create_publisher(service: &DataService, options: &BusOptions, what: &str) -> Result<DataPublisher, BusError> {
     let send_timeout = options.send_timeout;
     service
         .publisher_builder()
@@ -227,9 +213,7 @@ fn send_frame(
         Ok(0) => Ok(Sent::NoReceiver),
         Ok(_) => {
             // The data is in place before the notification, so a woken receiver finds it.
-            notifier
-                .notify()
-                .map_err(|e| BusError::iceoryx(format!("notifying on {what}"), e))?;
+            notifier.notify().map_err(|e| BusError::iceoryx(format!("notifying on {what}"), e))?;
             Ok(Sent::Delivered)
         }
         Err(SendError::UnableToDeliver) => Ok(Sent::TimedOut),
@@ -244,9 +228,7 @@ fn receive_frame(
     buf: &mut Vec<u8>,
     what: &str,
 ) -> Result<Option<(FrameHeader, u128)>, BusError> {
-    let sample = subscriber
-        .receive()
-        .map_err(|e| BusError::iceoryx(format!("receiving on {what}"), e))?;
+    let sample = subscriber.receive().map_err(|e| BusError::iceoryx(format!("receiving on {what}"), e))?;
     Ok(sample.map(|sample| {
         buf.clear();
         buf.extend_from_slice(sample.payload());
@@ -286,16 +268,11 @@ impl Hello {
 
     fn decode(bytes: &[u8]) -> Result<Hello, String> {
         if bytes.len() != Self::LEN || bytes[0..4] != HELLO_MAGIC {
-            return Err(format!(
-                "a HELLO of {} bytes without the bus magic",
-                bytes.len()
-            ));
+            return Err(format!("a HELLO of {} bytes without the bus magic", bytes.len()));
         }
         let version = u32::from_le_bytes(bytes[4..8].try_into().expect("4 bytes"));
         if version != BUS_VERSION {
-            return Err(format!(
-                "bus version {version}, this world speaks {BUS_VERSION}"
-            ));
+            return Err(format!("bus version {version}, this world speaks {BUS_VERSION}"));
         }
         Ok(Hello {
             node_id: u128::from_le_bytes(bytes[8..24].try_into().expect("16 bytes")),
@@ -310,16 +287,11 @@ mod tests {
 
     #[test]
     fn hello_round_trips_and_rejects_strangers() {
-        let hello = Hello {
-            node_id: 0x0123_4567_89ab_cdef_0011_2233_4455_6677,
-            pid: 4242,
-        };
+        let hello = Hello { node_id: 0x0123_4567_89ab_cdef_0011_2233_4455_6677, pid: 4242 };
         assert_eq!(Hello::decode(&hello.encode()), Ok(hello));
         let mut wrong_version = hello.encode();
         wrong_version[4] = 99;
-        assert!(Hello::decode(&wrong_version)
-            .unwrap_err()
-            .contains("version 99"));
+        assert!(Hello::decode(&wrong_version).unwrap_err().contains("version 99"));
         assert!(Hello::decode(b"HPRB").is_err());
         assert!(Hello::decode(&[0; Hello::LEN]).is_err());
     }

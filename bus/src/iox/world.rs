@@ -7,10 +7,9 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
 use super::{
-    config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame,
-    service_name, wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello,
-    Sent, WakeListener, WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START,
-    UP_DATA, UP_WAKE, WAIT_SLICE,
+    config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame, service_name,
+    wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener, WakeNotifier,
+    KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_DATA, UP_WAKE, WAIT_SLICE,
 };
 use crate::memory::gone_indices;
 use crate::{check_len, AgentIdx, BusError, BusOptions, Peer, WorldLink};
@@ -107,15 +106,11 @@ impl IoxWorld {
                 .create()
                 .map_err(|e| BusError::iceoryx(format!("creating service {wake_name}"), e))?;
             let publisher = create_publisher(&data, &options, &data_name)?;
-            let notifier = wake.notifier_builder().create().map_err(|e| {
-                BusError::iceoryx(format!("creating the notifier of {wake_name}"), e)
-            })?;
-            downlinks.push(Downlink {
-                publisher,
-                notifier,
-                _data: data,
-                _wake: wake,
-            });
+            let notifier = wake
+                .notifier_builder()
+                .create()
+                .map_err(|e| BusError::iceoryx(format!("creating the notifier of {wake_name}"), e))?;
+            downlinks.push(Downlink { publisher, notifier, _data: data, _wake: wake });
         }
 
         let up_wake = node
@@ -180,11 +175,7 @@ impl IoxWorld {
         }
         let deadline = Instant::now() + timeout;
         let mut buf = Vec::new();
-        let mut arrived = self
-            .agents
-            .iter()
-            .filter(|agent| agent.hello.is_some())
-            .count();
+        let mut arrived = self.agents.iter().filter(|agent| agent.hello.is_some()).count();
         while arrived < self.n_agents {
             match receive_frame(&self.up_subscriber, &mut buf, UP_DATA)? {
                 Some((header, publisher_id)) => {
@@ -194,21 +185,13 @@ impl IoxWorld {
                     if header.kind != KIND_HELLO || agent.hello.is_some() {
                         return Err(BusError::Protocol {
                             peer,
-                            detail: format!(
-                                "frame kind {} before START; only one HELLO is expected",
-                                header.kind
-                            ),
+                            detail: format!("frame kind {} before START; only one HELLO is expected", header.kind),
                         });
                     }
                     if header.seq != 0 {
-                        return Err(BusError::SequenceGap {
-                            peer,
-                            expected: 0,
-                            got: header.seq,
-                        });
+                        return Err(BusError::SequenceGap { peer, expected: 0, got: header.seq });
                     }
-                    let hello = Hello::decode(&buf)
-                        .map_err(|detail| BusError::Protocol { peer, detail })?;
+                    let hello = Hello::decode(&buf).map_err(|detail| BusError::Protocol { peer, detail })?;
                     agent.hello = Some(hello);
                     agent.publisher_id = publisher_id;
                     agent.next_seq_in = 1;
@@ -217,15 +200,9 @@ impl IoxWorld {
                 None => {
                     let now = Instant::now();
                     if now >= deadline {
-                        let missing = (0..self.n_agents)
-                            .filter(|&agent_idx| self.agents[agent_idx].hello.is_none())
-                            .collect();
-                        return Err(BusError::BarrierTimeout {
-                            timeout,
-                            arrived,
-                            n_agents: self.n_agents,
-                            missing,
-                        });
+                        let missing =
+                            (0..self.n_agents).filter(|&agent_idx| self.agents[agent_idx].hello.is_none()).collect();
+                        return Err(BusError::BarrierTimeout { timeout, arrived, n_agents: self.n_agents, missing });
                     }
                     wait_for_wake(&self.up_listener, (deadline - now).min(WAIT_SLICE), UP_WAKE)?;
                 }
@@ -244,26 +221,14 @@ impl IoxWorld {
         if agent_idx >= self.n_agents {
             return Err(BusError::Protocol {
                 peer: Peer::Agent(agent_idx),
-                detail: format!(
-                    "agent index {agent_idx} on a bus of {} agents",
-                    self.n_agents
-                ),
+                detail: format!("agent index {agent_idx} on a bus of {} agents", self.n_agents),
             });
         }
         Ok(agent_idx)
     }
 
-    fn send_frame_to(
-        &mut self,
-        agent_idx: AgentIdx,
-        kind: u32,
-        msg: &[u8],
-    ) -> Result<(), BusError> {
-        let header = FrameHeader {
-            seq: self.agents[agent_idx].next_seq_out,
-            agent_idx: agent_idx as u32,
-            kind,
-        };
+    fn send_frame_to(&mut self, agent_idx: AgentIdx, kind: u32, msg: &[u8]) -> Result<(), BusError> {
+        let header = FrameHeader { seq: self.agents[agent_idx].next_seq_out, agent_idx: agent_idx as u32, kind };
         let downlink = &self.downlinks[agent_idx];
         let what = down_data(agent_idx);
         match send_frame(&downlink.publisher, &downlink.notifier, header, msg, &what)? {
@@ -282,10 +247,7 @@ impl IoxWorld {
                 if self.agents[agent_idx].gone {
                     Err(BusError::AgentGone(agent_idx))
                 } else {
-                    Err(BusError::SendTimeout {
-                        peer: Peer::Agent(agent_idx),
-                        timeout: self.options.send_timeout,
-                    })
+                    Err(BusError::SendTimeout { peer: Peer::Agent(agent_idx), timeout: self.options.send_timeout })
                 }
             }
         }
@@ -293,13 +255,9 @@ impl IoxWorld {
 
     /// The next uplink frame after START, checked: its sender, publisher and sequence number.
     /// Returns the sender and the frame kind; the payload is in `buf`.
-    fn next_uplink_frame(
-        &mut self,
-        buf: &mut Vec<u8>,
-    ) -> Result<Option<(AgentIdx, u32)>, BusError> {
+    fn next_uplink_frame(&mut self, buf: &mut Vec<u8>) -> Result<Option<(AgentIdx, u32)>, BusError> {
         loop {
-            let Some((header, publisher_id)) = receive_frame(&self.up_subscriber, buf, UP_DATA)?
-            else {
+            let Some((header, publisher_id)) = receive_frame(&self.up_subscriber, buf, UP_DATA)? else {
                 return Ok(None);
             };
             let agent_idx = self.check_header(&header)?;
@@ -369,15 +327,10 @@ impl WorldLink for IoxWorld {
 
     fn send(&mut self, to: AgentIdx, msg: &[u8]) -> Result<(), BusError> {
         if to >= self.n_agents {
-            return Err(BusError::AgentOutOfRange {
-                agent_idx: to,
-                n_agents: self.n_agents,
-            });
+            return Err(BusError::AgentOutOfRange { agent_idx: to, n_agents: self.n_agents });
         }
         if !self.ready {
-            return Err(BusError::NotReady(
-                "call IoxWorld::wait_for_agents before sending",
-            ));
+            return Err(BusError::NotReady("call IoxWorld::wait_for_agents before sending"));
         }
         if self.agents[to].gone {
             return Err(BusError::AgentGone(to));
@@ -386,15 +339,9 @@ impl WorldLink for IoxWorld {
         self.send_frame_to(to, KIND_DATA, msg)
     }
 
-    fn recv_into(
-        &mut self,
-        buf: &mut Vec<u8>,
-        timeout: Duration,
-    ) -> Result<Option<AgentIdx>, BusError> {
+    fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<AgentIdx>, BusError> {
         if !self.ready {
-            return Err(BusError::NotReady(
-                "call IoxWorld::wait_for_agents before receiving",
-            ));
+            return Err(BusError::NotReady("call IoxWorld::wait_for_agents before receiving"));
         }
         let deadline = Instant::now() + timeout;
         loop {
@@ -475,10 +422,7 @@ impl WorldLink for IoxWorld {
         if unconfirmed.is_empty() {
             Ok(())
         } else {
-            Err(BusError::ShutdownIncomplete {
-                timeout,
-                unconfirmed,
-            })
+            Err(BusError::ShutdownIncomplete { timeout, unconfirmed })
         }
     }
 }

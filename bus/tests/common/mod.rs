@@ -27,16 +27,9 @@ pub enum Then {
 pub fn await_shutdown<A: AgentLink>(agent: &mut A) {
     match agent.recv(WATCHDOG) {
         Err(BusError::WorldGone) => {}
-        Ok(Some(msg)) => panic!(
-            "agent {} got a stray message of {} bytes",
-            agent.agent_idx(),
-            msg.len()
-        ),
+        Ok(Some(msg)) => panic!("agent {} got a stray message of {} bytes", agent.agent_idx(), msg.len()),
         Ok(None) => panic!("agent {} never saw the world go", agent.agent_idx()),
-        Err(e) => panic!(
-            "agent {} failed while awaiting shutdown: {e}",
-            agent.agent_idx()
-        ),
+        Err(e) => panic!("agent {} failed while awaiting shutdown: {e}", agent.agent_idx()),
     }
 }
 
@@ -96,8 +89,7 @@ impl Harness for IoxHarness {
         bus::init_iceoryx_logging();
         let prefix = bus::unique_prefix("bust");
         let _guard = PrefixGuard(prefix.clone());
-        let mut world =
-            IoxWorld::create(&prefix, n_agents, options.clone()).expect("creating the world");
+        let mut world = IoxWorld::create(&prefix, n_agents, options.clone()).expect("creating the world");
         let agent_body = &agent_body;
         let prefix_ref = &prefix;
         thread::scope(|scope| {
@@ -114,9 +106,7 @@ impl Harness for IoxHarness {
                     })
                     .expect("spawning an agent thread");
             }
-            world
-                .wait_for_agents(WATCHDOG)
-                .expect("waiting for the agents");
+            world.wait_for_agents(WATCHDOG).expect("waiting for the agents");
             world_body(&mut world);
             world.shutdown(WATCHDOG).expect("shutting the world down");
         });
@@ -161,25 +151,14 @@ pub fn prefix_files(prefix: &str) -> Vec<String> {
 /// After every end of a run was dropped, iceoryx2 must have removed everything of the prefix
 /// but its one global management segment; `remove_prefix_leftovers` removes that too.
 pub fn assert_clean_after_run(prefix: &str) {
-    let left: Vec<String> = prefix_files(prefix)
-        .into_iter()
-        .filter(|path| !path.ends_with("global_mgmt"))
-        .collect();
-    assert!(
-        left.is_empty(),
-        "iceoryx2 left files of {prefix} behind: {left:#?}"
-    );
+    let left: Vec<String> = prefix_files(prefix).into_iter().filter(|path| !path.ends_with("global_mgmt")).collect();
+    assert!(left.is_empty(), "iceoryx2 left files of {prefix} behind: {left:#?}");
     bus::remove_prefix_leftovers(prefix).expect("removing the prefix's leftovers");
     let left = prefix_files(prefix);
-    assert!(
-        left.is_empty(),
-        "files of {prefix} remain after remove_prefix_leftovers: {left:#?}"
-    );
+    assert!(left.is_empty(), "files of {prefix} remain after remove_prefix_leftovers: {left:#?}");
 }
 
 /// A recognisable payload: `len` bytes that depend on `seed` and on their position.
 pub fn pattern(seed: u32, len: usize) -> Vec<u8> {
-    (0..len)
-        .map(|i| (seed as usize).wrapping_mul(31).wrapping_add(i * 7) as u8)
-        .collect()
+    (0..len).map(|i| (seed as usize).wrapping_mul(31).wrapping_add(i * 7) as u8).collect()
 }

@@ -19,18 +19,12 @@ pub fn vectors_dir() -> PathBuf {
 /// Shortest-path costs from `start` for `robot_type`, alone (no support), in fixed point.
 pub fn shortest_costs(scenario: &Scenario, robot_type: usize, start: usize) -> Vec<Option<Cost>> {
     let n_nodes = scenario.n_nodes;
-    let costs: Vec<Cost> = scenario
-        .edges
-        .iter()
-        .map(|e| scenario.edge_costs(e).cost[robot_type])
-        .collect();
+    let costs: Vec<Cost> = scenario.edges.iter().map(|e| scenario.edge_costs(e).cost[robot_type]).collect();
     let mut dist: Vec<Option<Cost>> = vec![None; n_nodes];
     let mut done = vec![false; n_nodes];
     dist[start] = Some(0);
     loop {
-        let next = (0..n_nodes)
-            .filter(|&v| !done[v] && dist[v].is_some())
-            .min_by_key(|&v| (dist[v], v));
+        let next = (0..n_nodes).filter(|&v| !done[v] && dist[v].is_some()).min_by_key(|&v| (dist[v], v));
         let Some(node) = next else { break };
         done[node] = true;
         let here = dist[node].unwrap();

@@ -1,0 +1,254 @@
+//! The decision procedures of SPEC section 5: Alg. 1 for a robot alone ([`individual`]) and
+//! Alg. 2 for a group ([`coordinate`]), both on a partial map, both deterministic given their
+//! random stream.
+
+use crate::map::PartialMap;
+use protocol::{NodeId, SolverChoice};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use tcgre::{Cost, Graph, Problem, Robot, Solution};
+
+/// Single-source shortest paths for one robot type. Ties: lowest predecessor node id.
+pub struct ShortestPaths {
+    pub dist: Vec<Option<Cost>>,
+    pred: Vec<Option<u32>>,
+    source: u32,
+}
+
+impl ShortestPaths {
+    pub fn new(graph: &Graph, source: u32, robot_type: usize) -> ShortestPaths {
+        let n = graph.n_nodes;
+        let mut dist: Vec<Option<Cost>> = vec![None; n];
+        let mut pred: Vec<Option<u32>> = vec![None; n];
+        let mut done = vec![false; n];
+        let mut heap = BinaryHeap::new();
+        if (source as usize) < n {
+            dist[source as usize] = Some(0);
+            heap.push(Reverse((0, source)));
+        }
+        while let Some(Reverse((d, node))) = heap.pop() {
+            if done[node as usize] {
+                continue;
+            }
+            done[node as usize] = true;
+            for &(next, edge) in graph.neighbours(node) {
+                let nd = d + graph.edges[edge as usize].cost[robot_type];
+                let better = match dist[next as usize] {
+                    None => true,
+                    Some(old) => nd < old || (nd == old && pred[next as usize].is_some_and(|p| node < p)),
+                };
+                if better && !done[next as usize] {
+                    dist[next as usize] = Some(nd);
+                    pred[next as usize] = Some(node);
+                    heap.push(Reverse((nd, next)));
+                }
+            }
+        }
+        ShortestPaths { dist, pred, source }
+    }
+
+    pub fn cost_to(&self, node: NodeId) -> Option<Cost> {
+        self.dist.get(node.0 as usize).copied().flatten()
+    }
+
+    /// The path from the source to `target`, both included.
+    pub fn path_to(&self, target: NodeId) -> Option<Vec<NodeId>> {
+        self.cost_to(target)?;
+        let mut path = vec![target];
+        let mut node = target.0;
+        while node != self.source {
+            node = self.pred[node as usize]?;
+            path.push(NodeId(node));
+        }
+        path.reverse();
+        Some(path)
+    }
+}
+
+/// One sub-goal candidate: `score = c1 + c2`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Candidate {
+    pub node: NodeId,
+    pub c1: Cost,
+    pub c2: Cost,
+}
+
+/// The candidate list of a robot on a map: `[goal]` if the goal is reachable in the map, else
+/// every reachable frontier node; sorted by `c1 + c2`, then node id; at most `cap` (0: all).
+pub fn candidates(
+    map: &PartialMap,
+    paths: &ShortestPaths,
+    goal: NodeId,
+    goal_point: (f64, f64),
+    cap: usize,
+) -> Vec<Candidate> {
+    if let Some(c1) = paths.cost_to(goal) {
+        if map.knows(goal) {
+            return vec![Candidate { node: goal, c1, c2: 0 }];
+        }
+    }
+    let mut list: Vec<Candidate> = map
+        .frontier()
+        .filter_map(|node| {
+            let c1 = paths.cost_to(node)?;
+            let p = map.point(node)?;
+            let c2 = tcgre::cost_from_f64(((p.0 - goal_point.0).powi(2) + (p.1 - goal_point.1).powi(2)).sqrt());
+            Some(Candidate { node, c1, c2 })
+        })
+        .collect();
+    list.sort_by_key(|c| (c.c1 + c.c2, c.node));
+    if cap > 0 {
+        list.truncate(cap);
+    }
+    list
+}
+
+/// Picks an index: the best (0) with probability `epsilon`, else a uniform other one. With
+/// `epsilon >= 1` (or one option) always the best; draws nothing then.
+pub fn epsilon_pick(n_options: usize, epsilon: Option<f64>, rng: &mut crate::Stream) -> usize {
+    match epsilon {
+        Some(eps) if n_options > 1 && eps < 1.0 => {
+            if rng.unit() < eps {
+                0
+            } else {
+                1 + rng.below((n_options - 1) as u64) as usize
+            }
+        }
+        _ => 0,
+    }
+}
+
+/// A group member as Alg. 2 sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Member {
+    pub robot: u32,
+    pub robot_type: usize,
+    pub node: NodeId,
+    pub goal: NodeId,
+    pub goal_point: (f64, f64),
+    /// At its goal, kept as a supporter only: never moves.
+    pub finished: bool,
+}
+
+/// The outcome of Alg. 2.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GroupDecision {
+    /// Sub-goal of every member, in member order.
+    pub subgoals: Vec<NodeId>,
+    pub solution: Solution,
+    pub score: Cost,
+    pub combinations: usize,
+}
+
+/// Alg. 2: the best sub-goal combination for a group on the merged map, and its joint plan.
+/// Members are given in robot-id order. `epsilon` is `Some` for the epsilon-greedy variant.
+#[allow(clippy::too_many_arguments)]
+pub fn coordinate(
+    map: &mut PartialMap,
+    n_types: usize,
+    members: &[Member],
+    cap: usize,
+    alpha: f64,
+    solver: SolverChoice,
+    horizon: usize,
+    epsilon: Option<f64>,
+    rng: &mut crate::Stream,
+) -> Option<GroupDecision> {
+    let graph = map.graph(n_types).clone();
+    let lists: Vec<Vec<Candidate>> = members
+        .iter()
+        .map(|m| {
+            if m.finished {
+                return vec![Candidate { node: m.node, c1: 0, c2: 0 }];
+            }
+            let paths = ShortestPaths::new(&graph, m.node.0, m.robot_type);
+            let list = candidates(map, &paths, m.goal, m.goal_point, cap);
+            if list.is_empty() {
+                // Nowhere to go in the map: the member holds its position.
+                vec![Candidate { node: m.node, c1: 0, c2: 0 }]
+            } else {
+                list
+            }
+        })
+        .collect();
+    // Best teammate of each moving member: the other moving member with the closest goal.
+    let teammate: Vec<Option<usize>> = members
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            if m.finished {
+                return None;
+            }
+            members
+                .iter()
+                .enumerate()
+                .filter(|(j, o)| *j != i && !o.finished)
+                .min_by_key(|(j, o)| (tcgre::cost_from_f64(dist(m.goal_point, o.goal_point)), *j))
+                .map(|(j, _)| j)
+        })
+        .collect();
+    let n_combinations: usize = lists.iter().map(Vec::len).product();
+    let mut cache = tcgre::dist::DistanceCache::new();
+    let mut scored: Vec<(Cost, usize, Vec<usize>, Solution)> = Vec::new();
+    let mut choice = vec![0usize; members.len()];
+    let mut problem = Problem {
+        graph,
+        robots: members
+            .iter()
+            .map(|m| Robot { robot_type: m.robot_type, start: m.node.0, goal: m.node.0, frozen: m.finished })
+            .collect(),
+    };
+    for combination in 0..n_combinations {
+        let mut rest = combination;
+        for i in (0..members.len()).rev() {
+            choice[i] = rest % lists[i].len();
+            rest /= lists[i].len();
+            problem.robots[i].goal = lists[i][choice[i]].node.0;
+        }
+        let Ok(solution) = solve(&problem, solver, horizon, &mut cache) else { continue };
+        let mut score: Cost = 0;
+        for (i, m) in members.iter().enumerate() {
+            if m.finished {
+                continue;
+            }
+            let sub = lists[i][choice[i]];
+            score += solution.robot_costs[i] + sub.c2;
+            if let Some(j) = teammate[i] {
+                let a = map.point(sub.node).unwrap_or(m.goal_point);
+                let b = map.point(lists[j][choice[j]].node).unwrap_or(members[j].goal_point);
+                score += tcgre::cost_from_f64(alpha * dist(a, b));
+            }
+        }
+        scored.push((score, combination, choice.clone(), solution));
+    }
+    if scored.is_empty() {
+        return None;
+    }
+    scored.sort_by_key(|(score, combination, _, _)| (*score, *combination));
+    let pick = epsilon_pick(scored.len(), epsilon, rng);
+    let (score, _, choice, solution) = scored.swap_remove(pick);
+    Some(GroupDecision {
+        subgoals: choice.iter().enumerate().map(|(i, &c)| lists[i][c].node).collect(),
+        solution,
+        score,
+        combinations: n_combinations,
+    })
+}
+
+fn solve(
+    problem: &Problem,
+    solver: SolverChoice,
+    horizon: usize,
+    cache: &mut tcgre::dist::DistanceCache,
+) -> Result<Solution, tcgre::SolveError> {
+    match solver {
+        SolverChoice::Jsg => tcgre::jsg::solve_with(problem, &tcgre::jsg::JsgOptions { max_expansions: 200_000 }, cache)
+            .or_else(|_| tcgre::rhoca::solve_with(problem, horizon, cache)),
+        SolverChoice::Ces => tcgre::ces::solve_with(problem, cache),
+        SolverChoice::Rhoca => tcgre::rhoca::solve_with(problem, horizon, cache),
+    }
+}
+
+fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
+    ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt()
+}

@@ -1,0 +1,288 @@
+//! The loops that move a run's messages over a bus: [`drive_world`] runs the `World` state
+//! machine against a `WorldLink`, [`drive_agent`] runs one `Agent` against an `AgentLink`.
+//! The same two loops run on threads over the in-memory bus (`--in-process`) and in separate
+//! processes over iceoryx2, so the transport is the only difference between the two.
+//!
+//! Every message is encoded with the protocol codec on one side and decoded on the other.
+//! Replies are collected per turn and handed to the world sorted by robot, so thread and
+//! process timing never reaches a result.
+
+use agent::Agent;
+use bus::{AgentLink, BusError, WorldLink};
+use protocol::{decode, encode, AgentStats, Phase, ToAgent, ToWorld};
+use std::collections::BTreeSet;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use world::report::{StepEvent, Summary, Timing};
+use world::{Next, World};
+
+/// One message crossing between the world and an agent, as a tap sees it.
+#[derive(Clone, Copy, Debug)]
+pub enum Traffic<'a> {
+    ToAgent(&'a ToAgent),
+    ToWorld(&'a ToWorld),
+}
+
+/// What the world's driver learns from outside the bus each time it looks.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Control {
+    /// Agents known dead (e.g. from `waitpid` in the launcher).
+    pub dead: Vec<usize>,
+    /// Stop the run now and report what was computed (a signal).
+    pub stop: bool,
+}
+
+/// Timing knobs of the world's driver (none of them reaches a result unless an agent fails).
+#[derive(Clone, Debug)]
+pub struct WorldDriveOptions {
+    /// An agent that neither answers nor sends a heartbeat for this long is declared failed.
+    pub step_timeout: Duration,
+    /// How long one wait on the bus lasts before outside control is looked at again.
+    pub poll: Duration,
+    /// How often the bus is asked which agents are gone while answers are missing.
+    pub liveness_check: Duration,
+}
+
+impl Default for WorldDriveOptions {
+    fn default() -> Self {
+        WorldDriveOptions {
+            step_timeout: Duration::from_secs(2),
+            poll: Duration::from_millis(10),
+            liveness_check: Duration::from_millis(50),
+        }
+    }
+}
+
+/// What a run produced.
+#[derive(Clone, Debug)]
+pub struct RunOutput {
+    pub summary: Summary,
+    pub events: Vec<StepEvent>,
+}
+
+/// Why a driver stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum DriveError {
+    #[error("bus: {0}")]
+    Bus(#[from] BusError),
+    #[error("codec: {0}")]
+    Codec(#[from] protocol::CodecError),
+}
+
+/// Runs `world` over `link` until the run is over. `extra_planning` is planning time spent
+/// before the run (the oracle's solve). `on_events` sees each batch of completed steps as soon
+/// as it exists; `control` is polled while answers are awaited; `tap` sees every message.
+pub fn drive_world<L: WorldLink>(
+    link: &mut L,
+    mut world: World,
+    options: &WorldDriveOptions,
+    extra_planning: Duration,
+    mut on_events: impl FnMut(&[StepEvent]),
+    mut control: impl FnMut() -> Control,
+    mut tap: impl FnMut(usize, Traffic<'_>),
+) -> Result<RunOutput, DriveError> {
+    let started = Instant::now();
+    let mut events = Vec::new();
+    let mut next = Next::Turn(world.start());
+    let mut stopping = false;
+    let mut buffer = Vec::new();
+    while let Next::Turn(turn) = next {
+        let mut expected: BTreeSet<usize> = BTreeSet::new();
+        for (robot_idx, messages) in &turn.messages {
+            if world.is_failed(*robot_idx) {
+                continue;
+            }
+            expected.insert(*robot_idx);
+            for message in messages {
+                tap(*robot_idx, Traffic::ToAgent(message));
+                match link.send(*robot_idx, &encode(message)?) {
+                    Ok(()) => {}
+                    Err(BusError::AgentGone(_)) => {
+                        world.mark_failed(*robot_idx);
+                        expected.remove(robot_idx);
+                        break;
+                    }
+                    Err(other) => return Err(other.into()),
+                }
+            }
+        }
+        let finishing = turn.messages.iter().any(|(_, m)| matches!(m.last(), Some(ToAgent::Finish)));
+        let mut replies = Vec::with_capacity(expected.len());
+        let mut deadline: Vec<Instant> = vec![Instant::now() + options.step_timeout; world.n_robots()];
+        let mut last_liveness = Instant::now();
+        while !expected.is_empty() {
+            if let Some(idx) = link.recv_into(&mut buffer, options.poll)? {
+                if expected.contains(&idx) {
+                    match decode::<ToWorld>(&buffer) {
+                        Ok(ToWorld::Working { .. }) => deadline[idx] = Instant::now() + options.step_timeout,
+                        Ok(reply) => {
+                            tap(idx, Traffic::ToWorld(&reply));
+                            replies.push((idx, reply));
+                            expected.remove(&idx);
+                        }
+                        Err(_) => {
+                            // An agent that sends what cannot be decoded is not to be trusted
+                            // with the rest of the run.
+                            world.mark_failed(idx);
+                            expected.remove(&idx);
+                        }
+                    }
+                }
+                continue;
+            }
+            let outside = control();
+            for idx in outside.dead {
+                world.mark_failed(idx);
+                expected.remove(&idx);
+            }
+            if outside.stop && !stopping && !finishing {
+                stopping = true;
+                break;
+            }
+            if last_liveness.elapsed() >= options.liveness_check {
+                last_liveness = Instant::now();
+                for idx in link.dead_agents()? {
+                    world.mark_failed(idx);
+                    expected.remove(&idx);
+                }
+            }
+            let now = Instant::now();
+            let late: Vec<usize> = expected.iter().copied().filter(|&i| now >= deadline[i]).collect();
+            for idx in late {
+                world.mark_failed(idx);
+                expected.remove(&idx);
+            }
+        }
+        next = if stopping && !finishing {
+            // Answers of the interrupted turn are dropped: the world ends at the last
+            // completed step and asks every live agent to finish.
+            world.interrupt()
+        } else {
+            world.on_replies(replies)
+        };
+        let batch = world.take_events();
+        if !batch.is_empty() {
+            on_events(&batch);
+            events.extend(batch);
+        }
+    }
+    let planning_us: u64 = world.agents_planning_us();
+    let timing = Timing {
+        planning_ms: extra_planning.as_secs_f64() * 1e3 + planning_us as f64 / 1e3,
+        wall_ms: started.elapsed().as_secs_f64() * 1e3,
+        startup_ms: 0.0,
+    };
+    Ok(RunOutput { summary: world.summary(timing), events })
+}
+
+/// Knobs of an agent's driver.
+#[derive(Clone, Debug)]
+pub struct AgentDriveOptions {
+    /// How long one wait on the bus lasts before `world_alive` is asked.
+    pub poll: Duration,
+    /// Heartbeat period while a planning answer is being computed.
+    pub heartbeat: Duration,
+}
+
+impl Default for AgentDriveOptions {
+    fn default() -> Self {
+        AgentDriveOptions { poll: Duration::from_millis(100), heartbeat: Duration::from_millis(250) }
+    }
+}
+
+/// How an agent's driver ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AgentExit {
+    /// The world said goodbye after the run.
+    Finished,
+    /// The world disappeared (`world_alive` said so).
+    WorldLost,
+}
+
+/// Something an agent's driver reports as it goes (for its log).
+#[derive(Clone, Debug)]
+pub enum AgentNote<'a> {
+    Received(&'a ToAgent),
+    Answered(&'a ToWorld),
+    BadMessage(String),
+}
+
+/// Runs one agent over `link` until the world says goodbye or is gone. The agent lives on a
+/// worker thread so that the driver can send heartbeats while a long planning answer is being
+/// computed; the time the worker spends on planning messages (the plan phase's first round and
+/// `Act`) is the agent's planning time.
+pub fn drive_agent<L: AgentLink>(
+    link: &mut L,
+    options: &AgentDriveOptions,
+    world_alive: impl Fn() -> bool,
+    mut note: impl FnMut(AgentNote<'_>),
+) -> Result<AgentExit, DriveError> {
+    std::thread::scope(|scope| {
+        let (to_worker, worker_inbox) = mpsc::channel::<ToAgent>();
+        let (worker_outbox, from_worker) = mpsc::channel::<(Option<ToWorld>, Duration)>();
+        scope.spawn(move || {
+            let mut agent = Agent::new();
+            for message in worker_inbox {
+                let is_planning =
+                    matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, round: 0, .. });
+                let t0 = Instant::now();
+                let reply = agent.handle(message);
+                let spent = if is_planning { t0.elapsed() } else { Duration::ZERO };
+                if worker_outbox.send((reply, spent)).is_err() {
+                    break;
+                }
+            }
+        });
+        let mut planning = Duration::ZERO;
+        let mut buffer = Vec::new();
+        loop {
+            match link.recv_into(&mut buffer, options.poll) {
+                Ok(Some(_)) => {}
+                Ok(None) => {
+                    if !world_alive() {
+                        return Ok(AgentExit::WorldLost);
+                    }
+                    continue;
+                }
+                Err(BusError::WorldGone) => return Ok(AgentExit::Finished),
+                Err(other) => return Err(other.into()),
+            }
+            let message: ToAgent = match decode(&buffer) {
+                Ok(message) => message,
+                Err(error) => {
+                    note(AgentNote::BadMessage(error.to_string()));
+                    continue;
+                }
+            };
+            note(AgentNote::Received(&message));
+            let step = match &message {
+                ToAgent::Act { step } | ToAgent::Round { step, .. } | ToAgent::Observe { step, .. } => *step,
+                _ => 0,
+            };
+            if to_worker.send(message).is_err() {
+                return Ok(AgentExit::WorldLost);
+            }
+            let (reply, spent) = loop {
+                match from_worker.recv_timeout(options.heartbeat) {
+                    Ok(answer) => break answer,
+                    Err(mpsc::RecvTimeoutError::Timeout) => link.send(&encode(&ToWorld::Working { step })?)?,
+                    // The planner panicked: nothing more will come; the world times this
+                    // agent out.
+                    Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(AgentExit::WorldLost),
+                }
+            };
+            planning += spent;
+            if let Some(mut reply) = reply {
+                if let ToWorld::Done { stats, .. } = &mut reply {
+                    *stats = AgentStats { planning_us: planning.as_micros() as u64, ..*stats };
+                }
+                note(AgentNote::Answered(&reply));
+                match link.send(&encode(&reply)?) {
+                    Ok(()) => {}
+                    Err(BusError::WorldGone) => return Ok(AgentExit::WorldLost),
+                    Err(other) => return Err(other.into()),
+                }
+            }
+        }
+    })
+}

@@ -1,0 +1,304 @@
+//! The simulator in one process: determinism, the invariants of SPEC sections 2-5 checked from
+//! outside (from the events and the traffic, with independent code), support paying off, and
+//! completeness of every algorithm on connected graphs.
+
+use launcher::harness::{run_tapped, RunOutput, Traffic};
+use launcher::run::{prepare, run_scenario, RunOptions};
+use proptest::prelude::*;
+use protocol::{Algo, Radio, ToAgent, ToWorld};
+use scenarios::generate::{generate, GeneratorConfig};
+use scenarios::Scenario;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::PathBuf;
+
+fn shipped(name: &str) -> Scenario {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("scenarios").join(name);
+    scenarios::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn run(scenario: &Scenario, algo: Algo) -> RunOutput {
+    let options = RunOptions { algo, ..RunOptions::default() };
+    run_scenario(scenario, &options, |_| {}).unwrap_or_else(|e| panic!("{}: {e}", algo.name()))
+}
+
+/// The deterministic part of a run: summary without timing, and the events.
+fn fingerprint(output: &RunOutput) -> (String, String) {
+    let mut summary = serde_json::to_value(&output.summary).unwrap();
+    summary.as_object_mut().unwrap().remove("timing");
+    let events: Vec<String> = output.events.iter().map(|e| serde_json::to_string(e).unwrap()).collect();
+    (serde_json::to_string_pretty(&summary).unwrap(), events.join("\n"))
+}
+
+fn generated(nodes: usize, robots: usize, types: usize, seed: u64) -> Scenario {
+    let config =
+        GeneratorConfig { n_nodes: nodes, n_robots: robots, n_types: types, seed, ..GeneratorConfig::default() };
+    generate(&config)
+}
+
+#[test]
+fn same_scenario_and_seed_give_identical_bytes() {
+    let scenario = scenarios::builtin_default();
+    for algo in Algo::ALL {
+        let a = fingerprint(&run(&scenario, algo));
+        let b = fingerprint(&run(&scenario, algo));
+        assert_eq!(a, b, "{} is not deterministic", algo.name());
+    }
+}
+
+#[test]
+fn eps_with_another_seed_may_differ_but_is_reproducible() {
+    let scenario = scenarios::builtin_default();
+    let options = RunOptions { algo: Algo::Eps, seed: Some(99), ..RunOptions::default() };
+    let a = fingerprint(&run_scenario(&scenario, &options, |_| {}).unwrap());
+    let b = fingerprint(&run_scenario(&scenario, &options, |_| {}).unwrap());
+    assert_eq!(a, b);
+}
+
+#[test]
+fn support_pays_off_where_it_must() {
+    let scenario = shipped("support-pays.toml");
+    let hpr = run(&scenario, Algo::Hpr);
+    let naive = run(&scenario, Algo::Naive);
+    assert_eq!(hpr.summary.robots_at_goal, hpr.summary.n_robots);
+    assert_eq!(naive.summary.robots_at_goal, naive.summary.n_robots);
+    assert!(hpr.summary.supports >= 1, "no support happened: {:#?}", hpr.summary);
+    assert!(
+        hpr.summary.total_cost_micro < naive.summary.total_cost_micro,
+        "hpr {} is not cheaper than naive {}",
+        hpr.summary.total_cost,
+        naive.summary.total_cost
+    );
+}
+
+#[test]
+fn every_algorithm_brings_every_robot_home_on_connected_graphs() {
+    for seed in 0..12u64 {
+        let mut scenario = generated(20, 7, 1 + (seed as usize % 3), 1000 + seed);
+        scenario.params.step_limit = Some(2000);
+        for algo in Algo::ALL {
+            let output = run(&scenario, algo);
+            let s = &output.summary;
+            assert_eq!(
+                s.robots_at_goal,
+                s.n_robots,
+                "seed {seed}, {}: {} of {} home, end {:?}",
+                algo.name(),
+                s.robots_at_goal,
+                s.n_robots,
+                s.end_reason
+            );
+            assert!(s.violations.is_empty(), "seed {seed}, {}: {:?}", algo.name(), s.violations);
+        }
+    }
+}
+
+#[test]
+fn every_algorithm_brings_every_robot_home_on_sparse_graphs_with_short_sight() {
+    // Sparse graphs with small sensing and radio ranges are where greedy sub-goals meet dead
+    // ends: a frontier node that looked close to the goal and leads nowhere.
+    for seed in 0..10u64 {
+        let config = GeneratorConfig {
+            n_nodes: 30,
+            edge_prob: 0.1,
+            n_robots: 7,
+            n_types: 3,
+            seed: 7000 + seed,
+            ..GeneratorConfig::default()
+        };
+        let mut scenario = generate(&config);
+        scenario.params.sensing_factor = 0.1;
+        scenario.params.comm_factor = 0.3;
+        scenario.params.step_limit = Some(3000);
+        for algo in Algo::ALL {
+            let s = run(&scenario, algo).summary;
+            assert_eq!(s.robots_at_goal, s.n_robots, "seed {seed}, {}: end {:?}", algo.name(), s.end_reason);
+            assert!(s.violations.is_empty(), "seed {seed}, {}: {:?}", algo.name(), s.violations);
+        }
+    }
+}
+
+/// What a tap collects to check the invariants afterwards.
+#[derive(Default)]
+struct Recorded {
+    /// (step, recipient, sender) of every delivered radio message.
+    deliveries: Vec<(u32, usize, usize)>,
+    /// Per robot: every node, sensed node and edge it was shown or told.
+    shown: BTreeMap<usize, (BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>)>,
+    /// Per robot: its final map.
+    final_maps: BTreeMap<usize, protocol::MapDelta>,
+    step: u32,
+}
+
+fn run_recorded(scenario: &Scenario, algo: Algo) -> (RunOutput, Recorded) {
+    let options = RunOptions { algo, ..RunOptions::default() };
+    let prepared = prepare(scenario, &options).unwrap();
+    let mut recorded = Recorded::default();
+    let output = run_tapped(
+        prepared.world,
+        prepared.planning,
+        |_| {},
+        |robot, traffic| {
+            let shown = recorded.shown.entry(robot).or_default();
+            let mut absorb = |delta: &protocol::MapDelta| {
+                shown.0.extend(delta.nodes.iter().map(|n| n.id.0));
+                shown.1.extend(delta.sensed.iter().map(|n| n.0));
+                shown.2.extend(delta.edges.iter().map(|e| (e.u.0, e.v.0)));
+            };
+            match traffic {
+                Traffic::ToAgent(ToAgent::Observe { step, sensed, .. }) => {
+                    recorded.step = *step;
+                    absorb(sensed);
+                }
+                Traffic::ToAgent(ToAgent::Round { step, inbox, .. }) => {
+                    for message in inbox {
+                        recorded.deliveries.push((*step, robot, message.from.0 as usize));
+                        if let Radio::MapDelta(delta) = &message.body {
+                            absorb(delta);
+                        }
+                    }
+                }
+                Traffic::ToWorld(ToWorld::Done { map, .. }) => {
+                    recorded.final_maps.insert(robot, map.clone());
+                }
+                _ => {}
+            }
+        },
+    )
+    .unwrap();
+    (output, recorded)
+}
+
+fn distance(scenario: &Scenario, a: u32, b: u32) -> f64 {
+    let points = scenario.coordinates.as_ref().unwrap();
+    points[a as usize].distance(points[b as usize])
+}
+
+fn in_range(scenario: &Scenario, positions: &[u32], a: usize, b: usize) -> bool {
+    let types = (scenario.robots[a].robot_type, scenario.robots[b].robot_type);
+    let range = scenario.comm_distance(types.0).min(scenario.comm_distance(types.1));
+    distance(scenario, positions[a], positions[b]) <= range
+}
+
+/// Connected components by breadth-first search, written apart from the world's union-find.
+fn components_bfs(scenario: &Scenario, positions: &[u32], members: &[u32]) -> Vec<Vec<u32>> {
+    let mut seen = BTreeSet::new();
+    let mut groups = Vec::new();
+    for &start in members {
+        if !seen.insert(start) {
+            continue;
+        }
+        let mut group = vec![start];
+        let mut frontier = vec![start];
+        while let Some(a) = frontier.pop() {
+            for &b in members {
+                if !seen.contains(&b) && in_range(scenario, positions, a as usize, b as usize) {
+                    seen.insert(b);
+                    group.push(b);
+                    frontier.push(b);
+                }
+            }
+        }
+        group.sort_unstable();
+        groups.push(group);
+    }
+    groups.sort();
+    groups
+}
+
+fn check_invariants(
+    scenario: &Scenario,
+    algo: Algo,
+    output: &RunOutput,
+    recorded: &Recorded,
+) -> Result<(), TestCaseError> {
+    let summary = &output.summary;
+    // Costs add up, in exact fixed point.
+    let from_events: i64 = output.events.iter().map(|e| e.step_cost_micro).sum();
+    prop_assert_eq!(from_events, summary.total_cost_micro);
+    let from_robots: f64 = summary.robots.iter().map(|r| r.cost).sum();
+    prop_assert!((from_robots - summary.total_cost).abs() < 1e-6);
+    for event in &output.events {
+        // Positions of step t are those the world moved robots to at step t - 1.
+        let positions = &event.positions;
+        // At most one support per robot per step.
+        let mut in_support = BTreeSet::new();
+        for s in &event.supports {
+            prop_assert!(in_support.insert(s.receiver), "robot {} in two supports", s.receiver);
+            prop_assert!(in_support.insert(s.supporter), "robot {} in two supports", s.supporter);
+        }
+        // Groups are the connected components of the range graph among active robots.
+        if algo.communicates() && algo != Algo::Oracle {
+            let expected = components_bfs(scenario, positions, &event.active);
+            let mut got = event.groups.clone();
+            got.sort();
+            prop_assert_eq!(got, expected, "step {}", event.step);
+        }
+    }
+    // No message was delivered out of range.
+    for &(step, recipient, sender) in &recorded.deliveries {
+        let positions = &output.events[step as usize].positions;
+        prop_assert!(
+            in_range(scenario, positions, recipient, sender),
+            "step {}: {} heard {} out of range",
+            step,
+            recipient,
+            sender
+        );
+        prop_assert!(algo.communicates(), "a naive robot received a message");
+    }
+    // A map holds only what its robot was shown or told, and all of it is true.
+    let problem = scenario.to_problem();
+    let true_edges: BTreeMap<(u32, u32), &tcgre::Edge> =
+        problem.graph.edges.iter().map(|e| ((e.u.min(e.v), e.u.max(e.v)), e)).collect();
+    for (robot, map) in &recorded.final_maps {
+        let shown = &recorded.shown[robot];
+        for node in &map.nodes {
+            prop_assert!(shown.0.contains(&node.id.0), "robot {} knows node {} it was never shown", robot, node.id.0);
+            let truth = scenario.coordinates.as_ref().unwrap()[node.id.0 as usize];
+            prop_assert_eq!((node.x, node.y), (truth.x, truth.y));
+        }
+        for node in &map.sensed {
+            prop_assert!(shown.1.contains(&node.0));
+        }
+        for edge in &map.edges {
+            prop_assert!(shown.2.contains(&(edge.u.0, edge.v.0)));
+            let truth = true_edges.get(&(edge.u.0, edge.v.0));
+            prop_assert!(truth.is_some_and(|t| t.cost == edge.cost && t.c_hat == edge.c_hat));
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, .. ProptestConfig::default() })]
+
+    #[test]
+    fn invariants_hold_on_generated_scenarios(
+        seed in 0u64..10_000,
+        nodes in 8usize..16,
+        robots in 2usize..6,
+        types in 1usize..4,
+        comm in prop_oneof![Just(0.3), Just(0.5), Just(0.9)],
+        loss in prop_oneof![Just(0.0), Just(0.0), Just(0.2)],
+        algo_idx in 0usize..5,
+    ) {
+        let mut scenario = generated(nodes, robots.min(nodes), types, seed);
+        scenario.params.comm_factor = comm;
+        scenario.params.loss_probability = loss;
+        let algo = Algo::ALL[algo_idx];
+        let (output, recorded) = run_recorded(&scenario, algo);
+        check_invariants(&scenario, algo, &output, &recorded)?;
+    }
+}
+
+#[test]
+fn lossy_radio_still_brings_everyone_home() {
+    for seed in 0..4u64 {
+        let mut scenario = generated(16, 6, 2, 500 + seed);
+        scenario.params.loss_probability = 0.3;
+        scenario.params.step_limit = Some(2000);
+        let output = run(&scenario, Algo::Hpr);
+        assert_eq!(output.summary.robots_at_goal, output.summary.n_robots, "seed {seed}");
+        assert!(output.summary.messages.dropped > 0);
+    }
+}

@@ -1,0 +1,161 @@
+//! What a run reports (SPEC section 9): the summary and one event per step. Everything here
+//! is deterministic for a scenario, algorithm and seed, except [`Timing`], which the driver
+//! fills in and which is written apart from the rest.
+
+use serde::{Deserialize, Serialize};
+
+/// Radio counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MessageCounts {
+    /// Radio messages sent by robots.
+    pub sent: u64,
+    /// Deliveries (one message to one robot).
+    pub delivered: u64,
+    /// Deliveries lost to the loss probability, plus addressed messages out of range.
+    pub dropped: u64,
+    /// Encoded bytes of the messages sent.
+    pub bytes: u64,
+    /// Encoded bytes delivered.
+    pub delivered_bytes: u64,
+    /// Communication rounds run.
+    pub rounds: u64,
+}
+
+impl MessageCounts {
+    pub fn add(&mut self, other: &MessageCounts) {
+        self.sent += other.sent;
+        self.delivered += other.delivered;
+        self.dropped += other.dropped;
+        self.bytes += other.bytes;
+        self.delivered_bytes += other.delivered_bytes;
+        self.rounds += other.rounds;
+    }
+}
+
+/// One accepted support.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SupportEvent {
+    pub step: u32,
+    pub receiver: u32,
+    pub supporter: u32,
+    /// The edge's endpoints.
+    pub edge: (u32, u32),
+    pub support_node: u32,
+}
+
+/// Something an agent did that the rules did not allow; the world stayed in charge.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Violation {
+    pub step: u32,
+    pub robot: u32,
+    pub what: String,
+}
+
+/// Per-robot outcome.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotReport {
+    pub id: u32,
+    #[serde(rename = "type")]
+    pub robot_type: u32,
+    pub start: u32,
+    pub goal: u32,
+    pub reached: bool,
+    /// The robot's process died or stopped answering; it stayed where it was.
+    pub failed: bool,
+    pub cost: f64,
+    /// Node at every step, from the start.
+    pub path: Vec<u32>,
+    pub supports_given: u32,
+    pub supports_received: u32,
+    /// Step at which it reached its goal.
+    pub arrival_step: Option<u32>,
+    pub replans_individual: u32,
+    pub replans_group: u32,
+    pub fallbacks: u32,
+    pub bad_messages: u32,
+    /// Nodes and edges of its partial map at the end.
+    pub map_nodes: u32,
+    pub map_sensed: u32,
+    pub map_edges: u32,
+}
+
+/// Why the run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    AllHome,
+    StepLimit,
+    /// No robot moved for several steps: nothing can change any more.
+    Stalled,
+    /// Every robot still out has failed.
+    AllFailed,
+    /// The run was interrupted (signal) before it finished.
+    Interrupted,
+}
+
+/// Wall-clock figures: the only part of a summary that may differ between two runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    pub planning_ms: f64,
+    pub wall_ms: f64,
+    /// Process start-up (multi-process runs only).
+    pub startup_ms: f64,
+}
+
+/// The run's summary (summary.json).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub scenario_hash: String,
+    pub algo: String,
+    pub solver: String,
+    pub seed: u64,
+    pub total_cost: f64,
+    /// The same total in fixed-point micro-units, exact.
+    pub total_cost_micro: i64,
+    pub robots_at_goal: u32,
+    pub n_robots: u32,
+    pub success_rate: f64,
+    pub steps: u32,
+    pub step_limit: u32,
+    pub end_reason: EndReason,
+    pub supports: u32,
+    pub robots: Vec<RobotReport>,
+    pub messages: MessageCounts,
+    pub violations: Vec<Violation>,
+    /// Communication phases that hit the round cap before going quiet.
+    pub rounds_capped: u32,
+    pub timing: Timing,
+}
+
+/// One line of events.jsonl.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepEvent {
+    pub step: u32,
+    /// Node of every robot before the step.
+    pub positions: Vec<u32>,
+    /// Node of every robot after the step.
+    pub next_positions: Vec<u32>,
+    /// Per robot: the node it asked to move to (`null`: stay) and whom it supports.
+    pub actions: Vec<ActionEvent>,
+    /// Cost charged to every robot in this step (scenario units).
+    pub costs: Vec<f64>,
+    pub step_cost: f64,
+    /// The same step cost in fixed-point micro-units, exact.
+    pub step_cost_micro: i64,
+    pub cost_so_far: f64,
+    pub supports: Vec<SupportEvent>,
+    /// Communication groups (connected components of the range graph), by robot id.
+    pub groups: Vec<Vec<u32>>,
+    /// Links (pairs in range) this step.
+    pub links: Vec<(u32, u32)>,
+    pub messages: MessageCounts,
+    /// Robots taking part this step (not home, not failed).
+    pub active: Vec<u32>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ActionEvent {
+    pub move_to: Option<u32>,
+    pub supports: Option<u32>,
+}
