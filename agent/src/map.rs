@@ -183,3 +183,75 @@ pub struct MergeOutcome {
     /// Items skipped as malformed.
     pub rejected: u32,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn node(id: u32, x: f64) -> NodeInfo {
+        NodeInfo { id: NodeId(id), x, y: 0.0 }
+    }
+
+    fn edge(u: u32, v: u32) -> EdgeInfo {
+        EdgeInfo { u: NodeId(u), v: NodeId(v), cost: vec![10], support: vec![], c_hat: vec![] }
+    }
+
+    fn delta(nodes: &[u32], sensed: &[u32], edges: &[(u32, u32)]) -> MapDelta {
+        MapDelta {
+            nodes: nodes.iter().map(|&n| node(n, n as f64)).collect(),
+            sensed: sensed.iter().map(|&n| NodeId(n)).collect(),
+            edges: edges.iter().map(|&(u, v)| edge(u, v)).collect(),
+        }
+    }
+
+    #[test]
+    fn a_map_only_grows_and_its_version_follows() {
+        let mut map = PartialMap::default();
+        assert!(map.merge(&delta(&[0, 1], &[0], &[(0, 1)]), 1).grew);
+        assert_eq!(map.version(), 1);
+        assert!(!map.merge(&delta(&[0, 1], &[0], &[(0, 1)]), 1).grew, "the same items again change nothing");
+        assert_eq!(map.version(), 1);
+        assert!(map.merge(&delta(&[2], &[1], &[(1, 2)]), 1).grew);
+        assert_eq!(map.size(), (3, 2, 2));
+        assert_eq!(map.frontier().collect::<Vec<_>>(), vec![NodeId(2)]);
+    }
+
+    #[test]
+    fn malformed_items_are_skipped_and_counted() {
+        let mut map = PartialMap::default();
+        let mut bad = delta(&[0, 1], &[5], &[(1, 0)]);
+        bad.edges.push(EdgeInfo { u: NodeId(0), v: NodeId(1), cost: vec![1, 2], support: vec![], c_hat: vec![] });
+        bad.nodes.push(NodeInfo { id: NodeId(3), x: f64::NAN, y: 0.0 });
+        let outcome = map.merge(&bad, 1);
+        assert_eq!(outcome.rejected, 4, "unordered edge, wrong cost table, unknown sensed node, NaN coordinate");
+        assert_eq!(map.size(), (2, 0, 0));
+    }
+
+    #[test]
+    fn a_delta_holds_exactly_what_the_peer_lacks() {
+        let mut map = PartialMap::default();
+        map.merge(&delta(&[0, 1, 2], &[0, 1], &[(0, 1), (1, 2)]), 1);
+        let peer = PeerKnowledge::from_summary(&MapSummary {
+            nodes: vec![NodeId(0), NodeId(1)],
+            sensed: vec![NodeId(0)],
+            edges: vec![(NodeId(0), NodeId(1))],
+        });
+        let missing = map.delta_for(&peer);
+        assert_eq!(missing.nodes.iter().map(|n| n.id.0).collect::<Vec<_>>(), vec![2]);
+        assert_eq!(missing.sensed, vec![NodeId(1)]);
+        assert_eq!(missing.edges.iter().map(|e| (e.u.0, e.v.0)).collect::<Vec<_>>(), vec![(1, 2)]);
+        let mut peer = peer;
+        peer.absorb(&missing);
+        assert!(map.delta_for(&peer).is_empty());
+    }
+
+    #[test]
+    fn the_solver_graph_uses_global_ids() {
+        let mut map = PartialMap::default();
+        map.merge(&delta(&[3, 7], &[3], &[(3, 7)]), 1);
+        let graph = map.graph(1);
+        assert_eq!(graph.n_nodes, 8);
+        assert_eq!(graph.neighbours(3), &[(7, 0)]);
+        assert!(graph.neighbours(5).is_empty());
+    }
+}

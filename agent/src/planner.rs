@@ -118,6 +118,23 @@ pub fn epsilon_pick(n_options: usize, epsilon: Option<f64>, rng: &mut crate::Str
     }
 }
 
+/// The most sub-goal combinations Alg. 2 scores in one decision: 3^7, so that the paper's
+/// setting (7 robots, k = 3) always gets the full Cartesian product. Bigger groups drop their
+/// worst candidates (see [`shrink_to_cap`]) instead of growing exponentially.
+pub const MAX_COMBINATIONS: usize = 2187;
+
+/// Drops candidates until the product of the list lengths is at most `cap`: each time from
+/// the longest list (the last such list on ties), its worst candidate. Lists keep at least one.
+pub fn shrink_to_cap(lists: &mut [Vec<Candidate>], cap: usize) {
+    let product = |lists: &[Vec<Candidate>]| lists.iter().fold(1usize, |p, l| p.saturating_mul(l.len().max(1)));
+    while product(lists) > cap {
+        let Some(longest) = (0..lists.len()).filter(|&i| lists[i].len() > 1).max_by_key(|&i| (lists[i].len(), i)) else {
+            break;
+        };
+        lists[longest].pop();
+    }
+}
+
 /// A group member as Alg. 2 sees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Member {
@@ -171,6 +188,8 @@ pub fn coordinate(
             }
         })
         .collect();
+    let mut lists = lists;
+    shrink_to_cap(&mut lists, MAX_COMBINATIONS);
     // Best teammate of each moving member: the other moving member with the closest goal.
     let teammate: Vec<Option<usize>> = members
         .iter()
@@ -251,4 +270,65 @@ fn solve(
 
 fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
     ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::{EdgeInfo, MapDelta, NodeInfo};
+
+    /// A path 0 - 1 - 2 - 3 with 0 and 1 sensed: 2 is the frontier.
+    fn line_map() -> PartialMap {
+        let mut map = PartialMap::default();
+        let nodes = (0..3).map(|i| NodeInfo { id: NodeId(i), x: i as f64, y: 0.0 }).collect();
+        let edges = [(0, 1), (1, 2)]
+            .iter()
+            .map(|&(u, v)| EdgeInfo { u: NodeId(u), v: NodeId(v), cost: vec![tcgre::COST_SCALE], support: vec![], c_hat: vec![] })
+            .collect();
+        map.merge(&MapDelta { nodes, sensed: vec![NodeId(0), NodeId(1)], edges }, 1);
+        map
+    }
+
+    #[test]
+    fn candidates_are_frontier_nodes_scored_by_path_cost_plus_distance() {
+        let mut map = line_map();
+        let paths = ShortestPaths::new(map.graph(1), 0, 0);
+        let list = candidates(&map, &paths, NodeId(3), (3.0, 0.0), 0);
+        assert_eq!(list, vec![Candidate { node: NodeId(2), c1: 2 * tcgre::COST_SCALE, c2: tcgre::COST_SCALE }]);
+        assert_eq!(paths.path_to(NodeId(2)), Some(vec![NodeId(0), NodeId(1), NodeId(2)]));
+    }
+
+    #[test]
+    fn a_known_reachable_goal_is_the_only_candidate() {
+        let mut map = line_map();
+        let paths = ShortestPaths::new(map.graph(1), 0, 0);
+        let list = candidates(&map, &paths, NodeId(2), (2.0, 0.0), 3);
+        assert_eq!(list.len(), 1);
+        assert_eq!(list[0].node, NodeId(2));
+        assert_eq!(list[0].c2, 0);
+    }
+
+    #[test]
+    fn shrinking_keeps_the_best_candidates_and_one_per_robot() {
+        let c = |n| Candidate { node: NodeId(n), c1: n as i64, c2: 0 };
+        let mut lists = vec![vec![c(1), c(2), c(3)], vec![c(4), c(5), c(6)], vec![c(7)]];
+        shrink_to_cap(&mut lists, 4);
+        assert_eq!(lists.iter().map(Vec::len).collect::<Vec<_>>(), vec![2, 2, 1]);
+        assert_eq!(lists[0], vec![c(1), c(2)]);
+        shrink_to_cap(&mut lists, 1);
+        assert_eq!(lists.iter().map(Vec::len).collect::<Vec<_>>(), vec![1, 1, 1]);
+    }
+
+    #[test]
+    fn epsilon_greedy_is_seeded_and_never_picks_the_best_as_other() {
+        let mut a = crate::Stream::new(7);
+        let mut b = crate::Stream::new(7);
+        let picks_a: Vec<usize> = (0..200).map(|_| epsilon_pick(4, Some(0.5), &mut a)).collect();
+        let picks_b: Vec<usize> = (0..200).map(|_| epsilon_pick(4, Some(0.5), &mut b)).collect();
+        assert_eq!(picks_a, picks_b);
+        assert!(picks_a.iter().all(|&p| p < 4));
+        assert!(picks_a.contains(&0) && picks_a.iter().any(|&p| p > 0));
+        let mut c = crate::Stream::new(1);
+        assert!((0..50).all(|_| epsilon_pick(4, None, &mut c) == 0), "hpr always takes the best");
+    }
 }

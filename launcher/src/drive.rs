@@ -67,6 +67,10 @@ pub enum DriveError {
     Bus(#[from] BusError),
     #[error("codec: {0}")]
     Codec(#[from] protocol::CodecError),
+    #[error("robot {robot}'s agent speaks protocol version {theirs}, this side speaks {ours}: refusing it")]
+    VersionMismatch { robot: usize, theirs: u32, ours: u32 },
+    #[error("the world speaks protocol version {world}, this agent speaks {agent}: refusing it")]
+    WorldVersionMismatch { world: u32, agent: u32 },
 }
 
 /// Runs `world` over `link` until the run is over. `extra_planning` is planning time spent
@@ -111,6 +115,16 @@ pub fn drive_world<L: WorldLink>(
         let mut deadline: Vec<Instant> = vec![Instant::now() + options.step_timeout; world.n_robots()];
         let mut last_liveness = Instant::now();
         while !expected.is_empty() {
+            // Outside control is cheap to ask (a channel); ask it every time round.
+            let outside = control();
+            for idx in outside.dead {
+                world.mark_failed(idx);
+                expected.remove(&idx);
+            }
+            if outside.stop && !stopping && !finishing {
+                stopping = true;
+                break;
+            }
             if let Some(idx) = link.recv_into(&mut buffer, options.poll)? {
                 if expected.contains(&idx) {
                     match decode::<ToWorld>(&buffer) {
@@ -120,24 +134,12 @@ pub fn drive_world<L: WorldLink>(
                             replies.push((idx, reply));
                             expected.remove(&idx);
                         }
-                        Err(_) => {
-                            // An agent that sends what cannot be decoded is not to be trusted
-                            // with the rest of the run.
-                            world.mark_failed(idx);
-                            expected.remove(&idx);
-                        }
+                        // Dropped and counted; the step timeout catches an agent that never
+                        // sends anything valid.
+                        Err(error) => world.record_bad_message(idx, &error.to_string()),
                     }
                 }
                 continue;
-            }
-            let outside = control();
-            for idx in outside.dead {
-                world.mark_failed(idx);
-                expected.remove(&idx);
-            }
-            if outside.stop && !stopping && !finishing {
-                stopping = true;
-                break;
             }
             if last_liveness.elapsed() >= options.liveness_check {
                 last_liveness = Instant::now();
@@ -152,6 +154,9 @@ pub fn drive_world<L: WorldLink>(
                 world.mark_failed(idx);
                 expected.remove(&idx);
             }
+        }
+        if let Some(&(robot, theirs)) = world.refused_agents().first() {
+            return Err(DriveError::VersionMismatch { robot, theirs, ours: protocol::PROTOCOL_VERSION });
         }
         next = if stopping && !finishing {
             // Answers of the interrupted turn are dropped: the world ends at the last
@@ -182,11 +187,17 @@ pub struct AgentDriveOptions {
     pub poll: Duration,
     /// Heartbeat period while a planning answer is being computed.
     pub heartbeat: Duration,
+    /// The protocol version this agent speaks (tests pretend to be another build with it).
+    pub protocol_version: u32,
 }
 
 impl Default for AgentDriveOptions {
     fn default() -> Self {
-        AgentDriveOptions { poll: Duration::from_millis(100), heartbeat: Duration::from_millis(250) }
+        AgentDriveOptions {
+            poll: Duration::from_millis(100),
+            heartbeat: Duration::from_millis(250),
+            protocol_version: protocol::PROTOCOL_VERSION,
+        }
     }
 }
 
@@ -207,33 +218,34 @@ pub enum AgentNote<'a> {
     BadMessage(String),
 }
 
-/// Runs one agent over `link` until the world says goodbye or is gone. The agent lives on a
-/// worker thread so that the driver can send heartbeats while a long planning answer is being
-/// computed; the time the worker spends on planning messages (the plan phase's first round and
-/// `Act`) is the agent's planning time.
+/// Runs one agent over `link` until the world says goodbye or is gone. Planning messages (the
+/// plan phase's first round and `Act`) are answered on a worker thread while this one sends
+/// heartbeats; the time they take is the agent's planning time.
 pub fn drive_agent<L: AgentLink>(
     link: &mut L,
     options: &AgentDriveOptions,
     world_alive: impl Fn() -> bool,
     mut note: impl FnMut(AgentNote<'_>),
 ) -> Result<AgentExit, DriveError> {
+    // The agent is shared with a worker thread that computes planning answers, so that this
+    // thread can send heartbeats meanwhile; everything else is handled right here. Only one of
+    // the two touches the agent at a time: this thread waits for the worker's answer.
+    let agent = std::sync::Mutex::new(Agent::new());
     std::thread::scope(|scope| {
         let (to_worker, worker_inbox) = mpsc::channel::<ToAgent>();
         let (worker_outbox, from_worker) = mpsc::channel::<(Option<ToWorld>, Duration)>();
+        let shared = &agent;
         scope.spawn(move || {
-            let mut agent = Agent::new();
             for message in worker_inbox {
-                let is_planning =
-                    matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, round: 0, .. });
                 let t0 = Instant::now();
-                let reply = agent.handle(message);
-                let spent = if is_planning { t0.elapsed() } else { Duration::ZERO };
-                if worker_outbox.send((reply, spent)).is_err() {
+                let reply = shared.lock().unwrap_or_else(|p| p.into_inner()).handle(message);
+                if worker_outbox.send((reply, t0.elapsed())).is_err() {
                     break;
                 }
             }
         });
         let mut planning = Duration::ZERO;
+        let mut bad_frames = 0u32;
         let mut buffer = Vec::new();
         loop {
             match link.recv_into(&mut buffer, options.poll) {
@@ -250,31 +262,52 @@ pub fn drive_agent<L: AgentLink>(
             let message: ToAgent = match decode(&buffer) {
                 Ok(message) => message,
                 Err(error) => {
+                    bad_frames += 1;
                     note(AgentNote::BadMessage(error.to_string()));
                     continue;
                 }
             };
             note(AgentNote::Received(&message));
+            if let ToAgent::Setup(setup) = &message {
+                if setup.version != options.protocol_version {
+                    let ready = ToWorld::Ready { version: options.protocol_version, robot: setup.robot };
+                    let _ = link.send(&encode(&ready)?);
+                    return Err(DriveError::WorldVersionMismatch {
+                        world: setup.version,
+                        agent: options.protocol_version,
+                    });
+                }
+            }
             let step = match &message {
                 ToAgent::Act { step } | ToAgent::Round { step, .. } | ToAgent::Observe { step, .. } => *step,
                 _ => 0,
             };
-            if to_worker.send(message).is_err() {
-                return Ok(AgentExit::WorldLost);
-            }
-            let (reply, spent) = loop {
-                match from_worker.recv_timeout(options.heartbeat) {
-                    Ok(answer) => break answer,
-                    Err(mpsc::RecvTimeoutError::Timeout) => link.send(&encode(&ToWorld::Working { step })?)?,
-                    // The planner panicked: nothing more will come; the world times this
-                    // agent out.
-                    Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(AgentExit::WorldLost),
+            let is_planning =
+                matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, round: 0, .. });
+            let (reply, spent) = if is_planning {
+                if to_worker.send(message).is_err() {
+                    return Ok(AgentExit::WorldLost);
                 }
+                loop {
+                    match from_worker.recv_timeout(options.heartbeat) {
+                        Ok(answer) => break answer,
+                        Err(mpsc::RecvTimeoutError::Timeout) => link.send(&encode(&ToWorld::Working { step })?)?,
+                        // The planner panicked: nothing more will come; the world times this
+                        // agent out.
+                        Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(AgentExit::WorldLost),
+                    }
+                }
+            } else {
+                (agent.lock().unwrap_or_else(|p| p.into_inner()).handle(message), Duration::ZERO)
             };
             planning += spent;
             if let Some(mut reply) = reply {
                 if let ToWorld::Done { stats, .. } = &mut reply {
-                    *stats = AgentStats { planning_us: planning.as_micros() as u64, ..*stats };
+                    *stats = AgentStats {
+                        planning_us: planning.as_micros() as u64,
+                        bad_messages: stats.bad_messages + bad_frames,
+                        ..*stats
+                    };
                 }
                 note(AgentNote::Answered(&reply));
                 match link.send(&encode(&reply)?) {

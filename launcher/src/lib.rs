@@ -5,10 +5,13 @@
 //! (only into `timing`), spawns processes and handles signals. Nothing it measures reaches a
 //! result other than `timing`.
 
+pub mod bench;
 pub mod drive;
 pub mod generate_args;
 pub mod harness;
+pub mod logs;
 pub mod output;
+pub mod procs;
 pub mod run;
 pub mod solve;
 

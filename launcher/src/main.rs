@@ -24,6 +24,101 @@ enum Command {
     Solve(SolveArgs),
     /// Generate a random scenario (SPEC section 7) as TOML.
     Generate(Box<GenerateArgs>),
+    /// Print a run's logs merged in step order.
+    Logs(LogsArgs),
+    /// Speed figures: `bus` (lockstep ticks/s, start-up) or `run` (in-process vs processes).
+    #[command(subcommand)]
+    Bench(BenchCommand),
+    /// An echoing agent process of `hpr bench bus`.
+    #[command(hide = true)]
+    BenchAgent {
+        #[arg(long)]
+        prefix: String,
+        #[arg(long)]
+        id: usize,
+    },
+    /// The world process of a multi-process run (started by `hpr run`).
+    #[command(hide = true)]
+    World(WorldArgs),
+    /// An agent process of a multi-process run (started by `hpr run`).
+    #[command(hide = true)]
+    Agent(AgentArgs),
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Lockstep ticks per second with idle robots over iceoryx2 processes and the in-memory bus.
+    Bus {
+        /// Numbers of agents.
+        #[arg(long, value_delimiter = ',', default_value = "2,8,32,64")]
+        agents: Vec<usize>,
+        /// Timed ticks per row.
+        #[arg(long, default_value_t = 2000)]
+        ticks: usize,
+        /// Bytes each message carries.
+        #[arg(long, default_value_t = 1024)]
+        payload: usize,
+        /// Print JSON lines instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// A scenario in one process and in processes: wall time without start-up.
+    Run {
+        scenario: Option<PathBuf>,
+        #[arg(long, value_enum, default_value_t = AlgoArg::Hpr)]
+        algo: AlgoArg,
+        #[arg(long, default_value_t = 10)]
+        repeat: usize,
+    },
+}
+
+#[derive(clap::Args)]
+struct LogsArgs {
+    run_dir: PathBuf,
+    /// Only this robot's lines (its own log and lines about it).
+    #[arg(long)]
+    agent: Option<u64>,
+    /// Only this step.
+    #[arg(long)]
+    step: Option<u64>,
+    /// Only lines containing TEXT.
+    #[arg(long)]
+    grep: Option<String>,
+}
+
+#[derive(clap::Args)]
+struct WorldArgs {
+    #[arg(long)]
+    prefix: String,
+    #[arg(long)]
+    scenario: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, value_enum, default_value_t = AlgoArg::Hpr)]
+    algo: AlgoArg,
+    #[arg(long, value_enum, default_value_t = SolverArg::Rhoca)]
+    solver: SolverArg,
+    #[arg(long)]
+    seed: Option<u64>,
+    #[arg(long, default_value_t = 2000)]
+    step_timeout_ms: u64,
+    #[arg(long, default_value_t = 30000)]
+    startup_timeout_ms: u64,
+}
+
+#[derive(clap::Args)]
+struct AgentArgs {
+    #[arg(long)]
+    prefix: String,
+    #[arg(long)]
+    id: usize,
+    #[arg(long)]
+    world_pid: Option<u32>,
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Pretend to speak another protocol version (tests).
+    #[arg(long, default_value_t = protocol::PROTOCOL_VERSION)]
+    protocol_version: u32,
 }
 
 #[derive(clap::Args)]
@@ -47,6 +142,9 @@ struct RunArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     quiet: bool,
+    /// Multi-process runs: an agent silent this long (no answer, no heartbeat) is failed.
+    #[arg(long, default_value_t = 2000)]
+    step_timeout_ms: u64,
 }
 
 #[derive(clap::Args)]
@@ -124,7 +222,13 @@ fn main() -> ExitCode {
         Command::Run(args) => cmd_run(args),
         Command::Solve(args) => cmd_solve(args),
         Command::Generate(args) => cmd_generate(*args),
+        Command::Logs(args) => cmd_logs(args),
+        Command::Bench(command) => cmd_bench(command),
+        Command::BenchAgent { prefix, id } => launcher::bench::bench_agent_process(&prefix, id).map_err(Into::into),
+        Command::World(args) => cmd_world(args),
+        Command::Agent(args) => cmd_agent(args),
     };
+    launcher::logs::flush();
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
@@ -155,20 +259,35 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
             output::fresh_run_dir(Path::new("runs"), &name).context("creating a folder under runs/")?
         }
     };
-    let mut events =
-        output::EventWriter::create(&dir).with_context(|| format!("creating {}/events.jsonl", dir.display()))?;
-    let mut write_error = None;
-    let result = run_scenario(&scenario, &options, |batch| {
-        if let Err(e) = events.write(batch) {
-            write_error.get_or_insert(e);
+    let scenario_file = dir.join("scenario.toml");
+    std::fs::write(&scenario_file, scenarios::to_toml(&scenario))
+        .with_context(|| format!("writing {}", scenario_file.display()))?;
+    let summary = if args.in_process {
+        let mut events =
+            output::EventWriter::create(&dir).with_context(|| format!("creating {}/events.jsonl", dir.display()))?;
+        let mut write_error = None;
+        let result = run_scenario(&scenario, &options, |batch| {
+            if let Err(e) = events.write(batch) {
+                write_error.get_or_insert(e);
+            }
+        })?;
+        if let Some(e) = write_error {
+            return Err(anyhow::Error::new(e).context(format!("writing {}/events.jsonl", dir.display())));
         }
-    })?;
-    if let Some(e) = write_error {
-        return Err(anyhow::Error::new(e).context(format!("writing {}/events.jsonl", dir.display())));
-    }
-    output::write_summary(&dir, &result.summary).with_context(|| format!("writing {}/summary.json", dir.display()))?;
+        output::write_summary(&dir, &result.summary)
+            .with_context(|| format!("writing {}/summary.json", dir.display()))?;
+        result.summary
+    } else {
+        launcher::logs::init_file_log(&dir.join("launcher.log")).context("opening launcher.log")?;
+        launcher::procs::install_signal_flag();
+        let launch = launcher::procs::LaunchOptions {
+            step_timeout: std::time::Duration::from_millis(args.step_timeout_ms),
+            ..Default::default()
+        };
+        launcher::procs::launch(&scenario_file, scenario.robots.len(), &options, &dir, &launch)?.summary
+    };
     if !args.quiet {
-        println!("{}", output::describe(&result.summary));
+        println!("{}", output::describe(&summary));
         println!("wrote {}", dir.display());
     }
     Ok(())
@@ -205,4 +324,114 @@ fn cmd_generate(args: GenerateArgs) -> anyhow::Result<()> {
         None => print!("{text}"),
     }
     Ok(())
+}
+
+fn cmd_logs(args: LogsArgs) -> anyhow::Result<()> {
+    let lines = launcher::logs::read_logs(&args.run_dir)
+        .map_err(|e| ExitError::bad_input(format!("reading logs in {}: {e}", args.run_dir.display())))?;
+    if lines.is_empty() {
+        let message = format!("{} holds no logs (in-process runs write none)", args.run_dir.display());
+        return Err(ExitError::bad_input(message).into());
+    }
+    let filter = launcher::logs::LogFilter { agent: args.agent, step: args.step, grep: args.grep };
+    let mut out = std::io::stdout().lock();
+    for line in lines.iter().filter(|l| filter.keeps(l)) {
+        use std::io::Write;
+        if writeln!(out, "{}", launcher::logs::format_line(line)).is_err() {
+            break;
+        }
+    }
+    Ok(())
+}
+
+fn cmd_world(args: WorldArgs) -> anyhow::Result<()> {
+    launcher::logs::init_file_log(&args.out.join("world.log")).context("opening world.log")?;
+    let result = launcher::procs::world_process(launcher::procs::WorldProcessArgs {
+        prefix: args.prefix,
+        scenario: args.scenario,
+        out: args.out,
+        options: RunOptions { algo: args.algo.into(), solver: args.solver.choice(), seed: args.seed },
+        step_timeout: std::time::Duration::from_millis(args.step_timeout_ms),
+        startup_timeout: std::time::Duration::from_millis(args.startup_timeout_ms),
+    });
+    if let Err(e) = &result {
+        tracing::error!(error = %e, "world failed");
+    }
+    Ok(result?)
+}
+
+fn cmd_agent(args: AgentArgs) -> anyhow::Result<()> {
+    if let Some(log) = &args.log {
+        launcher::logs::init_file_log(log).context("opening the agent log")?;
+    }
+    let result = launcher::procs::agent_process(launcher::procs::AgentProcessArgs {
+        prefix: args.prefix,
+        id: args.id,
+        world_pid: args.world_pid,
+        protocol_version: args.protocol_version,
+    });
+    Ok(result?)
+}
+
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values.get(values.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
+    match command {
+        BenchCommand::Bus { agents, ticks, payload, json } => {
+            if !json {
+                println!("{:<20} {:>7} {:>8} {:>12} {:>11}", "transport", "agents", "ticks", "ticks/s", "startup ms");
+            }
+            for n in agents {
+                for row in [launcher::bench::bench_iox(n, ticks, payload)?, launcher::bench::bench_memory(n, ticks, payload)?] {
+                    if json {
+                        println!("{}", serde_json::to_string(&row)?);
+                    } else {
+                        let startup = row.startup_ms.map_or_else(|| "-".to_string(), |s| format!("{s:.1}"));
+                        println!(
+                            "{:<20} {:>7} {:>8} {:>12.0} {:>11}",
+                            row.transport, row.n_agents, row.ticks, row.ticks_per_second, startup
+                        );
+                    }
+                }
+            }
+            Ok(())
+        }
+        BenchCommand::Run { scenario, algo, repeat } => {
+            let scenario = match &scenario {
+                Some(path) => load(path)?,
+                None => scenarios::builtin_default(),
+            };
+            let options = RunOptions { algo: algo.into(), ..RunOptions::default() };
+            let base = std::env::temp_dir().join(format!("hpr-bench-{}", std::process::id()));
+            std::fs::create_dir_all(&base)?;
+            let scenario_file = base.join("scenario.toml");
+            std::fs::write(&scenario_file, scenarios::to_toml(&scenario))?;
+            let (mut in_process, mut processes, mut startup) = (Vec::new(), Vec::new(), Vec::new());
+            for i in 0..repeat {
+                let result = run_scenario(&scenario, &options, |_| {})?;
+                in_process.push(result.summary.timing.wall_ms);
+                let dir = base.join(format!("run-{i}"));
+                std::fs::create_dir_all(&dir)?;
+                let report = launcher::procs::launch(
+                    &scenario_file,
+                    scenario.robots.len(),
+                    &options,
+                    &dir,
+                    &launcher::procs::LaunchOptions::default(),
+                )?;
+                processes.push(report.summary.timing.wall_ms);
+                startup.push(report.summary.timing.startup_ms);
+            }
+            let _ = std::fs::remove_dir_all(&base);
+            let (a, b) = (median(&mut in_process), median(&mut processes));
+            println!("scenario {} ({} robots), algo {}, {repeat} runs each (medians)", scenario.name, scenario.robots.len(), options.algo.name());
+            println!("in-process wall       {a:.2} ms");
+            println!("processes wall        {b:.2} ms  ({:.2}x in-process, start-up excluded)", b / a);
+            println!("processes start-up    {:.2} ms", median(&mut startup));
+            Ok(())
+        }
+    }
 }

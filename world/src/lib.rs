@@ -114,6 +114,9 @@ pub struct World {
     total_messages: MessageCounts,
     violations: Vec<Violation>,
     rounds_capped: u32,
+    bad_messages: u32,
+    /// Agents that answered `Setup` with another protocol version, and that version.
+    refused: Vec<(usize, u32)>,
     events: Vec<StepEvent>,
     cost_so_far: Cost,
 }
@@ -175,6 +178,8 @@ impl World {
             total_messages: MessageCounts::default(),
             violations: Vec::new(),
             rounds_capped: 0,
+            bad_messages: 0,
+            refused: Vec::new(),
             events: Vec::new(),
             cost_so_far: 0,
             config,
@@ -236,6 +241,18 @@ impl World {
         }
     }
 
+    /// Records a message from an agent that could not be decoded (it is dropped).
+    pub fn record_bad_message(&mut self, robot_idx: usize, detail: &str) {
+        self.bad_messages += 1;
+        self.violation(robot_idx, format!("undecodable message dropped: {detail}"));
+    }
+
+    /// Agents that speak another protocol version (robot, its version). A driver must not run
+    /// a world that has any.
+    pub fn refused_agents(&self) -> &[(usize, u32)] {
+        &self.refused
+    }
+
     pub fn is_failed(&self, robot_idx: usize) -> bool {
         self.robots[robot_idx].failed
     }
@@ -262,6 +279,16 @@ impl World {
                 for (robot_idx, reply) in replies {
                     match reply {
                         ToWorld::Ready { version, .. } if version == protocol::PROTOCOL_VERSION => {}
+                        ToWorld::Ready { version, .. } => {
+                            self.refused.push((robot_idx, version));
+                            self.violation(
+                                robot_idx,
+                                format!(
+                                    "speaks protocol version {version}, this world speaks {}",
+                                    protocol::PROTOCOL_VERSION
+                                ),
+                            );
+                        }
                         other => self.violation(robot_idx, format!("expected Ready, got {}", kind(&other))),
                     }
                 }
@@ -618,6 +645,7 @@ impl World {
             messages: self.total_messages,
             violations: self.violations.clone(),
             rounds_capped: self.rounds_capped,
+            bad_messages: self.bad_messages,
             timing,
         }
     }

@@ -125,6 +125,8 @@ pub struct Summary {
     pub violations: Vec<Violation>,
     /// Communication phases that hit the round cap before going quiet.
     pub rounds_capped: u32,
+    /// Messages from agents that could not be decoded (dropped).
+    pub bad_messages: u32,
     pub timing: Timing,
 }
 

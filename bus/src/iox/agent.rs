@@ -4,12 +4,11 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::EventOpenError;
-use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 
 use super::{
     config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame, service_name,
-    wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener, WakeNotifier,
-    KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_DATA, UP_WAKE, WAIT_SLICE,
+    up_data, wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener,
+    WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE, WAIT_SLICE,
 };
 use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Peer};
 
@@ -28,6 +27,10 @@ pub struct IoxAgent {
     next_seq_in: u64,
     /// Set by the world's BYE: nothing more comes, nothing more may be sent.
     world_closed: bool,
+    /// Service names, for error messages.
+    down_data_name: String,
+    down_wake_name: String,
+    up_data_name: String,
     down_subscriber: DataSubscriber,
     down_listener: WakeListener,
     up_publisher: DataPublisher,
@@ -66,40 +69,29 @@ impl IoxAgent {
         let open_timeout = options.open_timeout;
         let no_world = || BusError::NoWorld { prefix: prefix.to_string(), timeout: open_timeout };
 
-        // The world creates the uplink last, so once it opens, everything else exists.
-        let up_data = loop {
-            let opened = node
-                .service_builder(&service_name(UP_DATA)?)
-                .publish_subscribe::<[u8]>()
-                .user_header::<FrameHeader>()
-                .enable_safe_overflow(false)
-                .open();
-            match opened {
+        // The world creates the uplink wake-up last, so once it opens, everything else exists.
+        let up_wake = loop {
+            match node.service_builder(&service_name(UP_WAKE)?).event().open() {
                 Ok(service) => break service,
-                Err(
-                    PublishSubscribeOpenError::DoesNotExist
-                    | PublishSubscribeOpenError::HangsInCreation
-                    | PublishSubscribeOpenError::Interrupt,
-                ) if Instant::now() < deadline => std::thread::sleep(OPEN_RETRY),
-                Err(PublishSubscribeOpenError::DoesNotExist) => return Err(no_world()),
-                Err(e) => return Err(BusError::iceoryx(format!("opening service {UP_DATA}"), e)),
+                Err(EventOpenError::DoesNotExist | EventOpenError::HangsInCreation | EventOpenError::Interrupt)
+                    if Instant::now() < deadline =>
+                {
+                    std::thread::sleep(OPEN_RETRY)
+                }
+                Err(EventOpenError::DoesNotExist) => return Err(no_world()),
+                Err(e) => return Err(BusError::iceoryx(format!("opening service {UP_WAKE}"), e)),
             }
         };
-        let n_agents = up_data.static_config().max_publishers();
+        let n_agents = up_wake.static_config().max_notifiers();
         if agent_idx >= n_agents {
             return Err(BusError::AgentOutOfRange { agent_idx, n_agents });
         }
         let down_data_name = down_data(agent_idx);
-        let down_data = node
-            .service_builder(&service_name(&down_data_name)?)
-            .publish_subscribe::<[u8]>()
-            .user_header::<FrameHeader>()
-            .enable_safe_overflow(false)
-            .open()
-            .map_err(|e| BusError::iceoryx(format!("opening service {down_data_name}"), e))?;
+        let down_data = open_data(&node, &down_data_name)?;
         let down_wake_name = down_wake(agent_idx);
         let down_wake = open_event(&node, &down_wake_name)?;
-        let up_wake = open_event(&node, UP_WAKE)?;
+        let up_data_name = up_data(agent_idx);
+        let up_data = open_data(&node, &up_data_name)?;
 
         // Receiving ports first: START can only be missed by a port that does not exist yet.
         let down_subscriber = down_data
@@ -110,9 +102,11 @@ impl IoxAgent {
             .listener_builder()
             .create()
             .map_err(|e| BusError::iceoryx(format!("creating the listener of {down_wake_name}"), e))?;
-        let up_publisher = create_publisher(&up_data, &options, UP_DATA)?;
+        let up_publisher = create_publisher(&up_data, &options, &up_data_name)?;
         let up_notifier = up_wake
             .notifier_builder()
+            // The world receives only from the uplinks whose index fired.
+            .default_event_id(EventId::new(agent_idx))
             .create()
             .map_err(|e| BusError::iceoryx(format!("creating the notifier of {UP_WAKE}"), e))?;
 
@@ -124,6 +118,9 @@ impl IoxAgent {
             next_seq_out: 0,
             next_seq_in: 0,
             world_closed: false,
+            down_data_name,
+            down_wake_name,
+            up_data_name,
             down_subscriber,
             down_listener,
             up_publisher,
@@ -170,7 +167,7 @@ impl IoxAgent {
 
     fn send_frame(&mut self, kind: u32, msg: &[u8]) -> Result<(), BusError> {
         let header = FrameHeader { seq: self.next_seq_out, agent_idx: self.agent_idx as u32, kind };
-        match send_frame(&self.up_publisher, &self.up_notifier, header, msg, UP_DATA)? {
+        match send_frame(&self.up_publisher, &self.up_notifier, header, msg, &self.up_data_name)? {
             Sent::Delivered => {
                 self.next_seq_out += 1;
                 Ok(())
@@ -182,8 +179,7 @@ impl IoxAgent {
 
     /// The next downlink frame, with its index and sequence checked.
     fn receive_checked(&mut self, buf: &mut Vec<u8>) -> Result<Option<FrameHeader>, BusError> {
-        let what = || down_data(self.agent_idx);
-        let Some((header, _)) = receive_frame(&self.down_subscriber, buf, &what())? else {
+        let Some((header, _)) = receive_frame(&self.down_subscriber, buf, &self.down_data_name)? else {
             return Ok(None);
         };
         if header.agent_idx as AgentIdx != self.agent_idx {
@@ -206,8 +202,17 @@ impl IoxAgent {
     }
 
     fn wait_slice(&self, remaining: Duration) -> Result<(), BusError> {
-        wait_for_wake(&self.down_listener, remaining.min(WAIT_SLICE), &down_wake(self.agent_idx))
+        wait_for_wake(&self.down_listener, remaining.min(WAIT_SLICE), &self.down_wake_name, |_| {})
     }
+}
+
+fn open_data(node: &Node<ipc::Service>, name: &str) -> Result<DataService, BusError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<FrameHeader>()
+        .enable_safe_overflow(false)
+        .open()
+        .map_err(|e| BusError::iceoryx(format!("opening service {name}"), e))
 }
 
 fn open_event(node: &Node<ipc::Service>, name: &str) -> Result<EventService, BusError> {

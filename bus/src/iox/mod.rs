@@ -2,12 +2,12 @@
 //!
 //! Services (all under the run's prefix, `config.global.prefix`, so concurrent runs never meet):
 //!
-//! | service           | pattern                | writers            | readers    |
-//! |-------------------|------------------------|--------------------|------------|
-//! | `hpr/down/<i>`    | publish-subscribe `[u8]` | the world        | agent `i`  |
-//! | `hpr/down/<i>/wake` | event                | the world          | agent `i`  |
-//! | `hpr/up`          | publish-subscribe `[u8]` | every agent (N)  | the world  |
-//! | `hpr/up/wake`     | event                  | every agent (N)    | the world  |
+//! | service             | pattern                  | writers     | readers    |
+//! |---------------------|--------------------------|-------------|------------|
+//! | `hpr/down/<i>`      | publish-subscribe `[u8]` | the world   | agent `i`  |
+//! | `hpr/down/<i>/wake` | event                    | the world   | agent `i`  |
+//! | `hpr/up/<i>`        | publish-subscribe `[u8]` | agent `i`   | the world  |
+//! | `hpr/up/wake`       | event, event id = `i`    | every agent | the world  |
 //!
 //! Every sample carries a `FrameHeader`: the frame kind (data, HELLO, START, BYE), the agent it
 //! concerns and a per-link sequence number that the receiver checks, so a lost or reordered
@@ -36,6 +36,13 @@
 //! - Wake-ups: a subscriber cannot be waited on, so each data service has an event service, and
 //!   a sender notifies after publishing. Receivers always drain the subscriber before waiting and
 //!   wait in slices of [`WAIT_SLICE`]: a lost wake-up then costs one slice, never a hang.
+//! - One uplink per agent, one wake-up for all: an iceoryx2 subscriber looks at every one of its
+//!   publishers' connections on each `receive`, so a single uplink with N publishers made each
+//!   lockstep tick cost O(N^2) (64 agents: 1.1k ticks/s). Each agent has its own uplink service
+//!   instead, and notifies the one `hpr/up/wake` listener with its index as the event id; the
+//!   world receives only from the uplinks whose id fired, round robin. Since an event id can in
+//!   principle be missed like any wake-up, the world also looks at every uplink after a wait
+//!   that timed out and at least once per [`WAIT_SLICE`].
 //! - Signals: nodes are built with [`SignalHandlingMode::Disabled`]; signals are the launcher's.
 //! - Ports are `!Send`: an [`IoxWorld`] or [`IoxAgent`] lives on the thread that built it.
 //! - Configuration comes from [`Config::default`] plus the prefix and [`ROOT_DIR`], never from
@@ -82,7 +89,7 @@ pub fn init_iceoryx_logging() {
 }
 
 /// The version of the frame layout and the HELLO/START handshake.
-const BUS_VERSION: u32 = 1;
+const BUS_VERSION: u32 = 2;
 /// First bytes of a HELLO payload.
 const HELLO_MAGIC: [u8; 4] = *b"HPRB";
 
@@ -114,8 +121,11 @@ type DataService = PubSubFactory<ipc::Service, [u8], FrameHeader>;
 type WakeNotifier = Notifier<ipc::Service>;
 type WakeListener = Listener<ipc::Service>;
 
-const UP_DATA: &str = "hpr/up";
 const UP_WAKE: &str = "hpr/up/wake";
+
+fn up_data(agent_idx: usize) -> String {
+    format!("hpr/up/{agent_idx}")
+}
 
 fn down_data(agent_idx: usize) -> String {
     format!("hpr/down/{agent_idx}")
@@ -236,14 +246,31 @@ fn receive_frame(
     }))
 }
 
-/// Blocks until a notification or `slice`, whichever comes first.
-fn wait_for_wake(listener: &WakeListener, slice: Duration, what: &str) -> Result<(), BusError> {
+/// Blocks until a notification or `slice`, whichever comes first, and hands every event id
+/// that fired to `on_event`.
+fn wait_for_wake(
+    listener: &WakeListener,
+    slice: Duration,
+    what: &str,
+    on_event: impl FnMut(EventId),
+) -> Result<(), BusError> {
     use iceoryx2::port::listener::ListenerWaitError;
-    match listener.timed_wait(|_| {}, slice) {
+    let mut on_event = on_event;
+    match listener.timed_wait(|activation| on_event(activation.id), slice) {
         Ok(_) => Ok(()),
         // A signal for another part of the process (the launcher's handler): just look again.
         Err(ListenerWaitError::InterruptSignal) => Ok(()),
         Err(e) => Err(BusError::iceoryx(format!("waiting on {what}"), e)),
+    }
+}
+
+/// Hands every event id that fired since the last look to `on_event`, without blocking.
+fn take_wakes(listener: &WakeListener, what: &str, on_event: impl FnMut(EventId)) -> Result<(), BusError> {
+    use iceoryx2::port::listener::ListenerWaitError;
+    let mut on_event = on_event;
+    match listener.try_wait(|activation| on_event(activation.id)) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(e) => Err(BusError::iceoryx(format!("looking for wake-ups on {what}"), e)),
     }
 }
 

@@ -1,6 +1,6 @@
 //! The world's end of the iceoryx2 bus.
 
-use std::collections::HashSet;
+use std::collections::{HashSet, VecDeque};
 use std::time::{Duration, Instant};
 
 use iceoryx2::node::NodeView;
@@ -8,8 +8,8 @@ use iceoryx2::prelude::*;
 
 use super::{
     config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame, service_name,
-    wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener, WakeNotifier,
-    KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_DATA, UP_WAKE, WAIT_SLICE,
+    take_wakes, up_data, wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent,
+    WakeListener, WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE, WAIT_SLICE,
 };
 use crate::memory::gone_indices;
 use crate::{check_len, AgentIdx, BusError, BusOptions, Peer, WorldLink};
@@ -31,19 +31,34 @@ pub struct IoxWorld {
     agents: Vec<AgentState>,
     ready: bool,
     downlinks: Vec<Downlink>,
-    up_subscriber: DataSubscriber,
+    uplinks: Vec<Uplink>,
+    /// Agents whose uplink may hold frames (their event id fired, or a sweep), in the order the
+    /// world looks at them; an agent that yielded a frame goes to the back.
+    pending: VecDeque<AgentIdx>,
+    /// Whether each agent is in `pending`.
+    queued: Vec<bool>,
+    /// When every uplink was last put in `pending`, see [`IoxWorld::sweep`].
+    last_sweep: Instant,
     up_listener: WakeListener,
-    _up_data: DataService,
     _up_wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
     // Declared last so that it is dropped after every port and service it owns.
     _node: Node<ipc::Service>,
 }
 
 struct Downlink {
+    /// The data service's name, for error messages.
+    name: String,
     publisher: DataPublisher,
     notifier: WakeNotifier,
     _data: DataService,
     _wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+}
+
+struct Uplink {
+    /// The data service's name, for error messages.
+    name: String,
+    subscriber: DataSubscriber,
+    _data: DataService,
 }
 
 #[derive(Debug, Default)]
@@ -77,8 +92,8 @@ impl IoxWorld {
         let node = create_node(&config, "hpr-world")?;
         let buffer_size = options.buffer_size.max(1);
 
-        // The downlinks first and the uplink last: an agent waits for the uplink, so once it
-        // exists every downlink does too.
+        // The downlinks and uplinks first and the uplink wake-up last: an agent waits for that
+        // one, so once it exists every other service does too.
         let mut downlinks = Vec::with_capacity(n_agents);
         for agent_idx in 0..n_agents {
             let data_name = down_data(agent_idx);
@@ -103,6 +118,9 @@ impl IoxWorld {
                 .max_notifiers(1)
                 .max_listeners(1)
                 .max_nodes(2 + SPARE_NODES)
+                // Only the default event id 0. Each wait visits every possible id (iceoryx2's
+                // default is 256 of them), so fewer is cheaper.
+                .event_id_max_value(0)
                 .create()
                 .map_err(|e| BusError::iceoryx(format!("creating service {wake_name}"), e))?;
             let publisher = create_publisher(&data, &options, &data_name)?;
@@ -110,39 +128,49 @@ impl IoxWorld {
                 .notifier_builder()
                 .create()
                 .map_err(|e| BusError::iceoryx(format!("creating the notifier of {wake_name}"), e))?;
-            downlinks.push(Downlink { publisher, notifier, _data: data, _wake: wake });
+            downlinks.push(Downlink { name: data_name, publisher, notifier, _data: data, _wake: wake });
         }
 
+        let mut uplinks = Vec::with_capacity(n_agents);
+        for agent_idx in 0..n_agents {
+            let data_name = up_data(agent_idx);
+            let data = node
+                .service_builder(&service_name(&data_name)?)
+                .publish_subscribe::<[u8]>()
+                .user_header::<FrameHeader>()
+                .enable_safe_overflow(false)
+                .history_size(0)
+                .subscriber_max_buffer_size(buffer_size)
+                .subscriber_max_borrowed_samples(2)
+                // One publisher: a second agent with the same index fails to open.
+                .max_publishers(1)
+                .max_subscribers(1)
+                .max_nodes(2 + SPARE_NODES)
+                .create()
+                .map_err(|e| BusError::iceoryx(format!("creating service {data_name}"), e))?;
+            let subscriber = data
+                .subscriber_builder()
+                .create()
+                .map_err(|e| BusError::iceoryx(format!("creating the subscriber of {data_name}"), e))?;
+            uplinks.push(Uplink { name: data_name, subscriber, _data: data });
+        }
+
+        // Last: agents wait for it, and read the number of agents from it.
         let up_wake = node
             .service_builder(&service_name(UP_WAKE)?)
             .event()
+            // Exactly N: the agents read the number of agents from here.
             .max_notifiers(n_agents.max(1))
             .max_listeners(1)
             .max_nodes(n_agents + 1 + SPARE_NODES)
+            // Each agent notifies with its index, and no other id is needed.
+            .event_id_max_value(n_agents.saturating_sub(1))
             .create()
             .map_err(|e| BusError::iceoryx(format!("creating service {UP_WAKE}"), e))?;
         let up_listener = up_wake
             .listener_builder()
             .create()
             .map_err(|e| BusError::iceoryx(format!("creating the listener of {UP_WAKE}"), e))?;
-        let up_data = node
-            .service_builder(&service_name(UP_DATA)?)
-            .publish_subscribe::<[u8]>()
-            .user_header::<FrameHeader>()
-            .enable_safe_overflow(false)
-            .history_size(0)
-            .subscriber_max_buffer_size(buffer_size)
-            .subscriber_max_borrowed_samples(2)
-            // Exactly N: the agents read the number of agents from here.
-            .max_publishers(n_agents.max(1))
-            .max_subscribers(1)
-            .max_nodes(n_agents + 1 + SPARE_NODES)
-            .create()
-            .map_err(|e| BusError::iceoryx(format!("creating service {UP_DATA}"), e))?;
-        let up_subscriber = up_data
-            .subscriber_builder()
-            .create()
-            .map_err(|e| BusError::iceoryx(format!("creating the subscriber of {UP_DATA}"), e))?;
 
         Ok(IoxWorld {
             prefix: prefix.to_string(),
@@ -152,9 +180,11 @@ impl IoxWorld {
             agents: (0..n_agents).map(|_| AgentState::default()).collect(),
             ready: n_agents == 0,
             downlinks,
-            up_subscriber,
+            uplinks,
+            pending: VecDeque::with_capacity(n_agents),
+            queued: vec![false; n_agents],
+            last_sweep: Instant::now(),
             up_listener,
-            _up_data: up_data,
             _up_wake: up_wake,
             _node: node,
         })
@@ -177,9 +207,8 @@ impl IoxWorld {
         let mut buf = Vec::new();
         let mut arrived = self.agents.iter().filter(|agent| agent.hello.is_some()).count();
         while arrived < self.n_agents {
-            match receive_frame(&self.up_subscriber, &mut buf, UP_DATA)? {
-                Some((header, publisher_id)) => {
-                    let agent_idx = self.check_header(&header)?;
+            match self.poll_uplinks(&mut buf)? {
+                Some((agent_idx, header, publisher_id)) => {
                     let agent = &mut self.agents[agent_idx];
                     let peer = Peer::Agent(agent_idx);
                     if header.kind != KIND_HELLO || agent.hello.is_some() {
@@ -204,7 +233,7 @@ impl IoxWorld {
                             (0..self.n_agents).filter(|&agent_idx| self.agents[agent_idx].hello.is_none()).collect();
                         return Err(BusError::BarrierTimeout { timeout, arrived, n_agents: self.n_agents, missing });
                     }
-                    wait_for_wake(&self.up_listener, (deadline - now).min(WAIT_SLICE), UP_WAKE)?;
+                    self.wait_uplinks(deadline - now)?;
                 }
             }
         }
@@ -215,23 +244,82 @@ impl IoxWorld {
         Ok(())
     }
 
-    /// The agent that sent this uplink frame, after checking the index.
-    fn check_header(&self, header: &FrameHeader) -> Result<AgentIdx, BusError> {
-        let agent_idx = header.agent_idx as AgentIdx;
-        if agent_idx >= self.n_agents {
-            return Err(BusError::Protocol {
-                peer: Peer::Agent(agent_idx),
-                detail: format!("agent index {agent_idx} on a bus of {} agents", self.n_agents),
-            });
+    /// Puts the agent's uplink in `pending`, unless it is there already.
+    fn queue(queued: &mut [bool], pending: &mut VecDeque<AgentIdx>, agent_idx: AgentIdx) {
+        if let Some(is_queued) = queued.get_mut(agent_idx) {
+            if !*is_queued {
+                *is_queued = true;
+                pending.push_back(agent_idx);
+            }
         }
-        Ok(agent_idx)
+    }
+
+    /// Puts every uplink in `pending`: the safety net for a missed event id, which then costs
+    /// at most one [`WAIT_SLICE`] of latency.
+    fn sweep(&mut self) {
+        for agent_idx in 0..self.n_agents {
+            Self::queue(&mut self.queued, &mut self.pending, agent_idx);
+        }
+        self.last_sweep = Instant::now();
+    }
+
+    /// The next frame waiting on any uplink, without blocking: looks at the uplinks whose event
+    /// id fired, round robin, then collects the event ids that fired meanwhile. Returns the
+    /// sender (checked against the frame's header), the header and the publisher's id. O(1) per
+    /// frame, whatever the number of agents.
+    fn poll_uplinks(&mut self, buf: &mut Vec<u8>) -> Result<Option<(AgentIdx, FrameHeader, u128)>, BusError> {
+        if self.last_sweep.elapsed() >= WAIT_SLICE {
+            self.sweep();
+        }
+        for looked_for_wakes in [false, true] {
+            while let Some(agent_idx) = self.pending.pop_front() {
+                let uplink = &self.uplinks[agent_idx];
+                match receive_frame(&uplink.subscriber, buf, &uplink.name)? {
+                    Some((header, publisher_id)) => {
+                        // It may hold more; look again after the others.
+                        self.pending.push_back(agent_idx);
+                        if header.agent_idx as AgentIdx != agent_idx {
+                            return Err(BusError::Protocol {
+                                peer: Peer::Agent(agent_idx),
+                                detail: format!("a frame for agent {} on agent {agent_idx}'s uplink", header.agent_idx),
+                            });
+                        }
+                        return Ok(Some((agent_idx, header, publisher_id)));
+                    }
+                    None => self.queued[agent_idx] = false,
+                }
+            }
+            if looked_for_wakes {
+                break;
+            }
+            let (queued, pending) = (&mut self.queued, &mut self.pending);
+            take_wakes(&self.up_listener, UP_WAKE, |id| Self::queue(queued, pending, id.as_value()))?;
+            if self.pending.is_empty() {
+                break;
+            }
+        }
+        Ok(None)
+    }
+
+    /// Blocks until an agent notifies or `remaining` (at most one [`WAIT_SLICE`]) has passed.
+    /// After a wait that saw no event id, every uplink is looked at again.
+    fn wait_uplinks(&mut self, remaining: Duration) -> Result<(), BusError> {
+        let mut woken = false;
+        let (queued, pending) = (&mut self.queued, &mut self.pending);
+        wait_for_wake(&self.up_listener, remaining.min(WAIT_SLICE), UP_WAKE, |id| {
+            woken = true;
+            Self::queue(queued, pending, id.as_value());
+        })?;
+        if !woken {
+            self.sweep();
+        }
+        Ok(())
     }
 
     fn send_frame_to(&mut self, agent_idx: AgentIdx, kind: u32, msg: &[u8]) -> Result<(), BusError> {
         let header = FrameHeader { seq: self.agents[agent_idx].next_seq_out, agent_idx: agent_idx as u32, kind };
         let downlink = &self.downlinks[agent_idx];
-        let what = down_data(agent_idx);
-        match send_frame(&downlink.publisher, &downlink.notifier, header, msg, &what)? {
+        match send_frame(&downlink.publisher, &downlink.notifier, header, msg, &downlink.name)? {
             Sent::Delivered => {
                 self.agents[agent_idx].next_seq_out += 1;
                 Ok(())
@@ -257,10 +345,9 @@ impl IoxWorld {
     /// Returns the sender and the frame kind; the payload is in `buf`.
     fn next_uplink_frame(&mut self, buf: &mut Vec<u8>) -> Result<Option<(AgentIdx, u32)>, BusError> {
         loop {
-            let Some((header, publisher_id)) = receive_frame(&self.up_subscriber, buf, UP_DATA)? else {
+            let Some((agent_idx, header, publisher_id)) = self.poll_uplinks(buf)? else {
                 return Ok(None);
             };
-            let agent_idx = self.check_header(&header)?;
             let agent = &mut self.agents[agent_idx];
             if publisher_id != agent.publisher_id {
                 // A second process claiming this index after START (a restarted agent, a
@@ -358,7 +445,7 @@ impl WorldLink for IoxWorld {
             if now >= deadline {
                 return Ok(None);
             }
-            wait_for_wake(&self.up_listener, (deadline - now).min(WAIT_SLICE), UP_WAKE)?;
+            self.wait_uplinks(deadline - now)?;
         }
     }
 
@@ -415,7 +502,7 @@ impl WorldLink for IoxWorld {
                 }
                 liveness_checked = now;
             }
-            wait_for_wake(&self.up_listener, (deadline - now).min(WAIT_SLICE), UP_WAKE)?;
+            self.wait_uplinks(deadline - now)?;
         }
         unconfirmed.extend((0..self.n_agents).filter(|&agent_idx| waiting[agent_idx]));
         unconfirmed.sort_unstable();

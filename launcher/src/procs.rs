@@ -1,0 +1,520 @@
+//! Every robot its own process. The launcher re-executes its own binary as one `hpr world`
+//! and N `hpr agent` processes connected by the iceoryx2 bus, watches them, and cleans up.
+//!
+//! ```text
+//!  launcher ── spawn ──▶ hpr world --prefix P ...   creates every service, prints "ready"
+//!  launcher ── spawn ──▶ hpr agent --prefix P --id i   (×N) open the services, say HELLO
+//!  world: HELLO barrier, prints "agents-ready", runs the lockstep, writes events + summary,
+//!         says BYE to every agent, prints "done" and exits
+//!  launcher ◀── waitpid ── agents and world; an agent that dies early is reported to the
+//!         world on its stdin ("dead <i>"); SIGINT/SIGTERM become "stop"
+//! ```
+//!
+//! **Invariant:** an agent process is given only its prefix, its index and its log file; its
+//! robot's parameters come from the world in `Setup`. It never sees the ground truth.
+//! Children run in their own process group (a terminal's Ctrl-C reaches only the launcher,
+//! which stops them in order) and die with the launcher (`PR_SET_PDEATHSIG`).
+
+use crate::drive::{drive_agent, drive_world, AgentDriveOptions, AgentExit, AgentNote, Control, WorldDriveOptions};
+use crate::output::{write_summary, EventWriter};
+use crate::run::{prepare, RunOptions};
+use crate::ExitError;
+use bus::{BusOptions, IoxAgent, IoxWorld, WorldLink};
+use protocol::{ToAgent, ToWorld};
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use world::report::Summary;
+
+/// The tag of every run's iceoryx2 prefix: `hprrun_<launcher pid>_...`.
+pub const PREFIX_TAG: &str = "hprrun";
+
+/// Knobs of a multi-process run.
+#[derive(Clone, Debug)]
+pub struct LaunchOptions {
+    /// An agent that neither answers nor sends a heartbeat for this long is declared failed.
+    pub step_timeout: Duration,
+    /// How long the world waits for every agent to say hello.
+    pub startup_timeout: Duration,
+    /// The binary to run as world and agents (default: this one).
+    pub exe: Option<PathBuf>,
+}
+
+impl Default for LaunchOptions {
+    fn default() -> Self {
+        LaunchOptions { step_timeout: Duration::from_secs(2), startup_timeout: Duration::from_secs(30), exe: None }
+    }
+}
+
+static SIGNALLED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    SIGNALLED.store(true, Ordering::SeqCst);
+}
+
+/// Makes SIGINT and SIGTERM set a flag instead of killing the launcher, so it can stop its
+/// children and write what was computed.
+pub fn install_signal_flag() {
+    let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, handler);
+        libc::signal(libc::SIGTERM, handler);
+    }
+}
+
+pub fn signalled() -> bool {
+    SIGNALLED.load(Ordering::SeqCst)
+}
+
+/// Whether a process exists and is not a zombie.
+pub fn process_alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => {
+            // The state follows the command name, which is in parentheses and may hold spaces.
+            let state = stat.rsplit_once(')').and_then(|(_, rest)| rest.trim_start().chars().next());
+            !matches!(state, Some('Z') | Some('X') | None)
+        }
+        Err(_) => false,
+    }
+}
+
+/// Removes what runs whose launcher is dead left in shared memory (a crash, a kill -9).
+pub fn clean_stale_runs() -> usize {
+    let mut prefixes = std::collections::BTreeSet::new();
+    for dir in ["/dev/shm", bus::iox::ROOT_DIR] {
+        collect_prefixes(Path::new(dir), &mut prefixes);
+    }
+    let mut removed = 0;
+    for (prefix, pid) in prefixes {
+        if !process_alive(pid) {
+            removed += bus::remove_prefix_leftovers(&prefix).unwrap_or(0);
+        }
+    }
+    removed
+}
+
+fn collect_prefixes(dir: &Path, prefixes: &mut std::collections::BTreeSet<(String, u32)>) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.is_dir() {
+            collect_prefixes(&path, prefixes);
+            continue;
+        }
+        let Some(name) = path.file_name().and_then(|n| n.to_str()) else { continue };
+        // hprrun_<pid>_<counter>_<nanos>_<rest>: the prefix is the first four fields.
+        let Some(rest) = name.strip_prefix(&format!("{PREFIX_TAG}_")) else { continue };
+        let fields: Vec<&str> = rest.splitn(4, '_').collect();
+        if fields.len() < 4 {
+            continue;
+        }
+        if let Ok(pid) = u32::from_str_radix(fields[0], 16) {
+            prefixes.insert((format!("{PREFIX_TAG}_{}_{}_{}_", fields[0], fields[1], fields[2]), pid));
+        }
+    }
+}
+
+/// A command for a child of this launcher: no stdin or stdout, its own process group (a
+/// terminal's Ctrl-C reaches only the launcher), killed when the launcher dies.
+pub fn child_command_plain(exe: &Path) -> Command {
+    let mut command = Command::new(exe);
+    command.stdin(Stdio::null()).stdout(Stdio::null());
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        command.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            libc::setpgid(0, 0);
+            Ok(())
+        });
+    }
+    command
+}
+
+/// As [`child_command_plain`], with stderr appended to `log` (a panic lands in the log).
+fn child_command(exe: &Path, log: &Path) -> Result<Command, ExitError> {
+    let log_file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(log)
+        .map_err(|e| ExitError::bad_input(format!("opening {}: {e}", log.display())))?;
+    let mut command = child_command_plain(exe);
+    command.stderr(log_file);
+    Ok(command)
+}
+
+/// What the launcher saw of a run besides the summary.
+#[derive(Clone, Debug)]
+pub struct LaunchReport {
+    pub summary: Summary,
+    /// From the first spawn until every agent had said hello.
+    pub startup: Duration,
+}
+
+/// Runs a scenario as one world and N agent processes; the run folder gets the scenario, the
+/// logs, `events.jsonl` and `summary.json`.
+pub fn launch(scenario_path: &Path, n_robots: usize, options: &RunOptions, dir: &Path, launch: &LaunchOptions) -> Result<LaunchReport, ExitError> {
+    let io = |what: String| move |e: std::io::Error| ExitError { code: 3, message: format!("{what}: {e}") };
+    let exe = match &launch.exe {
+        Some(exe) => exe.clone(),
+        None => std::env::current_exe().map_err(io("finding the hpr binary".into()))?,
+    };
+    clean_stale_runs();
+    let prefix = bus::unique_prefix(PREFIX_TAG);
+    tracing::info!(prefix, n_robots, "launching");
+    crate::logs::flush();
+    let started = Instant::now();
+    let mut world_cmd = child_command(&exe, &dir.join("world.log"))?;
+    world_cmd
+        .arg("world")
+        .arg("--prefix")
+        .arg(&prefix)
+        .arg("--scenario")
+        .arg(scenario_path)
+        .arg("--out")
+        .arg(dir)
+        .arg("--algo")
+        .arg(options.algo.name())
+        .arg("--solver")
+        .arg(world::solver_name(options.solver))
+        .arg("--step-timeout-ms")
+        .arg(launch.step_timeout.as_millis().to_string())
+        .arg("--startup-timeout-ms")
+        .arg(launch.startup_timeout.as_millis().to_string())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped());
+    if let Some(seed) = options.seed {
+        world_cmd.arg("--seed").arg(seed.to_string());
+    }
+    let mut world_child = world_cmd.spawn().map_err(io("spawning the world".into()))?;
+    let world_pid = world_child.id();
+    let mut world_stdin = world_child.stdin.take();
+    let (line_tx, line_rx) = mpsc::channel::<String>();
+    let stdout = world_child.stdout.take().expect("piped");
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if line_tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let mut agents: Vec<Option<Child>> = Vec::with_capacity(n_robots);
+    let mut outcome = Ok(());
+    // The world must have created every service before an agent opens one.
+    match wait_for_line(&line_rx, "ready", &mut world_child, launch.startup_timeout) {
+        Ok(()) => {
+            for agent_idx in 0..n_robots {
+                let spawned = child_command(&exe, &dir.join(format!("agent-{agent_idx}.log"))).and_then(|mut cmd| {
+                    cmd.arg("agent")
+                        .arg("--prefix")
+                        .arg(&prefix)
+                        .arg("--id")
+                        .arg(agent_idx.to_string())
+                        .arg("--world-pid")
+                        .arg(world_pid.to_string())
+                        .arg("--log")
+                        .arg(dir.join(format!("agent-{agent_idx}.log")))
+                        .spawn()
+                        .map_err(io(format!("spawning agent {agent_idx}")))
+                });
+                match spawned {
+                    Ok(child) => {
+                        tracing::info!(robot = agent_idx, pid = child.id(), "spawned agent");
+                        agents.push(Some(child));
+                    }
+                    Err(e) => {
+                        outcome = Err(e);
+                        break;
+                    }
+                }
+            }
+        }
+        Err(e) => outcome = Err(e),
+    }
+    let mut startup = None;
+    let mut stop_sent = false;
+    let mut reported_dead = vec![false; n_robots];
+    let world_status = loop {
+        if outcome.is_err() {
+            let _ = world_child.kill();
+        }
+        while let Ok(line) = line_rx.try_recv() {
+            if line == "agents-ready" && startup.is_none() {
+                startup = Some(started.elapsed());
+                tracing::info!(startup_ms = started.elapsed().as_secs_f64() * 1e3, "every agent said hello");
+                crate::logs::flush();
+            }
+        }
+        if signalled() && !stop_sent {
+            stop_sent = true;
+            tracing::warn!("signal received: stopping the run");
+            if let Some(stdin) = world_stdin.as_mut() {
+                let _ = writeln!(stdin, "stop");
+            }
+        }
+        if let Ok(Some(status)) = world_child.try_wait() {
+            break status;
+        }
+        for (agent_idx, slot) in agents.iter_mut().enumerate() {
+            let Some(child) = slot else { continue };
+            if let Ok(Some(status)) = child.try_wait() {
+                if !reported_dead[agent_idx] {
+                    reported_dead[agent_idx] = true;
+                    tracing::warn!(robot = agent_idx, %status, "agent exited during the run");
+                    if let Some(stdin) = world_stdin.as_mut() {
+                        let _ = writeln!(stdin, "dead {agent_idx}");
+                    }
+                }
+                *slot = None;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    drop(world_stdin);
+    tracing::info!(%world_status, "world exited");
+    // Agents leave after the world's goodbye; a hung or stopped one is killed.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    for (agent_idx, slot) in agents.iter_mut().enumerate() {
+        let Some(child) = slot else { continue };
+        loop {
+            match child.try_wait() {
+                Ok(Some(_)) => break,
+                Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(5)),
+                _ => {
+                    tracing::warn!(robot = agent_idx, "agent still running after the world ended: killing it");
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    break;
+                }
+            }
+        }
+    }
+    let removed = bus::remove_prefix_leftovers(&prefix).unwrap_or(0);
+    tracing::info!(removed, "removed the run's shared memory");
+    outcome?;
+    let summary_path = dir.join("summary.json");
+    if !world_status.success() {
+        let detail = std::fs::read_to_string(dir.join("world.log"))
+            .ok()
+            .and_then(|log| log.lines().rev().find(|l| l.contains("ERROR") || l.starts_with("hpr")).map(str::to_string))
+            .unwrap_or_default();
+        let code = if world_status.code() == Some(crate::exit::BAD_INPUT) { crate::exit::BAD_INPUT } else { 3 };
+        return Err(ExitError { code, message: format!("the world process failed ({world_status}); {detail}") });
+    }
+    let text = std::fs::read_to_string(&summary_path).map_err(io(format!("reading {}", summary_path.display())))?;
+    let mut summary: Summary = serde_json::from_str(&text)
+        .map_err(|e| ExitError { code: 3, message: format!("reading {}: {e}", summary_path.display()) })?;
+    let startup = startup.unwrap_or_default();
+    summary.timing.startup_ms = startup.as_secs_f64() * 1e3;
+    write_summary(dir, &summary).map_err(io(format!("writing {}", summary_path.display())))?;
+    Ok(LaunchReport { summary, startup })
+}
+
+fn wait_for_line(lines: &mpsc::Receiver<String>, expected: &str, child: &mut Child, timeout: Duration) -> Result<(), ExitError> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        match lines.recv_timeout(Duration::from_millis(20)) {
+            Ok(line) if line == expected => return Ok(()),
+            Ok(_) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) | Err(mpsc::RecvTimeoutError::Timeout)
+                if matches!(child.try_wait(), Ok(Some(_))) =>
+            {
+                return Err(ExitError { code: 3, message: "the world process exited before it was ready (see world.log)".into() });
+            }
+            Err(_) if Instant::now() >= deadline => {
+                return Err(ExitError { code: 3, message: format!("the world was not ready within {timeout:?}") });
+            }
+            Err(_) => {}
+        }
+    }
+}
+
+/// Arguments of the hidden `hpr world`.
+#[derive(Clone, Debug)]
+pub struct WorldProcessArgs {
+    pub prefix: String,
+    pub scenario: PathBuf,
+    pub out: PathBuf,
+    pub options: RunOptions,
+    pub step_timeout: Duration,
+    pub startup_timeout: Duration,
+}
+
+/// The world process: creates the bus, waits for the agents, runs the lockstep, writes the
+/// run's events and summary.
+pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
+    let fail = |what: &str| {
+        let what = what.to_string();
+        move |e: bus::BusError| ExitError { code: 3, message: format!("{what}: {e}") }
+    };
+    bus::init_iceoryx_logging();
+    let scenario = scenarios::load(&args.scenario).map_err(|e| ExitError::bad_input(e.to_string()))?;
+    let n_robots = scenario.robots.len();
+    let mut link = IoxWorld::create(&args.prefix, n_robots, BusOptions::default()).map_err(fail("creating the bus"))?;
+    println!("ready");
+    tracing::info!(prefix = args.prefix, n_robots, "services created");
+    link.wait_for_agents(args.startup_timeout).map_err(fail("waiting for the agents"))?;
+    println!("agents-ready");
+    tracing::info!("every agent said hello");
+    // Control from the launcher arrives on stdin: "dead <i>" and "stop".
+    let (control_tx, control_rx) = mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for line in std::io::stdin().lock().lines().map_while(Result::ok) {
+            if control_tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let prepared = prepare(&scenario, &args.options)?;
+    let mut events = EventWriter::create(&args.out)
+        .map_err(|e| ExitError { code: 3, message: format!("creating events.jsonl: {e}") })?;
+    let mut write_error = None;
+    let options = WorldDriveOptions { step_timeout: args.step_timeout, ..WorldDriveOptions::default() };
+    let result = drive_world(
+        &mut link,
+        prepared.world,
+        &options,
+        prepared.planning,
+        |batch| {
+            for event in batch {
+                tracing::info!(step = event.step, cost = event.step_cost, groups = ?event.groups, messages = event.messages.sent, "step done");
+            }
+            crate::logs::flush();
+            if let Err(e) = events.write(batch) {
+                write_error.get_or_insert(e);
+            }
+        },
+        || {
+            let mut control = Control::default();
+            while let Ok(line) = control_rx.try_recv() {
+                if line == "stop" {
+                    control.stop = true;
+                } else if let Some(idx) = line.strip_prefix("dead ").and_then(|i| i.parse().ok()) {
+                    tracing::warn!(robot = idx, "the launcher reports this agent dead");
+                    control.dead.push(idx);
+                }
+            }
+            control
+        },
+        |robot, traffic| match traffic {
+            crate::drive::Traffic::ToAgent(ToAgent::Setup(_)) => tracing::debug!(robot, "setup sent"),
+            crate::drive::Traffic::ToWorld(ToWorld::Action { step, action }) => {
+                tracing::debug!(step, robot, ?action, "action")
+            }
+            _ => {}
+        },
+    );
+    let output = match result {
+        Ok(output) => output,
+        Err(e) => {
+            tracing::error!(error = %e, "the run failed");
+            let _ = link.shutdown(Duration::from_secs(2));
+            let code = if matches!(e, crate::drive::DriveError::VersionMismatch { .. }) { crate::exit::BAD_INPUT } else { 3 };
+            return Err(ExitError { code, message: e.to_string() });
+        }
+    };
+    if let Some(e) = write_error {
+        return Err(ExitError { code: 3, message: format!("writing events.jsonl: {e}") });
+    }
+    write_summary(&args.out, &output.summary)
+        .map_err(|e| ExitError { code: 3, message: format!("writing summary.json: {e}") })?;
+    for robot in output.summary.robots.iter().filter(|r| r.failed) {
+        tracing::warn!(robot = robot.id, "robot failed during the run");
+    }
+    tracing::info!(total_cost = output.summary.total_cost, steps = output.summary.steps, "run complete");
+    crate::logs::flush();
+    // The results are written: an agent that does not acknowledge the goodbye (a failed one
+    // that is stopped, say) is the launcher's to kill, not a failure of the run.
+    let any_failed = output.summary.robots.iter().any(|r| r.failed);
+    let patience = if any_failed { Duration::from_millis(500) } else { Duration::from_secs(3) };
+    if let Err(e) = link.shutdown(patience) {
+        tracing::warn!(error = %e, "not every agent acknowledged the goodbye");
+    }
+    println!("done");
+    Ok(())
+}
+
+/// Arguments of the hidden `hpr agent`.
+#[derive(Clone, Debug)]
+pub struct AgentProcessArgs {
+    pub prefix: String,
+    pub id: usize,
+    pub world_pid: Option<u32>,
+    pub protocol_version: u32,
+}
+
+/// An agent process: opens the bus and runs its robot until the world says goodbye; exits
+/// when the world's process is gone.
+pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
+    bus::init_iceoryx_logging();
+    let mut link = IoxAgent::open(&args.prefix, args.id, BusOptions::default())
+        .map_err(|e| ExitError { code: 3, message: format!("agent {}: opening the bus: {e}", args.id) })?;
+    tracing::info!(robot = args.id, "attached to the world");
+    let options = AgentDriveOptions { protocol_version: args.protocol_version, ..AgentDriveOptions::default() };
+    let world_pid = args.world_pid;
+    let robot = args.id;
+    let exit = drive_agent(&mut link, &options, || world_pid.is_none_or(process_alive), |note| match note {
+        AgentNote::Received(ToAgent::Observe { step, node, sensed }) => {
+            tracing::info!(step, robot, node = node.0, sensed_nodes = sensed.sensed.len(), "observe")
+        }
+        AgentNote::Received(ToAgent::Round { step, phase, round, inbox }) => {
+            let kinds: Vec<&str> = inbox.iter().map(|m| radio_kind(&m.body)).collect();
+            tracing::info!(step, robot, ?phase, round, inbox = ?kinds, "round")
+        }
+        AgentNote::Answered(ToWorld::Outbox { step, round, radio }) if !radio.is_empty() => {
+            let kinds: Vec<String> =
+                radio.iter().map(|m| format!("{}->{}", radio_kind(&m.body), m.to.map_or("all".into(), |t| t.to_string()))).collect();
+            tracing::info!(step, robot, round, sent = ?kinds, "sent")
+        }
+        AgentNote::Answered(ToWorld::Action { step, action }) => {
+            tracing::info!(
+                step,
+                robot,
+                move_to = ?action.move_to.map(|n| n.0),
+                supports = ?action.supports.map(|r| r.0),
+                "action"
+            );
+            crate::logs::flush();
+        }
+        AgentNote::Answered(ToWorld::Done { stats, map }) => tracing::info!(
+            robot,
+            replans_individual = stats.replans_individual,
+            replans_group = stats.replans_group,
+            planning_us = stats.planning_us,
+            map_nodes = map.nodes.len(),
+            "finished"
+        ),
+        AgentNote::BadMessage(detail) => tracing::warn!(robot, detail, "undecodable message dropped"),
+        _ => {}
+    });
+    match exit {
+        Ok(AgentExit::Finished) => {
+            tracing::info!(robot, "the world said goodbye");
+            Ok(())
+        }
+        Ok(AgentExit::WorldLost) => {
+            tracing::error!(robot, "the world is gone: exiting");
+            Err(ExitError { code: 3, message: format!("agent {robot}: the world is gone") })
+        }
+        Err(e) => {
+            tracing::error!(robot, error = %e, "agent failed");
+            let code = if matches!(e, crate::drive::DriveError::WorldVersionMismatch { .. }) { crate::exit::BAD_INPUT } else { 3 };
+            Err(ExitError { code, message: format!("agent {robot}: {e}") })
+        }
+    }
+}
+
+fn radio_kind(body: &protocol::Radio) -> &'static str {
+    match body {
+        protocol::Radio::Hello { .. } => "hello",
+        protocol::Radio::Reply { .. } => "reply",
+        protocol::Radio::Confirm { .. } => "confirm",
+        protocol::Radio::MapDelta(_) => "map",
+        protocol::Radio::Roster(_) => "roster",
+        protocol::Radio::JointStep { .. } => "joint",
+    }
+}

@@ -1,0 +1,513 @@
+//! Multi-process runs of the real binary: one world and one process per robot over iceoryx2.
+//!
+//! Every test gets its own run folder (and so its own iceoryx2 prefix, chosen by the
+//! launcher), a watchdog that kills what it started if it hangs, and a final check that no
+//! process it started is left and that nothing of its prefix is left in shared memory. No test
+//! asserts a wall-clock limit.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+const HPR: &str = env!("CARGO_BIN_EXE_hpr");
+const WATCHDOG: Duration = Duration::from_secs(120);
+
+fn scenario_file(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("scenarios").join(name)
+}
+
+/// Every launcher removes the shared memory of crashed runs when it starts. The test that
+/// crashes a run on purpose takes this lock exclusively so that no other test's launcher
+/// cleans up before it has looked; every other test takes it shared.
+static EXCLUSIVE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// A fresh folder for one test's runs, removed when the test passes.
+struct Scratch {
+    dir: PathBuf,
+    _shared: Option<std::sync::RwLockReadGuard<'static, ()>>,
+}
+
+impl Scratch {
+    fn new(test: &str) -> Scratch {
+        let mut scratch = Scratch::unlocked(test);
+        scratch._shared = Some(EXCLUSIVE.read().unwrap_or_else(|p| p.into_inner()));
+        scratch
+    }
+
+    fn unlocked(test: &str) -> Scratch {
+        static COUNTER: AtomicU64 = AtomicU64::new(0);
+        let dir = std::env::temp_dir().join(format!(
+            "hpr-test-{test}-{}-{}",
+            std::process::id(),
+            COUNTER.fetch_add(1, Ordering::Relaxed)
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        Scratch { dir, _shared: None }
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        // Whatever happened, nothing this test started may outlive it.
+        for pid in processes_mentioning(&self.dir) {
+            unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+        }
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// Pids of live processes whose command line mentions `dir` (the launcher, world and agents of
+/// runs in that folder all do).
+fn processes_mentioning(dir: &Path) -> Vec<u32> {
+    let needle = dir.to_string_lossy().into_owned();
+    let mut pids = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Some(pid) = entry.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else { continue };
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else { continue };
+        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+        let zombie = std::fs::read_to_string(entry.path().join("stat"))
+            .map(|s| s.rsplit_once(')').is_some_and(|(_, r)| r.trim_start().starts_with('Z')))
+            .unwrap_or(true);
+        if cmdline.contains(&needle) && !zombie && pid != std::process::id() {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+/// Pids of the agent processes of the run in `run_dir`, by robot id.
+fn agent_pid(run_dir: &Path, id: usize) -> Option<u32> {
+    let log = run_dir.join(format!("agent-{id}.log"));
+    let needle = log.to_string_lossy().into_owned();
+    processes_mentioning(run_dir).into_iter().find(|&pid| {
+        std::fs::read(format!("/proc/{pid}/cmdline"))
+            .map(|c| String::from_utf8_lossy(&c).replace('\0', " ").contains(&needle))
+            .unwrap_or(false)
+    })
+}
+
+fn world_pid(run_dir: &Path) -> Option<u32> {
+    processes_mentioning(run_dir).into_iter().find(|&pid| {
+        std::fs::read(format!("/proc/{pid}/cmdline"))
+            .map(|c| String::from_utf8_lossy(&c).split('\0').nth(1) == Some("world"))
+            .unwrap_or(false)
+    })
+}
+
+/// Waits for a child with a watchdog; a hung child is killed and the test fails.
+fn wait_with_watchdog(child: &mut Child, what: &str) -> ExitStatus {
+    let deadline = Instant::now() + WATCHDOG;
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what}: watchdog fired");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn hpr(args: &[&str]) -> Command {
+    let mut command = Command::new(HPR);
+    command.args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    command
+}
+
+fn run_hpr(args: &[&str]) -> (ExitStatus, String, String) {
+    let mut child = hpr(args).spawn().unwrap();
+    let status = wait_with_watchdog(&mut child, &args.join(" "));
+    let output = child.wait_with_output().unwrap();
+    (status, String::from_utf8_lossy(&output.stdout).into_owned(), String::from_utf8_lossy(&output.stderr).into_owned())
+}
+
+/// The run's iceoryx2 prefix, from the launcher's log.
+fn prefix_of(run_dir: &Path) -> Option<String> {
+    let log = std::fs::read_to_string(run_dir.join("launcher.log")).ok()?;
+    log.lines().find_map(|line| {
+        let value: serde_json::Value = serde_json::from_str(line).ok()?;
+        value.get("prefix")?.as_str().map(str::to_string)
+    })
+}
+
+fn shm_files_of(prefix: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    fn walk(dir: &Path, prefix: &str, found: &mut Vec<String>) {
+        let Ok(entries) = std::fs::read_dir(dir) else { return };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                walk(&path, prefix, found);
+            } else if entry.file_name().to_string_lossy().starts_with(prefix) {
+                found.push(path.display().to_string());
+            }
+        }
+    }
+    walk(Path::new("/dev/shm"), prefix, &mut found);
+    found
+}
+
+/// After a run: no process of it is alive and none of its shared memory is left.
+fn assert_clean(scratch: &Scratch, run_dir: &Path) {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !processes_mentioning(&scratch.dir).is_empty() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(processes_mentioning(&scratch.dir), Vec::<u32>::new(), "processes left behind");
+    let prefix = prefix_of(run_dir).expect("the launcher logs its prefix");
+    assert_eq!(shm_files_of(&prefix), Vec::<String>::new(), "shared memory left behind");
+}
+
+/// summary.json without `timing`, and events.jsonl.
+fn deterministic_part(run_dir: &Path) -> (serde_json::Value, String) {
+    let text = std::fs::read_to_string(run_dir.join("summary.json")).unwrap();
+    let mut summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+    summary.as_object_mut().unwrap().remove("timing");
+    (summary, std::fs::read_to_string(run_dir.join("events.jsonl")).unwrap())
+}
+
+fn summary(run_dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(run_dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn processes_give_the_same_bytes_as_in_process() {
+    let scratch = Scratch::new("same");
+    let scenarios = [None, Some(scenario_file("support-pays.toml")), Some(scenario_file("three-types.toml"))];
+    for (i, scenario) in scenarios.iter().enumerate() {
+        for algo in ["hpr", "naive"] {
+            let one = scratch.path(&format!("in-{i}-{algo}"));
+            let many = scratch.path(&format!("proc-{i}-{algo}"));
+            let mut common: Vec<String> = Vec::new();
+            if let Some(path) = scenario {
+                common.push(path.display().to_string());
+            }
+            common.extend(["--algo".into(), algo.into(), "-q".into()]);
+            let mut a: Vec<String> = vec!["run".into(), "--in-process".into(), "--out".into(), one.display().to_string()];
+            a.extend(common.iter().cloned());
+            let mut b: Vec<String> = vec!["run".into(), "--out".into(), many.display().to_string()];
+            b.extend(common.iter().cloned());
+            let (status, _, err) = run_hpr(&a.iter().map(String::as_str).collect::<Vec<_>>());
+            assert!(status.success(), "{err}");
+            let (status, _, err) = run_hpr(&b.iter().map(String::as_str).collect::<Vec<_>>());
+            assert!(status.success(), "{err}");
+            assert_eq!(deterministic_part(&one), deterministic_part(&many), "scenario {i}, {algo}");
+            for robot in 0..summary(&many)["n_robots"].as_u64().unwrap() {
+                assert!(many.join(format!("agent-{robot}.log")).exists());
+            }
+            assert!(many.join("world.log").exists() && many.join("launcher.log").exists());
+            assert_clean(&scratch, &many);
+        }
+    }
+}
+
+/// A long line graph so that a run lasts long enough to be interfered with: every robot walks
+/// from one end to the other, one edge per step.
+fn long_scenario(scratch: &Scratch, n_robots: usize) -> PathBuf {
+    let n_nodes = 400;
+    let mut text = String::from("format = 1\nname = \"long-line\"\nside = 1.0\nnodes = [\n");
+    for i in 0..n_nodes {
+        text.push_str(&format!("  [{}, {}],\n", i as f64 / n_nodes as f64, (i % 2) as f64 * 0.001));
+    }
+    text.push_str("]\nedges = [\n");
+    for i in 0..n_nodes - 1 {
+        text.push_str(&format!("  {{ u = {i}, v = {} }},\n", i + 1));
+    }
+    text.push_str("]\nrobots = [\n");
+    for r in 0..n_robots {
+        text.push_str(&format!("  {{ type = 0, start = {r}, goal = {} }},\n", n_nodes - 1 - r));
+    }
+    text.push_str("]\n[params]\nsensing_factor = 0.01\ncomm_factor = 0.05\nstep_limit = 2000\n");
+    let path = scratch.path("long.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn wait_for_steps(run_dir: &Path, steps: usize, child: &mut Child) {
+    let deadline = Instant::now() + WATCHDOG;
+    loop {
+        let done = std::fs::read_to_string(run_dir.join("events.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
+        if done >= steps {
+            return;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended ({status}) before step {steps}");
+        }
+        assert!(Instant::now() < deadline, "the run never reached step {steps}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn a_killed_agent_is_marked_failed_and_the_others_finish() {
+    let scratch = Scratch::new("kill");
+    let scenario = long_scenario(&scratch, 3);
+    let run_dir = scratch.path("run");
+    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+    wait_for_steps(&run_dir, 5, &mut child);
+    let victim = agent_pid(&run_dir, 1).expect("agent 1 is running");
+    unsafe { libc::kill(victim as i32, libc::SIGKILL) };
+    let status = wait_with_watchdog(&mut child, "run with a killed agent");
+    assert!(status.success(), "{status}");
+    let s = summary(&run_dir);
+    assert_eq!(s["robots"][1]["failed"], true);
+    assert_eq!(s["robots"][1]["reached"], false);
+    assert_eq!(s["robots"][0]["reached"], true);
+    assert_eq!(s["robots"][2]["reached"], true);
+    assert_eq!(s["robots_at_goal"], 2);
+    // The failed robot stayed where it was from the step it died on.
+    let path = s["robots"][1]["path"].as_array().unwrap();
+    assert_eq!(path.last(), path.get(path.len() - 2));
+    assert_clean(&scratch, &run_dir);
+}
+
+#[test]
+fn a_stopped_agent_is_declared_failed_after_the_step_timeout() {
+    let scratch = Scratch::new("stop");
+    let scenario = long_scenario(&scratch, 2);
+    let run_dir = scratch.path("run");
+    let args = ["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q", "--step-timeout-ms", "300"];
+    let mut child = hpr(&args).spawn().unwrap();
+    wait_for_steps(&run_dir, 5, &mut child);
+    let victim = agent_pid(&run_dir, 0).expect("agent 0 is running");
+    unsafe { libc::kill(victim as i32, libc::SIGSTOP) };
+    let status = wait_with_watchdog(&mut child, "run with a stopped agent");
+    assert!(status.success(), "{status}");
+    let s = summary(&run_dir);
+    assert_eq!(s["robots"][0]["failed"], true);
+    assert_eq!(s["robots"][1]["reached"], true);
+    assert_clean(&scratch, &run_dir);
+}
+
+#[test]
+fn agents_exit_when_the_world_dies() {
+    let scratch = Scratch::new("world");
+    let scenario = long_scenario(&scratch, 3);
+    let run_dir = scratch.path("run");
+    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+    wait_for_steps(&run_dir, 5, &mut child);
+    let world = world_pid(&run_dir).expect("the world is running");
+    let agents: Vec<u32> = (0..3).map(|i| agent_pid(&run_dir, i).unwrap()).collect();
+    unsafe { libc::kill(world as i32, libc::SIGKILL) };
+    let status = wait_with_watchdog(&mut child, "run whose world died");
+    assert!(!status.success(), "the launcher must report a dead world");
+    for pid in agents {
+        assert!(!Path::new(&format!("/proc/{pid}/cmdline")).exists() || std::fs::read(format!("/proc/{pid}/cmdline")).unwrap().is_empty());
+    }
+    // Agents noticed by themselves: their logs say so.
+    let noticed = (0..3)
+        .filter(|i| {
+            std::fs::read_to_string(run_dir.join(format!("agent-{i}.log"))).unwrap().contains("the world is gone")
+        })
+        .count();
+    assert!(noticed > 0, "no agent noticed the world's death on its own");
+    assert_clean(&scratch, &run_dir);
+}
+
+#[test]
+fn sigint_to_the_launcher_stops_everything_and_keeps_what_was_computed() {
+    let scratch = Scratch::new("sigint");
+    let scenario = long_scenario(&scratch, 3);
+    let run_dir = scratch.path("run");
+    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+    wait_for_steps(&run_dir, 5, &mut child);
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = wait_with_watchdog(&mut child, "interrupted run");
+    assert!(status.success(), "{status}");
+    let s = summary(&run_dir);
+    assert_eq!(s["end_reason"], "interrupted");
+    let steps = s["steps"].as_u64().unwrap();
+    assert!(steps >= 5 && steps < 2000);
+    let events = std::fs::read_to_string(run_dir.join("events.jsonl")).unwrap();
+    assert_eq!(events.lines().count() as u64, steps);
+    assert_clean(&scratch, &run_dir);
+}
+
+#[test]
+fn sigterm_to_the_launcher_stops_everything_too() {
+    let scratch = Scratch::new("sigterm");
+    let scenario = long_scenario(&scratch, 2);
+    let run_dir = scratch.path("run");
+    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+    wait_for_steps(&run_dir, 3, &mut child);
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let status = wait_with_watchdog(&mut child, "terminated run");
+    assert!(status.success(), "{status}");
+    assert_eq!(summary(&run_dir)["end_reason"], "interrupted");
+    assert_clean(&scratch, &run_dir);
+}
+
+#[test]
+fn stale_shared_memory_of_a_crashed_run_is_cleaned_at_the_next_start() {
+    let _alone = EXCLUSIVE.write().unwrap_or_else(|p| p.into_inner());
+    let scratch = Scratch::unlocked("stale");
+    let scenario = long_scenario(&scratch, 2);
+    let crashed = scratch.path("crashed");
+    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", crashed.to_str().unwrap(), "-q"]).spawn().unwrap();
+    wait_for_steps(&crashed, 3, &mut child);
+    let prefix = prefix_of(&crashed).unwrap();
+    // SIGKILL the launcher: its children die with it and nobody cleans up.
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !processes_mentioning(&scratch.dir).is_empty() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(!shm_files_of(&prefix).is_empty(), "a crash should leave shared memory behind");
+    let next = scratch.path("next");
+    let (status, _, err) = run_hpr(&["run", "--out", next.to_str().unwrap(), "-q"]);
+    assert!(status.success(), "{err}");
+    assert_eq!(shm_files_of(&prefix), Vec::<String>::new(), "the next run did not clean the crashed one");
+    assert_clean(&scratch, &next);
+}
+
+#[test]
+fn two_runs_at_once_are_each_correct() {
+    let scratch = Scratch::new("two");
+    let reference = scratch.path("reference");
+    let (status, _, err) = run_hpr(&["run", "--in-process", "--out", reference.to_str().unwrap(), "-q"]);
+    assert!(status.success(), "{err}");
+    let dirs = [scratch.path("a"), scratch.path("b")];
+    let mut children: Vec<Child> =
+        dirs.iter().map(|d| hpr(&["run", "--out", d.to_str().unwrap(), "-q"]).spawn().unwrap()).collect();
+    for child in &mut children {
+        assert!(wait_with_watchdog(child, "concurrent run").success());
+    }
+    for dir in &dirs {
+        assert_eq!(deterministic_part(dir), deterministic_part(&reference));
+        assert_clean(&scratch, dir);
+    }
+    assert_ne!(prefix_of(&dirs[0]), prefix_of(&dirs[1]));
+}
+
+#[test]
+fn thirty_two_agents_on_a_sixty_node_graph_complete() {
+    let scratch = Scratch::new("many");
+    let scenario = scratch.path("big.toml");
+    let (status, _, err) = run_hpr(&[
+        "generate",
+        "--nodes",
+        "60",
+        "--edge-prob",
+        "0.1",
+        "--robots",
+        "32",
+        "--types",
+        "3",
+        "--seed",
+        "5",
+        "--step-limit",
+        "1000",
+        "-o",
+        scenario.to_str().unwrap(),
+    ]);
+    assert!(status.success(), "{err}");
+    let run_dir = scratch.path("run");
+    let (status, _, err) = run_hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]);
+    assert!(status.success(), "{err}");
+    let s = summary(&run_dir);
+    assert_eq!(s["n_robots"], 32);
+    assert_eq!(s["robots_at_goal"], 32, "{}", s["end_reason"]);
+    assert!(s["robots"].as_array().unwrap().iter().all(|r| r["failed"] == false));
+    assert_clean(&scratch, &run_dir);
+}
+
+#[test]
+fn a_world_and_an_agent_of_different_protocol_versions_refuse_each_other() {
+    let scratch = Scratch::new("version");
+    // One robot, so one agent decides the outcome.
+    let scenario = scratch.path("one.toml");
+    let (status, _, err) =
+        run_hpr(&["generate", "--nodes", "6", "--robots", "1", "--types", "1", "-o", scenario.to_str().unwrap()]);
+    assert!(status.success(), "{err}");
+    let out = scratch.path("run");
+    std::fs::create_dir_all(&out).unwrap();
+    let prefix = format!("hprrun_{:x}_ver_{:x}_", std::process::id(), Instant::now().elapsed().as_nanos());
+    let mut world = Command::new(HPR)
+        .args(["world", "--prefix", &prefix, "--scenario", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for "ready" before the agent opens the services.
+    let mut stdout = std::io::BufReader::new(world.stdout.take().unwrap());
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut stdout, &mut line).unwrap();
+    assert_eq!(line.trim(), "ready");
+    let mut agent = Command::new(HPR)
+        .args(["agent", "--prefix", &prefix, "--id", "0", "--protocol-version", "999"])
+        .arg("--log")
+        .arg(out.join("agent-0.log"))
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let agent_status = wait_with_watchdog(&mut agent, "agent of another version");
+    let world_status = wait_with_watchdog(&mut world, "world facing another version");
+    let agent_err = String::from_utf8_lossy(&agent.wait_with_output().unwrap().stderr).into_owned();
+    let world_err = String::from_utf8_lossy(&world.wait_with_output().unwrap().stderr).into_owned();
+    assert_eq!(agent_status.code(), Some(2), "{agent_err}");
+    assert_eq!(world_status.code(), Some(2), "{world_err}");
+    assert!(agent_err.contains("protocol version") && agent_err.contains("999"), "{agent_err}");
+    assert!(world_err.contains("protocol version") && world_err.contains("999"), "{world_err}");
+    let _ = Command::new(HPR).arg("--version").output();
+    // Nothing of that prefix may stay.
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !shm_files_of(&prefix).is_empty() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = prefix_cleanup(&prefix);
+    assert_eq!(shm_files_of(&prefix), Vec::<String>::new());
+}
+
+/// Runs without a launcher (as above) leave the per-prefix global file; a next launcher would
+/// remove it as stale once this test process is gone, but the test removes it itself.
+fn prefix_cleanup(prefix: &str) -> usize {
+    let mut removed = 0;
+    for dir in ["/dev/shm", "/dev/shm/hpr_iceoryx2"] {
+        let Ok(entries) = std::fs::read_dir(dir) else { continue };
+        for entry in entries.flatten() {
+            if entry.file_name().to_string_lossy().starts_with(prefix) && std::fs::remove_file(entry.path()).is_ok() {
+                removed += 1;
+            }
+        }
+    }
+    removed
+}
+
+#[test]
+fn logs_are_merged_in_step_order_and_filtered() {
+    let scratch = Scratch::new("logs");
+    let run_dir = scratch.path("run");
+    let (status, _, err) = run_hpr(&["run", "--out", run_dir.to_str().unwrap(), "-q"]);
+    assert!(status.success(), "{err}");
+    let (status, all, err) = run_hpr(&["logs", run_dir.to_str().unwrap()]);
+    assert!(status.success(), "{err}");
+    let steps: Vec<i64> = all
+        .lines()
+        .map(|l| l.split_whitespace().next().unwrap().parse::<i64>().unwrap_or(-1))
+        .collect();
+    let mut sorted = steps.clone();
+    sorted.sort();
+    assert_eq!(steps, sorted, "lines are not in step order");
+    let (_, agent2, _) = run_hpr(&["logs", run_dir.to_str().unwrap(), "--agent", "2"]);
+    assert!(!agent2.is_empty());
+    assert!(agent2.lines().all(|l| l.contains("agent-2") || l.contains("robot=2")), "{agent2}");
+    let (_, step1, _) = run_hpr(&["logs", run_dir.to_str().unwrap(), "--step", "1"]);
+    assert!(!step1.is_empty() && step1.lines().all(|l| l.trim_start().starts_with("1 ")), "{step1}");
+    let (_, grep, _) = run_hpr(&["logs", run_dir.to_str().unwrap(), "--grep", "hello"]);
+    assert!(!grep.is_empty() && grep.lines().all(|l| l.contains("hello")));
+    assert_clean(&scratch, &run_dir);
+}
