@@ -128,7 +128,8 @@ pub const MAX_COMBINATIONS: usize = 2187;
 pub fn shrink_to_cap(lists: &mut [Vec<Candidate>], cap: usize) {
     let product = |lists: &[Vec<Candidate>]| lists.iter().fold(1usize, |p, l| p.saturating_mul(l.len().max(1)));
     while product(lists) > cap {
-        let Some(longest) = (0..lists.len()).filter(|&i| lists[i].len() > 1).max_by_key(|&i| (lists[i].len(), i)) else {
+        let Some(longest) = (0..lists.len()).filter(|&i| lists[i].len() > 1).max_by_key(|&i| (lists[i].len(), i))
+        else {
             break;
         };
         lists[longest].pop();
@@ -261,8 +262,10 @@ fn solve(
     cache: &mut tcgre::dist::DistanceCache,
 ) -> Result<Solution, tcgre::SolveError> {
     match solver {
-        SolverChoice::Jsg => tcgre::jsg::solve_with(problem, &tcgre::jsg::JsgOptions { max_expansions: 200_000 }, cache)
-            .or_else(|_| tcgre::rhoca::solve_with(problem, horizon, cache)),
+        SolverChoice::Jsg => {
+            tcgre::jsg::solve_with(problem, &tcgre::jsg::JsgOptions { max_expansions: 200_000 }, cache)
+                .or_else(|_| tcgre::rhoca::solve_with(problem, horizon, cache))
+        }
         SolverChoice::Ces => tcgre::ces::solve_with(problem, cache),
         SolverChoice::Rhoca => tcgre::rhoca::solve_with(problem, horizon, cache),
     }
@@ -283,7 +286,13 @@ mod tests {
         let nodes = (0..3).map(|i| NodeInfo { id: NodeId(i), x: i as f64, y: 0.0 }).collect();
         let edges = [(0, 1), (1, 2)]
             .iter()
-            .map(|&(u, v)| EdgeInfo { u: NodeId(u), v: NodeId(v), cost: vec![tcgre::COST_SCALE], support: vec![], c_hat: vec![] })
+            .map(|&(u, v)| EdgeInfo {
+                u: NodeId(u),
+                v: NodeId(v),
+                cost: vec![tcgre::COST_SCALE],
+                support: vec![],
+                c_hat: vec![],
+            })
             .collect();
         map.merge(&MapDelta { nodes, sensed: vec![NodeId(0), NodeId(1)], edges }, 1);
         map

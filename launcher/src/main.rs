@@ -158,6 +158,9 @@ struct SolveArgs {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
+    /// JSG: joint states it may expand before giving up (exit code 1).
+    #[arg(long, default_value_t = 20_000_000)]
+    max_states: usize,
 }
 
 #[derive(clap::Args)]
@@ -306,7 +309,7 @@ fn sanitize(name: &str) -> String {
 fn cmd_solve(args: SolveArgs) -> anyhow::Result<()> {
     let scenario = load(&args.file)?;
     let horizon = args.horizon.unwrap_or(scenario.params.horizon);
-    let report = solve::solve_scenario(&scenario, args.solver.kind(), horizon)?;
+    let report = solve::solve_scenario(&scenario, args.solver.kind(), horizon, args.max_states)?;
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
@@ -385,7 +388,9 @@ fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
                 println!("{:<20} {:>7} {:>8} {:>12} {:>11}", "transport", "agents", "ticks", "ticks/s", "startup ms");
             }
             for n in agents {
-                for row in [launcher::bench::bench_iox(n, ticks, payload)?, launcher::bench::bench_memory(n, ticks, payload)?] {
+                for row in
+                    [launcher::bench::bench_iox(n, ticks, payload)?, launcher::bench::bench_memory(n, ticks, payload)?]
+                {
                     if json {
                         println!("{}", serde_json::to_string(&row)?);
                     } else {
@@ -427,7 +432,12 @@ fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
             }
             let _ = std::fs::remove_dir_all(&base);
             let (a, b) = (median(&mut in_process), median(&mut processes));
-            println!("scenario {} ({} robots), algo {}, {repeat} runs each (medians)", scenario.name, scenario.robots.len(), options.algo.name());
+            println!(
+                "scenario {} ({} robots), algo {}, {repeat} runs each (medians)",
+                scenario.name,
+                scenario.robots.len(),
+                options.algo.name()
+            );
             println!("in-process wall       {a:.2} ms");
             println!("processes wall        {b:.2} ms  ({:.2}x in-process, start-up excluded)", b / a);
             println!("processes start-up    {:.2} ms", median(&mut startup));

@@ -157,7 +157,13 @@ pub struct LaunchReport {
 
 /// Runs a scenario as one world and N agent processes; the run folder gets the scenario, the
 /// logs, `events.jsonl` and `summary.json`.
-pub fn launch(scenario_path: &Path, n_robots: usize, options: &RunOptions, dir: &Path, launch: &LaunchOptions) -> Result<LaunchReport, ExitError> {
+pub fn launch(
+    scenario_path: &Path,
+    n_robots: usize,
+    options: &RunOptions,
+    dir: &Path,
+    launch: &LaunchOptions,
+) -> Result<LaunchReport, ExitError> {
     let io = |what: String| move |e: std::io::Error| ExitError { code: 3, message: format!("{what}: {e}") };
     let exe = match &launch.exe {
         Some(exe) => exe.clone(),
@@ -314,7 +320,12 @@ pub fn launch(scenario_path: &Path, n_robots: usize, options: &RunOptions, dir: 
     Ok(LaunchReport { summary, startup })
 }
 
-fn wait_for_line(lines: &mpsc::Receiver<String>, expected: &str, child: &mut Child, timeout: Duration) -> Result<(), ExitError> {
+fn wait_for_line(
+    lines: &mpsc::Receiver<String>,
+    expected: &str,
+    child: &mut Child,
+    timeout: Duration,
+) -> Result<(), ExitError> {
     let deadline = Instant::now() + timeout;
     loop {
         match lines.recv_timeout(Duration::from_millis(20)) {
@@ -323,7 +334,10 @@ fn wait_for_line(lines: &mpsc::Receiver<String>, expected: &str, child: &mut Chi
             Err(mpsc::RecvTimeoutError::Disconnected) | Err(mpsc::RecvTimeoutError::Timeout)
                 if matches!(child.try_wait(), Ok(Some(_))) =>
             {
-                return Err(ExitError { code: 3, message: "the world process exited before it was ready (see world.log)".into() });
+                return Err(ExitError {
+                    code: 3,
+                    message: "the world process exited before it was ready (see world.log)".into(),
+                });
             }
             Err(_) if Instant::now() >= deadline => {
                 return Err(ExitError { code: 3, message: format!("the world was not ready within {timeout:?}") });
@@ -413,7 +427,8 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
         Err(e) => {
             tracing::error!(error = %e, "the run failed");
             let _ = link.shutdown(Duration::from_secs(2));
-            let code = if matches!(e, crate::drive::DriveError::VersionMismatch { .. }) { crate::exit::BAD_INPUT } else { 3 };
+            let code =
+                if matches!(e, crate::drive::DriveError::VersionMismatch { .. }) { crate::exit::BAD_INPUT } else { 3 };
             return Err(ExitError { code, message: e.to_string() });
         }
     };
@@ -457,40 +472,47 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
     let options = AgentDriveOptions { protocol_version: args.protocol_version, ..AgentDriveOptions::default() };
     let world_pid = args.world_pid;
     let robot = args.id;
-    let exit = drive_agent(&mut link, &options, || world_pid.is_none_or(process_alive), |note| match note {
-        AgentNote::Received(ToAgent::Observe { step, node, sensed }) => {
-            tracing::info!(step, robot, node = node.0, sensed_nodes = sensed.sensed.len(), "observe")
-        }
-        AgentNote::Received(ToAgent::Round { step, phase, round, inbox }) => {
-            let kinds: Vec<&str> = inbox.iter().map(|m| radio_kind(&m.body)).collect();
-            tracing::info!(step, robot, ?phase, round, inbox = ?kinds, "round")
-        }
-        AgentNote::Answered(ToWorld::Outbox { step, round, radio }) if !radio.is_empty() => {
-            let kinds: Vec<String> =
-                radio.iter().map(|m| format!("{}->{}", radio_kind(&m.body), m.to.map_or("all".into(), |t| t.to_string()))).collect();
-            tracing::info!(step, robot, round, sent = ?kinds, "sent")
-        }
-        AgentNote::Answered(ToWorld::Action { step, action }) => {
-            tracing::info!(
-                step,
+    let exit = drive_agent(
+        &mut link,
+        &options,
+        || world_pid.is_none_or(process_alive),
+        |note| match note {
+            AgentNote::Received(ToAgent::Observe { step, node, sensed }) => {
+                tracing::info!(step, robot, node = node.0, sensed_nodes = sensed.sensed.len(), "observe")
+            }
+            AgentNote::Received(ToAgent::Round { step, phase, round, inbox }) => {
+                let kinds: Vec<&str> = inbox.iter().map(|m| radio_kind(&m.body)).collect();
+                tracing::info!(step, robot, ?phase, round, inbox = ?kinds, "round")
+            }
+            AgentNote::Answered(ToWorld::Outbox { step, round, radio }) if !radio.is_empty() => {
+                let kinds: Vec<String> = radio
+                    .iter()
+                    .map(|m| format!("{}->{}", radio_kind(&m.body), m.to.map_or("all".into(), |t| t.to_string())))
+                    .collect();
+                tracing::info!(step, robot, round, sent = ?kinds, "sent")
+            }
+            AgentNote::Answered(ToWorld::Action { step, action }) => {
+                tracing::info!(
+                    step,
+                    robot,
+                    move_to = ?action.move_to.map(|n| n.0),
+                    supports = ?action.supports.map(|r| r.0),
+                    "action"
+                );
+                crate::logs::flush();
+            }
+            AgentNote::Answered(ToWorld::Done { stats, map }) => tracing::info!(
                 robot,
-                move_to = ?action.move_to.map(|n| n.0),
-                supports = ?action.supports.map(|r| r.0),
-                "action"
-            );
-            crate::logs::flush();
-        }
-        AgentNote::Answered(ToWorld::Done { stats, map }) => tracing::info!(
-            robot,
-            replans_individual = stats.replans_individual,
-            replans_group = stats.replans_group,
-            planning_us = stats.planning_us,
-            map_nodes = map.nodes.len(),
-            "finished"
-        ),
-        AgentNote::BadMessage(detail) => tracing::warn!(robot, detail, "undecodable message dropped"),
-        _ => {}
-    });
+                replans_individual = stats.replans_individual,
+                replans_group = stats.replans_group,
+                planning_us = stats.planning_us,
+                map_nodes = map.nodes.len(),
+                "finished"
+            ),
+            AgentNote::BadMessage(detail) => tracing::warn!(robot, detail, "undecodable message dropped"),
+            _ => {}
+        },
+    );
     match exit {
         Ok(AgentExit::Finished) => {
             tracing::info!(robot, "the world said goodbye");
@@ -502,7 +524,11 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
         }
         Err(e) => {
             tracing::error!(robot, error = %e, "agent failed");
-            let code = if matches!(e, crate::drive::DriveError::WorldVersionMismatch { .. }) { crate::exit::BAD_INPUT } else { 3 };
+            let code = if matches!(e, crate::drive::DriveError::WorldVersionMismatch { .. }) {
+                crate::exit::BAD_INPUT
+            } else {
+                3
+            };
             Err(ExitError { code, message: format!("agent {robot}: {e}") })
         }
     }

@@ -41,13 +41,23 @@ pub fn solver_name(kind: SolverKind) -> &'static str {
     }
 }
 
-/// Solves `scenario` and checks the plan. Unsolvable input gives exit code 1.
-pub fn solve_scenario(scenario: &Scenario, kind: SolverKind, horizon: usize) -> Result<SolveReport, ExitError> {
+/// Solves `scenario` and checks the plan. A problem the solver cannot solve (JSG past its state
+/// budget) gives exit code 1.
+pub fn solve_scenario(
+    scenario: &Scenario,
+    kind: SolverKind,
+    horizon: usize,
+    max_states: usize,
+) -> Result<SolveReport, ExitError> {
     let problem = scenario.to_problem();
     let unsolvable = |e: SolveError| ExitError::unsolvable(format!("{}: {e}", scenario.name));
     let no_coordination = tcgre::nocoord::no_coordination_cost(&problem).map_err(unsolvable)?;
     let t0 = Instant::now();
-    let solution = tcgre::solve(&problem, kind, horizon).map_err(unsolvable)?;
+    let solution = match kind {
+        SolverKind::Jsg => tcgre::jsg::solve(&problem, &tcgre::jsg::JsgOptions { max_expansions: max_states }),
+        other => tcgre::solve(&problem, other, horizon),
+    }
+    .map_err(unsolvable)?;
     let time_ms = t0.elapsed().as_secs_f64() * 1e3;
     let checked = tcgre::check_plan(&problem, &solution.plan).map_err(|e| ExitError {
         code: 3,

@@ -193,7 +193,8 @@ fn processes_give_the_same_bytes_as_in_process() {
                 common.push(path.display().to_string());
             }
             common.extend(["--algo".into(), algo.into(), "-q".into()]);
-            let mut a: Vec<String> = vec!["run".into(), "--in-process".into(), "--out".into(), one.display().to_string()];
+            let mut a: Vec<String> =
+                vec!["run".into(), "--in-process".into(), "--out".into(), one.display().to_string()];
             a.extend(common.iter().cloned());
             let mut b: Vec<String> = vec!["run".into(), "--out".into(), many.display().to_string()];
             b.extend(common.iter().cloned());
@@ -253,7 +254,8 @@ fn a_killed_agent_is_marked_failed_and_the_others_finish() {
     let scratch = Scratch::new("kill");
     let scenario = long_scenario(&scratch, 3);
     let run_dir = scratch.path("run");
-    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+    let mut child =
+        hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
     wait_for_steps(&run_dir, 5, &mut child);
     let victim = agent_pid(&run_dir, 1).expect("agent 1 is running");
     unsafe { libc::kill(victim as i32, libc::SIGKILL) };
@@ -276,7 +278,8 @@ fn a_stopped_agent_is_declared_failed_after_the_step_timeout() {
     let scratch = Scratch::new("stop");
     let scenario = long_scenario(&scratch, 2);
     let run_dir = scratch.path("run");
-    let args = ["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q", "--step-timeout-ms", "300"];
+    let args =
+        ["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q", "--step-timeout-ms", "300"];
     let mut child = hpr(&args).spawn().unwrap();
     wait_for_steps(&run_dir, 5, &mut child);
     let victim = agent_pid(&run_dir, 0).expect("agent 0 is running");
@@ -294,7 +297,8 @@ fn agents_exit_when_the_world_dies() {
     let scratch = Scratch::new("world");
     let scenario = long_scenario(&scratch, 3);
     let run_dir = scratch.path("run");
-    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+    let mut child =
+        hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
     wait_for_steps(&run_dir, 5, &mut child);
     let world = world_pid(&run_dir).expect("the world is running");
     let agents: Vec<u32> = (0..3).map(|i| agent_pid(&run_dir, i).unwrap()).collect();
@@ -302,7 +306,10 @@ fn agents_exit_when_the_world_dies() {
     let status = wait_with_watchdog(&mut child, "run whose world died");
     assert!(!status.success(), "the launcher must report a dead world");
     for pid in agents {
-        assert!(!Path::new(&format!("/proc/{pid}/cmdline")).exists() || std::fs::read(format!("/proc/{pid}/cmdline")).unwrap().is_empty());
+        assert!(
+            !Path::new(&format!("/proc/{pid}/cmdline")).exists()
+                || std::fs::read(format!("/proc/{pid}/cmdline")).unwrap().is_empty()
+        );
     }
     // Agents noticed by themselves: their logs say so.
     let noticed = (0..3)
@@ -319,7 +326,8 @@ fn sigint_to_the_launcher_stops_everything_and_keeps_what_was_computed() {
     let scratch = Scratch::new("sigint");
     let scenario = long_scenario(&scratch, 3);
     let run_dir = scratch.path("run");
-    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+    let mut child =
+        hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
     wait_for_steps(&run_dir, 5, &mut child);
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let status = wait_with_watchdog(&mut child, "interrupted run");
@@ -338,7 +346,8 @@ fn sigterm_to_the_launcher_stops_everything_too() {
     let scratch = Scratch::new("sigterm");
     let scenario = long_scenario(&scratch, 2);
     let run_dir = scratch.path("run");
-    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+    let mut child =
+        hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
     wait_for_steps(&run_dir, 3, &mut child);
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     let status = wait_with_watchdog(&mut child, "terminated run");
@@ -353,7 +362,8 @@ fn stale_shared_memory_of_a_crashed_run_is_cleaned_at_the_next_start() {
     let scratch = Scratch::unlocked("stale");
     let scenario = long_scenario(&scratch, 2);
     let crashed = scratch.path("crashed");
-    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", crashed.to_str().unwrap(), "-q"]).spawn().unwrap();
+    let mut child =
+        hpr(&["run", scenario.to_str().unwrap(), "--out", crashed.to_str().unwrap(), "-q"]).spawn().unwrap();
     wait_for_steps(&crashed, 3, &mut child);
     let prefix = prefix_of(&crashed).unwrap();
     // SIGKILL the launcher: its children die with it and nobody cleans up.
@@ -495,10 +505,8 @@ fn logs_are_merged_in_step_order_and_filtered() {
     assert!(status.success(), "{err}");
     let (status, all, err) = run_hpr(&["logs", run_dir.to_str().unwrap()]);
     assert!(status.success(), "{err}");
-    let steps: Vec<i64> = all
-        .lines()
-        .map(|l| l.split_whitespace().next().unwrap().parse::<i64>().unwrap_or(-1))
-        .collect();
+    let steps: Vec<i64> =
+        all.lines().map(|l| l.split_whitespace().next().unwrap().parse::<i64>().unwrap_or(-1)).collect();
     let mut sorted = steps.clone();
     sorted.sort();
     assert_eq!(steps, sorted, "lines are not in step order");

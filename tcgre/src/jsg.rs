@@ -27,7 +27,8 @@ use std::hash::BuildHasherDefault;
 /// Limits of a JSG search.
 #[derive(Clone, Debug)]
 pub struct JsgOptions {
-    /// Joint states the search may expand before giving up with [`SolveError::TooLarge`].
+    /// Joint states the search may generate (and so expand) before giving up with
+    /// [`SolveError::TooLarge`].
     pub max_expansions: usize,
 }
 
@@ -263,6 +264,7 @@ impl<'a> JointSearch<'a> {
         let start_h = self.heuristic_of(&start);
         heap.push(Reverse((start_h, start_h, start_key)));
         let mut expansions = 0usize;
+        let mut generated = 0usize;
         while let Some(Reverse((_, _, key))) = heap.pop() {
             if store.is_closed(key) {
                 continue;
@@ -277,7 +279,15 @@ impl<'a> JointSearch<'a> {
             }
             let g = store.g(key);
             self.prepare(key, &mut expansion);
+            // The budget also bounds the states generated: with many robots one expansion
+            // alone can generate (degree + 1)^N successors.
+            let mut over_budget = false;
             let mut visit = |successor: &Successor| {
+                generated += 1;
+                if generated > max_expansions {
+                    over_budget = true;
+                    return false;
+                }
                 if successor.heuristic >= UNREACHABLE / 2 || store.is_closed(successor.key) {
                     return true;
                 }
@@ -288,6 +298,9 @@ impl<'a> JointSearch<'a> {
                 true
             };
             self.for_each_successor(&expansion, &mut scratch, &mut visit);
+            if over_budget {
+                return Err(SolveError::TooLarge { limit: max_expansions });
+            }
         }
         // Every robot can reach its goal alone (checked up front), so the goal state is
         // reachable and the loop above always returns.

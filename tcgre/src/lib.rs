@@ -38,7 +38,7 @@ pub enum SolveError {
     Unreachable { robot: usize, start: Node, goal: Node },
     #[error("frozen robot {robot} is not at its goal")]
     FrozenOffGoal { robot: usize },
-    #[error("search exceeded its limit of {limit} expanded states")]
+    #[error("search exceeded its limit of {limit} joint states")]
     TooLarge { limit: usize },
 }
 

@@ -6,8 +6,8 @@ use protocol::{Action, NodeId, RobotId};
 use scenarios::Scenario;
 use tcgre::{Problem, Solution, SolveError};
 
-/// Joint states JSG may expand for the oracle before it gives way to CES and RHOC-A*.
-pub const ORACLE_JSG_LIMIT: usize = 2_000_000;
+/// Joint states JSG may generate for the oracle before it gives way to CES and RHOC-A*.
+pub const ORACLE_JSG_LIMIT: usize = 5_000_000;
 
 /// Which solver produced the oracle plan.
 #[derive(Clone, Debug, PartialEq, Eq)]

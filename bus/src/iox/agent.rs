@@ -6,9 +6,9 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::EventOpenError;
 
 use super::{
-    config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame, service_name,
-    up_data, wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener,
-    WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE, WAIT_SLICE,
+    config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame, service_name, up_data,
+    wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener, WakeNotifier,
+    KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE, WAIT_SLICE,
 };
 use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Peer};
 

@@ -1,0 +1,213 @@
+//! `hpr solve`, `hpr generate` and `hpr run --in-process` as a user types them: outputs, exit
+//! codes, and the golden vectors through the binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const HPR: &str = env!("CARGO_BIN_EXE_hpr");
+
+fn hpr(args: &[&str]) -> Output {
+    Command::new(HPR).args(args).output().unwrap()
+}
+
+fn vectors_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/vectors")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hpr-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+#[test]
+fn solve_json_matches_every_golden_vector() {
+    let mut seen = 0;
+    for entry in std::fs::read_dir(vectors_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("json") {
+            continue;
+        }
+        let vector: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let output = hpr(&["solve", path.to_str().unwrap(), "--json"]);
+        assert!(output.status.success(), "{}: {}", path.display(), stderr(&output));
+        let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+        assert_eq!(report["solver"], "jsg");
+        assert_eq!(report["cost"].as_f64(), vector["expected"]["optimal_cost"].as_f64(), "{}", path.display());
+        assert_eq!(
+            report["no_coordination_cost"].as_f64(),
+            vector["expected"]["no_coordination_cost"].as_f64(),
+            "{}",
+            path.display()
+        );
+        let robots = report["robots"].as_array().unwrap();
+        assert_eq!(robots.len(), vector["starts"].as_array().unwrap().len());
+        let per_robot: f64 = robots.iter().map(|r| r["cost"].as_f64().unwrap()).sum();
+        assert!((per_robot - report["cost"].as_f64().unwrap()).abs() < 1e-9);
+        for robot in robots {
+            assert!(robot["id"].is_u64() && robot["path"].is_array());
+        }
+        for support in report["supports"].as_array().unwrap() {
+            for key in ["step", "receiver", "supporter", "edge", "support_node"] {
+                assert!(!support[key].is_null(), "support without {key}");
+            }
+        }
+        assert!(report["time_ms"].is_number());
+        seen += 1;
+    }
+    assert_eq!(seen, 5, "expected the five shipped vectors");
+}
+
+#[test]
+fn every_solver_solves_every_shipped_scenario_and_never_beats_jsg_where_jsg_runs() {
+    let scenarios = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let support = scenarios.join("support-pays.toml");
+    let mut costs = Vec::new();
+    for solver in ["jsg", "ces", "rhoca"] {
+        let output = hpr(&["solve", support.to_str().unwrap(), "--solver", solver, "--json"]);
+        assert!(output.status.success(), "{solver}: {}", stderr(&output));
+        let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+        costs.push(report["cost"].as_f64().unwrap());
+    }
+    assert!(costs[0] <= costs[1] && costs[0] <= costs[2], "{costs:?}");
+    assert!((costs[0] - 1.72).abs() < 1e-9, "the support pays: {costs:?}");
+    for file in ["default.toml", "three-types.toml"] {
+        for solver in ["ces", "rhoca"] {
+            let output = hpr(&["solve", scenarios.join(file).to_str().unwrap(), "--solver", solver]);
+            assert!(output.status.success(), "{file} {solver}: {}", stderr(&output));
+            assert!(String::from_utf8_lossy(&output.stdout).contains("cost"));
+        }
+    }
+}
+
+#[test]
+fn malformed_input_exits_with_2_and_names_the_place() {
+    let dir = scratch("bad");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "nodes = [[0.0, 0.0], [1.0, 0.0]]\nedges = [\n  { u = 0, v = 7 },\n]\nrobots = [{ type = 0, start = 0, goal = 1 }]\n")
+        .unwrap();
+    for command in [vec!["solve", bad.to_str().unwrap()], vec!["run", bad.to_str().unwrap(), "--in-process"]] {
+        let output = hpr(&command);
+        assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
+        let message = stderr(&output);
+        assert!(message.contains("bad.toml:3") && message.contains("edges[0].v"), "{message}");
+    }
+    let missing = hpr(&["solve", dir.join("nope.toml").to_str().unwrap()]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(stderr(&missing).contains("nope.toml"));
+    let flag = hpr(&["generate", "--types", "9"]);
+    assert_eq!(flag.status.code(), Some(2), "{}", stderr(&flag));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_instance_without_coordinates_is_solved_but_not_simulated() {
+    let demo = vectors_dir().join("demo6.json");
+    assert!(hpr(&["solve", demo.to_str().unwrap()]).status.success());
+    let dir = scratch("nocoords");
+    let output = hpr(&["run", demo.to_str().unwrap(), "--in-process", "--out", dir.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr(&output).contains("coordinates"), "{}", stderr(&output));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_goal_in_another_component_is_bad_input() {
+    let dir = scratch("split");
+    let path = dir.join("split.json");
+    std::fs::write(&path, r#"{"num_nodes": 4, "edges": [{"u": 0, "v": 1, "cost": 1}, {"u": 2, "v": 3, "cost": 1}], "starts": [0], "goals": [3]}"#)
+        .unwrap();
+    let output = hpr(&["solve", path.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
+    assert!(stderr(&output).contains("split.json") && stderr(&output).contains("goals[0]"), "{}", stderr(&output));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_problem_the_solver_cannot_solve_exits_with_1() {
+    let default = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/default.toml");
+    let output = hpr(&["solve", default.to_str().unwrap(), "--solver", "jsg", "--max-states", "1000"]);
+    assert_eq!(output.status.code(), Some(1), "{}", stderr(&output));
+    assert!(stderr(&output).contains("limit"), "{}", stderr(&output));
+}
+
+#[test]
+fn unknown_json_fields_are_ignored() {
+    let dir = scratch("unknown");
+    let path = dir.join("extra.json");
+    std::fs::write(
+        &path,
+        r#"{"num_nodes": 3, "edges": [{"u": 0, "v": 1, "cost": 10, "support": [0, 2], "colour": "red"}, {"u": 1, "v": 2, "cost": 10}], "starts": [0, 0], "goals": [2, 2], "comment": "hi", "expected": {"optimal_cost": 30}}"#,
+    )
+    .unwrap();
+    let output = hpr(&["solve", path.to_str().unwrap(), "--json"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(report["cost"].as_f64(), Some(30.0));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn generate_is_byte_for_byte_reproducible_and_loads() {
+    let dir = scratch("generate");
+    let a = hpr(&["generate", "--seed", "11", "--types", "3"]);
+    let b = hpr(&["generate", "--seed", "11", "--types", "3"]);
+    let c = hpr(&["generate", "--seed", "12", "--types", "3"]);
+    assert!(a.status.success());
+    assert_eq!(a.stdout, b.stdout);
+    assert_ne!(a.stdout, c.stdout);
+    let file = dir.join("g.toml");
+    assert!(hpr(&["generate", "--seed", "11", "--types", "3", "-o", file.to_str().unwrap()]).status.success());
+    assert_eq!(std::fs::read(&file).unwrap(), a.stdout);
+    assert!(hpr(&["solve", file.to_str().unwrap(), "--solver", "rhoca"]).status.success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn run_in_process_writes_summary_and_events_and_prints_a_summary() {
+    let dir = scratch("run");
+    let output = hpr(&["run", "--in-process", "--out", dir.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let printed = String::from_utf8_lossy(&output.stdout);
+    for word in ["total cost", "robots home", "steps", "supports", "messages"] {
+        assert!(printed.contains(word), "{printed}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "total_cost",
+        "robots_at_goal",
+        "n_robots",
+        "steps",
+        "algo",
+        "seed",
+        "robots",
+        "messages",
+        "violations",
+        "timing",
+    ] {
+        assert!(!summary[key].is_null(), "summary.json lacks {key}");
+    }
+    for key in ["id", "type", "start", "goal", "reached", "cost", "path", "supports_given", "supports_received"] {
+        assert!(!summary["robots"][0][key].is_null(), "robot lacks {key}");
+    }
+    for key in ["sent", "delivered", "dropped", "bytes"] {
+        assert!(summary["messages"][key].is_u64(), "messages lack {key}");
+    }
+    for key in ["planning_ms", "wall_ms"] {
+        assert!(summary["timing"][key].is_number());
+    }
+    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    assert_eq!(events.lines().count() as u64, summary["steps"].as_u64().unwrap());
+    let first: serde_json::Value = serde_json::from_str(events.lines().next().unwrap()).unwrap();
+    for key in ["positions", "actions", "costs", "supports", "groups", "messages"] {
+        assert!(!first[key].is_null(), "events lack {key}");
+    }
+    assert!(dir.join("scenario.toml").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
