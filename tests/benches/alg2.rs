@@ -1,0 +1,80 @@
+//! One Alg. 2 re-plan for a 7-robot group: 20 nodes, the merged map of what the seven robots
+//! sense at their starts, every goal still unknown, k = 3 candidates each, so 3^7 = 2187
+//! sub-goal combinations, each solved with the chosen TCGRE solver.
+
+use agent::map::PartialMap;
+use agent::planner::{candidates, coordinate, Member, ShortestPaths};
+use criterion::{criterion_group, criterion_main, Criterion};
+use protocol::{NodeId, SolverChoice};
+use scenarios::generate::{generate, GeneratorConfig};
+use world::sensing::Sensing;
+
+/// A group whose robots know only what they sense at their starts, with at least three
+/// candidates each (seeds where some goal is already visible are skipped).
+fn group() -> (PartialMap, Vec<Member>, usize) {
+    for seed in 0..100_000 {
+        // On the paper's dense graphs (edge probability 0.5) the goals are almost always in
+        // the merged map from the first step, so every robot has a single candidate; a
+        // sparser graph of the same size gives the full 3^7 product.
+        let mut config = GeneratorConfig { seed, edge_prob: 0.2, ..GeneratorConfig::default() };
+        config.params.sensing_factor = 0.1;
+        let goals: Vec<u32> = generate(&config).robots.iter().map(|r| r.goal as u32).collect();
+        let scenario = generate(&config);
+        let problem = scenario.to_problem();
+        let sensing = Sensing::new(&scenario, &problem);
+        let points = scenario.coordinates.clone().unwrap();
+        let mut map = PartialMap::default();
+        // Leave the goals out of the map (as if they were out of sight) so that every robot
+        // chooses among frontier nodes.
+        for robot in &scenario.robots {
+            let mut seen = sensing.observation(robot.robot_type, robot.start).clone();
+            seen.nodes.retain(|n| !goals.contains(&n.id.0));
+            seen.sensed.retain(|n| !goals.contains(&n.0));
+            seen.edges.retain(|e| !goals.contains(&e.u.0) && !goals.contains(&e.v.0));
+            map.merge(&seen, scenario.n_types());
+        }
+        let members: Vec<Member> = scenario
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(i, r)| Member {
+                robot: i as u32,
+                robot_type: r.robot_type,
+                node: NodeId(r.start as u32),
+                goal: NodeId(r.goal as u32),
+                goal_point: (points[r.goal].x, points[r.goal].y),
+                finished: false,
+            })
+            .collect();
+        let graph = map.graph(scenario.n_types()).clone();
+        let enough = members.iter().all(|m| {
+            let paths = ShortestPaths::new(&graph, m.node.0, m.robot_type);
+            candidates(&map, &paths, m.goal, m.goal_point, 3).len() == 3 && !map.knows(m.goal)
+        });
+        if enough {
+            return (map, members, scenario.n_types());
+        }
+    }
+    panic!("no seed gives seven robots three candidates each")
+}
+
+fn bench(c: &mut Criterion) {
+    let (map, members, n_types) = group();
+    let mut g = c.benchmark_group("alg2_7_robots_2187_combinations");
+    g.sample_size(10);
+    for (name, solver) in [("rhoca", SolverChoice::Rhoca), ("ces", SolverChoice::Ces)] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut map = map.clone();
+                let mut rng = agent::Stream::new(1);
+                let decision = coordinate(&mut map, n_types, &members, 3, 1.0, solver, 3, None, &mut rng).unwrap();
+                assert_eq!(decision.combinations, 2187);
+                decision
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
