@@ -5,7 +5,7 @@
 //!  launcher ── spawn ──▶ hpr world --prefix P ...   creates every service, prints "ready"
 //!  launcher ── spawn ──▶ hpr agent --prefix P --id i   (×N) open the services, say HELLO
 //!  world: HELLO barrier, prints "agents-ready", runs the lockstep, writes events + summary,
-//!         says BYE to every agent, prints "done" and exits
+//!         prints "finishing", says BYE to every agent, prints "done" and exits
 //!  launcher ◀── waitpid ── agents and world; an agent that dies early is reported to the
 //!         world on its stdin ("dead <i>"); SIGINT/SIGTERM become "stop"
 //! ```
@@ -243,12 +243,16 @@ pub fn launch(
     }
     let mut startup = None;
     let mut stop_sent = false;
+    let mut finishing = false;
     let mut reported_dead = vec![false; n_robots];
     let world_status = loop {
         if outcome.is_err() {
             let _ = world_child.kill();
         }
         while let Ok(line) = line_rx.try_recv() {
+            if line == "finishing" {
+                finishing = true;
+            }
             if line == "agents-ready" && startup.is_none() {
                 startup = Some(started.elapsed());
                 tracing::info!(startup_ms = started.elapsed().as_secs_f64() * 1e3, "every agent said hello");
@@ -268,7 +272,9 @@ pub fn launch(
         for (agent_idx, slot) in agents.iter_mut().enumerate() {
             let Some(child) = slot else { continue };
             if let Ok(Some(status)) = child.try_wait() {
-                if !reported_dead[agent_idx] {
+                if finishing {
+                    tracing::debug!(robot = agent_idx, %status, "agent exited after the goodbye");
+                } else if !reported_dead[agent_idx] {
                     reported_dead[agent_idx] = true;
                     tracing::warn!(robot = agent_idx, %status, "agent exited during the run");
                     if let Some(stdin) = world_stdin.as_mut() {
@@ -446,6 +452,8 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     // that is stopped, say) is the launcher's to kill, not a failure of the run.
     let any_failed = output.summary.robots.iter().any(|r| r.failed);
     let patience = if any_failed { Duration::from_millis(500) } else { Duration::from_secs(3) };
+    // From here on agents leave because they were told to.
+    println!("finishing");
     if let Err(e) = link.shutdown(patience) {
         tracing::warn!(error = %e, "not every agent acknowledged the goodbye");
     }
