@@ -20,45 +20,12 @@ pub mod planner;
 
 use map::{PartialMap, PeerKnowledge};
 use planner::{Candidate, Member, ShortestPaths};
+pub use protocol::rng::Stream;
 use protocol::{
     Action, AgentSetup, AgentStats, Algo, MapDelta, MemberInfo, MemberStep, NodeId, Phase, Radio, RadioMessage,
     RobotId, ToAgent, ToWorld, PROTOCOL_VERSION,
 };
 use std::collections::{BTreeMap, BTreeSet};
-pub use world_rng::Stream;
-
-/// The seeded stream type, shared with the world's definition of uniform draws.
-mod world_rng {
-    use rand_chacha::ChaCha8Rng;
-    use rand_core::{RngCore, SeedableRng};
-
-    /// A seeded random stream (uniform draws written here, not taken from `rand`).
-    pub struct Stream {
-        rng: ChaCha8Rng,
-    }
-
-    impl Stream {
-        pub fn new(seed: u64) -> Stream {
-            Stream { rng: ChaCha8Rng::seed_from_u64(seed) }
-        }
-
-        /// Uniform in [0, 1), from 53 random bits.
-        pub fn unit(&mut self) -> f64 {
-            (self.rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-        }
-
-        /// Uniform in `0..n` (n > 0), exactly, by rejection.
-        pub fn below(&mut self, n: u64) -> u64 {
-            let zone = u64::MAX - (u64::MAX % n);
-            loop {
-                let x = self.rng.next_u64();
-                if x < zone {
-                    return x % n;
-                }
-            }
-        }
-    }
-}
 
 /// The sub-goal a robot is heading to and the map version it was chosen on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

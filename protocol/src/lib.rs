@@ -23,6 +23,7 @@
 //! Decoding never panics: bad bytes give a [`CodecError`].
 
 pub mod codec;
+pub mod rng;
 
 pub use codec::{decode, encode, CodecError};
 use serde::{Deserialize, Serialize};

@@ -14,9 +14,9 @@
 pub mod oracle;
 pub mod radio;
 pub mod report;
-pub mod rng;
 pub mod sensing;
 
+pub use protocol::rng;
 use protocol::{
     Action, AgentSetup, Algo, NodeId, NodeInfo, Phase, RadioMessage, RobotId, SolverChoice, ToAgent, ToWorld,
 };

@@ -3,7 +3,7 @@
 //! delivery with the scenario's loss probability from a seeded stream.
 
 use crate::report::MessageCounts;
-use crate::rng::Stream;
+use protocol::rng::Stream;
 use protocol::RadioMessage;
 
 pub struct Radio {

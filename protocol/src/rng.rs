@@ -1,7 +1,9 @@
-//! Seeded random streams. Every source of randomness of a run is its own ChaCha8 stream whose
-//! seed is derived from the run seed, a stream tag and an index, so adding draws to one stream
-//! never shifts another. Uniform draws are written here (not taken from `rand`) so results do
-//! not depend on a distribution implementation.
+//! Seeded random streams, shared by the world (radio losses) and the agents (epsilon choices):
+//! the world derives each robot's seed and hands it over in `Setup`, so both sides must agree
+//! on this code. Every source of randomness of a run is its own ChaCha8 stream whose seed is
+//! derived from the run seed, a stream tag and an index, so adding draws to one stream never
+//! shifts another. Uniform draws are written here (not taken from `rand`) so results do not
+//! depend on a distribution implementation.
 
 use rand_chacha::ChaCha8Rng;
 use rand_core::{RngCore, SeedableRng};
