@@ -218,9 +218,9 @@ pub enum AgentNote<'a> {
     BadMessage(String),
 }
 
-/// Runs one agent over `link` until the world says goodbye or is gone. Planning messages (the
-/// plan phase's first round and `Act`) are answered on a worker thread while this one sends
-/// heartbeats; the time they take is the agent's planning time.
+/// Runs one agent over `link` until the world says goodbye or is gone. The plan phase's first
+/// round (where a leader runs Alg. 2) is answered on a worker thread while this one sends
+/// heartbeats. The time spent on it and on `Act` is the agent's planning time.
 pub fn drive_agent<L: AgentLink>(
     link: &mut L,
     options: &AgentDriveOptions,
@@ -282,9 +282,12 @@ pub fn drive_agent<L: AgentLink>(
                 ToAgent::Act { step } | ToAgent::Round { step, .. } | ToAgent::Observe { step, .. } => *step,
                 _ => 0,
             };
-            let is_planning =
-                matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, round: 0, .. });
-            let (reply, spent) = if is_planning {
+            // Only the plan phase's first round can take long (a leader runs Alg. 2 there): it
+            // goes to the worker while this thread sends heartbeats. `Act` (Alg. 1, a shortest
+            // path on the partial map) is planning too, but quick, and is answered here.
+            let is_act = matches!(message, ToAgent::Act { .. });
+            let may_take_long = matches!(message, ToAgent::Round { phase: Phase::Plan, round: 0, .. });
+            let (reply, spent) = if may_take_long {
                 if to_worker.send(message).is_err() {
                     return Ok(AgentExit::WorldLost);
                 }
@@ -298,7 +301,9 @@ pub fn drive_agent<L: AgentLink>(
                     }
                 }
             } else {
-                (agent.lock().unwrap_or_else(|p| p.into_inner()).handle(message), Duration::ZERO)
+                let t0 = Instant::now();
+                let reply = agent.lock().unwrap_or_else(|p| p.into_inner()).handle(message);
+                (reply, if is_act { t0.elapsed() } else { Duration::ZERO })
             };
             planning += spent;
             if let Some(mut reply) = reply {
