@@ -34,10 +34,11 @@
 //!   |   send(i, msg) ------------+---------------->+--> recv()                |
 //!   |                            |  down/i/wake    |                          |
 //!   |                            |  (event)        |                          |
-//!   |   recv() <-----------------+<---------------+---- send(msg)            |
-//!   |   (one subscriber for all  |  up (data, one  |                          |
-//!   |    N agent publishers)     |  publisher per  |                          |
-//!   +----------------------------+  agent), up/wake+--------------------------+
+//!   |   recv() <-----------------+<----------------+---- send(msg)            |
+//!   |   (N subscribers; receives |  up/i (data)    |                          |
+//!   |    only from those whose   |  up/wake (event |                          |
+//!   |    event id fired)         |  id = i, shared)|                          |
+//!   +----------------------------+                 +--------------------------+
 //!
 //!   start-up:  world: IoxWorld::create   (creates every service, sized from N)
 //!              agent: IoxAgent::open      (opens, sends HELLO, waits for START)

@@ -6,9 +6,9 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::EventOpenError;
 
 use super::{
-    config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame, service_name, up_data,
-    wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener, WakeNotifier,
-    KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE, WAIT_SLICE,
+    config_for, create_node, create_publisher, down_data, down_wake, poll_for_wake, receive_frame, send_frame,
+    service_name, up_data, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener,
+    WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE, WAIT_SLICE,
 };
 use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Peer};
 
@@ -27,6 +27,8 @@ pub struct IoxAgent {
     next_seq_in: u64,
     /// Set by the world's BYE: nothing more comes, nothing more may be sent.
     world_closed: bool,
+    /// See `poll_for_wake`.
+    wake_armed: bool,
     /// Service names, for error messages.
     down_data_name: String,
     down_wake_name: String,
@@ -118,6 +120,7 @@ impl IoxAgent {
             next_seq_out: 0,
             next_seq_in: 0,
             world_closed: false,
+            wake_armed: false,
             down_data_name,
             down_wake_name,
             up_data_name,
@@ -201,8 +204,9 @@ impl IoxAgent {
         self.down_data.dynamic_config().number_of_publishers() == 0
     }
 
-    fn wait_slice(&self, remaining: Duration) -> Result<(), BusError> {
-        wait_for_wake(&self.down_listener, remaining.min(WAIT_SLICE), &self.down_wake_name, |_| {})
+    fn wait_slice(&mut self, remaining: Duration) -> Result<(), BusError> {
+        poll_for_wake(&self.down_listener, remaining.min(WAIT_SLICE), &self.down_wake_name, &mut self.wake_armed)
+            .map(|_| ())
     }
 }
 
@@ -239,7 +243,8 @@ impl AgentLink for IoxAgent {
         if self.world_closed {
             return Err(BusError::WorldGone);
         }
-        let deadline = Instant::now() + timeout;
+        // The clock is read only once a look came up empty.
+        let mut deadline = None;
         loop {
             let world_left = self.world_left();
             if let Some(header) = self.receive_checked(buf)? {
@@ -262,6 +267,7 @@ impl AgentLink for IoxAgent {
                 return Err(BusError::WorldGone);
             }
             let now = Instant::now();
+            let deadline = *deadline.get_or_insert(now + timeout);
             if now >= deadline {
                 return Ok(None);
             }

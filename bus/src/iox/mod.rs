@@ -38,11 +38,16 @@
 //!   wait in slices of [`WAIT_SLICE`]: a lost wake-up then costs one slice, never a hang.
 //! - One uplink per agent, one wake-up for all: an iceoryx2 subscriber looks at every one of its
 //!   publishers' connections on each `receive`, so a single uplink with N publishers made each
-//!   lockstep tick cost O(N^2) (64 agents: 1.1k ticks/s). Each agent has its own uplink service
-//!   instead, and notifies the one `hpr/up/wake` listener with its index as the event id; the
-//!   world receives only from the uplinks whose id fired, round robin. Since an event id can in
-//!   principle be missed like any wake-up, the world also looks at every uplink after a wait
-//!   that timed out and at least once per [`WAIT_SLICE`].
+//!   lockstep tick cost O(N^2). Each agent has its own uplink service instead and notifies the
+//!   one `hpr/up/wake` listener with its index as the event id; the world receives only from
+//!   the uplinks that were notified, as many frames as notifications, round robin, so a frame
+//!   costs O(1) whatever N. Since a notification can in principle be missed like any wake-up,
+//!   the world also looks at every uplink after a wait that timed out and about once per
+//!   [`WAIT_SLICE`].
+//! - Cheap waits: a listener visits every event id its service allows on each wait (iceoryx2's
+//!   default is 256), so a downlink wake-up allows only id 0 and the uplink wake-up ids below N.
+//!   Agents, which wait once per message, block in `ppoll` on the listener's socket instead of
+//!   in iceoryx2's `timed_wait`, which costs five more system calls (see `poll_for_wake`).
 //! - Signals: nodes are built with [`SignalHandlingMode::Disabled`]; signals are the launcher's.
 //! - Ports are `!Send`: an [`IoxWorld`] or [`IoxAgent`] lives on the thread that built it.
 //! - Configuration comes from [`Config::default`] plus the prefix and [`ROOT_DIR`], never from
@@ -81,6 +86,10 @@ pub const ROOT_DIR: &str = "/dev/shm/hpr_iceoryx2/";
 /// The longest a receiver blocks on an event before it looks at its subscriber again. Bounds
 /// the cost of a lost wake-up (see the module docs).
 pub const WAIT_SLICE: Duration = Duration::from_millis(20);
+
+/// The longest an agent blocks without first looking for event ids (see `poll_for_wake`): in a
+/// lockstep the next message comes well within it, and an idle agent pays one extra look.
+const ARMED_SLICE: Duration = Duration::from_millis(5);
 
 /// Filters iceoryx2's own log messages: `IOX2_LOG_LEVEL` if set, else warnings and errors. With
 /// the `tracing` feature they reach the process's tracing subscriber.
@@ -247,16 +256,16 @@ fn receive_frame(
 }
 
 /// Blocks until a notification or `slice`, whichever comes first, and hands every event id
-/// that fired to `on_event`.
+/// that fired to `on_event`, with the number of notifications it got.
 fn wait_for_wake(
     listener: &WakeListener,
     slice: Duration,
     what: &str,
-    on_event: impl FnMut(EventId),
+    on_event: impl FnMut(EventId, u64),
 ) -> Result<(), BusError> {
     use iceoryx2::port::listener::ListenerWaitError;
     let mut on_event = on_event;
-    match listener.timed_wait(|activation| on_event(activation.id), slice) {
+    match listener.timed_wait(|activation| on_event(activation.id, activation.count), slice) {
         Ok(_) => Ok(()),
         // A signal for another part of the process (the launcher's handler): just look again.
         Err(ListenerWaitError::InterruptSignal) => Ok(()),
@@ -264,12 +273,70 @@ fn wait_for_wake(
     }
 }
 
-/// Hands every event id that fired since the last look to `on_event`, without blocking.
-fn take_wakes(listener: &WakeListener, what: &str, on_event: impl FnMut(EventId)) -> Result<(), BusError> {
+/// A cheaper [`wait_for_wake`] for a listener with a single notifier (an agent's downlink),
+/// which waits once per message. iceoryx2's `timed_wait` costs seven system calls per wake-up:
+/// it switches the socket to blocking mode and back (four `fcntl`), sets a receive timeout and
+/// receives twice. This blocks in `ppoll` on the listener's socket instead and collects the
+/// event ids with the non-blocking `try_wait` once a datagram came: two system calls per
+/// wake-up in a lockstep, four otherwise.
+///
+/// The catch is iceoryx2's "already notified" flag, which `timed_wait` looks at before it
+/// blocks and `ppoll` cannot see. A notifier raises it after sending its datagram; if our
+/// `try_wait` consumed that datagram in between, the flag stays up with the socket empty, and
+/// later notifiers skip their datagram. `try_wait` lowers the flag, so before blocking this
+/// calls it again, unless the `try_wait` after the last wake-up saw exactly one notification,
+/// the one that woke us, so that no other notifier can have raced with it; `armed` carries
+/// that between calls (start with `false`), and such a trusting wait lasts at most
+/// [`ARMED_SLICE`]. Two interleavings still defeat this, both needing notifications within a
+/// microsecond of our looks (none showed in 300k rounds of bursts): a notification whose event
+/// id an earlier look took before its datagram came, and a notifier that stalls between
+/// marking its id and raising the flag across two of our looks. Either costs the receiver at
+/// most one slice, never a message.
+///
+/// Returns whether something may have arrived (a datagram or an event id), `false` after a
+/// plain timeout.
+fn poll_for_wake(listener: &WakeListener, slice: Duration, what: &str, armed: &mut bool) -> Result<bool, BusError> {
+    let slice = if std::mem::take(armed) {
+        // Trusting the previous look: if that trust was misplaced, lose at most this much.
+        slice.min(ARMED_SLICE)
+    } else {
+        if take_wakes(listener, what, |_, _| {})? > 0 {
+            // Something came since the last look: let the caller look at its subscriber first.
+            return Ok(true);
+        }
+        slice
+    };
+    // SAFETY: the descriptor belongs to the listener, which outlives this call; ppoll only
+    // reads its readiness.
+    let fd = unsafe { listener.file_descriptor().native_handle() };
+    let mut pollfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+    let timeout = libc::timespec { tv_sec: slice.as_secs() as libc::time_t, tv_nsec: slice.subsec_nanos() as _ };
+    // SAFETY: one valid pollfd, a valid timespec and no signal mask.
+    let ready = unsafe { libc::ppoll(&mut pollfd, 1, &timeout, std::ptr::null()) };
+    if ready < 0 {
+        let error = std::io::Error::last_os_error();
+        if error.kind() == std::io::ErrorKind::Interrupted {
+            // A signal for another part of the process (the launcher's handler): look again.
+            return Ok(true);
+        }
+        return Err(BusError::iceoryx(format!("waiting on {what}"), error));
+    }
+    if ready == 0 {
+        return Ok(false);
+    }
+    *armed = take_wakes(listener, what, |_, _| {})? == 1;
+    Ok(true)
+}
+
+/// Hands every event id that fired since the last look to `on_event`, with the number of
+/// notifications it got, without blocking. Returns the number of notifications in all (an
+/// interrupted look counts as many).
+fn take_wakes(listener: &WakeListener, what: &str, on_event: impl FnMut(EventId, u64)) -> Result<u64, BusError> {
     use iceoryx2::port::listener::ListenerWaitError;
     let mut on_event = on_event;
-    match listener.try_wait(|activation| on_event(activation.id)) {
-        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+    match listener.try_wait(|activation| on_event(activation.id, activation.count)) {
+        Ok(notifications) => Ok(notifications),
+        Err(ListenerWaitError::InterruptSignal) => Ok(u64::MAX),
         Err(e) => Err(BusError::iceoryx(format!("looking for wake-ups on {what}"), e)),
     }
 }

@@ -17,6 +17,11 @@ use crate::{check_len, AgentIdx, BusError, BusOptions, Peer, WorldLink};
 /// Room in each service's node count for nodes that died and are not cleaned up yet.
 const SPARE_NODES: usize = 2;
 
+/// How many looks at the uplinks may pass between two looks at the clock for the periodic
+/// sweep ([`IoxWorld::sweep`]); each look takes a microsecond or two, so a sweep that is due
+/// comes at most about a hundred microseconds late.
+const POLLS_PER_CLOCK_READ: u32 = 64;
+
 /// How often a shutdown that waits for acknowledgements looks for agents that died.
 const SHUTDOWN_LIVENESS_PERIOD: Duration = Duration::from_millis(100);
 
@@ -32,13 +37,12 @@ pub struct IoxWorld {
     ready: bool,
     downlinks: Vec<Downlink>,
     uplinks: Vec<Uplink>,
-    /// Agents whose uplink may hold frames (their event id fired, or a sweep), in the order the
-    /// world looks at them; an agent that yielded a frame goes to the back.
-    pending: VecDeque<AgentIdx>,
-    /// Whether each agent is in `pending`.
-    queued: Vec<bool>,
-    /// When every uplink was last put in `pending`, see [`IoxWorld::sweep`].
+    /// The uplinks that may hold frames.
+    ready_uplinks: ReadyUplinks,
+    /// When every uplink was last marked ready, see [`IoxWorld::sweep`].
     last_sweep: Instant,
+    /// Looks at the uplinks since the clock was last compared with `last_sweep`.
+    polls_since_clock: u32,
     up_listener: WakeListener,
     _up_wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
     // Declared last so that it is dropped after every port and service it owns.
@@ -181,9 +185,9 @@ impl IoxWorld {
             ready: n_agents == 0,
             downlinks,
             uplinks,
-            pending: VecDeque::with_capacity(n_agents),
-            queued: vec![false; n_agents],
+            ready_uplinks: ReadyUplinks::new(n_agents),
             last_sweep: Instant::now(),
+            polls_since_clock: 0,
             up_listener,
             _up_wake: up_wake,
             _node: node,
@@ -244,40 +248,31 @@ impl IoxWorld {
         Ok(())
     }
 
-    /// Puts the agent's uplink in `pending`, unless it is there already.
-    fn queue(queued: &mut [bool], pending: &mut VecDeque<AgentIdx>, agent_idx: AgentIdx) {
-        if let Some(is_queued) = queued.get_mut(agent_idx) {
-            if !*is_queued {
-                *is_queued = true;
-                pending.push_back(agent_idx);
-            }
-        }
-    }
-
-    /// Puts every uplink in `pending`: the safety net for a missed event id, which then costs
-    /// at most one [`WAIT_SLICE`] of latency.
+    /// Marks every uplink ready: the safety net for a missed notification, which then costs at
+    /// most about one [`WAIT_SLICE`] of latency.
     fn sweep(&mut self) {
-        for agent_idx in 0..self.n_agents {
-            Self::queue(&mut self.queued, &mut self.pending, agent_idx);
-        }
+        self.ready_uplinks.sweep();
         self.last_sweep = Instant::now();
     }
 
-    /// The next frame waiting on any uplink, without blocking: looks at the uplinks whose event
-    /// id fired, round robin, then collects the event ids that fired meanwhile. Returns the
+    /// The next frame waiting on any uplink, without blocking: looks at the uplinks that were
+    /// notified, round robin, then collects the notifications that came meanwhile. Returns the
     /// sender (checked against the frame's header), the header and the publisher's id. O(1) per
     /// frame, whatever the number of agents.
     fn poll_uplinks(&mut self, buf: &mut Vec<u8>) -> Result<Option<(AgentIdx, FrameHeader, u128)>, BusError> {
-        if self.last_sweep.elapsed() >= WAIT_SLICE {
-            self.sweep();
+        self.polls_since_clock += 1;
+        if self.polls_since_clock >= POLLS_PER_CLOCK_READ {
+            self.polls_since_clock = 0;
+            if self.last_sweep.elapsed() >= WAIT_SLICE {
+                self.sweep();
+            }
         }
         for looked_for_wakes in [false, true] {
-            while let Some(agent_idx) = self.pending.pop_front() {
+            while let Some(agent_idx) = self.ready_uplinks.next() {
                 let uplink = &self.uplinks[agent_idx];
-                match receive_frame(&uplink.subscriber, buf, &uplink.name)? {
-                    Some((header, publisher_id)) => {
-                        // It may hold more; look again after the others.
-                        self.pending.push_back(agent_idx);
+                match receive_frame(&uplink.subscriber, buf, &uplink.name) {
+                    Ok(Some((header, publisher_id))) => {
+                        self.ready_uplinks.received(agent_idx);
                         if header.agent_idx as AgentIdx != agent_idx {
                             return Err(BusError::Protocol {
                                 peer: Peer::Agent(agent_idx),
@@ -286,15 +281,18 @@ impl IoxWorld {
                         }
                         return Ok(Some((agent_idx, header, publisher_id)));
                     }
-                    None => self.queued[agent_idx] = false,
+                    Ok(None) => self.ready_uplinks.empty(agent_idx),
+                    Err(error) => {
+                        self.ready_uplinks.retry(agent_idx);
+                        return Err(error);
+                    }
                 }
             }
             if looked_for_wakes {
                 break;
             }
-            let (queued, pending) = (&mut self.queued, &mut self.pending);
-            take_wakes(&self.up_listener, UP_WAKE, |id| Self::queue(queued, pending, id.as_value()))?;
-            if self.pending.is_empty() {
+            let ready = &mut self.ready_uplinks;
+            if take_wakes(&self.up_listener, UP_WAKE, |id, count| ready.notified(id.as_value(), count))? == 0 {
                 break;
             }
         }
@@ -302,13 +300,16 @@ impl IoxWorld {
     }
 
     /// Blocks until an agent notifies or `remaining` (at most one [`WAIT_SLICE`]) has passed.
-    /// After a wait that saw no event id, every uplink is looked at again.
+    /// After a wait that saw no notification, every uplink is looked at again.
     fn wait_uplinks(&mut self, remaining: Duration) -> Result<(), BusError> {
         let mut woken = false;
-        let (queued, pending) = (&mut self.queued, &mut self.pending);
-        wait_for_wake(&self.up_listener, remaining.min(WAIT_SLICE), UP_WAKE, |id| {
+        let ready = &mut self.ready_uplinks;
+        // A plain timed wait, not `poll_for_wake`: with N concurrent notifiers, the rare wake-up
+        // that `ppoll` can miss (see there) would cost the whole run a slice, and the world waits
+        // far less often than the agents do.
+        wait_for_wake(&self.up_listener, remaining.min(WAIT_SLICE), UP_WAKE, |id, count| {
             woken = true;
-            Self::queue(queued, pending, id.as_value());
+            ready.notified(id.as_value(), count);
         })?;
         if !woken {
             self.sweep();
@@ -430,7 +431,9 @@ impl WorldLink for IoxWorld {
         if !self.ready {
             return Err(BusError::NotReady("call IoxWorld::wait_for_agents before receiving"));
         }
-        let deadline = Instant::now() + timeout;
+        // Read the clock only once a look came up empty: in a busy lockstep most calls find a
+        // frame at once.
+        let mut deadline = None;
         loop {
             if let Some((agent_idx, kind)) = self.next_uplink_frame(buf)? {
                 if kind != KIND_DATA {
@@ -442,6 +445,7 @@ impl WorldLink for IoxWorld {
                 return Ok(Some(agent_idx));
             }
             let now = Instant::now();
+            let deadline = *deadline.get_or_insert(now + timeout);
             if now >= deadline {
                 return Ok(None);
             }
@@ -511,5 +515,84 @@ impl WorldLink for IoxWorld {
         } else {
             Err(BusError::ShutdownIncomplete { timeout, unconfirmed })
         }
+    }
+}
+
+/// Which uplinks may hold frames, in the order the world looks at them (round robin, so that
+/// one busy agent cannot starve the others).
+///
+/// An agent notifies once per frame, after publishing it, so the notifications counted for an
+/// uplink are frames the world can receive without first looking at an empty uplink. Counts can
+/// only be too high (a frame already taken by a sweep), which costs one empty look; a frame
+/// without its notification (a failed notify) waits for the next notification or sweep.
+#[derive(Debug)]
+struct ReadyUplinks {
+    order: VecDeque<AgentIdx>,
+    uplinks: Vec<ReadyUplink>,
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+struct ReadyUplink {
+    /// In `order`.
+    queued: bool,
+    /// Notifications not yet matched by a received frame.
+    notified: u64,
+    /// Swept: receive until it is empty, whatever the count says.
+    swept: bool,
+}
+
+impl ReadyUplinks {
+    fn new(n_agents: usize) -> Self {
+        ReadyUplinks { order: VecDeque::with_capacity(n_agents), uplinks: vec![ReadyUplink::default(); n_agents] }
+    }
+
+    fn enqueue(&mut self, agent_idx: AgentIdx) {
+        let uplink = &mut self.uplinks[agent_idx];
+        if !uplink.queued {
+            uplink.queued = true;
+            self.order.push_back(agent_idx);
+        }
+    }
+
+    /// The agent notified `count` times. An index the bus does not know is ignored.
+    fn notified(&mut self, agent_idx: AgentIdx, count: u64) {
+        if let Some(uplink) = self.uplinks.get_mut(agent_idx) {
+            uplink.notified = uplink.notified.saturating_add(count);
+            self.enqueue(agent_idx);
+        }
+    }
+
+    /// Every uplink may hold frames.
+    fn sweep(&mut self) {
+        for agent_idx in 0..self.uplinks.len() {
+            self.uplinks[agent_idx].swept = true;
+            self.enqueue(agent_idx);
+        }
+    }
+
+    /// The uplink to look at next; it leaves the queue until one of the calls below.
+    fn next(&mut self) -> Option<AgentIdx> {
+        self.order.pop_front()
+    }
+
+    /// A frame came from the uplink that [`ReadyUplinks::next`] gave.
+    fn received(&mut self, agent_idx: AgentIdx) {
+        let uplink = &mut self.uplinks[agent_idx];
+        uplink.notified = uplink.notified.saturating_sub(1);
+        if uplink.notified > 0 || uplink.swept {
+            self.order.push_back(agent_idx);
+        } else {
+            uplink.queued = false;
+        }
+    }
+
+    /// The uplink that [`ReadyUplinks::next`] gave was empty.
+    fn empty(&mut self, agent_idx: AgentIdx) {
+        self.uplinks[agent_idx] = ReadyUplink::default();
+    }
+
+    /// Looking at the uplink that [`ReadyUplinks::next`] gave failed: look again later.
+    fn retry(&mut self, agent_idx: AgentIdx) {
+        self.order.push_back(agent_idx);
     }
 }
