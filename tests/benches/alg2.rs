@@ -18,8 +18,8 @@ fn group() -> (PartialMap, Vec<Member>, usize) {
         // sparser graph of the same size gives the full 3^7 product.
         let mut config = GeneratorConfig { seed, edge_prob: 0.2, ..GeneratorConfig::default() };
         config.params.sensing_factor = 0.1;
-        let goals: Vec<u32> = generate(&config).robots.iter().map(|r| r.goal as u32).collect();
         let scenario = generate(&config);
+        let goals: Vec<u32> = scenario.robots.iter().map(|r| r.goal as u32).collect();
         let problem = scenario.to_problem();
         let sensing = Sensing::new(&scenario, &problem);
         let points = scenario.coordinates.clone().unwrap();

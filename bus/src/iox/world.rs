@@ -101,20 +101,7 @@ impl IoxWorld {
         let mut downlinks = Vec::with_capacity(n_agents);
         for agent_idx in 0..n_agents {
             let data_name = down_data(agent_idx);
-            let data = node
-                .service_builder(&service_name(&data_name)?)
-                .publish_subscribe::<[u8]>()
-                .user_header::<FrameHeader>()
-                .enable_safe_overflow(false)
-                .history_size(0)
-                .subscriber_max_buffer_size(buffer_size)
-                .subscriber_max_borrowed_samples(2)
-                .max_publishers(1)
-                // One subscriber: a second agent with the same index fails to open.
-                .max_subscribers(1)
-                .max_nodes(2 + SPARE_NODES)
-                .create()
-                .map_err(|e| BusError::iceoryx(format!("creating service {data_name}"), e))?;
+            let data = create_link_service(&node, &data_name, buffer_size)?;
             let wake_name = down_wake(agent_idx);
             let wake = node
                 .service_builder(&service_name(&wake_name)?)
@@ -138,20 +125,7 @@ impl IoxWorld {
         let mut uplinks = Vec::with_capacity(n_agents);
         for agent_idx in 0..n_agents {
             let data_name = up_data(agent_idx);
-            let data = node
-                .service_builder(&service_name(&data_name)?)
-                .publish_subscribe::<[u8]>()
-                .user_header::<FrameHeader>()
-                .enable_safe_overflow(false)
-                .history_size(0)
-                .subscriber_max_buffer_size(buffer_size)
-                .subscriber_max_borrowed_samples(2)
-                // One publisher: a second agent with the same index fails to open.
-                .max_publishers(1)
-                .max_subscribers(1)
-                .max_nodes(2 + SPARE_NODES)
-                .create()
-                .map_err(|e| BusError::iceoryx(format!("creating service {data_name}"), e))?;
+            let data = create_link_service(&node, &data_name, buffer_size)?;
             let subscriber = data
                 .subscriber_builder()
                 .create()
@@ -595,4 +569,25 @@ impl ReadyUplinks {
     fn retry(&mut self, agent_idx: AgentIdx) {
         self.order.push_back(agent_idx);
     }
+}
+
+/// One lossless link between the world and one agent (a downlink or an uplink): one publisher
+/// and one subscriber, so a second agent with the same index fails to open it.
+fn create_link_service(
+    node: &Node<ipc::Service>,
+    data_name: &str,
+    buffer_size: usize,
+) -> Result<DataService, BusError> {
+    node.service_builder(&service_name(data_name)?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<FrameHeader>()
+        .enable_safe_overflow(false)
+        .history_size(0)
+        .subscriber_max_buffer_size(buffer_size)
+        .subscriber_max_borrowed_samples(2)
+        .max_publishers(1)
+        .max_subscribers(1)
+        .max_nodes(2 + SPARE_NODES)
+        .create()
+        .map_err(|e| BusError::iceoryx(format!("creating service {data_name}"), e))
 }
