@@ -265,6 +265,28 @@ fn check_invariants(
             let truth = true_edges.get(&(edge.u.0, edge.v.0));
             prop_assert!(truth.is_some_and(|t| t.cost == edge.cost && t.c_hat == edge.c_hat));
         }
+        // The maps the events record (for the replay) are exactly the agents' own.
+        let mut nodes = BTreeSet::new();
+        let mut sensed = BTreeSet::new();
+        let mut edges = BTreeSet::new();
+        for event in &output.events {
+            let learned = &event.learned[*robot];
+            for &n in &learned.nodes {
+                prop_assert!(nodes.insert(n), "robot {} learned node {} twice", robot, n);
+            }
+            for &n in &learned.sensed {
+                prop_assert!(sensed.insert(n), "robot {} learned sensed {} twice", robot, n);
+            }
+            for &e in &learned.edges {
+                prop_assert!(edges.insert(e), "robot {} learned edge {:?} twice", robot, e);
+            }
+        }
+        let agent_nodes: BTreeSet<u32> = map.nodes.iter().map(|n| n.id.0).collect();
+        let agent_sensed: BTreeSet<u32> = map.sensed.iter().map(|n| n.0).collect();
+        let agent_edges: BTreeSet<(u32, u32)> = map.edges.iter().map(|e| (e.u.0, e.v.0)).collect();
+        prop_assert_eq!(&nodes, &agent_nodes, "robot {} nodes", robot);
+        prop_assert_eq!(&sensed, &agent_sensed, "robot {} sensed", robot);
+        prop_assert_eq!(&edges, &agent_edges, "robot {} edges", robot);
     }
     Ok(())
 }

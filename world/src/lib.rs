@@ -21,9 +21,12 @@ use protocol::{
     Action, AgentSetup, Algo, NodeId, NodeInfo, Phase, RadioMessage, RobotId, SolverChoice, ToAgent, ToWorld,
 };
 use radio::Radio;
-use report::{ActionEvent, EndReason, MessageCounts, RobotReport, StepEvent, Summary, SupportEvent, Timing, Violation};
+use report::{
+    ActionEvent, EndReason, Learned, MessageCounts, RobotReport, StepEvent, Summary, SupportEvent, Timing, Violation,
+};
 use scenarios::Scenario;
 use sensing::Sensing;
+use std::collections::BTreeSet;
 use tcgre::{charge_step, cost_to_f64, Cost, Problem, SupportClaim};
 
 /// How a run is driven.
@@ -86,6 +89,62 @@ struct RobotState {
     arrival_step: Option<u32>,
     stats: protocol::AgentStats,
     map: (u32, u32, u32),
+    known: Known,
+}
+
+/// The world's copy of what a robot's partial map holds, built from what reached the robot
+/// (its observations and the map items delivered to it) with the agent's merge rules, so the
+/// replay can show any robot's map at any step.
+#[derive(Clone, Debug, Default)]
+struct Known {
+    nodes: Vec<bool>,
+    sensed: Vec<bool>,
+    edges: BTreeSet<(u32, u32)>,
+    /// Peers whose handshake with this robot completed this step: an agent merges map items
+    /// only from those.
+    links: BTreeSet<u32>,
+    /// Gained since the last step event.
+    fresh: Learned,
+}
+
+impl Known {
+    fn new(n_nodes: usize) -> Known {
+        Known { nodes: vec![false; n_nodes], sensed: vec![false; n_nodes], ..Known::default() }
+    }
+
+    fn absorb(&mut self, delta: &protocol::MapDelta, n_types: usize) {
+        for node in &delta.nodes {
+            let id = node.id.0 as usize;
+            if id < self.nodes.len() && node.x.is_finite() && node.y.is_finite() && !self.nodes[id] {
+                self.nodes[id] = true;
+                self.fresh.nodes.push(node.id.0);
+            }
+        }
+        let known = |n: NodeId| self.nodes.get(n.0 as usize).copied().unwrap_or(false);
+        for edge in &delta.edges {
+            if edge.u < edge.v && edge.cost.len() == n_types && known(edge.u) && known(edge.v) {
+                let key = (edge.u.0, edge.v.0);
+                if self.edges.insert(key) {
+                    self.fresh.edges.push(key);
+                }
+            }
+        }
+        for &node in &delta.sensed {
+            let id = node.0 as usize;
+            if id < self.nodes.len() && self.nodes[id] && !self.sensed[id] {
+                self.sensed[id] = true;
+                self.fresh.sensed.push(node.0);
+            }
+        }
+    }
+
+    fn take_fresh(&mut self) -> Learned {
+        let mut fresh = std::mem::take(&mut self.fresh);
+        fresh.nodes.sort_unstable();
+        fresh.sensed.sort_unstable();
+        fresh.edges.sort_unstable();
+        fresh
+    }
 }
 
 /// The world of one run.
@@ -154,7 +213,12 @@ impl World {
         let robots = scenario
             .robots
             .iter()
-            .map(|r| RobotState { node: r.start as u32, path: vec![r.start as u32], ..RobotState::default() })
+            .map(|r| RobotState {
+                node: r.start as u32,
+                path: vec![r.start as u32],
+                known: Known::new(scenario.n_nodes),
+                ..RobotState::default()
+            })
             .collect();
         let radio = Radio::new(rng::stream_seed(config.seed, rng::STREAM_RADIO, 0), scenario.params.loss_probability);
         Ok(World {
@@ -347,20 +411,17 @@ impl World {
             self.stage = Stage::Act;
             ToAgent::Act { step: self.step }
         };
-        let messages = self
-            .participants
-            .iter()
-            .map(|&r| {
-                let robot = &self.robots[r];
-                let robot_type = self.scenario.robots[r].robot_type;
-                let observe = ToAgent::Observe {
-                    step: self.step,
-                    node: NodeId(robot.node),
-                    sensed: self.sensing.observation(robot_type, robot.node as usize).clone(),
-                };
-                (r, vec![observe, first.clone()])
-            })
-            .collect();
+        let n_types = self.scenario.n_types();
+        let mut messages = Vec::with_capacity(self.participants.len());
+        for &r in &self.participants {
+            let robot = &mut self.robots[r];
+            let robot_type = self.scenario.robots[r].robot_type;
+            let sensed = self.sensing.observation(robot_type, robot.node as usize).clone();
+            robot.known.links.clear();
+            robot.known.absorb(&sensed, n_types);
+            let observe = ToAgent::Observe { step: self.step, node: NodeId(robot.node), sensed };
+            messages.push((r, vec![observe, first.clone()]));
+        }
         Next::Turn(Turn { messages })
     }
 
@@ -463,16 +524,27 @@ impl World {
     fn round_turn(&mut self, phase: Phase, round: u32, mut inboxes: Vec<Vec<RadioMessage>>) -> Next {
         let participants: Vec<usize> = self.participants.iter().copied().filter(|&r| !self.robots[r].failed).collect();
         self.participants = participants;
-        Next::Turn(Turn {
-            messages: self
-                .participants
-                .iter()
-                .map(|&r| {
-                    let inbox = std::mem::take(&mut inboxes[r]);
-                    (r, vec![ToAgent::Round { step: self.step, phase, round, inbox }])
-                })
-                .collect(),
-        })
+        let n_types = self.scenario.n_types();
+        let mut messages = Vec::with_capacity(self.participants.len());
+        for &r in &self.participants {
+            let inbox = std::mem::take(&mut inboxes[r]);
+            let known = &mut self.robots[r].known;
+            for message in &inbox {
+                let from = message.from.0;
+                match &message.body {
+                    protocol::Radio::Reply { .. } if from > r as u32 => {
+                        known.links.insert(from);
+                    }
+                    protocol::Radio::Confirm { .. } if from < r as u32 => {
+                        known.links.insert(from);
+                    }
+                    protocol::Radio::MapDelta(delta) if known.links.contains(&from) => known.absorb(delta, n_types),
+                    _ => {}
+                }
+            }
+            messages.push((r, vec![ToAgent::Round { step: self.step, phase, round, inbox }]));
+        }
+        Next::Turn(Turn { messages })
     }
 
     fn on_actions(&mut self, replies: Vec<(usize, ToWorld)>) -> Next {
@@ -578,6 +650,7 @@ impl World {
             links: self.links.iter().map(|&(a, b)| (a as u32, b as u32)).collect(),
             messages: self.step_messages,
             active: self.participants.iter().map(|&r| r as u32).collect(),
+            learned: self.robots.iter_mut().map(|r| r.known.take_fresh()).collect(),
         });
         self.begin_step()
     }
@@ -648,6 +721,18 @@ impl World {
             bad_messages: self.bad_messages,
             timing,
         }
+    }
+
+    /// The sizes (nodes, sensed, edges) of every robot's partial map as the world saw it
+    /// grow; equal to what the agents report at the end (tested).
+    pub fn known_sizes(&self) -> Vec<(u32, u32, u32)> {
+        self.robots
+            .iter()
+            .map(|r| {
+                let count = |v: &[bool]| v.iter().filter(|&&b| b).count() as u32;
+                (count(&r.known.nodes), count(&r.known.sensed), r.known.edges.len() as u32)
+            })
+            .collect()
     }
 
     /// Total planning time the agents reported, in microseconds.

@@ -154,6 +154,22 @@ pub struct StepEvent {
     pub messages: MessageCounts,
     /// Robots taking part this step (not home, not failed).
     pub active: Vec<u32>,
+    /// Per robot: what its partial map gained this step (its observation and the map items
+    /// delivered to it), as the world saw it reach the robot. Summed over the steps this is
+    /// the robot's partial map.
+    #[serde(default)]
+    pub learned: Vec<Learned>,
+}
+
+/// Map items one robot gained in one step, by id.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Learned {
+    /// Nodes it now knows (with their coordinates).
+    pub nodes: Vec<u32>,
+    /// Nodes it has now seen sensed (its own or a peer's sensing).
+    pub sensed: Vec<u32>,
+    /// Edges `(u, v)`, `u < v`.
+    pub edges: Vec<(u32, u32)>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
