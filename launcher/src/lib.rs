@@ -12,6 +12,7 @@ pub mod harness;
 pub mod logs;
 pub mod output;
 pub mod procs;
+pub mod render;
 pub mod run;
 pub mod solve;
 

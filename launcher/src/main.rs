@@ -24,6 +24,8 @@ enum Command {
     Solve(SolveArgs),
     /// Generate a random scenario (SPEC section 7) as TOML.
     Generate(Box<GenerateArgs>),
+    /// A run folder as a self-contained replay page, or one step as SVG and PNG.
+    Render(RenderArgs),
     /// Print a run's logs merged in step order.
     Logs(LogsArgs),
     /// Speed figures: `bus` (lockstep ticks/s, start-up) or `run` (in-process vs processes).
@@ -84,6 +86,21 @@ struct LogsArgs {
     /// Only lines containing TEXT.
     #[arg(long)]
     grep: Option<String>,
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// A folder written by `hpr run`.
+    run_dir: PathBuf,
+    /// Output file (default: RUN_DIR/replay.html, or RUN_DIR/step-TTT.svg with --step).
+    #[arg(short = 'o', long = "output")]
+    output: Option<PathBuf>,
+    /// Draw this step only, as SVG and PNG (the PNG beside the SVG).
+    #[arg(long)]
+    step: Option<u32>,
+    /// With --step: write the static picture (the default for --step; kept for clarity).
+    #[arg(long, requires = "step")]
+    svg: bool,
 }
 
 #[derive(clap::Args)]
@@ -225,6 +242,7 @@ fn main() -> ExitCode {
         Command::Run(args) => cmd_run(args),
         Command::Solve(args) => cmd_solve(args),
         Command::Generate(args) => cmd_generate(*args),
+        Command::Render(args) => cmd_render(args),
         Command::Logs(args) => cmd_logs(args),
         Command::Bench(command) => cmd_bench(command),
         Command::BenchAgent { prefix, id } => launcher::bench::bench_agent_process(&prefix, id).map_err(Into::into),
@@ -325,6 +343,15 @@ fn cmd_generate(args: GenerateArgs) -> anyhow::Result<()> {
     match &args.output {
         Some(path) => std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?,
         None => print!("{text}"),
+    }
+    Ok(())
+}
+
+fn cmd_render(args: RenderArgs) -> anyhow::Result<()> {
+    let _ = args.svg;
+    let request = launcher::render::RenderRequest { run_dir: args.run_dir, output: args.output, step: args.step };
+    for path in launcher::render::render(&request)? {
+        println!("wrote {}", path.display());
     }
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! The replay page of a run and a static picture of one of its steps.
 
 use scenarios::Scenario;
+use std::path::{Path, PathBuf};
 use world::report::{StepEvent, Summary};
 
 /// Everything a run folder holds that the pictures need.
@@ -19,6 +20,23 @@ pub enum ReplayError {
     NoSuchStep { step: u32, last: u32 },
     #[error("{0}")]
     Inconsistent(String),
+}
+
+/// Why a run folder could not be read: names the file (and line for events.jsonl).
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error("{path}: {message}")]
+    File { path: PathBuf, message: String },
+    #[error("{path}:{line}: {message}")]
+    Line { path: PathBuf, line: usize, message: String },
+}
+
+impl RunRecord {
+    /// Reads `scenario.toml`, `summary.json` and `events.jsonl` of a run folder.
+    pub fn load(dir: &Path) -> Result<RunRecord, LoadError> {
+        let _ = dir;
+        todo!("implemented in replay.rs")
+    }
 }
 
 /// The self-contained replay page (HTML with inline SVG, script and the run's data).

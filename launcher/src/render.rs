@@ -1,0 +1,43 @@
+//! `hpr render`: a run folder as a replay page, or one step as a picture.
+
+use crate::ExitError;
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+use viz::replay::RunRecord;
+
+/// What `hpr render` was asked for.
+pub struct RenderRequest {
+    pub run_dir: PathBuf,
+    pub output: Option<PathBuf>,
+    /// A static picture of this step instead of the replay page.
+    pub step: Option<u32>,
+}
+
+/// Writes the page or the pictures and returns the files written.
+pub fn render(request: &RenderRequest) -> anyhow::Result<Vec<PathBuf>> {
+    let run = RunRecord::load(&request.run_dir).map_err(|e| ExitError::bad_input(e.to_string()))?;
+    match request.step {
+        None => {
+            let html = viz::replay::replay_html(&run).map_err(|e| ExitError::bad_input(e.to_string()))?;
+            let path = request.output.clone().unwrap_or_else(|| request.run_dir.join("replay.html"));
+            write(&path, html.as_bytes())?;
+            Ok(vec![path])
+        }
+        Some(step) => {
+            let svg = viz::replay::step_svg(&run, step).map_err(|e| ExitError::bad_input(e.to_string()))?;
+            let svg_path = request.output.clone().unwrap_or_else(|| request.run_dir.join(format!("step-{step:03}.svg")));
+            let png_path = svg_path.with_extension("png");
+            let png = viz::png::svg_to_png(&svg, 2.0).map_err(|e| ExitError { code: 3, message: e.to_string() })?;
+            write(&svg_path, svg.as_bytes())?;
+            write(&png_path, &png)?;
+            Ok(vec![svg_path, png_path])
+        }
+    }
+}
+
+fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
+}
