@@ -7,6 +7,7 @@
 
 pub mod bench;
 pub mod drive;
+pub mod experiment;
 pub mod generate_args;
 pub mod harness;
 pub mod logs;

@@ -24,6 +24,8 @@ enum Command {
     Solve(SolveArgs),
     /// Generate a random scenario (SPEC section 7) as TOML.
     Generate(Box<GenerateArgs>),
+    /// A sweep of generated scenarios x graphs x algorithms (the paper's experiment by default).
+    Experiment(ExperimentArgs),
     /// A run folder as a self-contained replay page, or one step as SVG and PNG.
     Render(RenderArgs),
     /// Print a run's logs merged in step order.
@@ -86,6 +88,27 @@ struct LogsArgs {
     /// Only lines containing TEXT.
     #[arg(long)]
     grep: Option<String>,
+}
+
+#[derive(clap::Args)]
+struct ExperimentArgs {
+    /// Experiment configuration (default: the paper's, experiments/paper.toml).
+    config: Option<PathBuf>,
+    /// A small subset of the configuration (its [quick] table) with the same outputs.
+    #[arg(long)]
+    quick: bool,
+    /// Every run as real world and agent processes (default: each run in one process).
+    #[arg(long)]
+    processes: bool,
+    /// Runs at once (default: the number of cores).
+    #[arg(long, short)]
+    jobs: Option<usize>,
+    /// Output folder; an unfinished sweep in it is resumed (default: results/<name>[-quick]).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Keep every run's folder (scenario, summary, events) under OUT/runs/ for `hpr render`.
+    #[arg(long)]
+    keep_runs: bool,
 }
 
 #[derive(clap::Args)]
@@ -242,6 +265,7 @@ fn main() -> ExitCode {
         Command::Run(args) => cmd_run(args),
         Command::Solve(args) => cmd_solve(args),
         Command::Generate(args) => cmd_generate(*args),
+        Command::Experiment(args) => cmd_experiment(args),
         Command::Render(args) => cmd_render(args),
         Command::Logs(args) => cmd_logs(args),
         Command::Bench(command) => cmd_bench(command),
@@ -343,6 +367,45 @@ fn cmd_generate(args: GenerateArgs) -> anyhow::Result<()> {
     match &args.output {
         Some(path) => std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?,
         None => print!("{text}"),
+    }
+    Ok(())
+}
+
+fn cmd_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
+    use std::io::IsTerminal;
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 {
+        return Err(ExitError::bad_input("--jobs must be at least 1").into());
+    }
+    let out = match &args.out {
+        Some(out) => out.clone(),
+        None => {
+            let config = launcher::experiment::config::load_config(args.config.as_deref(), args.quick)?;
+            let name = sanitize(&config.name);
+            PathBuf::from("results").join(if args.quick { format!("{name}-quick") } else { name })
+        }
+    };
+    let progress = std::io::stdout().is_terminal() && std::env::var_os("CI").is_none();
+    launcher::procs::install_signal_flag();
+    let options = launcher::experiment::ExperimentOptions {
+        config: args.config,
+        quick: args.quick,
+        processes: args.processes,
+        jobs,
+        out: out.clone(),
+        keep_runs: args.keep_runs,
+        progress,
+        exe: None,
+    };
+    let report = launcher::experiment::run_experiment(&options)?;
+    println!(
+        "{} runs: {} reused, {} ran, {} failed, in {:.1} s",
+        report.planned, report.reused, report.ran, report.failed, report.seconds
+    );
+    println!("wrote {} ({} files)", out.display(), report.files.len());
+    if report.interrupted {
+        let message = format!("interrupted: run the same command again to finish the sweep in {}", out.display());
+        return Err(ExitError { code: 3, message }.into());
     }
     Ok(())
 }

@@ -25,7 +25,8 @@ pub fn render(request: &RenderRequest) -> anyhow::Result<Vec<PathBuf>> {
         }
         Some(step) => {
             let svg = viz::replay::step_svg(&run, step).map_err(|e| ExitError::bad_input(e.to_string()))?;
-            let svg_path = request.output.clone().unwrap_or_else(|| request.run_dir.join(format!("step-{step:03}.svg")));
+            let svg_path =
+                request.output.clone().unwrap_or_else(|| request.run_dir.join(format!("step-{step:03}.svg")));
             let png_path = svg_path.with_extension("png");
             let png = viz::png::svg_to_png(&svg, 2.0).map_err(|e| ExitError { code: 3, message: e.to_string() })?;
             write(&svg_path, svg.as_bytes())?;

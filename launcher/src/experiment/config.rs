@@ -1,0 +1,563 @@
+//! The experiment configuration: which scenarios (generator settings), which graphs (seeds) and
+//! which algorithms, and its expansion into the list of runs.
+//!
+//! ```toml
+//! name = "paper"
+//! algos = ["naive", "no-c3", "eps", "hpr", "oracle"]
+//! graphs = 10            # graph seeds first_seed .. first_seed + graphs - 1
+//! first_seed = 1         # or: seeds = [3, 7, 11]
+//!
+//! [scenario]             # fixed generator settings and run parameters
+//! n_nodes = 20
+//!
+//! [sweep]                # every combination of these is one setting
+//! n_types = [1, 2, 3]
+//! sensing_factor = [0.02, 0.15, 0.4]
+//! comm_factor = { from = 0.1, to = 0.5, step = 0.2 }
+//!
+//! [quick]                # what --quick changes
+//! graphs = 2
+//! ```
+//!
+//! Keys of `[scenario]`, `[sweep]` and `[quick.sweep]` are the generator's numbers
+//! ([`GENERATOR_KEYS`]) and the run parameters ([`PARAM_KEYS`]). A run's seed is its graph's seed.
+
+use crate::ExitError;
+use protocol::{Algo, SolverChoice};
+use scenarios::generate::{try_generate, GeneratorConfig};
+use scenarios::Scenario;
+use serde::Deserialize;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The built-in configuration: the paper's experiment (SPEC section 7).
+pub const PAPER_CONFIG: &str = include_str!("../../../experiments/paper.toml");
+
+/// Generator numbers a configuration may set or sweep, in the order settings are listed.
+pub const GENERATOR_KEYS: [&str; 6] = ["n_nodes", "edge_prob", "risky_fraction", "n_robots", "n_types", "side"];
+/// Run parameters a configuration may set or sweep.
+pub const PARAM_KEYS: [&str; 9] = [
+    "sensing_factor",
+    "comm_factor",
+    "step_limit",
+    "alpha",
+    "candidate_cap",
+    "epsilon",
+    "finished_robots_support",
+    "loss_probability",
+    "horizon",
+];
+
+/// Most runs one experiment may plan (a typo in a range should not plan a billion runs).
+pub const MAX_RUNS: usize = 1_000_000;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawConfig {
+    name: Option<String>,
+    algos: Option<Vec<toml::Spanned<String>>>,
+    solver: Option<toml::Spanned<String>>,
+    graphs: Option<u64>,
+    first_seed: Option<u64>,
+    seeds: Option<Vec<u64>>,
+    #[serde(default)]
+    scenario: BTreeMap<String, toml::Spanned<toml::Value>>,
+    #[serde(default)]
+    sweep: BTreeMap<String, toml::Spanned<toml::Value>>,
+    quick: Option<RawQuick>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawQuick {
+    graphs: Option<u64>,
+    seeds: Option<Vec<u64>>,
+    #[serde(default)]
+    sweep: BTreeMap<String, toml::Spanned<toml::Value>>,
+}
+
+/// A parsed, checked configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExperimentConfig {
+    pub name: String,
+    pub algos: Vec<Algo>,
+    pub solver: SolverChoice,
+    pub seeds: Vec<u64>,
+    /// Fixed settings, by key.
+    pub fixed: Vec<(String, Value)>,
+    /// Swept keys (in [`GENERATOR_KEYS`] then [`PARAM_KEYS`] order) and their values.
+    pub sweep: Vec<(String, Vec<Value>)>,
+}
+
+/// One setting: a value for every swept key.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setting {
+    pub values: Vec<(String, Value)>,
+}
+
+impl Setting {
+    /// `n_types=2 sensing_factor=0.1`: the setting as text.
+    pub fn label(&self) -> String {
+        let parts: Vec<String> = self.values.iter().map(|(k, v)| format!("{k}={}", value_text(v))).collect();
+        if parts.is_empty() {
+            "all".into()
+        } else {
+            parts.join(" ")
+        }
+    }
+
+    /// A short label for charts: `#2 s=0.1 c=0.3`.
+    pub fn short_label(&self) -> String {
+        let parts: Vec<String> =
+            self.values.iter().map(|(k, v)| format!("{}{}", short_key(k), value_text(v))).collect();
+        parts.join(" ")
+    }
+
+    /// A folder name: `n_types-2_sensing_factor-0.1`.
+    pub fn dir_name(&self) -> String {
+        let parts: Vec<String> = self.values.iter().map(|(k, v)| format!("{k}-{}", value_text(v))).collect();
+        if parts.is_empty() {
+            "all".into()
+        } else {
+            parts.join("_")
+        }
+    }
+}
+
+/// The chart abbreviation of a key (the paper labels the number of types "#").
+pub fn short_key(key: &str) -> String {
+    match key {
+        "n_types" => "#".into(),
+        "sensing_factor" => "s=".into(),
+        "comm_factor" => "c=".into(),
+        "n_robots" => "N=".into(),
+        "n_nodes" => "V=".into(),
+        other => format!("{other}="),
+    }
+}
+
+/// A value as it appears in labels and CSV.
+pub fn value_text(value: &Value) -> String {
+    match value {
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// One planned run.
+#[derive(Clone, Debug)]
+pub struct PlannedRun {
+    /// Position in the plan (the order results are written in).
+    pub index: usize,
+    pub setting: usize,
+    pub seed: u64,
+    pub algo: Algo,
+}
+
+/// The expanded experiment: settings, the scenario of every (setting, seed), and the runs.
+pub struct Plan {
+    pub config: ExperimentConfig,
+    pub settings: Vec<Setting>,
+    /// `scenarios[setting][seed index]`.
+    pub scenarios: Vec<Vec<Scenario>>,
+    pub runs: Vec<PlannedRun>,
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
+}
+
+fn at(origin: &str, text: &str, span: std::ops::Range<usize>, message: impl std::fmt::Display) -> ExitError {
+    ExitError::bad_input(format!("{origin}:{}: {message}", line_of(text, span.start)))
+}
+
+/// Parses a configuration. `origin` names it in errors (a file name); `quick` applies `[quick]`.
+pub fn parse_config(origin: &str, text: &str, quick: bool) -> Result<ExperimentConfig, ExitError> {
+    let raw: RawConfig = toml::from_str(text).map_err(|e| {
+        let line = e.span().map(|s| format!(":{}", line_of(text, s.start))).unwrap_or_default();
+        ExitError::bad_input(format!("{origin}{line}: {}", e.message()))
+    })?;
+    let algos = match &raw.algos {
+        None => Algo::ALL.to_vec(),
+        Some(list) => {
+            let mut algos = Vec::new();
+            for name in list {
+                let algo =
+                    Algo::ALL.iter().copied().find(|a| a.name() == name.get_ref().as_str()).ok_or_else(|| {
+                        let known: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
+                        at(
+                            origin,
+                            text,
+                            name.span(),
+                            format!("algos: unknown algorithm {:?} (known: {})", name.get_ref(), known.join(", ")),
+                        )
+                    })?;
+                if algos.contains(&algo) {
+                    return Err(at(origin, text, name.span(), format!("algos: {:?} is listed twice", name.get_ref())));
+                }
+                algos.push(algo);
+            }
+            if algos.is_empty() {
+                return Err(ExitError::bad_input(format!("{origin}: algos: the list is empty")));
+            }
+            algos
+        }
+    };
+    let solver = match &raw.solver {
+        None => SolverChoice::Rhoca,
+        Some(name) => match name.get_ref().as_str() {
+            "rhoca" => SolverChoice::Rhoca,
+            "ces" => SolverChoice::Ces,
+            "jsg" => SolverChoice::Jsg,
+            other => {
+                return Err(at(
+                    origin,
+                    text,
+                    name.span(),
+                    format!("solver: unknown solver {other:?} (rhoca, ces, jsg)"),
+                ))
+            }
+        },
+    };
+    let (mut graphs, mut seeds_list) = (raw.graphs, raw.seeds.clone());
+    let mut sweep_raw = raw.sweep.clone();
+    if quick {
+        if let Some(q) = &raw.quick {
+            if q.graphs.is_some() || q.seeds.is_some() {
+                graphs = q.graphs;
+                seeds_list = q.seeds.clone();
+            }
+            for (k, v) in &q.sweep {
+                sweep_raw.insert(k.clone(), v.clone());
+            }
+        } else {
+            graphs = Some(graphs.unwrap_or(10).min(2));
+            seeds_list = seeds_list.map(|s| s.into_iter().take(2).collect());
+        }
+    }
+    let seeds = match (seeds_list, graphs) {
+        (Some(_), Some(_)) => {
+            return Err(ExitError::bad_input(format!(
+                "{origin}: give either graphs (with first_seed) or seeds, not both"
+            )))
+        }
+        (Some(seeds), None) => seeds,
+        (None, graphs) => {
+            let first = raw.first_seed.unwrap_or(1);
+            let graphs = graphs.unwrap_or(10);
+            (0..graphs).map(|i| first.saturating_add(i)).collect()
+        }
+    };
+    if seeds.is_empty() {
+        return Err(ExitError::bad_input(format!("{origin}: no graphs: graphs is 0 or seeds is empty")));
+    }
+    let mut unique = seeds.clone();
+    unique.sort_unstable();
+    unique.dedup();
+    if unique.len() != seeds.len() {
+        return Err(ExitError::bad_input(format!("{origin}: seeds: a seed is listed twice")));
+    }
+    let mut fixed = Vec::new();
+    for (key, value) in &raw.scenario {
+        check_key(origin, text, "scenario", key, value.span())?;
+        if raw.sweep.contains_key(key) {
+            return Err(at(origin, text, value.span(), format!("scenario.{key}: also swept in [sweep]")));
+        }
+        fixed.push((key.clone(), to_json(origin, text, &format!("scenario.{key}"), value)?));
+    }
+    let mut sweep = Vec::new();
+    for (key, value) in &sweep_raw {
+        check_key(origin, text, "sweep", key, value.span())?;
+        let values = sweep_values(origin, text, key, value)?;
+        sweep.push((key.clone(), values));
+    }
+    let order = |k: &str| GENERATOR_KEYS.iter().chain(PARAM_KEYS.iter()).position(|g| *g == k).unwrap_or(usize::MAX);
+    fixed.sort_by_key(|(k, _)| order(k));
+    sweep.sort_by_key(|(k, _)| order(k));
+    let config =
+        ExperimentConfig { name: raw.name.unwrap_or_else(|| "experiment".into()), algos, solver, seeds, fixed, sweep };
+    let settings: usize = config.sweep.iter().map(|(_, v)| v.len()).product();
+    let runs = settings.saturating_mul(config.seeds.len()).saturating_mul(config.algos.len());
+    if runs > MAX_RUNS {
+        return Err(ExitError::bad_input(format!("{origin}: {runs} runs planned, more than {MAX_RUNS}")));
+    }
+    Ok(config)
+}
+
+fn check_key(origin: &str, text: &str, table: &str, key: &str, span: std::ops::Range<usize>) -> Result<(), ExitError> {
+    if GENERATOR_KEYS.contains(&key) || PARAM_KEYS.contains(&key) {
+        return Ok(());
+    }
+    let hint = if key == "seed" { " (graphs and seeds are set with graphs/first_seed or seeds)" } else { "" };
+    Err(at(
+        origin,
+        text,
+        span,
+        format!(
+            "{table}.{key}: not a scenario setting{hint}; known: {}, {}",
+            GENERATOR_KEYS.join(", "),
+            PARAM_KEYS.join(", ")
+        ),
+    ))
+}
+
+fn to_json(origin: &str, text: &str, path: &str, value: &toml::Spanned<toml::Value>) -> Result<Value, ExitError> {
+    match value.get_ref() {
+        toml::Value::Integer(i) => Ok(Value::from(*i)),
+        toml::Value::Float(f) if f.is_finite() => Ok(Value::from(*f)),
+        toml::Value::Boolean(b) => Ok(Value::from(*b)),
+        other => Err(at(
+            origin,
+            text,
+            value.span(),
+            format!("{path}: expected a number or true/false, found {}", other.type_str()),
+        )),
+    }
+}
+
+/// Rounds away the binary noise of `from + i * step` (0.30000000000000004 -> 0.3).
+fn tidy(x: f64) -> f64 {
+    (x * 1e9).round() / 1e9
+}
+
+fn sweep_values(
+    origin: &str,
+    text: &str,
+    key: &str,
+    value: &toml::Spanned<toml::Value>,
+) -> Result<Vec<Value>, ExitError> {
+    let path = format!("sweep.{key}");
+    let err = |m: String| at(origin, text, value.span(), format!("{path}: {m}"));
+    let values = match value.get_ref() {
+        toml::Value::Array(items) => {
+            let mut out = Vec::new();
+            for item in items {
+                let spanned = toml::Spanned::new(value.span(), item.clone());
+                out.push(to_json(origin, text, &path, &spanned)?);
+            }
+            out
+        }
+        toml::Value::Table(table) => {
+            let number = |name: &str| -> Result<Option<f64>, ExitError> {
+                match table.get(name) {
+                    None => Ok(None),
+                    Some(toml::Value::Integer(i)) => Ok(Some(*i as f64)),
+                    Some(toml::Value::Float(f)) if f.is_finite() => Ok(Some(*f)),
+                    Some(_) => Err(err(format!("{name} must be a number"))),
+                }
+            };
+            for k in table.keys() {
+                if !["from", "to", "step", "count"].contains(&k.as_str()) {
+                    return Err(err(format!("unknown range field {k:?} (from, to, step or count)")));
+                }
+            }
+            let integers = ["from", "to", "step"].iter().all(|k| !matches!(table.get(*k), Some(toml::Value::Float(_))));
+            let (Some(from), Some(to)) = (number("from")?, number("to")?) else {
+                return Err(err("a range needs from and to".into()));
+            };
+            if to < from {
+                return Err(err(format!("the range goes down (from {from} to {to})")));
+            }
+            let points: Vec<f64> = match (number("step")?, table.get("count")) {
+                (Some(step), None) => {
+                    if step <= 0.0 {
+                        return Err(err("step must be greater than 0".into()));
+                    }
+                    let n = ((to - from) / step + 1e-9).floor() as usize + 1;
+                    if n > MAX_RUNS {
+                        return Err(err(format!("{n} values")));
+                    }
+                    (0..n).map(|i| tidy(from + i as f64 * step)).collect()
+                }
+                (None, Some(toml::Value::Integer(count))) if *count >= 1 && (*count as usize) <= MAX_RUNS => {
+                    let count = *count as usize;
+                    if count == 1 {
+                        vec![from]
+                    } else {
+                        (0..count).map(|i| tidy(from + (to - from) * i as f64 / (count - 1) as f64)).collect()
+                    }
+                }
+                (None, Some(_)) => return Err(err("count must be a whole number from 1".into())),
+                (Some(_), Some(_)) => return Err(err("give step or count, not both".into())),
+                (None, None) => return Err(err("a range needs step or count".into())),
+            };
+            points
+                .into_iter()
+                .map(|x| {
+                    if integers && table.get("count").is_none() {
+                        Value::from(x.round() as i64)
+                    } else {
+                        Value::from(x)
+                    }
+                })
+                .collect()
+        }
+        other => {
+            let spanned = toml::Spanned::new(value.span(), other.clone());
+            vec![to_json(origin, text, &path, &spanned)?]
+        }
+    };
+    if values.is_empty() {
+        return Err(err("no values".into()));
+    }
+    Ok(values)
+}
+
+/// Reads a configuration file, or the built-in paper configuration for `None`.
+pub fn load_config(path: Option<&Path>, quick: bool) -> Result<ExperimentConfig, ExitError> {
+    match path {
+        None => parse_config("experiments/paper.toml (built in)", PAPER_CONFIG, quick),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| ExitError::bad_input(format!("{}: cannot read: {e}", path.display())))?;
+            parse_config(&path.display().to_string(), &text, quick)
+        }
+    }
+}
+
+impl ExperimentConfig {
+    /// Every combination of the swept values, the first key varying slowest.
+    pub fn settings(&self) -> Vec<Setting> {
+        let mut settings = vec![Setting { values: Vec::new() }];
+        for (key, values) in &self.sweep {
+            let mut next = Vec::with_capacity(settings.len() * values.len());
+            for setting in &settings {
+                for value in values {
+                    let mut s = setting.clone();
+                    s.values.push((key.clone(), value.clone()));
+                    next.push(s);
+                }
+            }
+            settings = next;
+        }
+        settings
+    }
+
+    /// The generator configuration of one setting and graph seed.
+    pub fn generator(&self, setting: &Setting, seed: u64) -> Result<GeneratorConfig, String> {
+        let mut value = serde_json::to_value(GeneratorConfig::default()).map_err(|e| e.to_string())?;
+        for (key, v) in self.fixed.iter().chain(setting.values.iter()) {
+            let target = if PARAM_KEYS.contains(&key.as_str()) { &mut value["params"] } else { &mut value };
+            target[key.as_str()] = v.clone();
+        }
+        value["seed"] = Value::from(seed);
+        value["params"]["seed"] = Value::from(seed);
+        serde_json::from_value(value).map_err(|e| e.to_string())
+    }
+
+    /// Expands the configuration: generates every scenario (so a bad setting fails before any
+    /// run) and lists the runs, setting by setting, seed by seed, algorithm by algorithm.
+    pub fn plan(self) -> Result<Plan, ExitError> {
+        let settings = self.settings();
+        let mut scenarios = Vec::with_capacity(settings.len());
+        for setting in &settings {
+            let mut row = Vec::with_capacity(self.seeds.len());
+            for &seed in &self.seeds {
+                let generator = self.generator(setting, seed).map_err(|e| {
+                    ExitError::bad_input(format!("setting {}, graph seed {seed}: {e}", setting.label()))
+                })?;
+                let scenario = try_generate(&generator).map_err(|e| {
+                    ExitError::bad_input(format!("setting {}, graph seed {seed}: {e}", setting.label()))
+                })?;
+                row.push(scenario);
+            }
+            scenarios.push(row);
+        }
+        let mut runs = Vec::new();
+        for setting in 0..settings.len() {
+            for &seed in &self.seeds {
+                for &algo in &self.algos {
+                    runs.push(PlannedRun { index: runs.len(), setting, seed, algo });
+                }
+            }
+        }
+        Ok(Plan { config: self, settings, scenarios, runs })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<ExperimentConfig, String> {
+        parse_config("x.toml", text, false).map_err(|e| e.message)
+    }
+
+    #[test]
+    fn the_paper_configuration_is_the_paper_grid() {
+        let config = parse_config("paper", PAPER_CONFIG, false).unwrap();
+        assert_eq!(config.algos, vec![Algo::Naive, Algo::NoC3, Algo::Eps, Algo::Hpr, Algo::Oracle]);
+        assert_eq!(config.seeds, (1..=10).collect::<Vec<u64>>());
+        let keys: Vec<&str> = config.sweep.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(keys, ["n_types", "sensing_factor", "comm_factor"]);
+        assert_eq!(config.sweep[0].1, vec![Value::from(1), Value::from(2), Value::from(3)]);
+        assert!(config.sweep[1..].iter().all(|(_, v)| v.len() == 3));
+        assert_eq!(config.settings().len(), 27);
+        let quick = parse_config("paper", PAPER_CONFIG, true).unwrap();
+        assert!(quick.seeds.len() < config.seeds.len());
+    }
+
+    #[test]
+    fn ranges_expand_inclusively_without_float_noise() {
+        let config = parse("[sweep]\ncomm_factor = { from = 0.1, to = 0.5, step = 0.1 }\nn_robots = { from = 2, to = 6, step = 2 }\nalpha = { from = 0, to = 1, count = 3 }\n").unwrap();
+        let get = |k: &str| config.sweep.iter().find(|(key, _)| key == k).unwrap().1.clone();
+        assert_eq!(get("comm_factor"), [0.1, 0.2, 0.3, 0.4, 0.5].map(Value::from).to_vec());
+        assert_eq!(get("n_robots"), [2, 4, 6].map(Value::from).to_vec());
+        assert_eq!(get("alpha"), [0.0, 0.5, 1.0].map(Value::from).to_vec());
+        assert_eq!(config.settings().len(), 45);
+        // Settings vary the first key (in generator order) slowest.
+        let first = &config.settings()[0];
+        assert_eq!(first.label(), "n_robots=2 comm_factor=0.1 alpha=0.0");
+    }
+
+    #[test]
+    fn bad_configurations_name_the_line_and_the_field() {
+        let cases = [
+            ("algos = [\"naive\", \"fast\"]\n", "x.toml:1: algos: unknown algorithm \"fast\""),
+            ("\n[sweep]\nsensing = [0.1]\n", "x.toml:3: sweep.sensing: not a scenario setting"),
+            ("[sweep]\nseed = [1]\n", "graphs and seeds are set with"),
+            (
+                "[sweep]\ncomm_factor = { from = 0.5, to = 0.1, step = 0.1 }\n",
+                "x.toml:2: sweep.comm_factor: the range goes down",
+            ),
+            ("[sweep]\ncomm_factor = { from = 0.1, to = 0.5 }\n", "needs step or count"),
+            ("[sweep]\ncomm_factor = [\"far\"]\n", "sweep.comm_factor: expected a number"),
+            ("graphs = 3\nseeds = [1]\n", "either graphs"),
+            ("graphs = 0\n", "no graphs"),
+            ("colour = 1\n", "x.toml:1: unknown field `colour`"),
+            ("[scenario]\nn_types = 2\n[sweep]\nn_types = [1, 2]\n", "x.toml:2: scenario.n_types: also swept"),
+            ("solver = \"fast\"\n", "x.toml:1: solver: unknown solver"),
+            ("[sweep]\nn_nodes = { from = 1, to = 1e12, step = 1 }\n", "values"),
+        ];
+        for (text, expected) in cases {
+            let error = parse(text).expect_err(text);
+            assert!(error.contains(expected), "{text:?}: {error}");
+        }
+    }
+
+    #[test]
+    fn a_bad_value_fails_before_any_run_and_names_the_setting() {
+        let config = parse("graphs = 1\n[sweep]\nn_types = [1, 7]\n").unwrap();
+        let error = config.plan().err().expect("7 types is too many").message;
+        assert!(error.contains("setting n_types=7, graph seed 1"), "{error}");
+        let config = parse("graphs = 1\n[sweep]\ncandidate_cap = [1.5]\n").unwrap();
+        let error = config.plan().err().expect("a cap must be whole").message;
+        assert!(error.contains("candidate_cap=1.5"), "{error}");
+    }
+
+    #[test]
+    fn settings_reach_the_generated_scenarios() {
+        let config = parse(
+            "graphs = 2\nfirst_seed = 5\n[scenario]\nn_nodes = 12\n[sweep]\nn_robots = [2, 3]\ncomm_factor = [0.2]\n",
+        )
+        .unwrap();
+        let plan = config.plan().unwrap();
+        assert_eq!(plan.runs.len(), 2 * 2 * 5);
+        let scenario = &plan.scenarios[1][1];
+        assert_eq!(scenario.n_nodes, 12);
+        assert_eq!(scenario.robots.len(), 3);
+        assert_eq!(scenario.params.comm_factor, 0.2);
+        assert_eq!(scenario.params.seed, 6);
+    }
+}

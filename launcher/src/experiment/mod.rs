@@ -1,0 +1,351 @@
+//! `hpr experiment`: a sweep of generated scenarios x graphs x algorithms, run in parallel,
+//! resumable, written as `results.jsonl`, `results.csv`, `summary.md` and charts.
+//!
+//! Results are written in plan order whatever order the runs finish in, so two invocations
+//! of the same configuration give the same files except for the wall-clock columns
+//! (`planning_ms`, `wall_ms`) and the runtime charts.
+//!
+//! Resuming: every finished run is appended to `results.jsonl` at once. A later invocation
+//! with the same output folder reuses every row whose scenario (its hash covers every setting
+//! and the seed), algorithm and solver match a planned run, and runs only the others. Failed
+//! runs are tried again.
+
+pub mod config;
+pub mod plots;
+pub mod results;
+
+use crate::run::{run_scenario, RunOptions};
+use crate::{output, procs, ExitError};
+use config::{Plan, PlannedRun};
+use results::Row;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
+use std::time::Instant;
+
+/// How an experiment is run.
+#[derive(Clone, Debug)]
+pub struct ExperimentOptions {
+    /// The configuration file; `None` for the built-in paper configuration.
+    pub config: Option<PathBuf>,
+    pub quick: bool,
+    /// Every run as real world and agent processes.
+    pub processes: bool,
+    /// Runs at once (at least 1).
+    pub jobs: usize,
+    pub out: PathBuf,
+    /// Keep every in-process run's folder (scenario, summary, events) under `out/runs/`, so
+    /// `hpr render` can replay it. Multi-process runs always keep theirs (with logs).
+    pub keep_runs: bool,
+    /// Show a progress bar (the caller decides: a terminal, and not CI).
+    pub progress: bool,
+    /// The `hpr` binary multi-process runs start (default: this executable).
+    pub exe: Option<PathBuf>,
+}
+
+/// What an invocation did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExperimentReport {
+    pub planned: usize,
+    /// Rows taken over from an earlier invocation.
+    pub reused: usize,
+    pub ran: usize,
+    pub failed: usize,
+    /// Stopped by a signal before every run was done.
+    pub interrupted: bool,
+    pub files: Vec<PathBuf>,
+    pub seconds: f64,
+}
+
+fn io_error(what: &Path) -> impl Fn(std::io::Error) -> ExitError + '_ {
+    move |e| ExitError { code: 3, message: format!("{}: {e}", what.display()) }
+}
+
+/// Runs (or finishes) an experiment and writes its files.
+pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, ExitError> {
+    let started = Instant::now();
+    let config = config::load_config(options.config.as_deref(), options.quick)?;
+    let config_text = match &options.config {
+        None => config::PAPER_CONFIG.to_string(),
+        Some(path) => std::fs::read_to_string(path).map_err(io_error(path))?,
+    };
+    let plan = config.plan()?;
+    let out = &options.out;
+    std::fs::create_dir_all(out).map_err(io_error(out))?;
+    let config_copy = out.join("experiment.toml");
+    std::fs::write(&config_copy, &config_text).map_err(io_error(&config_copy))?;
+
+    let keys: Vec<(String, String, String)> = plan.runs.iter().map(|run| run_key(&plan, run)).collect();
+    let jsonl = out.join("results.jsonl");
+    let earlier = results::read_jsonl(&jsonl).map_err(ExitError::bad_input)?;
+    let mut done: BTreeMap<(String, String, String), Row> = BTreeMap::new();
+    for row in earlier.iter().filter(|r| r.ok()) {
+        done.insert(row.key(), row.clone());
+    }
+    // Rewrite what is kept (a torn last line must not stay in front of new lines).
+    let kept: Vec<Row> = earlier.into_iter().filter(|r| r.ok()).collect();
+    std::fs::write(&jsonl, results::to_jsonl(&kept)).map_err(io_error(&jsonl))?;
+    let pending: Vec<&PlannedRun> = plan.runs.iter().filter(|run| !done.contains_key(&keys[run.index])).collect();
+    let reused = plan.runs.len() - pending.len();
+
+    let jobs = options.jobs.max(1).min(pending.len().max(1));
+    let mode = if options.processes { "multi-process" } else { "in-process" };
+    let progress = Progress::new(options.progress, pending.len() as u64);
+    progress.println(&format!(
+        "experiment {}: {} runs planned, {} done before, {} to run ({mode}, {jobs} jobs)",
+        plan.config.name,
+        plan.runs.len(),
+        reused,
+        pending.len()
+    ));
+    let mut file = std::fs::OpenOptions::new().append(true).open(&jsonl).map_err(io_error(&jsonl))?;
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = mpsc::channel::<(usize, Option<Row>)>();
+    let mut ran = 0;
+    let mut write_error = None;
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            let tx = tx.clone();
+            let (next, pending, plan) = (&next, &pending, &plan);
+            scope.spawn(move || loop {
+                if procs::signalled() {
+                    break;
+                }
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                let Some(run) = pending.get(i) else { break };
+                let row = run_one(plan, run, options);
+                if tx.send((run.index, row)).is_err() {
+                    break;
+                }
+            });
+        }
+        drop(tx);
+        for (index, row) in rx {
+            progress.inc();
+            // `None`: the run was interrupted, nothing to keep.
+            let Some(row) = row else { continue };
+            ran += 1;
+            if row.error.is_some() {
+                progress.println(&format!("run failed: {}", row.error.as_deref().unwrap_or("")));
+            }
+            let line = results::to_jsonl(std::slice::from_ref(&row));
+            if let Err(e) = file.write_all(line.as_bytes()).and_then(|_| file.flush()) {
+                write_error.get_or_insert(e);
+            }
+            done.insert(keys[index].clone(), row);
+        }
+    });
+    progress.finish();
+    if let Some(e) = write_error {
+        return Err(io_error(&jsonl)(e));
+    }
+    let interrupted = plan.runs.iter().any(|run| !done.contains_key(&keys[run.index]));
+
+    let mut rows: Vec<Row> = plan.runs.iter().filter_map(|run| done.get(&keys[run.index]).cloned()).collect();
+    results::fill_ratios(&mut rows);
+    let failed = rows.iter().filter(|r| !r.ok()).count();
+    let files = write_outputs(&plan, &rows, out, mode, jobs)?;
+    Ok(ExperimentReport {
+        planned: plan.runs.len(),
+        reused,
+        ran,
+        failed,
+        interrupted,
+        files,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn run_key(plan: &Plan, run: &PlannedRun) -> (String, String, String) {
+    let scenario = &plan.scenarios[run.setting][seed_index(plan, run.seed)];
+    (scenario.fingerprint(), run.algo.name().to_string(), world::solver_name(plan.config.solver).to_string())
+}
+
+fn seed_index(plan: &Plan, seed: u64) -> usize {
+    plan.config.seeds.iter().position(|&s| s == seed).expect("planned seeds")
+}
+
+fn run_dir(plan: &Plan, run: &PlannedRun, out: &Path) -> PathBuf {
+    out.join("runs").join(plan.settings[run.setting].dir_name()).join(format!("seed-{}-{}", run.seed, run.algo.name()))
+}
+
+/// Makes one run; `None` when it was interrupted by a signal.
+fn run_one(plan: &Plan, run: &PlannedRun, options: &ExperimentOptions) -> Option<Row> {
+    let scenario = &plan.scenarios[run.setting][seed_index(plan, run.seed)];
+    let run_options = RunOptions { algo: run.algo, solver: plan.config.solver, seed: None };
+    let mode = if options.processes { "multi-process" } else { "in-process" };
+    let result: Result<world::report::Summary, String> = if options.processes {
+        let dir = run_dir(plan, run, &options.out);
+        let launched = (|| {
+            std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            let file = dir.join("scenario.toml");
+            std::fs::write(&file, scenarios::to_toml(scenario)).map_err(|e| format!("{}: {e}", file.display()))?;
+            let launch = procs::LaunchOptions { exe: options.exe.clone(), ..procs::LaunchOptions::default() };
+            procs::launch(&file, scenario.robots.len(), &run_options, &dir, &launch)
+                .map(|report| report.summary)
+                .map_err(|e| e.message)
+        })();
+        launched
+    } else {
+        run_scenario(scenario, &run_options, |_| {}).map_err(|e| e.message).and_then(|output| {
+            if options.keep_runs {
+                keep_run(&run_dir(plan, run, &options.out), scenario, &output)?;
+            }
+            Ok(output.summary)
+        })
+    };
+    if let Ok(summary) = &result {
+        if summary.end_reason == world::report::EndReason::Interrupted {
+            return None;
+        }
+    }
+    Some(make_row(plan, run, scenario, result, mode))
+}
+
+fn keep_run(dir: &Path, scenario: &scenarios::Scenario, run: &crate::harness::RunOutput) -> Result<(), String> {
+    let describe = |e: std::io::Error| format!("{}: {e}", dir.display());
+    std::fs::create_dir_all(dir).map_err(describe)?;
+    std::fs::write(dir.join("scenario.toml"), scenarios::to_toml(scenario)).map_err(describe)?;
+    output::EventWriter::create(dir).and_then(|mut w| w.write(&run.events)).map_err(describe)?;
+    output::write_summary(dir, &run.summary).map_err(describe)
+}
+
+fn make_row(
+    plan: &Plan,
+    run: &PlannedRun,
+    scenario: &scenarios::Scenario,
+    result: Result<world::report::Summary, String>,
+    mode: &str,
+) -> Row {
+    let mut row = Row {
+        setting: plan.settings[run.setting].values.clone(),
+        seed: run.seed,
+        algo: run.algo.name().to_string(),
+        solver: world::solver_name(plan.config.solver).to_string(),
+        scenario: scenario.name.clone(),
+        scenario_hash: scenario.fingerprint(),
+        n_nodes: scenario.n_nodes as u32,
+        n_robots: scenario.robots.len() as u32,
+        n_types: scenario.n_types() as u32,
+        total_cost: 0.0,
+        total_cost_micro: 0,
+        robots_at_goal: 0,
+        success_rate: 0.0,
+        steps: 0,
+        end_reason: String::new(),
+        supports: 0,
+        planning_ms: 0.0,
+        wall_ms: 0.0,
+        messages: 0,
+        delivered: 0,
+        bytes: 0,
+        ratio_to_oracle: None,
+        mode: mode.to_string(),
+        error: None,
+    };
+    match result {
+        Ok(s) => {
+            row.total_cost = s.total_cost;
+            row.total_cost_micro = s.total_cost_micro;
+            row.robots_at_goal = s.robots_at_goal;
+            row.success_rate = s.success_rate;
+            row.steps = s.steps;
+            row.end_reason = serde_json::to_value(s.end_reason)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default();
+            row.supports = s.supports;
+            row.planning_ms = s.timing.planning_ms;
+            row.wall_ms = s.timing.wall_ms;
+            row.messages = s.messages.sent;
+            row.delivered = s.messages.delivered;
+            row.bytes = s.messages.bytes;
+        }
+        Err(e) => row.error = Some(e),
+    }
+    row
+}
+
+fn write_outputs(plan: &Plan, rows: &[Row], out: &Path, mode: &str, jobs: usize) -> Result<Vec<PathBuf>, ExitError> {
+    let mut files = Vec::new();
+    let mut write = |name: &str, bytes: &[u8]| -> Result<(), ExitError> {
+        let path = out.join(name);
+        let tmp = out.join(format!(".{name}.tmp"));
+        std::fs::write(&tmp, bytes).map_err(io_error(&tmp))?;
+        std::fs::rename(&tmp, &path).map_err(io_error(&path))?;
+        files.push(path);
+        Ok(())
+    };
+    let sweep_keys: Vec<String> = plan.config.sweep.iter().map(|(k, _)| k.clone()).collect();
+    write("results.jsonl", results::to_jsonl(rows).as_bytes())?;
+    write("results.csv", results::to_csv(rows, &sweep_keys).as_bytes())?;
+    let algos: Vec<String> = plan.config.algos.iter().map(|a| a.name().to_string()).collect();
+    let settings: Vec<Vec<(String, serde_json::Value)>> = plan.settings.iter().map(|s| s.values.clone()).collect();
+    let ctx = results::SummaryContext {
+        name: &plan.config.name,
+        algos: &algos,
+        sweep: &plan.config.sweep,
+        settings: &settings,
+        planned: plan.runs.len(),
+        mode,
+        jobs,
+    };
+    write("summary.md", results::summary_markdown(rows, &ctx).as_bytes())?;
+    for chart in plots::charts(plan, rows, &algos) {
+        write(&format!("{}.svg", chart.name), chart.svg.as_bytes())?;
+        let png = viz::png::svg_to_png(&chart.svg, 2.0)
+            .map_err(|e| ExitError { code: 3, message: format!("{}.png: {e}", chart.name) })?;
+        write(&format!("{}.png", chart.name), &png)?;
+    }
+    Ok(files)
+}
+
+/// A progress bar on a terminal, or a line every tenth of the way otherwise.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    total: u64,
+    count: AtomicUsize,
+}
+
+impl Progress {
+    fn new(show: bool, total: u64) -> Progress {
+        let bar = show.then(|| {
+            let bar = indicatif::ProgressBar::with_draw_target(Some(total), indicatif::ProgressDrawTarget::stdout());
+            let style = indicatif::ProgressStyle::with_template(
+                "{bar:40.cyan/blue} {pos}/{len} runs  {elapsed_precise} elapsed, ETA {eta_precise}",
+            )
+            .expect("a valid template");
+            bar.set_style(style);
+            bar
+        });
+        Progress { bar, total, count: AtomicUsize::new(0) }
+    }
+
+    fn inc(&self) {
+        let count = self.count.fetch_add(1, Ordering::SeqCst) as u64 + 1;
+        match &self.bar {
+            Some(bar) => bar.inc(1),
+            None => {
+                let tenth = (self.total / 10).max(1);
+                if count % tenth == 0 || count == self.total {
+                    println!("{count}/{} runs", self.total);
+                }
+            }
+        }
+    }
+
+    fn println(&self, line: &str) {
+        match &self.bar {
+            Some(bar) => bar.println(line),
+            None => println!("{line}"),
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}

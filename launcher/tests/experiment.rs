@@ -1,0 +1,227 @@
+//! `hpr experiment` as a user types it: outputs, resuming, multi-process runs, bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const HPR: &str = env!("CARGO_BIN_EXE_hpr");
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hpr-exp-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn hpr(args: &[&str]) -> Output {
+    Command::new(HPR).args(args).env("CI", "1").stdin(Stdio::null()).output().unwrap()
+}
+
+fn text(output: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr))
+}
+
+/// results.jsonl without the wall-clock fields, one value per row.
+fn deterministic_rows(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("results.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let mut row: serde_json::Value = serde_json::from_str(line).unwrap();
+            let object = row.as_object_mut().unwrap();
+            object.remove("planning_ms");
+            object.remove("wall_ms");
+            object.remove("mode");
+            row
+        })
+        .collect()
+}
+
+const SMALL: &str = r#"
+name = "small"
+algos = ["naive", "hpr", "oracle"]
+graphs = 2
+first_seed = 3
+[scenario]
+n_nodes = 10
+n_robots = 3
+[sweep]
+n_types = [1, 2]
+comm_factor = [0.2, 0.6]
+"#;
+
+#[test]
+fn an_experiment_writes_every_output_and_a_second_invocation_reuses_it() {
+    let dir = scratch("outputs");
+    let config = dir.join("small.toml");
+    std::fs::write(&config, SMALL).unwrap();
+    let out = dir.join("out");
+    let output = hpr(&["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "2"]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert!(text(&output).contains("24 runs: 0 reused, 24 ran, 0 failed"), "{}", text(&output));
+    for file in [
+        "results.jsonl",
+        "results.csv",
+        "summary.md",
+        "experiment.toml",
+        "cost.svg",
+        "cost.png",
+        "runtime.svg",
+        "runtime.png",
+        "cost_vs_comm_factor.svg",
+        "cost_vs_comm_factor.png",
+        "cost_vs_n_types.svg",
+        "runtime_vs_n_types.png",
+    ] {
+        let meta = std::fs::metadata(out.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
+        assert!(meta.len() > 0, "{file} is empty");
+    }
+    let rows = deterministic_rows(&out);
+    assert_eq!(rows.len(), 24);
+    // Plan order: setting by setting, seed by seed, algorithm by algorithm.
+    let order: Vec<(String, u64, String)> = rows
+        .iter()
+        .map(|r| (r["setting"].to_string(), r["seed"].as_u64().unwrap(), r["algo"].as_str().unwrap().to_string()))
+        .collect();
+    assert_eq!(order[0].2, "naive");
+    assert_eq!(order[1].2, "hpr");
+    assert_eq!(order[2], (order[0].0.clone(), 3, "oracle".to_string()));
+    assert_eq!(order[3].1, 4);
+    for row in &rows {
+        assert!(row["error"].is_null(), "{row}");
+        assert_eq!(row["success_rate"], 1.0, "{row}");
+        let ratio = row["ratio_to_oracle"].as_f64().expect("every run has its oracle");
+        let cost = row["total_cost"].as_f64().unwrap();
+        assert!(cost > 0.0);
+        assert!(ratio >= 0.999_999, "a run beat the full-knowledge plan? {row}");
+        if row["algo"] == "oracle" {
+            assert_eq!(ratio, 1.0);
+        }
+        if row["algo"] == "naive" {
+            assert_eq!(row["messages"], 0, "naive robots do not talk");
+        }
+    }
+    // The CSV has the swept keys as columns and one line per run.
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert!(lines.next().unwrap().starts_with("n_types,comm_factor,seed,algo,"));
+    assert_eq!(lines.count(), 24);
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("24 of 24 planned runs (4 settings x 2 graphs x 3 algorithms)"), "{summary}");
+    assert!(summary.contains("## By comm_factor") && summary.contains("### n_types = 2, comm_factor = 0.6"));
+
+    // Again: nothing to run, the same results.
+    let output = hpr(&["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert!(text(&output).contains("24 runs: 24 reused, 0 ran"), "{}", text(&output));
+    assert_eq!(deterministic_rows(&out), rows);
+
+    // An interrupted sweep (rows missing, a torn last line) is finished without redoing the rest.
+    let full = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
+    let kept: Vec<&str> = full.lines().take(10).collect();
+    std::fs::write(out.join("results.jsonl"), format!("{}\n{{\"setting\":[[\"n_ty", kept.join("\n"))).unwrap();
+    let output = hpr(&["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "-j", "1"]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert!(text(&output).contains("24 runs: 10 reused, 14 ran"), "{}", text(&output));
+    assert_eq!(deterministic_rows(&out), rows, "a resumed sweep gives the same results");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn quick_runs_the_paper_grid_on_fewer_graphs() {
+    let dir = scratch("quick");
+    let out = dir.join("out");
+    let output = hpr(&["experiment", "--quick", "--out", out.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    let rows = deterministic_rows(&out);
+    // 3 types x 3 sensing x 3 communication factors x 2 graphs x 5 algorithms.
+    assert_eq!(rows.len(), 270);
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    for algo in ["naive", "no-c3", "eps", "hpr", "oracle"] {
+        assert!(summary.contains(&format!("| {algo} | 54 |")), "{algo}: {summary}");
+    }
+    for chart in ["cost", "runtime", "cost_vs_comm_factor", "cost_vs_sensing_factor", "runtime_vs_n_types"] {
+        let png = std::fs::read(out.join(format!("{chart}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{chart}.png");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn multi_process_runs_give_the_in_process_results_and_leave_nothing_behind() {
+    let dir = scratch("processes");
+    let config = dir.join("tiny.toml");
+    std::fs::write(
+        &config,
+        "algos = [\"naive\", \"hpr\"]\ngraphs = 2\n[scenario]\nn_nodes = 10\nn_robots = 3\n[sweep]\ncomm_factor = [0.3, 0.6]\n",
+    )
+    .unwrap();
+    let (a, b) = (dir.join("in-process"), dir.join("processes"));
+    let output = hpr(&["experiment", config.to_str().unwrap(), "--out", a.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    let child = Command::new(HPR)
+        .args(["experiment", config.to_str().unwrap(), "--out", b.to_str().unwrap(), "--processes", "-j", "2"])
+        .env("CI", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let output = wait_with_watchdog(child, Duration::from_secs(120));
+    assert!(output.status.success(), "{}", text(&output));
+    assert_eq!(deterministic_rows(&a), deterministic_rows(&b));
+    let modes: Vec<String> = std::fs::read_to_string(b.join("results.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["mode"].as_str().unwrap().to_string())
+        .collect();
+    assert!(modes.iter().all(|m| m == "multi-process"), "{modes:?}");
+    // Every multi-process run keeps its folder, with the logs of every process.
+    let run = b.join("runs/comm_factor-0.3/seed-1-hpr");
+    for file in ["summary.json", "events.jsonl", "world.log", "agent-0.log", "agent-2.log", "scenario.toml"] {
+        assert!(run.join(file).exists(), "{}/{file}", run.display());
+    }
+    // No shared memory of this launcher is left.
+    let prefix = format!("hprrun_{pid:x}_");
+    let mut left = Vec::new();
+    for folder in ["/dev/shm", "/dev/shm/hpr_iceoryx2"] {
+        if let Ok(entries) = std::fs::read_dir(folder) {
+            for entry in entries.flatten() {
+                let name = entry.file_name().to_string_lossy().into_owned();
+                if name.contains(&prefix) {
+                    left.push(name);
+                }
+            }
+        }
+    }
+    assert_eq!(left, Vec::<String>::new(), "shared memory left behind");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn wait_with_watchdog(mut child: std::process::Child, limit: Duration) -> Output {
+    let deadline = Instant::now() + limit;
+    while child.try_wait().unwrap().is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("watchdog: the experiment did not finish in {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn a_bad_configuration_exits_with_2_and_names_the_place() {
+    let dir = scratch("bad");
+    let config = dir.join("bad.toml");
+    std::fs::write(&config, "graphs = 2\n[sweep]\ncomm = [0.1]\n").unwrap();
+    let output = hpr(&["experiment", config.to_str().unwrap(), "--out", dir.join("out").to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2), "{}", text(&output));
+    assert!(text(&output).contains("bad.toml:3: sweep.comm: not a scenario setting"), "{}", text(&output));
+    assert!(!dir.join("out").exists(), "nothing is written for a bad configuration");
+    let output = hpr(&["experiment", dir.join("missing.toml").to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(text(&output).contains("missing.toml: cannot read"), "{}", text(&output));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
