@@ -225,3 +225,57 @@ fn a_bad_configuration_exits_with_2_and_names_the_place() {
     assert!(text(&output).contains("missing.toml: cannot read"), "{}", text(&output));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_interrupted_multi_process_sweep_keeps_its_rows_and_resumes() {
+    let dir = scratch("interrupt");
+    let config = dir.join("sweep.toml");
+    std::fs::write(
+        &config,
+        "algos = [\"naive\", \"hpr\", \"oracle\"]\ngraphs = 6\n[scenario]\nn_nodes = 10\nn_robots = 3\n[sweep]\ncomm_factor = [0.3, 0.6]\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let child = Command::new(HPR)
+        .args(["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--processes", "-j", "1"])
+        .env("CI", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // Wait for the first finished run, then interrupt.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::fs::read_to_string(out.join("results.jsonl")).map_or(0, |t| t.lines().count()) < 1 {
+        assert!(Instant::now() < deadline, "no run finished");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    unsafe { libc::kill(pid as i32, libc::SIGINT) };
+    let output = wait_with_watchdog(child, Duration::from_secs(60));
+    let done = deterministic_rows(&out).len();
+    eprintln!("interrupted after {done} of 36 runs");
+    if done < 36 {
+        assert_eq!(output.status.code(), Some(3), "{}", text(&output));
+        assert!(text(&output).contains("interrupted: run the same command again"), "{}", text(&output));
+        let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+        assert!(summary.contains("**Partial:**"), "{summary}");
+    }
+    // Nothing of the interrupted launcher is alive.
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else { continue };
+        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+        let zombie = std::fs::read_to_string(entry.path().join("stat"))
+            .map(|s| s.rsplit_once(')').is_some_and(|(_, r)| r.trim_start().starts_with('Z')))
+            .unwrap_or(true);
+        assert!(zombie || !cmdline.contains(out.to_str().unwrap()), "left running: {cmdline}");
+    }
+    let output = hpr(&["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert!(text(&output).contains(&format!("36 runs: {done} reused, {} ran", 36 - done)), "{}", text(&output));
+    let fresh = dir.join("fresh");
+    let output = hpr(&["experiment", config.to_str().unwrap(), "--out", fresh.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert_eq!(deterministic_rows(&out), deterministic_rows(&fresh));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
