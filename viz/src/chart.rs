@@ -412,6 +412,13 @@ pub fn line_chart_svg(chart: &LineChart) -> String {
         }
         target -= 1;
     };
+    // Whole-number x values (counts such as the number of robot types) get whole-number ticks.
+    let whole = chart.series.iter().flat_map(|s| s.points.iter()).all(|(x, _)| !x.is_finite() || x.fract() == 0.0);
+    let x_axis = if whole && x_axis.step < 1.0 {
+        NiceAxis { ticks: ticks_within(x_axis.lo, x_axis.hi, 1.0), step: 1.0, ..x_axis }
+    } else {
+        x_axis
+    };
 
     let title_band = if chart.title.trim().is_empty() { 14.0 } else { 40.0 };
     let top = title_band + legend.top_band();
