@@ -110,7 +110,19 @@ mkdir -p "$(dirname "$out")"
 fragment=""
 [ -n "$step" ] && fragment="step=$step"
 [ -n "$robot" ] && fragment="${fragment:+$fragment&}robot=$robot"
-url="file://$html${fragment:+#$fragment}"
+# Percent-encode the path (spaces, '#', '%' and the like would break the URL).
+encode_path() {
+    local path="$1" out="" c i
+    for ((i = 0; i < ${#path}; i++)); do
+        c="${path:i:1}"
+        case "$c" in
+            [a-zA-Z0-9/._~-]) out+="$c" ;;
+            *) out+="$(printf '%%%02X' "'$c")" ;;
+        esac
+    done
+    printf '%s' "$out"
+}
+url="file://$(encode_path "$html")${fragment:+#$fragment}"
 
 profile="$(mktemp -d)"
 trap 'rm -rf "$profile"' EXIT

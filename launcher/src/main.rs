@@ -398,11 +398,15 @@ fn cmd_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         exe: None,
     };
     let report = launcher::experiment::run_experiment(&options)?;
-    println!(
+    let say = launcher::experiment::say;
+    say(&format!(
         "{} runs: {} reused, {} ran, {} failed, in {:.1} s",
         report.planned, report.reused, report.ran, report.failed, report.seconds
-    );
-    println!("wrote {} ({} files)", out.display(), report.files.len());
+    ));
+    say(&format!("wrote {} ({} files)", out.display(), report.files.len()));
+    if report.failed > 0 {
+        say("failed runs are listed at the end of summary.md; the next invocation tries them again");
+    }
     if report.interrupted {
         let message = format!("interrupted: run the same command again to finish the sweep in {}", out.display());
         return Err(ExitError { code: 3, message }.into());

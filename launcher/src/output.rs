@@ -68,7 +68,7 @@ pub fn describe(summary: &Summary) -> String {
         summary.success_rate * 100.0,
         summary.steps,
         summary.step_limit,
-        serde_json::to_value(summary.end_reason).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default(),
+        summary.end_reason.name(),
         summary.supports,
         m.sent,
         m.delivered,

@@ -1,7 +1,6 @@
 //! `hpr render`: a run folder as a replay page, or one step as a picture.
 
 use crate::ExitError;
-use anyhow::Context;
 use std::path::{Path, PathBuf};
 use viz::replay::RunRecord;
 
@@ -25,9 +24,9 @@ pub fn render(request: &RenderRequest) -> anyhow::Result<Vec<PathBuf>> {
         }
         Some(step) => {
             let svg = viz::replay::step_svg(&run, step).map_err(|e| ExitError::bad_input(e.to_string()))?;
-            let svg_path =
-                request.output.clone().unwrap_or_else(|| request.run_dir.join(format!("step-{step:03}.svg")));
-            let png_path = svg_path.with_extension("png");
+            // `-o fig.svg` or `-o fig.png`: both pictures, side by side.
+            let named = request.output.clone().unwrap_or_else(|| request.run_dir.join(format!("step-{step:03}.svg")));
+            let (svg_path, png_path) = (named.with_extension("svg"), named.with_extension("png"));
             let png = viz::png::svg_to_png(&svg, 2.0).map_err(|e| ExitError { code: 3, message: e.to_string() })?;
             write(&svg_path, svg.as_bytes())?;
             write(&png_path, &png)?;
@@ -36,9 +35,11 @@ pub fn render(request: &RenderRequest) -> anyhow::Result<Vec<PathBuf>> {
     }
 }
 
-fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+/// Writing fails as a run failure (exit 3), naming the file.
+fn write(path: &Path, bytes: &[u8]) -> Result<(), ExitError> {
+    let failed = |what: &Path, e: std::io::Error| ExitError { code: 3, message: format!("{}: {e}", what.display()) };
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+        std::fs::create_dir_all(parent).map_err(|e| failed(parent, e))?;
     }
-    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
+    std::fs::write(path, bytes).map_err(|e| failed(path, e))
 }

@@ -117,9 +117,11 @@ fn an_experiment_writes_every_output_and_a_second_invocation_reuses_it() {
     assert_eq!(deterministic_rows(&out), rows);
 
     // An interrupted sweep (rows missing, a torn last line) is finished without redoing the rest.
-    let full = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
+    let full = std::fs::read_to_string(out.join("all-runs.jsonl")).unwrap();
+    assert_eq!(full.lines().count(), 24);
     let kept: Vec<&str> = full.lines().take(10).collect();
-    std::fs::write(out.join("results.jsonl"), format!("{}\n{{\"setting\":[[\"n_ty", kept.join("\n"))).unwrap();
+    std::fs::write(out.join("all-runs.jsonl"), format!("{}\n{{\"setting\":[[\"n_ty", kept.join("\n"))).unwrap();
+    std::fs::remove_file(out.join("results.jsonl")).unwrap();
     let output = hpr(&["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "-j", "1"]);
     assert!(output.status.success(), "{}", text(&output));
     assert!(text(&output).contains("24 runs: 10 reused, 14 ran"), "{}", text(&output));
@@ -247,7 +249,7 @@ fn an_interrupted_multi_process_sweep_keeps_its_rows_and_resumes() {
     let pid = child.id();
     // Wait for the first finished run, then interrupt.
     let deadline = Instant::now() + Duration::from_secs(60);
-    while std::fs::read_to_string(out.join("results.jsonl")).map_or(0, |t| t.lines().count()) < 1 {
+    while std::fs::read_to_string(out.join("all-runs.jsonl")).map_or(0, |t| t.lines().count()) < 1 {
         assert!(Instant::now() < deadline, "no run finished");
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -255,12 +257,11 @@ fn an_interrupted_multi_process_sweep_keeps_its_rows_and_resumes() {
     let output = wait_with_watchdog(child, Duration::from_secs(60));
     let done = deterministic_rows(&out).len();
     eprintln!("interrupted after {done} of 36 runs");
-    if done < 36 {
-        assert_eq!(output.status.code(), Some(3), "{}", text(&output));
-        assert!(text(&output).contains("interrupted: run the same command again"), "{}", text(&output));
-        let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
-        assert!(summary.contains("**Partial:**"), "{summary}");
-    }
+    assert!(done < 36, "the sweep ended before the signal arrived");
+    assert_eq!(output.status.code(), Some(3), "{}", text(&output));
+    assert!(text(&output).contains("interrupted: run the same command again"), "{}", text(&output));
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("**Partial:**"), "{summary}");
     // Nothing of the interrupted launcher is alive.
     for entry in std::fs::read_dir("/proc").unwrap().flatten() {
         let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else { continue };
@@ -277,5 +278,41 @@ fn an_interrupted_multi_process_sweep_keeps_its_rows_and_resumes() {
     let output = hpr(&["experiment", config.to_str().unwrap(), "--out", fresh.to_str().unwrap()]);
     assert!(output.status.success(), "{}", text(&output));
     assert_eq!(deterministic_rows(&out), deterministic_rows(&fresh));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn runs_made_under_another_configuration_are_reused_with_this_one_s_settings_and_never_lost() {
+    let dir = scratch("reuse");
+    let out = dir.join("out");
+    let fixed = dir.join("fixed.toml");
+    std::fs::write(&fixed, "algos = [\"naive\", \"hpr\"]\ngraphs = 3\n[scenario]\nn_nodes = 10\nn_robots = 3\n").unwrap();
+    let swept = dir.join("swept.toml");
+    std::fs::write(&swept, "algos = [\"naive\", \"hpr\"]\ngraphs = 3\n[scenario]\nn_nodes = 10\n[sweep]\nn_robots = [3, 4]\n")
+        .unwrap();
+    let run = |config: &Path, extra: &[&str]| {
+        let mut args = vec!["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let output = hpr(&args);
+        assert!(output.status.success(), "{}", text(&output));
+        text(&output)
+    };
+    assert!(run(&fixed, &[]).contains("6 runs: 0 reused, 6 ran"));
+    // The same runs are part of the sweep: reused, and listed under n_robots = 3.
+    assert!(run(&swept, &[]).contains("12 runs: 6 reused, 6 ran"));
+    let rows = deterministic_rows(&out);
+    assert_eq!(rows.len(), 12);
+    for row in &rows {
+        let n_robots = row["n_robots"].as_u64().unwrap();
+        assert_eq!(row["setting"], serde_json::json!([["n_robots", n_robots]]), "{row}");
+    }
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert!(csv.lines().skip(1).all(|l| l.starts_with("3,") || l.starts_with("4,")), "{csv}");
+    // A smaller plan in the same folder writes only its rows but loses none of the others.
+    assert!(run(&swept, &["--quick"]).contains("8 runs: 8 reused, 0 ran"));
+    assert_eq!(deterministic_rows(&out).len(), 8);
+    assert_eq!(std::fs::read_to_string(out.join("all-runs.jsonl")).unwrap().lines().count(), 12);
+    assert!(run(&swept, &[]).contains("12 runs: 12 reused, 0 ran"));
+    assert_eq!(deterministic_rows(&out), rows);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -119,8 +119,37 @@ fn the_page_works_in_headless_chromium() {
         .status
         .success());
     assert!(hpr(&["render", run.to_str().unwrap()]).status.success());
-    let profile = dir.join("profile");
-    let url = format!("file://{}#step=1&robot=0", run.join("replay.html").display());
+    let page = run.join("replay.html");
+    let (dom, log) = chromium(&dir, &format!("file://{}#step=1&robot=0", page.display()));
+    assert!(!log.contains("Uncaught"), "script error: {log}");
+    assert!(dom.contains("step 1 / 3"), "the script did not draw step 1: {dom}");
+    assert!(dom.contains("robot 1 supports robot 0"), "step 1's support is not shown");
+    assert!(dom.contains("partial map of robot 0"), "robot 0's map is not shown");
+    // Playing without a chosen robot, and a malformed fragment, draw without a script error.
+    for fragment in ["#play=1", "#robot=%E0&step=2"] {
+        let (dom, log) = chromium(&dir, &format!("file://{}{fragment}", page.display()));
+        assert!(!log.contains("Uncaught"), "{fragment}: script error: {log}");
+        assert!(dom.contains(" / 3"), "{fragment}: the page did not draw: {dom}");
+    }
+    let output = Command::new("bash")
+        .args([
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/screenshot-replay.sh").to_str().unwrap(),
+            run.to_str().unwrap(),
+            "--step",
+            "1",
+        ])
+        .env("HPR", HPR)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", text(&output));
+    let png = std::fs::read(run.join("replay-step-001.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The DOM after the page's script ran, and Chromium's log.
+fn chromium(dir: &Path, url: &str) -> (String, String) {
+    let profile = tempdir_in(dir);
     let output = Command::new(std::env::var("CHROMIUM").unwrap_or_else(|_| "chromium".into()))
         .args([
             "--headless",
@@ -136,28 +165,18 @@ fn the_page_works_in_headless_chromium() {
             "--virtual-time-budget=2000",
             &format!("--user-data-dir={}", profile.display()),
             "--dump-dom",
-            &url,
+            url,
         ])
         .output()
         .expect("chromium is installed");
-    let dom = String::from_utf8_lossy(&output.stdout);
-    let log = String::from_utf8_lossy(&output.stderr);
-    assert!(!log.contains("Uncaught"), "script error: {log}");
-    assert!(dom.contains("step 1 / 3"), "the script did not draw step 1: {dom}");
-    assert!(dom.contains("robot 1 supports robot 0"), "step 1's support is not shown");
-    assert!(dom.contains("partial map of robot 0"), "robot 0's map is not shown");
-    let output = Command::new("bash")
-        .args([
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/screenshot-replay.sh").to_str().unwrap(),
-            run.to_str().unwrap(),
-            "--step",
-            "1",
-        ])
-        .env("HPR", HPR)
-        .output()
-        .unwrap();
-    assert!(output.status.success(), "{}", text(&output));
-    let png = std::fs::read(run.join("replay-step-001.png")).unwrap();
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-    std::fs::remove_dir_all(&dir).unwrap();
+    let _ = std::fs::remove_dir_all(&profile);
+    (String::from_utf8_lossy(&output.stdout).into_owned(), String::from_utf8_lossy(&output.stderr).into_owned())
+}
+
+fn tempdir_in(dir: &Path) -> PathBuf {
+    static COUNTER: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let profile = dir.join(format!("profile-{n}"));
+    std::fs::create_dir_all(&profile).unwrap();
+    profile
 }

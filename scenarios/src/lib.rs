@@ -19,7 +19,7 @@ use std::path::Path;
 pub use error::{InvalidKind, ScenarioError};
 pub use json_format::{instance_robot_type, parse_instance_json};
 pub use model::*;
-pub use toml_format::{default_robot_type, parse_toml, to_toml, FORMAT_VERSION};
+pub use toml_format::{default_robot_type, parse_toml, to_toml, FORMAT_VERSION, PARAM_FIELDS};
 pub use validate::{validate, MAX_COST, MAX_NODES};
 
 /// The scenario files shipped in `scenarios/`, as `(name, text)`: `default` (SPEC section 7's

@@ -28,7 +28,8 @@ const ROOT_FIELDS: &[&str] = &["format", "name", "side", "n_nodes", "nodes", "ty
 const TYPE_FIELDS: &[&str] = &["name", "kappa", "rho", "sigma", "tau", "beta", "gamma"];
 const EDGE_FIELDS: &[&str] = &["u", "v", "support", "cost", "c_hat"];
 const ROBOT_FIELDS: &[&str] = &["type", "start", "goal"];
-const PARAM_FIELDS: &[&str] = &[
+/// The keys of a scenario's `[params]` table.
+pub const PARAM_FIELDS: &[&str] = &[
     "sensing_factor",
     "comm_factor",
     "step_limit",

@@ -301,8 +301,9 @@
   }
 
   // The selected robot's partial map at step t: what it has learned in steps 0..=t.
+  // Robot r's partial map after step t's communication; null without a robot or maps.
   function mapAt(r, t) {
-    if (!HAS_MAPS || T === 0) return null;
+    if (!HAS_MAPS || T === 0 || !(r >= 0 && r < D.maps.length)) return null;
     var upTo = Math.min(t, T - 1), m = D.maps[r];
     function known(k) { return k >= 0 && k <= upTo; }
     return {
@@ -609,8 +610,12 @@
       part.replace(/^[?#]/, '').split('&').forEach(function (pair) {
         if (!pair) return;
         var i = pair.indexOf('=');
-        var key = decodeURIComponent(i < 0 ? pair : pair.slice(0, i));
-        params[key] = decodeURIComponent(i < 0 ? '' : pair.slice(i + 1));
+        try {
+          var key = decodeURIComponent(i < 0 ? pair : pair.slice(0, i));
+          params[key] = decodeURIComponent(i < 0 ? '' : pair.slice(i + 1));
+        } catch (e) {
+          // A malformed escape (#robot=%E0) is ignored, the page still draws.
+        }
       });
     });
     return params;

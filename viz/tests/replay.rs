@@ -556,6 +556,29 @@ proptest! {
         }
     }
 
+    /// A valid events.jsonl with a few bytes replaced (numbers, brackets, signs): most such
+    /// files still parse as JSON, so this reaches the checks and the drawing code.
+    #[test]
+    fn mutated_events_are_rejected_or_drawn(
+        edits in proptest::collection::vec((0usize..100_000, "[0-9]{1,6}|-1|[\\[\\]{},:]|1e9|null"), 1..4),
+    ) {
+        let folder = run_folder("mutated", SCENARIO, &events());
+        let mut text = events_text(&events());
+        for (at, replacement) in &edits {
+            let digits: Vec<usize> = text.char_indices().filter(|(_, c)| c.is_ascii_digit()).map(|(i, _)| i).collect();
+            let i = digits[at % digits.len()];
+            text.replace_range(i..i + 1, replacement);
+        }
+        folder.write("events.jsonl", &text);
+        if let Ok(run) = RunRecord::load(folder.path()) {
+            prop_assert!(replay_html(&run).is_ok());
+            for step in 0..=run.n_steps() {
+                let svg = step_svg(&run, step).unwrap();
+                prop_assert!(resvg::usvg::Tree::from_str(&svg, &resvg::usvg::Options::default()).is_ok());
+            }
+        }
+    }
+
     /// Random ids in an otherwise valid run: either rejected by load or drawable at every step.
     #[test]
     fn random_ids_are_rejected_or_drawn(node in 0u32..12, robot in 0u32..4, which in 0usize..5) {

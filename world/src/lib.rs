@@ -723,18 +723,6 @@ impl World {
         }
     }
 
-    /// The sizes (nodes, sensed, edges) of every robot's partial map as the world saw it
-    /// grow; equal to what the agents report at the end (tested).
-    pub fn known_sizes(&self) -> Vec<(u32, u32, u32)> {
-        self.robots
-            .iter()
-            .map(|r| {
-                let count = |v: &[bool]| v.iter().filter(|&&b| b).count() as u32;
-                (count(&r.known.nodes), count(&r.known.sensed), r.known.edges.len() as u32)
-            })
-            .collect()
-    }
-
     /// Total planning time the agents reported, in microseconds.
     pub fn agents_planning_us(&self) -> u64 {
         self.robots.iter().map(|r| r.stats.planning_us).sum()

@@ -93,6 +93,19 @@ pub enum EndReason {
     Interrupted,
 }
 
+impl EndReason {
+    /// The name as it appears in `summary.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            EndReason::AllHome => "all_home",
+            EndReason::StepLimit => "step_limit",
+            EndReason::Stalled => "stalled",
+            EndReason::AllFailed => "all_failed",
+            EndReason::Interrupted => "interrupted",
+        }
+    }
+}
+
 /// Wall-clock figures: the only part of a summary that may differ between two runs.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
@@ -128,6 +141,20 @@ pub struct Summary {
     /// Messages from agents that could not be decoded (dropped).
     pub bad_messages: u32,
     pub timing: Timing,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::EndReason;
+
+    #[test]
+    fn end_reason_names_are_their_json_names() {
+        for reason in
+            [EndReason::AllHome, EndReason::StepLimit, EndReason::Stalled, EndReason::AllFailed, EndReason::Interrupted]
+        {
+            assert_eq!(serde_json::to_value(reason).unwrap(), serde_json::Value::from(reason.name()));
+        }
+    }
 }
 
 /// One line of events.jsonl.

@@ -231,9 +231,10 @@ pub fn parse_config(origin: &str, text: &str, quick: bool) -> Result<ExperimentC
             for (k, v) in &q.sweep {
                 sweep_raw.insert(k.clone(), v.clone());
             }
+        } else if let Some(seeds) = seeds_list.take() {
+            seeds_list = Some(seeds.into_iter().take(2).collect());
         } else {
             graphs = Some(graphs.unwrap_or(10).min(2));
-            seeds_list = seeds_list.map(|s| s.into_iter().take(2).collect());
         }
     }
     let seeds = match (seeds_list, graphs) {
@@ -261,8 +262,8 @@ pub fn parse_config(origin: &str, text: &str, quick: bool) -> Result<ExperimentC
     let mut fixed = Vec::new();
     for (key, value) in &raw.scenario {
         check_key(origin, text, "scenario", key, value.span())?;
-        if raw.sweep.contains_key(key) {
-            return Err(at(origin, text, value.span(), format!("scenario.{key}: also swept in [sweep]")));
+        if sweep_raw.contains_key(key) {
+            return Err(at(origin, text, value.span(), format!("scenario.{key}: also swept in [sweep] or [quick.sweep]")));
         }
         fixed.push((key.clone(), to_json(origin, text, &format!("scenario.{key}"), value)?));
     }
@@ -270,6 +271,12 @@ pub fn parse_config(origin: &str, text: &str, quick: bool) -> Result<ExperimentC
     for (key, value) in &sweep_raw {
         check_key(origin, text, "sweep", key, value.span())?;
         let values = sweep_values(origin, text, key, value)?;
+        for (i, v) in values.iter().enumerate() {
+            if values[..i].iter().any(|w| w.as_f64() == v.as_f64() && w.as_bool() == v.as_bool()) {
+                let message = format!("sweep.{key}: the value {} is listed twice", value_text(v));
+                return Err(at(origin, text, value.span(), message));
+            }
+        }
         sweep.push((key.clone(), values));
     }
     let order = |k: &str| GENERATOR_KEYS.iter().chain(PARAM_KEYS.iter()).position(|g| *g == k).unwrap_or(usize::MAX);
@@ -382,16 +389,8 @@ fn sweep_values(
                 (Some(_), Some(_)) => return Err(err("give step or count, not both".into())),
                 (None, None) => return Err(err("a range needs step or count".into())),
             };
-            points
-                .into_iter()
-                .map(|x| {
-                    if integers && table.get("count").is_none() {
-                        Value::from(x.round() as i64)
-                    } else {
-                        Value::from(x)
-                    }
-                })
-                .collect()
+            let whole = integers && points.iter().all(|x| x.fract() == 0.0);
+            points.into_iter().map(|x| if whole { Value::from(x as i64) } else { Value::from(x) }).collect()
         }
         other => {
             let spanned = toml::Spanned::new(value.span(), other.clone());
@@ -505,6 +504,8 @@ mod tests {
         assert_eq!(get("comm_factor"), [0.1, 0.2, 0.3, 0.4, 0.5].map(Value::from).to_vec());
         assert_eq!(get("n_robots"), [2, 4, 6].map(Value::from).to_vec());
         assert_eq!(get("alpha"), [0.0, 0.5, 1.0].map(Value::from).to_vec());
+        let counted = parse("[sweep]\nn_robots = { from = 2, to = 4, count = 3 }\n").unwrap();
+        assert_eq!(counted.sweep[0].1, [2, 3, 4].map(Value::from).to_vec(), "whole-number ranges stay whole");
         assert_eq!(config.settings().len(), 45);
         // Settings vary the first key (in generator order) slowest.
         let first = &config.settings()[0];
@@ -529,11 +530,35 @@ mod tests {
             ("[scenario]\nn_types = 2\n[sweep]\nn_types = [1, 2]\n", "x.toml:2: scenario.n_types: also swept"),
             ("solver = \"fast\"\n", "x.toml:1: solver: unknown solver"),
             ("[sweep]\nn_nodes = { from = 1, to = 1e12, step = 1 }\n", "values"),
+            ("[sweep]\ncomm_factor = [0.2, 0.3, 0.2]\n", "x.toml:2: sweep.comm_factor: the value 0.2 is listed twice"),
+            ("[sweep]\nn_robots = [2, 2.0]\n", "the value 2.0 is listed twice"),
+            ("[sweep]\nalpha = { from = 0, to = 1e-10, count = 3 }\n", "listed twice"),
         ];
         for (text, expected) in cases {
             let error = parse(text).expect_err(text);
             assert!(error.contains(expected), "{text:?}: {error}");
         }
+    }
+
+    #[test]
+    fn the_run_parameters_are_the_scenario_format_s_without_the_seed() {
+        let expected: Vec<&str> = scenarios::PARAM_FIELDS.iter().copied().filter(|k| *k != "seed").collect();
+        assert_eq!(PARAM_KEYS.to_vec(), expected);
+    }
+
+    #[test]
+    fn quick_takes_two_graphs_whether_given_as_a_count_or_a_list() {
+        let config = parse_config("x.toml", "seeds = [9, 4, 7]\n", true).unwrap();
+        assert_eq!(config.seeds, vec![9, 4]);
+        let config = parse_config("x.toml", "graphs = 5\nfirst_seed = 3\n", true).unwrap();
+        assert_eq!(config.seeds, vec![3, 4]);
+        let text = "graphs = 5\n[quick]\nseeds = [8]\n[quick.sweep]\nalpha = [0.5]\n";
+        let config = parse_config("x.toml", text, true).unwrap();
+        assert_eq!(config.seeds, vec![8]);
+        assert_eq!(config.sweep, vec![("alpha".to_string(), vec![Value::from(0.5)])]);
+        let text = "[scenario]\nalpha = 1\n[quick.sweep]\nalpha = [0.5]\n";
+        let error = parse_config("x.toml", text, true).unwrap_err();
+        assert!(error.message.contains("x.toml:2: scenario.alpha: also swept"), "{}", error.message);
     }
 
     #[test]

@@ -2,13 +2,15 @@
 //! resumable, written as `results.jsonl`, `results.csv`, `summary.md` and charts.
 //!
 //! Results are written in plan order whatever order the runs finish in, so two invocations
-//! of the same configuration give the same files except for the wall-clock columns
-//! (`planning_ms`, `wall_ms`) and the runtime charts.
+//! of the same configuration give the same `results.jsonl`, `results.csv` and cost charts
+//! except for the wall-clock columns (`planning_ms`, `wall_ms`); `summary.md` also names the
+//! mode and the number of jobs, and the runtime charts are wall-clock by nature.
 //!
-//! Resuming: every finished run is appended to `results.jsonl` at once. A later invocation
+//! Resuming: every finished run is appended to `all-runs.jsonl` at once. A later invocation
 //! with the same output folder reuses every row whose scenario (its hash covers every setting
 //! and the seed), algorithm and solver match a planned run, and runs only the others. Failed
-//! runs are tried again.
+//! runs (an error, or a robot whose agent died or hung) are tried again. `all-runs.jsonl`
+//! keeps every run ever made in the folder; `results.jsonl` holds the current plan's.
 
 pub mod config;
 pub mod plots;
@@ -78,20 +80,23 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
     std::fs::write(&config_copy, &config_text).map_err(io_error(&config_copy))?;
 
     let keys: Vec<(String, String, String)> = plan.runs.iter().map(|run| run_key(&plan, run)).collect();
-    let jsonl = out.join("results.jsonl");
-    let earlier = results::read_jsonl(&jsonl).map_err(ExitError::bad_input)?;
+    let jsonl = out.join(ALL_RUNS);
+    let mut earlier = results::read_jsonl(&out.join("results.jsonl")).map_err(ExitError::bad_input)?;
+    earlier.extend(results::read_jsonl(&jsonl).map_err(ExitError::bad_input)?);
     let mut done: BTreeMap<(String, String, String), Row> = BTreeMap::new();
-    for row in earlier.iter().filter(|r| r.ok()) {
-        done.insert(row.key(), row.clone());
+    let mut kept: Vec<Row> = Vec::new();
+    for row in earlier.into_iter().filter(|r| r.ok()) {
+        if done.insert(row.key(), row.clone()).is_none() {
+            kept.push(row);
+        }
     }
     // Rewrite what is kept (a torn last line must not stay in front of new lines).
-    let kept: Vec<Row> = earlier.into_iter().filter(|r| r.ok()).collect();
-    std::fs::write(&jsonl, results::to_jsonl(&kept)).map_err(io_error(&jsonl))?;
+    write_atomically(out, ALL_RUNS, results::to_jsonl(&kept).as_bytes())?;
     let pending: Vec<&PlannedRun> = plan.runs.iter().filter(|run| !done.contains_key(&keys[run.index])).collect();
     let reused = plan.runs.len() - pending.len();
 
     let jobs = options.jobs.max(1).min(pending.len().max(1));
-    let mode = if options.processes { "multi-process" } else { "in-process" };
+    let mode = mode_name(options);
     let progress = Progress::new(options.progress, pending.len() as u64);
     progress.println(&format!(
         "experiment {}: {} runs planned, {} done before, {} to run ({mode}, {jobs} jobs)",
@@ -143,7 +148,17 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
     }
     let interrupted = plan.runs.iter().any(|run| !done.contains_key(&keys[run.index]));
 
-    let mut rows: Vec<Row> = plan.runs.iter().filter_map(|run| done.get(&keys[run.index]).cloned()).collect();
+    // A reused row may come from another configuration that made the same run: it takes this
+    // plan's setting (the keys swept now); its mode stays the one it was made in.
+    let mut rows: Vec<Row> = plan
+        .runs
+        .iter()
+        .filter_map(|run| {
+            let mut row = done.get(&keys[run.index])?.clone();
+            row.setting = plan.settings[run.setting].values.clone();
+            Some(row)
+        })
+        .collect();
     results::fill_ratios(&mut rows);
     let failed = rows.iter().filter(|r| !r.ok()).count();
     let files = write_outputs(&plan, &rows, out, mode, jobs)?;
@@ -156,6 +171,40 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
         files,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Every run ever made in an output folder, appended as runs finish.
+const ALL_RUNS: &str = "all-runs.jsonl";
+
+fn mode_name(options: &ExperimentOptions) -> &'static str {
+    if options.processes {
+        "multi-process"
+    } else {
+        "in-process"
+    }
+}
+
+/// Writes `out/name` through a temporary file, so a reader never sees half of it.
+fn write_atomically(out: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf, ExitError> {
+    let path = out.join(name);
+    let tmp = out.join(format!(".{name}.tmp"));
+    std::fs::write(&tmp, bytes).map_err(io_error(&tmp))?;
+    std::fs::rename(&tmp, &path).map_err(io_error(&path))?;
+    Ok(path)
+}
+
+/// Why a finished run does not count: a robot whose agent died or hung (its robot stood
+/// still from then on, so the run's numbers are not the algorithm's).
+pub fn failure_of(summary: &world::report::Summary) -> Option<String> {
+    let failed: Vec<String> = summary.robots.iter().filter(|r| r.failed).map(|r| r.id.to_string()).collect();
+    if failed.is_empty() {
+        None
+    } else {
+        Some(format!(
+            "the agent of robot {} failed (died or timed out); see the run's logs",
+            failed.join(", ")
+        ))
+    }
 }
 
 fn run_key(plan: &Plan, run: &PlannedRun) -> (String, String, String) {
@@ -175,7 +224,7 @@ fn run_dir(plan: &Plan, run: &PlannedRun, out: &Path) -> PathBuf {
 fn run_one(plan: &Plan, run: &PlannedRun, options: &ExperimentOptions) -> Option<Row> {
     let scenario = &plan.scenarios[run.setting][seed_index(plan, run.seed)];
     let run_options = RunOptions { algo: run.algo, solver: plan.config.solver, seed: None };
-    let mode = if options.processes { "multi-process" } else { "in-process" };
+    let mode = mode_name(options);
     let result: Result<world::report::Summary, String> = if options.processes {
         let dir = run_dir(plan, run, &options.out);
         let launched = (|| {
@@ -252,10 +301,8 @@ fn make_row(
             row.robots_at_goal = s.robots_at_goal;
             row.success_rate = s.success_rate;
             row.steps = s.steps;
-            row.end_reason = serde_json::to_value(s.end_reason)
-                .ok()
-                .and_then(|v| v.as_str().map(str::to_string))
-                .unwrap_or_default();
+            row.end_reason = s.end_reason.name().to_string();
+            row.error = failure_of(&s);
             row.supports = s.supports;
             row.planning_ms = s.timing.planning_ms;
             row.wall_ms = s.timing.wall_ms;
@@ -271,11 +318,7 @@ fn make_row(
 fn write_outputs(plan: &Plan, rows: &[Row], out: &Path, mode: &str, jobs: usize) -> Result<Vec<PathBuf>, ExitError> {
     let mut files = Vec::new();
     let mut write = |name: &str, bytes: &[u8]| -> Result<(), ExitError> {
-        let path = out.join(name);
-        let tmp = out.join(format!(".{name}.tmp"));
-        std::fs::write(&tmp, bytes).map_err(io_error(&tmp))?;
-        std::fs::rename(&tmp, &path).map_err(io_error(&path))?;
-        files.push(path);
+        files.push(write_atomically(out, name, bytes)?);
         Ok(())
     };
     let sweep_keys: Vec<String> = plan.config.sweep.iter().map(|(k, _)| k.clone()).collect();
@@ -295,9 +338,14 @@ fn write_outputs(plan: &Plan, rows: &[Row], out: &Path, mode: &str, jobs: usize)
     write("summary.md", results::summary_markdown(rows, &ctx).as_bytes())?;
     for chart in plots::charts(plan, rows, &algos) {
         write(&format!("{}.svg", chart.name), chart.svg.as_bytes())?;
-        let png = viz::png::svg_to_png(&chart.svg, 2.0)
-            .map_err(|e| ExitError { code: 3, message: format!("{}.png: {e}", chart.name) })?;
-        write(&format!("{}.png", chart.name), &png)?;
+        match viz::png::svg_to_png(&chart.svg, 2.0) {
+            Ok(png) => write(&format!("{}.png", chart.name), &png)?,
+            // Thousands of bars: the SVG is still there, a PNG that wide is of no use.
+            Err(viz::png::PngError::Size(w, h)) => {
+                say(&format!("{}.png left out: {w} x {h} pixels is too large; {}.svg has the chart", chart.name, chart.name))
+            }
+            Err(e) => return Err(ExitError { code: 3, message: format!("{}.png: {e}", chart.name) }),
+        }
     }
     Ok(files)
 }
@@ -330,7 +378,7 @@ impl Progress {
             None => {
                 let tenth = (self.total / 10).max(1);
                 if count % tenth == 0 || count == self.total {
-                    println!("{count}/{} runs", self.total);
+                    say(&format!("{count}/{} runs", self.total));
                 }
             }
         }
@@ -339,7 +387,7 @@ impl Progress {
     fn println(&self, line: &str) {
         match &self.bar {
             Some(bar) => bar.println(line),
-            None => println!("{line}"),
+            None => say(line),
         }
     }
 
@@ -347,5 +395,27 @@ impl Progress {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
         }
+    }
+}
+
+/// A line on stdout; a closed pipe (`hpr experiment | head`) must not stop the sweep.
+pub fn say(line: &str) {
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{line}").and_then(|_| out.flush());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_with_a_failed_agent_does_not_count() {
+        let scenario = scenarios::builtin_default();
+        let mut summary = run_scenario(&scenario, &RunOptions::default(), |_| {}).unwrap().summary;
+        assert_eq!(failure_of(&summary), None);
+        summary.robots[2].failed = true;
+        summary.robots[5].failed = true;
+        let failure = failure_of(&summary).expect("a failed agent is a failed run");
+        assert!(failure.contains("robot 2, 5 failed"), "{failure}");
     }
 }

@@ -69,15 +69,19 @@ pub fn charts(plan: &Plan, rows: &[Row], algos: &[String]) -> Vec<Chart> {
             groups.push(key);
         }
     }
-    let pooled = if pool_types { ", robot types pooled" } else { "" };
     let graphs = plan.config.seeds.len();
+    // Runs behind one bar: the graphs, times every value of the keys the bars pool.
+    let pooled_values: usize =
+        swept.iter().filter(|(k, _)| !bar_keys.contains(&k.as_str())).map(|(_, v)| v.len()).product();
+    let over = if pooled_values > 1 {
+        format!("{} runs per bar: {graphs} graphs x {pooled_values} robot-type counts", graphs * pooled_values)
+    } else {
+        format!("{graphs} graphs")
+    };
     let mut charts = Vec::new();
     for (measure, figure) in [(Measure::Cost, "Fig. 3"), (Measure::Runtime, "Fig. 4")] {
         let chart = BarChart {
-            title: format!(
-                "{} per setting ({figure}; mean ± sd over {graphs} graphs{pooled})",
-                capitalise(measure.name())
-            ),
+            title: format!("{} per setting ({figure}; mean ± sd over {over})", capitalise(measure.name())),
             y_label: measure.label().into(),
             series: algos.to_vec(),
             groups: groups

@@ -244,7 +244,7 @@ pub fn support_text(support: &world::report::SupportEvent) -> String {
 }
 
 pub fn end_reason(run: &RunRecord) -> String {
-    serde_json::to_value(run.summary.end_reason).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+    run.summary.end_reason.name().to_string()
 }
 
 fn diamond(x: f64, y: f64, r: f64) -> String {
