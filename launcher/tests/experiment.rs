@@ -286,10 +286,14 @@ fn runs_made_under_another_configuration_are_reused_with_this_one_s_settings_and
     let dir = scratch("reuse");
     let out = dir.join("out");
     let fixed = dir.join("fixed.toml");
-    std::fs::write(&fixed, "algos = [\"naive\", \"hpr\"]\ngraphs = 3\n[scenario]\nn_nodes = 10\nn_robots = 3\n").unwrap();
-    let swept = dir.join("swept.toml");
-    std::fs::write(&swept, "algos = [\"naive\", \"hpr\"]\ngraphs = 3\n[scenario]\nn_nodes = 10\n[sweep]\nn_robots = [3, 4]\n")
+    std::fs::write(&fixed, "algos = [\"naive\", \"hpr\"]\ngraphs = 3\n[scenario]\nn_nodes = 10\nn_robots = 3\n")
         .unwrap();
+    let swept = dir.join("swept.toml");
+    std::fs::write(
+        &swept,
+        "algos = [\"naive\", \"hpr\"]\ngraphs = 3\n[scenario]\nn_nodes = 10\n[sweep]\nn_robots = [3, 4]\n",
+    )
+    .unwrap();
     let run = |config: &Path, extra: &[&str]| {
         let mut args = vec!["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()];
         args.extend_from_slice(extra);

@@ -263,7 +263,12 @@ pub fn parse_config(origin: &str, text: &str, quick: bool) -> Result<ExperimentC
     for (key, value) in &raw.scenario {
         check_key(origin, text, "scenario", key, value.span())?;
         if sweep_raw.contains_key(key) {
-            return Err(at(origin, text, value.span(), format!("scenario.{key}: also swept in [sweep] or [quick.sweep]")));
+            return Err(at(
+                origin,
+                text,
+                value.span(),
+                format!("scenario.{key}: also swept in [sweep] or [quick.sweep]"),
+            ));
         }
         fixed.push((key.clone(), to_json(origin, text, &format!("scenario.{key}"), value)?));
     }

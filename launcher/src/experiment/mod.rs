@@ -200,10 +200,7 @@ pub fn failure_of(summary: &world::report::Summary) -> Option<String> {
     if failed.is_empty() {
         None
     } else {
-        Some(format!(
-            "the agent of robot {} failed (died or timed out); see the run's logs",
-            failed.join(", ")
-        ))
+        Some(format!("the agent of robot {} failed (died or timed out); see the run's logs", failed.join(", ")))
     }
 }
 
@@ -341,9 +338,10 @@ fn write_outputs(plan: &Plan, rows: &[Row], out: &Path, mode: &str, jobs: usize)
         match viz::png::svg_to_png(&chart.svg, 2.0) {
             Ok(png) => write(&format!("{}.png", chart.name), &png)?,
             // Thousands of bars: the SVG is still there, a PNG that wide is of no use.
-            Err(viz::png::PngError::Size(w, h)) => {
-                say(&format!("{}.png left out: {w} x {h} pixels is too large; {}.svg has the chart", chart.name, chart.name))
-            }
+            Err(viz::png::PngError::Size(w, h)) => say(&format!(
+                "{}.png left out: {w} x {h} pixels is too large; {}.svg has the chart",
+                chart.name, chart.name
+            )),
             Err(e) => return Err(ExitError { code: 3, message: format!("{}.png: {e}", chart.name) }),
         }
     }
