@@ -4,23 +4,13 @@
 //! -- --ignored`.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Command;
 
-const HPR: &str = env!("CARGO_BIN_EXE_hpr");
+mod common;
+use common::{hpr, text, HPR};
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hpr-render-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn hpr(args: &[&str]) -> Output {
-    Command::new(HPR).args(args).env("CI", "1").stdin(Stdio::null()).output().unwrap()
-}
-
-fn text(output: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr))
+    common::scratch("render", name)
 }
 
 fn shipped(name: &str) -> String {
