@@ -134,12 +134,8 @@ struct WorldArgs {
     scenario: PathBuf,
     #[arg(long)]
     out: PathBuf,
-    #[arg(long, value_enum, default_value_t = AlgoArg::Hpr)]
-    algo: AlgoArg,
-    #[arg(long, value_enum, default_value_t = SolverArg::Rhoca)]
-    solver: SolverArg,
-    #[arg(long)]
-    seed: Option<u64>,
+    #[command(flatten)]
+    select: RunSelect,
     #[arg(long, default_value_t = 2000)]
     step_timeout_ms: u64,
     #[arg(long, default_value_t = 30000)]
@@ -168,14 +164,8 @@ struct RunArgs {
     /// Run world and agents in this one process.
     #[arg(long)]
     in_process: bool,
-    #[arg(long, value_enum, default_value_t = AlgoArg::Hpr)]
-    algo: AlgoArg,
-    /// TCGRE solver used inside Alg. 2.
-    #[arg(long, value_enum, default_value_t = SolverArg::Rhoca)]
-    solver: SolverArg,
-    /// Seed (overrides the scenario's).
-    #[arg(long)]
-    seed: Option<u64>,
+    #[command(flatten)]
+    select: RunSelect,
     /// Output folder (default: a new folder under runs/).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -185,6 +175,25 @@ struct RunArgs {
     /// Multi-process runs: an agent silent this long (no answer, no heartbeat) is failed.
     #[arg(long, default_value_t = 2000)]
     step_timeout_ms: u64,
+}
+
+/// What selects a run besides the scenario: the flags `hpr run` and the world process share.
+#[derive(clap::Args)]
+struct RunSelect {
+    #[arg(long, value_enum, default_value_t = AlgoArg::Hpr)]
+    algo: AlgoArg,
+    /// TCGRE solver used inside Alg. 2.
+    #[arg(long, value_enum, default_value_t = SolverArg::Rhoca)]
+    solver: SolverArg,
+    /// Seed (overrides the scenario's).
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+impl RunSelect {
+    fn options(&self) -> RunOptions {
+        RunOptions { algo: self.algo.into(), solver: self.solver.choice(), seed: self.seed }
+    }
 }
 
 #[derive(clap::Args)]
@@ -293,7 +302,7 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         Some(path) => load(path)?,
         None => scenarios::builtin_default(),
     };
-    let options = RunOptions { algo: args.algo.into(), solver: args.solver.choice(), seed: args.seed };
+    let options = args.select.options();
     let dir = match &args.out {
         Some(dir) => {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -447,7 +456,7 @@ fn cmd_world(args: WorldArgs) -> anyhow::Result<()> {
         prefix: args.prefix,
         scenario: args.scenario,
         out: args.out,
-        options: RunOptions { algo: args.algo.into(), solver: args.solver.choice(), seed: args.seed },
+        options: args.select.options(),
         step_timeout: std::time::Duration::from_millis(args.step_timeout_ms),
         startup_timeout: std::time::Duration::from_millis(args.startup_timeout_ms),
     });

@@ -1,11 +1,11 @@
 //! `hpr experiment` as a user types it: outputs, resuming, multi-process runs, bad input.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Output;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{hpr, text, HPR};
+use common::{hpr, spawn_hpr, text};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("exp", name)
@@ -151,14 +151,8 @@ fn multi_process_runs_give_the_in_process_results_and_leave_nothing_behind() {
     let (a, b) = (dir.join("in-process"), dir.join("processes"));
     let output = hpr(&["experiment", config.to_str().unwrap(), "--out", a.to_str().unwrap()]);
     assert!(output.status.success(), "{}", text(&output));
-    let child = Command::new(HPR)
-        .args(["experiment", config.to_str().unwrap(), "--out", b.to_str().unwrap(), "--processes", "-j", "2"])
-        .env("CI", "1")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child =
+        spawn_hpr(&["experiment", config.to_str().unwrap(), "--out", b.to_str().unwrap(), "--processes", "-j", "2"]);
     let pid = child.id();
     let output = wait_with_watchdog(child, Duration::from_secs(120));
     assert!(output.status.success(), "{}", text(&output));
@@ -228,14 +222,8 @@ fn an_interrupted_multi_process_sweep_keeps_its_rows_and_resumes() {
     )
     .unwrap();
     let out = dir.join("out");
-    let child = Command::new(HPR)
-        .args(["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--processes", "-j", "1"])
-        .env("CI", "1")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child =
+        spawn_hpr(&["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--processes", "-j", "1"]);
     let pid = child.id();
     // Wait for the first finished run, then interrupt.
     let deadline = Instant::now() + Duration::from_secs(60);

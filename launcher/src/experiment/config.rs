@@ -97,31 +97,52 @@ pub struct Setting {
 }
 
 impl Setting {
-    /// `n_types=2 sensing_factor=0.1`: the setting as text.
+    /// `n_types=2 sensing_factor=0.1`: the setting as text (`all` when nothing is swept).
     pub fn label(&self) -> String {
-        let parts: Vec<String> = self.values.iter().map(|(k, v)| format!("{k}={}", value_text(v))).collect();
-        if parts.is_empty() {
-            "all".into()
-        } else {
-            parts.join(" ")
-        }
-    }
-
-    /// A short label for charts: `#2 s=0.1 c=0.3`.
-    pub fn short_label(&self) -> String {
-        let parts: Vec<String> =
-            self.values.iter().map(|(k, v)| format!("{}{}", short_key(k), value_text(v))).collect();
-        parts.join(" ")
+        or_all(describe(&self.values, Style::Label))
     }
 
     /// A folder name: `n_types-2_sensing_factor-0.1`.
     pub fn dir_name(&self) -> String {
-        let parts: Vec<String> = self.values.iter().map(|(k, v)| format!("{k}-{}", value_text(v))).collect();
-        if parts.is_empty() {
-            "all".into()
-        } else {
-            parts.join("_")
-        }
+        or_all(describe(&self.values, Style::Dir))
+    }
+}
+
+/// How settings (or some of their values) are written.
+#[derive(Clone, Copy, Debug)]
+pub enum Style {
+    /// `n_types=2 comm_factor=0.3`
+    Label,
+    /// `#2 c=0.3`, for charts (the paper labels the number of types "#").
+    Short,
+    /// `n_types-2_comm_factor-0.3`, for folder names.
+    Dir,
+    /// `n_types = 2, comm_factor = 0.3`, for headings.
+    Heading,
+}
+
+/// Key-value pairs in `style`; empty for no values.
+pub fn describe(values: &[(String, Value)], style: Style) -> String {
+    let part = |k: &str, v: String| match style {
+        Style::Label => format!("{k}={v}"),
+        Style::Short => format!("{}{v}", short_key(k)),
+        Style::Dir => format!("{k}-{v}"),
+        Style::Heading => format!("{k} = {v}"),
+    };
+    let sep = match style {
+        Style::Label | Style::Short => " ",
+        Style::Dir => "_",
+        Style::Heading => ", ",
+    };
+    values.iter().map(|(k, v)| part(k, value_text(v))).collect::<Vec<_>>().join(sep)
+}
+
+/// `text`, or `all` when it is empty (nothing swept).
+pub fn or_all(text: String) -> String {
+    if text.is_empty() {
+        "all".into()
+    } else {
+        text
     }
 }
 
@@ -151,6 +172,8 @@ pub struct PlannedRun {
     /// Position in the plan (the order results are written in).
     pub index: usize,
     pub setting: usize,
+    /// Index of the graph in the configuration's seeds.
+    pub graph: usize,
     pub seed: u64,
     pub algo: Algo,
 }
@@ -159,9 +182,21 @@ pub struct PlannedRun {
 pub struct Plan {
     pub config: ExperimentConfig,
     pub settings: Vec<Setting>,
-    /// `scenarios[setting][seed index]`.
+    /// `scenarios[setting][graph]`.
     pub scenarios: Vec<Vec<Scenario>>,
+    /// The fingerprint of every scenario, computed once.
+    pub hashes: Vec<Vec<String>>,
     pub runs: Vec<PlannedRun>,
+}
+
+impl Plan {
+    pub fn scenario(&self, run: &PlannedRun) -> &Scenario {
+        &self.scenarios[run.setting][run.graph]
+    }
+
+    pub fn hash(&self, run: &PlannedRun) -> &str {
+        &self.hashes[run.setting][run.graph]
+    }
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
@@ -410,12 +445,18 @@ fn sweep_values(
 
 /// Reads a configuration file, or the built-in paper configuration for `None`.
 pub fn load_config(path: Option<&Path>, quick: bool) -> Result<ExperimentConfig, ExitError> {
+    let (origin, text) = read_config(path)?;
+    parse_config(&origin, &text, quick)
+}
+
+/// The name errors give a configuration, and its text (the built-in one for `None`).
+pub fn read_config(path: Option<&Path>) -> Result<(String, String), ExitError> {
     match path {
-        None => parse_config("experiments/paper.toml (built in)", PAPER_CONFIG, quick),
+        None => Ok(("experiments/paper.toml (built in)".into(), PAPER_CONFIG.into())),
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| ExitError::bad_input(format!("{}: cannot read: {e}", path.display())))?;
-            parse_config(&path.display().to_string(), &text, quick)
+            Ok((path.display().to_string(), text))
         }
     }
 }
@@ -468,15 +509,16 @@ impl ExperimentConfig {
             }
             scenarios.push(row);
         }
+        let hashes = scenarios.iter().map(|row| row.iter().map(Scenario::fingerprint).collect()).collect();
         let mut runs = Vec::new();
         for setting in 0..settings.len() {
-            for &seed in &self.seeds {
+            for (graph, &seed) in self.seeds.iter().enumerate() {
                 for &algo in &self.algos {
-                    runs.push(PlannedRun { index: runs.len(), setting, seed, algo });
+                    runs.push(PlannedRun { index: runs.len(), setting, graph, seed, algo });
                 }
             }
         }
-        Ok(Plan { config: self, settings, scenarios, runs })
+        Ok(Plan { config: self, settings, scenarios, hashes, runs })
     }
 }
 

@@ -68,12 +68,8 @@ fn io_error(what: &Path) -> impl Fn(std::io::Error) -> ExitError + '_ {
 /// Runs (or finishes) an experiment and writes its files.
 pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, ExitError> {
     let started = Instant::now();
-    let config = config::load_config(options.config.as_deref(), options.quick)?;
-    let config_text = match &options.config {
-        None => config::PAPER_CONFIG.to_string(),
-        Some(path) => std::fs::read_to_string(path).map_err(io_error(path))?,
-    };
-    let plan = config.plan()?;
+    let (origin, config_text) = config::read_config(options.config.as_deref())?;
+    let plan = config::parse_config(&origin, &config_text, options.quick)?.plan()?;
     let out = &options.out;
     std::fs::create_dir_all(out).map_err(io_error(out))?;
     let config_copy = out.join("experiment.toml");
@@ -205,12 +201,7 @@ pub fn failure_of(summary: &world::report::Summary) -> Option<String> {
 }
 
 fn run_key(plan: &Plan, run: &PlannedRun) -> (String, String, String) {
-    let scenario = &plan.scenarios[run.setting][seed_index(plan, run.seed)];
-    (scenario.fingerprint(), run.algo.name().to_string(), world::solver_name(plan.config.solver).to_string())
-}
-
-fn seed_index(plan: &Plan, seed: u64) -> usize {
-    plan.config.seeds.iter().position(|&s| s == seed).expect("planned seeds")
+    (plan.hash(run).to_string(), run.algo.name().to_string(), world::solver_name(plan.config.solver).to_string())
 }
 
 fn run_dir(plan: &Plan, run: &PlannedRun, out: &Path) -> PathBuf {
@@ -219,7 +210,7 @@ fn run_dir(plan: &Plan, run: &PlannedRun, out: &Path) -> PathBuf {
 
 /// Makes one run; `None` when it was interrupted by a signal.
 fn run_one(plan: &Plan, run: &PlannedRun, options: &ExperimentOptions) -> Option<Row> {
-    let scenario = &plan.scenarios[run.setting][seed_index(plan, run.seed)];
+    let scenario = plan.scenario(run);
     let run_options = RunOptions { algo: run.algo, solver: plan.config.solver, seed: None };
     let mode = mode_name(options);
     let result: Result<world::report::Summary, String> = if options.processes {
@@ -271,7 +262,7 @@ fn make_row(
         algo: run.algo.name().to_string(),
         solver: world::solver_name(plan.config.solver).to_string(),
         scenario: scenario.name.clone(),
-        scenario_hash: scenario.fingerprint(),
+        scenario_hash: plan.hash(run).to_string(),
         n_nodes: scenario.n_nodes as u32,
         n_robots: scenario.robots.len() as u32,
         n_types: scenario.n_types() as u32,

@@ -5,7 +5,7 @@
 //! too (the paper does not show types in its figures); `cost_vs_n_types` and
 //! `runtime_vs_n_types` show the types.
 
-use super::config::{short_key, value_text, Plan};
+use super::config::{describe, or_all, Plan, Style};
 use super::results::{mean_sd, Row};
 use serde_json::Value;
 use viz::chart::{bar_chart_svg, line_chart_svg, BarChart, BarGroup, LineChart, LineSeries, Stat};
@@ -87,15 +87,7 @@ pub fn charts(plan: &Plan, rows: &[Row], algos: &[String]) -> Vec<Chart> {
             groups: groups
                 .iter()
                 .map(|group| BarGroup {
-                    label: if group.is_empty() {
-                        "all".into()
-                    } else {
-                        group
-                            .iter()
-                            .map(|(k, v)| format!("{}{}", short_key(k), value_text(v)))
-                            .collect::<Vec<_>>()
-                            .join(" ")
-                    },
+                    label: or_all(describe(group, Style::Short)),
                     values: algos
                         .iter()
                         .map(|algo| {

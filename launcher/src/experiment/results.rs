@@ -1,6 +1,7 @@
 //! One row per run, the files they are written to (`results.jsonl`, `results.csv`), and the
 //! statistics of `summary.md`.
 
+use super::config::{describe, value_text, Style};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -162,13 +163,7 @@ pub fn to_csv(rows: &[Row], sweep_keys: &[String]) -> String {
     for row in rows {
         let mut fields: Vec<String> = sweep_keys
             .iter()
-            .map(|k| {
-                row.setting
-                    .iter()
-                    .find(|(key, _)| key == k)
-                    .map(|(_, v)| super::config::value_text(v))
-                    .unwrap_or_default()
-            })
+            .map(|k| row.setting.iter().find(|(key, _)| key == k).map(|(_, v)| value_text(v)).unwrap_or_default())
             .collect();
         fields.extend([
             row.seed.to_string(),
@@ -338,16 +333,14 @@ pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
                 let c = cell(
                     rows.iter().filter(|r| &r.algo == algo && r.setting.iter().any(|(k, v)| k == key && v == value)),
                 );
-                table_row(&mut out, &format!("{} / {algo}", super::config::value_text(value)), &c);
+                table_row(&mut out, &format!("{} / {algo}", value_text(value)), &c);
             }
         }
     }
     if ctx.settings.len() > 1 {
         let _ = writeln!(out, "\n## Every setting\n");
         for setting in ctx.settings {
-            let label: Vec<String> =
-                setting.iter().map(|(k, v)| format!("{k} = {}", super::config::value_text(v))).collect();
-            let _ = writeln!(out, "### {}\n", label.join(", "));
+            let _ = writeln!(out, "### {}\n", describe(setting, Style::Heading));
             table_header(&mut out, "algo");
             for algo in ctx.algos {
                 table_row(&mut out, algo, &cell(rows.iter().filter(|r| &r.algo == algo && &r.setting == setting)));
@@ -362,11 +355,7 @@ pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
             let _ = writeln!(
                 out,
                 "- {} seed {} {}: {}",
-                row.setting
-                    .iter()
-                    .map(|(k, v)| format!("{k}={}", super::config::value_text(v)))
-                    .collect::<Vec<_>>()
-                    .join(" "),
+                describe(&row.setting, Style::Label),
                 row.seed,
                 row.algo,
                 row.error.as_deref().unwrap_or("")

@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 use std::path::PathBuf;
-use std::process::{Command, Output, Stdio};
+use std::process::{Child, Command, Output, Stdio};
 
 pub const HPR: &str = env!("CARGO_BIN_EXE_hpr");
 
@@ -18,6 +18,18 @@ pub fn scratch(suite: &str, name: &str) -> PathBuf {
 /// Runs `hpr ARGS` as in CI (no progress bar), without stdin.
 pub fn hpr(args: &[&str]) -> Output {
     Command::new(HPR).args(args).env("CI", "1").stdin(Stdio::null()).output().unwrap()
+}
+
+/// Starts `hpr ARGS` as [`hpr`] does, with its output piped, for tests that signal or wait on it.
+pub fn spawn_hpr(args: &[&str]) -> Child {
+    Command::new(HPR)
+        .args(args)
+        .env("CI", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
 }
 
 /// What a command printed, stdout then stderr.
