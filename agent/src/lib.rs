@@ -15,17 +15,19 @@
 //! told it; it does no I/O, reads no clock and draws randomness only from its own seeded
 //! stream.
 
+pub mod bits;
+pub mod exchange;
 pub mod map;
 pub mod planner;
 
-use map::{PartialMap, PeerKnowledge};
-use planner::{Candidate, Member, ShortestPaths};
+use exchange::Exchange;
+use map::PartialMap;
+use planner::{Candidate, Member, PlanCache, ShortestPaths};
 pub use protocol::rng::Stream;
 use protocol::{
-    Action, AgentSetup, AgentStats, Algo, MapDelta, MemberInfo, MemberStep, NodeId, Phase, Radio, RadioMessage,
+    Action, AgentSetup, AgentStats, Algo, MapCounts, MapDelta, MemberInfo, MemberStep, NodeId, Phase, RadioMessage,
     RobotId, ToAgent, ToWorld, PROTOCOL_VERSION,
 };
-use std::collections::{BTreeMap, BTreeSet};
 
 /// The sub-goal a robot is heading to and the map version it was chosen on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -45,66 +47,46 @@ struct GroupPlan {
     next: usize,
 }
 
-/// What happened on the radio this step.
-#[derive(Clone, Debug, Default)]
-struct StepComms {
-    links: BTreeSet<RobotId>,
-    peers: BTreeMap<RobotId, PeerKnowledge>,
-    roster: BTreeMap<RobotId, MemberInfo>,
-    roster_sent: BTreeMap<RobotId, BTreeSet<RobotId>>,
-    joint: Option<(RobotId, Vec<RobotId>, Vec<MemberStep>)>,
-    joint_sent_to: BTreeSet<RobotId>,
+/// One robot's agent. Before `Setup` it knows nothing and answers every message with the
+/// neutral reply (an empty outbox, staying, empty counters).
+#[derive(Default)]
+pub struct Agent {
+    robot: Option<Box<Robot>>,
 }
 
-/// One robot's agent.
-pub struct Agent {
-    setup: Option<AgentSetup>,
+/// An agent after `Setup`.
+struct Robot {
+    setup: AgentSetup,
     map: PartialMap,
     node: NodeId,
     step: u32,
-    seq: u32,
+    /// The step whose first `Observe` came (later ones of the same step continue it).
+    observed: Option<u32>,
     finished: bool,
     rng: Stream,
     commitment: Option<Commitment>,
     group_plan: Option<GroupPlan>,
-    comms: StepComms,
+    plan_cache: PlanCache,
+    exchange: Exchange,
     stats: AgentStats,
-}
-
-impl Default for Agent {
-    fn default() -> Self {
-        Agent::new()
-    }
 }
 
 impl Agent {
     pub fn new() -> Agent {
-        Agent {
-            setup: None,
-            map: PartialMap::default(),
-            node: NodeId(0),
-            step: 0,
-            seq: 0,
-            finished: false,
-            rng: Stream::new(0),
-            commitment: None,
-            group_plan: None,
-            comms: StepComms::default(),
-            stats: AgentStats::default(),
-        }
+        Agent::default()
     }
 
     pub fn robot(&self) -> Option<RobotId> {
-        self.setup.as_ref().map(|s| s.robot)
+        self.robot.as_ref().map(|r| r.setup.robot)
     }
 
-    /// The partial map (for tests and reports).
-    pub fn map(&self) -> &PartialMap {
-        &self.map
+    /// The partial map (for tests and reports); empty before `Setup`.
+    pub fn map(&self) -> Option<&PartialMap> {
+        self.robot.as_ref().map(|r| &r.map)
     }
 
     pub fn stats(&self) -> AgentStats {
-        self.stats
+        self.robot.as_ref().map(|r| r.stats).unwrap_or_default()
     }
 
     /// Handles one message from the world; returns the answer if it wants one.
@@ -112,185 +94,123 @@ impl Agent {
         match message {
             ToAgent::Setup(setup) => {
                 let robot = setup.robot;
-                self.node = setup.start.id;
-                self.rng = Stream::new(setup.seed);
-                self.setup = Some(setup);
+                self.robot = Some(Box::new(Robot::new(setup)));
                 Some(ToWorld::Ready { version: PROTOCOL_VERSION, robot })
             }
             ToAgent::Observe { step, node, sensed } => {
-                self.observe(step, node, &sensed);
+                if let Some(robot) = &mut self.robot {
+                    robot.observe(step, node, &sensed);
+                }
                 None
             }
             ToAgent::Round { step, phase, round, inbox } => {
-                let radio = if self.setup.is_some() { self.round(phase, round, inbox) } else { Vec::new() };
+                let radio = match &mut self.robot {
+                    Some(robot) => robot.round(phase, round, inbox),
+                    None => Vec::new(),
+                };
                 Some(ToWorld::Outbox { step, round, radio })
             }
             ToAgent::Act { step } => {
-                let action = if self.setup.is_some() { self.act() } else { Action::STAY };
+                let action = self.robot.as_mut().map_or(Action::STAY, |robot| robot.act());
                 Some(ToWorld::Action { step, action })
             }
-            ToAgent::Finish => Some(ToWorld::Done { stats: self.stats, map: self.map.as_delta() }),
+            ToAgent::Finish => Some(ToWorld::Done {
+                stats: self.stats(),
+                map: self.robot.as_ref().map_or(MapCounts::default(), |r| r.map.counts()),
+            }),
         }
     }
 
-    fn setup(&self) -> &AgentSetup {
-        self.setup.as_ref().expect("handled after Setup")
+    /// The final map as a delta sorted by ids (tests and reports).
+    pub fn map_delta(&self) -> MapDelta {
+        self.map().map(PartialMap::to_delta).unwrap_or_default()
     }
+}
 
-    fn n_types(&self) -> usize {
-        self.setup().n_types as usize
+impl Robot {
+    fn new(setup: AgentSetup) -> Robot {
+        let map = PartialMap::new(setup.n_types as usize);
+        let me = MemberInfo {
+            robot: setup.robot,
+            robot_type: setup.robot_type,
+            node: setup.start.id,
+            goal: setup.goal,
+            finished: false,
+        };
+        Robot {
+            node: setup.start.id,
+            rng: Stream::new(setup.seed),
+            exchange: Exchange::begin(me, setup.n_robots, &map),
+            map,
+            step: 0,
+            observed: None,
+            finished: false,
+            commitment: None,
+            group_plan: None,
+            plan_cache: PlanCache::default(),
+            stats: AgentStats::default(),
+            setup,
+        }
     }
 
     fn observe(&mut self, step: u32, node: NodeId, sensed: &MapDelta) {
-        let n_types = self.n_types();
-        self.step = step;
-        self.node = node;
-        let outcome = self.map.merge(sensed, n_types);
+        if self.observed != Some(step) {
+            self.observed = Some(step);
+            self.step = step;
+            self.node = node;
+            self.finished = node == self.setup.goal.id;
+            // The exchange starts from the map as the step began: the base peers compare.
+            self.exchange = Exchange::begin(self.me(), self.setup.n_robots, &self.map);
+        }
+        let outcome = self.map.merge(sensed);
         self.stats.bad_messages += outcome.rejected;
-        self.finished = node == self.setup().goal.id;
-        let me = self.me();
-        self.comms = StepComms::default();
-        self.comms.roster.insert(me.robot, me);
     }
 
     fn me(&self) -> MemberInfo {
-        let setup = self.setup();
         MemberInfo {
-            robot: setup.robot,
-            robot_type: setup.robot_type,
+            robot: self.setup.robot,
+            robot_type: self.setup.robot_type,
             node: self.node,
-            goal: setup.goal,
+            goal: self.setup.goal,
             finished: self.finished,
         }
     }
 
-    fn send(&mut self, to: Option<RobotId>, body: Radio, out: &mut Vec<RadioMessage>) {
-        self.seq += 1;
-        out.push(RadioMessage { from: self.setup().robot, to, seq: self.seq, body });
-    }
-
-    /// One communication round: read the inbox, answer, forward what peers lack.
-    fn round(&mut self, phase: Phase, round: u32, inbox: Vec<RadioMessage>) -> Vec<RadioMessage> {
-        let me = self.setup().robot;
-        let n_types = self.n_types();
-        let mut out = Vec::new();
-        if phase == Phase::Exchange && round == 0 {
-            let robot_type = self.setup().robot_type;
-            self.send(None, Radio::Hello { version: PROTOCOL_VERSION, robot_type }, &mut out);
-        }
-        for message in inbox {
-            let from = message.from;
-            if from == me || message.to.is_some_and(|to| to != me) {
-                self.stats.bad_messages += 1;
-                continue;
-            }
-            match message.body {
-                Radio::Hello { version, .. } => {
-                    if version != PROTOCOL_VERSION {
-                        self.stats.bad_messages += 1;
-                    } else if from < me {
-                        let summary = self.map.summary();
-                        self.send(Some(from), Radio::Reply { summary }, &mut out);
-                    }
-                }
-                Radio::Reply { summary } if from > me => {
-                    self.comms.peers.insert(from, PeerKnowledge::from_summary(&summary));
-                    self.comms.links.insert(from);
-                    let summary = self.map.summary();
-                    self.send(Some(from), Radio::Confirm { summary }, &mut out);
-                }
-                Radio::Confirm { summary } if from < me => {
-                    self.comms.peers.insert(from, PeerKnowledge::from_summary(&summary));
-                    self.comms.links.insert(from);
-                }
-                Radio::MapDelta(delta) if self.comms.links.contains(&from) => {
-                    let outcome = self.map.merge(&delta, n_types);
-                    self.stats.bad_messages += outcome.rejected;
-                    if let Some(peer) = self.comms.peers.get_mut(&from) {
-                        peer.absorb(&delta);
-                    }
-                }
-                Radio::Roster(entries) if self.comms.links.contains(&from) => {
-                    let sent = self.comms.roster_sent.entry(from).or_default();
-                    for entry in entries {
-                        sent.insert(entry.robot);
-                        self.comms.roster.entry(entry.robot).or_insert(entry);
-                    }
-                }
-                Radio::JointStep { leader, members, steps } if self.comms.links.contains(&from) => {
-                    if self.comms.joint.is_none() {
-                        self.comms.joint = Some((leader, members, steps));
-                        self.comms.joint_sent_to.insert(from);
-                    }
-                }
-                _ => self.stats.bad_messages += 1,
-            }
-        }
-        match phase {
-            Phase::Exchange => self.forward_knowledge(&mut out),
+    /// One communication round.
+    fn round(&mut self, phase: Phase, round: u32, inbox: Vec<protocol::Heard>) -> Vec<RadioMessage> {
+        let out = match phase {
+            Phase::Exchange => self.exchange.exchange_round(&mut self.map, round, inbox),
             Phase::Plan => {
+                self.exchange.plan_receive(inbox);
                 if round == 0 {
                     self.lead();
                 }
-                self.forward_joint(&mut out);
+                self.exchange.plan_forward()
             }
-        }
+        };
+        self.stats.bad_messages += self.exchange.take_bad();
         out
-    }
-
-    /// Sends every linked peer what it lacks of the map and of the roster.
-    fn forward_knowledge(&mut self, out: &mut Vec<RadioMessage>) {
-        let links: Vec<RobotId> = self.comms.links.iter().copied().collect();
-        for peer in links {
-            let delta = match self.comms.peers.get(&peer) {
-                Some(known) => self.map.delta_for(known),
-                None => continue,
-            };
-            if !delta.is_empty() {
-                if let Some(known) = self.comms.peers.get_mut(&peer) {
-                    known.absorb(&delta);
-                }
-                self.send(Some(peer), Radio::MapDelta(delta), out);
-            }
-            let sent = self.comms.roster_sent.entry(peer).or_default();
-            let missing: Vec<MemberInfo> =
-                self.comms.roster.values().filter(|m| !sent.contains(&m.robot)).copied().collect();
-            if !missing.is_empty() {
-                sent.extend(missing.iter().map(|m| m.robot));
-                self.send(Some(peer), Radio::Roster(missing), out);
-            }
-        }
-    }
-
-    fn forward_joint(&mut self, out: &mut Vec<RadioMessage>) {
-        let Some((leader, members, steps)) = self.comms.joint.clone() else { return };
-        let links: Vec<RobotId> = self.comms.links.iter().copied().collect();
-        for peer in links {
-            if self.comms.joint_sent_to.insert(peer) {
-                let body = Radio::JointStep { leader, members: members.clone(), steps: steps.clone() };
-                self.send(Some(peer), body, out);
-            }
-        }
     }
 
     /// The group as this robot sees it: itself and every roster entry that reached it.
     fn group(&self) -> Vec<RobotId> {
-        self.comms.roster.keys().copied().collect()
+        self.exchange.group()
     }
 
     /// If this robot leads a group, decides the joint step (Alg. 2) and stores it for flooding.
     fn lead(&mut self) {
-        let me = self.setup().robot;
+        let me = self.setup.robot;
         let group = self.group();
-        let algo = self.setup().algo;
+        let algo = self.setup.algo;
         if group.len() < 2 || group[0] != me || !algo.communicates() {
             return;
         }
-        let moving = self.comms.roster.values().filter(|m| !m.finished).count();
+        let moving = self.exchange.members().filter(|m| !m.finished).count();
         if moving == 0 {
             return;
         }
-        let positions: Vec<NodeId> = group.iter().map(|r| self.comms.roster[r].node).collect();
+        let positions: Vec<NodeId> =
+            group.iter().map(|r| self.exchange.member(*r).expect("a group member").node).collect();
         let reuse = self.group_plan.as_ref().is_some_and(|plan| {
             plan.members == group
                 && plan.map_version == self.map.version()
@@ -319,16 +239,16 @@ impl Agent {
             })
             .collect();
         plan.next += 1;
-        self.comms.joint = Some((me, group, steps));
+        self.exchange.set_joint((me, group, steps));
     }
 
     fn plan_group(&mut self, group: &[RobotId]) {
         self.group_plan = None;
-        let setup = self.setup().clone();
+        let setup = &self.setup;
         let members: Vec<Member> = group
             .iter()
             .map(|r| {
-                let info = self.comms.roster[r];
+                let info = self.exchange.member(*r).expect("a group member");
                 Member {
                     robot: info.robot.0,
                     robot_type: info.robot_type as usize,
@@ -345,8 +265,8 @@ impl Agent {
         }
         let epsilon = (setup.algo == Algo::Eps).then_some(setup.epsilon);
         let decision = planner::coordinate(
-            &mut self.map,
-            setup.n_types as usize,
+            &self.map,
+            &mut self.plan_cache,
             &members,
             setup.candidate_cap as usize,
             setup.alpha,
@@ -372,15 +292,15 @@ impl Agent {
 
     /// This step's action: the oracle's script, the group's joint step, or Alg. 1.
     fn act(&mut self) -> Action {
-        let setup = self.setup().clone();
-        if setup.algo == Algo::Oracle {
-            return setup.script.get(self.step as usize).copied().unwrap_or(Action::STAY);
+        if self.setup.algo == Algo::Oracle {
+            return self.setup.script.get(self.step as usize).copied().unwrap_or(Action::STAY);
         }
+        let me = self.setup.robot;
         let group = self.group();
         if group.len() > 1 {
-            if let Some((leader, members, steps)) = &self.comms.joint {
+            if let Some((leader, members, steps)) = self.exchange.joint() {
                 if *leader == group[0] && *members == group {
-                    if let Some(step) = steps.iter().find(|s| s.robot == setup.robot) {
+                    if let Some(step) = steps.iter().find(|s| s.robot == me) {
                         if self.finished {
                             return Action { move_to: None, supports: step.supports };
                         }
@@ -389,11 +309,16 @@ impl Agent {
                     }
                 }
             }
-            if self.comms.roster.values().any(|m| !m.finished && m.robot != setup.robot) && !self.finished {
+            if self.exchange.members().any(|m| !m.finished && m.robot != me) && !self.finished {
                 self.stats.fallbacks += 1;
             }
         }
         if self.finished {
+            if !self.setup.finished_robots_support {
+                // This robot's part is over: nothing of the leader's caches will be needed.
+                self.plan_cache.clear();
+                self.group_plan = None;
+            }
             return Action::STAY;
         }
         Action { move_to: self.individual(), supports: None }
@@ -402,22 +327,19 @@ impl Agent {
     /// Alg. 1: keep heading to the committed sub-goal while the map is unchanged; otherwise
     /// choose a new one (epsilon-greedy for `eps`). Returns the next node.
     fn individual(&mut self) -> Option<NodeId> {
-        let setup = self.setup().clone();
-        let n_types = setup.n_types as usize;
-        let robot_type = setup.robot_type as usize;
-        let graph = self.map.graph(n_types);
-        let paths = ShortestPaths::new(graph, self.node.0, robot_type);
+        let robot_type = self.setup.robot_type as usize;
+        let goal = self.setup.goal;
+        let paths = ShortestPaths::new(&self.map, self.node, robot_type);
         let keep = self.commitment.is_some_and(|c| {
             c.map_version == self.map.version() && c.subgoal != self.node && paths.cost_to(c.subgoal).is_some()
         });
         if !keep {
-            let list: Vec<Candidate> =
-                planner::candidates(&self.map, &paths, setup.goal.id, (setup.goal.x, setup.goal.y), 0);
+            let list: Vec<Candidate> = planner::candidates(&self.map, &paths, goal.id, (goal.x, goal.y), 0);
             if list.is_empty() {
                 self.commitment = None;
                 return None;
             }
-            let epsilon = (setup.algo == Algo::Eps).then_some(setup.epsilon);
+            let epsilon = (self.setup.algo == Algo::Eps).then_some(self.setup.epsilon);
             let pick = planner::epsilon_pick(list.len(), epsilon, &mut self.rng);
             self.commitment = Some(Commitment { subgoal: list[pick].node, map_version: self.map.version() });
             self.stats.replans_individual += 1;

@@ -1,85 +1,110 @@
 //! A robot's partial map: the nodes it knows (with coordinates), the nodes it has sensed, and
 //! the edges it has seen, each with its per-type costs. It only grows.
 //!
+//! Storage is compact, since a thousand robots may each hold a map of tens of thousands of
+//! edges: every known node has a *local index* (the order in which it became known), edges keep
+//! their cost tables varint-packed in one byte arena, and the sensed nodes form an append-only
+//! log (`sensed_log`) whose positions the exchange uses as cursors. Nothing is indexed by a
+//! peer's ids: a node id is looked up in a hash map, so an id of four billion costs what any
+//! other id costs.
+//!
 //! **Invariant:** everything in a `PartialMap` came from the robot's own observations or from
-//! a peer's message; `version` changes exactly when the map grows.
+//! a peer's message and is well formed (`EdgeInfo::is_well_formed`); `version` changes exactly
+//! when the map grows.
 
-use protocol::{EdgeInfo, MapDelta, MapSummary, NodeId, NodeInfo};
-use std::collections::{BTreeMap, BTreeSet};
+use crate::bits::BitSet;
+use protocol::{Digest, EdgeInfo, MapCounts, MapDelta, NodeId, NodeInfo};
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 use tcgre::{Cost, Graph};
 
-/// What a peer is known to have this step (from its summary and what was sent to it).
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct PeerKnowledge {
-    pub nodes: BTreeSet<NodeId>,
-    pub sensed: BTreeSet<NodeId>,
-    pub edges: BTreeSet<(NodeId, NodeId)>,
-}
+/// A multiplicative hasher for node ids (lookups only: nothing iterates these maps).
+#[derive(Default)]
+pub struct IdHasher(u64);
 
-impl PeerKnowledge {
-    pub fn from_summary(summary: &MapSummary) -> PeerKnowledge {
-        PeerKnowledge {
-            nodes: summary.nodes.iter().copied().collect(),
-            sensed: summary.sensed.iter().copied().collect(),
-            edges: summary.edges.iter().copied().collect(),
+impl Hasher for IdHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(5) ^ u64::from(b)).wrapping_mul(0x517c_c1b7_2722_0a95);
         }
     }
-
-    pub fn absorb(&mut self, delta: &MapDelta) {
-        self.nodes.extend(delta.nodes.iter().map(|n| n.id));
-        self.sensed.extend(delta.sensed.iter().copied());
-        self.edges.extend(delta.edges.iter().map(EdgeInfo::key));
+    fn write_u32(&mut self, value: u32) {
+        self.0 = (self.0.rotate_left(5) ^ u64::from(value)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
     }
 }
+
+pub type IdMap<K, V> = HashMap<K, V, BuildHasherDefault<IdHasher>>;
 
 #[derive(Clone, Debug, Default)]
 pub struct PartialMap {
-    nodes: BTreeMap<NodeId, (f64, f64)>,
-    sensed: BTreeSet<NodeId>,
-    edges: BTreeMap<(NodeId, NodeId), EdgeInfo>,
+    n_types: usize,
+    /// Local index to node id and coordinates.
+    ids: Vec<NodeId>,
+    points: Vec<(f64, f64)>,
+    local: IdMap<NodeId, u32>,
+    sensed: BitSet,
+    /// Local indices of the sensed nodes, in the order they were sensed.
+    sensed_log: Vec<u32>,
+    digest: Digest,
+    /// Local endpoints of every edge, the lower node id first.
+    ends: Vec<[u32; 2]>,
+    /// Start of each edge's packed data in `arena`: costs, support count, support ids, c_hat.
+    data: Vec<u32>,
+    arena: Vec<u8>,
+    /// Edge indices at each local node.
+    adjacency: Vec<Vec<u32>>,
     version: u64,
-    graph_cache: Option<(u64, Graph)>,
 }
 
 impl PartialMap {
+    pub fn new(n_types: usize) -> PartialMap {
+        PartialMap { n_types, ..PartialMap::default() }
+    }
+
+    pub fn n_types(&self) -> usize {
+        self.n_types
+    }
+
     /// Merges a delta; returns whether the map grew. Malformed items (an edge whose endpoints
-    /// are not ordered or whose cost table has the wrong size) are skipped and counted.
-    pub fn merge(&mut self, delta: &MapDelta, n_types: usize) -> MergeOutcome {
+    /// are not ordered or not known, or whose cost table has the wrong size; a sensed node that
+    /// is not known; a coordinate that is not finite) are skipped and counted.
+    pub fn merge(&mut self, delta: &MapDelta) -> MergeOutcome {
         let mut outcome = MergeOutcome::default();
         for node in &delta.nodes {
-            if !node.x.is_finite() || !node.y.is_finite() {
+            if !node.is_well_formed() {
                 outcome.rejected += 1;
                 continue;
             }
-            if self.nodes.insert(node.id, (node.x, node.y)).is_none() {
+            if self.add_node(node.id, (node.x, node.y)) {
                 outcome.grew = true;
             }
         }
         for edge in &delta.edges {
-            let well_formed = edge.u < edge.v
-                && edge.cost.len() == n_types
-                && edge.cost.iter().all(|&c| c >= 0)
-                && (edge.support.is_empty() == edge.c_hat.is_empty())
-                && (edge.c_hat.is_empty() || edge.c_hat.len() == n_types * n_types)
-                && edge.c_hat.iter().all(|&c| c >= 0)
-                && self.nodes.contains_key(&edge.u)
-                && self.nodes.contains_key(&edge.v)
-                && edge.support.iter().all(|s| s.0 < u32::MAX);
-            if !well_formed {
+            let ends = (self.local.get(&edge.u).copied(), self.local.get(&edge.v).copied());
+            let (Some(a), Some(b)) = ends else {
+                outcome.rejected += 1;
+                continue;
+            };
+            if !edge.is_well_formed(self.n_types) {
                 outcome.rejected += 1;
                 continue;
             }
-            if !self.edges.contains_key(&edge.key()) {
-                self.edges.insert(edge.key(), edge.clone());
+            if self.edge_between(a, b).is_none() {
+                self.add_edge(a, b, edge);
                 outcome.grew = true;
             }
         }
         for &node in &delta.sensed {
-            if !self.nodes.contains_key(&node) {
+            let Some(local) = self.local.get(&node).copied() else {
                 outcome.rejected += 1;
                 continue;
-            }
-            if self.sensed.insert(node) {
+            };
+            if self.sensed.insert(local as usize) {
+                self.sensed_log.push(local);
+                self.digest.add(node);
                 outcome.grew = true;
             }
         }
@@ -89,6 +114,36 @@ impl PartialMap {
         outcome
     }
 
+    fn add_node(&mut self, id: NodeId, point: (f64, f64)) -> bool {
+        if self.local.contains_key(&id) {
+            return false;
+        }
+        let local = self.ids.len() as u32;
+        self.ids.push(id);
+        self.points.push(point);
+        self.adjacency.push(Vec::new());
+        self.local.insert(id, local);
+        true
+    }
+
+    fn add_edge(&mut self, a: u32, b: u32, edge: &EdgeInfo) {
+        let index = self.ends.len() as u32;
+        self.ends.push([a, b]);
+        self.data.push(self.arena.len() as u32);
+        for &cost in &edge.cost {
+            put_signed(&mut self.arena, cost);
+        }
+        put(&mut self.arena, edge.support.len() as u64);
+        for support in &edge.support {
+            put(&mut self.arena, u64::from(support.0));
+        }
+        for &c in &edge.c_hat {
+            put_signed(&mut self.arena, c);
+        }
+        self.adjacency[a as usize].push(index);
+        self.adjacency[b as usize].push(index);
+    }
+
     pub fn version(&self) -> u64 {
         self.version
     }
@@ -96,83 +151,205 @@ impl PartialMap {
     /// Sizes (known nodes, sensed nodes, edges): equal sizes mean equal maps for one robot,
     /// since its map only grows.
     pub fn size(&self) -> (usize, usize, usize) {
-        (self.nodes.len(), self.sensed.len(), self.edges.len())
+        (self.ids.len(), self.sensed_log.len(), self.ends.len())
+    }
+
+    pub fn counts(&self) -> MapCounts {
+        MapCounts { nodes: self.ids.len() as u32, sensed: self.sensed_log.len() as u32, edges: self.ends.len() as u32 }
+    }
+
+    /// The digest of the sensed set.
+    pub fn digest(&self) -> Digest {
+        self.digest
     }
 
     pub fn knows(&self, node: NodeId) -> bool {
-        self.nodes.contains_key(&node)
+        self.local.contains_key(&node)
     }
 
     pub fn point(&self, node: NodeId) -> Option<(f64, f64)> {
-        self.nodes.get(&node).copied()
+        self.local.get(&node).map(|&l| self.points[l as usize])
     }
 
     pub fn is_sensed(&self, node: NodeId) -> bool {
-        self.sensed.contains(&node)
+        self.local.get(&node).is_some_and(|&l| self.sensed.contains(l as usize))
     }
 
-    /// Known but never sensed: the only sub-goal candidates.
+    /// Known but never sensed: the only sub-goal candidates (in no particular order).
     pub fn frontier(&self) -> impl Iterator<Item = NodeId> + '_ {
-        self.nodes.keys().copied().filter(|n| !self.sensed.contains(n))
+        (0..self.ids.len()).filter(|&l| !self.sensed.contains(l)).map(|l| self.ids[l])
     }
 
-    pub fn summary(&self) -> MapSummary {
-        MapSummary {
-            nodes: self.nodes.keys().copied().collect(),
-            sensed: self.sensed.iter().copied().collect(),
-            edges: self.edges.keys().copied().collect(),
+    // Local-index access, for the exchange and the planners.
+
+    /// The local index of a known node.
+    pub fn local(&self, node: NodeId) -> Option<u32> {
+        self.local.get(&node).copied()
+    }
+
+    pub fn id(&self, local: u32) -> NodeId {
+        self.ids[local as usize]
+    }
+
+    pub fn point_of(&self, local: u32) -> (f64, f64) {
+        self.points[local as usize]
+    }
+
+    pub fn n_nodes(&self) -> usize {
+        self.ids.len()
+    }
+
+    pub fn sensed_local(&self, local: u32) -> bool {
+        self.sensed.contains(local as usize)
+    }
+
+    /// Local indices of the sensed nodes in the order they were sensed.
+    pub fn sensed_log(&self) -> &[u32] {
+        &self.sensed_log
+    }
+
+    /// The edges at a local node: `(edge index, other end)`.
+    pub fn edges_at(&self, local: u32) -> impl Iterator<Item = (u32, u32)> + '_ {
+        self.adjacency[local as usize].iter().map(move |&e| {
+            let [a, b] = self.ends[e as usize];
+            (e, if a == local { b } else { a })
+        })
+    }
+
+    fn edge_between(&self, a: u32, b: u32) -> Option<u32> {
+        let (short, other) =
+            if self.adjacency[a as usize].len() <= self.adjacency[b as usize].len() { (a, b) } else { (b, a) };
+        self.edges_at(short).find(|&(_, n)| n == other).map(|(e, _)| e)
+    }
+
+    /// The cost of edge `edge` for `robot_type` crossing alone.
+    pub fn edge_cost(&self, edge: u32, robot_type: usize) -> Cost {
+        let mut at = self.data[edge as usize] as usize;
+        let mut cost = 0;
+        for _ in 0..=robot_type {
+            cost = get_signed(&self.arena, &mut at);
         }
+        cost
     }
 
-    /// Everything in this map that `peer` lacks.
-    pub fn delta_for(&self, peer: &PeerKnowledge) -> MapDelta {
-        MapDelta {
-            nodes: self
-                .nodes
-                .iter()
-                .filter(|(id, _)| !peer.nodes.contains(id))
-                .map(|(&id, &(x, y))| NodeInfo { id, x, y })
-                .collect(),
-            sensed: self.sensed.iter().copied().filter(|n| !peer.sensed.contains(n)).collect(),
-            edges: self.edges.values().filter(|e| !peer.edges.contains(&e.key())).cloned().collect(),
-        }
+    /// Edge `edge` as it goes on the wire.
+    pub fn edge_info(&self, edge: u32) -> EdgeInfo {
+        let [a, b] = self.ends[edge as usize];
+        let mut at = self.data[edge as usize] as usize;
+        let cost = (0..self.n_types).map(|_| get_signed(&self.arena, &mut at)).collect();
+        let n_support = get(&self.arena, &mut at) as usize;
+        let support: Vec<NodeId> = (0..n_support).map(|_| NodeId(get(&self.arena, &mut at) as u32)).collect();
+        let n_c_hat = if support.is_empty() { 0 } else { self.n_types * self.n_types };
+        let c_hat = (0..n_c_hat).map(|_| get_signed(&self.arena, &mut at)).collect();
+        EdgeInfo { u: self.ids[a as usize], v: self.ids[b as usize], cost, support, c_hat }
     }
 
-    /// The whole map as a delta (the final report).
-    pub fn as_delta(&self) -> MapDelta {
-        self.delta_for(&PeerKnowledge::default())
+    /// The whole map as a delta, sorted by node id and edge endpoints (reports and tests).
+    pub fn to_delta(&self) -> MapDelta {
+        let mut nodes: Vec<NodeInfo> = (0..self.ids.len())
+            .map(|l| NodeInfo { id: self.ids[l], x: self.points[l].0, y: self.points[l].1 })
+            .collect();
+        nodes.sort_by_key(|n| n.id);
+        let mut sensed: Vec<NodeId> = self.sensed_log.iter().map(|&l| self.ids[l as usize]).collect();
+        sensed.sort_unstable();
+        let mut edges: Vec<EdgeInfo> = (0..self.ends.len() as u32).map(|e| self.edge_info(e)).collect();
+        edges.sort_by_key(EdgeInfo::key);
+        MapDelta { nodes, sensed, edges }
     }
 
-    /// The map as a solver graph over global node ids (`0..=max known id`; unknown ids are
-    /// isolated nodes). Cached until the map grows.
-    pub fn graph(&mut self, n_types: usize) -> &Graph {
-        let stale = self.graph_cache.as_ref().is_none_or(|(v, _)| *v != self.version);
-        if stale {
-            let n_nodes = self.nodes.keys().next_back().map_or(0, |n| n.0 as usize + 1);
-            let edges = self
-                .edges
-                .values()
-                .map(|e| tcgre::Edge {
-                    u: e.u.0,
-                    v: e.v.0,
-                    cost: e.cost.clone(),
-                    support: e.support.iter().map(|s| s.0).filter(|&s| (s as usize) < n_nodes).collect(),
-                    c_hat: if e.support.iter().any(|s| (s.0 as usize) < n_nodes) {
-                        e.c_hat.clone()
-                    } else {
-                        Vec::new()
-                    },
-                })
-                .collect();
-            self.graph_cache = Some((self.version, Graph::new(n_nodes, n_types, edges)));
-        }
-        &self.graph_cache.as_ref().expect("just built").1
+    /// The map as a solver graph ([`MapGraph`]).
+    pub fn graph(&self) -> MapGraph {
+        MapGraph::build(self)
     }
 
     /// Euclidean distance between two known nodes, in fixed point.
     pub fn distance(&self, a: NodeId, b: NodeId) -> Option<Cost> {
         let (pa, pb) = (self.point(a)?, self.point(b)?);
         Some(tcgre::cost_from_f64(((pa.0 - pb.0).powi(2) + (pa.1 - pb.1).powi(2)).sqrt()))
+    }
+
+    /// Bytes this map holds on the heap (an estimate, for the scale benchmark).
+    pub fn heap_bytes(&self) -> usize {
+        self.ids.capacity() * 4
+            + self.points.capacity() * 16
+            + self.local.capacity() * 9
+            + self.sensed.heap_bytes()
+            + self.sensed_log.capacity() * 4
+            + self.ends.capacity() * 8
+            + self.data.capacity() * 4
+            + self.arena.capacity()
+            + self.adjacency.iter().map(|a| a.capacity() * 4 + 24).sum::<usize>()
+    }
+}
+
+/// A partial map as a TCGRE graph. Solvers need dense node indices. As long as the known ids
+/// are not much sparser than the map, graph index = node id (`0..=` the highest known id; the
+/// unknown ids in between are isolated nodes), exactly as the solvers always saw a partial map.
+/// Otherwise (a peer naming node four billion, say) the known nodes and the unknown support
+/// nodes below the highest known id are numbered in id order, so that every tie the solvers
+/// break by node index or edge index falls the same way. Edges are sorted by their endpoints'
+/// ids.
+#[derive(Clone, Debug)]
+pub struct MapGraph {
+    pub graph: Graph,
+    /// Graph index to node id; `None` when they are equal.
+    ids: Option<Vec<NodeId>>,
+    index: IdMap<NodeId, u32>,
+}
+
+impl MapGraph {
+    fn build(map: &PartialMap) -> MapGraph {
+        let Some(max_known) = map.ids.iter().map(|n| n.0).max() else {
+            return MapGraph { graph: Graph::new(0, map.n_types, Vec::new()), ids: None, index: IdMap::default() };
+        };
+        let mut edges: Vec<EdgeInfo> = (0..map.ends.len() as u32).map(|e| map.edge_info(e)).collect();
+        edges.sort_by_key(EdgeInfo::key);
+        let dense = (max_known as usize) < 4 * map.ids.len() + 64;
+        let (n_nodes, ids, index) = if dense {
+            (max_known as usize + 1, None, IdMap::default())
+        } else {
+            let mut ids: Vec<NodeId> = map.ids.clone();
+            for edge in &edges {
+                ids.extend(edge.support.iter().filter(|s| s.0 <= max_known && !map.knows(**s)));
+            }
+            ids.sort_unstable();
+            ids.dedup();
+            let index: IdMap<NodeId, u32> = ids.iter().enumerate().map(|(i, &id)| (id, i as u32)).collect();
+            (ids.len(), Some(ids), index)
+        };
+        let to_index = |id: NodeId| -> Option<u32> {
+            if dense {
+                (id.0 <= max_known).then_some(id.0)
+            } else {
+                index.get(&id).copied()
+            }
+        };
+        let edges = edges
+            .into_iter()
+            .map(|e| {
+                let support: Vec<u32> = e.support.iter().filter_map(|&s| to_index(s)).collect();
+                let c_hat = if support.is_empty() { Vec::new() } else { e.c_hat };
+                let (u, v) = (to_index(e.u).expect("a known node"), to_index(e.v).expect("a known node"));
+                tcgre::Edge { u, v, cost: e.cost, support, c_hat }
+            })
+            .collect();
+        MapGraph { graph: Graph::new(n_nodes, map.n_types, edges), ids, index }
+    }
+
+    /// The graph index of a node, if the graph has it.
+    pub fn index(&self, node: NodeId) -> Option<u32> {
+        match &self.ids {
+            None => ((node.0 as usize) < self.graph.n_nodes).then_some(node.0),
+            Some(_) => self.index.get(&node).copied(),
+        }
+    }
+
+    /// The node id of a graph index.
+    pub fn id(&self, index: u32) -> NodeId {
+        match &self.ids {
+            None => NodeId(index),
+            Some(ids) => ids[index as usize],
+        }
     }
 }
 
@@ -182,6 +359,41 @@ pub struct MergeOutcome {
     pub grew: bool,
     /// Items skipped as malformed.
     pub rejected: u32,
+}
+
+fn put(arena: &mut Vec<u8>, mut value: u64) {
+    loop {
+        let byte = (value & 0x7f) as u8;
+        value >>= 7;
+        if value == 0 {
+            arena.push(byte);
+            return;
+        }
+        arena.push(byte | 0x80);
+    }
+}
+
+fn put_signed(arena: &mut Vec<u8>, value: i64) {
+    put(arena, ((value << 1) ^ (value >> 63)) as u64);
+}
+
+fn get(arena: &[u8], at: &mut usize) -> u64 {
+    let mut value = 0u64;
+    let mut shift = 0;
+    loop {
+        let byte = arena[*at];
+        *at += 1;
+        value |= u64::from(byte & 0x7f) << shift;
+        if byte & 0x80 == 0 {
+            return value;
+        }
+        shift += 7;
+    }
+}
+
+fn get_signed(arena: &[u8], at: &mut usize) -> i64 {
+    let raw = get(arena, at);
+    ((raw >> 1) as i64) ^ -((raw & 1) as i64)
 }
 
 #[cfg(test)]
@@ -206,52 +418,91 @@ mod tests {
 
     #[test]
     fn a_map_only_grows_and_its_version_follows() {
-        let mut map = PartialMap::default();
-        assert!(map.merge(&delta(&[0, 1], &[0], &[(0, 1)]), 1).grew);
+        let mut map = PartialMap::new(1);
+        assert!(map.merge(&delta(&[0, 1], &[0], &[(0, 1)])).grew);
         assert_eq!(map.version(), 1);
-        assert!(!map.merge(&delta(&[0, 1], &[0], &[(0, 1)]), 1).grew, "the same items again change nothing");
+        assert!(!map.merge(&delta(&[0, 1], &[0], &[(0, 1)])).grew, "the same items again change nothing");
         assert_eq!(map.version(), 1);
-        assert!(map.merge(&delta(&[2], &[1], &[(1, 2)]), 1).grew);
+        assert!(map.merge(&delta(&[2], &[1], &[(1, 2)])).grew);
         assert_eq!(map.size(), (3, 2, 2));
         assert_eq!(map.frontier().collect::<Vec<_>>(), vec![NodeId(2)]);
+        assert_eq!(map.digest(), Digest::of([NodeId(1), NodeId(0)]));
     }
 
     #[test]
     fn malformed_items_are_skipped_and_counted() {
-        let mut map = PartialMap::default();
+        let mut map = PartialMap::new(1);
         let mut bad = delta(&[0, 1], &[5], &[(1, 0)]);
         bad.edges.push(EdgeInfo { u: NodeId(0), v: NodeId(1), cost: vec![1, 2], support: vec![], c_hat: vec![] });
+        bad.edges.push(edge(0, 9));
         bad.nodes.push(NodeInfo { id: NodeId(3), x: f64::NAN, y: 0.0 });
-        let outcome = map.merge(&bad, 1);
-        assert_eq!(outcome.rejected, 4, "unordered edge, wrong cost table, unknown sensed node, NaN coordinate");
+        let outcome = map.merge(&bad);
+        assert_eq!(
+            outcome.rejected, 5,
+            "unordered edge, wrong cost table, unknown endpoint, unknown sensed node, NaN coordinate"
+        );
         assert_eq!(map.size(), (2, 0, 0));
     }
 
     #[test]
-    fn a_delta_holds_exactly_what_the_peer_lacks() {
-        let mut map = PartialMap::default();
-        map.merge(&delta(&[0, 1, 2], &[0, 1], &[(0, 1), (1, 2)]), 1);
-        let peer = PeerKnowledge::from_summary(&MapSummary {
-            nodes: vec![NodeId(0), NodeId(1)],
-            sensed: vec![NodeId(0)],
-            edges: vec![(NodeId(0), NodeId(1))],
-        });
-        let missing = map.delta_for(&peer);
-        assert_eq!(missing.nodes.iter().map(|n| n.id.0).collect::<Vec<_>>(), vec![2]);
-        assert_eq!(missing.sensed, vec![NodeId(1)]);
-        assert_eq!(missing.edges.iter().map(|e| (e.u.0, e.v.0)).collect::<Vec<_>>(), vec![(1, 2)]);
-        let mut peer = peer;
-        peer.absorb(&missing);
-        assert!(map.delta_for(&peer).is_empty());
+    fn huge_ids_cost_nothing_special() {
+        let mut map = PartialMap::new(1);
+        map.merge(&delta(&[4_000_000_000, 3], &[4_000_000_000], &[(3, 4_000_000_000)]));
+        assert!(map.heap_bytes() < 10_000, "{}", map.heap_bytes());
+        let graph = map.graph();
+        assert_eq!(graph.graph.n_nodes, 2);
+        assert_eq!(graph.id(1), NodeId(4_000_000_000));
+        assert_eq!(graph.index(NodeId(3)), Some(0));
     }
 
     #[test]
-    fn the_solver_graph_uses_global_ids() {
-        let mut map = PartialMap::default();
-        map.merge(&delta(&[3, 7], &[3], &[(3, 7)]), 1);
-        let graph = map.graph(1);
-        assert_eq!(graph.n_nodes, 8);
-        assert_eq!(graph.neighbours(3), &[(7, 0)]);
-        assert!(graph.neighbours(5).is_empty());
+    fn edges_round_trip_through_the_arena() {
+        let mut map = PartialMap::new(2);
+        let risky = EdgeInfo {
+            u: NodeId(1),
+            v: NodeId(7),
+            cost: vec![3_000_000, 0],
+            support: vec![NodeId(2), NodeId(900)],
+            c_hat: vec![1, -0, 1 << 40, 4],
+        };
+        map.merge(&MapDelta {
+            nodes: vec![node(7, 0.5), node(1, 0.25)],
+            sensed: vec![NodeId(1)],
+            edges: vec![risky.clone()],
+        });
+        assert_eq!(map.edge_info(0), risky);
+        assert_eq!(map.edge_cost(0, 0), 3_000_000);
+        assert_eq!(map.edge_cost(0, 1), 0);
+        assert_eq!(map.to_delta().edges, vec![risky]);
+    }
+
+    #[test]
+    fn the_solver_graph_uses_global_ids_with_unknown_ids_isolated() {
+        let mut map = PartialMap::new(1);
+        let mut d = delta(&[3, 7], &[3], &[(3, 7)]);
+        d.edges[0].support = vec![5, 9].into_iter().map(NodeId).collect();
+        d.edges[0].c_hat = vec![4];
+        map.merge(&d);
+        let graph = map.graph();
+        assert_eq!(graph.graph.n_nodes, 8);
+        assert_eq!(graph.graph.neighbours(3), &[(7, 0)]);
+        assert!(graph.graph.neighbours(5).is_empty());
+        // Support 5 is below the highest known id and kept; 9 is not.
+        assert_eq!(graph.graph.edges[0].support, vec![5]);
+        assert_eq!((graph.index(NodeId(7)), graph.index(NodeId(8)), graph.id(7)), (Some(7), None, NodeId(7)));
+    }
+
+    #[test]
+    fn sparse_ids_are_numbered_in_id_order_keeping_unknown_low_supports() {
+        let mut map = PartialMap::new(1);
+        let mut d = delta(&[70_000, 3], &[3], &[(3, 70_000)]);
+        d.edges[0].support = vec![5, 90_000].into_iter().map(NodeId).collect();
+        d.edges[0].c_hat = vec![4];
+        map.merge(&d);
+        let graph = map.graph();
+        assert_eq!(graph.graph.n_nodes, 3, "3, 5 (an unknown support below the highest known id), 70000");
+        assert_eq!(graph.graph.neighbours(0), &[(2, 0)]);
+        assert_eq!(graph.graph.edges[0].support, vec![1]);
+        assert_eq!(graph.id(2), NodeId(70_000));
     }
 }

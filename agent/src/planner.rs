@@ -2,66 +2,96 @@
 //! Alg. 2 for a group ([`coordinate`]), both on a partial map, both deterministic given their
 //! random stream.
 
-use crate::map::PartialMap;
+use crate::map::{MapGraph, PartialMap};
 use protocol::{NodeId, SolverChoice};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
-use tcgre::{Cost, Graph, Problem, Robot, Solution};
+use tcgre::{Cost, Problem, Robot, Solution};
 
-/// Single-source shortest paths for one robot type. Ties: lowest predecessor node id.
-pub struct ShortestPaths {
-    pub dist: Vec<Option<Cost>>,
+/// Single-source shortest paths for one robot type on a partial map. Ties: lowest predecessor
+/// node id (nodes are compared by id, as on a graph over global ids).
+pub struct ShortestPaths<'m> {
+    map: &'m PartialMap,
+    /// Per local node.
+    dist: Vec<Option<Cost>>,
     pred: Vec<Option<u32>>,
-    source: u32,
+    source: Option<u32>,
 }
 
-impl ShortestPaths {
-    pub fn new(graph: &Graph, source: u32, robot_type: usize) -> ShortestPaths {
-        let n = graph.n_nodes;
+impl<'m> ShortestPaths<'m> {
+    pub fn new(map: &'m PartialMap, source: NodeId, robot_type: usize) -> ShortestPaths<'m> {
+        let n = map.n_nodes();
         let mut dist: Vec<Option<Cost>> = vec![None; n];
         let mut pred: Vec<Option<u32>> = vec![None; n];
         let mut done = vec![false; n];
         let mut heap = BinaryHeap::new();
-        if (source as usize) < n {
-            dist[source as usize] = Some(0);
-            heap.push(Reverse((0, source)));
+        let source = map.local(source);
+        if let Some(local) = source {
+            dist[local as usize] = Some(0);
+            heap.push(Reverse((0, map.id(local), local)));
         }
-        while let Some(Reverse((d, node))) = heap.pop() {
+        while let Some(Reverse((d, node_id, node))) = heap.pop() {
             if done[node as usize] {
                 continue;
             }
             done[node as usize] = true;
-            for &(next, edge) in graph.neighbours(node) {
-                let nd = d + graph.edges[edge as usize].cost[robot_type];
-                let better = match dist[next as usize] {
+            for (edge, next) in map.edges_at(node) {
+                let nd = d + map.edge_cost(edge, robot_type);
+                let slot = next as usize;
+                let better = match dist[slot] {
                     None => true,
-                    Some(old) => nd < old || (nd == old && pred[next as usize].is_some_and(|p| node < p)),
+                    Some(old) => nd < old || (nd == old && pred[slot].is_some_and(|p| node_id < map.id(p))),
                 };
-                if better && !done[next as usize] {
-                    dist[next as usize] = Some(nd);
-                    pred[next as usize] = Some(node);
-                    heap.push(Reverse((nd, next)));
+                if better && !done[slot] {
+                    dist[slot] = Some(nd);
+                    pred[slot] = Some(node);
+                    heap.push(Reverse((nd, map.id(next), next)));
                 }
             }
         }
-        ShortestPaths { dist, pred, source }
+        ShortestPaths { map, dist, pred, source }
     }
 
     pub fn cost_to(&self, node: NodeId) -> Option<Cost> {
-        self.dist.get(node.0 as usize).copied().flatten()
+        self.dist[self.map.local(node)? as usize]
     }
 
     /// The path from the source to `target`, both included.
     pub fn path_to(&self, target: NodeId) -> Option<Vec<NodeId>> {
         self.cost_to(target)?;
+        let source = self.source?;
+        let mut node = self.map.local(target)?;
         let mut path = vec![target];
-        let mut node = target.0;
-        while node != self.source {
+        while node != source {
             node = self.pred[node as usize]?;
-            path.push(NodeId(node));
+            path.push(self.map.id(node));
         }
         path.reverse();
         Some(path)
+    }
+}
+
+/// What a group leader keeps between decisions while its map does not grow: the solver graph
+/// and the distance tables computed on it.
+#[derive(Default)]
+pub struct PlanCache {
+    version: Option<u64>,
+    graph: Option<MapGraph>,
+    tables: tcgre::dist::DistanceCache,
+}
+
+impl PlanCache {
+    fn refresh(&mut self, map: &PartialMap) {
+        if self.version != Some(map.version()) || self.graph.is_none() {
+            self.version = Some(map.version());
+            self.graph = Some(map.graph());
+            self.tables.clear();
+        }
+    }
+
+    /// Frees everything (the robot will not lead again soon).
+    pub fn clear(&mut self) {
+        *self = PlanCache::default();
     }
 }
 
@@ -159,11 +189,12 @@ pub struct GroupDecision {
 }
 
 /// Alg. 2: the best sub-goal combination for a group on the merged map, and its joint plan.
-/// Members are given in robot-id order. `epsilon` is `Some` for the epsilon-greedy variant.
+/// Members are given in robot-id order. `epsilon` is `Some` for the epsilon-greedy variant. The
+/// plan's paths and support nodes are node ids.
 #[allow(clippy::too_many_arguments)]
 pub fn coordinate(
-    map: &mut PartialMap,
-    n_types: usize,
+    map: &PartialMap,
+    cache: &mut PlanCache,
     members: &[Member],
     cap: usize,
     alpha: f64,
@@ -172,14 +203,16 @@ pub fn coordinate(
     epsilon: Option<f64>,
     rng: &mut crate::Stream,
 ) -> Option<GroupDecision> {
-    let graph = map.graph(n_types).clone();
+    cache.refresh(map);
+    let PlanCache { graph, tables, .. } = cache;
+    let map_graph = graph.as_ref().expect("refreshed");
     let lists: Vec<Vec<Candidate>> = members
         .iter()
         .map(|m| {
             if m.finished {
                 return vec![Candidate { node: m.node, c1: 0, c2: 0 }];
             }
-            let paths = ShortestPaths::new(&graph, m.node.0, m.robot_type);
+            let paths = ShortestPaths::new(map, m.node, m.robot_type);
             let list = candidates(map, &paths, m.goal, m.goal_point, cap);
             if list.is_empty() {
                 // Nowhere to go in the map: the member holds its position.
@@ -208,14 +241,20 @@ pub fn coordinate(
         })
         .collect();
     let n_combinations: usize = lists.iter().map(Vec::len).product();
-    let mut cache = tcgre::dist::DistanceCache::new();
+    // A member off the graph (its node unknown to this map) makes every combination unsolvable.
+    let starts: Option<Vec<u32>> = members.iter().map(|m| map_graph.index(m.node)).collect();
+    let starts = starts?;
+    let index_lists: Option<Vec<Vec<u32>>> =
+        lists.iter().map(|list| list.iter().map(|c| map_graph.index(c.node)).collect()).collect();
+    let index_lists = index_lists?;
     let mut scored: Vec<(Cost, usize, Vec<usize>, Solution)> = Vec::new();
     let mut choice = vec![0usize; members.len()];
     let mut problem = Problem {
-        graph,
+        graph: map_graph.graph.clone(),
         robots: members
             .iter()
-            .map(|m| Robot { robot_type: m.robot_type, start: m.node.0, goal: m.node.0, frozen: m.finished })
+            .zip(&starts)
+            .map(|(m, &start)| Robot { robot_type: m.robot_type, start, goal: start, frozen: m.finished })
             .collect(),
     };
     for combination in 0..n_combinations {
@@ -223,9 +262,9 @@ pub fn coordinate(
         for i in (0..members.len()).rev() {
             choice[i] = rest % lists[i].len();
             rest /= lists[i].len();
-            problem.robots[i].goal = lists[i][choice[i]].node.0;
+            problem.robots[i].goal = index_lists[i][choice[i]];
         }
-        let Ok(solution) = solve(&problem, solver, horizon, &mut cache) else { continue };
+        let Ok(solution) = solve(&problem, solver, horizon, tables) else { continue };
         let mut score: Cost = 0;
         for (i, m) in members.iter().enumerate() {
             if m.finished {
@@ -246,7 +285,15 @@ pub fn coordinate(
     }
     scored.sort_by_key(|(score, combination, _, _)| (*score, *combination));
     let pick = epsilon_pick(scored.len(), epsilon, rng);
-    let (score, _, choice, solution) = scored.swap_remove(pick);
+    let (score, _, choice, mut solution) = scored.swap_remove(pick);
+    for path in &mut solution.plan.paths {
+        for node in path.iter_mut() {
+            *node = map_graph.id(*node).0;
+        }
+    }
+    for support in &mut solution.plan.supports {
+        support.support_node = map_graph.id(support.support_node).0;
+    }
     Some(GroupDecision {
         subgoals: choice.iter().enumerate().map(|(i, &c)| lists[i][c].node).collect(),
         solution,
@@ -282,7 +329,7 @@ mod tests {
 
     /// A path 0 - 1 - 2 - 3 with 0 and 1 sensed: 2 is the frontier.
     fn line_map() -> PartialMap {
-        let mut map = PartialMap::default();
+        let mut map = PartialMap::new(1);
         let nodes = (0..3).map(|i| NodeInfo { id: NodeId(i), x: i as f64, y: 0.0 }).collect();
         let edges = [(0, 1), (1, 2)]
             .iter()
@@ -294,14 +341,14 @@ mod tests {
                 c_hat: vec![],
             })
             .collect();
-        map.merge(&MapDelta { nodes, sensed: vec![NodeId(0), NodeId(1)], edges }, 1);
+        map.merge(&MapDelta { nodes, sensed: vec![NodeId(0), NodeId(1)], edges });
         map
     }
 
     #[test]
     fn candidates_are_frontier_nodes_scored_by_path_cost_plus_distance() {
-        let mut map = line_map();
-        let paths = ShortestPaths::new(map.graph(1), 0, 0);
+        let map = line_map();
+        let paths = ShortestPaths::new(&map, NodeId(0), 0);
         let list = candidates(&map, &paths, NodeId(3), (3.0, 0.0), 0);
         assert_eq!(list, vec![Candidate { node: NodeId(2), c1: 2 * tcgre::COST_SCALE, c2: tcgre::COST_SCALE }]);
         assert_eq!(paths.path_to(NodeId(2)), Some(vec![NodeId(0), NodeId(1), NodeId(2)]));
@@ -309,8 +356,8 @@ mod tests {
 
     #[test]
     fn a_known_reachable_goal_is_the_only_candidate() {
-        let mut map = line_map();
-        let paths = ShortestPaths::new(map.graph(1), 0, 0);
+        let map = line_map();
+        let paths = ShortestPaths::new(&map, NodeId(0), 0);
         let list = candidates(&map, &paths, NodeId(2), (2.0, 0.0), 3);
         assert_eq!(list.len(), 1);
         assert_eq!(list[0].node, NodeId(2));

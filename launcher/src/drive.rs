@@ -5,7 +5,8 @@
 //!
 //! Every message is encoded with the protocol codec on one side and decoded on the other.
 //! Replies are collected per turn and handed to the world sorted by robot, so thread and
-//! process timing never reaches a result.
+//! process timing never reaches a result. A reply that does not decode is the agent's answer
+//! for that turn (the world records it and goes on), never something to wait out.
 
 use agent::Agent;
 use bus::{AgentLink, BusError, WorldLink};
@@ -14,12 +15,13 @@ use std::collections::BTreeSet;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use world::report::{StepEvent, Summary, Timing};
-use world::{Next, World};
+use world::{Answer, Next, World};
 
-/// One message crossing between the world and an agent, as a tap sees it.
+/// One message crossing between the world and an agent, as a tap sees it: the world's messages
+/// as the bytes it sent (decode them with `protocol::decode` if needed), the agents' decoded.
 #[derive(Clone, Copy, Debug)]
 pub enum Traffic<'a> {
-    ToAgent(&'a ToAgent),
+    ToAgent(&'a [u8]),
     ToWorld(&'a ToWorld),
 }
 
@@ -92,14 +94,14 @@ pub fn drive_world<L: WorldLink>(
     let mut buffer = Vec::new();
     while let Next::Turn(turn) = next {
         let mut expected: BTreeSet<usize> = BTreeSet::new();
-        for (robot_idx, messages) in &turn.messages {
+        for (robot_idx, frames) in &turn.messages {
             if world.is_failed(*robot_idx) {
                 continue;
             }
             expected.insert(*robot_idx);
-            for message in messages {
-                tap(*robot_idx, Traffic::ToAgent(message));
-                match link.send(*robot_idx, &encode(message)?) {
+            for frame in frames {
+                tap(*robot_idx, Traffic::ToAgent(frame));
+                match link.send(*robot_idx, frame) {
                     Ok(()) => {}
                     Err(BusError::AgentGone(_)) => {
                         world.mark_failed(*robot_idx);
@@ -110,7 +112,7 @@ pub fn drive_world<L: WorldLink>(
                 }
             }
         }
-        let finishing = turn.messages.iter().any(|(_, m)| matches!(m.last(), Some(ToAgent::Finish)));
+        let finishing = turn.finishing;
         let mut replies = Vec::with_capacity(expected.len());
         let mut deadline: Vec<Instant> = vec![Instant::now() + options.step_timeout; world.n_robots()];
         let mut last_liveness = Instant::now();
@@ -131,12 +133,14 @@ pub fn drive_world<L: WorldLink>(
                         Ok(ToWorld::Working { .. }) => deadline[idx] = Instant::now() + options.step_timeout,
                         Ok(reply) => {
                             tap(idx, Traffic::ToWorld(&reply));
-                            replies.push((idx, reply));
+                            replies.push((idx, Answer::Message(reply)));
                             expected.remove(&idx);
                         }
-                        // Dropped and counted; the step timeout catches an agent that never
-                        // sends anything valid.
-                        Err(error) => world.record_bad_message(idx, &error.to_string()),
+                        // The agent's answer for this turn: the world records it at once.
+                        Err(error) => {
+                            replies.push((idx, Answer::Garbled(error.to_string())));
+                            expected.remove(&idx);
+                        }
                     }
                 }
                 continue;
@@ -218,9 +222,10 @@ pub enum AgentNote<'a> {
     BadMessage(String),
 }
 
-/// Runs one agent over `link` until the world says goodbye or is gone. The plan phase's first
-/// round (where a leader runs Alg. 2) is answered on a worker thread while this one sends
-/// heartbeats. The time spent on it and on `Act` is the agent's planning time.
+/// Runs one agent over `link` until the world says goodbye or is gone. Every round and `Act`
+/// (where a leader runs Alg. 2, and where a big group's exchange may take a while) is answered
+/// on a worker thread while this one sends heartbeats. The time spent on the plan phase's first
+/// round and on `Act` is the agent's planning time.
 pub fn drive_agent<L: AgentLink>(
     link: &mut L,
     options: &AgentDriveOptions,
@@ -282,11 +287,11 @@ pub fn drive_agent<L: AgentLink>(
                 ToAgent::Act { step } | ToAgent::Round { step, .. } | ToAgent::Observe { step, .. } => *step,
                 _ => 0,
             };
-            // Only the plan phase's first round can take long (a leader runs Alg. 2 there): it
-            // goes to the worker while this thread sends heartbeats. `Act` (Alg. 1, a shortest
-            // path on the partial map) is planning too, but quick, and is answered here.
-            let is_act = matches!(message, ToAgent::Act { .. });
-            let may_take_long = matches!(message, ToAgent::Round { phase: Phase::Plan, round: 0, .. });
+            // Rounds and `Act` may take long (a leader runs Alg. 2, a big group's exchange merges
+            // much): they go to the worker while this thread sends heartbeats.
+            let is_planning =
+                matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, round: 0, .. });
+            let may_take_long = matches!(message, ToAgent::Act { .. } | ToAgent::Round { .. });
             let (reply, spent) = if may_take_long {
                 if to_worker.send(message).is_err() {
                     return Ok(AgentExit::WorldLost);
@@ -301,10 +306,10 @@ pub fn drive_agent<L: AgentLink>(
                     }
                 }
             } else {
-                let t0 = Instant::now();
                 let reply = agent.lock().unwrap_or_else(|p| p.into_inner()).handle(message);
-                (reply, if is_act { t0.elapsed() } else { Duration::ZERO })
+                (reply, Duration::ZERO)
             };
+            let spent = if is_planning { spent } else { Duration::ZERO };
             planning += spent;
             if let Some(mut reply) = reply {
                 if let ToWorld::Done { stats, .. } = &mut reply {

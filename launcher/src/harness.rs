@@ -1,48 +1,142 @@
-//! `--in-process`: the world's driver on this thread and one agent driver per robot on its own
-//! thread, connected by the in-memory bus. The drivers are the ones the world and agent
-//! processes run; only the transport differs.
+//! `--in-process`: the world and every agent in this process, stepped by one loop (no thread
+//! per robot, no timeouts). Each turn the world's frames go to their agents, each agent handles
+//! its frames and encodes its answer, and the answers go back to the world sorted by robot; big
+//! turns spread their agents over a pool of threads as wide as the machine. Every message is
+//! encoded and decoded exactly as between processes, so a run gives the same bytes either way.
 
-use crate::drive::{drive_agent, drive_world, AgentDriveOptions, Control, DriveError, WorldDriveOptions};
+use crate::drive::DriveError;
 pub use crate::drive::{RunOutput, Traffic};
-use bus::WorldLink;
-use std::time::Duration;
-use world::report::StepEvent;
-use world::World;
+use agent::Agent;
+use protocol::{decode, encode, AgentStats, Phase, ToAgent, ToWorld};
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+use world::report::{StepEvent, Timing};
+use world::{Answer, Next, World};
 
-/// Threads cannot be stopped one by one, so an in-process agent is only declared failed when
-/// something is badly wrong; heartbeats keep slow planners alive anyway.
-const IN_PROCESS_STEP_TIMEOUT: Duration = Duration::from_secs(120);
+/// Turns smaller than this many bytes run on the calling thread: spreading them costs more than
+/// it saves.
+const PARALLEL_BYTES: usize = 64 << 10;
 
-/// Runs `world` with one agent thread per robot until it is done. `on_events` sees each batch
-/// of completed steps as soon as it exists (the caller may write them out).
+/// Runs `world` with one agent per robot until it is done. `on_events` sees each batch of
+/// completed steps as soon as it exists (the caller may write them out).
 pub fn run_in_process(
     world: World,
     extra_planning: Duration,
     on_events: impl FnMut(&[StepEvent]),
 ) -> Result<RunOutput, DriveError> {
-    run_tapped(world, extra_planning, on_events, |_, _| {})
+    run_tapped(world, extra_planning, on_events, |_, _| {}).map(|(output, _)| output)
 }
 
-/// As [`run_in_process`], and `tap(robot, traffic)` sees every message as the world sends or
-/// receives it.
+/// One robot's agent and what the harness measures of it.
+struct Slot {
+    agent: Agent,
+    planning: Duration,
+    failed: bool,
+}
+
+/// As [`run_in_process`]; `tap(robot, traffic)` sees every message as the world sends or
+/// receives it, and the agents are returned with the output (their maps, for tests).
 pub fn run_tapped(
-    world: World,
+    mut world: World,
     extra_planning: Duration,
-    on_events: impl FnMut(&[StepEvent]),
-    tap: impl FnMut(usize, Traffic<'_>),
-) -> Result<RunOutput, DriveError> {
-    let (mut world_link, agent_links) = bus::memory::pair(world.n_robots());
-    let options = WorldDriveOptions { step_timeout: IN_PROCESS_STEP_TIMEOUT, ..WorldDriveOptions::default() };
-    std::thread::scope(|scope| {
-        for (robot_idx, mut link) in agent_links.into_iter().enumerate() {
-            std::thread::Builder::new()
-                .name(format!("agent-{robot_idx}"))
-                .spawn_scoped(scope, move || drive_agent(&mut link, &AgentDriveOptions::default(), || true, |_| {}))
-                .expect("spawning an agent thread");
+    mut on_events: impl FnMut(&[StepEvent]),
+    mut tap: impl FnMut(usize, Traffic<'_>),
+) -> Result<(RunOutput, Vec<Agent>), DriveError> {
+    let started = Instant::now();
+    let n_robots = world.n_robots();
+    let mut slots: Vec<Slot> =
+        (0..n_robots).map(|_| Slot { agent: Agent::new(), planning: Duration::ZERO, failed: false }).collect();
+    let mut events = Vec::new();
+    let mut next = Next::Turn(world.start());
+    while let Next::Turn(turn) = next {
+        let mut work: Vec<Option<Vec<Vec<u8>>>> = vec![None; n_robots];
+        let mut bytes = 0;
+        for (robot_idx, frames) in turn.messages {
+            if world.is_failed(robot_idx) {
+                continue;
+            }
+            for frame in &frames {
+                tap(robot_idx, Traffic::ToAgent(frame));
+                bytes += frame.len();
+            }
+            work[robot_idx] = Some(frames);
         }
-        let output = drive_world(&mut world_link, world, &options, extra_planning, on_events, Control::default, tap);
-        // Saying goodbye ends every agent thread; dropping the link would too.
-        let _ = world_link.shutdown(Duration::from_secs(5));
-        output
-    })
+        let step = |(slot, frames): (&mut Slot, Option<Vec<Vec<u8>>>)| frames.and_then(|frames| answer(slot, frames));
+        let answers: Vec<Option<Result<Vec<u8>, String>>> = if bytes >= PARALLEL_BYTES && n_robots > 1 {
+            slots.par_iter_mut().zip(work.into_par_iter()).map(step).collect()
+        } else {
+            slots.iter_mut().zip(work).map(step).collect()
+        };
+        let mut replies = Vec::new();
+        for (robot_idx, answer) in answers.into_iter().enumerate() {
+            match answer {
+                Some(Ok(bytes)) => {
+                    let answer = match decode::<ToWorld>(&bytes) {
+                        Ok(message) => {
+                            tap(robot_idx, Traffic::ToWorld(&message));
+                            Answer::Message(message)
+                        }
+                        Err(error) => Answer::Garbled(error.to_string()),
+                    };
+                    replies.push((robot_idx, answer));
+                }
+                Some(Err(why)) => {
+                    tracing::error!(robot = robot_idx, why, "agent failed");
+                    world.mark_failed(robot_idx);
+                }
+                None => {}
+            }
+        }
+        next = world.on_replies(replies);
+        let batch = world.take_events();
+        if !batch.is_empty() {
+            on_events(&batch);
+            events.extend(batch);
+        }
+    }
+    let planning_us: u64 = world.agents_planning_us();
+    let timing = Timing {
+        planning_ms: extra_planning.as_secs_f64() * 1e3 + planning_us as f64 / 1e3,
+        wall_ms: started.elapsed().as_secs_f64() * 1e3,
+        startup_ms: 0.0,
+    };
+    let output = RunOutput { summary: world.summary(timing), events };
+    Ok((output, slots.into_iter().map(|s| s.agent).collect()))
+}
+
+/// Hands an agent its frames and returns its encoded answer (`None` if the frames want none),
+/// or why it failed (a frame that did not decode, a panic).
+fn answer(slot: &mut Slot, frames: Vec<Vec<u8>>) -> Option<Result<Vec<u8>, String>> {
+    if slot.failed {
+        return None;
+    }
+    let mut reply = None;
+    for frame in frames {
+        let message: ToAgent = match decode(&frame) {
+            Ok(message) => message,
+            Err(error) => {
+                slot.failed = true;
+                return Some(Err(format!("a message from the world did not decode: {error}")));
+            }
+        };
+        let planning = matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, round: 0, .. });
+        let t0 = Instant::now();
+        let agent = &mut slot.agent;
+        let handled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| agent.handle(message)));
+        match handled {
+            Ok(answer) => reply = answer,
+            Err(_) => {
+                slot.failed = true;
+                return Some(Err("the agent panicked".into()));
+            }
+        }
+        if planning {
+            slot.planning += t0.elapsed();
+        }
+    }
+    let mut reply = reply?;
+    if let ToWorld::Done { stats, .. } = &mut reply {
+        *stats = AgentStats { planning_us: slot.planning.as_micros() as u64, ..*stats };
+    }
+    Some(encode(&reply).map_err(|e| e.to_string()))
 }

@@ -420,12 +420,10 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
             }
             control
         },
-        |robot, traffic| match traffic {
-            crate::drive::Traffic::ToAgent(ToAgent::Setup(_)) => tracing::debug!(robot, "setup sent"),
-            crate::drive::Traffic::ToWorld(ToWorld::Action { step, action }) => {
+        |robot, traffic| {
+            if let crate::drive::Traffic::ToWorld(ToWorld::Action { step, action }) = traffic {
                 tracing::debug!(step, robot, ?action, "action")
             }
-            _ => {}
         },
     );
     let output = match result {
@@ -488,16 +486,13 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
             AgentNote::Received(ToAgent::Observe { step, node, sensed }) => {
                 tracing::info!(step, robot, node = node.0, sensed_nodes = sensed.sensed.len(), "observe")
             }
-            AgentNote::Received(ToAgent::Round { step, phase, round, inbox }) => {
-                let kinds: Vec<&str> = inbox.iter().map(|m| radio_kind(&m.body)).collect();
-                tracing::info!(step, robot, ?phase, round, inbox = ?kinds, "round")
+            AgentNote::Received(ToAgent::Round { step, phase, round, inbox }) if !inbox.is_empty() => {
+                let kinds = count_kinds(inbox.iter().map(|m| radio_kind(&m.body)));
+                tracing::info!(step, robot, ?phase, round, inbox = kinds, "round")
             }
             AgentNote::Answered(ToWorld::Outbox { step, round, radio }) if !radio.is_empty() => {
-                let kinds: Vec<String> = radio
-                    .iter()
-                    .map(|m| format!("{}->{}", radio_kind(&m.body), m.to.map_or("all".into(), |t| t.to_string())))
-                    .collect();
-                tracing::info!(step, robot, round, sent = ?kinds, "sent")
+                let kinds = count_kinds(radio.iter().map(|m| radio_kind(&m.body)));
+                tracing::info!(step, robot, round, sent = kinds, "sent")
             }
             AgentNote::Answered(ToWorld::Action { step, action }) => {
                 tracing::info!(
@@ -514,7 +509,7 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
                 replans_individual = stats.replans_individual,
                 replans_group = stats.replans_group,
                 planning_us = stats.planning_us,
-                map_nodes = map.nodes.len(),
+                map_nodes = map.nodes,
                 "finished"
             ),
             AgentNote::BadMessage(detail) => tracing::warn!(robot, detail, "undecodable message dropped"),
@@ -545,10 +540,22 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
 fn radio_kind(body: &protocol::Radio) -> &'static str {
     match body {
         protocol::Radio::Hello { .. } => "hello",
-        protocol::Radio::Reply { .. } => "reply",
-        protocol::Radio::Confirm { .. } => "confirm",
+        protocol::Radio::Reply => "reply",
+        protocol::Radio::Confirm => "confirm",
         protocol::Radio::MapDelta(_) => "map",
         protocol::Radio::Roster(_) => "roster",
         protocol::Radio::JointStep { .. } => "joint",
+        protocol::Radio::Tree { .. } => "tree",
+        protocol::Radio::Sensed { .. } => "sensed",
+        protocol::Radio::Want(_) => "want",
     }
+}
+
+/// `"hello:3 map:1"`: how many messages of each kind, in a fixed order.
+fn count_kinds<'a>(kinds: impl Iterator<Item = &'a str>) -> String {
+    let mut counts: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
+    for kind in kinds {
+        *counts.entry(kind).or_default() += 1;
+    }
+    counts.iter().map(|(k, n)| format!("{k}:{n}")).collect::<Vec<_>>().join(" ")
 }

@@ -5,31 +5,55 @@
 //! ```text
 //!  world ──ToAgent::Setup────────────▶ agent      (once; the agent answers ToWorld::Ready)
 //!  per step t:
-//!  world ──ToAgent::Observe{t}───────▶ agent      (its node and what it senses now)
+//!  world ──ToAgent::Observe{t}───────▶ agent      (its node and what it senses that it lacks)
 //!  world ──ToAgent::Round{t, phase, r, inbox}──▶ agent ──ToWorld::Outbox{t, r, radio}──▶ world
 //!        (repeated until a round in which nobody sends; Exchange phase, then Plan phase)
 //!  world ──ToAgent::Act{t}───────────▶ agent ──ToWorld::Action{t, move, support}──▶ world
 //!  world ──ToAgent::Finish───────────▶ agent      (the run is over; the agent answers Done)
 //! ```
 //!
-//! Radio messages ([`Radio`]) travel inside `Outbox` and `Round`: the world delivers each one
-//! only to robots in range of the sender at that step. Inside the Exchange phase robots run
-//! the three-way handshake (`Hello`, `Reply`, `Confirm`) and then exchange what each peer lacks
-//! of their partial maps (`MapDelta`) and of the group roster (`Roster`); in the Plan phase the
-//! group leader floods the joint step (`JointStep`).
+//! Radio messages travel inside `Outbox` ([`RadioMessage`]: addressees and body) and `Round`
+//! ([`Heard`]: sender and body). The radio is a broadcast medium: one transmission reaches
+//! every robot in range of the sender, or, when it names addressees, those of them in range; it
+//! is counted once in the bytes, each reception once in the deliveries.
 //!
-//! **Invariant:** variants are only ever appended (bincode tags enums by position), and every
-//! change to a message bumps [`PROTOCOL_VERSION`], carried in `Setup`, `Ready` and `Hello`.
-//! Decoding never panics: bad bytes give a [`CodecError`].
+//! One step's exchange, for a robot and its neighbours (robots in range):
+//!
+//! ```text
+//!  round 0   Hello{version, type, base}      broadcast; `base` digests the sensed set the
+//!                                            robot had when the step began
+//!  round 1+  Reply  to the lower ids heard    (the paper's three-way handshake: a link is up
+//!            Confirm to the higher ids heard   once Reply and Confirm have crossed)
+//!            Tree{root, hops, parent}         broadcast whenever it changes: a spanning tree of
+//!                                            the group rooted at its lowest id (breadth first)
+//!            Sensed{relative, ids}            to each tree neighbour: its sensed set, only what
+//!                                            is new since the common base when bases match
+//!            Want(ids)                        a parent asks each child for the stars it lacks
+//!            MapDelta                         stars (a sensed node, its edges, their far ends)
+//!                                            that a tree neighbour lacks, once per hop
+//!            Roster                           group members a tree neighbour lacks
+//!  plan      JointStep                        the root (the group's lowest id, its leader)
+//!                                            decides; it flows down the tree
+//! ```
+//!
+//! A partial map is exactly the closure of its sensed set (a sensed node brings every edge at
+//! it and their far ends), so sensed sets are what robots compare. When the exchange goes quiet
+//! every tree edge joins two robots with the same map, so every member holds the group's merged
+//! map and roster. The cost of a step's exchange grows with what is new to the group and with
+//! the group's size, not with the number of links.
+//!
+//! **Invariant:** every change to a message bumps [`PROTOCOL_VERSION`], carried in `Setup`,
+//! `Ready` and `Hello`; within a version, variants are only ever appended (bincode tags enums by
+//! position). Decoding never panics: bad bytes give a [`CodecError`].
 
 pub mod codec;
 pub mod rng;
 
-pub use codec::{decode, encode, CodecError};
+pub use codec::{decode, encode, encode_round, encoded_len, CodecError};
 use serde::{Deserialize, Serialize};
 
 /// Version of every message in this crate.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// A robot, as it is named on the wire.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -74,6 +98,27 @@ impl EdgeInfo {
     pub fn key(&self) -> (NodeId, NodeId) {
         (self.u, self.v)
     }
+
+    /// Whether a map accepts this edge (its endpoints must be known too): endpoints ordered,
+    /// one cost per type, costs non-negative, a support set exactly when there are supported
+    /// costs, one supported cost per pair of types. The one rule for agents' maps and for the
+    /// world's record of them.
+    pub fn is_well_formed(&self, n_types: usize) -> bool {
+        self.u < self.v
+            && self.cost.len() == n_types
+            && self.cost.iter().all(|&c| c >= 0)
+            && (self.support.is_empty() == self.c_hat.is_empty())
+            && (self.c_hat.is_empty() || self.c_hat.len() == n_types * n_types)
+            && self.c_hat.iter().all(|&c| c >= 0)
+            && self.support.iter().all(|s| s.0 < u32::MAX)
+    }
+}
+
+impl NodeInfo {
+    /// Whether a map accepts this node: finite coordinates.
+    pub fn is_well_formed(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite()
+    }
 }
 
 /// A piece of a partial map: nodes now known (with coordinates), nodes sensed, edges.
@@ -90,12 +135,38 @@ impl MapDelta {
     }
 }
 
-/// What a robot has of its map, by ids only, so a peer can send just what is missing.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct MapSummary {
-    pub nodes: Vec<NodeId>,
-    pub sensed: Vec<NodeId>,
-    pub edges: Vec<(NodeId, NodeId)>,
+/// A compact description of a sensed set: its size and an order-independent hash of its ids
+/// ([`Digest::of`]). Two robots whose base digests are equal hold the same sensed set, hence the
+/// same map.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct Digest {
+    pub sensed: u32,
+    pub hash: u64,
+}
+
+impl Digest {
+    /// The digest of a set of node ids (each id counted once).
+    pub fn of(ids: impl IntoIterator<Item = NodeId>) -> Digest {
+        let mut digest = Digest::default();
+        for id in ids {
+            digest.add(id);
+        }
+        digest
+    }
+
+    /// Adds one id that is not in the set yet.
+    pub fn add(&mut self, id: NodeId) {
+        self.sensed += 1;
+        self.hash = self.hash.wrapping_add(rng::stream_seed(u64::from(id.0), 0x005e_75ed, 0));
+    }
+}
+
+/// The sizes of a partial map.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MapCounts {
+    pub nodes: u32,
+    pub sensed: u32,
+    pub edges: u32,
 }
 
 /// A group member as the group roster carries it.
@@ -119,29 +190,45 @@ pub struct MemberStep {
     pub subgoal: NodeId,
 }
 
-/// The body of a radio message between robots.
+/// The body of a radio message between robots (the exchange is described in the module docs).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Radio {
-    /// Broadcast at the start of every step.
-    Hello { version: u32, robot_type: u32 },
-    /// Answer to a `Hello` from a lower id, with what the replier has.
-    Reply { summary: MapSummary },
-    /// Completes the handshake (sent by the lower id); the link is up.
-    Confirm { summary: MapSummary },
-    /// Map items the addressee lacks.
+    /// Broadcast at the start of every step. `base` digests the sensed set the robot had when
+    /// the step began (before this step's observation).
+    Hello { version: u32, robot_type: u32, base: Digest },
+    /// Answer to the `Hello`s of lower ids (addressed to them).
+    Reply,
+    /// Completes the handshake (sent by the lower id to the higher ids that replied); the link
+    /// is up.
+    Confirm,
+    /// Map items the addressees lack: whole stars of sensed nodes.
     MapDelta(MapDelta),
-    /// Roster entries the addressee lacks.
+    /// Roster entries the addressees lack.
     Roster(Vec<MemberInfo>),
     /// The group leader's decision for this step; `members` is the group it planned for.
     JointStep { leader: RobotId, members: Vec<RobotId>, steps: Vec<MemberStep> },
+    /// The sender's place in the group's spanning tree: the lowest id it knows in its group,
+    /// its distance in links from it, and its parent (`None` at the root).
+    Tree { root: RobotId, hops: u32, parent: Option<RobotId> },
+    /// The sender's sensed set, sorted: all of it, or (`relative`) only the ids it has beyond
+    /// the base both robots' `Hello`s showed.
+    Sensed { relative: bool, ids: Vec<NodeId> },
+    /// A parent asks a child for the stars of these sensed nodes.
+    Want(Vec<NodeId>),
 }
 
-/// A radio message: sender, addressee (`None`: broadcast), per-sender sequence number.
+/// A radio transmission as a robot hands it to the world: whom it is for (`to` empty: every
+/// robot in range) and the body.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RadioMessage {
+    pub to: Vec<RobotId>,
+    pub body: Radio,
+}
+
+/// A radio transmission as the world delivers it: who sent it, and the body.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Heard {
     pub from: RobotId,
-    pub to: Option<RobotId>,
-    pub seq: u32,
     pub body: Radio,
 }
 
@@ -207,6 +294,8 @@ pub struct AgentSetup {
     pub robot: RobotId,
     pub robot_type: u32,
     pub n_types: u32,
+    /// The team's size: robot ids are `0..n_robots`.
+    pub n_robots: u32,
     pub start: NodeInfo,
     pub goal: NodeInfo,
     pub algo: Algo,
@@ -253,7 +342,10 @@ pub struct AgentStats {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum ToAgent {
     Setup(AgentSetup),
-    /// The robot's node at step `step` and what it senses there.
+    /// The robot's node at step `step` and the part of what it senses there that its map
+    /// lacks (the world keeps a record of every robot's map; merging the whole observation
+    /// would give the same map). A large observation comes as several `Observe`s of one step;
+    /// the first one begins the step.
     Observe {
         step: u32,
         node: NodeId,
@@ -264,7 +356,7 @@ pub enum ToAgent {
         step: u32,
         phase: Phase,
         round: u32,
-        inbox: Vec<RadioMessage>,
+        inbox: Vec<Heard>,
     },
     /// Decide this step's action.
     Act {
@@ -290,10 +382,10 @@ pub enum ToWorld {
         step: u32,
         action: Action,
     },
-    /// Answer to `Finish`: the agent's counters and its final partial map.
+    /// Answer to `Finish`: the agent's counters and the size of its final partial map.
     Done {
         stats: AgentStats,
-        map: MapDelta,
+        map: MapCounts,
     },
     /// Not an answer: the agent is alive and still computing its answer (a heartbeat sent while
     /// planning takes long, so the world's step timeout only catches hung agents).

@@ -3,7 +3,7 @@
 //! sub-goal combinations, each solved with the chosen TCGRE solver.
 
 use agent::map::PartialMap;
-use agent::planner::{candidates, coordinate, Member, ShortestPaths};
+use agent::planner::{candidates, coordinate, Member, PlanCache, ShortestPaths};
 use criterion::{criterion_group, criterion_main, Criterion};
 use protocol::{NodeId, SolverChoice};
 use scenarios::generate::{generate, GeneratorConfig};
@@ -11,7 +11,7 @@ use world::sensing::Sensing;
 
 /// A group whose robots know only what they sense at their starts, with at least three
 /// candidates each (seeds where some goal is already visible are skipped).
-fn group() -> (PartialMap, Vec<Member>, usize) {
+fn group() -> (PartialMap, Vec<Member>) {
     for seed in 0..100_000 {
         // On the paper's dense graphs (edge probability 0.5) the goals are almost always in
         // the merged map from the first step, so every robot has a single candidate; a
@@ -21,17 +21,19 @@ fn group() -> (PartialMap, Vec<Member>, usize) {
         let scenario = generate(&config);
         let goals: Vec<u32> = scenario.robots.iter().map(|r| r.goal as u32).collect();
         let problem = scenario.to_problem();
-        let sensing = Sensing::new(&scenario, &problem);
+        let sensing = Sensing::new(&scenario);
         let points = scenario.coordinates.clone().unwrap();
-        let mut map = PartialMap::default();
+        let mut map = PartialMap::new(scenario.n_types());
         // Leave the goals out of the map (as if they were out of sight) so that every robot
         // chooses among frontier nodes.
         for robot in &scenario.robots {
-            let mut seen = sensing.observation(robot.robot_type, robot.start).clone();
+            let mut seen = sensing
+                .observe(&points, &problem.graph, robot.robot_type, robot.start as u32)
+                .delta(&problem.graph, &points);
             seen.nodes.retain(|n| !goals.contains(&n.id.0));
             seen.sensed.retain(|n| !goals.contains(&n.0));
             seen.edges.retain(|e| !goals.contains(&e.u.0) && !goals.contains(&e.v.0));
-            map.merge(&seen, scenario.n_types());
+            map.merge(&seen);
         }
         let members: Vec<Member> = scenario
             .robots
@@ -46,30 +48,38 @@ fn group() -> (PartialMap, Vec<Member>, usize) {
                 finished: false,
             })
             .collect();
-        let graph = map.graph(scenario.n_types()).clone();
         let enough = members.iter().all(|m| {
-            let paths = ShortestPaths::new(&graph, m.node.0, m.robot_type);
+            let paths = ShortestPaths::new(&map, m.node, m.robot_type);
             candidates(&map, &paths, m.goal, m.goal_point, 3).len() == 3 && !map.knows(m.goal)
         });
         if enough {
-            return (map, members, scenario.n_types());
+            return (map, members);
         }
     }
     panic!("no seed gives seven robots three candidates each")
 }
 
 fn bench(c: &mut Criterion) {
-    let (map, members, n_types) = group();
+    let (map, members) = group();
     let mut g = c.benchmark_group("alg2_7_robots_2187_combinations");
     g.sample_size(10);
     for (name, solver) in [("rhoca", SolverChoice::Rhoca), ("ces", SolverChoice::Ces)] {
+        // A leader's first decision on this map: graph and distance tables built from scratch.
         g.bench_function(name, |b| {
             b.iter(|| {
-                let mut map = map.clone();
+                let mut cache = PlanCache::default();
                 let mut rng = agent::Stream::new(1);
-                let decision = coordinate(&mut map, n_types, &members, 3, 1.0, solver, 3, None, &mut rng).unwrap();
+                let decision = coordinate(&map, &mut cache, &members, 3, 1.0, solver, 3, None, &mut rng).unwrap();
                 assert_eq!(decision.combinations, 2187);
                 decision
+            })
+        });
+        // A later decision while the map has not grown: the leader's cache is warm.
+        let mut cache = PlanCache::default();
+        g.bench_function(format!("{name}_warm"), |b| {
+            b.iter(|| {
+                let mut rng = agent::Stream::new(1);
+                coordinate(&map, &mut cache, &members, 3, 1.0, solver, 3, None, &mut rng).unwrap()
             })
         });
     }

@@ -5,7 +5,7 @@
 use launcher::harness::{run_tapped, RunOutput, Traffic};
 use launcher::run::{prepare, run_scenario, RunOptions};
 use proptest::prelude::*;
-use protocol::{Algo, Radio, ToAgent, ToWorld};
+use protocol::{Algo, Radio, ToAgent};
 use scenarios::generate::{generate, GeneratorConfig};
 use scenarios::Scenario;
 use std::collections::{BTreeMap, BTreeSet};
@@ -133,23 +133,25 @@ fn run_recorded(scenario: &Scenario, algo: Algo) -> (RunOutput, Recorded) {
     let options = RunOptions { algo, ..RunOptions::default() };
     let prepared = prepare(scenario, &options).unwrap();
     let mut recorded = Recorded::default();
-    let output = run_tapped(
+    let (output, agents) = run_tapped(
         prepared.world,
         prepared.planning,
         |_| {},
         |robot, traffic| {
+            let Traffic::ToAgent(bytes) = traffic else { return };
+            let message: ToAgent = protocol::decode(bytes).expect("the world's messages decode");
             let shown = recorded.shown.entry(robot).or_default();
             let mut absorb = |delta: &protocol::MapDelta| {
                 shown.0.extend(delta.nodes.iter().map(|n| n.id.0));
                 shown.1.extend(delta.sensed.iter().map(|n| n.0));
                 shown.2.extend(delta.edges.iter().map(|e| (e.u.0, e.v.0)));
             };
-            match traffic {
-                Traffic::ToAgent(ToAgent::Observe { step, sensed, .. }) => {
+            match &message {
+                ToAgent::Observe { step, sensed, .. } => {
                     recorded.step = *step;
                     absorb(sensed);
                 }
-                Traffic::ToAgent(ToAgent::Round { step, inbox, .. }) => {
+                ToAgent::Round { step, inbox, .. } => {
                     for message in inbox {
                         recorded.deliveries.push((*step, robot, message.from.0 as usize));
                         if let Radio::MapDelta(delta) = &message.body {
@@ -157,14 +159,14 @@ fn run_recorded(scenario: &Scenario, algo: Algo) -> (RunOutput, Recorded) {
                         }
                     }
                 }
-                Traffic::ToWorld(ToWorld::Done { map, .. }) => {
-                    recorded.final_maps.insert(robot, map.clone());
-                }
                 _ => {}
             }
         },
     )
     .unwrap();
+    for (robot, agent) in agents.iter().enumerate() {
+        recorded.final_maps.insert(robot, agent.map_delta());
+    }
     (output, recorded)
 }
 

@@ -3,30 +3,37 @@
 //! step and referees the executed actions with the cost rules of `tcgre::charge_step`.
 //!
 //! [`World`] is a state machine fed with values: [`World::start`] and [`World::on_replies`]
-//! return the next [`Turn`] (messages for some robots, each of which must answer once), until
-//! the run is over. The same `World` runs inside the in-process harness and inside the world
-//! process; the driver only moves messages.
+//! return the next [`Turn`] (encoded messages for some robots, each of which must answer once),
+//! until the run is over. The same `World` runs inside the in-process harness and inside the
+//! world process; the driver only moves bytes.
+//!
+//! Costs of a step, with N participants, L pairs in range, |V| and |E| the graph's size: the
+//! neighbourhoods cost O(N + L) (a grid of cells as wide as the longest range); each
+//! transmission is encoded once and its bytes are shared by its recipients, so a round costs the
+//! bytes sent plus the bytes delivered; an observation costs what the robot senses, and carries
+//! only what its map lacks; the record of every robot's map is a few bits per node and edge.
 //!
 //! **Invariant:** this crate never does I/O, never reads a clock and draws randomness only
 //! from its seeded radio stream; nothing of the ground truth reaches an agent except through
 //! `ToAgent::Observe`.
 
+pub mod known;
 pub mod oracle;
 pub mod radio;
 pub mod report;
 pub mod sensing;
 
+use known::Known;
+use protocol::codec::ROUND_BUDGET;
 pub use protocol::rng;
 use protocol::{
-    Action, AgentSetup, Algo, NodeId, NodeInfo, Phase, RadioMessage, RobotId, SolverChoice, ToAgent, ToWorld,
+    encode, encode_round, Action, AgentSetup, Algo, MapDelta, NodeId, NodeInfo, Phase, RadioMessage, RobotId,
+    SolverChoice, ToAgent, ToWorld,
 };
-use radio::Radio;
-use report::{
-    ActionEvent, EndReason, Learned, MessageCounts, RobotReport, StepEvent, Summary, SupportEvent, Timing, Violation,
-};
+use radio::{Neighbourhood, Radio};
+use report::{ActionEvent, EndReason, MessageCounts, RobotReport, StepEvent, Summary, SupportEvent, Timing, Violation};
 use scenarios::Scenario;
 use sensing::Sensing;
-use std::collections::BTreeSet;
 use tcgre::{charge_step, cost_to_f64, Cost, Problem, SupportClaim};
 
 /// How a run is driven.
@@ -36,7 +43,8 @@ pub struct WorldConfig {
     pub solver: SolverChoice,
     /// Seed of the run (overrides nothing by itself: the driver chooses it).
     pub seed: u64,
-    /// Communication rounds per phase before the world moves on anyway.
+    /// Communication rounds per phase before the world moves on anyway, at least; the world
+    /// allows `64 + 8 N` for N robots (a group's tree may be N deep).
     pub round_cap: u32,
     /// Steps without any movement after which the run ends as stalled.
     pub stall_steps: u32,
@@ -48,16 +56,26 @@ impl WorldConfig {
     }
 }
 
-/// Messages for some robots; every robot listed must answer with exactly one `ToWorld`.
+/// Messages for some robots, encoded; every robot listed must answer with exactly one
+/// `ToWorld`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Turn {
-    pub messages: Vec<(usize, Vec<ToAgent>)>,
+    pub messages: Vec<(usize, Vec<Vec<u8>>)>,
+    /// The `Finish` round.
+    pub finishing: bool,
 }
 
 impl Turn {
     pub fn robots(&self) -> impl Iterator<Item = usize> + '_ {
         self.messages.iter().map(|(r, _)| *r)
     }
+}
+
+/// An agent's answer as the driver got it: a message, or bytes that did not decode.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Answer {
+    Message(ToWorld),
+    Garbled(String),
 }
 
 /// What the driver does next.
@@ -92,59 +110,9 @@ struct RobotState {
     known: Known,
 }
 
-/// The world's copy of what a robot's partial map holds, built from what reached the robot
-/// (its observations and the map items delivered to it) with the agent's merge rules, so the
-/// replay can show any robot's map at any step.
-#[derive(Clone, Debug, Default)]
-struct Known {
-    nodes: Vec<bool>,
-    sensed: Vec<bool>,
-    edges: BTreeSet<(u32, u32)>,
-    /// Peers whose handshake with this robot completed this step: an agent merges map items
-    /// only from those.
-    links: BTreeSet<u32>,
-    /// Gained since the last step event.
-    fresh: Learned,
-}
-
-impl Known {
-    fn new(n_nodes: usize) -> Known {
-        Known { nodes: vec![false; n_nodes], sensed: vec![false; n_nodes], ..Known::default() }
-    }
-
-    fn absorb(&mut self, delta: &protocol::MapDelta, n_types: usize) {
-        for node in &delta.nodes {
-            let id = node.id.0 as usize;
-            if id < self.nodes.len() && node.x.is_finite() && node.y.is_finite() && !self.nodes[id] {
-                self.nodes[id] = true;
-                self.fresh.nodes.push(node.id.0);
-            }
-        }
-        let known = |n: NodeId| self.nodes.get(n.0 as usize).copied().unwrap_or(false);
-        for edge in &delta.edges {
-            if edge.u < edge.v && edge.cost.len() == n_types && known(edge.u) && known(edge.v) {
-                let key = (edge.u.0, edge.v.0);
-                if self.edges.insert(key) {
-                    self.fresh.edges.push(key);
-                }
-            }
-        }
-        for &node in &delta.sensed {
-            let id = node.0 as usize;
-            if id < self.nodes.len() && self.nodes[id] && !self.sensed[id] {
-                self.sensed[id] = true;
-                self.fresh.sensed.push(node.0);
-            }
-        }
-    }
-
-    fn take_fresh(&mut self) -> Learned {
-        let mut fresh = std::mem::take(&mut self.fresh);
-        fresh.nodes.sort_unstable();
-        fresh.sensed.sort_unstable();
-        fresh.edges.sort_unstable();
-        fresh
-    }
+/// Encodes a message of the world's own making (it cannot fail: no limit applies to encoding).
+fn frame(message: &ToAgent) -> Vec<u8> {
+    encode(message).expect("encoding a message never fails")
 }
 
 /// The world of one run.
@@ -152,6 +120,7 @@ pub struct World {
     scenario: Scenario,
     problem: Problem,
     config: WorldConfig,
+    round_cap: u32,
     sensing: Sensing,
     radio: Radio,
     robots: Vec<RobotState>,
@@ -163,12 +132,13 @@ pub struct World {
     end_reason: Option<EndReason>,
     /// Robots taking part in the current step.
     participants: Vec<usize>,
+    is_participant: Vec<bool>,
     /// Communication group of every robot this step (index into `groups`), if any.
     group_of: Vec<Option<usize>>,
     groups: Vec<Vec<usize>>,
     links: Vec<(usize, usize)>,
-    /// `hears[a * n + b]`: b takes part this step and is in range of a.
-    hears: Vec<bool>,
+    /// Who is in range of whom this step.
+    hood: Neighbourhood,
     step_messages: MessageCounts,
     total_messages: MessageCounts,
     violations: Vec<Violation>,
@@ -199,8 +169,9 @@ impl World {
     ) -> Result<World, WorldError> {
         scenario.check_simulatable().map_err(|e| WorldError::NotSimulatable(e.to_string()))?;
         let problem = scenario.to_problem();
-        let sensing = Sensing::new(scenario, &problem);
+        let sensing = Sensing::new(scenario);
         let n_robots = scenario.robots.len();
+        let n_edges = problem.graph.edges.len();
         let scripts = if config.algo == Algo::Oracle {
             let scripts = scripts.unwrap_or_default();
             if scripts.len() != n_robots {
@@ -216,12 +187,15 @@ impl World {
             .map(|r| RobotState {
                 node: r.start as u32,
                 path: vec![r.start as u32],
-                known: Known::new(scenario.n_nodes),
+                known: Known::new(scenario.n_nodes, n_edges),
                 ..RobotState::default()
             })
             .collect();
-        let radio = Radio::new(rng::stream_seed(config.seed, rng::STREAM_RADIO, 0), scenario.params.loss_probability);
+        let radio =
+            Radio::new(rng::stream_seed(config.seed, rng::STREAM_RADIO, 0), scenario.params.loss_probability, n_robots);
+        let round_cap = config.round_cap.max(64 + 8 * n_robots.min(1 << 24) as u32);
         Ok(World {
+            round_cap,
             step_limit: scenario.step_limit(),
             scenario: scenario.clone(),
             problem,
@@ -234,10 +208,11 @@ impl World {
             stall_count: 0,
             end_reason: None,
             participants: Vec::new(),
+            is_participant: vec![false; n_robots],
             group_of: vec![None; n_robots],
             groups: Vec::new(),
             links: Vec::new(),
-            hears: vec![false; n_robots * n_robots],
+            hood: Neighbourhood::default(),
             step_messages: MessageCounts::default(),
             total_messages: MessageCounts::default(),
             violations: Vec::new(),
@@ -278,6 +253,7 @@ impl World {
             candidate_cap: params.candidate_cap as u32,
             epsilon: params.epsilon,
             horizon: params.horizon as u32,
+            n_robots: self.robots.len() as u32,
             seed: rng::stream_seed(self.config.seed, rng::STREAM_ROBOT, robot_idx as u64),
             finished_robots_support: params.finished_robots_support,
             script: self.scripts.as_ref().map(|s| s[robot_idx].clone()).unwrap_or_default(),
@@ -287,7 +263,10 @@ impl World {
     /// The first turn: every robot gets its setup and answers `Ready`.
     pub fn start(&mut self) -> Turn {
         self.stage = Stage::Setup;
-        Turn { messages: (0..self.robots.len()).map(|r| (r, vec![ToAgent::Setup(self.setup_for(r))])).collect() }
+        Turn {
+            messages: (0..self.robots.len()).map(|r| (r, vec![frame(&ToAgent::Setup(self.setup_for(r)))])).collect(),
+            finishing: false,
+        }
     }
 
     /// Marks a robot whose agent died or stopped answering: it stays where it is, takes no
@@ -303,12 +282,6 @@ impl World {
                 });
             }
         }
-    }
-
-    /// Records a message from an agent that could not be decoded (it is dropped).
-    pub fn record_bad_message(&mut self, robot_idx: usize, detail: &str) {
-        self.bad_messages += 1;
-        self.violation(robot_idx, format!("undecodable message dropped: {detail}"));
     }
 
     /// Agents that speak another protocol version (robot, its version). A driver must not run
@@ -335,8 +308,23 @@ impl World {
     }
 
     /// Feeds the answers to the last turn and returns the next one. Answers from robots that
-    /// were not asked, or of the wrong kind, are recorded as violations and ignored.
-    pub fn on_replies(&mut self, mut replies: Vec<(usize, ToWorld)>) -> Next {
+    /// were not asked, of the wrong kind, or that did not decode are recorded as violations; a
+    /// robot whose answer is missing or refused stays silent this round (sends nothing, stays).
+    pub fn on_replies(&mut self, replies: Vec<(usize, Answer)>) -> Next {
+        let mut messages = Vec::with_capacity(replies.len());
+        for (robot_idx, answer) in replies {
+            match answer {
+                Answer::Message(message) => messages.push((robot_idx, message)),
+                Answer::Garbled(detail) => {
+                    self.bad_messages += 1;
+                    self.violation(robot_idx, format!("undecodable message dropped: {detail}"));
+                }
+            }
+        }
+        self.on_messages(messages)
+    }
+
+    fn on_messages(&mut self, mut replies: Vec<(usize, ToWorld)>) -> Next {
         replies.sort_by_key(|(r, _)| *r);
         match self.stage {
             Stage::Setup => {
@@ -365,7 +353,7 @@ impl World {
                     if let ToWorld::Done { stats, map } = reply {
                         let robot = &mut self.robots[robot_idx];
                         robot.stats = stats;
-                        robot.map = (map.nodes.len() as u32, map.sensed.len() as u32, map.edges.len() as u32);
+                        robot.map = (map.nodes, map.sensed, map.edges);
                     }
                 }
                 self.stage = Stage::Done;
@@ -406,48 +394,57 @@ impl World {
         self.step_messages = MessageCounts::default();
         let first = if self.config.algo.communicates() && self.config.algo != Algo::Oracle {
             self.stage = Stage::Rounds { phase: Phase::Exchange, round: 0 };
-            ToAgent::Round { step: self.step, phase: Phase::Exchange, round: 0, inbox: Vec::new() }
+            frame(&ToAgent::Round { step: self.step, phase: Phase::Exchange, round: 0, inbox: Vec::new() })
         } else {
             self.stage = Stage::Act;
-            ToAgent::Act { step: self.step }
+            frame(&ToAgent::Act { step: self.step })
         };
-        let n_types = self.scenario.n_types();
+        let points = self.scenario.coordinates.as_ref().expect("checked simulatable");
         let mut messages = Vec::with_capacity(self.participants.len());
         for &r in &self.participants {
             let robot = &mut self.robots[r];
             let robot_type = self.scenario.robots[r].robot_type;
-            let sensed = self.sensing.observation(robot_type, robot.node as usize).clone();
+            let observation = self.sensing.observe(points, &self.problem.graph, robot_type, robot.node);
             robot.known.links.clear();
-            robot.known.absorb(&sensed, n_types);
-            let observe = ToAgent::Observe { step: self.step, node: NodeId(robot.node), sensed };
-            messages.push((r, vec![observe, first.clone()]));
+            let sensed = robot.known.take_observation(&observation, &self.problem.graph, points);
+            let mut frames: Vec<Vec<u8>> =
+                observe_frames(self.step, NodeId(robot.node), sensed).iter().map(frame).collect();
+            frames.push(first.clone());
+            messages.push((r, frames));
         }
-        Next::Turn(Turn { messages })
+        Next::Turn(Turn { messages, finishing: false })
     }
 
     /// Links are the pairs of participants within `min(D_n, D_m)`; groups are the connected
     /// components of the link graph. `naive` has no links; `oracle` is one group.
     fn compute_groups(&mut self) {
-        self.links.clear();
-        self.groups.clear();
         let n_robots = self.robots.len();
+        self.groups.clear();
         self.group_of = vec![None; n_robots];
-        self.hears = vec![false; n_robots * n_robots];
-        let points = self.scenario.coordinates.as_ref().expect("checked simulatable");
+        self.is_participant = vec![false; n_robots];
+        for &r in &self.participants {
+            self.is_participant[r] = true;
+        }
+        if self.config.algo.communicates() && self.config.algo != Algo::Oracle {
+            let scenario = &self.scenario;
+            let points = scenario.coordinates.as_ref().expect("checked simulatable");
+            let robots = &self.robots;
+            let reach: Vec<f64> = scenario.robots.iter().map(|r| scenario.comm_distance(r.robot_type)).collect();
+            let longest = reach.iter().copied().fold(0.0, f64::max);
+            self.hood = Neighbourhood::new(
+                n_robots,
+                &self.participants,
+                |r| points[robots[r].node as usize],
+                longest,
+                |a, b| reach[a].min(reach[b]),
+            );
+        } else {
+            self.hood = Neighbourhood { neighbours: vec![Vec::new(); n_robots] };
+        }
+        self.links = self.hood.links();
         if self.config.algo == Algo::Oracle {
             self.groups.push(self.participants.clone());
         } else {
-            if self.config.algo.communicates() {
-                for (i, &a) in self.participants.iter().enumerate() {
-                    for &b in &self.participants[i + 1..] {
-                        if self.in_range_at(points, a, b) {
-                            self.links.push((a, b));
-                            self.hears[a * n_robots + b] = true;
-                            self.hears[b * n_robots + a] = true;
-                        }
-                    }
-                }
-            }
             self.groups = radio::components(&self.participants, &self.links);
         }
         for (g, members) in self.groups.iter().enumerate() {
@@ -457,25 +454,13 @@ impl World {
         }
     }
 
-    fn in_range_at(&self, points: &[scenarios::Point], a: usize, b: usize) -> bool {
-        let range = self
-            .scenario
-            .comm_distance(self.scenario.robots[a].robot_type)
-            .min(self.scenario.comm_distance(self.scenario.robots[b].robot_type));
-        points[self.robots[a].node as usize].distance(points[self.robots[b].node as usize]) <= range
-    }
-
     fn on_outboxes(&mut self, phase: Phase, round: u32, replies: Vec<(usize, ToWorld)>) -> Next {
-        let mut sent: Vec<(usize, RadioMessage)> = Vec::new();
+        let mut sent: Vec<(usize, Vec<RadioMessage>)> = Vec::new();
         for (robot_idx, reply) in replies {
             match reply {
                 ToWorld::Outbox { step, round: r, radio } if step == self.step && r == round => {
-                    for message in radio {
-                        if message.from != RobotId(robot_idx as u32) {
-                            self.violation(robot_idx, format!("radio message claims sender {}", message.from));
-                            continue;
-                        }
-                        sent.push((robot_idx, message));
+                    if !radio.is_empty() {
+                        sent.push((robot_idx, radio));
                     }
                 }
                 other => self.violation(
@@ -485,66 +470,69 @@ impl World {
             }
         }
         self.step_messages.rounds += 1;
-        let quiet = sent.is_empty();
-        let mut inboxes: Vec<Vec<RadioMessage>> = vec![Vec::new(); self.robots.len()];
-        let hears = &self.hears;
-        let n_robots = self.robots.len();
-        let counts = self.radio.deliver(sent, &mut inboxes, &|a, b| hears[a * n_robots + b]);
-        self.step_messages.add(&counts);
+        let quiet = sent.is_empty() && !self.radio.busy();
+        match self.radio.transmit(sent, &self.hood) {
+            Ok(counts) => self.step_messages.add(&counts),
+            Err(e) => self.violation(0, format!("the radio could not encode a message: {e}")),
+        }
         let next_round = round + 1;
-        let capped = !quiet && next_round >= self.config.round_cap;
+        let capped = !quiet && next_round >= self.round_cap;
         if capped {
             self.rounds_capped += 1;
-            let lost: u64 = inboxes.iter().map(|i| i.len() as u64).sum();
-            self.step_messages.dropped += lost;
-            self.step_messages.delivered -= lost;
         }
         if quiet || capped {
+            let lost = self.radio.discard();
+            self.step_messages.dropped += lost;
+            self.step_messages.delivered -= lost.min(self.step_messages.delivered);
             return match phase {
                 Phase::Exchange => {
                     self.stage = Stage::Rounds { phase: Phase::Plan, round: 0 };
-                    self.round_turn(Phase::Plan, 0, vec![Vec::new(); self.robots.len()])
+                    self.round_turn(Phase::Plan, 0)
                 }
                 Phase::Plan => {
                     self.stage = Stage::Act;
+                    let act = frame(&ToAgent::Act { step: self.step });
                     Next::Turn(Turn {
-                        messages: self
-                            .participants
-                            .iter()
-                            .map(|&r| (r, vec![ToAgent::Act { step: self.step }]))
-                            .collect(),
+                        messages: self.participants.iter().map(|&r| (r, vec![act.clone()])).collect(),
+                        finishing: false,
                     })
                 }
             };
         }
         self.stage = Stage::Rounds { phase, round: next_round };
-        self.round_turn(phase, next_round, inboxes)
+        self.round_turn(phase, next_round)
     }
 
-    fn round_turn(&mut self, phase: Phase, round: u32, mut inboxes: Vec<Vec<RadioMessage>>) -> Next {
+    /// A round's messages: each participant's inbox from the radio, assembled from the shared
+    /// encodings, and recorded in the world's copy of its map.
+    fn round_turn(&mut self, phase: Phase, round: u32) -> Next {
         let participants: Vec<usize> = self.participants.iter().copied().filter(|&r| !self.robots[r].failed).collect();
         self.participants = participants;
         let n_types = self.scenario.n_types();
         let mut messages = Vec::with_capacity(self.participants.len());
         for &r in &self.participants {
-            let inbox = std::mem::take(&mut inboxes[r]);
+            let inbox = self.radio.take_inbox(r);
             let known = &mut self.robots[r].known;
-            for message in &inbox {
-                let from = message.from.0;
-                match &message.body {
-                    protocol::Radio::Reply { .. } if from > r as u32 => {
+            for delivery in &inbox {
+                let from = delivery.from;
+                match &delivery.body {
+                    protocol::Radio::Reply if from > r as u32 => {
                         known.links.insert(from);
                     }
-                    protocol::Radio::Confirm { .. } if from < r as u32 => {
+                    protocol::Radio::Confirm if from < r as u32 => {
                         known.links.insert(from);
                     }
-                    protocol::Radio::MapDelta(delta) if known.links.contains(&from) => known.absorb(delta, n_types),
+                    protocol::Radio::MapDelta(delta) if phase == Phase::Exchange && known.links.contains(&from) => {
+                        known.absorb(delta, &self.problem.graph, n_types)
+                    }
                     _ => {}
                 }
             }
-            messages.push((r, vec![ToAgent::Round { step: self.step, phase, round, inbox }]));
+            let pieces: Vec<&[u8]> = inbox.iter().map(|d| d.encoded.as_slice()).collect();
+            let bytes = encode_round(self.step, phase, round, &pieces).expect("encoding a round never fails");
+            messages.push((r, vec![bytes]));
         }
-        Next::Turn(Turn { messages })
+        Next::Turn(Turn { messages, finishing: false })
     }
 
     fn on_actions(&mut self, replies: Vec<(usize, ToWorld)>) -> Next {
@@ -565,7 +553,7 @@ impl World {
         for robot_idx in 0..n_robots {
             let action = actions[robot_idx];
             let robot = &self.robots[robot_idx];
-            if robot.failed || !self.participants.contains(&robot_idx) {
+            if robot.failed || !self.is_participant[robot_idx] {
                 actions[robot_idx] = Action::STAY;
                 continue;
             }
@@ -589,7 +577,7 @@ impl World {
                 }
             }
         }
-        let group_of = self.group_of.clone();
+        let group_of = &self.group_of;
         let same_group = move |a: usize, b: usize| group_of[a].is_some() && group_of[a] == group_of[b];
         let charge = charge_step(&self.problem.graph, &robot_types, &positions, &moves, &claims, &same_group);
         for (claim, reason) in &charge.rejected {
@@ -658,13 +646,14 @@ impl World {
     fn end(&mut self, reason: EndReason) -> Next {
         self.end_reason = Some(reason);
         self.stage = Stage::Finishing;
-        let messages: Vec<(usize, Vec<ToAgent>)> =
-            (0..self.robots.len()).filter(|&r| !self.robots[r].failed).map(|r| (r, vec![ToAgent::Finish])).collect();
+        let finish = frame(&ToAgent::Finish);
+        let messages: Vec<(usize, Vec<Vec<u8>>)> =
+            (0..self.robots.len()).filter(|&r| !self.robots[r].failed).map(|r| (r, vec![finish.clone()])).collect();
         if messages.is_empty() {
             self.stage = Stage::Done;
             return Next::Done;
         }
-        Next::Turn(Turn { messages })
+        Next::Turn(Turn { messages, finishing: true })
     }
 
     /// The summary of the run so far (complete once `Next::Done` was returned).
@@ -727,6 +716,51 @@ impl World {
     pub fn agents_planning_us(&self) -> u64 {
         self.robots.iter().map(|r| r.stats.planning_us).sum()
     }
+}
+
+/// An observation as `Observe` messages: one, or several of at most about [`ROUND_BUDGET`]
+/// bytes (nodes, then edges, then sensed nodes, so that each piece merges on its own).
+fn observe_frames(step: u32, node: NodeId, sensed: MapDelta) -> Vec<ToAgent> {
+    let edge_bytes: usize = sensed.edges.iter().map(|e| 8 + 5 * (e.cost.len() + e.support.len() + e.c_hat.len())).sum();
+    let total = sensed.nodes.len() * 22 + sensed.sensed.len() * 5 + edge_bytes;
+    if total <= ROUND_BUDGET {
+        return vec![ToAgent::Observe { step, node, sensed }];
+    }
+    let mut pieces = Vec::new();
+    let mut piece = MapDelta::default();
+    let mut bytes = 0;
+    let flush = |piece: &mut MapDelta, bytes: &mut usize, pieces: &mut Vec<ToAgent>| {
+        if !piece.is_empty() {
+            pieces.push(ToAgent::Observe { step, node, sensed: std::mem::take(piece) });
+        }
+        *bytes = 0;
+    };
+    for n in sensed.nodes {
+        if bytes >= ROUND_BUDGET {
+            flush(&mut piece, &mut bytes, &mut pieces);
+        }
+        piece.nodes.push(n);
+        bytes += 22;
+    }
+    for e in sensed.edges {
+        if bytes >= ROUND_BUDGET {
+            flush(&mut piece, &mut bytes, &mut pieces);
+        }
+        bytes += 8 + 5 * (e.cost.len() + e.support.len() + e.c_hat.len());
+        piece.edges.push(e);
+    }
+    for n in sensed.sensed {
+        if bytes >= ROUND_BUDGET {
+            flush(&mut piece, &mut bytes, &mut pieces);
+        }
+        piece.sensed.push(n);
+        bytes += 5;
+    }
+    flush(&mut piece, &mut bytes, &mut pieces);
+    if pieces.is_empty() {
+        pieces.push(ToAgent::Observe { step, node, sensed: MapDelta::default() });
+    }
+    pieces
 }
 
 pub fn solver_name(solver: SolverChoice) -> &'static str {

@@ -1,58 +1,134 @@
 //! What a robot senses (SPEC section 3): every node within its sensing radius of its current
 //! node, every edge with at least one sensed endpoint, and the far endpoints of those edges as
 //! known nodes. The current node and its incident edges are always observed.
+//!
+//! Computed when asked, from a uniform grid over the nodes (cells about a sensing radius wide),
+//! so a query costs what it finds: nothing is stored per (type, node).
 
-use protocol::{EdgeInfo, MapDelta, NodeId, NodeInfo};
-use scenarios::Scenario;
-use tcgre::Problem;
+use protocol::{EdgeInfo, NodeId};
+use scenarios::{Point, Scenario};
+use tcgre::Graph;
 
-/// Precomputed observations for every (robot type, node): sensing depends on nothing else.
+/// One observation, by node and edge index of the true graph, each list sorted.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Observation {
+    pub sensed: Vec<u32>,
+    /// Sensed nodes and the far endpoints of their edges.
+    pub known: Vec<u32>,
+    pub edges: Vec<u32>,
+}
+
+impl Observation {
+    /// The whole observation as a map delta.
+    pub fn delta(&self, graph: &Graph, points: &[Point]) -> protocol::MapDelta {
+        protocol::MapDelta {
+            nodes: self
+                .known
+                .iter()
+                .map(|&n| protocol::NodeInfo { id: NodeId(n), x: points[n as usize].x, y: points[n as usize].y })
+                .collect(),
+            sensed: self.sensed.iter().map(|&n| NodeId(n)).collect(),
+            edges: self.edges.iter().map(|&e| edge_info(&graph.edges[e as usize])).collect(),
+        }
+    }
+}
+
 pub struct Sensing {
-    /// `observations[robot_type][node]`.
-    observations: Vec<Vec<MapDelta>>,
+    radius: Vec<f64>,
+    grid: Grid,
 }
 
 impl Sensing {
-    pub fn new(scenario: &Scenario, problem: &Problem) -> Sensing {
+    pub fn new(scenario: &Scenario) -> Sensing {
         let points = scenario.coordinates.as_ref().expect("checked simulatable");
-        let observations = (0..scenario.n_types())
-            .map(|robot_type| {
-                let radius = scenario.sensing_radius(robot_type);
-                (0..scenario.n_nodes).map(|node| observe(points, problem, node, radius)).collect()
-            })
-            .collect();
-        Sensing { observations }
+        let radius: Vec<f64> = (0..scenario.n_types()).map(|t| scenario.sensing_radius(t)).collect();
+        let widest = radius.iter().copied().fold(0.0, f64::max);
+        Sensing { grid: Grid::new(points, widest), radius }
     }
 
-    pub fn observation(&self, robot_type: usize, node: usize) -> &MapDelta {
-        &self.observations[robot_type][node]
+    /// What a robot of `robot_type` at `here` senses.
+    pub fn observe(&self, points: &[Point], graph: &Graph, robot_type: usize, here: u32) -> Observation {
+        let radius = self.radius[robot_type];
+        let centre = points[here as usize];
+        let mut sensed = self.grid.within(points, centre, radius);
+        if let Err(at) = sensed.binary_search(&here) {
+            sensed.insert(at, here);
+        }
+        let mut known = sensed.clone();
+        let mut edges = Vec::new();
+        for &node in &sensed {
+            for &(other, edge) in graph.neighbours(node) {
+                edges.push(edge);
+                known.push(other);
+            }
+        }
+        edges.sort_unstable();
+        edges.dedup();
+        known.sort_unstable();
+        known.dedup();
+        Observation { sensed, known, edges }
     }
 }
 
-fn observe(points: &[scenarios::Point], problem: &Problem, here: usize, radius: f64) -> MapDelta {
-    let sensed: Vec<usize> =
-        (0..points.len()).filter(|&n| n == here || points[n].distance(points[here]) <= radius).collect();
-    let mut is_sensed = vec![false; points.len()];
-    for &n in &sensed {
-        is_sensed[n] = true;
-    }
-    let mut known = is_sensed.clone();
-    let mut edges = Vec::new();
-    for edge in &problem.graph.edges {
-        let (u, v) = (edge.u as usize, edge.v as usize);
-        if is_sensed[u] || is_sensed[v] {
-            known[u] = true;
-            known[v] = true;
-            edges.push(edge_info(edge));
+/// Nodes bucketed by square cells.
+struct Grid {
+    min: (f64, f64),
+    cell: f64,
+    width: usize,
+    height: usize,
+    /// Node indices per cell, row-major.
+    cells: Vec<Vec<u32>>,
+}
+
+impl Grid {
+    fn new(points: &[Point], radius: f64) -> Grid {
+        let (mut min, mut max) = ((f64::INFINITY, f64::INFINITY), (f64::NEG_INFINITY, f64::NEG_INFINITY));
+        for p in points {
+            min = (min.0.min(p.x), min.1.min(p.y));
+            max = (max.0.max(p.x), max.1.max(p.y));
         }
+        if points.is_empty() {
+            min = (0.0, 0.0);
+            max = (0.0, 0.0);
+        }
+        let extent = (max.0 - min.0).max(max.1 - min.1).max(f64::MIN_POSITIVE);
+        // No more cells than about four per node, however small the radius.
+        let floor = extent / ((4 * points.len().max(1)) as f64).sqrt();
+        let cell = radius.max(floor).max(f64::MIN_POSITIVE);
+        let width = (((max.0 - min.0) / cell) as usize + 1).max(1);
+        let height = (((max.1 - min.1) / cell) as usize + 1).max(1);
+        let mut cells = vec![Vec::new(); width * height];
+        let mut grid = Grid { min, cell, width, height, cells: Vec::new() };
+        for (index, p) in points.iter().enumerate() {
+            let (cx, cy) = grid.cell_of(p.x, p.y);
+            cells[cy * width + cx].push(index as u32);
+        }
+        grid.cells = cells;
+        grid
     }
-    MapDelta {
-        nodes: (0..points.len())
-            .filter(|&n| known[n])
-            .map(|n| NodeInfo { id: NodeId(n as u32), x: points[n].x, y: points[n].y })
-            .collect(),
-        sensed: sensed.into_iter().map(|n| NodeId(n as u32)).collect(),
-        edges,
+
+    fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
+        let clamp = |v: f64, n: usize| (v.max(0.0) as usize).min(n - 1);
+        (clamp((x - self.min.0) / self.cell, self.width), clamp((y - self.min.1) / self.cell, self.height))
+    }
+
+    /// Nodes within `radius` of `centre` (the same test as `Point::distance(..) <= radius`),
+    /// sorted.
+    fn within(&self, points: &[Point], centre: Point, radius: f64) -> Vec<u32> {
+        let (x0, y0) = self.cell_of(centre.x - radius, centre.y - radius);
+        let (x1, y1) = self.cell_of(centre.x + radius, centre.y + radius);
+        let mut found = Vec::new();
+        for cy in y0..=y1 {
+            for cx in x0..=x1 {
+                for &node in &self.cells[cy * self.width + cx] {
+                    if points[node as usize].distance(centre) <= radius {
+                        found.push(node);
+                    }
+                }
+            }
+        }
+        found.sort_unstable();
+        found
     }
 }
 
@@ -65,5 +141,26 @@ pub fn edge_info(edge: &tcgre::Edge) -> EdgeInfo {
         cost: edge.cost.clone(),
         support: edge.support.iter().map(|&s| NodeId(s)).collect(),
         c_hat: edge.c_hat.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_grid_finds_exactly_the_nodes_a_scan_finds() {
+        let config = scenarios::generate::GeneratorConfig { n_nodes: 300, seed: 5, ..Default::default() };
+        let scenario = scenarios::generate::generate(&config);
+        let points = scenario.coordinates.clone().unwrap();
+        for radius in [0.0, 0.003, 0.05, 0.3, 2.0] {
+            let grid = Grid::new(&points, radius);
+            for here in (0..300).step_by(37) {
+                let centre = points[here];
+                let scan: Vec<u32> =
+                    (0..300).filter(|&n| points[n].distance(centre) <= radius).map(|n| n as u32).collect();
+                assert_eq!(grid.within(&points, centre, radius), scan, "radius {radius}, node {here}");
+            }
+        }
     }
 }
