@@ -20,7 +20,7 @@
 //! as in `coord::PairCandidates::best_pair`; matching as in the shared matcher.
 
 use crate::common::{add_incidental_supports, assemble, goal_tables, max_weight_matching, path_cost, Track};
-use crate::coord::{ensure_tables, Candidate, PairCandidates};
+use crate::coord::{Candidate, Crossings, PairCandidates};
 use crate::dist::{DistanceCache, Path};
 use crate::model::{Cost, Problem, Solution, Support};
 use crate::SolveError;
@@ -33,25 +33,27 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
 /// [`solve`] reusing `cache`'s distance tables.
 pub fn solve_with(problem: &Problem, cache: &mut DistanceCache) -> Result<Solution, SolveError> {
     let goal_ids = goal_tables(problem, cache)?;
-    let node_tables = ensure_tables(problem, cache);
+    let crossings = Crossings::find(problem, cache, &goal_ids);
     let cache: &DistanceCache = cache;
     let goal = goal_ids.iter().map(|&id| cache.get(id)).collect();
-    let candidates = PairCandidates::new(problem, cache, &node_tables, goal);
+    let candidates = PairCandidates::new(problem, cache, crossings, goal);
     let robots = &problem.robots;
     let n_robots = robots.len();
 
     // Per robot pair with a positive saving: (a, b, saving) and (receiver, supporter, how).
     let mut weighted = Vec::new();
     let mut chosen: Vec<(usize, usize, Candidate)> = Vec::new();
+    let starts: Vec<_> = robots.iter().map(|r| r.start).collect();
+    let views = candidates.views(&starts);
     for a in 0..n_robots {
         for b in a + 1..n_robots {
-            let (value, best) = candidates.best_pair(a, b, robots[a].start, robots[b].start);
+            let (value, best) = candidates.best_pair_in(&views, a, b, robots[a].start, robots[b].start);
             if let Some((receiver, candidate)) = best {
                 let alone = candidates.goal(a).cost_or_unreachable(robots[a].start)
                     + candidates.goal(b).cost_or_unreachable(robots[b].start);
                 let supporter = if receiver == a { b } else { a };
                 weighted.push((a, b, alone - value));
-                chosen.push((receiver, supporter, *candidate));
+                chosen.push((receiver, supporter, candidate));
             }
         }
     }

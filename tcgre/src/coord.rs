@@ -8,12 +8,19 @@
 //!
 //! `D_r(x_r, from) + c_hat + D_r(to, g_r) + D_s(x_s, node) + D_s(node, g_s)`.
 //!
-//! [`PairCandidates`] precomputes, for every ordered (receiver, supporter) pair, the
-//! goal-dependent part of that sum for every usable (edge, direction, node), so evaluating a
-//! pair at arbitrary positions costs two table look-ups per candidate.
+//! **Pruning, exact.** With `G` a robot's cost to its goal, `D_r(x_r, from) >= G_r(x_r) -
+//! G_r(from)` and `D_s(x_s, node) + G_s(node) >= G_s(x_s)`, so a coordination costs at least
+//! `G_r(x_r) + G_s(x_s) + (c_hat + G_r(to) - G_r(from))`: it can beat both walking alone, from
+//! any positions and with any supporter, only if `c_hat + G_r(to) < G_r(from)`. Only those
+//! crossings are kept, per receiver, in the order edge index, direction (`u` to `v` first),
+//! support node in the edge's order; whatever is left out never wins, and ties among the kept
+//! fall as among all of them. So the lists grow with the robots and the crossings that could
+//! pay, not with robot pairs times risky edges, and distance tables are computed only toward
+//! the nodes the kept crossings use.
 
 use crate::dist::{DistanceCache, DistanceTable, TableId, UNREACHABLE};
 use crate::model::{Cost, Node, Problem};
+use std::collections::BTreeMap;
 
 /// One usable coordination for a fixed ordered (receiver, supporter) pair.
 #[derive(Clone, Copy, Debug)]
@@ -23,8 +30,6 @@ pub(crate) struct Candidate<'a> {
     pub to: Node,
     pub support_node: Node,
     pub c_hat: Cost,
-    /// `c_hat + D_r(to, g_r) + D_s(node, g_s)`.
-    constant: Cost,
     /// Receiver's table toward `from`.
     pub receiver_to_from: &'a DistanceTable,
     /// Supporter's table toward the support node; `None` for a frozen supporter, which can only
@@ -32,124 +37,157 @@ pub(crate) struct Candidate<'a> {
     pub supporter_to_node: Option<&'a DistanceTable>,
 }
 
-impl Candidate<'_> {
-    /// The pair's remaining cost with this coordination from positions `(x_r, x_s)`.
-    #[inline]
-    pub fn value(&self, receiver_at: Node, supporter_at: Node) -> Cost {
-        let to_from = self.receiver_to_from.cost_or_unreachable(receiver_at);
-        let to_node = match self.supporter_to_node {
-            Some(table) => table.cost_or_unreachable(supporter_at),
-            None => 0,
-        };
-        to_from.saturating_add(to_node).saturating_add(self.constant)
-    }
+/// A crossing a receiver may be helped over, before the supporter is known.
+#[derive(Clone, Debug)]
+struct Crossing {
+    edge: u32,
+    from: Node,
+    to: Node,
+    support_node: Node,
+    /// Per supporter type: `c_hat + G_r(to)`, or [`UNREACHABLE`] when that type cannot make the
+    /// crossing pay.
+    receiver_part: Vec<Cost>,
+    /// Per supporter type: `c_hat`.
+    c_hat: Vec<Cost>,
 }
 
-/// The tables coordination needs: per robot type, toward every risky-edge endpoint and support
-/// node. They do not depend on starts or goals, so a cache shared across solves on one graph
-/// computes them once.
-pub(crate) fn ensure_tables(problem: &Problem, cache: &mut DistanceCache) -> Vec<Option<TableId>> {
-    let graph = &problem.graph;
-    let n_nodes = graph.n_nodes;
-    let mut ids = vec![None; graph.n_types * n_nodes];
-    let mut interesting = vec![false; n_nodes];
-    for edge in graph.edges.iter().filter(|e| e.is_risky() && e.u != e.v) {
-        interesting[edge.u as usize] = true;
-        interesting[edge.v as usize] = true;
-        for &node in &edge.support {
-            if (node as usize) < n_nodes {
-                interesting[node as usize] = true;
-            }
-        }
-    }
-    let mut types: Vec<usize> = problem.robots.iter().map(|r| r.robot_type).collect();
-    types.sort_unstable();
-    types.dedup();
-    for robot_type in types {
-        for node in (0..n_nodes).filter(|&n| interesting[n]) {
-            ids[robot_type * n_nodes + node] = Some(cache.ensure_alone(graph, robot_type, node as Node));
-        }
-    }
-    ids
+/// The crossings worth considering for every receiver, with the tables they need.
+pub(crate) struct Crossings {
+    per_robot: Vec<Vec<Crossing>>,
 }
 
-/// Usable coordinations for every ordered robot pair.
-pub(crate) struct PairCandidates<'a> {
-    n_robots: usize,
-    lists: Vec<Vec<Candidate<'a>>>,
-    goal: Vec<&'a DistanceTable>,
-}
-
-impl<'a> PairCandidates<'a> {
-    /// `node_tables` comes from [`ensure_tables`], `goal` holds each robot's table toward its
-    /// goal. Candidates are listed by edge index, then direction (`u` to `v` first), then support
-    /// node in the edge's order; only those with `c_hat < c` for the pair's types are kept.
-    pub fn new(
-        problem: &Problem,
-        cache: &'a DistanceCache,
-        node_tables: &[Option<TableId>],
-        goal: Vec<&'a DistanceTable>,
-    ) -> PairCandidates<'a> {
+impl Crossings {
+    /// Finds the crossings and makes sure `cache` holds every table they need: per receiver,
+    /// toward `from` with its own type, and toward the support node with each supporter type
+    /// present (frozen robots support only from where they stand and need none). `goal` holds
+    /// each robot's table toward its goal.
+    pub fn find(problem: &Problem, cache: &mut DistanceCache, goal: &[TableId]) -> Crossings {
         let graph = &problem.graph;
-        let n_nodes = graph.n_nodes;
-        let n_robots = problem.robots.len();
-        let table = |robot_type: usize, node: Node| -> Option<&'a DistanceTable> {
-            node_tables.get(robot_type * n_nodes + node as usize).copied().flatten().map(|id| cache.get(id))
-        };
-        let mut lists = Vec::with_capacity(n_robots * n_robots);
-        for (receiver_idx, receiver) in problem.robots.iter().enumerate() {
-            for (supporter_idx, supporter) in problem.robots.iter().enumerate() {
-                let mut list = Vec::new();
-                if receiver_idx == supporter_idx || receiver.frozen {
-                    lists.push(list);
-                    continue;
-                }
+        let n_types = graph.n_types;
+        let mut supporter_types = vec![false; n_types];
+        for robot in problem.robots.iter().filter(|r| !r.frozen) {
+            supporter_types[robot.robot_type] = true;
+        }
+        let mut per_robot = Vec::with_capacity(problem.robots.len());
+        for (robot_idx, robot) in problem.robots.iter().enumerate() {
+            let mut list = Vec::new();
+            if !robot.frozen {
+                let to_goal = cache.get(goal[robot_idx]);
                 for (edge_idx, edge) in graph.edges.iter().enumerate() {
                     if !edge.is_risky() || edge.u == edge.v {
                         continue;
                     }
-                    let alone = edge.cost[receiver.robot_type];
-                    let Some(c_hat) = edge.supported_cost(graph.n_types, receiver.robot_type, supporter.robot_type)
-                    else {
-                        continue;
-                    };
-                    if c_hat >= alone {
-                        continue;
-                    }
+                    let alone = edge.cost[robot.robot_type];
                     for (from, to) in [(edge.u, edge.v), (edge.v, edge.u)] {
-                        let Some(receiver_to_from) = table(receiver.robot_type, from) else { continue };
-                        let after = goal[receiver_idx].cost_or_unreachable(to);
-                        for &support_node in &edge.support {
-                            let (supporter_to_node, supporter_after) = if supporter.frozen {
-                                if support_node != supporter.goal {
-                                    continue;
-                                }
-                                (None, 0)
-                            } else {
-                                let Some(t) = table(supporter.robot_type, support_node) else { continue };
-                                (Some(t), goal[supporter_idx].cost_or_unreachable(support_node))
-                            };
-                            let constant = c_hat.saturating_add(after).saturating_add(supporter_after);
-                            if constant == UNREACHABLE {
+                        let (before, after) = (to_goal.cost_or_unreachable(from), to_goal.cost_or_unreachable(to));
+                        let mut receiver_part = vec![UNREACHABLE; n_types];
+                        let mut c_hats = vec![UNREACHABLE; n_types];
+                        for supporter_type in 0..n_types {
+                            let Some(c_hat) = edge.supported_cost(n_types, robot.robot_type, supporter_type) else {
                                 continue;
+                            };
+                            c_hats[supporter_type] = c_hat;
+                            let part = c_hat.saturating_add(after);
+                            if c_hat < alone && part < before {
+                                receiver_part[supporter_type] = part;
                             }
-                            list.push(Candidate {
+                        }
+                        if receiver_part.iter().all(|&p| p == UNREACHABLE) {
+                            continue;
+                        }
+                        for &support_node in &edge.support {
+                            list.push(Crossing {
                                 edge: edge_idx as u32,
                                 from,
                                 to,
                                 support_node,
-                                c_hat,
-                                constant,
-                                receiver_to_from,
-                                supporter_to_node,
+                                receiver_part: receiver_part.clone(),
+                                c_hat: c_hats.clone(),
                             });
                         }
                     }
                 }
-                lists.push(list);
+            }
+            per_robot.push(list);
+        }
+        let crossings = Crossings { per_robot };
+        for (robot_idx, list) in crossings.per_robot.iter().enumerate() {
+            let robot_type = problem.robots[robot_idx].robot_type;
+            for crossing in list {
+                cache.ensure_alone(graph, robot_type, crossing.from);
+                for (supporter_type, _) in supporter_types.iter().enumerate().filter(|(_, &present)| present) {
+                    if crossing.receiver_part[supporter_type] != UNREACHABLE
+                        && (crossing.support_node as usize) < graph.n_nodes
+                    {
+                        cache.ensure_alone(graph, supporter_type, crossing.support_node);
+                    }
+                }
             }
         }
-        PairCandidates { n_robots, lists, goal }
+        crossings
+    }
+}
+
+/// A kept crossing with its tables resolved.
+#[derive(Clone, Debug)]
+struct Entry<'a> {
+    crossing: Crossing,
+    receiver_to_from: &'a DistanceTable,
+    /// Per supporter type, toward the support node (present where the type may help).
+    supporter_to_node: Vec<Option<&'a DistanceTable>>,
+}
+
+/// Per robot and supporter type, the crossings that can pay from given positions, with the
+/// receiver's part of their value ([`PairCandidates::views`]).
+pub(crate) struct Views<'c, 'a> {
+    lists: Vec<Vec<Vec<(Cost, &'c Entry<'a>)>>>,
+}
+
+/// Usable coordinations for every ordered robot pair, evaluated from the receivers' crossings.
+pub(crate) struct PairCandidates<'a> {
+    problem: &'a Problem,
+    entries: Vec<Vec<Entry<'a>>>,
+    goal: Vec<&'a DistanceTable>,
+}
+
+impl<'a> PairCandidates<'a> {
+    /// `crossings` comes from [`Crossings::find`] on this problem and cache, `goal` holds each
+    /// robot's table toward its goal.
+    pub fn new(
+        problem: &'a Problem,
+        cache: &'a DistanceCache,
+        crossings: Crossings,
+        goal: Vec<&'a DistanceTable>,
+    ) -> PairCandidates<'a> {
+        let graph = &problem.graph;
+        let mut lookups: BTreeMap<(usize, Node), Option<&'a DistanceTable>> = BTreeMap::new();
+        let mut table = |robot_type: usize, node: Node| -> Option<&'a DistanceTable> {
+            *lookups.entry((robot_type, node)).or_insert_with(|| cache.find_alone(robot_type, node))
+        };
+        let entries = crossings
+            .per_robot
+            .into_iter()
+            .enumerate()
+            .map(|(robot_idx, list)| {
+                let robot_type = problem.robots[robot_idx].robot_type;
+                list.into_iter()
+                    .filter_map(|crossing| {
+                        let receiver_to_from = table(robot_type, crossing.from)?;
+                        let supporter_to_node = (0..graph.n_types)
+                            .map(|t| {
+                                if crossing.receiver_part[t] == UNREACHABLE {
+                                    None
+                                } else {
+                                    table(t, crossing.support_node)
+                                }
+                            })
+                            .collect();
+                        Some(Entry { crossing, receiver_to_from, supporter_to_node })
+                    })
+                    .collect()
+            })
+            .collect();
+        PairCandidates { problem, entries, goal }
     }
 
     /// The robot's table toward its goal.
@@ -158,19 +196,131 @@ impl<'a> PairCandidates<'a> {
     }
 
     /// The cheapest coordination with `receiver` helped by `supporter` from the given
-    /// positions, with its value (first in candidate order on ties).
+    /// positions, with its value (first in candidate order on ties). Only coordinations that can
+    /// beat both walking alone are considered (see the module docs).
     pub fn best_directed(
         &self,
         receiver: usize,
         supporter: usize,
         receiver_at: Node,
         supporter_at: Node,
-    ) -> Option<(Cost, &Candidate<'a>)> {
-        let mut best: Option<(Cost, &Candidate<'a>)> = None;
-        for candidate in &self.lists[receiver * self.n_robots + supporter] {
-            let value = candidate.value(receiver_at, supporter_at);
+    ) -> Option<(Cost, Candidate<'a>)> {
+        if receiver == supporter {
+            return None;
+        }
+        let supporter_type = self.problem.robots[supporter].robot_type;
+        let entries = self.entries[receiver].iter().filter_map(|entry| {
+            let part = entry.crossing.receiver_part[supporter_type];
+            (part != UNREACHABLE)
+                .then(|| (entry.receiver_to_from.cost_or_unreachable(receiver_at).saturating_add(part), entry))
+        });
+        self.best_of(entries, supporter, supporter_at)
+    }
+
+    /// The best of a receiver's crossings (receiver's part of the value first) for `supporter`.
+    fn best_of<'e>(
+        &self,
+        entries: impl Iterator<Item = (Cost, &'e Entry<'a>)>,
+        supporter: usize,
+        supporter_at: Node,
+    ) -> Option<(Cost, Candidate<'a>)>
+    where
+        'a: 'e,
+    {
+        let helper = &self.problem.robots[supporter];
+        let supporter_type = helper.robot_type;
+        let mut best: Option<(Cost, &Entry<'a>)> = None;
+        for (receiver_part, entry) in entries {
+            let crossing = &entry.crossing;
+            let supporter_part = if helper.frozen {
+                if crossing.support_node != helper.goal {
+                    continue;
+                }
+                0
+            } else {
+                let Some(table) = entry.supporter_to_node[supporter_type] else { continue };
+                table
+                    .cost_or_unreachable(supporter_at)
+                    .saturating_add(self.goal[supporter].cost_or_unreachable(crossing.support_node))
+            };
+            let value = receiver_part.saturating_add(supporter_part);
             if value < UNREACHABLE && best.is_none_or(|(b, _)| value < b) {
-                best = Some((value, candidate));
+                best = Some((value, entry));
+            }
+        }
+        best.map(|(value, entry)| {
+            let crossing = &entry.crossing;
+            let supporter_to_node = if helper.frozen { None } else { entry.supporter_to_node[supporter_type] };
+            (
+                value,
+                Candidate {
+                    edge: crossing.edge,
+                    from: crossing.from,
+                    to: crossing.to,
+                    support_node: crossing.support_node,
+                    c_hat: crossing.c_hat[supporter_type],
+                    receiver_to_from: entry.receiver_to_from,
+                    supporter_to_node,
+                },
+            )
+        })
+    }
+
+    /// Every robot's crossings that can still pay from `positions`, per supporter type: a
+    /// crossing whose receiver's part alone (`D_r(x_r, from) + c_hat + G_r(to)`) is not below the
+    /// receiver's cost walking alone cannot beat walking alone with any supporter, since the
+    /// supporter's detour is never negative. [`PairCandidates::best_pair_in`] over these views
+    /// equals [`PairCandidates::best_pair`] and costs only what can pay.
+    pub fn views(&self, positions: &[Node]) -> Views<'_, 'a> {
+        let n_types = self.problem.graph.n_types;
+        let lists = self
+            .entries
+            .iter()
+            .enumerate()
+            .map(|(robot, entries)| {
+                let at = positions[robot];
+                let alone = self.goal[robot].cost_or_unreachable(at);
+                (0..n_types)
+                    .map(|supporter_type| {
+                        entries
+                            .iter()
+                            .filter_map(|entry| {
+                                let part = entry.crossing.receiver_part[supporter_type];
+                                if part == UNREACHABLE {
+                                    return None;
+                                }
+                                let receiver_part = entry.receiver_to_from.cost_or_unreachable(at).saturating_add(part);
+                                (receiver_part < alone).then_some((receiver_part, entry))
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        Views { lists }
+    }
+
+    /// [`PairCandidates::best_pair`] with the receivers' parts taken from `views` (made for the
+    /// same positions).
+    pub fn best_pair_in(
+        &self,
+        views: &Views<'_, 'a>,
+        a: usize,
+        b: usize,
+        a_at: Node,
+        b_at: Node,
+    ) -> (Cost, Option<(usize, Candidate<'a>)>) {
+        let alone = self.goal[a].cost_or_unreachable(a_at).saturating_add(self.goal[b].cost_or_unreachable(b_at));
+        let mut best = (alone, None);
+        for (receiver, supporter, supporter_at) in [(a, b, b_at), (b, a, a_at)] {
+            let view = &views.lists[receiver][self.problem.robots[supporter].robot_type];
+            if view.is_empty() {
+                continue;
+            }
+            if let Some((value, candidate)) = self.best_of(view.iter().copied(), supporter, supporter_at) {
+                if value < best.0 {
+                    best = (value, Some((receiver, candidate)));
+                }
             }
         }
         best
@@ -179,7 +329,7 @@ impl<'a> PairCandidates<'a> {
     /// The pair's cheapest remaining cost with at most one coordination between them:
     /// `(value, Some((receiver, candidate)))`, or `(alone, None)` when no coordination beats both
     /// walking alone. Ties: alone, then `a` receiving, then `b` receiving.
-    pub fn best_pair(&self, a: usize, b: usize, a_at: Node, b_at: Node) -> (Cost, Option<(usize, &Candidate<'a>)>) {
+    pub fn best_pair(&self, a: usize, b: usize, a_at: Node, b_at: Node) -> (Cost, Option<(usize, Candidate<'a>)>) {
         let alone = self.goal[a].cost_or_unreachable(a_at).saturating_add(self.goal[b].cost_or_unreachable(b_at));
         let mut best = (alone, None);
         if let Some((value, candidate)) = self.best_directed(a, b, a_at, b_at) {
@@ -199,5 +349,166 @@ impl<'a> PairCandidates<'a> {
     #[inline]
     pub fn pair_value(&self, a: usize, b: usize, a_at: Node, b_at: Node) -> Cost {
         self.best_pair(a, b, a_at, b_at).0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::common::goal_tables;
+    use crate::dist::{TableKey, Weights};
+    use crate::model::{Edge, Graph, Robot};
+    use proptest::prelude::*;
+
+    /// A random connected graph with risky edges (support nodes anywhere, some unusable
+    /// `c_hat`), several types, and robots of which some may be frozen at their goals.
+    fn instance(seed: u64) -> Problem {
+        let mut state = seed;
+        let mut next = move |bound: u64| {
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            (z ^ (z >> 31)) % bound
+        };
+        let n_nodes = 4 + next(9) as usize;
+        let n_types = 1 + next(3) as usize;
+        let mut pairs: Vec<(Node, Node)> = (1..n_nodes as u64).map(|v| (next(v) as Node, v as Node)).collect();
+        for u in 0..n_nodes as Node {
+            for v in u + 1..n_nodes as Node {
+                if next(100) < 30 {
+                    pairs.push((u, v));
+                }
+            }
+        }
+        let edges = pairs
+            .into_iter()
+            .map(|(u, v)| {
+                let cost: Vec<Cost> = (0..n_types).map(|_| 1 + next(20) as Cost).collect();
+                let risky = next(100) < 45;
+                let support: Vec<Node> =
+                    if risky { (0..1 + next(2)).map(|_| next(n_nodes as u64) as Node).collect() } else { vec![] };
+                let c_hat = if risky {
+                    (0..n_types * n_types).map(|slot| next(cost[slot / n_types] as u64 + 3) as Cost).collect()
+                } else {
+                    vec![]
+                };
+                Edge { u, v, cost, support, c_hat }
+            })
+            .collect();
+        let robots = (0..2 + next(3) as usize)
+            .map(|_| {
+                let goal = next(n_nodes as u64) as Node;
+                let frozen = next(100) < 20;
+                let start = if frozen { goal } else { next(n_nodes as u64) as Node };
+                Robot { robot_type: next(n_types as u64) as usize, start, goal, frozen }
+            })
+            .collect();
+        Problem { graph: Graph::new(n_nodes, n_types, edges), robots }
+    }
+
+    /// Every coordination, none left out: the value and the crossing of the best one.
+    fn brute_force(
+        problem: &Problem,
+        a: usize,
+        b: usize,
+        at: (Node, Node),
+    ) -> (Cost, Option<(usize, u32, Node, Node, Node)>) {
+        let graph = &problem.graph;
+        let table = |t: usize, target: Node| {
+            DistanceTable::compute(graph, TableKey { robot_type: t, target, weights: Weights::Alone })
+        };
+        let robots = &problem.robots;
+        let goal = |r: usize| table(robots[r].robot_type, robots[r].goal);
+        let alone = goal(a).cost_or_unreachable(at.0).saturating_add(goal(b).cost_or_unreachable(at.1));
+        let mut best = (alone, None);
+        for (receiver, supporter, r_at, s_at) in [(a, b, at.0, at.1), (b, a, at.1, at.0)] {
+            let (rr, ss) = (&robots[receiver], &robots[supporter]);
+            if rr.frozen {
+                continue;
+            }
+            let mut directed: Option<(Cost, (usize, u32, Node, Node, Node))> = None;
+            for (edge_idx, edge) in graph.edges.iter().enumerate() {
+                if !edge.is_risky() || edge.u == edge.v {
+                    continue;
+                }
+                let c_hat = edge.supported_cost(graph.n_types, rr.robot_type, ss.robot_type).unwrap();
+                if c_hat >= edge.cost[rr.robot_type] {
+                    continue;
+                }
+                for (from, to) in [(edge.u, edge.v), (edge.v, edge.u)] {
+                    for &node in &edge.support {
+                        let supporter_part = if ss.frozen {
+                            if node != ss.goal {
+                                continue;
+                            }
+                            0
+                        } else {
+                            table(ss.robot_type, node)
+                                .cost_or_unreachable(s_at)
+                                .saturating_add(goal(supporter).cost_or_unreachable(node))
+                        };
+                        let value = table(rr.robot_type, from)
+                            .cost_or_unreachable(r_at)
+                            .saturating_add(c_hat)
+                            .saturating_add(goal(receiver).cost_or_unreachable(to))
+                            .saturating_add(supporter_part);
+                        if value < UNREACHABLE && directed.is_none_or(|(v, _)| value < v) {
+                            directed = Some((value, (receiver, edge_idx as u32, from, to, node)));
+                        }
+                    }
+                }
+            }
+            if let Some((value, how)) = directed {
+                if value < best.0 {
+                    best = (value, Some(how));
+                }
+            }
+        }
+        best
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 100, .. ProptestConfig::default() })]
+
+        #[test]
+        fn pruned_candidates_choose_exactly_what_all_candidates_choose(seed in any::<u64>()) {
+            let problem = instance(seed);
+            let mut cache = DistanceCache::new();
+            let Ok(goal_ids) = goal_tables(&problem, &mut cache) else { return Ok(()) };
+            let crossings = Crossings::find(&problem, &mut cache, &goal_ids);
+            let cache = &cache;
+            let goal = goal_ids.iter().map(|&id| cache.get(id)).collect();
+            let candidates = PairCandidates::new(&problem, cache, crossings, goal);
+            let n_nodes = problem.graph.n_nodes as Node;
+            let robots = &problem.robots;
+            for a in 0..robots.len() {
+                for b in a + 1..robots.len() {
+                    for pa in 0..n_nodes {
+                        for pb in 0..n_nodes {
+                            if (robots[a].frozen && pa != robots[a].goal) || (robots[b].frozen && pb != robots[b].goal) {
+                                continue;
+                            }
+                            // Positions a robot cannot reach its goal from are never visited.
+                            let reach = |r: usize, p: Node| candidates.goal(r).cost(p).is_some();
+                            if !reach(a, pa) || !reach(b, pb) {
+                                continue;
+                            }
+                            let (value, how) = candidates.best_pair(a, b, pa, pb);
+                            let how = how.map(|(r, c)| (r, c.edge, c.from, c.to, c.support_node));
+                            let expected = brute_force(&problem, a, b, (pa, pb));
+                            prop_assert_eq!((value, how), expected);
+                            let mut positions: Vec<Node> = robots.iter().map(|r| r.start).collect();
+                            positions[a] = pa;
+                            positions[b] = pb;
+                            let views = candidates.views(&positions);
+                            let (value, how) = candidates.best_pair_in(&views, a, b, pa, pb);
+                            let how = how.map(|(r, c)| (r, c.edge, c.from, c.to, c.support_node));
+                            prop_assert_eq!((value, how), expected);
+                        }
+                    }
+                }
+            }
+        }
     }
 }

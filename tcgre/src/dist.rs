@@ -259,6 +259,12 @@ impl DistanceCache {
     pub fn get(&self, id: TableId) -> &DistanceTable {
         &self.tables[id.0]
     }
+
+    /// The table crossing alone for `robot_type` toward `target`, if it was computed.
+    pub fn find_alone(&self, robot_type: usize, target: Node) -> Option<&DistanceTable> {
+        let key = TableKey { robot_type, target, weights: Weights::Alone };
+        self.index.get(&key).map(|id| &self.tables[id.0])
+    }
 }
 
 #[cfg(test)]

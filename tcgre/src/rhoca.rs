@@ -31,7 +31,7 @@ use crate::common::{
     add_incidental_supports, assemble, goal_tables, max_weight_matching, path_cost, support_saving, types_used,
     KeyHasher, MoveLists, MoveOption, Track,
 };
-use crate::coord::{ensure_tables, PairCandidates};
+use crate::coord::{Crossings, PairCandidates};
 use crate::dist::{DistanceCache, DistanceTable, TableKey, Weights, UNREACHABLE};
 use crate::model::{Cost, Node, Problem, Solution, Support};
 use crate::nocoord::no_coordination_solution_with;
@@ -82,7 +82,7 @@ pub fn solve_with_options(
         return Ok(fallback);
     }
     let goal_ids = goal_tables(problem, cache)?;
-    let node_tables = ensure_tables(problem, cache);
+    let crossings = Crossings::find(problem, cache, &goal_ids);
     // Heuristic tables: robot r guided as if its partner (of type t) supported every risky edge.
     let mut optimistic_ids = vec![None; n_robots * graph.n_types];
     for (robot_idx, robot) in robots.iter().enumerate() {
@@ -108,7 +108,7 @@ pub fn solve_with_options(
         problem,
         horizon: options.horizon.max(1),
         max_pair_expansions: options.max_pair_expansions.max(1),
-        candidates: PairCandidates::new(problem, cache, &node_tables, goal.clone()),
+        candidates: PairCandidates::new(problem, cache, crossings, goal.clone()),
         optimistic: optimistic_ids.iter().map(|id| id.map(|id| cache.get(id))).collect(),
         goal,
         moves: MoveLists::new(graph, types_used(problem)),
@@ -236,6 +236,7 @@ impl<'a> Planner<'a> {
     fn select_pairs(&self, positions: &[Node], previous_pairs: &[(usize, usize)]) -> Vec<(usize, usize)> {
         let robots = &self.problem.robots;
         let n_robots = robots.len();
+        let views = self.candidates.views(positions);
         let mut weighted = Vec::new();
         for a in 0..n_robots {
             for b in a + 1..n_robots {
@@ -245,7 +246,8 @@ impl<'a> Planner<'a> {
                 let alone = self.goal[a]
                     .cost_or_unreachable(positions[a])
                     .saturating_add(self.goal[b].cost_or_unreachable(positions[b]));
-                let saving = alone - self.candidates.pair_value(a, b, positions[a], positions[b]);
+                let value = self.candidates.best_pair_in(&views, a, b, positions[a], positions[b]).0;
+                let saving = alone - value;
                 if saving > 0 {
                     // Scaled so that the bonus for an existing pair only breaks exact ties.
                     let kept = Cost::from(previous_pairs.contains(&(a, b)));
