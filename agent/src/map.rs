@@ -54,8 +54,11 @@ pub struct PartialMap {
     /// Start of each edge's packed data in `arena`: costs, support count, support ids, c_hat.
     data: Vec<u32>,
     arena: Vec<u8>,
-    /// Edge indices at each local node.
-    adjacency: Vec<Vec<u32>>,
+    /// The edges at each node as intrusive lists: the last edge added at a local node, and per
+    /// edge the edge added before it at each of its two ends (`NONE` ends a list). No
+    /// allocation per node.
+    head: Vec<u32>,
+    next_at: Vec<[u32; 2]>,
     version: u64,
 }
 
@@ -121,7 +124,7 @@ impl PartialMap {
         let local = self.ids.len() as u32;
         self.ids.push(id);
         self.points.push(point);
-        self.adjacency.push(Vec::new());
+        self.head.push(NONE);
         self.local.insert(id, local);
         true
     }
@@ -140,8 +143,9 @@ impl PartialMap {
         for &c in &edge.c_hat {
             put_signed(&mut self.arena, c);
         }
-        self.adjacency[a as usize].push(index);
-        self.adjacency[b as usize].push(index);
+        self.next_at.push([self.head[a as usize], self.head[b as usize]]);
+        self.head[a as usize] = index;
+        self.head[b as usize] = index;
     }
 
     pub fn version(&self) -> u64 {
@@ -208,18 +212,13 @@ impl PartialMap {
         &self.sensed_log
     }
 
-    /// The edges at a local node: `(edge index, other end)`.
-    pub fn edges_at(&self, local: u32) -> impl Iterator<Item = (u32, u32)> + '_ {
-        self.adjacency[local as usize].iter().map(move |&e| {
-            let [a, b] = self.ends[e as usize];
-            (e, if a == local { b } else { a })
-        })
+    /// The edges at a local node: `(edge index, other end)`, the latest first.
+    pub fn edges_at(&self, local: u32) -> EdgesAt<'_> {
+        EdgesAt { map: self, at: local, edge: self.head[local as usize] }
     }
 
     fn edge_between(&self, a: u32, b: u32) -> Option<u32> {
-        let (short, other) =
-            if self.adjacency[a as usize].len() <= self.adjacency[b as usize].len() { (a, b) } else { (b, a) };
-        self.edges_at(short).find(|&(_, n)| n == other).map(|(e, _)| e)
+        self.edges_at(a).find(|&(_, n)| n == b).map(|(e, _)| e)
     }
 
     /// The cost of edge `edge` for `robot_type` crossing alone.
@@ -268,6 +267,11 @@ impl PartialMap {
         Some(tcgre::cost_from_f64(((pa.0 - pb.0).powi(2) + (pa.1 - pb.1).powi(2)).sqrt()))
     }
 
+    /// Bytes of edge data in the arena (for the scale benchmark).
+    pub fn arena_len(&self) -> usize {
+        self.arena.len()
+    }
+
     /// Bytes this map holds on the heap (an estimate, for the scale benchmark).
     pub fn heap_bytes(&self) -> usize {
         self.ids.capacity() * 4
@@ -278,7 +282,33 @@ impl PartialMap {
             + self.ends.capacity() * 8
             + self.data.capacity() * 4
             + self.arena.capacity()
-            + self.adjacency.iter().map(|a| a.capacity() * 4 + 24).sum::<usize>()
+            + self.head.capacity() * 4
+            + self.next_at.capacity() * 8
+    }
+}
+
+/// The end of an intrusive list.
+const NONE: u32 = u32::MAX;
+
+/// Iterator over the edges at one node ([`PartialMap::edges_at`]).
+pub struct EdgesAt<'m> {
+    map: &'m PartialMap,
+    at: u32,
+    edge: u32,
+}
+
+impl Iterator for EdgesAt<'_> {
+    type Item = (u32, u32);
+
+    fn next(&mut self) -> Option<(u32, u32)> {
+        if self.edge == NONE {
+            return None;
+        }
+        let edge = self.edge;
+        let [a, b] = self.map.ends[edge as usize];
+        let side = usize::from(a != self.at);
+        self.edge = self.map.next_at[edge as usize][side];
+        Some((edge, if side == 0 { b } else { a }))
     }
 }
 

@@ -31,11 +31,22 @@ use crate::error::{InvalidKind, ScenarioError};
 use crate::model::{EdgeSpec, Point, RobotSpec, RobotType, RunParams, Scenario};
 use crate::validate::validate;
 
-/// How many times the edge set is drawn before giving up on a connected graph.
+/// How many times the edge set is drawn before giving up on a connected graph, at most.
 pub const MAX_EDGE_DRAWS: usize = 10_000;
 
-/// The largest graph the generator makes (it draws one number per node pair).
-pub const MAX_GENERATED_NODES: usize = 5_000;
+/// How many node pairs the generator draws over all its attempts, at most (a few seconds): big
+/// graphs get fewer attempts than [`MAX_EDGE_DRAWS`].
+pub const MAX_PAIR_DRAWS: usize = 2_000_000_000;
+
+/// The largest graph the generator makes (it draws one number per node pair, so a graph of
+/// 50,000 nodes takes about five seconds per attempt).
+pub const MAX_GENERATED_NODES: usize = 50_000;
+
+/// How many times a graph of `n_nodes` is drawn before the generator gives up.
+pub fn edge_draws(n_nodes: usize) -> usize {
+    let pairs = (n_nodes * n_nodes.saturating_sub(1) / 2).max(1);
+    (MAX_PAIR_DRAWS / pairs).clamp(1, MAX_EDGE_DRAWS)
+}
 
 /// Every number of the generator. The defaults are SPEC section 7's experiment with two types.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -163,7 +174,7 @@ fn config_error(field: &str, value: String, range: &'static str) -> ScenarioErro
 
 fn check_config(c: &GeneratorConfig) -> Result<(), ScenarioError> {
     if !(2..=MAX_GENERATED_NODES).contains(&c.n_nodes) {
-        return Err(config_error("n_nodes", c.n_nodes.to_string(), "from 2 to 5000"));
+        return Err(config_error("n_nodes", c.n_nodes.to_string(), "from 2 to 50000"));
     }
     if !(c.edge_prob > 0.0 && c.edge_prob <= 1.0) {
         return Err(config_error("edge_prob", c.edge_prob.to_string(), "greater than 0 and at most 1"));
@@ -200,7 +211,8 @@ pub fn try_generate(config: &GeneratorConfig) -> Result<Scenario, ScenarioError>
 
     let mut pairs = Vec::new();
     let mut connected = false;
-    for _ in 0..MAX_EDGE_DRAWS {
+    let draws = edge_draws(n_nodes);
+    for _ in 0..draws {
         pairs.clear();
         for i in 0..n_nodes {
             for j in i + 1..n_nodes {
@@ -223,7 +235,7 @@ pub fn try_generate(config: &GeneratorConfig) -> Result<Scenario, ScenarioError>
             origin: "generator config".to_string(),
             line: None,
             field: "edge_prob".to_string(),
-            kind: InvalidKind::NeverConnected { draws: MAX_EDGE_DRAWS },
+            kind: InvalidKind::NeverConnected { draws },
         });
     }
 

@@ -34,6 +34,9 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
 pub fn solve_with(problem: &Problem, cache: &mut DistanceCache) -> Result<Solution, SolveError> {
     let goal_ids = goal_tables(problem, cache)?;
     let crossings = Crossings::find(problem, cache, &goal_ids);
+    for (robot_type, node) in crossings.tables(problem) {
+        cache.ensure_alone(&problem.graph, robot_type, node);
+    }
     let cache: &DistanceCache = cache;
     let goal = goal_ids.iter().map(|&id| cache.get(id)).collect();
     let candidates = PairCandidates::new(problem, cache, crossings, goal);

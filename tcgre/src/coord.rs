@@ -57,11 +57,8 @@ pub(crate) struct Crossings {
 }
 
 impl Crossings {
-    /// Finds the crossings and makes sure `cache` holds every table they need: per receiver,
-    /// toward `from` with its own type, and toward the support node with each supporter type
-    /// present (frozen robots support only from where they stand and need none). `goal` holds
-    /// each robot's table toward its goal.
-    pub fn find(problem: &Problem, cache: &mut DistanceCache, goal: &[TableId]) -> Crossings {
+    /// Finds every robot's crossings from its table toward its goal (`goal`).
+    pub fn find(problem: &Problem, cache: &DistanceCache, goal: &[TableId]) -> Crossings {
         let graph = &problem.graph;
         let n_types = graph.n_types;
         let mut supporter_types = vec![false; n_types];
@@ -110,22 +107,62 @@ impl Crossings {
             }
             per_robot.push(list);
         }
-        let crossings = Crossings { per_robot };
-        for (robot_idx, list) in crossings.per_robot.iter().enumerate() {
+        Crossings { per_robot }
+    }
+
+    /// The tables [`PairCandidates`] needs for these crossings: per receiver toward `from` with
+    /// its own type, and toward the support node with each supporter type present (frozen robots
+    /// support only from where they stand and need none). Sorted, without repeats.
+    pub fn tables(&self, problem: &Problem) -> Vec<(usize, Node)> {
+        let graph = &problem.graph;
+        let mut supporter_types = vec![false; graph.n_types];
+        for robot in problem.robots.iter().filter(|r| !r.frozen) {
+            supporter_types[robot.robot_type] = true;
+        }
+        let mut tables = std::collections::BTreeSet::new();
+        for (robot_idx, list) in self.per_robot.iter().enumerate() {
             let robot_type = problem.robots[robot_idx].robot_type;
             for crossing in list {
-                cache.ensure_alone(graph, robot_type, crossing.from);
+                tables.insert((robot_type, crossing.from));
                 for (supporter_type, _) in supporter_types.iter().enumerate().filter(|(_, &present)| present) {
                     if crossing.receiver_part[supporter_type] != UNREACHABLE
                         && (crossing.support_node as usize) < graph.n_nodes
                     {
-                        cache.ensure_alone(graph, supporter_type, crossing.support_node);
+                        tables.insert((supporter_type, crossing.support_node));
                     }
                 }
             }
         }
-        crossings
+        tables.into_iter().collect()
     }
+
+    /// The crossings of `robot` that can pay with a supporter of `supporter_type`, in order, with
+    /// `c_hat + G_r(to)` and `c_hat`.
+    pub fn of(&self, robot: usize, supporter_type: usize) -> impl Iterator<Item = LocalCrossing> + '_ {
+        self.per_robot[robot].iter().filter_map(move |c| {
+            let part = c.receiver_part[supporter_type];
+            (part != UNREACHABLE).then_some(LocalCrossing {
+                edge: c.edge,
+                from: c.from,
+                to: c.to,
+                support_node: c.support_node,
+                receiver_part: part,
+                c_hat: c.c_hat[supporter_type],
+            })
+        })
+    }
+}
+
+/// One crossing for a given supporter type ([`Crossings::of`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct LocalCrossing {
+    pub edge: u32,
+    pub from: Node,
+    pub to: Node,
+    pub support_node: Node,
+    /// `c_hat + G_r(to)`.
+    pub receiver_part: Cost,
+    pub c_hat: Cost,
 }
 
 /// A kept crossing with its tables resolved.
@@ -476,7 +513,10 @@ mod tests {
             let problem = instance(seed);
             let mut cache = DistanceCache::new();
             let Ok(goal_ids) = goal_tables(&problem, &mut cache) else { return Ok(()) };
-            let crossings = Crossings::find(&problem, &mut cache, &goal_ids);
+            let crossings = Crossings::find(&problem, &cache, &goal_ids);
+            for (t, node) in crossings.tables(&problem) {
+                cache.ensure_alone(&problem.graph, t, node);
+            }
             let cache = &cache;
             let goal = goal_ids.iter().map(|&id| cache.get(id)).collect();
             let candidates = PairCandidates::new(&problem, cache, crossings, goal);

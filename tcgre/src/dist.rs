@@ -93,6 +93,13 @@ impl DistanceTable {
     /// Runs Dijkstra from `key.target` (the graph is undirected, so distances *to* the target
     /// equal distances from it).
     pub fn compute(graph: &Graph, key: TableKey) -> DistanceTable {
+        let weights: Vec<Cost> =
+            (0..graph.edges.len() as u32).map(|e| edge_weight(graph, e, key.robot_type, key.weights)).collect();
+        DistanceTable::compute_with(graph, key, &weights)
+    }
+
+    /// [`DistanceTable::compute`] with the edge weights of `key` given (one per edge).
+    pub fn compute_with(graph: &Graph, key: TableKey, weights: &[Cost]) -> DistanceTable {
         let n_nodes = graph.n_nodes;
         let mut cost = vec![UNREACHABLE; n_nodes];
         let mut hops = vec![u32::MAX; n_nodes];
@@ -101,8 +108,6 @@ impl DistanceTable {
         if target >= n_nodes {
             return DistanceTable { key, cost, hops, next };
         }
-        let weights: Vec<Cost> =
-            (0..graph.edges.len() as u32).map(|e| edge_weight(graph, e, key.robot_type, key.weights)).collect();
         let mut settled = vec![false; n_nodes];
         let mut heap = BinaryHeap::new();
         cost[target] = 0;
@@ -205,6 +210,8 @@ pub struct DistanceCache {
     bound: Option<(usize, usize, Vec<Edge>)>,
     index: BTreeMap<TableKey, TableId>,
     tables: Vec<DistanceTable>,
+    /// Edge weights per (robot type, weighting), shared by the tables that use them.
+    weights: BTreeMap<(usize, Weights), Vec<Cost>>,
 }
 
 impl DistanceCache {
@@ -227,6 +234,7 @@ impl DistanceCache {
         self.bound = None;
         self.index.clear();
         self.tables.clear();
+        self.weights.clear();
     }
 
     /// Number of tables held.
@@ -246,9 +254,21 @@ impl DistanceCache {
             return id;
         }
         let id = TableId(self.tables.len());
-        self.tables.push(DistanceTable::compute(graph, key));
+        let weights = self.weights.entry((key.robot_type, key.weights)).or_insert_with(|| {
+            (0..graph.edges.len() as u32).map(|e| edge_weight(graph, e, key.robot_type, key.weights)).collect()
+        });
+        self.tables.push(DistanceTable::compute_with(graph, key, weights));
         self.index.insert(key, id);
         id
+    }
+
+    /// A table for `key` on `graph`, computed with the cache's edge weights but not kept.
+    pub fn compute(&mut self, graph: &Graph, key: TableKey) -> DistanceTable {
+        debug_assert!(self.bound.is_some(), "DistanceCache::compute before bind");
+        let weights = self.weights.entry((key.robot_type, key.weights)).or_insert_with(|| {
+            (0..graph.edges.len() as u32).map(|e| edge_weight(graph, e, key.robot_type, key.weights)).collect()
+        });
+        DistanceTable::compute_with(graph, key, weights)
     }
 
     /// Shorthand for [`DistanceCache::ensure`] with [`Weights::Alone`].

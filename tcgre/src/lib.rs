@@ -15,6 +15,7 @@ pub mod jsg;
 pub mod model;
 pub mod nocoord;
 pub mod rhoca;
+mod rhoca_local;
 
 pub use check::{charge_step, check_plan, CheckedCost, PlanError, StepCharge, SupportClaim};
 pub use dist::DistanceCache;

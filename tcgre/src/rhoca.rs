@@ -21,6 +21,10 @@
 //!    robots without a pair take one step along their shortest path. Repeat. Finally the plan
 //!    takes every support its moves allow anyway (`common::add_incidental_supports`).
 //!
+//! Where the pair searches' distance tables would exceed [`RhocaOptions::table_budget`], each
+//! receding step follows every pair's best single coordination instead of searching (module
+//! `rhoca_local`); the pairing, the stopping rules and the guarantees are the same.
+//!
 //! Completeness: the loop stops when every robot is home, when a joint state (positions and
 //! pairs) repeats, or after a step cap; in the last two cases every robot finishes along its
 //! shortest path. The result is compared with the no-coordination plan and the cheaper one is
@@ -50,11 +54,18 @@ pub struct RhocaOptions {
     pub horizon: usize,
     /// States one pair search may expand; past it the best plan found so far is used.
     pub max_pair_expansions: usize,
+    /// The most distance-table entries (tables times nodes) the pair searches may take. Past
+    /// it each receding step pairs exactly as usual but follows each pair's best single
+    /// coordination instead of searching (module `rhoca_local`): one table per robot.
+    pub table_budget: usize,
 }
+
+/// [`RhocaOptions::table_budget`] by default: 16 million entries, about 400 MB.
+pub const DEFAULT_TABLE_BUDGET: usize = 1 << 24;
 
 impl Default for RhocaOptions {
     fn default() -> Self {
-        RhocaOptions { horizon: DEFAULT_HORIZON, max_pair_expansions: 20_000 }
+        RhocaOptions { horizon: DEFAULT_HORIZON, max_pair_expansions: 20_000, table_budget: DEFAULT_TABLE_BUDGET }
     }
 }
 
@@ -83,6 +94,14 @@ pub fn solve_with_options(
     }
     let goal_ids = goal_tables(problem, cache)?;
     let crossings = Crossings::find(problem, cache, &goal_ids);
+    let tables = crossings.tables(problem);
+    if tables.len().saturating_mul(graph.n_nodes) > options.table_budget {
+        let solution = crate::rhoca_local::run(problem, cache, &goal_ids, &crossings);
+        return Ok(if solution.total_cost <= fallback.total_cost { solution } else { fallback });
+    }
+    for (robot_type, node) in tables {
+        cache.ensure_alone(graph, robot_type, node);
+    }
     // Heuristic tables: robot r guided as if its partner (of type t) supported every risky edge.
     let mut optimistic_ids = vec![None; n_robots * graph.n_types];
     for (robot_idx, robot) in robots.iter().enumerate() {

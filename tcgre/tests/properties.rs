@@ -259,6 +259,28 @@ proptest! {
         let rhoca = tcgre::rhoca::solve(&problem, 3).unwrap();
         assert_rechecks(&problem, &rhoca, "rhoca");
         prop_assert!(rhoca.total_cost <= no_coordination);
+        // With no room for the pair searches' tables: one table per robot, same guarantees.
+        let options = tcgre::rhoca::RhocaOptions { table_budget: 0, ..Default::default() };
+        let local = tcgre::rhoca::solve_with_options(&problem, &options, &mut DistanceCache::new()).unwrap();
+        assert_rechecks(&problem, &local, "rhoca, over its table budget");
+        prop_assert!(local.total_cost <= no_coordination);
+    }
+
+    #[test]
+    fn over_its_table_budget_rhoca_still_coordinates(seed in any::<u64>(), n_nodes in 5usize..=12, n_robots in 3usize..=8) {
+        // Following each pair's best coordination must find savings where they are plain: it is
+        // never worse than no coordination, and on some instances strictly better.
+        let problem = instance(seed, n_nodes, 2, n_robots);
+        let no_coordination = nocoord::no_coordination_cost(&problem).unwrap();
+        let options = tcgre::rhoca::RhocaOptions { table_budget: 0, ..Default::default() };
+        let local = tcgre::rhoca::solve_with_options(&problem, &options, &mut DistanceCache::new()).unwrap();
+        assert_rechecks(&problem, &local, "rhoca, over its table budget");
+        prop_assert!(local.total_cost <= no_coordination);
+        let ces = tcgre::ces::solve(&problem).unwrap();
+        if ces.total_cost < no_coordination && ces.plan.supports.len() == 1 {
+            // One coordination pays from the starts: following it must pay too.
+            prop_assert!(local.total_cost < no_coordination, "local {} ces {} alone {}", local.total_cost, ces.total_cost, no_coordination);
+        }
     }
 
     #[test]
