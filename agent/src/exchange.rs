@@ -520,6 +520,7 @@ impl Exchange {
             return;
         }
         let models: Vec<&PeerModel> = to.iter().map(|q| &self.peers[q]).collect();
+        let edges = map.reader();
         let mut piece = PieceBuilder::default();
         let mut deltas = Vec::new();
         let mut sent_nodes = BTreeSet::new();
@@ -539,7 +540,7 @@ impl Exchange {
                     continue;
                 }
                 piece.add_node(map, other, &lacking);
-                let info = map.edge_info(edge);
+                let info = edges.edge_info(edge);
                 piece.bytes += encoded_len(&info).unwrap_or(64);
                 piece.delta.edges.push(info);
             }
@@ -548,6 +549,7 @@ impl Exchange {
         if !piece.delta.is_empty() {
             deltas.push(piece.finish());
         }
+        drop(edges);
         if deltas.is_empty() {
             return;
         }

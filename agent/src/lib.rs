@@ -19,6 +19,7 @@ pub mod bits;
 pub mod exchange;
 pub mod map;
 pub mod planner;
+pub mod pool;
 
 use exchange::Exchange;
 use map::PartialMap;
@@ -52,6 +53,8 @@ struct GroupPlan {
 #[derive(Default)]
 pub struct Agent {
     robot: Option<Box<Robot>>,
+    /// Where its map keeps edge descriptions (shared with the other agents of the process).
+    pool: std::sync::Arc<pool::EdgePool>,
 }
 
 /// An agent after `Setup`.
@@ -76,6 +79,12 @@ impl Agent {
         Agent::default()
     }
 
+    /// An agent whose map shares `pool` with other agents' maps in this process (memory only:
+    /// what each agent knows is its own).
+    pub fn with_pool(pool: std::sync::Arc<pool::EdgePool>) -> Agent {
+        Agent { robot: None, pool }
+    }
+
     pub fn robot(&self) -> Option<RobotId> {
         self.robot.as_ref().map(|r| r.setup.robot)
     }
@@ -94,7 +103,7 @@ impl Agent {
         match message {
             ToAgent::Setup(setup) => {
                 let robot = setup.robot;
-                self.robot = Some(Box::new(Robot::new(setup)));
+                self.robot = Some(Box::new(Robot::new(setup, self.pool.clone())));
                 Some(ToWorld::Ready { version: PROTOCOL_VERSION, robot })
             }
             ToAgent::Observe { step, node, sensed } => {
@@ -128,8 +137,8 @@ impl Agent {
 }
 
 impl Robot {
-    fn new(setup: AgentSetup) -> Robot {
-        let map = PartialMap::new(setup.n_types as usize);
+    fn new(setup: AgentSetup, pool: std::sync::Arc<pool::EdgePool>) -> Robot {
+        let map = PartialMap::with_pool(setup.n_types as usize, pool);
         let me = MemberInfo {
             robot: setup.robot,
             robot_type: setup.robot_type,

@@ -2,9 +2,11 @@
 //! the edges it has seen, each with its per-type costs. It only grows.
 //!
 //! Storage is compact, since a thousand robots may each hold a map of tens of thousands of
-//! edges: every known node has a *local index* (the order in which it became known), edges keep
-//! their cost tables varint-packed in one byte arena, and the sensed nodes form an append-only
-//! log (`sensed_log`) whose positions the exchange uses as cursors. Nothing is indexed by a
+//! edges: every known node has a *local index* (the order in which it became known), an edge is
+//! its two local ends, its places in two intrusive adjacency lists and a handle to its
+//! description (cost tables varint-packed) in an [`EdgePool`] that the agents of a process
+//! share, and the sensed nodes form an append-only log (`sensed_log`) whose positions the
+//! exchange uses as cursors. About 20 bytes per edge and 40 per node. Nothing is indexed by a
 //! peer's ids: a node id is looked up in a hash map, so an id of four billion costs what any
 //! other id costs.
 //!
@@ -13,9 +15,11 @@
 //! when the map grows.
 
 use crate::bits::BitSet;
+use crate::pool::{EdgePool, Handle, PoolReader};
 use protocol::{Digest, EdgeInfo, MapCounts, MapDelta, NodeId, NodeInfo};
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
+use std::sync::Arc;
 use tcgre::{Cost, Graph};
 
 /// A multiplicative hasher for node ids (lookups only: nothing iterates these maps).
@@ -51,9 +55,9 @@ pub struct PartialMap {
     digest: Digest,
     /// Local endpoints of every edge, the lower node id first.
     ends: Vec<[u32; 2]>,
-    /// Start of each edge's packed data in `arena`: costs, support count, support ids, c_hat.
-    data: Vec<u32>,
-    arena: Vec<u8>,
+    /// Each edge's description in the pool: costs, support count, support ids, c_hat.
+    data: Vec<Handle>,
+    pool: Arc<EdgePool>,
     /// The edges at each node as intrusive lists: the last edge added at a local node, and per
     /// edge the edge added before it at each of its two ends (`NONE` ends a list). No
     /// allocation per node.
@@ -63,8 +67,14 @@ pub struct PartialMap {
 }
 
 impl PartialMap {
+    /// An empty map with a pool of its own.
     pub fn new(n_types: usize) -> PartialMap {
         PartialMap { n_types, ..PartialMap::default() }
+    }
+
+    /// An empty map whose edge descriptions go to `pool`.
+    pub fn with_pool(n_types: usize, pool: Arc<EdgePool>) -> PartialMap {
+        PartialMap { n_types, pool, ..PartialMap::default() }
     }
 
     pub fn n_types(&self) -> usize {
@@ -76,6 +86,14 @@ impl PartialMap {
     /// is not known; a coordinate that is not finite) are skipped and counted.
     pub fn merge(&mut self, delta: &MapDelta) -> MergeOutcome {
         let mut outcome = MergeOutcome::default();
+        // A thousand robots each hold a map: grow by a quarter, not by doubling.
+        grow(&mut self.ids, delta.nodes.len());
+        grow(&mut self.points, delta.nodes.len());
+        grow(&mut self.head, delta.nodes.len());
+        grow(&mut self.ends, delta.edges.len());
+        grow(&mut self.data, delta.edges.len());
+        grow(&mut self.next_at, delta.edges.len());
+        grow(&mut self.sensed_log, delta.sensed.len());
         for node in &delta.nodes {
             if !node.is_well_formed() {
                 outcome.rejected += 1;
@@ -85,6 +103,10 @@ impl PartialMap {
                 outcome.grew = true;
             }
         }
+        // New edges are added at once and their descriptions put in the pool in one go.
+        let first_new = self.ends.len();
+        let mut bytes = Vec::new();
+        let mut bounds = vec![0];
         for edge in &delta.edges {
             let ends = (self.local.get(&edge.u).copied(), self.local.get(&edge.v).copied());
             let (Some(a), Some(b)) = ends else {
@@ -95,10 +117,17 @@ impl PartialMap {
                 outcome.rejected += 1;
                 continue;
             }
-            if self.edge_between(a, b).is_none() {
-                self.add_edge(a, b, edge);
-                outcome.grew = true;
+            if self.edge_between(a, b).is_some() {
+                continue;
             }
+            self.add_edge(a, b, 0);
+            describe(edge, &mut bytes);
+            bounds.push(bytes.len());
+        }
+        if self.ends.len() > first_new {
+            let handles = self.pool.intern_all(bounds.windows(2).map(|w| &bytes[w[0]..w[1]]));
+            self.data[first_new..].copy_from_slice(&handles);
+            outcome.grew = true;
         }
         for &node in &delta.sensed {
             let Some(local) = self.local.get(&node).copied() else {
@@ -129,20 +158,10 @@ impl PartialMap {
         true
     }
 
-    fn add_edge(&mut self, a: u32, b: u32, edge: &EdgeInfo) {
+    fn add_edge(&mut self, a: u32, b: u32, handle: Handle) {
         let index = self.ends.len() as u32;
         self.ends.push([a, b]);
-        self.data.push(self.arena.len() as u32);
-        for &cost in &edge.cost {
-            put_signed(&mut self.arena, cost);
-        }
-        put(&mut self.arena, edge.support.len() as u64);
-        for support in &edge.support {
-            put(&mut self.arena, u64::from(support.0));
-        }
-        for &c in &edge.c_hat {
-            put_signed(&mut self.arena, c);
-        }
+        self.data.push(handle);
         self.next_at.push([self.head[a as usize], self.head[b as usize]]);
         self.head[a as usize] = index;
         self.head[b as usize] = index;
@@ -221,26 +240,14 @@ impl PartialMap {
         self.edges_at(a).find(|&(_, n)| n == b).map(|(e, _)| e)
     }
 
-    /// The cost of edge `edge` for `robot_type` crossing alone.
-    pub fn edge_cost(&self, edge: u32, robot_type: usize) -> Cost {
-        let mut at = self.data[edge as usize] as usize;
-        let mut cost = 0;
-        for _ in 0..=robot_type {
-            cost = get_signed(&self.arena, &mut at);
-        }
-        cost
+    /// Read access to the edges' descriptions, for a batch of look-ups.
+    pub fn reader(&self) -> MapReader<'_> {
+        MapReader { map: self, pool: self.pool.read() }
     }
 
-    /// Edge `edge` as it goes on the wire.
+    /// Edge `edge` as it goes on the wire (one look-up; use [`PartialMap::reader`] for many).
     pub fn edge_info(&self, edge: u32) -> EdgeInfo {
-        let [a, b] = self.ends[edge as usize];
-        let mut at = self.data[edge as usize] as usize;
-        let cost = (0..self.n_types).map(|_| get_signed(&self.arena, &mut at)).collect();
-        let n_support = get(&self.arena, &mut at) as usize;
-        let support: Vec<NodeId> = (0..n_support).map(|_| NodeId(get(&self.arena, &mut at) as u32)).collect();
-        let n_c_hat = if support.is_empty() { 0 } else { self.n_types * self.n_types };
-        let c_hat = (0..n_c_hat).map(|_| get_signed(&self.arena, &mut at)).collect();
-        EdgeInfo { u: self.ids[a as usize], v: self.ids[b as usize], cost, support, c_hat }
+        self.reader().edge_info(edge)
     }
 
     /// The whole map as a delta, sorted by node id and edge endpoints (reports and tests).
@@ -251,7 +258,8 @@ impl PartialMap {
         nodes.sort_by_key(|n| n.id);
         let mut sensed: Vec<NodeId> = self.sensed_log.iter().map(|&l| self.ids[l as usize]).collect();
         sensed.sort_unstable();
-        let mut edges: Vec<EdgeInfo> = (0..self.ends.len() as u32).map(|e| self.edge_info(e)).collect();
+        let reader = self.reader();
+        let mut edges: Vec<EdgeInfo> = (0..self.ends.len() as u32).map(|e| reader.edge_info(e)).collect();
         edges.sort_by_key(EdgeInfo::key);
         MapDelta { nodes, sensed, edges }
     }
@@ -267,12 +275,12 @@ impl PartialMap {
         Some(tcgre::cost_from_f64(((pa.0 - pb.0).powi(2) + (pa.1 - pb.1).powi(2)).sqrt()))
     }
 
-    /// Bytes of edge data in the arena (for the scale benchmark).
-    pub fn arena_len(&self) -> usize {
-        self.arena.len()
+    /// The pool this map's edge descriptions are in.
+    pub fn pool(&self) -> &Arc<EdgePool> {
+        &self.pool
     }
 
-    /// Bytes this map holds on the heap (an estimate, for the scale benchmark).
+    /// Bytes this map holds on the heap, without the shared pool (an estimate).
     pub fn heap_bytes(&self) -> usize {
         self.ids.capacity() * 4
             + self.points.capacity() * 16
@@ -281,7 +289,6 @@ impl PartialMap {
             + self.sensed_log.capacity() * 4
             + self.ends.capacity() * 8
             + self.data.capacity() * 4
-            + self.arena.capacity()
             + self.head.capacity() * 4
             + self.next_at.capacity() * 8
     }
@@ -289,6 +296,14 @@ impl PartialMap {
 
 /// The end of an intrusive list.
 const NONE: u32 = u32::MAX;
+
+/// Makes room for `additional` more items, growing by at least a quarter of the length.
+fn grow<T>(items: &mut Vec<T>, additional: usize) {
+    let needed = items.len() + additional;
+    if needed > items.capacity() {
+        items.reserve_exact(additional.max(items.len() / 4).max(16));
+    }
+}
 
 /// Iterator over the edges at one node ([`PartialMap::edges_at`]).
 pub struct EdgesAt<'m> {
@@ -332,7 +347,9 @@ impl MapGraph {
         let Some(max_known) = map.ids.iter().map(|n| n.0).max() else {
             return MapGraph { graph: Graph::new(0, map.n_types, Vec::new()), ids: None, index: IdMap::default() };
         };
-        let mut edges: Vec<EdgeInfo> = (0..map.ends.len() as u32).map(|e| map.edge_info(e)).collect();
+        let reader = map.reader();
+        let mut edges: Vec<EdgeInfo> = (0..map.ends.len() as u32).map(|e| reader.edge_info(e)).collect();
+        drop(reader);
         edges.sort_by_key(EdgeInfo::key);
         let dense = (max_known as usize) < 4 * map.ids.len() + 64;
         let (n_nodes, ids, index) = if dense {
@@ -383,6 +400,53 @@ impl MapGraph {
     }
 }
 
+/// Read access to a map's edges ([`PartialMap::reader`]): holds the pool for reading.
+pub struct MapReader<'m> {
+    map: &'m PartialMap,
+    pool: PoolReader<'m>,
+}
+
+impl MapReader<'_> {
+    /// The cost of edge `edge` for `robot_type` crossing alone.
+    pub fn edge_cost(&self, edge: u32, robot_type: usize) -> Cost {
+        let bytes = self.pool.get(self.map.data[edge as usize]);
+        let mut at = 0;
+        let mut cost = 0;
+        for _ in 0..=robot_type {
+            cost = get_signed(bytes, &mut at);
+        }
+        cost
+    }
+
+    /// Edge `edge` as it goes on the wire.
+    pub fn edge_info(&self, edge: u32) -> EdgeInfo {
+        let map = self.map;
+        let [a, b] = map.ends[edge as usize];
+        let bytes = self.pool.get(map.data[edge as usize]);
+        let mut at = 0;
+        let cost = (0..map.n_types).map(|_| get_signed(bytes, &mut at)).collect();
+        let n_support = get(bytes, &mut at) as usize;
+        let support: Vec<NodeId> = (0..n_support).map(|_| NodeId(get(bytes, &mut at) as u32)).collect();
+        let n_c_hat = if support.is_empty() { 0 } else { map.n_types * map.n_types };
+        let c_hat = (0..n_c_hat).map(|_| get_signed(bytes, &mut at)).collect();
+        EdgeInfo { u: map.ids[a as usize], v: map.ids[b as usize], cost, support, c_hat }
+    }
+}
+
+/// An edge's description as the pool keeps it: costs, support count, support ids, c_hat.
+fn describe(edge: &EdgeInfo, bytes: &mut Vec<u8>) {
+    for &cost in &edge.cost {
+        put_signed(bytes, cost);
+    }
+    put(bytes, edge.support.len() as u64);
+    for support in &edge.support {
+        put(bytes, u64::from(support.0));
+    }
+    for &c in &edge.c_hat {
+        put_signed(bytes, c);
+    }
+}
+
 /// What a merge did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct MergeOutcome {
@@ -391,7 +455,7 @@ pub struct MergeOutcome {
     pub rejected: u32,
 }
 
-fn put(arena: &mut Vec<u8>, mut value: u64) {
+pub(crate) fn put(arena: &mut Vec<u8>, mut value: u64) {
     loop {
         let byte = (value & 0x7f) as u8;
         value >>= 7;
@@ -407,7 +471,7 @@ fn put_signed(arena: &mut Vec<u8>, value: i64) {
     put(arena, ((value << 1) ^ (value >> 63)) as u64);
 }
 
-fn get(arena: &[u8], at: &mut usize) -> u64 {
+pub(crate) fn get(arena: &[u8], at: &mut usize) -> u64 {
     let mut value = 0u64;
     let mut shift = 0;
     loop {
@@ -501,8 +565,8 @@ mod tests {
             edges: vec![risky.clone()],
         });
         assert_eq!(map.edge_info(0), risky);
-        assert_eq!(map.edge_cost(0, 0), 3_000_000);
-        assert_eq!(map.edge_cost(0, 1), 0);
+        assert_eq!(map.reader().edge_cost(0, 0), 3_000_000);
+        assert_eq!(map.reader().edge_cost(0, 1), 0);
         assert_eq!(map.to_delta().edges, vec![risky]);
     }
 

@@ -26,6 +26,7 @@ impl<'m> ShortestPaths<'m> {
         let mut done = vec![false; n];
         let mut heap = BinaryHeap::new();
         let source = map.local(source);
+        let edges = map.reader();
         if let Some(local) = source {
             dist[local as usize] = Some(0);
             heap.push(Reverse((0, map.id(local), local)));
@@ -36,7 +37,7 @@ impl<'m> ShortestPaths<'m> {
             }
             done[node as usize] = true;
             for (edge, next) in map.edges_at(node) {
-                let nd = d + map.edge_cost(edge, robot_type);
+                let nd = d + edges.edge_cost(edge, robot_type);
                 let slot = next as usize;
                 let better = match dist[slot] {
                     None => true,
@@ -49,6 +50,7 @@ impl<'m> ShortestPaths<'m> {
                 }
             }
         }
+        drop(edges);
         ShortestPaths { map, dist, pred, source }
     }
 

@@ -10,7 +10,7 @@
 
 use agent::Agent;
 use bus::{AgentLink, BusError, WorldLink};
-use protocol::{decode, encode, AgentStats, Phase, ToAgent, ToWorld};
+use protocol::{decode, encode, AgentStats, Frame, Phase, ToAgent, ToWorld};
 use std::collections::BTreeSet;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -18,10 +18,11 @@ use world::report::{StepEvent, Summary, Timing};
 use world::{Answer, Next, World};
 
 /// One message crossing between the world and an agent, as a tap sees it: the world's messages
-/// as the bytes it sent (decode them with `protocol::decode` if needed), the agents' decoded.
+/// as the frames it sent (decode them with `protocol::decode_frame` if needed), the agents'
+/// decoded.
 #[derive(Clone, Copy, Debug)]
 pub enum Traffic<'a> {
-    ToAgent(&'a [u8]),
+    ToAgent(&'a Frame),
     ToWorld(&'a ToWorld),
 }
 
@@ -92,6 +93,7 @@ pub fn drive_world<L: WorldLink>(
     let mut next = Next::Turn(world.start());
     let mut stopping = false;
     let mut buffer = Vec::new();
+    let mut outgoing = Vec::new();
     while let Next::Turn(turn) = next {
         let mut expected: BTreeSet<usize> = BTreeSet::new();
         for (robot_idx, frames) in &turn.messages {
@@ -101,7 +103,7 @@ pub fn drive_world<L: WorldLink>(
             expected.insert(*robot_idx);
             for frame in frames {
                 tap(*robot_idx, Traffic::ToAgent(frame));
-                match link.send(*robot_idx, frame) {
+                match link.send(*robot_idx, frame.contiguous(&mut outgoing)) {
                     Ok(()) => {}
                     Err(BusError::AgentGone(_)) => {
                         world.mark_failed(*robot_idx);

@@ -7,7 +7,7 @@
 use crate::drive::DriveError;
 pub use crate::drive::{RunOutput, Traffic};
 use agent::Agent;
-use protocol::{decode, encode, AgentStats, Phase, ToAgent, ToWorld};
+use protocol::{decode, decode_frame, encode, AgentStats, Frame, Phase, ToAgent, ToWorld};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 use world::report::{StepEvent, Timing};
@@ -18,13 +18,15 @@ use world::{Answer, Next, World};
 const PARALLEL_BYTES: usize = 64 << 10;
 
 /// Runs `world` with one agent per robot until it is done. `on_events` sees each batch of
-/// completed steps as soon as it exists (the caller may write them out).
+/// completed steps as soon as it exists (the caller may write them out); with `keep_events`
+/// the output holds them too (a big run's events are better streamed than kept).
 pub fn run_in_process(
     world: World,
     extra_planning: Duration,
     on_events: impl FnMut(&[StepEvent]),
+    keep_events: bool,
 ) -> Result<RunOutput, DriveError> {
-    run_tapped(world, extra_planning, on_events, |_, _| {}).map(|(output, _)| output)
+    step_all(world, extra_planning, on_events, |_, _| {}, keep_events).map(|(output, _)| output)
 }
 
 /// One robot's agent and what the harness measures of it.
@@ -34,22 +36,36 @@ struct Slot {
     failed: bool,
 }
 
-/// As [`run_in_process`]; `tap(robot, traffic)` sees every message as the world sends or
-/// receives it, and the agents are returned with the output (their maps, for tests).
+/// As [`run_in_process`], keeping the events; `tap(robot, traffic)` sees every message as the
+/// world sends or receives it, and the agents are returned with the output (their maps, for
+/// tests).
 pub fn run_tapped(
+    world: World,
+    extra_planning: Duration,
+    on_events: impl FnMut(&[StepEvent]),
+    tap: impl FnMut(usize, Traffic<'_>),
+) -> Result<(RunOutput, Vec<Agent>), DriveError> {
+    step_all(world, extra_planning, on_events, tap, true)
+}
+
+fn step_all(
     mut world: World,
     extra_planning: Duration,
     mut on_events: impl FnMut(&[StepEvent]),
     mut tap: impl FnMut(usize, Traffic<'_>),
+    keep_events: bool,
 ) -> Result<(RunOutput, Vec<Agent>), DriveError> {
     let started = Instant::now();
     let n_robots = world.n_robots();
-    let mut slots: Vec<Slot> =
-        (0..n_robots).map(|_| Slot { agent: Agent::new(), planning: Duration::ZERO, failed: false }).collect();
+    // The agents of this process keep one copy of each edge description between them.
+    let pool = agent::pool::EdgePool::new();
+    let mut slots: Vec<Slot> = (0..n_robots)
+        .map(|_| Slot { agent: Agent::with_pool(pool.clone()), planning: Duration::ZERO, failed: false })
+        .collect();
     let mut events = Vec::new();
     let mut next = Next::Turn(world.start());
     while let Next::Turn(turn) = next {
-        let mut work: Vec<Option<Vec<Vec<u8>>>> = vec![None; n_robots];
+        let mut work: Vec<Option<Vec<Frame>>> = vec![None; n_robots];
         let mut bytes = 0;
         for (robot_idx, frames) in turn.messages {
             if world.is_failed(robot_idx) {
@@ -61,7 +77,7 @@ pub fn run_tapped(
             }
             work[robot_idx] = Some(frames);
         }
-        let step = |(slot, frames): (&mut Slot, Option<Vec<Vec<u8>>>)| frames.and_then(|frames| answer(slot, frames));
+        let step = |(slot, frames): (&mut Slot, Option<Vec<Frame>>)| frames.and_then(|frames| answer(slot, frames));
         let answers: Vec<Option<Result<Vec<u8>, String>>> = if bytes >= PARALLEL_BYTES && n_robots > 1 {
             slots.par_iter_mut().zip(work.into_par_iter()).map(step).collect()
         } else {
@@ -91,7 +107,9 @@ pub fn run_tapped(
         let batch = world.take_events();
         if !batch.is_empty() {
             on_events(&batch);
-            events.extend(batch);
+            if keep_events {
+                events.extend(batch);
+            }
         }
     }
     let planning_us: u64 = world.agents_planning_us();
@@ -106,13 +124,13 @@ pub fn run_tapped(
 
 /// Hands an agent its frames and returns its encoded answer (`None` if the frames want none),
 /// or why it failed (a frame that did not decode, a panic).
-fn answer(slot: &mut Slot, frames: Vec<Vec<u8>>) -> Option<Result<Vec<u8>, String>> {
+fn answer(slot: &mut Slot, frames: Vec<Frame>) -> Option<Result<Vec<u8>, String>> {
     if slot.failed {
         return None;
     }
     let mut reply = None;
     for frame in frames {
-        let message: ToAgent = match decode(&frame) {
+        let message: ToAgent = match decode_frame(&frame) {
             Ok(message) => message,
             Err(error) => {
                 slot.failed = true;

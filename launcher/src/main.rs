@@ -2,7 +2,7 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
-use launcher::run::{run_scenario, RunOptions};
+use launcher::run::{run_scenario, run_scenario_streamed, MapRecording, RunOptions};
 use launcher::{exit, output, solve, ExitError};
 use protocol::{Algo, SolverChoice};
 use scenarios::Scenario;
@@ -188,11 +188,27 @@ struct RunSelect {
     /// Seed (overrides the scenario's).
     #[arg(long)]
     seed: Option<u64>,
+    /// Record every robot's map in the events for the replay (auto: unless robots times nodes
+    /// and edges exceed ten million).
+    #[arg(long, value_enum, default_value_t = MapsArg::Auto)]
+    maps: MapsArg,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MapsArg {
+    Auto,
+    All,
+    None,
 }
 
 impl RunSelect {
     fn options(&self) -> RunOptions {
-        RunOptions { algo: self.algo.into(), solver: self.solver.choice(), seed: self.seed }
+        let maps = match self.maps {
+            MapsArg::Auto => MapRecording::Auto,
+            MapsArg::All => MapRecording::All,
+            MapsArg::None => MapRecording::None,
+        };
+        RunOptions { algo: self.algo.into(), solver: self.solver.choice(), seed: self.seed, maps }
     }
 }
 
@@ -320,7 +336,7 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         let mut events =
             output::EventWriter::create(&dir).with_context(|| format!("creating {}/events.jsonl", dir.display()))?;
         let mut write_error = None;
-        let result = run_scenario(&scenario, &options, |batch| {
+        let result = run_scenario_streamed(&scenario, &options, |batch| {
             if let Err(e) = events.write(batch) {
                 write_error.get_or_insert(e);
             }

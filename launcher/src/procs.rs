@@ -196,6 +196,7 @@ pub fn launch(
     if let Some(seed) = options.seed {
         world_cmd.arg("--seed").arg(seed.to_string());
     }
+    world_cmd.arg("--maps").arg(options.maps.name());
     let mut world_child = world_cmd.spawn().map_err(io("spawning the world".into()))?;
     let world_pid = world_child.id();
     let mut world_stdin = world_child.stdin.take();

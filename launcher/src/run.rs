@@ -15,11 +15,52 @@ pub struct RunOptions {
     pub solver: SolverChoice,
     /// Overrides the scenario's seed.
     pub seed: Option<u64>,
+    /// Whether the events record every robot's map.
+    pub maps: MapRecording,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { algo: Algo::Hpr, solver: SolverChoice::Rhoca, seed: None }
+        RunOptions { algo: Algo::Hpr, solver: SolverChoice::Rhoca, seed: None, maps: MapRecording::Auto }
+    }
+}
+
+/// Whether a run's events record what every robot's map gains each step (`learned`, which
+/// the replay draws). Everything else of a run is the same either way.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MapRecording {
+    /// Recorded while robots times map items (nodes plus edges) stay within
+    /// [`AUTO_MAP_RECORD_LIMIT`]: beyond it the record outweighs the rest of the run.
+    #[default]
+    Auto,
+    All,
+    None,
+}
+
+/// Robots times the scenario's nodes and edges up to which `MapRecording::Auto` records maps
+/// (128 robots on 1000 nodes: 0.8 million; 1000 robots on 10,000 nodes: 60 million, about 700 MB
+/// of events).
+pub const AUTO_MAP_RECORD_LIMIT: usize = 10_000_000;
+
+impl MapRecording {
+    pub fn name(self) -> &'static str {
+        match self {
+            MapRecording::Auto => "auto",
+            MapRecording::All => "all",
+            MapRecording::None => "none",
+        }
+    }
+
+    /// Whether maps are recorded for this scenario.
+    pub fn records(self, scenario: &Scenario) -> bool {
+        match self {
+            MapRecording::All => true,
+            MapRecording::None => false,
+            MapRecording::Auto => {
+                let items = scenario.n_nodes + scenario.edges.len();
+                scenario.robots.len().saturating_mul(items) <= AUTO_MAP_RECORD_LIMIT
+            }
+        }
     }
 }
 
@@ -36,6 +77,7 @@ pub fn prepare(scenario: &Scenario, options: &RunOptions) -> Result<Prepared, Ex
     let seed = options.seed.unwrap_or(scenario.params.seed);
     let mut config = WorldConfig::new(options.algo, seed);
     config.solver = options.solver;
+    config.record_maps = options.maps.records(scenario);
     let t0 = Instant::now();
     let (scripts, oracle_solver) = if options.algo == Algo::Oracle {
         let plan = world::oracle::plan(scenario).map_err(|e| ExitError::unsolvable(format!("oracle: {e}")))?;
@@ -48,13 +90,31 @@ pub fn prepare(scenario: &Scenario, options: &RunOptions) -> Result<Prepared, Ex
     Ok(Prepared { world, planning, oracle_solver })
 }
 
-/// Runs a scenario in this process.
+/// Runs a scenario in this process; the output holds the events.
 pub fn run_scenario(
     scenario: &Scenario,
     options: &RunOptions,
     on_events: impl FnMut(&[StepEvent]),
 ) -> Result<RunOutput, ExitError> {
+    run_prepared(scenario, options, on_events, true)
+}
+
+/// As [`run_scenario`], with the events only handed to `on_events` (the output's are empty).
+pub fn run_scenario_streamed(
+    scenario: &Scenario,
+    options: &RunOptions,
+    on_events: impl FnMut(&[StepEvent]),
+) -> Result<RunOutput, ExitError> {
+    run_prepared(scenario, options, on_events, false)
+}
+
+fn run_prepared(
+    scenario: &Scenario,
+    options: &RunOptions,
+    on_events: impl FnMut(&[StepEvent]),
+    keep_events: bool,
+) -> Result<RunOutput, ExitError> {
     let prepared = prepare(scenario, options)?;
-    run_in_process(prepared.world, prepared.planning, on_events)
+    run_in_process(prepared.world, prepared.planning, on_events, keep_events)
         .map_err(|e| ExitError { code: 3, message: format!("in-process run failed: {e}") })
 }

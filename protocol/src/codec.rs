@@ -9,6 +9,7 @@
 //! agents cut large radio messages into pieces of at most [`MAX_PIECE_BYTES`].
 
 use serde::{de::DeserializeOwned, Serialize};
+use std::sync::Arc;
 use thiserror::Error;
 
 /// Largest message accepted when decoding.
@@ -92,21 +93,151 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CodecError> {
     Ok(message)
 }
 
-/// The encoding of `ToAgent::Round { step, phase, round, inbox }` where `inbox` is given as the
-/// already encoded [`crate::Heard`] messages, so the world encodes each transmission once
-/// whatever the number of its recipients. Equal to `encode(&ToAgent::Round { .. })` (tested).
-pub fn encode_round(step: u32, phase: crate::Phase, round: u32, inbox: &[&[u8]]) -> Result<Vec<u8>, CodecError> {
-    let mut bytes = encode(&crate::ToAgent::Round { step, phase, round, inbox: Vec::new() })?;
+/// An encoded message as a list of shared byte segments, whose concatenation is the message.
+/// The world builds every robot's round from one encoding per transmission, so a message heard
+/// by five hundred robots is five hundred references, not five hundred copies. A frame is
+/// copied into one buffer only where a transport needs that (a shared-memory sample).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Frame {
+    parts: Vec<Arc<[u8]>>,
+}
+
+impl Frame {
+    /// A frame of one segment.
+    pub fn whole(bytes: Vec<u8>) -> Frame {
+        Frame { parts: vec![bytes.into()] }
+    }
+
+    pub fn parts(&self) -> &[Arc<[u8]>] {
+        &self.parts
+    }
+
+    /// The message's length in bytes.
+    pub fn len(&self) -> usize {
+        self.parts.iter().map(|p| p.len()).sum()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The message in one buffer: the segment itself when there is one, else `buffer` filled.
+    pub fn contiguous<'a>(&'a self, buffer: &'a mut Vec<u8>) -> &'a [u8] {
+        if let [only] = self.parts.as_slice() {
+            return only;
+        }
+        buffer.clear();
+        buffer.reserve(self.len());
+        for part in &self.parts {
+            buffer.extend_from_slice(part);
+        }
+        buffer
+    }
+}
+
+/// Encodes a message as a one-segment frame.
+pub fn encode_frame<T: Serialize>(message: &T) -> Result<Frame, CodecError> {
+    Ok(Frame::whole(encode(message)?))
+}
+
+/// Reads across a frame's segments.
+struct PartsReader<'a> {
+    parts: &'a [Arc<[u8]>],
+    /// Position in the current segment.
+    at: usize,
+    remaining: usize,
+}
+
+impl bincode::de::read::Reader for PartsReader<'_> {
+    fn read(&mut self, bytes: &mut [u8]) -> Result<(), bincode::error::DecodeError> {
+        if bytes.len() > self.remaining {
+            return Err(bincode::error::DecodeError::UnexpectedEnd { additional: bytes.len() - self.remaining });
+        }
+        let mut filled = 0;
+        while filled < bytes.len() {
+            let part = &self.parts[0];
+            let take = (part.len() - self.at).min(bytes.len() - filled);
+            bytes[filled..filled + take].copy_from_slice(&part[self.at..self.at + take]);
+            filled += take;
+            self.at += take;
+            if self.at == part.len() {
+                self.parts = &self.parts[1..];
+                self.at = 0;
+            }
+        }
+        self.remaining -= bytes.len();
+        Ok(())
+    }
+
+    fn peek_read(&mut self, n: usize) -> Option<&[u8]> {
+        let part = self.parts.first()?;
+        (part.len() - self.at >= n).then(|| &part[self.at..self.at + n])
+    }
+
+    fn consume(&mut self, n: usize) {
+        self.at += n;
+        self.remaining -= n;
+        if let Some(part) = self.parts.first() {
+            if self.at == part.len() {
+                self.parts = &self.parts[1..];
+                self.at = 0;
+            }
+        }
+    }
+}
+
+fn decode_parts_with_limit<T: DeserializeOwned, const LIMIT: usize>(frame: &Frame) -> Result<T, CodecError> {
+    let len = frame.len();
+    let mut parts: &[Arc<[u8]>] = frame.parts();
+    while parts.first().is_some_and(|p| p.is_empty()) {
+        parts = &parts[1..];
+    }
+    let mut reader = PartsReader { parts, at: 0, remaining: len };
+    let message =
+        bincode::serde::decode_from_reader(&mut reader, config().with_limit::<LIMIT>()).map_err(|e| match e {
+            bincode::error::DecodeError::LimitExceeded => {
+                CodecError::Decode(format!("a message of {len} bytes claims more than {LIMIT} bytes when decoded"))
+            }
+            other => CodecError::Decode(other.to_string()),
+        })?;
+    if reader.remaining != 0 {
+        return Err(CodecError::Trailing { trailing: reader.remaining });
+    }
+    Ok(message)
+}
+
+/// Decodes a frame; the whole frame must be one message (as [`decode`]).
+pub fn decode_frame<T: DeserializeOwned>(frame: &Frame) -> Result<T, CodecError> {
+    if let [only] = frame.parts() {
+        return decode(only);
+    }
+    let len = frame.len();
+    if len > MAX_MESSAGE_BYTES {
+        return Err(CodecError::TooLong { len, max: MAX_MESSAGE_BYTES });
+    }
+    const E: usize = DECODE_EXPANSION;
+    match len {
+        0..=0x1_0000 => decode_parts_with_limit::<T, { E << 16 }>(frame),
+        0x1_0001..=0x40_0000 => decode_parts_with_limit::<T, { E << 22 }>(frame),
+        _ => decode_parts_with_limit::<T, { E * MAX_MESSAGE_BYTES }>(frame),
+    }
+}
+
+/// The frame of `ToAgent::Round { step, phase, round, inbox }` where `inbox` is given as the
+/// already encoded [`crate::Heard`] messages, shared, so the world encodes each transmission
+/// once whatever the number of its recipients. Its bytes equal `encode(&ToAgent::Round { .. })`
+/// (tested).
+pub fn round_frame(step: u32, phase: crate::Phase, round: u32, inbox: &[Arc<[u8]>]) -> Result<Frame, CodecError> {
+    let mut head = encode(&crate::ToAgent::Round { step, phase, round, inbox: Vec::new() })?;
     // An empty sequence is its length, a one-byte zero, last; replace it by the real length.
-    if bytes.pop() != Some(0) {
+    if head.pop() != Some(0) {
         return Err(CodecError::Encode("unexpected layout of an empty inbox".into()));
     }
-    bytes.extend_from_slice(&encode(&(inbox.len() as u64))?);
-    bytes.reserve(inbox.iter().map(|m| m.len()).sum());
-    for message in inbox {
-        bytes.extend_from_slice(message);
-    }
-    Ok(bytes)
+    head.extend_from_slice(&encode(&(inbox.len() as u64))?);
+    let mut parts = Vec::with_capacity(inbox.len() + 1);
+    parts.push(head.into());
+    parts.extend(inbox.iter().cloned());
+    Ok(Frame { parts })
 }
 
 #[cfg(test)]
@@ -170,11 +301,32 @@ mod tests {
     fn a_round_assembled_from_encoded_messages_equals_its_encoding() {
         for n in [0usize, 1, 3, 250, 251, 300, 70_000] {
             let inbox: Vec<Heard> = (0..n).map(|i| heard(i as u32 % 7, Radio::Want(vec![NodeId(i as u32)]))).collect();
-            let pieces: Vec<Vec<u8>> = inbox.iter().map(|m| encode(m).unwrap()).collect();
-            let slices: Vec<&[u8]> = pieces.iter().map(Vec::as_slice).collect();
-            let assembled = encode_round(u32::MAX, Phase::Plan, 300, &slices).unwrap();
-            let direct = encode(&ToAgent::Round { step: u32::MAX, phase: Phase::Plan, round: 300, inbox }).unwrap();
-            assert_eq!(assembled, direct, "{n} messages");
+            let pieces: Vec<Arc<[u8]>> = inbox.iter().map(|m| encode(m).unwrap().into()).collect();
+            let frame = round_frame(u32::MAX, Phase::Plan, 300, &pieces).unwrap();
+            let message = ToAgent::Round { step: u32::MAX, phase: Phase::Plan, round: 300, inbox };
+            let direct = encode(&message).unwrap();
+            let mut buffer = Vec::new();
+            assert_eq!(frame.contiguous(&mut buffer), direct.as_slice(), "{n} messages");
+            assert_eq!(frame.len(), direct.len());
+            assert_eq!(decode_frame::<ToAgent>(&frame).unwrap(), message, "decoded across segments");
+        }
+    }
+
+    #[test]
+    fn frames_split_anywhere_decode_and_reject_what_a_buffer_rejects() {
+        let message = ToWorld::Outbox {
+            step: 3,
+            round: 9,
+            radio: vec![RadioMessage { to: vec![RobotId(1), RobotId(400)], body: Radio::MapDelta(delta()) }],
+        };
+        let bytes = encode(&message).unwrap();
+        for cut in 0..=bytes.len() {
+            let frame = Frame { parts: vec![bytes[..cut].into(), bytes[cut..].into()] };
+            assert_eq!(decode_frame::<ToWorld>(&frame).unwrap(), message, "cut at {cut}");
+            let short = Frame { parts: vec![bytes[..cut.min(bytes.len() - 1)].into(), Vec::new().into()] };
+            assert!(decode_frame::<ToWorld>(&short).is_err());
+            let long = Frame { parts: vec![bytes[..cut].into(), bytes[cut..].into(), vec![0u8].into()] };
+            assert!(matches!(decode_frame::<ToWorld>(&long), Err(CodecError::Trailing { trailing: 1 })));
         }
     }
 

@@ -49,7 +49,7 @@
 pub mod codec;
 pub mod rng;
 
-pub use codec::{decode, encode, encode_round, encoded_len, CodecError};
+pub use codec::{decode, decode_frame, encode, encode_frame, encoded_len, round_frame, CodecError, Frame};
 use serde::{Deserialize, Serialize};
 
 /// Version of every message in this crate.

@@ -18,7 +18,9 @@
 //!
 //! It plans what CES would, re-decided at every step; it never does worse than no coordination.
 
-use crate::common::{add_incidental_supports, assemble, max_weight_matching, path_cost, support_saving, MoveOption, Track};
+use crate::common::{
+    add_incidental_supports, assemble, max_weight_matching, path_cost, support_saving, MoveOption, Track,
+};
 use crate::coord::{Crossings, LocalCrossing};
 use crate::dist::{DistanceCache, DistanceTable, TableId, TableKey, Weights, UNREACHABLE};
 use crate::model::{Cost, Node, Problem, Solution, Support};
@@ -32,7 +34,12 @@ struct Chosen {
     crossing: LocalCrossing,
 }
 
-pub(crate) fn run(problem: &Problem, cache: &mut DistanceCache, goal_ids: &[TableId], crossings: &Crossings) -> Solution {
+pub(crate) fn run(
+    problem: &Problem,
+    cache: &mut DistanceCache,
+    goal_ids: &[TableId],
+    crossings: &Crossings,
+) -> Solution {
     let robots = &problem.robots;
     let n_robots = robots.len();
     let graph = &problem.graph;
@@ -123,9 +130,8 @@ pub(crate) fn run(problem: &Problem, cache: &mut DistanceCache, goal_ids: &[Tabl
                 if robots[a].frozen && robots[b].frozen {
                     continue;
                 }
-                let alone = goal[a]
-                    .cost_or_unreachable(positions[a])
-                    .saturating_add(goal[b].cost_or_unreachable(positions[b]));
+                let alone =
+                    goal[a].cost_or_unreachable(positions[a]).saturating_add(goal[b].cost_or_unreachable(positions[b]));
                 let mut best: (Cost, Option<Chosen>) = (alone, None);
                 for (receiver, supporter) in [(a, b), (b, a)] {
                     if let Some((value, crossing)) = best_directed(receiver, supporter) {

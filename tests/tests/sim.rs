@@ -139,7 +139,7 @@ fn run_recorded(scenario: &Scenario, algo: Algo) -> (RunOutput, Recorded) {
         |_| {},
         |robot, traffic| {
             let Traffic::ToAgent(bytes) = traffic else { return };
-            let message: ToAgent = protocol::decode(bytes).expect("the world's messages decode");
+            let message: ToAgent = protocol::decode_frame(bytes).expect("the world's messages decode");
             let shown = recorded.shown.entry(robot).or_default();
             let mut absorb = |delta: &protocol::MapDelta| {
                 shown.0.extend(delta.nodes.iter().map(|n| n.id.0));

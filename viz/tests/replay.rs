@@ -146,6 +146,7 @@ fn summary(events: &[StepEvent]) -> Summary {
         violations: vec![],
         rounds_capped: 0,
         bad_messages: 0,
+        maps_recorded: true,
         timing: Timing::default(),
     }
 }

@@ -43,13 +43,21 @@ pub struct Known {
     /// Peers whose handshake with this robot completed this step: an agent merges map items
     /// only from those.
     pub links: BTreeSet<u32>,
-    /// Gained since the last step event.
+    /// Gained since the last step event, when recorded.
     fresh: Learned,
+    record: bool,
 }
 
 impl Known {
-    pub fn new(n_nodes: usize, n_edges: usize) -> Known {
-        Known { nodes: Bits::new(n_nodes), sensed: Bits::new(n_nodes), edges: Bits::new(n_edges), ..Known::default() }
+    /// An empty record; `record` keeps what is gained for the step events.
+    pub fn new(n_nodes: usize, n_edges: usize, record: bool) -> Known {
+        Known {
+            nodes: Bits::new(n_nodes),
+            sensed: Bits::new(n_nodes),
+            edges: Bits::new(n_edges),
+            record,
+            ..Known::default()
+        }
     }
 
     fn n_nodes(&self) -> usize {
@@ -77,20 +85,26 @@ impl Known {
             if self.nodes.set(node as usize) {
                 let p = points[node as usize];
                 delta.nodes.push(protocol::NodeInfo { id: protocol::NodeId(node), x: p.x, y: p.y });
-                self.fresh.nodes.push(node);
+                if self.record {
+                    self.fresh.nodes.push(node);
+                }
             }
         }
         for &edge in &observation.edges {
             if self.edges.set(edge as usize) {
                 let info = crate::sensing::edge_info(&graph.edges[edge as usize]);
-                self.fresh.edges.push((info.u.0, info.v.0));
+                if self.record {
+                    self.fresh.edges.push((info.u.0, info.v.0));
+                }
                 delta.edges.push(info);
             }
         }
         for &node in &observation.sensed {
             if self.sensed.set(node as usize) {
                 delta.sensed.push(protocol::NodeId(node));
-                self.fresh.sensed.push(node);
+                if self.record {
+                    self.fresh.sensed.push(node);
+                }
             }
         }
         delta
@@ -105,7 +119,7 @@ impl Known {
             }
             let id = node.id.0;
             let fresh = if (id as usize) < n_nodes { self.nodes.set(id as usize) } else { self.other_nodes.insert(id) };
-            if fresh {
+            if fresh && self.record {
                 self.fresh.nodes.push(id);
             }
         }
@@ -124,7 +138,7 @@ impl Known {
                 Some(index) => self.edges.set(index as usize),
                 None => self.other_edges.insert((u, v)),
             };
-            if fresh {
+            if fresh && self.record {
                 self.fresh.edges.push((u, v));
             }
         }
@@ -135,7 +149,7 @@ impl Known {
             }
             let fresh =
                 if (id as usize) < n_nodes { self.sensed.set(id as usize) } else { self.other_sensed.insert(id) };
-            if fresh {
+            if fresh && self.record {
                 self.fresh.sensed.push(id);
             }
         }

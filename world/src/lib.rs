@@ -27,8 +27,8 @@ use known::Known;
 use protocol::codec::ROUND_BUDGET;
 pub use protocol::rng;
 use protocol::{
-    encode, encode_round, Action, AgentSetup, Algo, MapDelta, NodeId, NodeInfo, Phase, RadioMessage, RobotId,
-    SolverChoice, ToAgent, ToWorld,
+    encode_frame, round_frame, Action, AgentSetup, Algo, Frame, MapDelta, NodeId, NodeInfo, Phase, RadioMessage,
+    RobotId, SolverChoice, ToAgent, ToWorld,
 };
 use radio::{Neighbourhood, Radio};
 use report::{ActionEvent, EndReason, MessageCounts, RobotReport, StepEvent, Summary, SupportEvent, Timing, Violation};
@@ -48,11 +48,13 @@ pub struct WorldConfig {
     pub round_cap: u32,
     /// Steps without any movement after which the run ends as stalled.
     pub stall_steps: u32,
+    /// Record what every robot's map gains each step (events' `learned`, for the replay).
+    pub record_maps: bool,
 }
 
 impl WorldConfig {
     pub fn new(algo: Algo, seed: u64) -> WorldConfig {
-        WorldConfig { algo, solver: SolverChoice::Rhoca, seed, round_cap: 64, stall_steps: 3 }
+        WorldConfig { algo, solver: SolverChoice::Rhoca, seed, round_cap: 64, stall_steps: 3, record_maps: true }
     }
 }
 
@@ -60,7 +62,7 @@ impl WorldConfig {
 /// `ToWorld`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Turn {
-    pub messages: Vec<(usize, Vec<Vec<u8>>)>,
+    pub messages: Vec<(usize, Vec<Frame>)>,
     /// The `Finish` round.
     pub finishing: bool,
 }
@@ -111,8 +113,8 @@ struct RobotState {
 }
 
 /// Encodes a message of the world's own making (it cannot fail: no limit applies to encoding).
-fn frame(message: &ToAgent) -> Vec<u8> {
-    encode(message).expect("encoding a message never fails")
+fn frame(message: &ToAgent) -> Frame {
+    encode_frame(message).expect("encoding a message never fails")
 }
 
 /// The world of one run.
@@ -187,7 +189,7 @@ impl World {
             .map(|r| RobotState {
                 node: r.start as u32,
                 path: vec![r.start as u32],
-                known: Known::new(scenario.n_nodes, n_edges),
+                known: Known::new(scenario.n_nodes, n_edges, config.record_maps),
                 ..RobotState::default()
             })
             .collect();
@@ -407,7 +409,7 @@ impl World {
             let observation = self.sensing.observe(points, &self.problem.graph, robot_type, robot.node);
             robot.known.links.clear();
             let sensed = robot.known.take_observation(&observation, &self.problem.graph, points);
-            let mut frames: Vec<Vec<u8>> =
+            let mut frames: Vec<Frame> =
                 observe_frames(self.step, NodeId(robot.node), sensed).iter().map(frame).collect();
             frames.push(first.clone());
             messages.push((r, frames));
@@ -528,9 +530,9 @@ impl World {
                     _ => {}
                 }
             }
-            let pieces: Vec<&[u8]> = inbox.iter().map(|d| d.encoded.as_slice()).collect();
-            let bytes = encode_round(self.step, phase, round, &pieces).expect("encoding a round never fails");
-            messages.push((r, vec![bytes]));
+            let pieces: Vec<std::sync::Arc<[u8]>> = inbox.iter().map(|d| d.encoded.clone()).collect();
+            let round = round_frame(self.step, phase, round, &pieces).expect("encoding a round never fails");
+            messages.push((r, vec![round]));
         }
         Next::Turn(Turn { messages, finishing: false })
     }
@@ -638,7 +640,11 @@ impl World {
             links: self.links.iter().map(|&(a, b)| (a as u32, b as u32)).collect(),
             messages: self.step_messages,
             active: self.participants.iter().map(|&r| r as u32).collect(),
-            learned: self.robots.iter_mut().map(|r| r.known.take_fresh()).collect(),
+            learned: if self.config.record_maps {
+                self.robots.iter_mut().map(|r| r.known.take_fresh()).collect()
+            } else {
+                Vec::new()
+            },
         });
         self.begin_step()
     }
@@ -647,7 +653,7 @@ impl World {
         self.end_reason = Some(reason);
         self.stage = Stage::Finishing;
         let finish = frame(&ToAgent::Finish);
-        let messages: Vec<(usize, Vec<Vec<u8>>)> =
+        let messages: Vec<(usize, Vec<Frame>)> =
             (0..self.robots.len()).filter(|&r| !self.robots[r].failed).map(|r| (r, vec![finish.clone()])).collect();
         if messages.is_empty() {
             self.stage = Stage::Done;
@@ -708,6 +714,7 @@ impl World {
             violations: self.violations.clone(),
             rounds_capped: self.rounds_capped,
             bad_messages: self.bad_messages,
+            maps_recorded: self.config.record_maps,
             timing,
         }
     }

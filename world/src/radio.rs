@@ -22,8 +22,8 @@ use std::sync::Arc;
 pub struct Delivery {
     pub from: u32,
     pub body: protocol::Radio,
-    /// `encode(&Heard { from, body })`.
-    pub encoded: Vec<u8>,
+    /// `encode(&Heard { from, body })`, shared by the recipients' rounds.
+    pub encoded: Arc<[u8]>,
     /// Bytes of the transmission on the wire (addressees and body).
     pub wire_bytes: u64,
 }
@@ -140,7 +140,8 @@ impl Radio {
                     }
                     recipients
                 };
-                let delivery = Arc::new(Delivery { from: sender as u32, body: heard.body, encoded, wire_bytes });
+                let delivery =
+                    Arc::new(Delivery { from: sender as u32, body: heard.body, encoded: encoded.into(), wire_bytes });
                 for recipient in recipients {
                     if self.loss_probability > 0.0 && self.losses.unit() < self.loss_probability {
                         counts.dropped += 1;

@@ -140,6 +140,9 @@ pub struct Summary {
     pub rounds_capped: u32,
     /// Messages from agents that could not be decoded (dropped).
     pub bad_messages: u32,
+    /// Whether the events record what every robot's map gained (`learned`).
+    #[serde(default = "recorded")]
+    pub maps_recorded: bool,
     pub timing: Timing,
 }
 
@@ -155,6 +158,10 @@ mod tests {
             assert_eq!(serde_json::to_value(reason).unwrap(), serde_json::Value::from(reason.name()));
         }
     }
+}
+
+fn recorded() -> bool {
+    true
 }
 
 /// One line of events.jsonl.

@@ -211,7 +211,7 @@ fn run_dir(plan: &Plan, run: &PlannedRun, out: &Path) -> PathBuf {
 /// Makes one run; `None` when it was interrupted by a signal.
 fn run_one(plan: &Plan, run: &PlannedRun, options: &ExperimentOptions) -> Option<Row> {
     let scenario = plan.scenario(run);
-    let run_options = RunOptions { algo: run.algo, solver: plan.config.solver, seed: None };
+    let run_options = RunOptions { algo: run.algo, solver: plan.config.solver, ..RunOptions::default() };
     let mode = mode_name(options);
     let result: Result<world::report::Summary, String> = if options.processes {
         let dir = run_dir(plan, run, &options.out);
