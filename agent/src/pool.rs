@@ -56,7 +56,7 @@ impl EdgePool {
     /// Bytes held (descriptions and their index).
     pub fn heap_bytes(&self) -> usize {
         let inner = self.inner.read().unwrap_or_else(|p| p.into_inner());
-        inner.arena.capacity() + inner.index.iter().map(|(k, _)| k.len() + 16 + 8).sum::<usize>()
+        inner.arena.capacity() + inner.index.keys().map(|k| k.len() + 16 + 8).sum::<usize>()
     }
 }
 

@@ -171,7 +171,10 @@ pub struct BusOptions {
 impl Default for BusOptions {
     fn default() -> Self {
         BusOptions {
-            buffer_size: 32,
+            // A lockstep has a few frames in flight per link (an observation in pieces, a
+            // round, a heartbeat); each buffered sample is shared memory as big as the largest
+            // frame the link carried, times a thousand links at scale.
+            buffer_size: 8,
             send_timeout: Duration::from_secs(5),
             max_message_len: 16 << 20,
             initial_max_message_len: 4 << 10,
@@ -244,6 +247,10 @@ pub trait AgentLink {
     /// Sends one message to the world. Blocks while the world's buffer for this agent is full,
     /// at most [`BusOptions::send_timeout`].
     fn send(&mut self, msg: &[u8]) -> Result<(), BusError>;
+
+    /// Sends one message if the world's buffer for this agent has room now; returns whether it
+    /// went. For messages that may be dropped (heartbeats): never blocks.
+    fn try_send(&mut self, msg: &[u8]) -> Result<bool, BusError>;
 
     /// Receives the next message from the world into `buf` (cleared first) and returns its
     /// length, or `None` once `timeout` has passed without a message.

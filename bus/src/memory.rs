@@ -122,6 +122,16 @@ impl AgentLink for MemoryAgent {
         self.uplink.send(self.agent_idx, msg, &self.options, Peer::World)
     }
 
+    fn try_send(&mut self, msg: &[u8]) -> Result<bool, BusError> {
+        check_len(msg, &self.options)?;
+        let impatient = BusOptions { send_timeout: Duration::ZERO, ..self.options.clone() };
+        match self.uplink.send(self.agent_idx, msg, &impatient, Peer::World) {
+            Ok(()) => Ok(true),
+            Err(BusError::SendTimeout { .. }) => Ok(false),
+            Err(other) => Err(other),
+        }
+    }
+
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
         Ok(self.downlink.recv(buf, timeout, true)?.map(|_| buf.len()))
     }

@@ -263,6 +263,39 @@ fn full_buffer_times_out<H: Harness>(harness: &H) {
     );
 }
 
+/// `try_send` never blocks: with the world's buffer full it reports the message dropped, and
+/// the link goes on without a gap once the world reads.
+fn try_send_drops_instead_of_blocking<H: Harness>(harness: &H) {
+    const BUFFER: usize = 3;
+    let options = BusOptions { buffer_size: BUFFER, send_timeout: Duration::from_secs(30), ..BusOptions::default() };
+    let filled = Barrier::new(2);
+    harness.run(
+        1,
+        options,
+        |world| {
+            filled.wait();
+            for seq in 0..BUFFER as u32 {
+                assert_eq!(decode(&world_recv(world).1), (1, seq));
+            }
+            assert_eq!(world_recv(world).1, b"after");
+        },
+        |agent| {
+            let mut sent = 0u32;
+            let started = std::time::Instant::now();
+            while agent.try_send(&encode(1, sent)).unwrap() {
+                sent += 1;
+                assert!(sent < 1000, "try_send never refused: the buffer is not bounded");
+            }
+            assert_eq!(sent as usize, BUFFER, "try_send stopped at another count");
+            assert!(!agent.try_send(&encode(1, 99)).unwrap(), "a full buffer refuses again");
+            assert!(started.elapsed() < Duration::from_secs(20), "try_send waited for room");
+            filled.wait();
+            agent.send(b"after").unwrap();
+            Then::AwaitShutdown
+        },
+    );
+}
+
 /// An agent that sends and then drops its end: the world still receives what it sent, then
 /// learns it is gone, and sending to it fails at once while the others still work.
 fn departed_agent_is_detected<H: Harness>(harness: &H) {
@@ -377,6 +410,10 @@ macro_rules! conformance {
             #[test]
             fn full_buffer_times_out() {
                 super::full_buffer_times_out(&$harness);
+            }
+            #[test]
+            fn try_send_drops_instead_of_blocking() {
+                super::try_send_drops_instead_of_blocking(&$harness);
             }
             #[test]
             fn departed_agent_is_detected() {

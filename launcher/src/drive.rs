@@ -38,11 +38,15 @@ pub struct Control {
 /// Timing knobs of the world's driver (none of them reaches a result unless an agent fails).
 #[derive(Clone, Debug)]
 pub struct WorldDriveOptions {
-    /// An agent that neither answers nor sends a heartbeat for this long is declared failed.
+    /// An agent that neither answers nor sends a heartbeat for this long, while the world hears
+    /// from others, or for this long after the last agent it heard from, is declared failed. So
+    /// a thousand agents sharing two cores are not failed for waiting their turn, and a hung
+    /// agent costs at most this long once the others have answered.
     pub step_timeout: Duration,
     /// How long one wait on the bus lasts before outside control is looked at again.
     pub poll: Duration,
-    /// How often the bus is asked which agents are gone while answers are missing.
+    /// How often the bus is asked which agents are gone, while an answer is overdue (silent for
+    /// half the step timeout): the scan costs a look at every agent's node.
     pub liveness_check: Duration,
 }
 
@@ -116,8 +120,11 @@ pub fn drive_world<L: WorldLink>(
         }
         let finishing = turn.finishing;
         let mut replies = Vec::with_capacity(expected.len());
-        let mut deadline: Vec<Instant> = vec![Instant::now() + options.step_timeout; world.n_robots()];
-        let mut last_liveness = Instant::now();
+        let started_turn = Instant::now();
+        // When each expected agent last showed life, and when any agent last did.
+        let mut heard_from: Vec<Instant> = vec![started_turn; world.n_robots()];
+        let mut last_progress = started_turn;
+        let mut last_liveness = started_turn;
         while !expected.is_empty() {
             // Outside control is cheap to ask (a channel); ask it every time round.
             let outside = control();
@@ -131,8 +138,11 @@ pub fn drive_world<L: WorldLink>(
             }
             if let Some(idx) = link.recv_into(&mut buffer, options.poll)? {
                 if expected.contains(&idx) {
+                    let now = Instant::now();
+                    heard_from[idx] = now;
+                    last_progress = now;
                     match decode::<ToWorld>(&buffer) {
-                        Ok(ToWorld::Working { .. }) => deadline[idx] = Instant::now() + options.step_timeout,
+                        Ok(ToWorld::Working { .. }) => {}
                         Ok(reply) => {
                             tap(idx, Traffic::ToWorld(&reply));
                             replies.push((idx, Answer::Message(reply)));
@@ -147,15 +157,26 @@ pub fn drive_world<L: WorldLink>(
                 }
                 continue;
             }
-            if last_liveness.elapsed() >= options.liveness_check {
-                last_liveness = Instant::now();
+            let now = Instant::now();
+            let overdue = |i: &usize| now.duration_since(heard_from[*i]) >= options.step_timeout / 2;
+            if last_liveness.elapsed() >= options.liveness_check && expected.iter().any(overdue) {
+                last_liveness = now;
                 for idx in link.dead_agents()? {
                     world.mark_failed(idx);
                     expected.remove(&idx);
                 }
             }
-            let now = Instant::now();
-            let late: Vec<usize> = expected.iter().copied().filter(|&i| now >= deadline[i]).collect();
+            // Late: silent for the step timeout, and nobody else said anything for as long.
+            let quiet = now.duration_since(last_progress) >= options.step_timeout;
+            let late: Vec<usize> = if quiet {
+                expected
+                    .iter()
+                    .copied()
+                    .filter(|&i| now.duration_since(heard_from[i]) >= options.step_timeout)
+                    .collect()
+            } else {
+                Vec::new()
+            };
             for idx in late {
                 world.mark_failed(idx);
                 expected.remove(&idx);
@@ -301,7 +322,11 @@ pub fn drive_agent<L: AgentLink>(
                 loop {
                     match from_worker.recv_timeout(options.heartbeat) {
                         Ok(answer) => break answer,
-                        Err(mpsc::RecvTimeoutError::Timeout) => link.send(&encode(&ToWorld::Working { step })?)?,
+                        // A heartbeat that finds the world's buffer full is dropped: the world has
+                        // not read the ones before it, so it knows this agent is alive.
+                        Err(mpsc::RecvTimeoutError::Timeout) => {
+                            link.try_send(&encode(&ToWorld::Working { step })?)?;
+                        }
                         // The planner panicked: nothing more will come; the world times this
                         // agent out.
                         Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(AgentExit::WorldLost),

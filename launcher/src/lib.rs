@@ -6,6 +6,7 @@
 //! result other than `timing`.
 
 pub mod bench;
+pub mod bench_scale;
 pub mod drive;
 pub mod experiment;
 pub mod generate_args;

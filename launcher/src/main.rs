@@ -74,6 +74,42 @@ enum BenchCommand {
         #[arg(long, default_value_t = 10)]
         repeat: usize,
     },
+    /// A ladder of generated scenarios (hpr, 3 types): wall, CPU, peak memory, radio bytes and
+    /// messages, bytes per robot per map item, in one process and as processes.
+    Scale {
+        /// NODES/ROBOTS[@EDGE_PROB] cases (edge probability: ten over the nodes by default).
+        #[arg(long, value_delimiter = ',', default_value = launcher::bench_scale::LADDER)]
+        cases: Vec<launcher::bench_scale::Case>,
+        /// Also as processes: always, never, or (auto) up to --max-processes robots.
+        #[arg(long, value_enum, default_value_t = WhenArg::Auto)]
+        processes: WhenArg,
+        /// The most robots `--processes auto` runs as processes.
+        #[arg(long, default_value_t = 512)]
+        max_processes: usize,
+        #[arg(long, default_value_t = 3)]
+        seed: u64,
+        #[arg(long, default_value_t = 3)]
+        types: usize,
+        /// Where scenarios and runs go (default: a temporary folder, removed afterwards).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Measure another hpr binary's runs (on scenarios this one generates): before/after.
+        #[arg(long)]
+        hpr: Option<PathBuf>,
+        /// Kill a run still going after this many seconds (reported as `timeout`).
+        #[arg(long)]
+        timeout_s: Option<u64>,
+        /// Print JSON lines instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum WhenArg {
+    Auto,
+    Always,
+    Never,
 }
 
 #[derive(clap::Args)]
@@ -521,6 +557,38 @@ fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
                     }
                 }
             }
+            Ok(())
+        }
+        BenchCommand::Scale { cases, processes, max_processes, seed, types, out, hpr, timeout_s, json } => {
+            let processes = match processes {
+                WhenArg::Auto => None,
+                WhenArg::Always => Some(true),
+                WhenArg::Never => Some(false),
+            };
+            let ladder = launcher::bench_scale::Ladder {
+                cases,
+                seed,
+                types,
+                processes,
+                auto_processes: max_processes,
+                binary: hpr,
+                timeout: timeout_s.map(std::time::Duration::from_secs),
+            };
+            let dir = out.clone().unwrap_or_else(launcher::bench_scale::default_dir);
+            if !json {
+                println!("{}", launcher::bench_scale::header());
+            }
+            let result = launcher::bench_scale::run_ladder(&ladder, &dir, |row| {
+                if json {
+                    println!("{}", serde_json::to_string(row).unwrap_or_default());
+                } else {
+                    println!("{}", launcher::bench_scale::line(row));
+                }
+            });
+            if out.is_none() {
+                let _ = std::fs::remove_dir_all(&dir);
+            }
+            result?;
             Ok(())
         }
         BenchCommand::Run { scenario, algo, repeat } => {

@@ -473,7 +473,10 @@ pub struct AgentProcessArgs {
 /// when the world's process is gone.
 pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
     bus::init_iceoryx_logging();
-    let mut link = IoxAgent::open(&args.prefix, args.id, BusOptions::default())
+    // A reply waits for room behind heartbeats while the world is still busy sending the turn to
+    // a thousand agents: give it long enough (a world that is gone ends the agent anyway).
+    let options = BusOptions { send_timeout: Duration::from_secs(30), ..BusOptions::default() };
+    let mut link = IoxAgent::open(&args.prefix, args.id, options)
         .map_err(|e| ExitError { code: 3, message: format!("agent {}: opening the bus: {e}", args.id) })?;
     tracing::info!(robot = args.id, "attached to the world");
     let options = AgentDriveOptions { protocol_version: args.protocol_version, ..AgentDriveOptions::default() };

@@ -132,10 +132,15 @@ fn run_hpr(args: &[&str]) -> (ExitStatus, String, String) {
 }
 
 /// The run's iceoryx2 prefix, from the launcher's log.
+/// The prefix of this run: the one the launcher announced as its own ("launching"), not the
+/// prefix of some crashed run it cleaned up first.
 fn prefix_of(run_dir: &Path) -> Option<String> {
     let log = std::fs::read_to_string(run_dir.join("launcher.log")).ok()?;
     log.lines().find_map(|line| {
         let value: serde_json::Value = serde_json::from_str(line).ok()?;
+        if value.get("message")?.as_str()? != "launching" {
+            return None;
+        }
         value.get("prefix")?.as_str().map(str::to_string)
     })
 }

@@ -72,10 +72,9 @@ pub(crate) fn run(
             robots.iter().zip(&positions).filter(|(r, _)| !r.frozen).map(|(r, &p)| (r.robot_type, p)).collect();
         here.retain(|key, _| wanted.contains(key));
         for &(robot_type, node) in &wanted {
-            if !here.contains_key(&(robot_type, node)) {
-                let table = cache.compute(graph, TableKey { robot_type, target: node, weights: Weights::Alone });
-                here.insert((robot_type, node), table);
-            }
+            here.entry((robot_type, node)).or_insert_with(|| {
+                cache.compute(graph, TableKey { robot_type, target: node, weights: Weights::Alone })
+            });
         }
         let goal: Vec<&DistanceTable> = goal_ids.iter().map(|&id| cache.get(id)).collect();
         let at = |robot: usize| here.get(&(robots[robot].robot_type, positions[robot]));

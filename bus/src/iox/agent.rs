@@ -36,6 +36,8 @@ pub struct IoxAgent {
     down_subscriber: DataSubscriber,
     down_listener: WakeListener,
     up_publisher: DataPublisher,
+    /// Set during [`AgentLink::try_send`]: the publisher gives up at once on a full buffer.
+    impatient: std::sync::Arc<std::sync::atomic::AtomicBool>,
     up_notifier: WakeNotifier,
     down_data: DataService,
     _down_wake: EventService,
@@ -104,7 +106,8 @@ impl IoxAgent {
             .listener_builder()
             .create()
             .map_err(|e| BusError::iceoryx(format!("creating the listener of {down_wake_name}"), e))?;
-        let up_publisher = create_publisher(&up_data, &options, &up_data_name)?;
+        let impatient = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let up_publisher = create_publisher(&up_data, &options, &up_data_name, impatient.clone())?;
         let up_notifier = up_wake
             .notifier_builder()
             // The world receives only from the uplinks whose index fired.
@@ -127,6 +130,7 @@ impl IoxAgent {
             down_subscriber,
             down_listener,
             up_publisher,
+            impatient,
             up_notifier,
             down_data,
             _down_wake: down_wake,
@@ -237,6 +241,22 @@ impl AgentLink for IoxAgent {
         }
         check_len(msg, &self.options)?;
         self.send_frame(KIND_DATA, msg)
+    }
+
+    fn try_send(&mut self, msg: &[u8]) -> Result<bool, BusError> {
+        use std::sync::atomic::Ordering;
+        if self.world_closed {
+            return Err(BusError::WorldGone);
+        }
+        check_len(msg, &self.options)?;
+        self.impatient.store(true, Ordering::Relaxed);
+        let sent = self.send_frame(KIND_DATA, msg);
+        self.impatient.store(false, Ordering::Relaxed);
+        match sent {
+            Ok(()) => Ok(true),
+            Err(BusError::SendTimeout { .. }) => Ok(false),
+            Err(other) => Err(other),
+        }
     }
 
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {

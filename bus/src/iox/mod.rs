@@ -186,8 +186,13 @@ fn create_node(config: &Config, name: &str) -> Result<Node<ipc::Service>, BusErr
 }
 
 /// A publisher that blocks on a full receiver buffer for at most `send_timeout`, then fails the
-/// send with `SendError::UnableToDeliver`.
-fn create_publisher(service: &DataService, options: &BusOptions, what: &str) -> Result<DataPublisher, BusError> {
+/// send with `SendError::UnableToDeliver`; while `impatient` is set it fails at once instead.
+fn create_publisher(
+    service: &DataService,
+    options: &BusOptions,
+    what: &str,
+    impatient: std::sync::Arc<std::sync::atomic::AtomicBool>,
+) -> Result<DataPublisher, BusError> {
     let send_timeout = options.send_timeout;
     service
         .publisher_builder()
@@ -195,7 +200,7 @@ fn create_publisher(service: &DataService, options: &BusOptions, what: &str) -> 
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .max_loaned_samples(2)
         .set_backpressure_handler(move |info: &BackpressureInfo| {
-            if info.elapsed_time >= send_timeout {
+            if info.elapsed_time >= send_timeout || impatient.load(std::sync::atomic::Ordering::Relaxed) {
                 BackpressureAction::DiscardDataAndFail
             } else {
                 BackpressureAction::Retry

@@ -114,7 +114,7 @@ impl IoxWorld {
                 .event_id_max_value(0)
                 .create()
                 .map_err(|e| BusError::iceoryx(format!("creating service {wake_name}"), e))?;
-            let publisher = create_publisher(&data, &options, &data_name)?;
+            let publisher = create_publisher(&data, &options, &data_name, Default::default())?;
             let notifier = wake
                 .notifier_builder()
                 .create()
