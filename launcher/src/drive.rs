@@ -356,3 +356,70 @@ pub fn drive_agent<L: AgentLink>(
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bus::{AgentLink, WorldLink};
+    use world::WorldConfig;
+
+    /// An agent that answers every round with bytes that do not decode, and everything else as
+    /// a real agent would.
+    fn garbling_agent(link: &mut bus::MemoryAgent) {
+        let mut agent = Agent::new();
+        let mut buffer = Vec::new();
+        loop {
+            match link.recv_into(&mut buffer, Duration::from_millis(100)) {
+                Ok(Some(_)) => {}
+                Ok(None) => continue,
+                Err(_) => return,
+            }
+            let message: ToAgent = decode(&buffer).unwrap();
+            let is_round = matches!(message, ToAgent::Round { .. });
+            if let Some(reply) = agent.handle(message) {
+                let bytes = if is_round { vec![0xff; 9] } else { encode(&reply).unwrap() };
+                if link.send(&bytes).is_err() {
+                    return;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_undecodable_outbox_is_answered_at_once_not_waited_out() {
+        let scenario = scenarios::builtin_default();
+        let world = World::new(&scenario, WorldConfig::new(protocol::Algo::Hpr, 1), None).unwrap();
+        let n = world.n_robots();
+        let (mut world_link, agent_links) = bus::memory::pair(n);
+        // An hour: a world that waited for the garbling agent would never finish this test.
+        let options = WorldDriveOptions { step_timeout: Duration::from_secs(3600), ..WorldDriveOptions::default() };
+        let (done_tx, done_rx) = mpsc::channel();
+        std::thread::scope(|scope| {
+            for (idx, mut link) in agent_links.into_iter().enumerate() {
+                scope.spawn(move || {
+                    if idx == 2 {
+                        garbling_agent(&mut link);
+                    } else {
+                        let _ = drive_agent(&mut link, &AgentDriveOptions::default(), || true, |_| {});
+                    }
+                });
+            }
+            scope.spawn(move || {
+                let output =
+                    drive_world(&mut world_link, world, &options, Duration::ZERO, |_| {}, Control::default, |_, _| {});
+                let _ = world_link.shutdown(Duration::from_secs(5));
+                let _ = done_tx.send(output);
+            });
+            let output = done_rx
+                .recv_timeout(Duration::from_secs(120))
+                .expect("the world waited for an answer it already had")
+                .unwrap();
+            let summary = output.summary;
+            let garbled: Vec<_> = summary.violations.iter().filter(|v| v.what.contains("undecodable")).collect();
+            assert!(!garbled.is_empty() && garbled.iter().all(|v| v.robot == 2), "{:?}", summary.violations);
+            assert!(summary.bad_messages as usize >= garbled.len());
+            assert!(!summary.robots[2].failed, "a garbled answer is an answer, not a death");
+            assert_eq!(summary.robots_at_goal, summary.n_robots, "the others and the garbler (alone) still get home");
+        });
+    }
+}

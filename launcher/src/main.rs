@@ -355,6 +355,7 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         None => scenarios::builtin_default(),
     };
     let options = args.select.options();
+    launcher::limits::check_fits(&scenario, !args.in_process)?;
     let dir = match &args.out {
         Some(dir) => {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

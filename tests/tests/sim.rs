@@ -127,6 +127,9 @@ struct Recorded {
     /// Per robot: its final map.
     final_maps: BTreeMap<usize, protocol::MapDelta>,
     step: u32,
+    /// The longest frame the world sent, and per (step, robot) the map-delta bytes delivered.
+    longest_frame: usize,
+    delta_bytes: BTreeMap<(u32, usize), usize>,
 }
 
 fn run_recorded(scenario: &Scenario, algo: Algo) -> (RunOutput, Recorded) {
@@ -138,8 +141,9 @@ fn run_recorded(scenario: &Scenario, algo: Algo) -> (RunOutput, Recorded) {
         prepared.planning,
         |_| {},
         |robot, traffic| {
-            let Traffic::ToAgent(bytes) = traffic else { return };
-            let message: ToAgent = protocol::decode_frame(bytes).expect("the world's messages decode");
+            let Traffic::ToAgent(frame) = traffic else { return };
+            recorded.longest_frame = recorded.longest_frame.max(frame.len());
+            let message: ToAgent = protocol::decode_frame(frame).expect("the world's messages decode");
             let shown = recorded.shown.entry(robot).or_default();
             let mut absorb = |delta: &protocol::MapDelta| {
                 shown.0.extend(delta.nodes.iter().map(|n| n.id.0));
@@ -156,6 +160,8 @@ fn run_recorded(scenario: &Scenario, algo: Algo) -> (RunOutput, Recorded) {
                         recorded.deliveries.push((*step, robot, message.from.0 as usize));
                         if let Radio::MapDelta(delta) = &message.body {
                             absorb(delta);
+                            *recorded.delta_bytes.entry((*step, robot)).or_default() +=
+                                protocol::encoded_len(delta).expect("a delta encodes");
                         }
                     }
                 }
@@ -290,7 +296,94 @@ fn check_invariants(
         prop_assert_eq!(&sensed, &agent_sensed, "robot {} sensed", robot);
         prop_assert_eq!(&edges, &agent_edges, "robot {} edges", robot);
     }
+    if scenario.params.loss_probability == 0.0 && summary.rounds_capped == 0 {
+        groups_end_each_exchange_with_one_map(algo, output)?;
+    }
     Ok(())
+}
+
+/// The paper's semantics of the exchange: at the end of a step's exchange every member of a
+/// group holds the same map (the group's merged map), from the maps the events record.
+fn groups_end_each_exchange_with_one_map(algo: Algo, output: &RunOutput) -> Result<(), TestCaseError> {
+    if !algo.communicates() || algo == Algo::Oracle {
+        return Ok(());
+    }
+    let n = output.summary.n_robots as usize;
+    let mut maps: Vec<(BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>)> = vec![Default::default(); n];
+    for event in &output.events {
+        for (robot, learned) in event.learned.iter().enumerate() {
+            maps[robot].0.extend(&learned.nodes);
+            maps[robot].1.extend(&learned.sensed);
+            maps[robot].2.extend(&learned.edges);
+        }
+        for group in &event.groups {
+            let first = &maps[group[0] as usize];
+            for &member in &group[1..] {
+                prop_assert!(
+                    &maps[member as usize] == first,
+                    "step {}: robots {} and {} of group {:?} hold different maps",
+                    event.step,
+                    group[0],
+                    member,
+                    group
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn sixty_four_robots_on_four_hundred_nodes_get_home_sharing_maps_at_the_cost_of_what_is_new() {
+    // The scale ladder's second rung (`hpr bench scale`), asserting results, not time.
+    let config = GeneratorConfig {
+        n_nodes: 400,
+        edge_prob: 0.02,
+        n_robots: 64,
+        n_types: 3,
+        seed: 3,
+        ..GeneratorConfig::default()
+    };
+    let scenario = generate(&config);
+    let (output, recorded) = run_recorded(&scenario, Algo::Hpr);
+    let summary = &output.summary;
+    assert_eq!(summary.robots_at_goal, 64, "end {:?}", summary.end_reason);
+    assert!(summary.violations.is_empty(), "{:?}", summary.violations);
+    assert_eq!((summary.rounds_capped, summary.bad_messages), (0, 0));
+    check_invariants(&scenario, Algo::Hpr, &output, &recorded).unwrap();
+    // Radio bytes follow what is new: 10.6 bytes per robot per map item here; the pairwise
+    // exchange this replaced sent 1248.
+    let items = (scenario.n_nodes + scenario.edges.len()) as f64;
+    let per_robot_per_item = summary.messages.bytes as f64 / (64.0 * items);
+    assert!(per_robot_per_item < 50.0, "{per_robot_per_item} bytes per robot per map item");
+}
+
+#[test]
+fn maps_bigger_than_a_round_travel_in_pieces_and_arrive_whole() {
+    // Three robots in range of each other on a dense graph, each sensing a third of it: each
+    // lacks megabytes of the others' maps, more than a round may carry.
+    let config = GeneratorConfig {
+        n_nodes: 1100,
+        edge_prob: 0.5,
+        risky_fraction: 0.0,
+        n_robots: 3,
+        n_types: 1,
+        seed: 11,
+        ..GeneratorConfig::default()
+    };
+    let mut scenario = generate(&config);
+    scenario.params.sensing_factor = 0.3;
+    scenario.params.comm_factor = 3.0;
+    scenario.params.step_limit = Some(2);
+    let (output, recorded) = run_recorded(&scenario, Algo::Hpr);
+    check_invariants(&scenario, Algo::Hpr, &output, &recorded).unwrap();
+    let most = recorded.delta_bytes.values().copied().max().unwrap_or(0);
+    assert!(most > protocol::codec::ROUND_BUDGET, "a robot received only {most} bytes of stars in a step");
+    // No frame is much longer than a round's budget: big deltas went in pieces over rounds.
+    let limit = protocol::codec::ROUND_BUDGET + 2 * protocol::codec::MAX_PIECE_BYTES;
+    assert!(recorded.longest_frame <= limit, "a frame of {} bytes", recorded.longest_frame);
+    assert_eq!(output.summary.rounds_capped, 0);
+    assert_eq!(output.summary.bad_messages, 0);
 }
 
 proptest! {
