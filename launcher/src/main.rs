@@ -330,7 +330,10 @@ fn main() -> ExitCode {
         Command::Render(args) => cmd_render(args),
         Command::Logs(args) => cmd_logs(args),
         Command::Bench(command) => cmd_bench(command),
-        Command::BenchAgent { prefix, id } => launcher::bench::bench_agent_process(&prefix, id).map_err(Into::into),
+        Command::BenchAgent { prefix, id } => {
+            launcher::procs::die_with_parent();
+            launcher::bench::bench_agent_process(&prefix, id).map_err(Into::into)
+        }
         Command::World(args) => cmd_world(args),
         Command::Agent(args) => cmd_agent(args),
     };
@@ -504,6 +507,7 @@ fn cmd_logs(args: LogsArgs) -> anyhow::Result<()> {
 }
 
 fn cmd_world(args: WorldArgs) -> anyhow::Result<()> {
+    launcher::procs::die_with_parent();
     launcher::logs::init_file_log(&args.out.join("world.log")).context("opening world.log")?;
     let result = launcher::procs::world_process(launcher::procs::WorldProcessArgs {
         prefix: args.prefix,
@@ -520,6 +524,7 @@ fn cmd_world(args: WorldArgs) -> anyhow::Result<()> {
 }
 
 fn cmd_agent(args: AgentArgs) -> anyhow::Result<()> {
+    launcher::procs::die_with_parent();
     if let Some(log) = &args.log {
         launcher::logs::init_file_log(log).context("opening the agent log")?;
     }

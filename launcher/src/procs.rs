@@ -22,7 +22,7 @@ use crate::ExitError;
 use bus::{BusOptions, IoxAgent, IoxWorld, WorldLink};
 use protocol::{ToAgent, ToWorld};
 use std::io::{BufRead, BufReader, Write};
-use std::os::unix::process::CommandExt;
+use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -47,6 +47,14 @@ pub struct LaunchOptions {
 impl Default for LaunchOptions {
     fn default() -> Self {
         LaunchOptions { step_timeout: Duration::from_secs(2), startup_timeout: Duration::from_secs(30), exe: None }
+    }
+}
+
+impl LaunchOptions {
+    /// The start-up timeout for `n_agents`: the set one, plus 60 ms per agent (a thousand agent
+    /// processes take about 15 s to say hello on two cores).
+    pub fn startup_for(&self, n_agents: usize) -> Duration {
+        self.startup_timeout + Duration::from_millis(60) * n_agents as u32
     }
 }
 
@@ -120,19 +128,27 @@ fn collect_prefixes(dir: &Path, prefixes: &mut std::collections::BTreeSet<(Strin
 }
 
 /// A command for a child of this launcher: no stdin or stdout, its own process group (a
-/// terminal's Ctrl-C reaches only the launcher), killed when the launcher dies.
+/// terminal's Ctrl-C reaches only the launcher). Nothing runs between fork and exec, so the
+/// standard library starts it with `posix_spawn`, which does not copy the launcher's page
+/// tables: a launcher holding a big scenario starts a thousand agents in seconds, not minutes.
+/// The child ties its life to the launcher itself ([`die_with_parent`]).
 pub fn child_command_plain(exe: &Path) -> Command {
     let mut command = Command::new(exe);
-    command.stdin(Stdio::null()).stdout(Stdio::null());
-    // SAFETY: only async-signal-safe calls between fork and exec.
-    unsafe {
-        command.pre_exec(|| {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-            libc::setpgid(0, 0);
-            Ok(())
-        });
-    }
+    command.stdin(Stdio::null()).stdout(Stdio::null()).process_group(0);
     command
+}
+
+/// Called first thing by the world, agent and bench-agent processes: the kernel kills this
+/// process when its parent (the launcher) dies, and if the parent died already, it exits now.
+pub fn die_with_parent() {
+    // SAFETY: prctl with PR_SET_PDEATHSIG only sets this process's parent-death signal.
+    unsafe {
+        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+    }
+    // Orphans are adopted by init (or a subreaper); either way the launcher is gone.
+    if std::os::unix::process::parent_id() == 1 {
+        std::process::exit(3);
+    }
 }
 
 /// As [`child_command_plain`], with stderr appended to `log` (a panic lands in the log).
@@ -190,7 +206,7 @@ pub fn launch(
         .arg("--step-timeout-ms")
         .arg(launch.step_timeout.as_millis().to_string())
         .arg("--startup-timeout-ms")
-        .arg(launch.startup_timeout.as_millis().to_string())
+        .arg(launch.startup_for(n_robots).as_millis().to_string())
         .stdin(Stdio::piped())
         .stdout(Stdio::piped());
     if let Some(seed) = options.seed {
@@ -212,7 +228,7 @@ pub fn launch(
     let mut agents: Vec<Option<Child>> = Vec::with_capacity(n_robots);
     let mut outcome = Ok(());
     // The world must have created every service before an agent opens one.
-    match wait_for_line(&line_rx, "ready", &mut world_child, launch.startup_timeout) {
+    match wait_for_line(&line_rx, "ready", &mut world_child, launch.startup_for(n_robots)) {
         Ok(()) => {
             for agent_idx in 0..n_robots {
                 let spawned = child_command(&exe, &dir.join(format!("agent-{agent_idx}.log"))).and_then(|mut cmd| {
