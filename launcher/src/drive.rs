@@ -114,6 +114,15 @@ pub fn drive_world<L: WorldLink>(
                         expected.remove(robot_idx);
                         break;
                     }
+                    // An agent that does not read its link costs only its own robot.
+                    Err(BusError::SendTimeout { timeout, .. }) => {
+                        world.mark_failed_because(
+                            *robot_idx,
+                            format!("agent stopped reading: its receive buffer stayed full for {timeout:?}"),
+                        );
+                        expected.remove(robot_idx);
+                        break;
+                    }
                     Err(other) => return Err(other.into()),
                 }
             }

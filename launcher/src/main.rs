@@ -211,6 +211,10 @@ struct RunArgs {
     /// Multi-process runs: an agent silent this long (no answer, no heartbeat) is failed.
     #[arg(long, default_value_t = 2000)]
     step_timeout_ms: u64,
+    /// Multi-process runs: an agent that has not said hello this long (plus 60 ms per robot)
+    /// after the world is ready is failed, and the others run.
+    #[arg(long, default_value_t = 30000)]
+    startup_timeout_ms: u64,
 }
 
 /// What selects a run besides the scenario: the flags `hpr run` and the world process share.
@@ -392,6 +396,7 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         launcher::procs::install_signal_flag();
         let launch = launcher::procs::LaunchOptions {
             step_timeout: std::time::Duration::from_millis(args.step_timeout_ms),
+            startup_timeout: std::time::Duration::from_millis(args.startup_timeout_ms),
             ..Default::default()
         };
         launcher::procs::launch(&scenario_file, scenario.robots.len(), &options, &dir, &launch)?.summary

@@ -394,10 +394,7 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     let mut link = IoxWorld::create(&args.prefix, n_robots, BusOptions::default()).map_err(fail("creating the bus"))?;
     println!("ready");
     tracing::info!(prefix = args.prefix, n_robots, "services created");
-    link.wait_for_agents(args.startup_timeout).map_err(fail("waiting for the agents"))?;
-    println!("agents-ready");
-    tracing::info!("every agent said hello");
-    // Control from the launcher arrives on stdin: "dead <i>" and "stop".
+    // Control from the launcher arrives on stdin: "dead <i>" and "stop", from the start-up on.
     let (control_tx, control_rx) = mpsc::channel::<String>();
     std::thread::spawn(move || {
         for line in std::io::stdin().lock().lines().map_while(Result::ok) {
@@ -406,7 +403,43 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
             }
         }
     });
-    let prepared = prepare(&scenario, &args.options)?;
+    // Lines that are not about the start-up wait for the run.
+    let mut held = Vec::new();
+    let mut stop_early = false;
+    let missing = link
+        .wait_for_agents_or_give_up(args.startup_timeout, || {
+            let mut dead = Vec::new();
+            while let Ok(line) = control_rx.try_recv() {
+                if line == "stop" {
+                    // Stopped during the start-up: nobody else is waited for.
+                    stop_early = true;
+                    dead.extend(0..n_robots);
+                    held.push(line);
+                } else if let Some(idx) = line.strip_prefix("dead ").and_then(|i| i.parse().ok()) {
+                    dead.push(idx);
+                } else {
+                    held.push(line);
+                }
+            }
+            dead
+        })
+        .map_err(fail("waiting for the agents"))?;
+    println!("agents-ready");
+    if missing.is_empty() {
+        tracing::info!("every agent said hello");
+    } else {
+        tracing::warn!(?missing, "agents that did not say hello are failed; the others run");
+    }
+    let mut prepared = prepare(&scenario, &args.options)?;
+    if !stop_early {
+        for &idx in &missing {
+            prepared.world.mark_failed_because(
+                idx,
+                format!("agent failed before its hello (died, or silent for {:?})", args.startup_timeout),
+            );
+        }
+    }
+    let mut held = held.into_iter();
     let mut events = EventWriter::create(&args.out)
         .map_err(|e| ExitError { code: 3, message: format!("creating events.jsonl: {e}") })?;
     let mut write_error = None;
@@ -427,7 +460,7 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
         },
         || {
             let mut control = Control::default();
-            while let Ok(line) = control_rx.try_recv() {
+            while let Some(line) = held.next().or_else(|| control_rx.try_recv().ok()) {
                 if line == "stop" {
                     control.stop = true;
                 } else if let Some(idx) = line.strip_prefix("dead ").and_then(|i| i.parse().ok()) {
@@ -489,9 +522,15 @@ pub struct AgentProcessArgs {
 /// when the world's process is gone.
 pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
     bus::init_iceoryx_logging();
-    // A reply waits for room behind heartbeats while the world is still busy sending the turn to
-    // a thousand agents: give it long enough (a world that is gone ends the agent anyway).
-    let options = BusOptions { send_timeout: Duration::from_secs(30), ..BusOptions::default() };
+    // START comes once every agent said hello, which for a thousand agents takes a while, and a
+    // world busy with a thousand agents may leave a reply waiting for room for long: giving up
+    // would only fail this robot. A world that dies ends either wait (the launcher stops the
+    // agents, and they die with it).
+    let options = BusOptions {
+        send_timeout: Duration::from_secs(600),
+        open_timeout: Duration::from_secs(600),
+        ..BusOptions::default()
+    };
     let mut link = IoxAgent::open(&args.prefix, args.id, options)
         .map_err(|e| ExitError { code: 3, message: format!("agent {}: opening the bus: {e}", args.id) })?;
     tracing::info!(robot = args.id, "attached to the world");

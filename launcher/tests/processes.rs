@@ -278,6 +278,93 @@ fn a_killed_agent_is_marked_failed_and_the_others_finish() {
     assert_clean(&scratch, &run_dir);
 }
 
+/// Waits for agent `id` of the run to exist and sends it `signal` at once, most likely before
+/// it has opened the bus (an agent takes milliseconds to start, this looks every 200 µs).
+fn signal_agent_at_birth(run_dir: &Path, id: usize, signal: i32, child: &mut Child) {
+    let deadline = Instant::now() + WATCHDOG;
+    loop {
+        if let Some(pid) = agent_pid(run_dir, id) {
+            unsafe { libc::kill(pid as i32, signal) };
+            return;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended ({status}) before agent {id} started");
+        }
+        assert!(Instant::now() < deadline, "agent {id} never started");
+        std::thread::sleep(Duration::from_micros(200));
+    }
+}
+
+fn failure_reasons(summary: &serde_json::Value, robot: u64) -> Vec<String> {
+    summary["violations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v["robot"] == robot)
+        .map(|v| v["what"].as_str().unwrap_or_default().to_string())
+        .collect()
+}
+
+#[test]
+fn an_agent_killed_before_its_hello_fails_alone() {
+    // Killed at birth: before its hello (the case that used to end the whole run at the start-up
+    // barrier) or, if it was quick, just after; either way only its robot fails.
+    let scratch = Scratch::new("birth");
+    let scenario = long_scenario(&scratch, 3);
+    let mut before_hello = 0;
+    for attempt in 0..4 {
+        let run_dir = scratch.path(&format!("run-{attempt}"));
+        let mut child =
+            hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+        signal_agent_at_birth(&run_dir, 1, libc::SIGKILL, &mut child);
+        let status = wait_with_watchdog(&mut child, "run with an agent killed at birth");
+        assert!(status.success(), "attempt {attempt}: {status}");
+        let s = summary(&run_dir);
+        assert_eq!(s["robots"][1]["failed"], true, "attempt {attempt}");
+        assert_eq!(s["robots"][0]["reached"], true, "attempt {attempt}");
+        assert_eq!(s["robots"][2]["reached"], true, "attempt {attempt}");
+        assert_eq!(s["robots_at_goal"], 2);
+        if failure_reasons(&s, 1).iter().any(|r| r.contains("before its hello")) {
+            before_hello += 1;
+            // It never moved: its path is its start, repeated.
+            let path = s["robots"][1]["path"].as_array().unwrap();
+            assert!(path.iter().all(|n| n == &path[0]), "{path:?}");
+        }
+        assert_clean(&scratch, &run_dir);
+        if before_hello >= 2 {
+            break;
+        }
+    }
+    assert!(before_hello >= 1, "no attempt killed the agent before its hello");
+}
+
+#[test]
+fn an_agent_stopped_before_its_hello_is_failed_after_the_startup_timeout() {
+    let scratch = Scratch::new("birthstop");
+    let scenario = long_scenario(&scratch, 2);
+    let run_dir = scratch.path("run");
+    let args = [
+        "run",
+        scenario.to_str().unwrap(),
+        "--out",
+        run_dir.to_str().unwrap(),
+        "-q",
+        "--startup-timeout-ms",
+        "300",
+        "--step-timeout-ms",
+        "300",
+    ];
+    let mut child = hpr(&args).spawn().unwrap();
+    signal_agent_at_birth(&run_dir, 0, libc::SIGSTOP, &mut child);
+    let status = wait_with_watchdog(&mut child, "run with an agent stopped at birth");
+    assert!(status.success(), "{status}");
+    let s = summary(&run_dir);
+    assert_eq!(s["robots"][0]["failed"], true);
+    assert_eq!(s["robots"][1]["reached"], true);
+    assert_eq!(failure_reasons(&s, 0).len(), 1, "{:?}", failure_reasons(&s, 0));
+    assert_clean(&scratch, &run_dir);
+}
+
 #[test]
 fn a_stopped_agent_is_declared_failed_after_the_step_timeout() {
     let scratch = Scratch::new("stop");
@@ -340,7 +427,7 @@ fn sigint_to_the_launcher_stops_everything_and_keeps_what_was_computed() {
     let s = summary(&run_dir);
     assert_eq!(s["end_reason"], "interrupted");
     let steps = s["steps"].as_u64().unwrap();
-    assert!(steps >= 5 && steps < 2000);
+    assert!((5..2000).contains(&steps));
     let events = std::fs::read_to_string(run_dir.join("events.jsonl")).unwrap();
     assert_eq!(events.lines().count() as u64, steps);
     assert_clean(&scratch, &run_dir);

@@ -274,14 +274,15 @@ impl World {
     /// Marks a robot whose agent died or stopped answering: it stays where it is, takes no
     /// further part, and its missing answers are not waited for.
     pub fn mark_failed(&mut self, robot_idx: usize) {
+        self.mark_failed_because(robot_idx, "agent failed (died or timed out); robot stays where it is".into());
+    }
+
+    /// As [`World::mark_failed`], with the reason recorded in `violations`.
+    pub fn mark_failed_because(&mut self, robot_idx: usize, what: String) {
         if let Some(robot) = self.robots.get_mut(robot_idx) {
             if !robot.failed {
                 robot.failed = true;
-                self.violations.push(Violation {
-                    step: self.step,
-                    robot: robot_idx as u32,
-                    what: "agent failed (died or timed out); robot stays where it is".into(),
-                });
+                self.violations.push(Violation { step: self.step, robot: robot_idx as u32, what });
             }
         }
     }
@@ -599,10 +600,8 @@ impl World {
             });
         }
         let mut moved = false;
-        for robot_idx in 0..n_robots {
-            let edge = moves[robot_idx];
-            let robot = &mut self.robots[robot_idx];
-            if let Some(e) = edge {
+        for (robot_idx, (robot, edge)) in self.robots.iter_mut().zip(&moves).enumerate().take(n_robots) {
+            if let Some(e) = *edge {
                 robot.node = self.problem.graph.edges[e as usize].other(robot.node);
                 moved = true;
             }

@@ -178,48 +178,108 @@ impl IoxWorld {
     /// send and receive application messages only afterwards. Fails with
     /// [`BusError::BarrierTimeout`] naming the missing agents.
     pub fn wait_for_agents(&mut self, timeout: Duration) -> Result<(), BusError> {
+        match self.barrier(timeout, || Vec::new(), true)? {
+            missing if missing.is_empty() => Ok(()),
+            missing => {
+                let arrived = self.n_agents - missing.len();
+                Err(BusError::BarrierTimeout { timeout, arrived, n_agents: self.n_agents, missing })
+            }
+        }
+    }
+
+    /// The barrier that does not fail for a missing agent: waits until every agent said HELLO,
+    /// was reported dead by `abandoned` (asked about every few milliseconds, e.g. the
+    /// launcher's `waitpid`), or `timeout` passed; then sends START to those that came. Returns
+    /// the agents that did not come, in ascending order: they are gone from then on (sending to
+    /// one fails with [`BusError::AgentGone`], and a HELLO it sends later is ignored), so the
+    /// run goes on without them, as after a death later in the run.
+    pub fn wait_for_agents_or_give_up(
+        &mut self,
+        timeout: Duration,
+        abandoned: impl FnMut() -> Vec<AgentIdx>,
+    ) -> Result<Vec<AgentIdx>, BusError> {
+        self.barrier(timeout, abandoned, false)
+    }
+
+    fn barrier(
+        &mut self,
+        timeout: Duration,
+        mut abandoned: impl FnMut() -> Vec<AgentIdx>,
+        strict: bool,
+    ) -> Result<Vec<AgentIdx>, BusError> {
         if self.ready {
-            return Ok(());
+            return Ok(Vec::new());
         }
         let deadline = Instant::now() + timeout;
         let mut buf = Vec::new();
-        let mut arrived = self.agents.iter().filter(|agent| agent.hello.is_some()).count();
-        while arrived < self.n_agents {
+        let settled = |agents: &[AgentState]| agents.iter().filter(|a| a.hello.is_some() || a.gone).count();
+        while settled(&self.agents) < self.n_agents {
+            for agent_idx in abandoned() {
+                if let Some(agent) = self.agents.get_mut(agent_idx) {
+                    if agent.hello.is_none() && !agent.gone {
+                        tracing::warn!(prefix = %self.prefix, agent_idx, "agent reported dead before its HELLO");
+                        agent.gone = true;
+                    }
+                }
+            }
             match self.poll_uplinks(&mut buf)? {
                 Some((agent_idx, header, publisher_id)) => {
                     let agent = &mut self.agents[agent_idx];
                     let peer = Peer::Agent(agent_idx);
-                    if header.kind != KIND_HELLO || agent.hello.is_some() {
-                        return Err(BusError::Protocol {
-                            peer,
-                            detail: format!("frame kind {} before START; only one HELLO is expected", header.kind),
-                        });
+                    let problem = if agent.gone {
+                        // Given up on already: whatever it sends is not part of the run.
+                        continue;
+                    } else if header.kind != KIND_HELLO || agent.hello.is_some() {
+                        format!("frame kind {} before START; only one HELLO is expected", header.kind)
+                    } else if header.seq != 0 {
+                        format!("sequence number {} on a HELLO (expected 0)", header.seq)
+                    } else {
+                        match Hello::decode(&buf) {
+                            Ok(hello) => {
+                                agent.hello = Some(hello);
+                                agent.publisher_id = publisher_id;
+                                agent.next_seq_in = 1;
+                                continue;
+                            }
+                            Err(detail) => detail,
+                        }
+                    };
+                    if strict {
+                        return Err(BusError::Protocol { peer, detail: problem });
                     }
-                    if header.seq != 0 {
-                        return Err(BusError::SequenceGap { peer, expected: 0, got: header.seq });
-                    }
-                    let hello = Hello::decode(&buf).map_err(|detail| BusError::Protocol { peer, detail })?;
-                    agent.hello = Some(hello);
-                    agent.publisher_id = publisher_id;
-                    agent.next_seq_in = 1;
-                    arrived += 1;
+                    // One agent's bad start-up costs only that agent.
+                    tracing::warn!(prefix = %self.prefix, agent_idx, detail = %problem, "agent left out of the run");
+                    agent.gone = true;
                 }
                 None => {
                     let now = Instant::now();
                     if now >= deadline {
-                        let missing =
-                            (0..self.n_agents).filter(|&agent_idx| self.agents[agent_idx].hello.is_none()).collect();
-                        return Err(BusError::BarrierTimeout { timeout, arrived, n_agents: self.n_agents, missing });
+                        break;
                     }
-                    self.wait_uplinks(deadline - now)?;
+                    self.wait_uplinks((deadline - now).min(Duration::from_millis(20)))?;
                 }
             }
         }
+        let missing: Vec<AgentIdx> =
+            (0..self.n_agents).filter(|&agent_idx| self.agents[agent_idx].hello.is_none()).collect();
+        if strict && !missing.is_empty() {
+            return Ok(missing);
+        }
+        for &agent_idx in &missing {
+            self.agents[agent_idx].gone = true;
+        }
         for agent_idx in 0..self.n_agents {
-            self.send_frame_to(agent_idx, KIND_START, &[])?;
+            if self.agents[agent_idx].gone {
+                continue;
+            }
+            match self.send_frame_to(agent_idx, KIND_START, &[]) {
+                Ok(()) => {}
+                Err(BusError::AgentGone(_)) if !strict => {}
+                Err(error) => return Err(error),
+            }
         }
         self.ready = true;
-        Ok(())
+        Ok(missing)
     }
 
     /// Marks every uplink ready: the safety net for a missed notification, which then costs at
@@ -324,6 +384,10 @@ impl IoxWorld {
                 return Ok(None);
             };
             let agent = &mut self.agents[agent_idx];
+            if agent.hello.is_none() {
+                // Left out at the barrier (it came too late, or was reported dead).
+                continue;
+            }
             if publisher_id != agent.publisher_id {
                 // A second process claiming this index after START (a restarted agent, a
                 // stray test): it is not part of the run, and must not end it either.
