@@ -71,7 +71,9 @@ use std::time::Duration;
 pub mod iox;
 pub mod memory;
 
-pub use iox::{cleanup_stale, init_iceoryx_logging, remove_prefix_leftovers, unique_prefix, IoxAgent, IoxWorld};
+pub use iox::{
+    cleanup_stale, init_iceoryx_logging, remove_dead_prefix, remove_prefix_leftovers, unique_prefix, IoxAgent, IoxWorld,
+};
 pub use memory::{MemoryAgent, MemoryWorld};
 
 /// The index of an agent on the bus, `0..n_agents`. The bus knows nothing about robots; the
@@ -125,6 +127,9 @@ pub enum BusError {
     /// The call is not allowed yet, e.g. sending before [`iox::IoxWorld::wait_for_agents`].
     #[error("the bus is not ready: {0}")]
     NotReady(&'static str),
+    /// Removing a prefix's files failed.
+    #[error("cleaning up prefix {prefix}: {detail}")]
+    Cleanup { prefix: String, detail: String },
     /// Not every agent said hello before the timeout.
     #[error("only {arrived} of {n_agents} agents said hello within {timeout:?}; missing: {missing:?}")]
     BarrierTimeout { timeout: Duration, arrived: usize, n_agents: usize, missing: Vec<AgentIdx> },

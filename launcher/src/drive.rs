@@ -134,7 +134,18 @@ pub fn drive_world<L: WorldLink>(
         let mut heard_from: Vec<Instant> = vec![started_turn; world.n_robots()];
         let mut last_progress = started_turn;
         let mut last_liveness = started_turn;
-        while !expected.is_empty() {
+        // Asked once before waiting too, so that a stop or a death is seen even by a turn that
+        // expects no answer (every agent gone before its hello, say).
+        let outside = control();
+        for idx in outside.dead {
+            world.mark_failed(idx);
+            expected.remove(&idx);
+        }
+        let stop_first = outside.stop && !stopping && !finishing;
+        if stop_first {
+            stopping = true;
+        }
+        while !stop_first && !expected.is_empty() {
             // Outside control is cheap to ask (a channel); ask it every time round.
             let outside = control();
             for idx in outside.dead {

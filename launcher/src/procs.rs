@@ -91,40 +91,128 @@ pub fn process_alive(pid: u32) -> bool {
     }
 }
 
-/// Removes what runs whose launcher is dead left in shared memory (a crash, a kill -9).
+/// Removes what runs whose launcher is dead left in shared memory (a crash, a kill -9), and
+/// returns how many files it deleted. A run is dead when its launcher is gone (its pid is not
+/// alive, or now belongs to a process started after the run) and no live process names its
+/// prefix on its command line (the world and the agents do). Bounded in time: it deletes files
+/// and never waits on iceoryx2 or on another process cleaning up; what it cannot delete is
+/// logged, never hidden.
 pub fn clean_stale_runs() -> usize {
     let mut prefixes = std::collections::BTreeSet::new();
     for dir in ["/dev/shm", bus::iox::ROOT_DIR] {
         collect_prefixes(Path::new(dir), &mut prefixes);
     }
+    if prefixes.is_empty() {
+        return 0;
+    }
+    let named = prefixes_on_command_lines();
     let mut removed = 0;
-    for (prefix, pid) in prefixes {
-        if !process_alive(pid) {
-            removed += bus::remove_prefix_leftovers(&prefix).unwrap_or(0);
+    for StalePrefix { prefix, pid, created_nanos } in prefixes {
+        if launcher_alive(pid, created_nanos) || named.iter().any(|line| line.contains(&prefix)) {
+            continue;
+        }
+        match bus::remove_dead_prefix(&prefix) {
+            Ok(n) => {
+                tracing::info!(prefix, removed = n, "removed what a crashed run left in shared memory");
+                removed += n;
+            }
+            Err(e) => tracing::warn!(prefix, error = %e, "could not remove all of a crashed run's shared memory"),
         }
     }
     removed
 }
 
-fn collect_prefixes(dir: &Path, prefixes: &mut std::collections::BTreeSet<(String, u32)>) {
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct StalePrefix {
+    prefix: String,
+    pid: u32,
+    created_nanos: u64,
+}
+
+/// The prefixes of the files in `dir` (and below): `hprrun_<pid>_<counter>_<nanos>_<random>_`,
+/// or without the random part for files of hpr builds before it existed.
+fn collect_prefixes(dir: &Path, prefixes: &mut std::collections::BTreeSet<StalePrefix>) {
     let Ok(entries) = std::fs::read_dir(dir) else { return };
     for entry in entries.flatten() {
         let path = entry.path();
-        if path.is_dir() {
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
             collect_prefixes(&path, prefixes);
             continue;
         }
         let Some(name) = path.file_name().and_then(|n| n.to_str()) else { continue };
-        // hprrun_<pid>_<counter>_<nanos>_<rest>: the prefix is the first four fields.
-        let Some(rest) = name.strip_prefix(&format!("{PREFIX_TAG}_")) else { continue };
-        let fields: Vec<&str> = rest.splitn(4, '_').collect();
-        if fields.len() < 4 {
-            continue;
-        }
-        if let Ok(pid) = u32::from_str_radix(fields[0], 16) {
-            prefixes.insert((format!("{PREFIX_TAG}_{}_{}_{}_", fields[0], fields[1], fields[2]), pid));
+        if let Some(found) = parse_prefix(name) {
+            prefixes.insert(found);
         }
     }
+}
+
+fn parse_prefix(name: &str) -> Option<StalePrefix> {
+    let rest = name.strip_prefix(&format!("{PREFIX_TAG}_"))?;
+    let fields: Vec<&str> = rest.splitn(5, '_').collect();
+    if fields.len() < 4 {
+        return None;
+    }
+    let hex = |f: &str, max: usize| !f.is_empty() && f.len() <= max && f.bytes().all(|b| b.is_ascii_hexdigit());
+    if !hex(fields[0], 8) || !hex(fields[1], 16) || !hex(fields[2], 16) {
+        return None;
+    }
+    let pid = u32::from_str_radix(fields[0], 16).ok()?;
+    let created_nanos = u64::from_str_radix(fields[2], 16).ok()?;
+    let with_random = fields.len() == 5 && fields[3].len() == 16 && hex(fields[3], 16);
+    let prefix = if with_random {
+        format!("{PREFIX_TAG}_{}_{}_{}_{}_", fields[0], fields[1], fields[2], fields[3])
+    } else {
+        format!("{PREFIX_TAG}_{}_{}_{}_", fields[0], fields[1], fields[2])
+    };
+    Some(StalePrefix { prefix, pid, created_nanos })
+}
+
+/// Whether the launcher that created a prefix at `created_nanos` (Unix time) still runs: its
+/// pid is alive and was not started after the prefix was made (a reused pid).
+fn launcher_alive(pid: u32, created_nanos: u64) -> bool {
+    if !process_alive(pid) {
+        return false;
+    }
+    match process_start_unix_s(pid) {
+        // A second of slack for the clock tick the start time is rounded to.
+        Some(started) => started <= created_nanos as f64 / 1e9 + 1.0,
+        None => true,
+    }
+}
+
+/// When a process started, in Unix seconds, from `/proc/<pid>/stat` and the boot time.
+fn process_start_unix_s(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let (_, after_name) = stat.rsplit_once(')')?;
+    // Fields after the name start at the third (state); the start time is the 22nd.
+    let ticks: f64 = after_name.split_whitespace().nth(19)?.parse().ok()?;
+    let boot: f64 = std::fs::read_to_string("/proc/stat")
+        .ok()?
+        .lines()
+        .find_map(|l| l.strip_prefix("btime "))?
+        .trim()
+        .parse()
+        .ok()?;
+    // SAFETY: sysconf has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    (hz > 0).then(|| boot + ticks / hz as f64)
+}
+
+/// The command lines of live processes that name an hpr prefix.
+fn prefixes_on_command_lines() -> Vec<String> {
+    let Ok(entries) = std::fs::read_dir("/proc") else { return Vec::new() };
+    let mut lines = Vec::new();
+    for entry in entries.flatten() {
+        if !entry.file_name().to_str().is_some_and(|n| n.bytes().all(|b| b.is_ascii_digit())) {
+            continue;
+        }
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else { continue };
+        let line = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+        if line.contains(PREFIX_TAG) {
+            lines.push(line);
+        }
+    }
+    lines
 }
 
 /// A command for a child of this launcher: no stdin or stdout, its own process group (a
@@ -322,8 +410,12 @@ pub fn launch(
             }
         }
     }
-    let removed = bus::remove_prefix_leftovers(&prefix).unwrap_or(0);
-    tracing::info!(removed, "removed the run's shared memory");
+    // Every process of the run is reaped: its files go without asking iceoryx2 (whose cleanup
+    // of hundreds of dead nodes takes a minute).
+    match bus::remove_dead_prefix(&prefix) {
+        Ok(removed) => tracing::info!(removed, "removed the run's shared memory"),
+        Err(e) => tracing::warn!(error = %e, "could not remove all of the run's shared memory"),
+    }
     outcome?;
     let summary_path = dir.join("summary.json");
     if !world_status.success() {
@@ -617,4 +709,55 @@ fn count_kinds<'a>(kinds: impl Iterator<Item = &'a str>) -> String {
         *counts.entry(kind).or_default() += 1;
     }
     counts.iter().map(|(k, n)| format!("{k}:{n}")).collect::<Vec<_>>().join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prefixes_are_read_from_file_names_of_both_formats() {
+        let new = parse_prefix("hprrun_1a2b_0_18f19b694b3ce9ed_0123456789abcdef_9204dd18.global_mgmt").unwrap();
+        assert_eq!(new.prefix, "hprrun_1a2b_0_18f19b694b3ce9ed_0123456789abcdef_");
+        assert_eq!((new.pid, new.created_nanos), (0x1a2b, 0x18f1_9b69_4b3c_e9ed));
+        // Before the random part: the hash after the time is not 16 hex digits.
+        let old = parse_prefix("hprrun_4092_0_18f19b694b3ce9ed_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node").unwrap();
+        assert_eq!(old.prefix, "hprrun_4092_0_18f19b694b3ce9ed_");
+        for junk in ["hprrun_", "hprrun_zz_0_1_x", "hprrun_1_2", "other_1_2_3_4", "hprrun_123456789_0_1_x"] {
+            assert_eq!(parse_prefix(junk), None, "{junk}");
+        }
+        let made = bus::unique_prefix(PREFIX_TAG);
+        assert_eq!(parse_prefix(&format!("{made}node.0")).unwrap().prefix, made);
+    }
+
+    #[test]
+    fn a_reused_pid_does_not_keep_a_dead_run_alive() {
+        let me = std::process::id();
+        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
+        assert!(launcher_alive(me, now), "this process made a prefix now");
+        // A prefix made long before this process started cannot be this process's.
+        assert!(!launcher_alive(me, now - 3_600_000_000_000 * 24 * 365));
+        assert!(!launcher_alive(u32::MAX - 1, now));
+    }
+
+    #[test]
+    fn a_dead_prefix_is_removed_whole_and_at_once() {
+        // Files and a node folder as a crashed run leaves them, for a pid that is not alive.
+        let prefix = format!("{PREFIX_TAG}_{:x}_0_{:x}_{:016x}_", u32::MAX - 3, 1u64, 7u64);
+        let node_dir = Path::new(bus::iox::ROOT_DIR).join("nodes").join(format!("test{}", std::process::id()));
+        std::fs::create_dir_all(&node_dir).unwrap();
+        let files = [
+            Path::new("/dev/shm").join(format!("{prefix}abc.global_mgmt")),
+            Path::new("/dev/shm").join(format!("{prefix}def.data")),
+            node_dir.join(format!("{prefix}node")),
+        ];
+        for file in &files {
+            std::fs::write(file, b"x").unwrap();
+        }
+        assert!(clean_stale_runs() >= files.len());
+        for file in &files {
+            assert!(!file.exists(), "{} left", file.display());
+        }
+        assert!(!node_dir.exists(), "the emptied node folder is left");
+    }
 }

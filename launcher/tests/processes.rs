@@ -474,6 +474,71 @@ fn stale_shared_memory_of_a_crashed_run_is_cleaned_at_the_next_start() {
 }
 
 #[test]
+fn a_launcher_killed_while_the_world_builds_its_services_leaves_nothing_that_blocks() {
+    let _alone = EXCLUSIVE.write().unwrap_or_else(|p| p.into_inner());
+    let scratch = Scratch::unlocked("early");
+    // Many robots: the world creates four services per robot, so there is a window to hit.
+    let scenario = scratch.path("many.toml");
+    let (status, _, err) =
+        run_hpr(&["generate", "--nodes", "80", "--robots", "64", "--seed", "5", "-o", scenario.to_str().unwrap()]);
+    assert!(status.success(), "{err}");
+    let mut crashed = Vec::new();
+    for (attempt, delay_ms) in [20u64, 35, 50, 80].into_iter().enumerate() {
+        let run_dir = scratch.path(&format!("crashed-{attempt}"));
+        let mut child =
+            hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+        std::thread::sleep(Duration::from_millis(delay_ms));
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !processes_mentioning(&scratch.dir).is_empty() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if let Some(prefix) = prefix_of(&run_dir) {
+            crashed.push(prefix);
+        }
+    }
+    let left: usize = crashed.iter().map(|p| shm_files_of(p).len()).sum();
+    eprintln!("{} crashed runs left {left} files", crashed.len());
+    assert!(left > 0, "no crash left shared memory behind: the test tests nothing");
+    let next = scratch.path("next");
+    let (status, _, err) = run_hpr(&["run", "--out", next.to_str().unwrap(), "-q"]);
+    assert!(status.success(), "{err}");
+    for prefix in &crashed {
+        assert_eq!(shm_files_of(prefix), Vec::<String>::new(), "the next run left {prefix} ({left} files before)");
+    }
+    let log = std::fs::read_to_string(next.join("launcher.log")).unwrap();
+    assert!(!log.contains("could not remove"), "{log}");
+    assert_clean(&scratch, &next);
+}
+
+/// A stale prefix planted by hand, as a crash of any earlier hpr build leaves it: files in
+/// /dev/shm and a node folder, for a launcher pid that is not alive. The next run removes it
+/// all, and its own prefix is still the one the tests find.
+#[test]
+fn a_planted_stale_prefix_is_removed_and_does_not_confuse_the_run() {
+    let _alone = EXCLUSIVE.write().unwrap_or_else(|p| p.into_inner());
+    let scratch = Scratch::unlocked("planted");
+    let prefix = format!("hprrun_{:x}_0_{:x}_", u32::MAX - 7, 0x18f1_9b69_4b3c_e9edu64);
+    let planted = [
+        format!("/dev/shm/{prefix}9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt"),
+        format!("/dev/shm/{prefix}0354a20900000000000000000000000000000000.data"),
+    ];
+    for file in &planted {
+        std::fs::write(file, b"stale").unwrap();
+    }
+    let run_dir = scratch.path("run");
+    let (status, _, err) = run_hpr(&["run", "--out", run_dir.to_str().unwrap(), "-q"]);
+    assert!(status.success(), "{err}");
+    for file in &planted {
+        assert!(!Path::new(file).exists(), "{file} left");
+    }
+    assert_ne!(prefix_of(&run_dir).as_deref(), Some(prefix.as_str()));
+    assert_eq!(summary(&run_dir)["end_reason"], "all_home");
+    assert_clean(&scratch, &run_dir);
+}
+
+#[test]
 fn two_runs_at_once_are_each_correct() {
     let scratch = Scratch::new("two");
     let reference = scratch.path("reference");

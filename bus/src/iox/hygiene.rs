@@ -10,14 +10,32 @@ use iceoryx2::prelude::*;
 use super::{config_for, validate_prefix};
 use crate::BusError;
 
-/// A prefix no other run uses: `<tag>_<pid>_<counter>_<nanoseconds>_`, in hex. The trailing `_`
-/// keeps it from being the beginning of another run's prefix, which
-/// [`remove_prefix_leftovers`] relies on.
+/// A prefix no other run uses and no other process can guess:
+/// `<tag>_<pid>_<counter>_<nanoseconds>_<64 random bits>_`, in hex. The trailing `_` keeps it
+/// from being the beginning of another run's prefix, which [`remove_prefix_leftovers`] relies
+/// on; the random part keeps a process that watches /dev/shm from attaching to a run before
+/// its files exist.
 pub fn unique_prefix(tag: &str) -> String {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let count = COUNTER.fetch_add(1, Ordering::Relaxed);
     let nanos = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
-    format!("{tag}_{:x}_{count:x}_{nanos:x}_", std::process::id())
+    format!("{tag}_{:x}_{count:x}_{nanos:x}_{:016x}_", std::process::id(), random_u64())
+}
+
+/// 64 bits from the kernel's random source (falling back to a mix of time, pid and address).
+fn random_u64() -> u64 {
+    use std::io::Read as _;
+    let mut bytes = [0u8; 8];
+    if std::fs::File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut bytes)).is_ok() {
+        return u64::from_le_bytes(bytes);
+    }
+    let nanos = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
+    let local = 0u8;
+    let mut x = nanos ^ (u64::from(std::process::id()) << 32) ^ (&local as *const u8 as u64);
+    // splitmix64's finaliser.
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
 }
 
 /// Removes the resources of every dead node (a process that died without cleaning up, e.g.
@@ -50,11 +68,19 @@ pub fn cleanup_stale(prefix: &str) -> Result<usize, BusError> {
 /// `…global_mgmt` segment iceoryx2 itself never removes. Returns the number of files deleted;
 /// deletes nothing while a node on the prefix is alive. The prefix must not be the beginning of
 /// another live run's prefix (those from [`unique_prefix`] never are).
+///
+/// A node iceoryx2 could not clean (its resources half removed, say) does not count as alive.
+/// When the caller knows that every process of the prefix is gone (it reaped them), prefer
+/// [`remove_dead_prefix`], which never asks iceoryx2 and so never waits.
 pub fn remove_prefix_leftovers(prefix: &str) -> Result<usize, BusError> {
     cleanup_stale(prefix)?;
     let config = config_for(prefix)?;
     let mut any_alive = false;
-    Node::<ipc::Service>::list(&config, |_| {
+    Node::<ipc::Service>::list(&config, |node_state| {
+        if matches!(node_state, NodeState::Dead(_)) {
+            return CallbackProgression::Continue;
+        }
+        // Alive, or not readable yet (being built): leave the prefix alone.
         any_alive = true;
         CallbackProgression::Stop
     })
@@ -62,32 +88,66 @@ pub fn remove_prefix_leftovers(prefix: &str) -> Result<usize, BusError> {
     if any_alive {
         return Ok(0);
     }
+    remove_dead_prefix(prefix)
+}
+
+/// Deletes every file of `prefix` in `/dev/shm` and under [`super::ROOT_DIR`] (and the node
+/// folders that held only such files), without asking iceoryx2: for a prefix none of whose
+/// processes is alive (the caller reaped them, or their launcher and every process naming the
+/// prefix are gone). Bounded: one walk of the folders and one unlink per file; it never waits
+/// for a lock or for another process cleaning the same files. Returns the number of files
+/// deleted; a file that cannot be deleted is an error naming it (what could be deleted is).
+pub fn remove_dead_prefix(prefix: &str) -> Result<usize, BusError> {
     validate_prefix(prefix)?;
-    let root = config.global.root_path().to_string();
-    let mut removed = remove_matching(Path::new("/dev/shm"), prefix, false);
-    removed += remove_matching(Path::new(&root), prefix, true);
-    Ok(removed)
+    let mut removed = 0;
+    let mut failures = Vec::new();
+    remove_matching(Path::new("/dev/shm"), prefix, false, &mut removed, &mut failures);
+    remove_matching(Path::new(super::ROOT_DIR), prefix, true, &mut removed, &mut failures);
+    match failures.first() {
+        None => Ok(removed),
+        Some((path, error)) => Err(BusError::Cleanup {
+            prefix: prefix.to_string(),
+            detail: format!("{} of its files could not be deleted, first {path}: {error}", failures.len()),
+        }),
+    }
 }
 
 /// Deletes the files in `dir` whose names start with `prefix`, descending into subdirectories
-/// when `recursive`. Files that vanish meanwhile or cannot be deleted are skipped.
-fn remove_matching(dir: &Path, prefix: &str, recursive: bool) -> usize {
+/// when `recursive`; a subdirectory left empty by that is deleted too. Files that vanish
+/// meanwhile count as deleted by someone else; other failures are collected.
+/// Returns whether this call deleted anything in `dir`.
+fn remove_matching(
+    dir: &Path,
+    prefix: &str,
+    recursive: bool,
+    removed: &mut usize,
+    failures: &mut Vec<(String, std::io::Error)>,
+) -> bool {
     let Ok(entries) = std::fs::read_dir(dir) else {
-        return 0;
+        return false;
     };
-    let mut removed = 0;
+    let mut deleted_here = false;
     for entry in entries.flatten() {
         let Ok(file_type) = entry.file_type() else {
             continue;
         };
+        let path = entry.path();
         if file_type.is_dir() {
-            if recursive {
-                removed += remove_matching(&entry.path(), prefix, true);
+            if recursive && remove_matching(&path, prefix, true, removed, failures) {
+                // Only a folder that held this prefix's files, now empty (fails harmlessly if
+                // anything else is in it).
+                let _ = std::fs::remove_dir(&path);
             }
-        } else if entry.file_name().to_string_lossy().starts_with(prefix) && std::fs::remove_file(entry.path()).is_ok()
-        {
-            removed += 1;
+        } else if entry.file_name().to_string_lossy().starts_with(prefix) {
+            match std::fs::remove_file(&path) {
+                Ok(()) => {
+                    *removed += 1;
+                    deleted_here = true;
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => deleted_here = true,
+                Err(e) => failures.push((path.display().to_string(), e)),
+            }
         }
     }
-    removed
+    deleted_here
 }

@@ -71,7 +71,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 pub use agent::IoxAgent;
-pub use hygiene::{cleanup_stale, remove_prefix_leftovers, unique_prefix};
+pub use hygiene::{cleanup_stale, remove_dead_prefix, remove_prefix_leftovers, unique_prefix};
 pub use world::IoxWorld;
 
 use crate::{BusError, BusOptions};
