@@ -538,6 +538,43 @@ fn a_planted_stale_prefix_is_removed_and_does_not_confuse_the_run() {
     assert_clean(&scratch, &run_dir);
 }
 
+/// A crashed run whose cleanup stopped half-way (the files in its node folders gone, the node
+/// monitors left): iceoryx2 then reports its nodes dead but cannot clean them
+/// (`ResourcesAlreadyCleanedUp`), and the cleanup used to count them alive and keep every file
+/// of the prefix forever. The next run removes them all.
+#[test]
+fn a_half_cleaned_crashed_run_is_removed_whole() {
+    let _alone = EXCLUSIVE.write().unwrap_or_else(|p| p.into_inner());
+    let scratch = Scratch::unlocked("half");
+    let scenario = long_scenario(&scratch, 2);
+    let crashed = scratch.path("crashed");
+    let mut child =
+        hpr(&["run", scenario.to_str().unwrap(), "--out", crashed.to_str().unwrap(), "-q"]).spawn().unwrap();
+    wait_for_steps(&crashed, 3, &mut child);
+    let prefix = prefix_of(&crashed).unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !processes_mentioning(&scratch.dir).is_empty() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let nodes = Path::new("/dev/shm/hpr_iceoryx2/nodes");
+    let mut emptied = 0;
+    for file in shm_files_of(&prefix) {
+        let path = Path::new(&file);
+        if path.parent().is_some_and(|dir| dir != nodes && dir.starts_with(nodes)) {
+            std::fs::remove_file(path).unwrap();
+            emptied += 1;
+        }
+    }
+    assert!(emptied > 0 && !shm_files_of(&prefix).is_empty(), "the crash left no node files to tamper with");
+    let next = scratch.path("next");
+    let (status, _, err) = run_hpr(&["run", "--out", next.to_str().unwrap(), "-q"]);
+    assert!(status.success(), "{err}");
+    assert_eq!(shm_files_of(&prefix), Vec::<String>::new(), "the next run left the half-cleaned run");
+    assert_clean(&scratch, &next);
+}
+
 #[test]
 fn two_runs_at_once_are_each_correct() {
     let scratch = Scratch::new("two");
