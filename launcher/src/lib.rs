@@ -21,10 +21,16 @@ pub mod solve;
 
 /// Exit codes of `hpr`.
 pub mod exit {
+    /// Done: the command did what it was asked (a run's robots may still have failed: see its
+    /// summary).
+    pub const DONE: i32 = 0;
     /// The input could be read but has no solution (e.g. `solve` on an unsolvable instance).
     pub const UNSOLVABLE: i32 = 1;
-    /// Malformed input: a bad scenario file, a bad flag value.
+    /// Malformed input, or a size beyond this machine: a bad scenario file, a bad flag value.
     pub const BAD_INPUT: i32 = 2;
+    /// The run or the command failed: an I/O error, a lost process, an interrupted sweep, an
+    /// internal error. What was computed before is kept.
+    pub const RUN_FAILED: i32 = 3;
 }
 
 /// An error that carries the exit code it should end the program with.
@@ -38,6 +44,10 @@ pub struct ExitError {
 impl ExitError {
     pub fn bad_input(message: impl Into<String>) -> ExitError {
         ExitError { code: exit::BAD_INPUT, message: message.into() }
+    }
+
+    pub fn failed(message: impl Into<String>) -> ExitError {
+        ExitError { code: exit::RUN_FAILED, message: message.into() }
     }
 
     pub fn unsolvable(message: impl Into<String>) -> ExitError {

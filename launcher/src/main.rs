@@ -255,17 +255,19 @@ impl RunSelect {
 #[derive(clap::Args)]
 struct SolveArgs {
     file: PathBuf,
-    #[arg(long, value_enum, default_value_t = SolverArg::Jsg)]
-    solver: SolverArg,
+    /// auto: JSG (optimal) where it fits, otherwise the better of CES and RHOC-A*.
+    #[arg(long, value_enum, default_value_t = SolveSolverArg::Auto)]
+    solver: SolveSolverArg,
     /// RHOC-A* horizon (default: the scenario's).
     #[arg(long)]
     horizon: Option<usize>,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
-    /// JSG: joint states it may expand before giving up (exit code 1).
-    #[arg(long, default_value_t = 20_000_000)]
-    max_states: usize,
+    /// JSG: joint states it may expand before giving up (auto: then CES and RHOC-A*; jsg: exit
+    /// code 1). Default: 5,000,000 for auto, 20,000,000 for jsg.
+    #[arg(long)]
+    max_states: Option<usize>,
 }
 
 #[derive(clap::Args)]
@@ -275,6 +277,14 @@ struct GenerateArgs {
     /// Write to FILE instead of stdout.
     #[arg(short = 'o', long = "output")]
     output: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SolveSolverArg {
+    Auto,
+    Jsg,
+    Ces,
+    Rhoca,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -307,14 +317,6 @@ enum SolverArg {
 }
 
 impl SolverArg {
-    fn kind(self) -> tcgre::SolverKind {
-        match self {
-            SolverArg::Jsg => tcgre::SolverKind::Jsg,
-            SolverArg::Ces => tcgre::SolverKind::Ces,
-            SolverArg::Rhoca => tcgre::SolverKind::Rhoca,
-        }
-    }
-
     fn choice(self) -> SolverChoice {
         match self {
             SolverArg::Jsg => SolverChoice::Jsg,
@@ -345,7 +347,9 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
-            let code = error.downcast_ref::<ExitError>().map_or(exit::UNSOLVABLE, |e| e.code);
+            // Anything that is not one of ours (an I/O error with its context, say) is a failure
+            // of the command, not an answer about the input.
+            let code = error.downcast_ref::<ExitError>().map_or(exit::RUN_FAILED, |e| e.code);
             eprintln!("hpr: {error:#}");
             ExitCode::from(code as u8)
         }
@@ -421,7 +425,14 @@ fn sanitize(name: &str) -> String {
 fn cmd_solve(args: SolveArgs) -> anyhow::Result<()> {
     let scenario = load(&args.file)?;
     let horizon = args.horizon.unwrap_or(scenario.params.horizon);
-    let report = solve::solve_scenario(&scenario, args.solver.kind(), horizon, args.max_states)?;
+    let (choice, default_states) = match args.solver {
+        SolveSolverArg::Auto => (solve::SolveChoice::Auto, tcgre::auto::AUTO_JSG_LIMIT),
+        SolveSolverArg::Jsg => (solve::SolveChoice::Only(tcgre::SolverKind::Jsg), 20_000_000),
+        SolveSolverArg::Ces => (solve::SolveChoice::Only(tcgre::SolverKind::Ces), 0),
+        SolveSolverArg::Rhoca => (solve::SolveChoice::Only(tcgre::SolverKind::Rhoca), 0),
+    };
+    let max_states = args.max_states.unwrap_or(default_states);
+    let report = solve::solve_scenario(&scenario, choice, horizon, max_states)?;
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
@@ -479,7 +490,7 @@ fn cmd_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     }
     if report.interrupted {
         let message = format!("interrupted: run the same command again to finish the sweep in {}", out.display());
-        return Err(ExitError { code: 3, message }.into());
+        return Err(ExitError { code: launcher::exit::RUN_FAILED, message }.into());
     }
     Ok(())
 }

@@ -268,7 +268,7 @@ pub fn launch(
     dir: &Path,
     launch: &LaunchOptions,
 ) -> Result<LaunchReport, ExitError> {
-    let io = |what: String| move |e: std::io::Error| ExitError { code: 3, message: format!("{what}: {e}") };
+    let io = |what: String| move |e: std::io::Error| ExitError { code: crate::exit::RUN_FAILED, message: format!("{what}: {e}") };
     let exe = match &launch.exe {
         Some(exe) => exe.clone(),
         None => std::env::current_exe().map_err(io("finding the hpr binary".into()))?,
@@ -423,16 +423,54 @@ pub fn launch(
             .ok()
             .and_then(|log| log.lines().rev().find(|l| l.contains("ERROR") || l.starts_with("hpr")).map(str::to_string))
             .unwrap_or_default();
-        let code = if world_status.code() == Some(crate::exit::BAD_INPUT) { crate::exit::BAD_INPUT } else { 3 };
-        return Err(ExitError { code, message: format!("the world process failed ({world_status}); {detail}") });
+        if world_status.code() == Some(crate::exit::BAD_INPUT) {
+            return Err(ExitError {
+                code: crate::exit::BAD_INPUT,
+                message: format!("the world process failed ({world_status}); {detail}"),
+            });
+        }
+        let why = format!("the world process was lost ({world_status}); {detail}");
+        let rebuilt = if summary_path.exists() { None } else { Some(summary_from_events(scenario_path, options, dir, &why)) };
+        let what = match rebuilt {
+            None => String::new(),
+            Some(Ok(steps)) => format!("; summary.json rebuilt from the {steps} steps in events.jsonl"),
+            Some(Err(e)) => format!("; no summary could be rebuilt: {e}"),
+        };
+        return Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("{why}{what}") });
     }
     let text = std::fs::read_to_string(&summary_path).map_err(io(format!("reading {}", summary_path.display())))?;
     let mut summary: Summary = serde_json::from_str(&text)
-        .map_err(|e| ExitError { code: 3, message: format!("reading {}: {e}", summary_path.display()) })?;
+        .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("reading {}: {e}", summary_path.display()) })?;
     let startup = startup.unwrap_or_default();
     summary.timing.startup_ms = startup.as_secs_f64() * 1e3;
     write_summary(dir, &summary).map_err(io(format!("writing {}", summary_path.display())))?;
     Ok(LaunchReport { summary, startup })
+}
+
+/// Writes `summary.json` for a run whose world was lost, from the scenario and the events the
+/// world flushed after every step; returns the number of steps it covers.
+fn summary_from_events(scenario_path: &Path, options: &RunOptions, dir: &Path, why: &str) -> Result<usize, String> {
+    let scenario = scenarios::load(scenario_path).map_err(|e| e.to_string())?;
+    let events_path = dir.join("events.jsonl");
+    let text = match std::fs::read_to_string(&events_path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(format!("reading {}: {e}", events_path.display())),
+    };
+    // A line cut short by the crash ends what can be used.
+    let events: Vec<world::report::StepEvent> =
+        text.lines().map_while(|line| serde_json::from_str(line).ok()).collect();
+    let seed = options.seed.unwrap_or(scenario.params.seed);
+    let summary = Summary::from_events(
+        &scenario,
+        options.algo.name(),
+        world::solver_name(options.solver),
+        seed,
+        &events,
+        why.to_string(),
+    );
+    write_summary(dir, &summary).map_err(|e| format!("writing summary.json: {e}"))?;
+    Ok(events.len())
 }
 
 fn wait_for_line(
@@ -450,12 +488,12 @@ fn wait_for_line(
                 if matches!(child.try_wait(), Ok(Some(_))) =>
             {
                 return Err(ExitError {
-                    code: 3,
+                    code: crate::exit::RUN_FAILED,
                     message: "the world process exited before it was ready (see world.log)".into(),
                 });
             }
             Err(_) if Instant::now() >= deadline => {
-                return Err(ExitError { code: 3, message: format!("the world was not ready within {timeout:?}") });
+                return Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("the world was not ready within {timeout:?}") });
             }
             Err(_) => {}
         }
@@ -478,7 +516,7 @@ pub struct WorldProcessArgs {
 pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     let fail = |what: &str| {
         let what = what.to_string();
-        move |e: bus::BusError| ExitError { code: 3, message: format!("{what}: {e}") }
+        move |e: bus::BusError| ExitError { code: crate::exit::RUN_FAILED, message: format!("{what}: {e}") }
     };
     bus::init_iceoryx_logging();
     let scenario = scenarios::load(&args.scenario).map_err(|e| ExitError::bad_input(e.to_string()))?;
@@ -533,7 +571,7 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     }
     let mut held = held.into_iter();
     let mut events = EventWriter::create(&args.out)
-        .map_err(|e| ExitError { code: 3, message: format!("creating events.jsonl: {e}") })?;
+        .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("creating events.jsonl: {e}") })?;
     let mut write_error = None;
     let options = WorldDriveOptions { step_timeout: args.step_timeout, ..WorldDriveOptions::default() };
     let result = drive_world(
@@ -579,10 +617,10 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
         }
     };
     if let Some(e) = write_error {
-        return Err(ExitError { code: 3, message: format!("writing events.jsonl: {e}") });
+        return Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("writing events.jsonl: {e}") });
     }
     write_summary(&args.out, &output.summary)
-        .map_err(|e| ExitError { code: 3, message: format!("writing summary.json: {e}") })?;
+        .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("writing summary.json: {e}") })?;
     for robot in output.summary.robots.iter().filter(|r| r.failed) {
         tracing::warn!(robot = robot.id, "robot failed during the run");
     }
@@ -624,7 +662,7 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
         ..BusOptions::default()
     };
     let mut link = IoxAgent::open(&args.prefix, args.id, options)
-        .map_err(|e| ExitError { code: 3, message: format!("agent {}: opening the bus: {e}", args.id) })?;
+        .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("agent {}: opening the bus: {e}", args.id) })?;
     tracing::info!(robot = args.id, "attached to the world");
     let options = AgentDriveOptions { protocol_version: args.protocol_version, ..AgentDriveOptions::default() };
     let world_pid = args.world_pid;
@@ -674,7 +712,7 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
         }
         Ok(AgentExit::WorldLost) => {
             tracing::error!(robot, "the world is gone: exiting");
-            Err(ExitError { code: 3, message: format!("agent {robot}: the world is gone") })
+            Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("agent {robot}: the world is gone") })
         }
         Err(e) => {
             tracing::error!(robot, error = %e, "agent failed");

@@ -9,7 +9,15 @@ use tcgre::{cost_to_f64, SolveError, SolverKind};
 
 #[derive(Clone, Debug, Serialize)]
 pub struct SolveReport {
+    /// The solver whose plan this is.
     pub solver: String,
+    /// What was asked for: `auto`, or the solver itself.
+    pub requested: String,
+    /// Whether the cost is proven optimal (JSG answered).
+    pub optimal: bool,
+    /// Why JSG did not answer under `auto`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub jsg_skipped: Option<String>,
     pub cost: f64,
     pub no_coordination_cost: f64,
     pub robots: Vec<RobotLine>,
@@ -41,34 +49,56 @@ pub fn solver_name(kind: SolverKind) -> &'static str {
     }
 }
 
-/// Solves `scenario` and checks the plan. A problem the solver cannot solve (JSG past its state
-/// budget) gives exit code 1.
+/// Which solver `hpr solve` uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolveChoice {
+    /// JSG where it fits, otherwise the better of CES and RHOC-A* ([`tcgre::auto`]).
+    Auto,
+    Only(SolverKind),
+}
+
+/// Solves `scenario` and checks the plan. A problem the solver cannot solve gives exit code 1;
+/// JSG past its state budget says so and names the alternatives.
 pub fn solve_scenario(
     scenario: &Scenario,
-    kind: SolverKind,
+    choice: SolveChoice,
     horizon: usize,
     max_states: usize,
 ) -> Result<SolveReport, ExitError> {
     let problem = scenario.to_problem();
-    let unsolvable = |e: SolveError| ExitError::unsolvable(format!("{}: {e}", scenario.name));
+    let unsolvable = |e: SolveError| match e {
+        SolveError::TooLarge { .. } => ExitError::unsolvable(format!(
+            "{}: {e}; --solver auto (the default) answers with the better of CES and RHOC-A* when JSG \
+             does not fit, --solver rhoca or --solver ces answer at once, or raise --max-states",
+            scenario.name
+        )),
+        other => ExitError::unsolvable(format!("{}: {other}", scenario.name)),
+    };
     let no_coordination = tcgre::nocoord::no_coordination_cost(&problem).map_err(unsolvable)?;
     let t0 = Instant::now();
-    let solution = match kind {
-        SolverKind::Jsg => tcgre::jsg::solve(&problem, &tcgre::jsg::JsgOptions { max_expansions: max_states }),
-        other => tcgre::solve(&problem, other, horizon),
-    }
-    .map_err(unsolvable)?;
+    let (requested, found) = match choice {
+        SolveChoice::Auto => ("auto", tcgre::auto::solve(&problem, horizon, max_states).map_err(unsolvable)?),
+        SolveChoice::Only(kind) => {
+            let solution = match kind {
+                SolverKind::Jsg => tcgre::jsg::solve(&problem, &tcgre::jsg::JsgOptions { max_expansions: max_states }),
+                other => tcgre::solve(&problem, other, horizon),
+            }
+            .map_err(unsolvable)?;
+            let optimal = kind == SolverKind::Jsg;
+            (solver_name(kind), tcgre::auto::AutoSolution { solution, solver: solver_name(kind), optimal, jsg_skipped: None })
+        }
+    };
+    let tcgre::auto::AutoSolution { solution, solver, optimal, jsg_skipped } = found;
     let time_ms = t0.elapsed().as_secs_f64() * 1e3;
     let checked = tcgre::check_plan(&problem, &solution.plan).map_err(|e| ExitError {
-        code: 3,
-        message: format!("internal error: the {} plan does not check: {e}", solver_name(kind)),
+        code: crate::exit::RUN_FAILED,
+        message: format!("internal error: the {solver} plan does not check: {e}"),
     })?;
     if checked.total != solution.total_cost {
         return Err(ExitError {
-            code: 3,
+            code: crate::exit::RUN_FAILED,
             message: format!(
-                "internal error: {} reports cost {} but the checker charges {}",
-                solver_name(kind),
+                "internal error: {solver} reports cost {} but the checker charges {}",
                 cost_to_f64(solution.total_cost),
                 cost_to_f64(checked.total)
             ),
@@ -76,7 +106,10 @@ pub fn solve_scenario(
     }
     let plan = &solution.plan;
     Ok(SolveReport {
-        solver: solver_name(kind).to_string(),
+        solver: solver.to_string(),
+        requested: requested.to_string(),
+        optimal,
+        jsg_skipped,
         cost: cost_to_f64(checked.total),
         no_coordination_cost: cost_to_f64(no_coordination),
         robots: plan
@@ -105,10 +138,19 @@ pub fn solve_scenario(
 
 /// The readable table.
 pub fn describe(report: &SolveReport) -> String {
+    let how = if report.requested == report.solver {
+        report.solver.clone()
+    } else {
+        format!("{} (chosen by {})", report.solver, report.requested)
+    };
+    let proof = if report.optimal { "optimal" } else { "not proven optimal" };
     let mut out = format!(
-        "solver {}: cost {} (no coordination {}), {:.3} ms\n",
-        report.solver, report.cost, report.no_coordination_cost, report.time_ms
+        "solver {how}: cost {} ({proof}; no coordination {}), {:.3} ms\n",
+        report.cost, report.no_coordination_cost, report.time_ms
     );
+    if let Some(why) = &report.jsg_skipped {
+        out.push_str(&format!("JSG not used: {why}; the better of CES and RHOC-A* is shown\n"));
+    }
     out.push_str("robot  cost        path\n");
     for robot in &report.robots {
         let path: Vec<String> = robot.path.iter().map(u32::to_string).collect();

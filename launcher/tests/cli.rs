@@ -37,7 +37,8 @@ fn solve_json_matches_every_golden_vector() {
         let output = hpr(&["solve", path.to_str().unwrap(), "--json"]);
         assert!(output.status.success(), "{}: {}", path.display(), stderr(&output));
         let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
-        assert_eq!(report["solver"], "jsg");
+        assert_eq!(report["solver"], "jsg", "auto picks JSG where it fits");
+        assert_eq!((report["requested"].as_str(), report["optimal"].as_bool()), (Some("auto"), Some(true)));
         assert_eq!(report["cost"].as_f64(), vector["expected"]["optimal_cost"].as_f64(), "{}", path.display());
         assert_eq!(
             report["no_coordination_cost"].as_f64(),
@@ -133,7 +134,38 @@ fn a_problem_the_solver_cannot_solve_exits_with_1() {
     let default = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/default.toml");
     let output = hpr(&["solve", default.to_str().unwrap(), "--solver", "jsg", "--max-states", "1000"]);
     assert_eq!(output.status.code(), Some(1), "{}", stderr(&output));
-    assert!(stderr(&output).contains("limit"), "{}", stderr(&output));
+    assert!(stderr(&output).contains("limit of 1000 joint states"), "{}", stderr(&output));
+    assert!(stderr(&output).contains("--solver auto") && stderr(&output).contains("rhoca"), "{}", stderr(&output));
+}
+
+#[test]
+fn solve_defaults_to_auto_which_answers_the_project_s_own_scenarios_and_says_how() {
+    let scenarios = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    for file in ["default.toml", "three-types.toml", "support-pays.toml"] {
+        let path = scenarios.join(file);
+        let output = hpr(&["solve", path.to_str().unwrap(), "--json"]);
+        assert!(output.status.success(), "{file}: {}", stderr(&output));
+        let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+        assert_eq!(report["requested"], "auto");
+        let n_robots = report["robots"].as_array().unwrap().len();
+        let solver = report["solver"].as_str().unwrap();
+        if n_robots > 3 {
+            assert!(solver == "ces" || solver == "rhoca", "{file}: {solver}");
+            assert_eq!(report["optimal"], false);
+            assert!(report["jsg_skipped"].as_str().unwrap().contains("at most 3 robots"));
+            // The better of the two.
+            for other in ["ces", "rhoca"] {
+                let alone = hpr(&["solve", path.to_str().unwrap(), "--solver", other, "--json"]);
+                let alone: serde_json::Value = serde_json::from_slice(&alone.stdout).unwrap();
+                assert!(report["cost"].as_f64() <= alone["cost"].as_f64(), "{file}: auto worse than {other}");
+            }
+        } else {
+            assert_eq!((solver, report["optimal"].as_bool()), ("jsg", Some(true)), "{file}");
+        }
+        let text = hpr(&["solve", path.to_str().unwrap()]);
+        let text = String::from_utf8_lossy(&text.stdout);
+        assert!(text.contains("chosen by auto") && text.contains("optimal"), "{text}");
+    }
 }
 
 #[test]
@@ -210,4 +242,22 @@ fn run_in_process_writes_summary_and_events_and_prints_a_summary() {
     }
     assert!(dir.join("scenario.toml").exists());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn io_failures_exit_with_3_naming_the_path_and_the_cause() {
+    // 1 is the answer "unsolvable"; a folder or file that cannot be written is a failure (3).
+    let cases: [&[&str]; 3] = [
+        &["run", "--in-process", "-q", "--out", "/proc/hpr-cannot-write-here"],
+        &["generate", "--nodes", "10", "--robots", "2", "-o", "/proc/hpr-cannot-write-here.toml"],
+        &["experiment", "--out", "/proc/hpr-cannot-write-here"],
+    ];
+    for args in cases {
+        let output = hpr(args);
+        assert_eq!(output.status.code(), Some(3), "{args:?}: {}", stderr(&output));
+        let err = stderr(&output);
+        assert!(err.contains("/proc/hpr-cannot-write-here"), "{args:?}: {err}");
+        // The source error is kept, not just the path.
+        assert!(err.contains("No such file") || err.contains("ermission") || err.contains("denied"), "{args:?}: {err}");
+    }
 }

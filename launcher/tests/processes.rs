@@ -396,7 +396,15 @@ fn agents_exit_when_the_world_dies() {
     let agents: Vec<u32> = (0..3).map(|i| agent_pid(&run_dir, i).unwrap()).collect();
     unsafe { libc::kill(world as i32, libc::SIGKILL) };
     let status = wait_with_watchdog(&mut child, "run whose world died");
-    assert!(!status.success(), "the launcher must report a dead world");
+    assert_eq!(status.code(), Some(3), "the launcher must report a dead world");
+    // The launcher wrote what it knew: every step the world completed, from events.jsonl.
+    let s = summary(&run_dir);
+    assert_eq!(s["end_reason"], "world_lost");
+    let steps = std::fs::read_to_string(run_dir.join("events.jsonl")).unwrap().lines().count();
+    assert!(steps >= 5);
+    assert_eq!(s["steps"], steps as u64);
+    assert_eq!(s["robots"][0]["path"].as_array().unwrap().len(), steps + 1);
+    assert!(s["violations"][0]["what"].as_str().unwrap().contains("world process was lost"), "{s}");
     for pid in agents {
         assert!(
             !Path::new(&format!("/proc/{pid}/cmdline")).exists()

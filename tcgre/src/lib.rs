@@ -6,6 +6,7 @@
 //! **Invariant:** this crate never does I/O and never reads a clock; every search breaks ties
 //! explicitly, so the same problem always gives the same plan.
 
+pub mod auto;
 pub mod ces;
 pub mod check;
 mod common;

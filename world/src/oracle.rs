@@ -7,7 +7,7 @@ use scenarios::Scenario;
 use tcgre::{Problem, Solution, SolveError};
 
 /// Joint states JSG may generate for the oracle before it gives way to CES and RHOC-A*.
-pub const ORACLE_JSG_LIMIT: usize = 5_000_000;
+pub const ORACLE_JSG_LIMIT: usize = tcgre::auto::AUTO_JSG_LIMIT;
 
 /// Which solver produced the oracle plan.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -17,26 +17,12 @@ pub struct OraclePlan {
     pub solution: Solution,
 }
 
-/// Solves the scenario centrally. JSG is tried for up to three robots; otherwise (or when it
-/// exceeds its state budget) the cheaper of CES and RHOC-A* is used (ties: CES).
+/// Solves the scenario centrally with [`tcgre::auto`]: JSG for up to three robots; otherwise
+/// (or when it exceeds its state budget) the cheaper of CES and RHOC-A* (ties: CES).
 pub fn plan(scenario: &Scenario) -> Result<OraclePlan, SolveError> {
     let problem = scenario.to_problem();
-    let horizon = scenario.params.horizon;
-    if problem.robots.len() <= 3 {
-        let options = tcgre::jsg::JsgOptions { max_expansions: ORACLE_JSG_LIMIT };
-        match tcgre::jsg::solve(&problem, &options) {
-            Ok(solution) => return Ok(to_plan(&problem, "jsg", solution)),
-            Err(SolveError::TooLarge { .. }) => {}
-            Err(other) => return Err(other),
-        }
-    }
-    let ces = tcgre::ces::solve(&problem)?;
-    let rhoca = tcgre::rhoca::solve(&problem, horizon)?;
-    Ok(if rhoca.total_cost < ces.total_cost {
-        to_plan(&problem, "rhoca", rhoca)
-    } else {
-        to_plan(&problem, "ces", ces)
-    })
+    let found = tcgre::auto::solve(&problem, scenario.params.horizon, ORACLE_JSG_LIMIT)?;
+    Ok(to_plan(&problem, found.solver, found.solution))
 }
 
 fn to_plan(problem: &Problem, solver: &'static str, solution: Solution) -> OraclePlan {

@@ -91,6 +91,9 @@ pub enum EndReason {
     AllFailed,
     /// The run was interrupted (signal) before it finished.
     Interrupted,
+    /// The world process died or failed: the summary was rebuilt by the launcher from the
+    /// events written so far ([`Summary::from_events`]).
+    WorldLost,
 }
 
 impl EndReason {
@@ -102,6 +105,7 @@ impl EndReason {
             EndReason::Stalled => "stalled",
             EndReason::AllFailed => "all_failed",
             EndReason::Interrupted => "interrupted",
+            EndReason::WorldLost => "world_lost",
         }
     }
 }
@@ -153,7 +157,14 @@ mod tests {
     #[test]
     fn end_reason_names_are_their_json_names() {
         for reason in
-            [EndReason::AllHome, EndReason::StepLimit, EndReason::Stalled, EndReason::AllFailed, EndReason::Interrupted]
+            [
+            EndReason::AllHome,
+            EndReason::StepLimit,
+            EndReason::Stalled,
+            EndReason::AllFailed,
+            EndReason::Interrupted,
+            EndReason::WorldLost,
+        ]
         {
             assert_eq!(serde_json::to_value(reason).unwrap(), serde_json::Value::from(reason.name()));
         }
@@ -210,4 +221,101 @@ pub struct Learned {
 pub struct ActionEvent {
     pub move_to: Option<u32>,
     pub supports: Option<u32>,
+}
+
+impl Summary {
+    /// What can still be said of a run whose world process was lost (killed, crashed), rebuilt
+    /// from the events it wrote, one per completed step: positions, paths, costs, supports,
+    /// arrivals and radio counts up to the last completed step, with `end_reason`
+    /// `world_lost` and `why` as a violation. What only the world knew (the agents' replanning
+    /// counts, their maps' sizes, bad messages) is zero.
+    pub fn from_events(
+        scenario: &scenarios::Scenario,
+        algo: &str,
+        solver: &str,
+        seed: u64,
+        events: &[StepEvent],
+        why: String,
+    ) -> Summary {
+        let n = scenario.robots.len();
+        let mut robots: Vec<RobotReport> = scenario
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(idx, spec)| RobotReport {
+                id: idx as u32,
+                robot_type: spec.robot_type as u32,
+                start: spec.start as u32,
+                goal: spec.goal as u32,
+                reached: false,
+                failed: false,
+                cost: 0.0,
+                path: vec![spec.start as u32],
+                supports_given: 0,
+                supports_received: 0,
+                arrival_step: None,
+                replans_individual: 0,
+                replans_group: 0,
+                fallbacks: 0,
+                bad_messages: 0,
+                map_nodes: 0,
+                map_sensed: 0,
+                map_edges: 0,
+            })
+            .collect();
+        let mut messages = MessageCounts::default();
+        let mut total_micro = 0i64;
+        let mut steps = 0;
+        for event in events {
+            steps = steps.max(event.step + 1);
+            total_micro += event.step_cost_micro;
+            messages.add(&event.messages);
+            for (idx, robot) in robots.iter_mut().enumerate() {
+                if let Some(&node) = event.next_positions.get(idx) {
+                    robot.path.push(node);
+                    if node == robot.goal && robot.arrival_step.is_none() {
+                        robot.arrival_step = Some(event.step + 1);
+                    } else if node != robot.goal {
+                        robot.arrival_step = None;
+                    }
+                }
+                robot.cost += event.costs.get(idx).copied().unwrap_or(0.0);
+            }
+            for support in &event.supports {
+                if let Some(r) = robots.get_mut(support.supporter as usize) {
+                    r.supports_given += 1;
+                }
+                if let Some(r) = robots.get_mut(support.receiver as usize) {
+                    r.supports_received += 1;
+                }
+            }
+        }
+        for robot in &mut robots {
+            robot.reached = robot.arrival_step.is_some();
+        }
+        let at_goal = robots.iter().filter(|r| r.reached).count() as u32;
+        Summary {
+            scenario: scenario.name.clone(),
+            scenario_hash: scenario.fingerprint(),
+            algo: algo.to_string(),
+            solver: solver.to_string(),
+            seed,
+            total_cost: tcgre::cost_to_f64(total_micro),
+            total_cost_micro: total_micro,
+            robots_at_goal: at_goal,
+            n_robots: n as u32,
+            success_rate: at_goal as f64 / n.max(1) as f64,
+            steps,
+            step_limit: scenario.step_limit(),
+            end_reason: EndReason::WorldLost,
+            supports: robots.iter().map(|r| r.supports_given).sum(),
+            robots,
+            messages,
+            violations: vec![Violation { step: steps, robot: u32::MAX, what: why }],
+            rounds_capped: 0,
+            bad_messages: 0,
+            maps_recorded: false,
+            timing: Timing::default(),
+        }
+    }
 }
