@@ -182,14 +182,17 @@ fn measure(
             let tree = tree_pss_kb(pid as u32) + shm_used_kb().saturating_sub(shm_before);
             peak_kb = peak_kb.max(tree);
         }
-        std::thread::sleep(Duration::from_millis(if mode == Mode::Processes { 200 } else { 50 }));
+        // Often at first (a short run is over in a fraction of a second), then less (a sample
+        // of a thousand processes costs a few milliseconds).
+        let period = if mode == Mode::InProcess || started.elapsed() < Duration::from_secs(2) { 20 } else { 200 };
+        std::thread::sleep(Duration::from_millis(period));
     };
     let wall_s = started.elapsed().as_secs_f64();
     let cpu_s = timeval_s(usage.ru_utime) + timeval_s(usage.ru_stime);
-    if mode == Mode::InProcess {
-        // Kilobytes on Linux: the run's own peak.
-        peak_kb = usage.ru_maxrss as u64;
-    }
+    // Kilobytes on Linux: the peak of the run's biggest process (the launcher's children
+    // included). In one process, the run's peak; as processes, a floor under the samples.
+    let biggest_kb = usage.ru_maxrss as u64;
+    peak_kb = if mode == Mode::InProcess { biggest_kb } else { peak_kb.max(biggest_kb) };
     let exit_code = if libc::WIFEXITED(status) { libc::WEXITSTATUS(status) } else { -1 };
     let summary: Option<serde_json::Value> =
         std::fs::read_to_string(out.join("summary.json")).ok().and_then(|text| serde_json::from_str(&text).ok());
