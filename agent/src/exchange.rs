@@ -218,6 +218,14 @@ impl Exchange {
             }
             match message.body {
                 Radio::JointStep { leader, members, steps } if self.links.contains(&from) => {
+                    // Only as the handshakes built the tree: from this robot's parent, for the
+                    // root it leads to, which is the group's leader (the lowest id). Another
+                    // peer claiming to relay the leader is not believed.
+                    let from_tree = Some(from) == self.place.parent && leader == self.place.root;
+                    if !from_tree || members.first() != Some(&leader) {
+                        self.bad += 1;
+                        continue;
+                    }
                     if self.joint.is_none() {
                         self.joint = Some((leader, members, steps));
                     }
@@ -303,7 +311,10 @@ impl Exchange {
                 Radio::MapDelta(delta) if linked => self.take_stars(map, from, &delta),
                 Radio::Roster(entries) if linked => {
                     for entry in entries {
-                        if entry.robot.0 >= self.n_robots {
+                        // A robot that does not exist, or an entry contradicting one this robot
+                        // holds (its own included): a peer's word against what is known.
+                        let conflict = self.roster_index.get(&entry.robot).is_some_and(|&i| self.roster[i] != entry);
+                        if entry.robot.0 >= self.n_robots || conflict {
                             self.bad += 1;
                             continue;
                         }
@@ -668,4 +679,74 @@ fn pieces_of<T>(items: Vec<T>, item_bytes: usize) -> Vec<Vec<T>> {
 fn dedup_keep_order(items: &mut Vec<u32>) {
     let mut seen = BTreeSet::new();
     items.retain(|x| seen.insert(*x));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::NodeInfo;
+
+    fn info(robot: u32, node: u32) -> MemberInfo {
+        MemberInfo {
+            robot: RobotId(robot),
+            robot_type: 0,
+            node: NodeId(node),
+            goal: NodeInfo { id: NodeId(9), x: 0.0, y: 0.0 },
+            finished: false,
+        }
+    }
+
+    /// Robot 1 between the leader 0 (its parent) and robot 2, all linked.
+    fn middle_robot() -> Exchange {
+        let map = PartialMap::new(1);
+        let mut exchange = Exchange::begin(info(1, 1), 3, &map);
+        exchange.links.extend([RobotId(0), RobotId(2)]);
+        exchange.place = Place { root: RobotId(0), hops: 1, parent: Some(RobotId(0)) };
+        for r in [0, 1, 2] {
+            exchange.add_member(info(r, r));
+        }
+        exchange
+    }
+
+    fn joint(leader: u32, move_to: u32) -> Radio {
+        let members = vec![RobotId(0), RobotId(1), RobotId(2)];
+        let steps = members
+            .iter()
+            .map(|&robot| MemberStep { robot, move_to: Some(NodeId(move_to)), supports: None, subgoal: NodeId(move_to) })
+            .collect();
+        Radio::JointStep { leader: RobotId(leader), members, steps }
+    }
+
+    #[test]
+    fn a_joint_step_is_taken_only_from_the_parent_for_the_real_leader() {
+        // Robot 2 poses as a relay of leader 0: not this robot's parent, not believed.
+        let mut exchange = middle_robot();
+        exchange.plan_receive(vec![Heard { from: RobotId(2), body: joint(0, 7) }]);
+        assert!(exchange.joint().is_none());
+        assert_eq!(exchange.take_bad(), 1);
+        // The parent claiming another leader is not believed either.
+        exchange.plan_receive(vec![Heard { from: RobotId(0), body: joint(2, 7) }]);
+        assert!(exchange.joint().is_none());
+        assert_eq!(exchange.take_bad(), 1);
+        // The real one, from the parent.
+        exchange.plan_receive(vec![Heard { from: RobotId(0), body: joint(0, 5) }]);
+        assert_eq!(exchange.joint().unwrap().2[1].move_to, Some(NodeId(5)));
+        assert_eq!(exchange.take_bad(), 0);
+    }
+
+    #[test]
+    fn roster_entries_that_contradict_what_is_known_are_rejected() {
+        let mut exchange = middle_robot();
+        let mut map = PartialMap::new(1);
+        exchange.heard.insert(RobotId(2), None);
+        // Robot 2 says robot 1 (this one) is elsewhere, and names a robot that does not exist.
+        let lies = Radio::Roster(vec![info(1, 8), info(7, 0)]);
+        exchange.receive(&mut map, vec![Heard { from: RobotId(2), body: lies }]);
+        assert_eq!(exchange.member(RobotId(1)).unwrap().node, NodeId(1));
+        assert!(exchange.member(RobotId(7)).is_none());
+        assert_eq!(exchange.take_bad(), 2);
+        // Repeating what is known is fine.
+        exchange.receive(&mut map, vec![Heard { from: RobotId(2), body: Radio::Roster(vec![info(0, 0)]) }]);
+        assert_eq!(exchange.take_bad(), 0);
+    }
 }
