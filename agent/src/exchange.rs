@@ -712,7 +712,12 @@ mod tests {
         let members = vec![RobotId(0), RobotId(1), RobotId(2)];
         let steps = members
             .iter()
-            .map(|&robot| MemberStep { robot, move_to: Some(NodeId(move_to)), supports: None, subgoal: NodeId(move_to) })
+            .map(|&robot| MemberStep {
+                robot,
+                move_to: Some(NodeId(move_to)),
+                supports: None,
+                subgoal: NodeId(move_to),
+            })
             .collect();
         Radio::JointStep { leader: RobotId(leader), members, steps }
     }

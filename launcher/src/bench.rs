@@ -71,7 +71,8 @@ pub fn bench_agent_process(prefix: &str, id: usize) -> Result<(), ExitError> {
 
 /// Lockstep over iceoryx2 with `n_agents` echo processes.
 pub fn bench_iox(n_agents: usize, ticks: usize, payload: usize) -> Result<BusRow, ExitError> {
-    let exe = std::env::current_exe().map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: e.to_string() })?;
+    let exe =
+        std::env::current_exe().map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: e.to_string() })?;
     let prefix = bus::unique_prefix(PREFIX_TAG);
     let fail = |e: BusError| ExitError { code: crate::exit::RUN_FAILED, message: format!("bench over iceoryx2: {e}") };
     let mut link = IoxWorld::create(&prefix, n_agents, BusOptions::default()).map_err(fail)?;
@@ -80,7 +81,11 @@ pub fn bench_iox(n_agents: usize, ticks: usize, payload: usize) -> Result<BusRow
     for id in 0..n_agents {
         let mut command = child_command_plain(&exe);
         command.arg("bench-agent").arg("--prefix").arg(&prefix).arg("--id").arg(id.to_string());
-        children.push(command.spawn().map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("spawning: {e}") })?);
+        children.push(
+            command
+                .spawn()
+                .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("spawning: {e}") })?,
+        );
     }
     let barrier = link.wait_for_agents(Duration::from_secs(30)).map(|()| t0.elapsed());
     let result = barrier.and_then(|startup| Ok((startup, lockstep(&mut link, ticks, &vec![7u8; payload])?)));

@@ -268,7 +268,9 @@ pub fn launch(
     dir: &Path,
     launch: &LaunchOptions,
 ) -> Result<LaunchReport, ExitError> {
-    let io = |what: String| move |e: std::io::Error| ExitError { code: crate::exit::RUN_FAILED, message: format!("{what}: {e}") };
+    let io = |what: String| {
+        move |e: std::io::Error| ExitError { code: crate::exit::RUN_FAILED, message: format!("{what}: {e}") }
+    };
     let exe = match &launch.exe {
         Some(exe) => exe.clone(),
         None => std::env::current_exe().map_err(io("finding the hpr binary".into()))?,
@@ -430,7 +432,8 @@ pub fn launch(
             });
         }
         let why = format!("the world process was lost ({world_status}); {detail}");
-        let rebuilt = if summary_path.exists() { None } else { Some(summary_from_events(scenario_path, options, dir, &why)) };
+        let rebuilt =
+            if summary_path.exists() { None } else { Some(summary_from_events(scenario_path, options, dir, &why)) };
         let what = match rebuilt {
             None => String::new(),
             Some(Ok(steps)) => format!("; summary.json rebuilt from the {steps} steps in events.jsonl"),
@@ -439,8 +442,10 @@ pub fn launch(
         return Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("{why}{what}") });
     }
     let text = std::fs::read_to_string(&summary_path).map_err(io(format!("reading {}", summary_path.display())))?;
-    let mut summary: Summary = serde_json::from_str(&text)
-        .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("reading {}: {e}", summary_path.display()) })?;
+    let mut summary: Summary = serde_json::from_str(&text).map_err(|e| ExitError {
+        code: crate::exit::RUN_FAILED,
+        message: format!("reading {}: {e}", summary_path.display()),
+    })?;
     let startup = startup.unwrap_or_default();
     summary.timing.startup_ms = startup.as_secs_f64() * 1e3;
     write_summary(dir, &summary).map_err(io(format!("writing {}", summary_path.display())))?;
@@ -493,7 +498,10 @@ fn wait_for_line(
                 });
             }
             Err(_) if Instant::now() >= deadline => {
-                return Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("the world was not ready within {timeout:?}") });
+                return Err(ExitError {
+                    code: crate::exit::RUN_FAILED,
+                    message: format!("the world was not ready within {timeout:?}"),
+                });
             }
             Err(_) => {}
         }
@@ -661,8 +669,10 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
         open_timeout: Duration::from_secs(600),
         ..BusOptions::default()
     };
-    let mut link = IoxAgent::open(&args.prefix, args.id, options)
-        .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("agent {}: opening the bus: {e}", args.id) })?;
+    let mut link = IoxAgent::open(&args.prefix, args.id, options).map_err(|e| ExitError {
+        code: crate::exit::RUN_FAILED,
+        message: format!("agent {}: opening the bus: {e}", args.id),
+    })?;
     tracing::info!(robot = args.id, "attached to the world");
     let options = AgentDriveOptions { protocol_version: args.protocol_version, ..AgentDriveOptions::default() };
     let world_pid = args.world_pid;

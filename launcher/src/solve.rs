@@ -85,7 +85,10 @@ pub fn solve_scenario(
             }
             .map_err(unsolvable)?;
             let optimal = kind == SolverKind::Jsg;
-            (solver_name(kind), tcgre::auto::AutoSolution { solution, solver: solver_name(kind), optimal, jsg_skipped: None })
+            (
+                solver_name(kind),
+                tcgre::auto::AutoSolution { solution, solver: solver_name(kind), optimal, jsg_skipped: None },
+            )
         }
     };
     let tcgre::auto::AutoSolution { solution, solver, optimal, jsg_skipped } = found;

@@ -108,6 +108,11 @@ impl Frame {
         Frame { parts: vec![bytes.into()] }
     }
 
+    /// A frame of the given segments, in order.
+    pub fn from_parts(parts: Vec<Arc<[u8]>>) -> Frame {
+        Frame { parts }
+    }
+
     pub fn parts(&self) -> &[Arc<[u8]>] {
         &self.parts
     }

@@ -156,16 +156,14 @@ mod tests {
 
     #[test]
     fn end_reason_names_are_their_json_names() {
-        for reason in
-            [
+        for reason in [
             EndReason::AllHome,
             EndReason::StepLimit,
             EndReason::Stalled,
             EndReason::AllFailed,
             EndReason::Interrupted,
             EndReason::WorldLost,
-        ]
-        {
+        ] {
             assert_eq!(serde_json::to_value(reason).unwrap(), serde_json::Value::from(reason.name()));
         }
     }

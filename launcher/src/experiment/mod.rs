@@ -333,7 +333,9 @@ fn write_outputs(plan: &Plan, rows: &[Row], out: &Path, mode: &str, jobs: usize)
                 "{}.png left out: {w} x {h} pixels is too large; {}.svg has the chart",
                 chart.name, chart.name
             )),
-            Err(e) => return Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("{}.png: {e}", chart.name) }),
+            Err(e) => {
+                return Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("{}.png: {e}", chart.name) })
+            }
         }
     }
     Ok(files)
