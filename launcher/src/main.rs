@@ -30,6 +30,9 @@ enum Command {
     Render(RenderArgs),
     /// Print a run's logs merged in step order.
     Logs(LogsArgs),
+    /// Many multi-process runs with random faults (agents killed or stopped, the world killed,
+    /// radio loss 0.3), each checked: a summary, survivors home, no process or shared memory left.
+    Soak(SoakArgs),
     /// Speed figures: `bus` (lockstep ticks/s, start-up) or `run` (in-process vs processes).
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -271,6 +274,18 @@ struct SolveArgs {
 }
 
 #[derive(clap::Args)]
+struct SoakArgs {
+    #[arg(long, default_value_t = 100)]
+    runs: usize,
+    /// Seed of the scenarios and the faults.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Where the runs go (default: a temporary folder, removed when every run is accounted for).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
 struct GenerateArgs {
     #[command(flatten)]
     generator: launcher::generate_args::GeneratorArgs,
@@ -336,6 +351,7 @@ fn main() -> ExitCode {
         Command::Render(args) => cmd_render(args),
         Command::Logs(args) => cmd_logs(args),
         Command::Bench(command) => cmd_bench(command),
+        Command::Soak(args) => cmd_soak(args),
         Command::BenchAgent { prefix, id } => {
             launcher::procs::die_with_parent();
             launcher::bench::bench_agent_process(&prefix, id).map_err(Into::into)
@@ -437,6 +453,64 @@ fn cmd_solve(args: SolveArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         print!("{}", solve::describe(&report));
+    }
+    Ok(())
+}
+
+fn cmd_soak(args: SoakArgs) -> anyhow::Result<()> {
+    let exe = std::env::current_exe().context("finding the hpr binary")?;
+    let temporary = args.out.is_none();
+    let out = args.out.unwrap_or_else(|| std::env::temp_dir().join(format!("hpr-soak-{}", std::process::id())));
+    let options = launcher::soak::SoakOptions {
+        runs: args.runs,
+        seed: args.seed,
+        out: out.clone(),
+        exe,
+        run_timeout: std::time::Duration::from_secs(120),
+    };
+    println!("run  robots  killed  stopped  world  exit  summary  end           stranded  orphans  leftovers");
+    let totals = launcher::soak::soak(&options, |run| {
+        println!(
+            "{:<4} {:<7} {:<7} {:<8} {:<6} {:<5} {:<8} {:<13} {:<9} {:<8} {}{}",
+            run.index,
+            run.robots,
+            format!("{:?}", run.killed),
+            format!("{:?}", run.stopped),
+            if run.world_killed { "killed" } else { "-" },
+            run.exit_code.map_or("-".to_string(), |c| c.to_string()),
+            if run.summary { "yes" } else { "NO" },
+            run.end_reason,
+            format!("{:?}", run.stranded),
+            run.orphans,
+            run.leftovers,
+            if run.timed_out { "  TIMEOUT" } else { "" },
+        );
+    })?;
+    println!(
+        "{} runs, {} accounted for: {} agents killed, {} stopped, {} worlds killed; {} summaries, {} robots stranded, \
+         {} orphan processes, {} files left in /dev/shm, {} timeouts",
+        totals.runs,
+        totals.accounted,
+        totals.agents_killed,
+        totals.agents_stopped,
+        totals.worlds_killed,
+        totals.summaries,
+        totals.stranded,
+        totals.orphans,
+        totals.leftovers,
+        totals.timeouts
+    );
+    if totals.accounted != totals.runs {
+        return Err(ExitError::failed(format!(
+            "{} of {} runs not accounted for; their folders are in {}",
+            totals.runs - totals.accounted,
+            totals.runs,
+            out.display()
+        ))
+        .into());
+    }
+    if temporary {
+        let _ = std::fs::remove_dir_all(&out);
     }
     Ok(())
 }

@@ -721,3 +721,13 @@ fn logs_are_merged_in_step_order_and_filtered() {
     assert!(!grep.is_empty() && grep.lines().all(|l| l.contains("hello")));
     assert_clean(&scratch, &run_dir);
 }
+
+#[test]
+fn a_short_soak_accounts_for_every_run() {
+    let scratch = Scratch::new("soak");
+    let out = scratch.path("soak");
+    let (status, stdout, err) = run_hpr(&["soak", "--runs", "4", "--seed", "3", "--out", out.to_str().unwrap()]);
+    assert!(status.success(), "{stdout}\n{err}");
+    assert!(stdout.contains("4 runs, 4 accounted for"), "{stdout}");
+    assert!(stdout.contains("0 orphan processes, 0 files left in /dev/shm"), "{stdout}");
+}
