@@ -160,9 +160,6 @@ struct RenderArgs {
     /// Draw this step only, as SVG and PNG (the PNG beside the SVG).
     #[arg(long)]
     step: Option<u32>,
-    /// With --step: write the static picture (the default for --step; kept for clarity).
-    #[arg(long, requires = "step")]
-    svg: bool,
 }
 
 #[derive(clap::Args)]
@@ -194,6 +191,9 @@ struct AgentArgs {
     /// Pretend to speak another protocol version (tests).
     #[arg(long, default_value_t = protocol::PROTOCOL_VERSION)]
     protocol_version: u32,
+    /// Heartbeat period while computing (the launcher sets a quarter of the step timeout).
+    #[arg(long, default_value_t = 250)]
+    heartbeat_ms: u64,
 }
 
 #[derive(clap::Args)]
@@ -218,6 +218,9 @@ struct RunArgs {
     /// after the world is ready is failed, and the others run.
     #[arg(long, default_value_t = 30000)]
     startup_timeout_ms: u64,
+    /// Replace the run already in --out (without it, a folder holding a run is refused).
+    #[arg(long)]
+    force: bool,
 }
 
 /// What selects a run besides the scenario: the flags `hpr run` and the world process share.
@@ -372,6 +375,43 @@ fn main() -> ExitCode {
     }
 }
 
+/// The files a run writes: a folder holding any of them is a run folder.
+const RUN_FILES: [&str; 5] = ["summary.json", "events.jsonl", "scenario.toml", "launcher.log", "world.log"];
+
+/// An `--out` folder for a run: created if missing; an empty one is used as it is; a run folder
+/// is refused (two runs' files would mix, and `hpr logs` would merge them) unless `force`, which
+/// clears it; anything else is refused, `force` or not.
+fn prepare_out_dir(dir: &Path, force: bool) -> anyhow::Result<()> {
+    let entries: Vec<std::fs::DirEntry> = match std::fs::read_dir(dir) {
+        Ok(entries) => entries.collect::<Result<_, _>>().with_context(|| format!("reading {}", dir.display()))?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => return Err(anyhow::Error::new(e).context(format!("reading {}", dir.display()))),
+    };
+    if !entries.is_empty() {
+        let is_run = |e: &std::fs::DirEntry| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            RUN_FILES.contains(&name.as_str()) || (name.starts_with("agent-") && name.ends_with(".log"))
+        };
+        if !entries.iter().any(is_run) {
+            return Err(ExitError::bad_input(format!(
+                "--out {}: the folder is not empty and holds no run; choose an empty or new folder",
+                dir.display()
+            ))
+            .into());
+        }
+        if !force {
+            return Err(ExitError::bad_input(format!(
+                "--out {}: the folder holds an earlier run; choose another folder, or --force to replace it",
+                dir.display()
+            ))
+            .into());
+        }
+        std::fs::remove_dir_all(dir).with_context(|| format!("clearing {}", dir.display()))?;
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(())
+}
+
 fn load(path: &Path) -> Result<Scenario, ExitError> {
     scenarios::load(path).map_err(|e| ExitError::bad_input(e.to_string()))
 }
@@ -385,7 +425,7 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
     launcher::limits::check_fits(&scenario, !args.in_process)?;
     let dir = match &args.out {
         Some(dir) => {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            prepare_out_dir(dir, args.force)?;
             dir.clone()
         }
         None => {
@@ -412,6 +452,14 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
             .with_context(|| format!("writing {}/summary.json", dir.display()))?;
         result.summary
     } else {
+        if args.step_timeout_ms < launcher::procs::MIN_STEP_TIMEOUT_MS {
+            return Err(ExitError::bad_input(format!(
+                "--step-timeout-ms {}: at least {} ms (agents send a heartbeat every quarter of it)",
+                args.step_timeout_ms,
+                launcher::procs::MIN_STEP_TIMEOUT_MS
+            ))
+            .into());
+        }
         launcher::logs::init_file_log(&dir.join("launcher.log")).context("opening launcher.log")?;
         launcher::procs::install_signal_flag();
         let launch = launcher::procs::LaunchOptions {
@@ -570,7 +618,6 @@ fn cmd_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
 }
 
 fn cmd_render(args: RenderArgs) -> anyhow::Result<()> {
-    let _ = args.svg;
     let request = launcher::render::RenderRequest { run_dir: args.run_dir, output: args.output, step: args.step };
     for path in launcher::render::render(&request)? {
         println!("wrote {}", path.display());
@@ -623,6 +670,7 @@ fn cmd_agent(args: AgentArgs) -> anyhow::Result<()> {
         id: args.id,
         world_pid: args.world_pid,
         protocol_version: args.protocol_version,
+        heartbeat: std::time::Duration::from_millis(args.heartbeat_ms.max(1)),
     });
     Ok(result?)
 }

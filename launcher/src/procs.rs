@@ -50,7 +50,17 @@ impl Default for LaunchOptions {
     }
 }
 
+/// The shortest step timeout a run accepts: agents' heartbeats come every quarter of it, and
+/// more often than every 10 ms would be load for nothing.
+pub const MIN_STEP_TIMEOUT_MS: u64 = 40;
+
 impl LaunchOptions {
+    /// The agents' heartbeat period: a quarter of the step timeout, at most 250 ms, so a
+    /// computing agent is never silent for a step timeout.
+    pub fn heartbeat(&self) -> Duration {
+        (self.step_timeout / 4).clamp(Duration::from_millis(10), Duration::from_millis(250))
+    }
+
     /// The start-up timeout for `n_agents`: the set one, plus 60 ms per agent (a thousand agent
     /// processes take about 15 s to say hello on two cores).
     pub fn startup_for(&self, n_agents: usize) -> Duration {
@@ -331,6 +341,8 @@ pub fn launch(
                         .arg(world_pid.to_string())
                         .arg("--log")
                         .arg(dir.join(format!("agent-{agent_idx}.log")))
+                        .arg("--heartbeat-ms")
+                        .arg(launch.heartbeat().as_millis().to_string())
                         .spawn()
                         .map_err(io(format!("spawning agent {agent_idx}")))
                 });
@@ -566,7 +578,7 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     if missing.is_empty() {
         tracing::info!("every agent said hello");
     } else {
-        tracing::warn!(?missing, "agents that did not say hello are failed; the others run");
+        tracing::warn!(missing = %json(&missing), "agents that did not say hello are failed; the others run");
     }
     let mut prepared = prepare(&scenario, &args.options)?;
     if !stop_early {
@@ -589,7 +601,7 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
         prepared.planning,
         |batch| {
             for event in batch {
-                tracing::info!(step = event.step, cost = event.step_cost, groups = ?event.groups, messages = event.messages.sent, "step done");
+                tracing::info!(step = event.step, cost = event.step_cost, groups = %json(&event.groups), messages = event.messages.sent, "step done");
             }
             crate::logs::flush();
             if let Err(e) = events.write(batch) {
@@ -610,7 +622,13 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
         },
         |robot, traffic| {
             if let crate::drive::Traffic::ToWorld(ToWorld::Action { step, action }) = traffic {
-                tracing::debug!(step, robot, ?action, "action")
+                tracing::debug!(
+                    step,
+                    robot,
+                    move_to = action.move_to.map(|n| n.0),
+                    supports = action.supports.map(|r| r.0),
+                    "action"
+                )
             }
         },
     );
@@ -654,6 +672,7 @@ pub struct AgentProcessArgs {
     pub id: usize,
     pub world_pid: Option<u32>,
     pub protocol_version: u32,
+    pub heartbeat: Duration,
 }
 
 /// An agent process: opens the bus and runs its robot until the world says goodbye; exits
@@ -674,7 +693,11 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
         message: format!("agent {}: opening the bus: {e}", args.id),
     })?;
     tracing::info!(robot = args.id, "attached to the world");
-    let options = AgentDriveOptions { protocol_version: args.protocol_version, ..AgentDriveOptions::default() };
+    let options = AgentDriveOptions {
+        protocol_version: args.protocol_version,
+        heartbeat: args.heartbeat,
+        ..AgentDriveOptions::default()
+    };
     let world_pid = args.world_pid;
     let robot = args.id;
     let exit = drive_agent(
@@ -687,7 +710,7 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
             }
             AgentNote::Received(ToAgent::Round { step, phase, round, inbox }) if !inbox.is_empty() => {
                 let kinds = count_kinds(inbox.iter().map(|m| radio_kind(&m.body)));
-                tracing::info!(step, robot, ?phase, round, inbox = kinds, "round")
+                tracing::info!(step, robot, phase = phase_name(*phase), round, inbox = kinds, "round")
             }
             AgentNote::Answered(ToWorld::Outbox { step, round, radio }) if !radio.is_empty() => {
                 let kinds = count_kinds(radio.iter().map(|m| radio_kind(&m.body)));
@@ -697,8 +720,8 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
                 tracing::info!(
                     step,
                     robot,
-                    move_to = ?action.move_to.map(|n| n.0),
-                    supports = ?action.supports.map(|r| r.0),
+                    move_to = action.move_to.map(|n| n.0),
+                    supports = action.supports.map(|r| r.0),
                     "action"
                 );
                 crate::logs::flush();
@@ -733,6 +756,18 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
             };
             Err(ExitError { code, message: format!("agent {robot}: {e}") })
         }
+    }
+}
+
+/// A value as JSON text, for log fields that are lists.
+fn json<T: serde::Serialize>(value: &T) -> String {
+    serde_json::to_string(value).unwrap_or_default()
+}
+
+fn phase_name(phase: protocol::Phase) -> &'static str {
+    match phase {
+        protocol::Phase::Exchange => "exchange",
+        protocol::Phase::Plan => "plan",
     }
 }
 

@@ -261,3 +261,33 @@ fn io_failures_exit_with_3_naming_the_path_and_the_cause() {
         assert!(err.contains("No such file") || err.contains("ermission") || err.contains("denied"), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn an_out_folder_holding_a_run_is_refused_unless_forced() {
+    let dir = scratch("reuse");
+    let out = dir.join("run");
+    let first = hpr(&["run", "--in-process", "-q", "--out", out.to_str().unwrap()]);
+    assert!(first.status.success(), "{}", stderr(&first));
+    std::fs::write(out.join("agent-9.log"), "from an earlier run").unwrap();
+    let again = hpr(&["run", "--in-process", "-q", "--out", out.to_str().unwrap()]);
+    assert_eq!(again.status.code(), Some(2), "{}", stderr(&again));
+    assert!(stderr(&again).contains("--force"), "{}", stderr(&again));
+    let forced = hpr(&["run", "--in-process", "-q", "--force", "--out", out.to_str().unwrap()]);
+    assert!(forced.status.success(), "{}", stderr(&forced));
+    assert!(!out.join("agent-9.log").exists(), "--force keeps nothing of the earlier run");
+    // A folder that is not a run is never cleared.
+    let other = dir.join("notes");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("thesis.tex"), "precious").unwrap();
+    let refused = hpr(&["run", "--in-process", "-q", "--force", "--out", other.to_str().unwrap()]);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(other.join("thesis.tex").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_step_timeout_too_short_for_heartbeats_is_refused() {
+    let output = hpr(&["run", "-q", "--step-timeout-ms", "10", "--out", "/tmp/hpr-never-made"]);
+    assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
+    assert!(stderr(&output).contains("--step-timeout-ms 10"), "{}", stderr(&output));
+}

@@ -719,6 +719,24 @@ fn logs_are_merged_in_step_order_and_filtered() {
     assert!(!step1.is_empty() && step1.lines().all(|l| l.trim_start().starts_with("1 ")), "{step1}");
     let (_, grep, _) = run_hpr(&["logs", run_dir.to_str().unwrap(), "--grep", "hello"]);
     assert!(!grep.is_empty() && grep.lines().all(|l| l.contains("hello")));
+    // Fields are JSON values, not Rust's Debug text; no iceoryx2 noise opens the logs.
+    let mut moves = 0;
+    for name in ["launcher.log", "world.log", "agent-0.log", "agent-1.log"] {
+        let text = std::fs::read_to_string(run_dir.join(name)).unwrap();
+        assert!(!text.contains("No config file was loaded"), "{name}: {text}");
+        for line in text.lines() {
+            assert!(!line.contains("Some(") && !line.contains("None"), "{name}: {line}");
+            let value: serde_json::Value = serde_json::from_str(line).unwrap();
+            if let Some(to) = value.get("move_to") {
+                assert!(to.is_u64(), "{line}");
+                moves += 1;
+            }
+            if let Some(groups) = value.get("groups").and_then(|g| g.as_str()) {
+                assert!(serde_json::from_str::<Vec<Vec<u32>>>(groups).is_ok(), "{line}");
+            }
+        }
+    }
+    assert!(moves > 0, "no action with a move was logged");
     assert_clean(&scratch, &run_dir);
 }
 

@@ -43,7 +43,7 @@ fn a_run_renders_as_a_page_and_a_step_as_svg_and_png() {
     assert!(hpr(&["render", run.to_str().unwrap(), "-o", again.to_str().unwrap()]).status.success());
     assert_eq!(std::fs::read(&again).unwrap(), html.as_bytes());
 
-    let output = hpr(&["render", run.to_str().unwrap(), "--step", "1", "--svg"]);
+    let output = hpr(&["render", run.to_str().unwrap(), "--step", "1"]);
     assert!(output.status.success(), "{}", text(&output));
     let svg = std::fs::read_to_string(run.join("step-001.svg")).unwrap();
     assert!(svg.starts_with("<svg") || svg.starts_with("<?xml"), "{}", &svg[..80.min(svg.len())]);
@@ -51,9 +51,7 @@ fn a_run_renders_as_a_page_and_a_step_as_svg_and_png() {
     let png = std::fs::read(run.join("step-001.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let custom = dir.join("figures/fig.svg");
-    assert!(hpr(&["render", run.to_str().unwrap(), "--step", "0", "--svg", "-o", custom.to_str().unwrap()])
-        .status
-        .success());
+    assert!(hpr(&["render", run.to_str().unwrap(), "--step", "0", "-o", custom.to_str().unwrap()]).status.success());
     assert!(custom.exists() && dir.join("figures/fig.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -92,7 +90,7 @@ fn bad_run_folders_exit_with_2_and_name_the_file() {
     assert_eq!(output.status.code(), Some(2), "{}", text(&output));
     assert!(text(&output).contains("events.jsonl:2"), "{}", text(&output));
     std::fs::write(run.join("events.jsonl"), events).unwrap();
-    let output = hpr(&["render", run.to_str().unwrap(), "--step", "999", "--svg"]);
+    let output = hpr(&["render", run.to_str().unwrap(), "--step", "999"]);
     assert_eq!(output.status.code(), Some(2), "{}", text(&output));
     assert!(text(&output).contains("step 999 does not exist"), "{}", text(&output));
     std::fs::remove_dir_all(&dir).unwrap();
