@@ -17,6 +17,7 @@ pub mod output;
 pub mod procs;
 pub mod render;
 pub mod run;
+pub mod sandbox;
 pub mod soak;
 pub mod solve;
 

@@ -430,8 +430,20 @@ pub fn launch(
         Ok(removed) => tracing::info!(removed, "removed the run's shared memory"),
         Err(e) => tracing::warn!(error = %e, "could not remove all of the run's shared memory"),
     }
-    outcome?;
     let summary_path = dir.join("summary.json");
+    if let Err(error) = outcome {
+        // A world lost before the run began (killed during its start-up, say) still leaves a
+        // summary: no step, every robot where it started.
+        let lost = !world_status.success() && world_status.code() != Some(crate::exit::BAD_INPUT);
+        if lost && !summary_path.exists() {
+            let why = format!("the world process was lost ({world_status}): {}", error.message);
+            return Err(match summary_from_events(scenario_path, options, dir, &why) {
+                Ok(steps) => ExitError::failed(format!("{why}; summary.json written from {steps} steps")),
+                Err(e) => ExitError::failed(format!("{why}; no summary could be written: {e}")),
+            });
+        }
+        return Err(error);
+    }
     if !world_status.success() {
         let detail = std::fs::read_to_string(dir.join("world.log"))
             .ok()
@@ -693,17 +705,38 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
         message: format!("agent {}: opening the bus: {e}", args.id),
     })?;
     tracing::info!(robot = args.id, "attached to the world");
+    // The world's liveness through a descriptor (a pidfd), which needs no file system later.
+    let world = args.world_pid.map(WorldWatch::new);
+    // From here on the agent needs its bus and nothing else of the file system.
+    match crate::sandbox::close_file_system(&["/dev/shm"]) {
+        crate::sandbox::Sandbox::Closed { abi } => {
+            let parent = std::os::unix::process::parent_id();
+            let parent_readable = std::fs::read(format!("/proc/{parent}/cmdline")).is_ok();
+            tracing::info!(
+                robot = args.id,
+                landlock_abi = abi,
+                parent_cmdline_readable = parent_readable,
+                "file system closed: only /dev/shm is reachable"
+            );
+        }
+        crate::sandbox::Sandbox::Unavailable(why) => {
+            tracing::warn!(
+                robot = args.id,
+                why,
+                "file system left open (no Landlock): this agent could read the scenario"
+            )
+        }
+    }
     let options = AgentDriveOptions {
         protocol_version: args.protocol_version,
         heartbeat: args.heartbeat,
         ..AgentDriveOptions::default()
     };
-    let world_pid = args.world_pid;
     let robot = args.id;
     let exit = drive_agent(
         &mut link,
         &options,
-        || world_pid.is_none_or(process_alive),
+        || world.as_ref().is_none_or(WorldWatch::alive),
         |note| match note {
             AgentNote::Received(ToAgent::Observe { step, node, sensed }) => {
                 tracing::info!(step, robot, node = node.0, sensed_nodes = sensed.sensed.len(), "observe")
@@ -768,6 +801,33 @@ fn phase_name(phase: protocol::Phase) -> &'static str {
     match phase {
         protocol::Phase::Exchange => "exchange",
         protocol::Phase::Plan => "plan",
+    }
+}
+
+/// Whether the world process still lives: a pidfd (readable once the process has exited), or,
+/// where the kernel has none, its `/proc` entry.
+struct WorldWatch {
+    pid: u32,
+    pidfd: Option<i32>,
+}
+
+impl WorldWatch {
+    fn new(pid: u32) -> WorldWatch {
+        // SAFETY: pidfd_open takes a pid and flags and returns a new descriptor or -1.
+        let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, 0) };
+        WorldWatch { pid, pidfd: (fd >= 0).then_some(fd as i32) }
+    }
+
+    fn alive(&self) -> bool {
+        match self.pidfd {
+            Some(fd) => {
+                let mut poll = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+                // SAFETY: one valid pollfd, no waiting.
+                let ready = unsafe { libc::poll(&mut poll, 1, 0) };
+                !(ready > 0 && poll.revents & libc::POLLIN != 0)
+            }
+            None => process_alive(self.pid),
+        }
     }
 }
 

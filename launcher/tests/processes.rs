@@ -737,6 +737,14 @@ fn logs_are_merged_in_step_order_and_filtered() {
         }
     }
     assert!(moves > 0, "no action with a move was logged");
+    // Every agent closed the file system to itself once its bus was open (Landlock): its
+    // launcher's command line, which names the scenario, was out of its reach.
+    for robot in 0..7 {
+        let log = std::fs::read_to_string(run_dir.join(format!("agent-{robot}.log"))).unwrap();
+        let closed =
+            log.lines().find(|l| l.contains("file system closed")).unwrap_or_else(|| panic!("agent {robot}: {log}"));
+        assert!(closed.contains("\"parent_cmdline_readable\":false"), "{closed}");
+    }
     assert_clean(&scratch, &run_dir);
 }
 
@@ -748,4 +756,33 @@ fn a_short_soak_accounts_for_every_run() {
     assert!(status.success(), "{stdout}\n{err}");
     assert!(stdout.contains("4 runs, 4 accounted for"), "{stdout}");
     assert!(stdout.contains("0 orphan processes, 0 files left in /dev/shm"), "{stdout}");
+}
+
+#[test]
+fn a_world_killed_at_birth_still_leaves_a_summary() {
+    let scratch = Scratch::new("worldbirth");
+    let scenario = long_scenario(&scratch, 3);
+    let run_dir = scratch.path("run");
+    let mut child =
+        hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"]).spawn().unwrap();
+    let deadline = Instant::now() + WATCHDOG;
+    loop {
+        if let Some(pid) = world_pid(&run_dir) {
+            unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+            break;
+        }
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before its world started");
+        assert!(Instant::now() < deadline, "the world never started");
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let status = wait_with_watchdog(&mut child, "run whose world was killed at birth");
+    assert_eq!(status.code(), Some(3));
+    let s = summary(&run_dir);
+    assert_eq!(s["end_reason"], "world_lost");
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    for robot in s["robots"].as_array().unwrap() {
+        assert_eq!(robot["path"].as_array().unwrap().len(), steps + 1);
+        assert_eq!(robot["path"][0], robot["start"]);
+    }
+    assert_clean(&scratch, &run_dir);
 }

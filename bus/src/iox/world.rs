@@ -408,17 +408,16 @@ impl IoxWorld {
     }
 
     /// Lists the run's nodes once: an agent that said HELLO and whose node is now dead or
-    /// missing is gone. Dead nodes' resources are removed on the way, which also unblocks
-    /// anything waiting on them.
+    /// missing is gone.
     fn refresh_liveness(&mut self) -> Result<(), BusError> {
         let mut alive = HashSet::new();
-        let mut dead = Vec::new();
         Node::<ipc::Service>::list(&self.config, |node_state| {
             match node_state {
                 NodeState::Alive(view) => {
                     alive.insert(view.id().value());
                 }
-                NodeState::Dead(view) => dead.push(view),
+                // Dead: not alive, so an agent on it is gone.
+                NodeState::Dead(_) => {}
                 // Not readable or half-built: assume alive, look again next time.
                 NodeState::Inaccessible(node_id) | NodeState::Undefined(node_id) => {
                     alive.insert(node_id.value());
@@ -435,13 +434,10 @@ impl IoxWorld {
                 }
             }
         }
-        for view in dead {
-            let node_id = view.id().value();
-            if let Err(e) = view.try_remove_stale_resources() {
-                tracing::warn!(prefix = %self.prefix, node_id, error = ?e,
-                    "could not remove the resources of a dead node");
-            }
-        }
+        // Dead nodes' resources are not removed here: iceoryx2's removal of a node that died
+        // while it was being built can wait without end (its adaptive wait), and nothing needs
+        // them gone: a send to a dead agent times out and fails only its robot, and the
+        // launcher deletes the run's files once every process has exited.
         Ok(())
     }
 }
