@@ -171,6 +171,9 @@ pub struct BusOptions {
     /// iceoryx2 only: how long [`iox::IoxAgent::open`] waits for the world's services to appear
     /// and then for the world's START.
     pub open_timeout: Duration,
+    /// iceoryx2 agents only: the secret this agent's HELLO carries (see
+    /// [`iox::IoxWorld::require_secrets`]).
+    pub secret: u64,
 }
 
 impl Default for BusOptions {
@@ -184,6 +187,7 @@ impl Default for BusOptions {
             max_message_len: 16 << 20,
             initial_max_message_len: 4 << 10,
             open_timeout: Duration::from_secs(30),
+            secret: 0,
         }
     }
 }

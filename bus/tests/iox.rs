@@ -75,6 +75,35 @@ fn barrier_timeout_names_the_missing_agents() {
 }
 
 #[test]
+fn a_hello_without_the_agent_s_secret_is_not_believed() {
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let mut world = IoxWorld::create(&prefix, 2, BusOptions::default()).unwrap();
+    world.require_secrets(vec![0x5eed, 0x6eed]);
+    thread::scope(|scope| {
+        let prefix = &prefix;
+        // A stray process opens agent 0's end without its secret.
+        scope.spawn(move || {
+            let stray = IoxAgent::open(prefix, 0, BusOptions { secret: 1, ..short_open(1500) });
+            assert!(stray.is_err(), "the stray process was let in");
+        });
+        scope.spawn(move || {
+            let mut real = IoxAgent::open(prefix, 1, BusOptions { secret: 0x6eed, ..short_open(5000) }).unwrap();
+            echo_until_world_gone(&mut real);
+        });
+        // The stray HELLO does not count: agent 0 is still missing when the start-up ends.
+        let missing = world.wait_for_agents_or_give_up(Duration::from_millis(800), Vec::new).unwrap();
+        assert_eq!(missing, vec![0]);
+        assert_eq!(world.rejected_hellos(), 1);
+        world.send(1, b"ping").unwrap();
+        let (from, echo) = world.recv(WATCHDOG).unwrap().expect("the real agent answers");
+        assert_eq!((from, echo.as_slice()), (1, b"ping".as_slice()));
+        world.shutdown(WATCHDOG).unwrap();
+    });
+    assert_clean_after_run(&prefix);
+}
+
+#[test]
 fn an_agent_without_a_world_gives_up() {
     let prefix = bus::unique_prefix("bust");
     let _guard = PrefixGuard(prefix.clone());
@@ -230,7 +259,9 @@ fn killed_agent_process_is_detected_and_cleaned() {
         assert!(matches!(error, BusError::AgentGone(1)), "expected AgentGone, got {error}");
         assert_eq!(world.dead_agents().unwrap(), vec![1]);
         assert!(matches!(world.send(1, b"x"), Err(BusError::AgentGone(1))));
-        assert!(prefix_files(prefix).len() < child_files, "the dead agent's files were not removed");
+        // Its files stay until the run's end (removing a dead node mid-run can wait without end
+        // on one killed while being built); the cleanup after the run removes them.
+        assert!(prefix_files(prefix).len() <= child_files);
 
         // The survivor is unaffected, and the shutdown does not wait for the dead.
         world.broadcast(b"still there?").unwrap();

@@ -30,6 +30,9 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use world::report::Summary;
 
+/// The environment variable that hands an agent process its secret.
+pub const AGENT_SECRET_ENV: &str = "HPR_AGENT_SECRET";
+
 /// The tag of every run's iceoryx2 prefix: `hprrun_<launcher pid>_...`.
 pub const PREFIX_TAG: &str = "hprrun";
 
@@ -316,6 +319,13 @@ pub fn launch(
     let mut world_child = world_cmd.spawn().map_err(io("spawning the world".into()))?;
     let world_pid = world_child.id();
     let mut world_stdin = world_child.stdin.take();
+    // One secret per agent: the agent gets its own in its environment, the world all of them on
+    // its stdin; a HELLO without the right one is not believed.
+    let secrets: Vec<u64> = (0..n_robots).map(|_| bus::iox::random_u64()).collect();
+    if let Some(stdin) = world_stdin.as_mut() {
+        let list: Vec<String> = secrets.iter().map(|s| format!("{s:016x}")).collect();
+        let _ = writeln!(stdin, "secrets {}", list.join(","));
+    }
     let (line_tx, line_rx) = mpsc::channel::<String>();
     let stdout = world_child.stdout.take().expect("piped");
     std::thread::spawn(move || {
@@ -343,6 +353,7 @@ pub fn launch(
                         .arg(dir.join(format!("agent-{agent_idx}.log")))
                         .arg("--heartbeat-ms")
                         .arg(launch.heartbeat().as_millis().to_string())
+                        .env(AGENT_SECRET_ENV, format!("{:016x}", secrets[agent_idx]))
                         .spawn()
                         .map_err(io(format!("spawning agent {agent_idx}")))
                 });
@@ -556,15 +567,34 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     let mut link = IoxWorld::create(&args.prefix, n_robots, BusOptions::default()).map_err(fail("creating the bus"))?;
     println!("ready");
     tracing::info!(prefix = args.prefix, n_robots, "services created");
-    // Control from the launcher arrives on stdin: "dead <i>" and "stop", from the start-up on.
+    // Control from the launcher arrives on stdin: "dead <i>" and "stop", from the start-up on;
+    // "secrets <hex>,..." (one per agent) comes first when the launcher sets them.
     let (control_tx, control_rx) = mpsc::channel::<String>();
+    let (secrets_tx, secrets_rx) = mpsc::channel::<Vec<u64>>();
     std::thread::spawn(move || {
+        let mut secrets_tx = Some(secrets_tx);
         for line in std::io::stdin().lock().lines().map_while(Result::ok) {
+            if let Some(list) = line.strip_prefix("secrets ") {
+                let parsed: Vec<u64> = list.split(',').filter_map(|h| u64::from_str_radix(h, 16).ok()).collect();
+                if let Some(tx) = secrets_tx.take() {
+                    let _ = tx.send(parsed);
+                }
+                continue;
+            }
+            secrets_tx = None;
             if control_tx.send(line).is_err() {
                 break;
             }
         }
     });
+    // The secrets come first if they come at all (a world started by hand has none).
+    if let Ok(secrets) = secrets_rx.recv_timeout(Duration::from_secs(10)) {
+        if secrets.len() == n_robots {
+            link.require_secrets(secrets);
+        } else {
+            return Err(ExitError::bad_input(format!("{} secrets for {n_robots} agents on stdin", secrets.len())));
+        }
+    }
     // Lines that are not about the start-up wait for the run.
     let mut held = Vec::new();
     let mut stop_early = false;
@@ -695,7 +725,13 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
     // world busy with a thousand agents may leave a reply waiting for room for long: giving up
     // would only fail this robot. A world that dies ends either wait (the launcher stops the
     // agents, and they die with it).
+    // The secret is read and dropped from the environment, and the process made non-dumpable,
+    // so that other processes cannot read it from /proc.
+    let secret = std::env::var(AGENT_SECRET_ENV).ok().and_then(|h| u64::from_str_radix(&h, 16).ok()).unwrap_or(0);
+    // SAFETY: prctl(PR_SET_DUMPABLE) only changes this process's dumpable flag.
+    unsafe { libc::prctl(libc::PR_SET_DUMPABLE, 0, 0, 0, 0) };
     let options = BusOptions {
+        secret,
         send_timeout: Duration::from_secs(600),
         open_timeout: Duration::from_secs(600),
         ..BusOptions::default()

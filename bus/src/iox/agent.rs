@@ -115,7 +115,7 @@ impl IoxAgent {
             .create()
             .map_err(|e| BusError::iceoryx(format!("creating the notifier of {UP_WAKE}"), e))?;
 
-        let hello = Hello { node_id: node.id().value(), pid: std::process::id() };
+        let hello = Hello { node_id: node.id().value(), pid: std::process::id(), secret: options.secret };
         let mut agent = IoxAgent {
             agent_idx,
             n_agents,

@@ -22,8 +22,9 @@ pub fn unique_prefix(tag: &str) -> String {
     format!("{tag}_{:x}_{count:x}_{nanos:x}_{:016x}_", std::process::id(), random_u64())
 }
 
-/// 64 bits from the kernel's random source (falling back to a mix of time, pid and address).
-fn random_u64() -> u64 {
+/// 64 bits from the kernel's random source (falling back to a mix of time, pid and address):
+/// prefixes and agents' secrets.
+pub fn random_u64() -> u64 {
     use std::io::Read as _;
     let mut bytes = [0u8; 8];
     if std::fs::File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut bytes)).is_ok() {

@@ -71,7 +71,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 pub use agent::IoxAgent;
-pub use hygiene::{cleanup_stale, remove_dead_prefix, remove_prefix_leftovers, unique_prefix};
+pub use hygiene::{cleanup_stale, random_u64, remove_dead_prefix, remove_prefix_leftovers, unique_prefix};
 pub use world::IoxWorld;
 
 use crate::{BusError, BusOptions};
@@ -98,7 +98,7 @@ pub fn init_iceoryx_logging() {
 }
 
 /// The version of the frame layout and the HELLO/START handshake.
-const BUS_VERSION: u32 = 2;
+const BUS_VERSION: u32 = 3;
 /// First bytes of a HELLO payload.
 const HELLO_MAGIC: [u8; 4] = *b"HPRB";
 
@@ -351,10 +351,13 @@ fn take_wakes(listener: &WakeListener, what: &str, on_event: impl FnMut(EventId,
 struct Hello {
     node_id: u128,
     pid: u32,
+    /// The agent's secret ([`BusOptions::secret`]): the world believes a HELLO only with the
+    /// one it was given for that agent.
+    secret: u64,
 }
 
 impl Hello {
-    const LEN: usize = 4 + 4 + 16 + 4;
+    const LEN: usize = 4 + 4 + 16 + 4 + 8;
 
     fn encode(&self) -> [u8; Self::LEN] {
         let mut bytes = [0u8; Self::LEN];
@@ -362,6 +365,7 @@ impl Hello {
         bytes[4..8].copy_from_slice(&BUS_VERSION.to_le_bytes());
         bytes[8..24].copy_from_slice(&self.node_id.to_le_bytes());
         bytes[24..28].copy_from_slice(&self.pid.to_le_bytes());
+        bytes[28..36].copy_from_slice(&self.secret.to_le_bytes());
         bytes
     }
 
@@ -376,6 +380,7 @@ impl Hello {
         Ok(Hello {
             node_id: u128::from_le_bytes(bytes[8..24].try_into().expect("16 bytes")),
             pid: u32::from_le_bytes(bytes[24..28].try_into().expect("4 bytes")),
+            secret: u64::from_le_bytes(bytes[28..36].try_into().expect("8 bytes")),
         })
     }
 }
@@ -386,7 +391,7 @@ mod tests {
 
     #[test]
     fn hello_round_trips_and_rejects_strangers() {
-        let hello = Hello { node_id: 0x0123_4567_89ab_cdef_0011_2233_4455_6677, pid: 4242 };
+        let hello = Hello { node_id: 0x0123_4567_89ab_cdef_0011_2233_4455_6677, pid: 4242, secret: 77 };
         assert_eq!(Hello::decode(&hello.encode()), Ok(hello));
         let mut wrong_version = hello.encode();
         wrong_version[4] = 99;

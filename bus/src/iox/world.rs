@@ -34,6 +34,10 @@ pub struct IoxWorld {
     options: BusOptions,
     n_agents: usize,
     agents: Vec<AgentState>,
+    /// The secret each agent's HELLO must carry, when set.
+    secrets: Option<Vec<u64>>,
+    /// HELLOs ignored for a wrong secret.
+    rejected_hellos: usize,
     ready: bool,
     downlinks: Vec<Downlink>,
     uplinks: Vec<Uplink>,
@@ -156,6 +160,8 @@ impl IoxWorld {
             options,
             n_agents,
             agents: (0..n_agents).map(|_| AgentState::default()).collect(),
+            secrets: None,
+            rejected_hellos: 0,
             ready: n_agents == 0,
             downlinks,
             uplinks,
@@ -166,6 +172,18 @@ impl IoxWorld {
             _up_wake: up_wake,
             _node: node,
         })
+    }
+
+    /// From now on a HELLO for agent `i` is believed only if it carries `secrets[i]`: a process
+    /// that opens an agent's end of the bus without it (a stray process, another run's agent)
+    /// is ignored and logged, and the world keeps waiting for the real one.
+    pub fn require_secrets(&mut self, secrets: Vec<u64>) {
+        self.secrets = Some(secrets);
+    }
+
+    /// The HELLOs ignored so far for a wrong secret.
+    pub fn rejected_hellos(&self) -> usize {
+        self.rejected_hellos
     }
 
     /// The prefix this bus lives under.
@@ -224,8 +242,23 @@ impl IoxWorld {
             }
             match self.poll_uplinks(&mut buf)? {
                 Some((agent_idx, header, publisher_id)) => {
-                    let agent = &mut self.agents[agent_idx];
                     let peer = Peer::Agent(agent_idx);
+                    // With secrets, only the holder of the agent's secret speaks for it: a
+                    // HELLO without it, or anything from another publisher once the real HELLO
+                    // came, is ignored (it must not get the real agent left out either).
+                    if let Some(secrets) = &self.secrets {
+                        let authentic = header.kind == KIND_HELLO
+                            && Hello::decode(&buf).is_ok_and(|h| secrets.get(agent_idx) == Some(&h.secret));
+                        let from_other = self.agents[agent_idx].hello.is_some()
+                            && publisher_id != self.agents[agent_idx].publisher_id;
+                        if (!authentic && self.agents[agent_idx].hello.is_none()) || from_other {
+                            tracing::warn!(prefix = %self.prefix, agent_idx, kind = header.kind,
+                                "a frame for this agent from a process without its secret: ignored");
+                            self.rejected_hellos += 1;
+                            continue;
+                        }
+                    }
+                    let agent = &mut self.agents[agent_idx];
                     let problem = if agent.gone {
                         // Given up on already: whatever it sends is not part of the run.
                         continue;
