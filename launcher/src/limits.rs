@@ -35,6 +35,26 @@ pub fn estimate_bytes(scenario: &Scenario, processes: bool) -> u64 {
     ((base + record + tables + robots * PER_ROBOT) as f64 * SLACK) as u64
 }
 
+/// Bytes of memory per byte of scenario file while it is read (TOML parsing holds the whole
+/// document as a tree): measured 62 (a 39 MB file took 2.4 GB) and 134 (50 MB took 6.7 GB).
+const PARSE_BYTES_PER_FILE_BYTE: u64 = 150;
+
+/// Refuses a scenario file too big to read on this machine (exit 2), before reading it.
+pub fn check_file_fits(path: &std::path::Path) -> Result<(), ExitError> {
+    let (Ok(meta), Some(available)) = (std::fs::metadata(path), available_bytes()) else { return Ok(()) };
+    let needed = meta.len().saturating_mul(PARSE_BYTES_PER_FILE_BYTE);
+    if needed <= available {
+        return Ok(());
+    }
+    Err(ExitError::bad_input(format!(
+        "{}: a scenario file of {:.0} MB needs about {:.1} GB to read, and the machine has {:.1} GB available",
+        path.display(),
+        meta.len() as f64 / 1e6,
+        needed as f64 / 1e9,
+        available as f64 / 1e9
+    )))
+}
+
 /// The memory this machine has available now (`MemAvailable`), if it can be read.
 pub fn available_bytes() -> Option<u64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;

@@ -413,6 +413,7 @@ fn prepare_out_dir(dir: &Path, force: bool) -> anyhow::Result<()> {
 }
 
 fn load(path: &Path) -> Result<Scenario, ExitError> {
+    launcher::limits::check_file_fits(path)?;
     scenarios::load(path).map_err(|e| ExitError::bad_input(e.to_string()))
 }
 
