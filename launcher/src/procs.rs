@@ -10,8 +10,10 @@
 //!         world on its stdin ("dead <i>"); SIGINT/SIGTERM become "stop"
 //! ```
 //!
-//! **Invariant:** an agent process is given only its prefix, its index and its log file; its
-//! robot's parameters come from the world in `Setup`. It never sees the ground truth.
+//! **Invariant:** an agent process is given only its prefix, its index, its log file, the
+//! world's pid and (in its environment) its secret; its robot's parameters come from the world
+//! in `Setup`. Once its bus is open it closes the file system to itself (`sandbox`), so it
+//! never sees the ground truth.
 //! Children run in their own process group (a terminal's Ctrl-C reaches only the launcher,
 //! which stops them in order) and die with the launcher (`PR_SET_PDEATHSIG`).
 
