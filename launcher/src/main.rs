@@ -423,6 +423,14 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         None => scenarios::builtin_default(),
     };
     let options = args.select.options();
+    if !args.in_process && args.step_timeout_ms < launcher::procs::MIN_STEP_TIMEOUT_MS {
+        return Err(ExitError::bad_input(format!(
+            "--step-timeout-ms {}: at least {} ms (agents send a heartbeat every quarter of it)",
+            args.step_timeout_ms,
+            launcher::procs::MIN_STEP_TIMEOUT_MS
+        ))
+        .into());
+    }
     launcher::limits::check_fits(&scenario, !args.in_process)?;
     let dir = match &args.out {
         Some(dir) => {
@@ -453,14 +461,6 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
             .with_context(|| format!("writing {}/summary.json", dir.display()))?;
         result.summary
     } else {
-        if args.step_timeout_ms < launcher::procs::MIN_STEP_TIMEOUT_MS {
-            return Err(ExitError::bad_input(format!(
-                "--step-timeout-ms {}: at least {} ms (agents send a heartbeat every quarter of it)",
-                args.step_timeout_ms,
-                launcher::procs::MIN_STEP_TIMEOUT_MS
-            ))
-            .into());
-        }
         launcher::logs::init_file_log(&dir.join("launcher.log")).context("opening launcher.log")?;
         launcher::procs::install_signal_flag();
         let launch = launcher::procs::LaunchOptions {

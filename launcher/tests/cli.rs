@@ -287,7 +287,11 @@ fn an_out_folder_holding_a_run_is_refused_unless_forced() {
 
 #[test]
 fn a_step_timeout_too_short_for_heartbeats_is_refused() {
-    let output = hpr(&["run", "-q", "--step-timeout-ms", "10", "--out", "/tmp/hpr-never-made"]);
+    let dir = scratch("short-timeout");
+    let out = dir.join("run");
+    let output = hpr(&["run", "-q", "--step-timeout-ms", "10", "--out", out.to_str().unwrap()]);
     assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
     assert!(stderr(&output).contains("--step-timeout-ms 10"), "{}", stderr(&output));
+    assert!(!out.exists(), "a refused run made its folder");
+    let _ = std::fs::remove_dir_all(&dir);
 }
