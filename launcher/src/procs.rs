@@ -342,7 +342,7 @@ pub fn launch(
     // The world must have created every service before an agent opens one.
     match wait_for_line(&line_rx, "ready", &mut world_child, launch.startup_for(n_robots)) {
         Ok(()) => {
-            for agent_idx in 0..n_robots {
+            for (agent_idx, secret) in secrets.iter().enumerate() {
                 let spawned = child_command(&exe, &dir.join(format!("agent-{agent_idx}.log"))).and_then(|mut cmd| {
                     cmd.arg("agent")
                         .arg("--prefix")
@@ -355,7 +355,7 @@ pub fn launch(
                         .arg(dir.join(format!("agent-{agent_idx}.log")))
                         .arg("--heartbeat-ms")
                         .arg(launch.heartbeat().as_millis().to_string())
-                        .env(AGENT_SECRET_ENV, format!("{:016x}", secrets[agent_idx]))
+                        .env(AGENT_SECRET_ENV, format!("{secret:016x}"))
                         .spawn()
                         .map_err(io(format!("spawning agent {agent_idx}")))
                 });

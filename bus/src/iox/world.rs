@@ -196,7 +196,7 @@ impl IoxWorld {
     /// send and receive application messages only afterwards. Fails with
     /// [`BusError::BarrierTimeout`] naming the missing agents.
     pub fn wait_for_agents(&mut self, timeout: Duration) -> Result<(), BusError> {
-        match self.barrier(timeout, || Vec::new(), true)? {
+        match self.barrier(timeout, Vec::new, true)? {
             missing if missing.is_empty() => Ok(()),
             missing => {
                 let arrived = self.n_agents - missing.len();
