@@ -103,6 +103,22 @@ fn a_hello_without_the_agent_s_secret_is_not_believed() {
     assert_clean_after_run(&prefix);
 }
 
+/// iceoryx2 builds its resource names from the prefix: a prefix 17 characters longer once made
+/// a world of more than about 200 agents fail to create its listener. The longest prefix
+/// `unique_prefix` makes (an 8-digit pid) must carry a world of 600 agents.
+#[test]
+fn a_world_of_hundreds_of_agents_is_built_on_the_longest_prefix() {
+    let made = bus::unique_prefix("hprrun");
+    let first = made.split('_').nth(1).unwrap().to_string();
+    let prefix = made.replacen(&format!("_{first}_"), "_ffffffff_", 1);
+    assert!(prefix.len() >= made.len());
+    let _guard = PrefixGuard(prefix.clone());
+    let world = IoxWorld::create(&prefix, 600, BusOptions::default());
+    assert!(world.is_ok(), "prefix {prefix} ({} characters): {:?}", prefix.len(), world.err());
+    drop(world);
+    assert_clean_after_run(&prefix);
+}
+
 #[test]
 fn an_agent_without_a_world_gives_up() {
     let prefix = bus::unique_prefix("bust");

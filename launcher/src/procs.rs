@@ -113,7 +113,7 @@ pub fn process_alive(pid: u32) -> bool {
 /// and never waits on iceoryx2 or on another process cleaning up; what it cannot delete is
 /// logged, never hidden.
 pub fn clean_stale_runs() -> usize {
-    let mut prefixes = std::collections::BTreeSet::new();
+    let mut prefixes = std::collections::BTreeMap::new();
     for dir in ["/dev/shm", bus::iox::ROOT_DIR] {
         collect_prefixes(Path::new(dir), &mut prefixes);
     }
@@ -122,7 +122,7 @@ pub fn clean_stale_runs() -> usize {
     }
     let named = prefixes_on_command_lines();
     let mut removed = 0;
-    for StalePrefix { prefix, pid, created_nanos } in prefixes {
+    for (StalePrefix { prefix, pid }, created_nanos) in prefixes {
         if launcher_alive(pid, created_nanos) || named.iter().any(|line| line.contains(&prefix)) {
             continue;
         }
@@ -141,12 +141,11 @@ pub fn clean_stale_runs() -> usize {
 struct StalePrefix {
     prefix: String,
     pid: u32,
-    created_nanos: u64,
 }
 
-/// The prefixes of the files in `dir` (and below): `hprrun_<pid>_<counter>_<nanos>_<random>_`,
-/// or without the random part for files of hpr builds before it existed.
-fn collect_prefixes(dir: &Path, prefixes: &mut std::collections::BTreeSet<StalePrefix>) {
+/// The prefixes of the files in `dir` (and below), each with the time its oldest file was
+/// written (Unix nanoseconds): when the run began, for telling a reused pid.
+fn collect_prefixes(dir: &Path, prefixes: &mut std::collections::BTreeMap<StalePrefix, u64>) {
     let Ok(entries) = std::fs::read_dir(dir) else { return };
     for entry in entries.flatten() {
         let path = entry.path();
@@ -156,11 +155,20 @@ fn collect_prefixes(dir: &Path, prefixes: &mut std::collections::BTreeSet<StaleP
         }
         let Some(name) = path.file_name().and_then(|n| n.to_str()) else { continue };
         if let Some(found) = parse_prefix(name) {
-            prefixes.insert(found);
+            let written = entry
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+                .map_or(u64::MAX, |d| d.as_nanos() as u64);
+            let oldest = prefixes.entry(found).or_insert(u64::MAX);
+            *oldest = (*oldest).min(written);
         }
     }
 }
 
+/// The prefix a file name begins with: `hprrun_<pid>_<counter>_<random>_` (also the formats of
+/// earlier builds: `<time>` in place of `<random>`, and `<time>_<random>`).
 fn parse_prefix(name: &str) -> Option<StalePrefix> {
     let rest = name.strip_prefix(&format!("{PREFIX_TAG}_"))?;
     let fields: Vec<&str> = rest.splitn(5, '_').collect();
@@ -172,14 +180,14 @@ fn parse_prefix(name: &str) -> Option<StalePrefix> {
         return None;
     }
     let pid = u32::from_str_radix(fields[0], 16).ok()?;
-    let created_nanos = u64::from_str_radix(fields[2], 16).ok()?;
-    let with_random = fields.len() == 5 && fields[3].len() == 16 && hex(fields[3], 16);
-    let prefix = if with_random {
+    // iceoryx2's own part of a name is a 40-digit hash or a decimal id, never 16 hex digits.
+    let four_fields = fields.len() == 5 && fields[3].len() == 16 && hex(fields[3], 16);
+    let prefix = if four_fields {
         format!("{PREFIX_TAG}_{}_{}_{}_{}_", fields[0], fields[1], fields[2], fields[3])
     } else {
         format!("{PREFIX_TAG}_{}_{}_{}_", fields[0], fields[1], fields[2])
     };
-    Some(StalePrefix { prefix, pid, created_nanos })
+    Some(StalePrefix { prefix, pid })
 }
 
 /// Whether the launcher that created a prefix at `created_nanos` (Unix time) still runs: its
@@ -897,18 +905,24 @@ mod tests {
     use super::*;
 
     #[test]
-    fn prefixes_are_read_from_file_names_of_both_formats() {
-        let new = parse_prefix("hprrun_1a2b_0_18f19b694b3ce9ed_0123456789abcdef_9204dd18.global_mgmt").unwrap();
-        assert_eq!(new.prefix, "hprrun_1a2b_0_18f19b694b3ce9ed_0123456789abcdef_");
-        assert_eq!((new.pid, new.created_nanos), (0x1a2b, 0x18f1_9b69_4b3c_e9ed));
-        // Before the random part: the hash after the time is not 16 hex digits.
-        let old = parse_prefix("hprrun_4092_0_18f19b694b3ce9ed_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node").unwrap();
-        assert_eq!(old.prefix, "hprrun_4092_0_18f19b694b3ce9ed_");
+    fn prefixes_are_read_from_file_names_of_every_format() {
+        let four = parse_prefix("hprrun_1a2b_0_18f19b694b3ce9ed_0123456789abcdef_9204dd18.global_mgmt").unwrap();
+        assert_eq!(four.prefix, "hprrun_1a2b_0_18f19b694b3ce9ed_0123456789abcdef_");
+        assert_eq!(four.pid, 0x1a2b);
+        // Three fields: the hash after them is not 16 hex digits.
+        let three =
+            parse_prefix("hprrun_4092_0_18f19b694b3ce9ed_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node").unwrap();
+        assert_eq!(three.prefix, "hprrun_4092_0_18f19b694b3ce9ed_");
         for junk in ["hprrun_", "hprrun_zz_0_1_x", "hprrun_1_2", "other_1_2_3_4", "hprrun_123456789_0_1_x"] {
             assert_eq!(parse_prefix(junk), None, "{junk}");
         }
         let made = bus::unique_prefix(PREFIX_TAG);
-        assert_eq!(parse_prefix(&format!("{made}node.0")).unwrap().prefix, made);
+        for tail in [
+            "9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt",
+            "554597725150477746108387833543.node_monitor",
+        ] {
+            assert_eq!(parse_prefix(&format!("{made}{tail}")).unwrap().prefix, made);
+        }
     }
 
     #[test]

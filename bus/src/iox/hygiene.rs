@@ -11,15 +11,15 @@ use super::{config_for, validate_prefix};
 use crate::BusError;
 
 /// A prefix no other run uses and no other process can guess:
-/// `<tag>_<pid>_<counter>_<nanoseconds>_<64 random bits>_`, in hex. The trailing `_` keeps it
-/// from being the beginning of another run's prefix, which [`remove_prefix_leftovers`] relies
-/// on; the random part keeps a process that watches /dev/shm from attaching to a run before
-/// its files exist.
+/// `<tag>_<pid>_<counter>_<64 random bits>_`, in hex. The trailing `_` keeps it from being the
+/// beginning of another run's prefix, which [`remove_prefix_leftovers`] relies on; the random
+/// part keeps a process from attaching to a run it was not told about. Keep it short: iceoryx2
+/// builds its resource names from it, and with a prefix 17 characters longer a world with more
+/// than about 200 agents could no longer create its listener (`ResourceCreationFailed`).
 pub fn unique_prefix(tag: &str) -> String {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let count = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let nanos = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
-    format!("{tag}_{:x}_{count:x}_{nanos:x}_{:016x}_", std::process::id(), random_u64())
+    format!("{tag}_{:x}_{count:x}_{:016x}_", std::process::id(), random_u64())
 }
 
 /// 64 bits from the kernel's random source (falling back to a mix of time, pid and address):
