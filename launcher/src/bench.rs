@@ -64,28 +64,23 @@ pub fn echo_agent<L: AgentLink>(link: &mut L) -> Result<(), BusError> {
 /// The hidden `hpr bench-agent`: one echoing agent process.
 pub fn bench_agent_process(prefix: &str, id: usize) -> Result<(), ExitError> {
     bus::init_iceoryx_logging();
-    let fail = |e: BusError| ExitError { code: crate::exit::RUN_FAILED, message: format!("bench agent {id}: {e}") };
+    let fail = |e: BusError| ExitError::failed(format!("bench agent {id}: {e}"));
     let mut link = IoxAgent::open(prefix, id, BusOptions::default()).map_err(fail)?;
     echo_agent(&mut link).map_err(fail)
 }
 
 /// Lockstep over iceoryx2 with `n_agents` echo processes.
 pub fn bench_iox(n_agents: usize, ticks: usize, payload: usize) -> Result<BusRow, ExitError> {
-    let exe =
-        std::env::current_exe().map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: e.to_string() })?;
+    let exe = std::env::current_exe().map_err(|e| ExitError::failed(e.to_string()))?;
     let prefix = bus::unique_prefix(PREFIX_TAG);
-    let fail = |e: BusError| ExitError { code: crate::exit::RUN_FAILED, message: format!("bench over iceoryx2: {e}") };
+    let fail = |e: BusError| ExitError::failed(format!("bench over iceoryx2: {e}"));
     let mut link = IoxWorld::create(&prefix, n_agents, BusOptions::default()).map_err(fail)?;
     let t0 = Instant::now();
     let mut children = Vec::new();
     for id in 0..n_agents {
         let mut command = child_command_plain(&exe);
         command.arg("bench-agent").arg("--prefix").arg(&prefix).arg("--id").arg(id.to_string());
-        children.push(
-            command
-                .spawn()
-                .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("spawning: {e}") })?,
-        );
+        children.push(command.spawn().map_err(|e| ExitError::failed(format!("spawning: {e}")))?);
     }
     let barrier = link.wait_for_agents(Duration::from_secs(30)).map(|()| t0.elapsed());
     let result = barrier.and_then(|startup| Ok((startup, lockstep(&mut link, ticks, &vec![7u8; payload])?)));
@@ -115,6 +110,6 @@ pub fn bench_memory(n_agents: usize, ticks: usize, payload: usize) -> Result<Bus
         let _ = link.shutdown(Duration::from_secs(3));
         rate
     })
-    .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("bench over memory: {e}") })?;
+    .map_err(|e| ExitError::failed(format!("bench over memory: {e}")))?;
     Ok(BusRow { transport: "memory threads", n_agents, ticks, ticks_per_second: rate, startup_ms: None })
 }

@@ -100,9 +100,7 @@ const MEMORY_FLOOR_KB: u64 = 2 << 20;
 
 /// Runs the ladder. Each row is handed to `report` as soon as it is measured.
 pub fn run_ladder(ladder: &Ladder, dir: &Path, mut report: impl FnMut(&Row)) -> Result<Vec<Row>, ExitError> {
-    let io = |what: String| {
-        move |e: std::io::Error| ExitError { code: crate::exit::RUN_FAILED, message: format!("{what}: {e}") }
-    };
+    let io = |what: String| move |e: std::io::Error| ExitError::failed(format!("{what}: {e}"));
     let generator = std::env::current_exe().map_err(io("finding the hpr binary".into()))?;
     let exe = ladder.binary.clone().unwrap_or_else(|| generator.clone());
     let Ladder { cases, seed, types, processes, auto_processes, .. } = ladder;
@@ -119,10 +117,7 @@ pub fn run_ladder(ladder: &Ladder, dir: &Path, mut report: impl FnMut(&Row)) -> 
             .status()
             .map_err(io("running hpr generate".into()))?;
         if !generated.success() {
-            return Err(ExitError {
-                code: crate::exit::RUN_FAILED,
-                message: format!("hpr generate failed for {case:?}"),
-            });
+            return Err(ExitError::failed(format!("hpr generate failed for {case:?}")));
         }
         let scenario = scenarios::load(&file).map_err(|e| ExitError::bad_input(e.to_string()))?;
         let edges = scenario.edges.len();
@@ -163,9 +158,7 @@ fn measure(
         command.arg("--in-process");
     }
     let started = Instant::now();
-    let child = command
-        .spawn()
-        .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("running hpr run: {e}") })?;
+    let child = command.spawn().map_err(|e| ExitError::failed(format!("running hpr run: {e}")))?;
     let pid = child.id() as libc::pid_t;
     let shm_before = shm_used_kb();
     let mut peak_kb = 0u64;
@@ -247,10 +240,7 @@ fn try_wait4(pid: libc::pid_t) -> Result<Option<(i32, libc::rusage)>, ExitError>
     match got {
         0 => Ok(None),
         p if p == pid => Ok(Some((status, usage))),
-        _ => Err(ExitError {
-            code: crate::exit::RUN_FAILED,
-            message: format!("waiting for hpr run: {}", std::io::Error::last_os_error()),
-        }),
+        _ => Err(ExitError::failed(format!("waiting for hpr run: {}", std::io::Error::last_os_error()))),
     }
 }
 

@@ -136,23 +136,13 @@ pub fn drive_world<L: WorldLink>(
         let mut last_liveness = started_turn;
         // Asked once before waiting too, so that a stop or a death is seen even by a turn that
         // expects no answer (every agent gone before its hello, say).
-        let outside = control();
-        for idx in outside.dead {
-            world.mark_failed(idx);
-            expected.remove(&idx);
-        }
-        let stop_first = outside.stop && !stopping && !finishing;
+        let stop_first = apply_control(control(), &mut world, &mut expected) && !stopping && !finishing;
         if stop_first {
             stopping = true;
         }
         while !stop_first && !expected.is_empty() {
             // Outside control is cheap to ask (a channel); ask it every time round.
-            let outside = control();
-            for idx in outside.dead {
-                world.mark_failed(idx);
-                expected.remove(&idx);
-            }
-            if outside.stop && !stopping && !finishing {
+            if apply_control(control(), &mut world, &mut expected) && !stopping && !finishing {
                 stopping = true;
                 break;
             }
@@ -225,6 +215,16 @@ pub fn drive_world<L: WorldLink>(
         startup_ms: 0.0,
     };
     Ok(RunOutput { summary: world.summary(timing), events })
+}
+
+/// Fails the robots `outside` reports dead (no answer is awaited from them any more); returns
+/// whether it asks the run to stop.
+fn apply_control(outside: Control, world: &mut World, expected: &mut BTreeSet<usize>) -> bool {
+    for idx in outside.dead {
+        world.mark_failed(idx);
+        expected.remove(&idx);
+    }
+    outside.stop
 }
 
 /// Knobs of an agent's driver.

@@ -613,7 +613,7 @@ fn cmd_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     }
     if report.interrupted {
         let message = format!("interrupted: run the same command again to finish the sweep in {}", out.display());
-        return Err(ExitError { code: launcher::exit::RUN_FAILED, message }.into());
+        return Err(ExitError::failed(message).into());
     }
     Ok(())
 }

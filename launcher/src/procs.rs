@@ -223,17 +223,17 @@ fn process_start_unix_s(pid: u32) -> Option<f64> {
 
 /// The command lines of live processes that name an hpr prefix.
 fn prefixes_on_command_lines() -> Vec<String> {
+    command_lines().into_iter().map(|(_, line)| line).filter(|line| line.contains(PREFIX_TAG)).collect()
+}
+
+/// Every process's pid and command line (arguments joined by spaces), from `/proc`.
+pub fn command_lines() -> Vec<(u32, String)> {
     let Ok(entries) = std::fs::read_dir("/proc") else { return Vec::new() };
     let mut lines = Vec::new();
     for entry in entries.flatten() {
-        if !entry.file_name().to_str().is_some_and(|n| n.bytes().all(|b| b.is_ascii_digit())) {
-            continue;
-        }
+        let Some(pid) = entry.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) else { continue };
         let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else { continue };
-        let line = String::from_utf8_lossy(&cmdline).replace('\0', " ");
-        if line.contains(PREFIX_TAG) {
-            lines.push(line);
-        }
+        lines.push((pid, String::from_utf8_lossy(&cmdline).replace('\0', " ")));
     }
     lines
 }
@@ -291,9 +291,7 @@ pub fn launch(
     dir: &Path,
     launch: &LaunchOptions,
 ) -> Result<LaunchReport, ExitError> {
-    let io = |what: String| {
-        move |e: std::io::Error| ExitError { code: crate::exit::RUN_FAILED, message: format!("{what}: {e}") }
-    };
+    let io = |what: String| move |e: std::io::Error| ExitError::failed(format!("{what}: {e}"));
     let exe = match &launch.exe {
         Some(exe) => exe.clone(),
         None => std::env::current_exe().map_err(io("finding the hpr binary".into()))?,
@@ -452,45 +450,40 @@ pub fn launch(
         Err(e) => tracing::warn!(error = %e, "could not remove all of the run's shared memory"),
     }
     let summary_path = dir.join("summary.json");
+    // A lost world (killed, crashed; not one that refused its input) still leaves a summary,
+    // rebuilt from the steps it wrote, whether it was lost during the run or before it began.
+    let lost = !world_status.success() && world_status.code() != Some(crate::exit::BAD_INPUT);
+    let world_lost = |why: String| {
+        let what = if summary_path.exists() {
+            String::new()
+        } else {
+            match summary_from_events(scenario_path, options, dir, &why) {
+                Ok(steps) => format!("; summary.json rebuilt from the {steps} steps in events.jsonl"),
+                Err(e) => format!("; no summary could be rebuilt: {e}"),
+            }
+        };
+        ExitError::failed(format!("{why}{what}"))
+    };
     if let Err(error) = outcome {
-        // A world lost before the run began (killed during its start-up, say) still leaves a
-        // summary: no step, every robot where it started.
-        let lost = !world_status.success() && world_status.code() != Some(crate::exit::BAD_INPUT);
-        if lost && !summary_path.exists() {
-            let why = format!("the world process was lost ({world_status}): {}", error.message);
-            return Err(match summary_from_events(scenario_path, options, dir, &why) {
-                Ok(steps) => ExitError::failed(format!("{why}; summary.json written from {steps} steps")),
-                Err(e) => ExitError::failed(format!("{why}; no summary could be written: {e}")),
-            });
-        }
-        return Err(error);
+        return Err(if lost {
+            world_lost(format!("the world process was lost ({world_status}): {}", error.message))
+        } else {
+            error
+        });
     }
     if !world_status.success() {
         let detail = std::fs::read_to_string(dir.join("world.log"))
             .ok()
             .and_then(|log| log.lines().rev().find(|l| l.contains("ERROR") || l.starts_with("hpr")).map(str::to_string))
             .unwrap_or_default();
-        if world_status.code() == Some(crate::exit::BAD_INPUT) {
-            return Err(ExitError {
-                code: crate::exit::BAD_INPUT,
-                message: format!("the world process failed ({world_status}); {detail}"),
-            });
+        if !lost {
+            return Err(ExitError::bad_input(format!("the world process failed ({world_status}); {detail}")));
         }
-        let why = format!("the world process was lost ({world_status}); {detail}");
-        let rebuilt =
-            if summary_path.exists() { None } else { Some(summary_from_events(scenario_path, options, dir, &why)) };
-        let what = match rebuilt {
-            None => String::new(),
-            Some(Ok(steps)) => format!("; summary.json rebuilt from the {steps} steps in events.jsonl"),
-            Some(Err(e)) => format!("; no summary could be rebuilt: {e}"),
-        };
-        return Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("{why}{what}") });
+        return Err(world_lost(format!("the world process was lost ({world_status}); {detail}")));
     }
     let text = std::fs::read_to_string(&summary_path).map_err(io(format!("reading {}", summary_path.display())))?;
-    let mut summary: Summary = serde_json::from_str(&text).map_err(|e| ExitError {
-        code: crate::exit::RUN_FAILED,
-        message: format!("reading {}: {e}", summary_path.display()),
-    })?;
+    let mut summary: Summary = serde_json::from_str(&text)
+        .map_err(|e| ExitError::failed(format!("reading {}: {e}", summary_path.display())))?;
     let startup = startup.unwrap_or_default();
     summary.timing.startup_ms = startup.as_secs_f64() * 1e3;
     write_summary(dir, &summary).map_err(io(format!("writing {}", summary_path.display())))?;
@@ -537,16 +530,10 @@ fn wait_for_line(
             Err(mpsc::RecvTimeoutError::Disconnected) | Err(mpsc::RecvTimeoutError::Timeout)
                 if matches!(child.try_wait(), Ok(Some(_))) =>
             {
-                return Err(ExitError {
-                    code: crate::exit::RUN_FAILED,
-                    message: "the world process exited before it was ready (see world.log)".into(),
-                });
+                return Err(ExitError::failed("the world process exited before it was ready (see world.log)"));
             }
             Err(_) if Instant::now() >= deadline => {
-                return Err(ExitError {
-                    code: crate::exit::RUN_FAILED,
-                    message: format!("the world was not ready within {timeout:?}"),
-                });
+                return Err(ExitError::failed(format!("the world was not ready within {timeout:?}")));
             }
             Err(_) => {}
         }
@@ -569,7 +556,7 @@ pub struct WorldProcessArgs {
 pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     let fail = |what: &str| {
         let what = what.to_string();
-        move |e: bus::BusError| ExitError { code: crate::exit::RUN_FAILED, message: format!("{what}: {e}") }
+        move |e: bus::BusError| ExitError::failed(format!("{what}: {e}"))
     };
     bus::init_iceoryx_logging();
     let scenario = scenarios::load(&args.scenario).map_err(|e| ExitError::bad_input(e.to_string()))?;
@@ -642,8 +629,8 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
         }
     }
     let mut held = held.into_iter();
-    let mut events = EventWriter::create(&args.out)
-        .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("creating events.jsonl: {e}") })?;
+    let mut events =
+        EventWriter::create(&args.out).map_err(|e| ExitError::failed(format!("creating events.jsonl: {e}")))?;
     let mut write_error = None;
     let options = WorldDriveOptions { step_timeout: args.step_timeout, ..WorldDriveOptions::default() };
     let result = drive_world(
@@ -695,10 +682,9 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
         }
     };
     if let Some(e) = write_error {
-        return Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("writing events.jsonl: {e}") });
+        return Err(ExitError::failed(format!("writing events.jsonl: {e}")));
     }
-    write_summary(&args.out, &output.summary)
-        .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("writing summary.json: {e}") })?;
+    write_summary(&args.out, &output.summary).map_err(|e| ExitError::failed(format!("writing summary.json: {e}")))?;
     for robot in output.summary.robots.iter().filter(|r| r.failed) {
         tracing::warn!(robot = robot.id, "robot failed during the run");
     }
@@ -746,10 +732,8 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
         open_timeout: Duration::from_secs(600),
         ..BusOptions::default()
     };
-    let mut link = IoxAgent::open(&args.prefix, args.id, options).map_err(|e| ExitError {
-        code: crate::exit::RUN_FAILED,
-        message: format!("agent {}: opening the bus: {e}", args.id),
-    })?;
+    let mut link = IoxAgent::open(&args.prefix, args.id, options)
+        .map_err(|e| ExitError::failed(format!("agent {}: opening the bus: {e}", args.id)))?;
     tracing::info!(robot = args.id, "attached to the world");
     // The world's liveness through a descriptor (a pidfd), which needs no file system later.
     let world = args.world_pid.map(WorldWatch::new);
@@ -824,7 +808,7 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
         }
         Ok(AgentExit::WorldLost) => {
             tracing::error!(robot, "the world is gone: exiting");
-            Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("agent {robot}: the world is gone") })
+            Err(ExitError::failed(format!("agent {robot}: the world is gone")))
         }
         Err(e) => {
             tracing::error!(robot, error = %e, "agent failed");

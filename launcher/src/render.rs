@@ -27,8 +27,7 @@ pub fn render(request: &RenderRequest) -> anyhow::Result<Vec<PathBuf>> {
             // `-o fig.svg` or `-o fig.png`: both pictures, side by side.
             let named = request.output.clone().unwrap_or_else(|| request.run_dir.join(format!("step-{step:03}.svg")));
             let (svg_path, png_path) = (named.with_extension("svg"), named.with_extension("png"));
-            let png = viz::png::svg_to_png(&svg, 2.0)
-                .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: e.to_string() })?;
+            let png = viz::png::svg_to_png(&svg, 2.0).map_err(|e| ExitError::failed(e.to_string()))?;
             write(&svg_path, svg.as_bytes())?;
             write(&png_path, &png)?;
             Ok(vec![svg_path, png_path])
@@ -38,10 +37,7 @@ pub fn render(request: &RenderRequest) -> anyhow::Result<Vec<PathBuf>> {
 
 /// Writing fails as a run failure (exit 3), naming the file.
 fn write(path: &Path, bytes: &[u8]) -> Result<(), ExitError> {
-    let failed = |what: &Path, e: std::io::Error| ExitError {
-        code: crate::exit::RUN_FAILED,
-        message: format!("{}: {e}", what.display()),
-    };
+    let failed = |what: &Path, e: std::io::Error| ExitError::failed(format!("{}: {e}", what.display()));
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| failed(parent, e))?;
     }

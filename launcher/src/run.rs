@@ -116,5 +116,5 @@ fn run_prepared(
 ) -> Result<RunOutput, ExitError> {
     let prepared = prepare(scenario, options)?;
     run_in_process(prepared.world, prepared.planning, on_events, keep_events)
-        .map_err(|e| ExitError { code: crate::exit::RUN_FAILED, message: format!("in-process run failed: {e}") })
+        .map_err(|e| ExitError::failed(format!("in-process run failed: {e}")))
 }

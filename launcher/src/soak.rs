@@ -156,7 +156,8 @@ fn soak_one(options: &SoakOptions, index: usize) -> Result<SoakRun, ExitError> {
             run.timed_out = true;
             break None;
         }
-        let done = steps_done();
+        // events.jsonl is read only while a fault waits for a step.
+        let done = if faults.iter().any(|(at, _)| matches!(at, When::Step(_))) { steps_done() } else { 0 };
         let due: Vec<Fault> = faults
             .iter()
             .filter(|(at, _)| match at {
@@ -262,19 +263,11 @@ fn child_process(launcher: u32, role: &str, robot: Option<usize>) -> Option<u32>
 /// Live processes whose command line names `dir` (a run's launcher, world and agents do).
 fn processes_mentioning(dir: &Path) -> Vec<u32> {
     let needle = dir.to_string_lossy().into_owned();
-    let Ok(entries) = std::fs::read_dir("/proc") else { return Vec::new() };
-    let mut pids = Vec::new();
-    for entry in entries.flatten() {
-        let Some(pid) = entry.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) else { continue };
-        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else { continue };
-        if cmdline.is_empty() || !String::from_utf8_lossy(&cmdline).replace('\0', " ").contains(&needle) {
-            continue;
-        }
-        if crate::procs::process_alive(pid) {
-            pids.push(pid);
-        }
-    }
-    pids
+    crate::procs::command_lines()
+        .into_iter()
+        .filter(|(pid, line)| line.contains(&needle) && crate::procs::process_alive(*pid))
+        .map(|(pid, _)| pid)
+        .collect()
 }
 
 /// The run's prefix, from the launcher's "launching" line.

@@ -93,19 +93,14 @@ pub fn solve_scenario(
     };
     let tcgre::auto::AutoSolution { solution, solver, optimal, jsg_skipped } = found;
     let time_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let checked = tcgre::check_plan(&problem, &solution.plan).map_err(|e| ExitError {
-        code: crate::exit::RUN_FAILED,
-        message: format!("internal error: the {solver} plan does not check: {e}"),
-    })?;
+    let checked = tcgre::check_plan(&problem, &solution.plan)
+        .map_err(|e| ExitError::failed(format!("internal error: the {solver} plan does not check: {e}")))?;
     if checked.total != solution.total_cost {
-        return Err(ExitError {
-            code: crate::exit::RUN_FAILED,
-            message: format!(
-                "internal error: {solver} reports cost {} but the checker charges {}",
-                cost_to_f64(solution.total_cost),
-                cost_to_f64(checked.total)
-            ),
-        });
+        return Err(ExitError::failed(format!(
+            "internal error: {solver} reports cost {} but the checker charges {}",
+            cost_to_f64(solution.total_cost),
+            cost_to_f64(checked.total)
+        )));
     }
     let plan = &solution.plan;
     Ok(SolveReport {

@@ -162,12 +162,32 @@ fn shm_files_of(prefix: &str) -> Vec<String> {
     found
 }
 
-/// After a run: no process of it is alive and none of its shared memory is left.
-fn assert_clean(scratch: &Scratch, run_dir: &Path) {
+/// Waits (at most 10 s) until no process of this test's runs is left.
+fn wait_until_its_processes_are_gone(scratch: &Scratch) {
     let deadline = Instant::now() + Duration::from_secs(10);
     while !processes_mentioning(&scratch.dir).is_empty() && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// Starts a run on a long line and SIGKILLs its launcher after three steps: its children die
+/// with it and nobody cleans up. Returns the crashed run's prefix.
+fn crash_a_run(scratch: &Scratch) -> String {
+    let scenario = long_scenario(scratch, 2);
+    let crashed = scratch.path("crashed");
+    let mut child =
+        hpr(&["run", scenario.to_str().unwrap(), "--out", crashed.to_str().unwrap(), "-q"]).spawn().unwrap();
+    wait_for_steps(&crashed, 3, &mut child);
+    let prefix = prefix_of(&crashed).unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    wait_until_its_processes_are_gone(scratch);
+    prefix
+}
+
+/// After a run: no process of it is alive and none of its shared memory is left.
+fn assert_clean(scratch: &Scratch, run_dir: &Path) {
+    wait_until_its_processes_are_gone(scratch);
     assert_eq!(processes_mentioning(&scratch.dir), Vec::<u32>::new(), "processes left behind");
     let prefix = prefix_of(run_dir).expect("the launcher logs its prefix");
     assert_eq!(shm_files_of(&prefix), Vec::<String>::new(), "shared memory left behind");
@@ -460,19 +480,7 @@ fn sigterm_to_the_launcher_stops_everything_too() {
 fn stale_shared_memory_of_a_crashed_run_is_cleaned_at_the_next_start() {
     let _alone = EXCLUSIVE.write().unwrap_or_else(|p| p.into_inner());
     let scratch = Scratch::unlocked("stale");
-    let scenario = long_scenario(&scratch, 2);
-    let crashed = scratch.path("crashed");
-    let mut child =
-        hpr(&["run", scenario.to_str().unwrap(), "--out", crashed.to_str().unwrap(), "-q"]).spawn().unwrap();
-    wait_for_steps(&crashed, 3, &mut child);
-    let prefix = prefix_of(&crashed).unwrap();
-    // SIGKILL the launcher: its children die with it and nobody cleans up.
-    child.kill().unwrap();
-    child.wait().unwrap();
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while !processes_mentioning(&scratch.dir).is_empty() && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let prefix = crash_a_run(&scratch);
     assert!(!shm_files_of(&prefix).is_empty(), "a crash should leave shared memory behind");
     let next = scratch.path("next");
     let (status, _, err) = run_hpr(&["run", "--out", next.to_str().unwrap(), "-q"]);
@@ -498,10 +506,7 @@ fn a_launcher_killed_while_the_world_builds_its_services_leaves_nothing_that_blo
         std::thread::sleep(Duration::from_millis(delay_ms));
         child.kill().unwrap();
         child.wait().unwrap();
-        let deadline = Instant::now() + Duration::from_secs(10);
-        while !processes_mentioning(&scratch.dir).is_empty() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        wait_until_its_processes_are_gone(&scratch);
         if let Some(prefix) = prefix_of(&run_dir) {
             crashed.push(prefix);
         }
@@ -554,18 +559,7 @@ fn a_planted_stale_prefix_is_removed_and_does_not_confuse_the_run() {
 fn a_half_cleaned_crashed_run_is_removed_whole() {
     let _alone = EXCLUSIVE.write().unwrap_or_else(|p| p.into_inner());
     let scratch = Scratch::unlocked("half");
-    let scenario = long_scenario(&scratch, 2);
-    let crashed = scratch.path("crashed");
-    let mut child =
-        hpr(&["run", scenario.to_str().unwrap(), "--out", crashed.to_str().unwrap(), "-q"]).spawn().unwrap();
-    wait_for_steps(&crashed, 3, &mut child);
-    let prefix = prefix_of(&crashed).unwrap();
-    child.kill().unwrap();
-    child.wait().unwrap();
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while !processes_mentioning(&scratch.dir).is_empty() && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let prefix = crash_a_run(&scratch);
     let nodes = Path::new("/dev/shm/hpr_iceoryx2/nodes");
     let mut emptied = 0;
     for file in shm_files_of(&prefix) {

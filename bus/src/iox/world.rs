@@ -243,12 +243,12 @@ impl IoxWorld {
             match self.poll_uplinks(&mut buf)? {
                 Some((agent_idx, header, publisher_id)) => {
                     let peer = Peer::Agent(agent_idx);
+                    let hello = (header.kind == KIND_HELLO).then(|| Hello::decode(&buf));
                     // With secrets, only the holder of the agent's secret speaks for it: a
                     // HELLO without it, or anything from another publisher once the real HELLO
                     // came, is ignored (it must not get the real agent left out either).
                     if let Some(secrets) = &self.secrets {
-                        let authentic = header.kind == KIND_HELLO
-                            && Hello::decode(&buf).is_ok_and(|h| secrets.get(agent_idx) == Some(&h.secret));
+                        let authentic = matches!(&hello, Some(Ok(h)) if secrets.get(agent_idx) == Some(&h.secret));
                         let from_other = self.agents[agent_idx].hello.is_some()
                             && publisher_id != self.agents[agent_idx].publisher_id;
                         if (!authentic && self.agents[agent_idx].hello.is_none()) || from_other {
@@ -267,7 +267,8 @@ impl IoxWorld {
                     } else if header.seq != 0 {
                         format!("sequence number {} on a HELLO (expected 0)", header.seq)
                     } else {
-                        match Hello::decode(&buf) {
+                        // A HELLO (checked above), decoded once.
+                        match hello.unwrap_or_else(|| Err("not a HELLO".into())) {
                             Ok(hello) => {
                                 agent.hello = Some(hello);
                                 agent.publisher_id = publisher_id;

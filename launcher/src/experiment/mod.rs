@@ -62,7 +62,7 @@ pub struct ExperimentReport {
 }
 
 fn io_error(what: &Path) -> impl Fn(std::io::Error) -> ExitError + '_ {
-    move |e| ExitError { code: crate::exit::RUN_FAILED, message: format!("{}: {e}", what.display()) }
+    move |e| ExitError::failed(format!("{}: {e}", what.display()))
 }
 
 /// Runs (or finishes) an experiment and writes its files.
@@ -333,9 +333,7 @@ fn write_outputs(plan: &Plan, rows: &[Row], out: &Path, mode: &str, jobs: usize)
                 "{}.png left out: {w} x {h} pixels is too large; {}.svg has the chart",
                 chart.name, chart.name
             )),
-            Err(e) => {
-                return Err(ExitError { code: crate::exit::RUN_FAILED, message: format!("{}.png: {e}", chart.name) })
-            }
+            Err(e) => return Err(ExitError::failed(format!("{}.png: {e}", chart.name))),
         }
     }
     Ok(files)
