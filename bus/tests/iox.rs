@@ -76,28 +76,52 @@ fn barrier_timeout_names_the_missing_agents() {
 
 #[test]
 fn a_hello_without_the_agent_s_secret_is_not_believed() {
+    // A world whose services have plain names but that requires secrets: a process that opens
+    // agent 0's end (it can: the names are plain) is not believed, and agent 0 stays missing.
     let prefix = bus::unique_prefix("bust");
     let _guard = PrefixGuard(prefix.clone());
-    let mut world = IoxWorld::create(&prefix, 2, BusOptions::default()).unwrap();
-    world.require_secrets(vec![0x5eed, 0x6eed]);
+    let mut world = IoxWorld::create(&prefix, 1, BusOptions::default()).unwrap();
+    world.require_secrets(vec![0x5eed]);
     thread::scope(|scope| {
         let prefix = &prefix;
-        // A stray process opens agent 0's end without its secret.
         scope.spawn(move || {
-            let stray = IoxAgent::open(prefix, 0, BusOptions { secret: 1, ..short_open(1500) });
+            let stray = IoxAgent::open(prefix, 0, short_open(1500));
             assert!(stray.is_err(), "the stray process was let in");
         });
-        scope.spawn(move || {
-            let mut real = IoxAgent::open(prefix, 1, BusOptions { secret: 0x6eed, ..short_open(5000) }).unwrap();
-            echo_until_world_gone(&mut real);
-        });
-        // The stray HELLO does not count: agent 0 is still missing when the start-up ends.
         let missing = world.wait_for_agents_or_give_up(Duration::from_millis(800), Vec::new).unwrap();
         assert_eq!(missing, vec![0]);
         assert_eq!(world.rejected_hellos(), 1);
-        world.send(1, b"ping").unwrap();
-        let (from, echo) = world.recv(WATCHDOG).unwrap().expect("the real agent answers");
-        assert_eq!((from, echo.as_slice()), (1, b"ping".as_slice()));
+    });
+    drop(world);
+    assert_clean_after_run(&prefix);
+}
+
+#[test]
+fn without_its_secret_a_process_cannot_take_an_agent_s_slot() {
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let secrets = vec![0x5eed, 0x6eed];
+    let mut world = IoxWorld::create_with_secrets(&prefix, 2, BusOptions::default(), Some(secrets.clone())).unwrap();
+    thread::scope(|scope| {
+        let prefix = &prefix;
+        // A stray process tries agent 0's end first: without the secret there is nothing to open,
+        // so it cannot occupy the slot the real agent 0 needs.
+        let stray = IoxAgent::open(prefix, 0, BusOptions { secret: 1, ..short_open(300) });
+        assert!(stray.is_err(), "a stray process opened agent 0's end");
+        let stray_plain = IoxAgent::open(prefix, 0, short_open(300));
+        assert!(stray_plain.is_err(), "a stray process opened agent 0's end by its plain name");
+        for (agent_idx, secret) in secrets.iter().copied().enumerate() {
+            scope.spawn(move || {
+                let mut real = IoxAgent::open(prefix, agent_idx, BusOptions { secret, ..short_open(5000) }).unwrap();
+                assert_eq!(real.n_agents(), 2);
+                echo_until_world_gone(&mut real);
+            });
+        }
+        world.wait_for_agents(WATCHDOG).unwrap();
+        world.broadcast(b"ping").unwrap();
+        let mut echoes = vec![world.recv(WATCHDOG).unwrap().unwrap(), world.recv(WATCHDOG).unwrap().unwrap()];
+        echoes.sort();
+        assert_eq!(echoes, vec![(0, b"ping".to_vec()), (1, b"ping".to_vec())]);
         world.shutdown(WATCHDOG).unwrap();
     });
     assert_clean_after_run(&prefix);

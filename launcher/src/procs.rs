@@ -329,7 +329,7 @@ pub fn launch(
     let mut world_stdin = world_child.stdin.take();
     // One secret per agent: the agent gets its own in its environment, the world all of them on
     // its stdin; a HELLO without the right one is not believed.
-    let secrets: Vec<u64> = (0..n_robots).map(|_| bus::iox::random_u64()).collect();
+    let secrets: Vec<u64> = (0..n_robots).map(|_| bus::iox::random_u64() | 1).collect();
     if let Some(stdin) = world_stdin.as_mut() {
         let list: Vec<String> = secrets.iter().map(|s| format!("{s:016x}")).collect();
         let _ = writeln!(stdin, "secrets {}", list.join(","));
@@ -561,11 +561,8 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     bus::init_iceoryx_logging();
     let scenario = scenarios::load(&args.scenario).map_err(|e| ExitError::bad_input(e.to_string()))?;
     let n_robots = scenario.robots.len();
-    let mut link = IoxWorld::create(&args.prefix, n_robots, BusOptions::default()).map_err(fail("creating the bus"))?;
-    println!("ready");
-    tracing::info!(prefix = args.prefix, n_robots, "services created");
     // Control from the launcher arrives on stdin: "dead <i>" and "stop", from the start-up on;
-    // "secrets <hex>,..." (one per agent) comes first when the launcher sets them.
+    // "secrets <hex>,..." (one per agent) comes first, before the bus is made.
     let (control_tx, control_rx) = mpsc::channel::<String>();
     let (secrets_tx, secrets_rx) = mpsc::channel::<Vec<u64>>();
     std::thread::spawn(move || {
@@ -584,14 +581,18 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
             }
         }
     });
-    // The secrets come first if they come at all (a world started by hand has none).
-    if let Ok(secrets) = secrets_rx.recv_timeout(Duration::from_secs(10)) {
-        if secrets.len() == n_robots {
-            link.require_secrets(secrets);
-        } else {
-            return Err(ExitError::bad_input(format!("{} secrets for {n_robots} agents on stdin", secrets.len())));
+    // A world started by hand, without secrets, runs without them.
+    let secrets = match secrets_rx.recv_timeout(Duration::from_secs(10)) {
+        Ok(secrets) if secrets.len() == n_robots && !secrets.contains(&0) => Some(secrets),
+        Ok(secrets) => {
+            return Err(ExitError::bad_input(format!("{} secrets for {n_robots} agents on stdin", secrets.len())))
         }
-    }
+        Err(_) => None,
+    };
+    let mut link = IoxWorld::create_with_secrets(&args.prefix, n_robots, BusOptions::default(), secrets)
+        .map_err(fail("creating the bus"))?;
+    println!("ready");
+    tracing::info!(prefix = args.prefix, n_robots, "services created");
     // Lines that are not about the start-up wait for the run.
     let mut held = Vec::new();
     let mut stop_early = false;

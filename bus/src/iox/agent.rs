@@ -8,7 +8,7 @@ use iceoryx2::service::builder::event::EventOpenError;
 use super::{
     config_for, create_node, create_publisher, down_data, down_wake, poll_for_wake, receive_frame, send_frame,
     service_name, up_data, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener,
-    WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE, WAIT_SLICE,
+    WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, SPARE_NOTIFIERS, UP_WAKE, WAIT_SLICE,
 };
 use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Peer};
 
@@ -86,15 +86,15 @@ impl IoxAgent {
                 Err(e) => return Err(BusError::iceoryx(format!("opening service {UP_WAKE}"), e)),
             }
         };
-        let n_agents = up_wake.static_config().max_notifiers();
+        let n_agents = up_wake.static_config().max_notifiers().saturating_sub(SPARE_NOTIFIERS);
         if agent_idx >= n_agents {
             return Err(BusError::AgentOutOfRange { agent_idx, n_agents });
         }
-        let down_data_name = down_data(agent_idx);
+        let down_data_name = down_data(agent_idx, options.secret);
         let down_data = open_data(&node, &down_data_name)?;
-        let down_wake_name = down_wake(agent_idx);
+        let down_wake_name = down_wake(agent_idx, options.secret);
         let down_wake = open_event(&node, &down_wake_name)?;
-        let up_data_name = up_data(agent_idx);
+        let up_data_name = up_data(agent_idx, options.secret);
         let up_data = open_data(&node, &up_data_name)?;
 
         // Receiving ports first: START can only be missed by a port that does not exist yet.

@@ -132,16 +132,31 @@ type WakeListener = Listener<ipc::Service>;
 
 const UP_WAKE: &str = "hpr/up/wake";
 
-fn up_data(agent_idx: usize) -> String {
-    format!("hpr/up/{agent_idx}")
+/// Notifier slots of the uplink wake-up beyond one per agent: a stray process that opens it
+/// cannot take the last agent's slot. Agents read the number of agents as the slots less these.
+const SPARE_NOTIFIERS: usize = 2;
+
+/// The per-agent services' names. With a secret (not 0) the name holds it, so only the agent
+/// that was given the secret (and the world) can open its link: a process watching /dev/shm
+/// cannot take the agent's slot by opening `hpr/down/15`.
+fn link_name(direction: &str, agent_idx: usize, secret: u64, suffix: &str) -> String {
+    if secret == 0 {
+        format!("hpr/{direction}/{agent_idx}{suffix}")
+    } else {
+        format!("hpr/{direction}/{agent_idx}/{secret:016x}{suffix}")
+    }
 }
 
-fn down_data(agent_idx: usize) -> String {
-    format!("hpr/down/{agent_idx}")
+fn up_data(agent_idx: usize, secret: u64) -> String {
+    link_name("up", agent_idx, secret, "")
 }
 
-fn down_wake(agent_idx: usize) -> String {
-    format!("hpr/down/{agent_idx}/wake")
+fn down_data(agent_idx: usize, secret: u64) -> String {
+    link_name("down", agent_idx, secret, "")
+}
+
+fn down_wake(agent_idx: usize, secret: u64) -> String {
+    link_name("down", agent_idx, secret, "/wake")
 }
 
 fn service_name(name: &str) -> Result<ServiceName, BusError> {

@@ -9,7 +9,8 @@ use iceoryx2::prelude::*;
 use super::{
     config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame, service_name,
     take_wakes, up_data, wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent,
-    WakeListener, WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE, WAIT_SLICE,
+    WakeListener, WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, SPARE_NOTIFIERS, UP_WAKE,
+    WAIT_SLICE,
 };
 use crate::memory::gone_indices;
 use crate::{check_len, AgentIdx, BusError, BusOptions, Peer, WorldLink};
@@ -95,6 +96,27 @@ impl IoxWorld {
     /// creates every service of the bus, sized for `n_agents`, and the world's ports. Fails with
     /// an iceoryx2 `AlreadyExists` error if another world lives on the same prefix.
     pub fn create(prefix: &str, n_agents: usize, options: BusOptions) -> Result<Self, BusError> {
+        Self::create_with_secrets(prefix, n_agents, options, None)
+    }
+
+    /// As [`IoxWorld::create`], with one secret per agent (none of them 0): agent `i`'s link
+    /// services are named with `secrets[i]`, so only a process given that secret can open them,
+    /// and its HELLO must carry it ([`IoxWorld::require_secrets`]).
+    pub fn create_with_secrets(
+        prefix: &str,
+        n_agents: usize,
+        options: BusOptions,
+        secrets: Option<Vec<u64>>,
+    ) -> Result<Self, BusError> {
+        if let Some(secrets) = &secrets {
+            if secrets.len() != n_agents || secrets.contains(&0) {
+                return Err(BusError::Protocol {
+                    peer: Peer::World,
+                    detail: format!("{} secrets, some 0, for {n_agents} agents", secrets.len()),
+                });
+            }
+        }
+        let secret_of = |agent_idx: usize| secrets.as_ref().map_or(0, |s| s[agent_idx]);
         let config = config_for(prefix)?;
         super::cleanup_stale(prefix)?;
         let node = create_node(&config, "hpr-world")?;
@@ -104,9 +126,9 @@ impl IoxWorld {
         // one, so once it exists every other service does too.
         let mut downlinks = Vec::with_capacity(n_agents);
         for agent_idx in 0..n_agents {
-            let data_name = down_data(agent_idx);
+            let data_name = down_data(agent_idx, secret_of(agent_idx));
             let data = create_link_service(&node, &data_name, buffer_size)?;
-            let wake_name = down_wake(agent_idx);
+            let wake_name = down_wake(agent_idx, secret_of(agent_idx));
             let wake = node
                 .service_builder(&service_name(&wake_name)?)
                 .event()
@@ -128,7 +150,7 @@ impl IoxWorld {
 
         let mut uplinks = Vec::with_capacity(n_agents);
         for agent_idx in 0..n_agents {
-            let data_name = up_data(agent_idx);
+            let data_name = up_data(agent_idx, secret_of(agent_idx));
             let data = create_link_service(&node, &data_name, buffer_size)?;
             let subscriber = data
                 .subscriber_builder()
@@ -141,8 +163,8 @@ impl IoxWorld {
         let up_wake = node
             .service_builder(&service_name(UP_WAKE)?)
             .event()
-            // Exactly N: the agents read the number of agents from here.
-            .max_notifiers(n_agents.max(1))
+            // N and the spares: the agents read the number of agents from here.
+            .max_notifiers(n_agents.max(1) + SPARE_NOTIFIERS)
             .max_listeners(1)
             .max_nodes(n_agents + 1 + SPARE_NODES)
             // Each agent notifies with its index, and no other id is needed.
@@ -160,7 +182,7 @@ impl IoxWorld {
             options,
             n_agents,
             agents: (0..n_agents).map(|_| AgentState::default()).collect(),
-            secrets: None,
+            secrets,
             rejected_hellos: 0,
             ready: n_agents == 0,
             downlinks,
