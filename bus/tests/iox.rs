@@ -100,7 +100,7 @@ fn a_hello_without_the_agent_s_secret_is_not_believed() {
 fn without_its_secret_a_process_cannot_take_an_agent_s_slot() {
     let prefix = bus::unique_prefix("bust");
     let _guard = PrefixGuard(prefix.clone());
-    let secrets = vec![0x5eed, 0x6eed];
+    let secrets: Vec<u64> = vec![0x5eed_1234_9abc_def0, 0x6eed_4321_0fed_cba9];
     let mut world = IoxWorld::create_with_secrets(&prefix, 2, BusOptions::default(), Some(secrets.clone())).unwrap();
     thread::scope(|scope| {
         let prefix = &prefix;
@@ -110,6 +110,23 @@ fn without_its_secret_a_process_cannot_take_an_agent_s_slot() {
         assert!(stray.is_err(), "a stray process opened agent 0's end");
         let stray_plain = IoxAgent::open(prefix, 0, short_open(300));
         assert!(stray_plain.is_err(), "a stray process opened agent 0's end by its plain name");
+        // iceoryx2 writes every service's name into a file anyone of the user can read: the
+        // names must not give the secrets away.
+        let services = std::path::Path::new(bus::iox::ROOT_DIR).join("services");
+        let mut names = 0;
+        for entry in std::fs::read_dir(&services).unwrap().flatten() {
+            if entry.file_name().to_string_lossy().starts_with(prefix.as_str()) {
+                let text = std::fs::read_to_string(entry.path()).unwrap_or_default();
+                names += text.matches("service_name").count();
+                for secret in &secrets {
+                    assert!(
+                        !text.contains(&format!("{secret:x}")),
+                        "a service's file shows secret {secret:x}:\n{text}"
+                    );
+                }
+            }
+        }
+        assert_eq!(names, 2 * 3 + 1, "the run's service files were not found where iceoryx2 keeps them");
         for (agent_idx, secret) in secrets.iter().copied().enumerate() {
             scope.spawn(move || {
                 let mut real = IoxAgent::open(prefix, agent_idx, BusOptions { secret, ..short_open(5000) }).unwrap();

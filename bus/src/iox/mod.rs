@@ -2,12 +2,15 @@
 //!
 //! Services (all under the run's prefix, `config.global.prefix`, so concurrent runs never meet):
 //!
-//! | service             | pattern                  | writers     | readers    |
-//! |---------------------|--------------------------|-------------|------------|
-//! | `hpr/down/<i>`      | publish-subscribe `[u8]` | the world   | agent `i`  |
-//! | `hpr/down/<i>/wake` | event                    | the world   | agent `i`  |
-//! | `hpr/up/<i>`        | publish-subscribe `[u8]` | agent `i`   | the world  |
-//! | `hpr/up/wake`       | event, event id = `i`    | every agent | the world  |
+//! | service                   | pattern                  | writers     | readers    |
+//! |---------------------------|--------------------------|-------------|------------|
+//! | `hpr/down/<i>/<tag>`      | publish-subscribe `[u8]` | the world   | agent `i`  |
+//! | `hpr/down/<i>/<tag>/wake` | event                    | the world   | agent `i`  |
+//! | `hpr/up/<i>/<tag>`        | publish-subscribe `[u8]` | agent `i`   | the world  |
+//! | `hpr/up/wake`             | event, event id = `i`    | every agent | the world  |
+//!
+//! `<tag>` is a one-way function of agent `i`'s secret (see `link_name`), so only a process
+//! given the secret can name agent `i`'s link; a bus made without secrets has no `/<tag>`.
 //!
 //! Every sample carries a `FrameHeader`: the frame kind (data, HELLO, START, BYE), the agent it
 //! concerns and a per-link sequence number that the receiver checks, so a lost or reordered
@@ -136,15 +139,26 @@ const UP_WAKE: &str = "hpr/up/wake";
 /// cannot take the last agent's slot. Agents read the number of agents as the slots less these.
 const SPARE_NOTIFIERS: usize = 2;
 
-/// The per-agent services' names. With a secret (not 0) the name holds it, so only the agent
-/// that was given the secret (and the world) can open its link: a process watching /dev/shm
-/// cannot take the agent's slot by opening `hpr/down/15`.
+/// The per-agent services' names. With a secret (not 0) the name holds a tag made from it, so
+/// only the agent that was given the secret (and the world) can name its link: a process
+/// watching /dev/shm cannot take the agent's slot by opening `hpr/down/15`. The tag is
+/// SipHash-2-4 keyed with the secret: iceoryx2 writes service names into files anyone of the
+/// same user can read, and the name must not give the secret away (the HELLO carries it).
 fn link_name(direction: &str, agent_idx: usize, secret: u64, suffix: &str) -> String {
     if secret == 0 {
         format!("hpr/{direction}/{agent_idx}{suffix}")
     } else {
-        format!("hpr/{direction}/{agent_idx}/{secret:016x}{suffix}")
+        format!("hpr/{direction}/{agent_idx}/{:016x}{suffix}", link_tag(agent_idx, secret))
     }
+}
+
+/// The one-way tag of an agent's link names (see [`link_name`]).
+fn link_tag(agent_idx: usize, secret: u64) -> u64 {
+    use std::hash::Hasher as _;
+    let mut hasher = siphasher::sip::SipHasher24::new_with_keys(secret, !secret);
+    hasher.write(b"hpr link ");
+    hasher.write_u64(agent_idx as u64);
+    hasher.finish()
 }
 
 fn up_data(agent_idx: usize, secret: u64) -> String {
