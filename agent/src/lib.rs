@@ -19,6 +19,7 @@ pub mod bits;
 pub mod exchange;
 pub mod map;
 pub mod planner;
+pub mod plus;
 pub mod pool;
 
 use exchange::Exchange;
@@ -282,6 +283,7 @@ impl Robot {
             setup.solver,
             setup.horizon as usize,
             epsilon,
+            setup.algo == Algo::HprPlus,
             &mut self.rng,
         );
         self.stats.replans_group += 1;
@@ -343,7 +345,12 @@ impl Robot {
             c.map_version == self.map.version() && c.subgoal != self.node && paths.cost_to(c.subgoal).is_some()
         });
         if !keep {
-            let list: Vec<Candidate> = planner::candidates(&self.map, &paths, goal.id, (goal.x, goal.y), 0);
+            let list: Vec<Candidate> = if self.setup.algo == Algo::HprPlus {
+                let unknowns = plus::Unknowns::of(&self.map);
+                plus::candidates(&self.map, &paths, robot_type, goal.id, (goal.x, goal.y), &unknowns, 0)
+            } else {
+                planner::candidates(&self.map, &paths, goal.id, (goal.x, goal.y), 0)
+            };
             if list.is_empty() {
                 self.commitment = None;
                 return None;

@@ -203,9 +203,12 @@ pub fn coordinate(
     solver: SolverChoice,
     horizon: usize,
     epsilon: Option<f64>,
+    plus: bool,
     rng: &mut crate::Stream,
 ) -> Option<GroupDecision> {
     cache.refresh(map);
+    let unknowns = plus.then(|| crate::plus::Unknowns::of(map));
+    let alpha = if plus { alpha * crate::plus::C3_WEIGHT } else { alpha };
     let PlanCache { graph, tables, .. } = cache;
     let map_graph = graph.as_ref().expect("refreshed");
     let lists: Vec<Vec<Candidate>> = members
@@ -215,7 +218,12 @@ pub fn coordinate(
                 return vec![Candidate { node: m.node, c1: 0, c2: 0 }];
             }
             let paths = ShortestPaths::new(map, m.node, m.robot_type);
-            let list = candidates(map, &paths, m.goal, m.goal_point, cap);
+            let list = match &unknowns {
+                Some(unknowns) => {
+                    crate::plus::candidates(map, &paths, m.robot_type, m.goal, m.goal_point, unknowns, cap)
+                }
+                None => candidates(map, &paths, m.goal, m.goal_point, cap),
+            };
             if list.is_empty() {
                 // Nowhere to go in the map: the member holds its position.
                 vec![Candidate { node: m.node, c1: 0, c2: 0 }]
@@ -225,7 +233,14 @@ pub fn coordinate(
         })
         .collect();
     let mut lists = lists;
-    shrink_to_cap(&mut lists, MAX_COMBINATIONS);
+    // hpr-plus: members exploring (goal not known) may also wait; somebody must explore.
+    let budget = if plus {
+        std::env::var("HPRP_BUDGET").ok().and_then(|v| v.parse().ok()).unwrap_or(MAX_COMBINATIONS)
+    } else {
+        MAX_COMBINATIONS
+    };
+    let waits = if plus { crate::plus::add_waits(members, &mut lists, budget) } else { vec![false; members.len()] };
+    shrink_to_cap(&mut lists, budget);
     // Best teammate of each moving member: the other moving member with the closest goal.
     let teammate: Vec<Option<usize>> = members
         .iter()
@@ -259,27 +274,98 @@ pub fn coordinate(
             .map(|(m, &start)| Robot { robot_type: m.robot_type, start, goal: start, frozen: m.finished })
             .collect(),
     };
-    for combination in 0..n_combinations {
+    let decode = |combination: usize, choice: &mut [usize]| {
         let mut rest = combination;
         for i in (0..members.len()).rev() {
             choice[i] = rest % lists[i].len();
             rest /= lists[i].len();
-            problem.robots[i].goal = index_lists[i][choice[i]];
         }
-        let Ok(solution) = solve(&problem, solver, horizon, tables) else { continue };
-        let mut score: Cost = 0;
+    };
+    // What a combination's score adds to the members' plan costs: C2 and alpha * C3.
+    let extra = |choice: &[usize]| -> Cost {
+        let mut extra = 0;
         for (i, m) in members.iter().enumerate() {
             if m.finished {
                 continue;
             }
             let sub = lists[i][choice[i]];
-            score += solution.robot_costs[i] + sub.c2;
+            extra += sub.c2;
             if let Some(j) = teammate[i] {
                 let a = map.point(sub.node).unwrap_or(m.goal_point);
                 let b = map.point(lists[j][choice[j]].node).unwrap_or(members[j].goal_point);
-                score += tcgre::cost_from_f64(alpha * dist(a, b));
+                extra += tcgre::cost_from_f64(alpha * dist(a, b));
             }
         }
+        extra
+    };
+    let all_wait = |choice: &[usize]| {
+        waits.iter().any(|&w| w) && (0..members.len()).all(|i| !waits[i] || lists[i][choice[i]].node == members[i].node)
+    };
+    // The combinations in the order they are solved, each with a lower bound on its score: by
+    // increasing bound (every member's cost is at least its optimistic shortest path, supported
+    // wherever a teammate's type could support), stopping once the bound exceeds the best score.
+    // The best combination (ties: the lowest index) is the same as when every one is solved.
+    // Epsilon-greedy needs them all scored: it may pick any.
+    let prune = epsilon.is_none();
+    let order: Vec<(Cost, usize)> = if prune {
+        tables.bind(&problem.graph);
+        let weights = tcgre::dist::Weights::optimistic_for(members.iter().map(|m| m.robot_type));
+        let bounds: Vec<Vec<Option<Cost>>> = members
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                index_lists[i]
+                    .iter()
+                    .map(|&target| {
+                        if m.finished {
+                            return Some(0);
+                        }
+                        let key = tcgre::dist::TableKey { robot_type: m.robot_type, target, weights };
+                        let id = tables.ensure(&problem.graph, key);
+                        tables.get(id).cost(starts[i])
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut order: Vec<(Cost, usize)> = (0..n_combinations)
+            .filter_map(|combination| {
+                decode(combination, &mut choice);
+                if all_wait(&choice) {
+                    return None;
+                }
+                let mut bound = extra(&choice);
+                for (i, b) in bounds.iter().enumerate() {
+                    bound += b[choice[i]]?;
+                }
+                Some((bound, combination))
+            })
+            .collect();
+        order.sort_unstable();
+        order
+    } else {
+        (0..n_combinations).map(|combination| (0, combination)).collect()
+    };
+    let mut best: Option<Cost> = None;
+    for (bound, combination) in order {
+        if prune && best.is_some_and(|best| bound > best) {
+            break;
+        }
+        decode(combination, &mut choice);
+        for i in 0..members.len() {
+            problem.robots[i].goal = index_lists[i][choice[i]];
+        }
+        if all_wait(&choice) {
+            // Somebody must explore.
+            continue;
+        }
+        let Ok(solution) = solve(&problem, solver, horizon, tables) else { continue };
+        let mut score: Cost = extra(&choice);
+        for (i, m) in members.iter().enumerate() {
+            if !m.finished {
+                score += solution.robot_costs[i];
+            }
+        }
+        best = Some(best.map_or(score, |b| b.min(score)));
         scored.push((score, combination, choice.clone(), solution));
     }
     if scored.is_empty() {
@@ -388,5 +474,102 @@ mod tests {
         assert!(picks_a.contains(&0) && picks_a.iter().any(|&p| p > 0));
         let mut c = crate::Stream::new(1);
         assert!((0..50).all(|_| epsilon_pick(4, None, &mut c) == 0), "hpr always takes the best");
+    }
+
+    /// A random map: `n` nodes in the unit square, edges with probability 0.35 (a chain keeps it
+    /// connected), a third of them risky with one support node, two robot types; the first
+    /// `sensed` nodes are sensed, the rest known through them or not at all.
+    fn random_map(seed: u64, n: u32, sensed: u32) -> PartialMap {
+        let mut rng = crate::Stream::new(seed);
+        let points: Vec<(f64, f64)> = (0..n).map(|_| (rng.unit(), rng.unit())).collect();
+        let mut edges = Vec::new();
+        for u in 0..n {
+            for v in u + 1..n {
+                if v == u + 1 || rng.unit() < 0.35 {
+                    let len = dist(points[u as usize], points[v as usize]).max(0.01);
+                    let base = tcgre::cost_from_f64(len);
+                    let risky = rng.unit() < 0.33;
+                    let cost = if risky { vec![3 * base, 2 * base] } else { vec![base, base + base / 5] };
+                    let (support, c_hat) = if risky {
+                        let s = NodeId(rng.below(u64::from(n)) as u32);
+                        (vec![s], cost.iter().flat_map(|&c| [c / 2, c / 2]).collect())
+                    } else {
+                        (vec![], vec![])
+                    };
+                    edges.push(EdgeInfo { u: NodeId(u), v: NodeId(v), cost, support, c_hat });
+                }
+            }
+        }
+        let sensed_ids: Vec<NodeId> = (0..sensed).map(NodeId).collect();
+        let edges: Vec<EdgeInfo> = edges.into_iter().filter(|e| e.u.0 < sensed || e.v.0 < sensed).collect();
+        let mut known: Vec<u32> = edges.iter().flat_map(|e| [e.u.0, e.v.0]).collect();
+        known.sort_unstable();
+        known.dedup();
+        let nodes = known
+            .iter()
+            .map(|&i| NodeInfo { id: NodeId(i), x: points[i as usize].0, y: points[i as usize].1 })
+            .collect();
+        let mut map = PartialMap::new(2);
+        let outcome = map.merge(&MapDelta { nodes, sensed: sensed_ids, edges });
+        assert_eq!(outcome.rejected, 0);
+        map
+    }
+
+    #[test]
+    fn pruned_alg2_chooses_what_solving_every_combination_chooses() {
+        let mut compared = 0;
+        for seed in 0..300u64 {
+            let map = random_map(seed, 14, 6 + (seed % 5) as u32);
+            let mut rng = crate::Stream::new(seed ^ 0xabc);
+            let n_members = 2 + (seed % 4) as usize;
+            let members: Vec<Member> = (0..n_members)
+                .map(|r| {
+                    let node = NodeId(rng.below(6) as u32);
+                    let goal = NodeId(rng.below(14) as u32);
+                    let point = map.point(goal).unwrap_or((rng.unit(), rng.unit()));
+                    Member {
+                        robot: r as u32,
+                        robot_type: r % 2,
+                        node,
+                        goal,
+                        goal_point: point,
+                        finished: r == 1 && seed % 3 == 0,
+                    }
+                })
+                .collect();
+            for plus in [false, true] {
+                for solver in [SolverChoice::Rhoca, SolverChoice::Ces] {
+                    let mut stream = crate::Stream::new(1);
+                    let pruned = coordinate(
+                        &map,
+                        &mut PlanCache::default(),
+                        &members,
+                        3,
+                        1.0,
+                        solver,
+                        3,
+                        None,
+                        plus,
+                        &mut stream,
+                    );
+                    // Epsilon 1 always takes the best, but scores every combination to do so.
+                    let every = coordinate(
+                        &map,
+                        &mut PlanCache::default(),
+                        &members,
+                        3,
+                        1.0,
+                        solver,
+                        3,
+                        Some(1.0),
+                        plus,
+                        &mut stream,
+                    );
+                    assert_eq!(pruned, every, "seed {seed}, plus {plus}, {solver:?}");
+                    compared += usize::from(every.as_ref().is_some_and(|d| d.combinations > 1));
+                }
+            }
+        }
+        assert!(compared > 100, "only {compared} decisions had a choice to make");
     }
 }

@@ -313,6 +313,9 @@ enum AlgoArg {
     Eps,
     Naive,
     Oracle,
+    /// This project's own algorithm (ARCHITECTURE.md, "hpr-plus").
+    #[value(name = "hpr-plus")]
+    HprPlus,
 }
 
 impl From<AlgoArg> for Algo {
@@ -323,6 +326,7 @@ impl From<AlgoArg> for Algo {
             AlgoArg::Eps => Algo::Eps,
             AlgoArg::Naive => Algo::Naive,
             AlgoArg::Oracle => Algo::Oracle,
+            AlgoArg::HprPlus => Algo::HprPlus,
         }
     }
 }

@@ -254,10 +254,13 @@ pub enum Algo {
     Naive,
     /// Full knowledge, one central solve.
     Oracle,
+    /// This project's own decentralized algorithm (not the paper's): same knowledge and
+    /// messages as `Hpr`; its rules are in ARCHITECTURE.md ("hpr-plus").
+    HprPlus,
 }
 
 impl Algo {
-    pub const ALL: [Algo; 5] = [Algo::Naive, Algo::NoC3, Algo::Eps, Algo::Hpr, Algo::Oracle];
+    pub const ALL: [Algo; 6] = [Algo::Naive, Algo::NoC3, Algo::Eps, Algo::Hpr, Algo::HprPlus, Algo::Oracle];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -266,11 +269,18 @@ impl Algo {
             Algo::Eps => "eps",
             Algo::Naive => "naive",
             Algo::Oracle => "oracle",
+            Algo::HprPlus => "hpr-plus",
         }
     }
 
     pub fn from_name(name: &str) -> Option<Algo> {
         Algo::ALL.into_iter().find(|a| a.name() == name)
+    }
+
+    /// Whether robots that reached their goal stay in the team (sense, relay, support) whatever
+    /// the scenario's `finished_robots_support` says.
+    pub fn keeps_finished_robots(self) -> bool {
+        matches!(self, Algo::HprPlus)
     }
 
     /// Whether robots talk at all.

@@ -204,10 +204,13 @@ pub struct TableId(usize);
 /// The cache keeps a copy of the graph it was filled for; [`DistanceCache::bind`] (every
 /// solver's `solve_with` calls it) compares it with the solve's graph and clears the tables when
 /// they differ, so handing a cache to a solve on another graph is safe, only slower. (An exact
-/// comparison costs about what hashing the graph would, and cannot collide.)
+/// comparison costs about what hashing the graph would, and cannot collide.) The graph that was
+/// bound last, or a clone of it, is recognised by its stamp without the comparison.
 #[derive(Clone, Debug, Default)]
 pub struct DistanceCache {
     bound: Option<(usize, usize, Vec<Edge>)>,
+    /// The stamp of the graph last bound (0: none).
+    bound_stamp: u64,
     index: BTreeMap<TableKey, TableId>,
     tables: Vec<DistanceTable>,
     /// Edge weights per (robot type, weighting), shared by the tables that use them.
@@ -221,6 +224,11 @@ impl DistanceCache {
 
     /// Prepares the cache for `graph`, dropping every table if it was filled for another graph.
     pub fn bind(&mut self, graph: &Graph) {
+        // The graph's stamp vouches for its edges; comparing them all made every solve of Alg. 2
+        // cost O(edges) before it began.
+        if graph.stamp() != 0 && self.bound_stamp == graph.stamp() {
+            return;
+        }
         let same = self.bound.as_ref().is_some_and(|(n_nodes, n_types, edges)| {
             *n_nodes == graph.n_nodes && *n_types == graph.n_types && *edges == graph.edges
         });
@@ -228,10 +236,12 @@ impl DistanceCache {
             self.clear();
             self.bound = Some((graph.n_nodes, graph.n_types, graph.edges.clone()));
         }
+        self.bound_stamp = graph.stamp();
     }
 
     pub fn clear(&mut self) {
         self.bound = None;
+        self.bound_stamp = 0;
         self.index.clear();
         self.tables.clear();
         self.weights.clear();

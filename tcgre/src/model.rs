@@ -75,6 +75,20 @@ pub struct Graph {
     /// For each node, `(neighbour, edge index)` sorted by neighbour then edge index.
     #[serde(skip)]
     adjacency: Vec<Vec<(Node, u32)>>,
+    /// Which [`Graph::new`] made this graph (its clones share it): distance caches recognise
+    /// their graph by it instead of comparing every edge. Edges are never changed after `new`.
+    #[serde(skip)]
+    stamp: Stamp,
+}
+
+/// A graph's stamp: unique per [`Graph::new`], 0 for a deserialized graph; ignored by `==`.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Stamp(pub(crate) u64);
+
+impl PartialEq for Stamp {
+    fn eq(&self, _: &Stamp) -> bool {
+        true
+    }
 }
 
 impl Graph {
@@ -88,7 +102,14 @@ impl Graph {
         for list in &mut adjacency {
             list.sort_unstable();
         }
-        Graph { n_nodes, n_types, edges, adjacency }
+        static STAMPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        let stamp = Stamp(STAMPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed));
+        Graph { n_nodes, n_types, edges, adjacency, stamp }
+    }
+
+    /// See the `stamp` field: 0 when unknown.
+    pub(crate) fn stamp(&self) -> u64 {
+        self.stamp.0
     }
 
     /// `(neighbour, edge index)` pairs of `node`, sorted.

@@ -69,7 +69,8 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 let mut cache = PlanCache::default();
                 let mut rng = agent::Stream::new(1);
-                let decision = coordinate(&map, &mut cache, &members, 3, 1.0, solver, 3, None, &mut rng).unwrap();
+                let decision =
+                    coordinate(&map, &mut cache, &members, 3, 1.0, solver, 3, None, false, &mut rng).unwrap();
                 assert_eq!(decision.combinations, 2187);
                 decision
             })
@@ -79,7 +80,7 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("{name}_warm"), |b| {
             b.iter(|| {
                 let mut rng = agent::Stream::new(1);
-                coordinate(&map, &mut cache, &members, 3, 1.0, solver, 3, None, &mut rng).unwrap()
+                coordinate(&map, &mut cache, &members, 3, 1.0, solver, 3, None, false, &mut rng).unwrap()
             })
         });
     }

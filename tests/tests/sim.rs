@@ -11,6 +11,9 @@ use scenarios::Scenario;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 
+/// A robot's map as sets: known nodes, sensed nodes, edges.
+type MapSets = (BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>);
+
 fn shipped(name: &str) -> Scenario {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("scenarios").join(name);
     scenarios::load(&path).unwrap_or_else(|e| panic!("{e}"))
@@ -123,7 +126,7 @@ struct Recorded {
     /// (step, recipient, sender) of every delivered radio message.
     deliveries: Vec<(u32, usize, usize)>,
     /// Per robot: every node, sensed node and edge it was shown or told.
-    shown: BTreeMap<usize, (BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>)>,
+    shown: BTreeMap<usize, MapSets>,
     /// Per robot: its final map.
     final_maps: BTreeMap<usize, protocol::MapDelta>,
     step: u32,
@@ -309,7 +312,7 @@ fn groups_end_each_exchange_with_one_map(algo: Algo, output: &RunOutput) -> Resu
         return Ok(());
     }
     let n = output.summary.n_robots as usize;
-    let mut maps: Vec<(BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>)> = vec![Default::default(); n];
+    let mut maps: Vec<MapSets> = vec![Default::default(); n];
     for event in &output.events {
         for (robot, learned) in event.learned.iter().enumerate() {
             maps[robot].0.extend(&learned.nodes);

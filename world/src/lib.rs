@@ -257,7 +257,7 @@ impl World {
             horizon: params.horizon as u32,
             n_robots: self.robots.len() as u32,
             seed: rng::stream_seed(self.config.seed, rng::STREAM_ROBOT, robot_idx as u64),
-            finished_robots_support: params.finished_robots_support,
+            finished_robots_support: params.finished_robots_support || self.config.algo.keeps_finished_robots(),
             script: self.scripts.as_ref().map(|s| s[robot_idx].clone()).unwrap_or_default(),
         }
     }
@@ -371,7 +371,7 @@ impl World {
     }
 
     fn keeps_finished(&self) -> bool {
-        self.scenario.params.finished_robots_support
+        (self.scenario.params.finished_robots_support || self.config.algo.keeps_finished_robots())
             && self.config.algo.communicates()
             && self.config.algo != Algo::Oracle
     }

@@ -533,7 +533,7 @@ mod tests {
     #[test]
     fn the_paper_configuration_is_the_paper_grid() {
         let config = parse_config("paper", PAPER_CONFIG, false).unwrap();
-        assert_eq!(config.algos, vec![Algo::Naive, Algo::NoC3, Algo::Eps, Algo::Hpr, Algo::Oracle]);
+        assert_eq!(config.algos, vec![Algo::Naive, Algo::NoC3, Algo::Eps, Algo::Hpr, Algo::HprPlus, Algo::Oracle]);
         assert_eq!(config.seeds, (1..=10).collect::<Vec<u64>>());
         let keys: Vec<&str> = config.sweep.iter().map(|(k, _)| k.as_str()).collect();
         assert_eq!(keys, ["n_types", "sensing_factor", "comm_factor"]);

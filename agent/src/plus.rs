@@ -1,0 +1,306 @@
+//! `hpr-plus`, this project's own algorithm (not the paper's): same knowledge and messages as
+//! `hpr`, four changes to its decisions. The world keeps a robot that reached its goal in the
+//! team (it senses, relays and supports, as with `finished_robots_support`); the rest is here.
+//!
+//! 1. **A look at the unknown even when the goal is known.** The paper's robots take `[goal]` as
+//!    their only candidate once the goal is in the map and reachable, and commit to the known
+//!    route however long it is. An `hpr-plus` robot also keeps a frontier node `f` when going
+//!    there is expected to be cheaper: `C1(f) + E(f) < C1(goal)`, with `E(f)` the expected cost
+//!    from `f` to the goal after one look. Each pair `(f, x)` whose edge nobody has observed
+//!    (neither end sensed) holds an edge with the map's edge density `p`; with the options
+//!    `v_1 <= v_2 <= ... < K(f, g)`, `v_i = w * |f x_i| + K(x_i, g)` (`K`: known-map cost),
+//!    `E(f) = sum_i p (1 - p)^(i - 1) v_i + (1 - p)^m K(f, g)`. The options are the goal and
+//!    the [`OPTIONS`] unsensed nodes nearest the goal in the map.
+//! 2. **The density is estimated without the walk's bias.** Sensed nodes are mostly the nodes
+//!    robots walked through, which are joined by the walk, so the share of sensed pairs that are
+//!    joined overstates `p`. Instead the neighbour sets of sensed nodes are compared: two sets of
+//!    sizes `a` and `b` drawn from `N` nodes share about `ab / N` nodes (capture-recapture), which
+//!    gives `N`, and `p` is the mean degree of sensed nodes over `N`. `w`, the cost per unit of
+//!    length of an edge not seen, is the robot type's cost over the length of the known edges.
+//! 3. **Explorers take turns.** Staying costs nothing and a group shares its map, so in Alg. 2 a
+//!    member whose goal is not known may also wait, scored at [`WAIT_SHARE`] of its best move,
+//!    as long as at least one member explores: the others learn from its sensing for free.
+//! 4. **C3 at half weight** ([`C3_WEIGHT`]): on sparse graphs the paper's full weight keeps
+//!    teammates together at a loss.
+//!
+//! Everything is computed from the robot's (or the group's merged) map. ARCHITECTURE.md has the
+//! measurements behind each choice.
+
+use crate::map::PartialMap;
+use crate::planner::{shrink_to_cap, Candidate, Member, ShortestPaths};
+use protocol::NodeId;
+use tcgre::Cost;
+
+/// How many unsensed nodes (besides the goal) an unknown edge from a frontier node may lead to.
+pub const OPTIONS: usize = 8;
+
+/// What waiting is worth to an exploring member, as a share of its best move's score.
+pub const WAIT_SHARE: f64 = 0.05;
+
+/// The weight of C3 in Alg. 2, as a share of the scenario's `alpha`.
+pub const C3_WEIGHT: f64 = 0.5;
+
+/// What a map tells about the edges it does not hold.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Unknowns {
+    /// Estimated probability that a pair of nodes is joined by an edge.
+    pub density: f64,
+    /// Per robot type: expected cost of an edge per unit of its length.
+    pub cost_per_length: Vec<f64>,
+}
+
+impl Unknowns {
+    /// The estimates from `map`. Costs O(nodes + edges).
+    pub fn of(map: &PartialMap) -> Unknowns {
+        let n_types = map.n_types();
+        let reader = map.reader();
+        let mut cost = vec![0f64; n_types];
+        let mut length = 0f64;
+        // Neighbour sets of the sensed nodes: their sizes, and how many nodes each pair shares.
+        let (mut degrees, mut degree_squares, mut shared) = (0f64, 0f64, 0f64);
+        let mut sensed = 0usize;
+        for local in 0..map.n_nodes() as u32 {
+            let here = map.point_of(local);
+            let mut sensed_neighbours = 0f64;
+            let mut degree = 0f64;
+            for (edge, next) in map.edges_at(local) {
+                degree += 1.0;
+                if map.sensed_local(next) {
+                    sensed_neighbours += 1.0;
+                }
+                if next <= local {
+                    continue;
+                }
+                let there = map.point_of(next);
+                let len = ((here.0 - there.0).powi(2) + (here.1 - there.1).powi(2)).sqrt();
+                if len > 0.0 {
+                    length += len;
+                    for (t, c) in cost.iter_mut().enumerate() {
+                        *c += tcgre::cost_to_f64(reader.edge_cost(edge, t));
+                    }
+                }
+            }
+            shared += sensed_neighbours * (sensed_neighbours - 1.0) / 2.0;
+            if map.sensed_local(local) {
+                sensed += 1;
+                degrees += degree;
+                degree_squares += degree * degree;
+            }
+        }
+        let size_products = (degrees * degrees - degree_squares) / 2.0;
+        let density = if sensed > 0 && size_products > 0.0 {
+            // N = size_products / shared (half a shared node as a prior, so that no overlap yet
+            // means a big graph, not an infinite one), p = mean degree / N.
+            (degrees / sensed as f64 * (shared + 0.5) / size_products).min(1.0)
+        } else {
+            0.0
+        };
+        let cost_per_length = cost.iter().map(|&c| if length > 0.0 { (c / length).max(1.0) } else { 1.0 }).collect();
+        Unknowns { density, cost_per_length }
+    }
+}
+
+/// The candidate list of an `hpr-plus` robot (module docs): `[goal]` and the frontier nodes
+/// worth a look when the goal is known and reachable, else the paper's frontier list. Sorted by
+/// `c1 + c2`, then node id; at most `cap` (0: all).
+#[allow(clippy::too_many_arguments)]
+pub fn candidates(
+    map: &PartialMap,
+    paths: &ShortestPaths,
+    robot_type: usize,
+    goal: NodeId,
+    goal_point: (f64, f64),
+    unknowns: &Unknowns,
+    cap: usize,
+) -> Vec<Candidate> {
+    let Some(c1_goal) = paths.cost_to(goal).filter(|_| map.knows(goal)) else {
+        return crate::planner::candidates(map, paths, goal, goal_point, cap);
+    };
+    let w = unknowns.cost_per_length.get(robot_type).copied().unwrap_or(1.0);
+    let p = unknowns.density.clamp(0.0, 1.0);
+    let from_goal = ShortestPaths::new(map, goal, robot_type);
+    // The unsensed nodes nearest the goal in the map (the goal first if it is unsensed).
+    let mut near: Vec<(Cost, NodeId)> = (0..map.n_nodes() as u32)
+        .filter(|&l| !map.sensed_local(l))
+        .filter_map(|l| {
+            let id = map.id(l);
+            Some((from_goal.cost_to(id)?, id))
+        })
+        .collect();
+    let keep = (OPTIONS + 1).min(near.len());
+    if keep > 0 && keep < near.len() {
+        near.select_nth_unstable(keep - 1);
+        near.truncate(keep);
+    }
+    near.sort_unstable();
+    let mut list = vec![Candidate { node: goal, c1: c1_goal, c2: 0 }];
+    let mut values: Vec<f64> = Vec::with_capacity(near.len());
+    for f in map.frontier() {
+        if f == goal {
+            continue;
+        }
+        let (Some(c1), Some(k), Some(fp)) = (paths.cost_to(f), from_goal.cost_to(f), map.point(f)) else { continue };
+        if c1 >= c1_goal {
+            continue;
+        }
+        let known = tcgre::cost_to_f64(k);
+        values.clear();
+        let local = map.local(f).expect("a frontier node is known");
+        for &(kx, x) in &near {
+            if x == f || map.edges_at(local).any(|(_, next)| map.id(next) == x) {
+                continue;
+            }
+            let Some(xp) = map.point(x) else { continue };
+            let v = w * ((fp.0 - xp.0).powi(2) + (fp.1 - xp.1).powi(2)).sqrt() + tcgre::cost_to_f64(kx);
+            if v < known {
+                values.push(v);
+            }
+        }
+        values.sort_by(f64::total_cmp);
+        let mut expected = 0.0;
+        let mut none_yet = 1.0;
+        for &v in &values {
+            expected += none_yet * p * v;
+            none_yet *= 1.0 - p;
+        }
+        expected += none_yet * known;
+        let c2 = tcgre::cost_from_f64(expected);
+        if c1 + c2 < c1_goal {
+            list.push(Candidate { node: f, c1, c2 });
+        }
+    }
+    list.sort_by_key(|c| (c.c1 + c.c2, c.node));
+    if cap > 0 {
+        list.truncate(cap);
+    }
+    list
+}
+
+/// Adds a wait (the member's own node) to the list of each member that explores (its best
+/// candidate is a frontier node, not its goal), scored at [`WAIT_SHARE`] of that candidate, when
+/// two or more members explore; lists are first shrunk so the waits at most double the
+/// combinations per explorer within the cap. Returns which members may wait: a combination in
+/// which all of them wait is not scored.
+pub fn add_waits(members: &[Member], lists: &mut [Vec<Candidate>], budget: usize) -> Vec<bool> {
+    let mut waits = vec![false; members.len()];
+    let explorers: Vec<usize> = (0..members.len())
+        .filter(|&i| {
+            let m = &members[i];
+            !m.finished && lists[i].first().is_some_and(|c| c.node != m.goal && c.node != m.node)
+        })
+        .collect();
+    if explorers.len() < 2 {
+        return waits;
+    }
+    let doubling = 1usize << explorers.len().min(11);
+    shrink_to_cap(lists, (budget / doubling).max(1));
+    for &i in &explorers {
+        let best = lists[i][0];
+        let c2 = tcgre::cost_from_f64(tcgre::cost_to_f64(best.c1 + best.c2) * WAIT_SHARE);
+        lists[i].push(Candidate { node: members[i].node, c1: 0, c2 });
+        waits[i] = true;
+    }
+    waits
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::{EdgeInfo, MapDelta, NodeInfo};
+
+    fn edge(u: u32, v: u32, cost: f64) -> EdgeInfo {
+        EdgeInfo { u: NodeId(u), v: NodeId(v), cost: vec![tcgre::cost_from_f64(cost)], support: vec![], c_hat: vec![] }
+    }
+
+    fn map_of(points: &[(f64, f64)], edges: Vec<EdgeInfo>, sensed: &[u32]) -> PartialMap {
+        let mut map = PartialMap::new(1);
+        let nodes = points.iter().enumerate().map(|(i, p)| NodeInfo { id: NodeId(i as u32), x: p.0, y: p.1 }).collect();
+        let outcome = map.merge(&MapDelta { nodes, sensed: sensed.iter().map(|&s| NodeId(s)).collect(), edges });
+        assert_eq!(outcome.rejected, 0);
+        map
+    }
+
+    #[test]
+    fn the_density_comes_from_overlapping_neighbour_sets_not_from_the_walk() {
+        // Sensed 0 and 1 (joined: the walk), neighbours {1, 2, 3, 4} and {0, 2, 5, 6}: sizes 4
+        // and 4, one node (2) shared. N = (0.5 + 1)... with half a shared node as the prior:
+        // p = mean degree 4 * (1 + 0.5) / (4 * 4) = 0.375. The share of sensed pairs that are
+        // joined would say 1.
+        let points: Vec<(f64, f64)> = (0..7).map(|i| (i as f64, 0.0)).collect();
+        let edges = vec![
+            edge(0, 1, 1.0),
+            edge(0, 2, 2.0),
+            edge(0, 3, 3.0),
+            edge(0, 4, 4.0),
+            edge(1, 2, 1.0),
+            edge(1, 5, 4.0),
+            edge(1, 6, 5.0),
+        ];
+        let map = map_of(&points, edges, &[0, 1]);
+        let unknowns = Unknowns::of(&map);
+        assert!((unknowns.density - 0.375).abs() < 1e-12, "{}", unknowns.density);
+        // Every edge costs its length here.
+        assert!((unknowns.cost_per_length[0] - 1.0).abs() < 1e-9);
+        // No sensed node, no estimate: no optimism.
+        let blind = map_of(&points, vec![], &[]);
+        assert_eq!(Unknowns::of(&blind).density, 0.0);
+    }
+
+    /// Robot at 0, goal 3 at (2, 0). Known route 0 - 1 - 2 - 3 around a detour (cost 10); node
+    /// 4 at (1.5, 0) is a frontier reached for 1.5, whose edge to the goal (0.5 long) nobody has
+    /// seen.
+    fn detour_map() -> PartialMap {
+        let points = [(0.0, 0.0), (0.0, 3.0), (2.0, 3.0), (2.0, 0.0), (1.5, 0.0)];
+        let edges = vec![edge(0, 1, 3.0), edge(1, 2, 2.0), edge(2, 3, 5.0), edge(0, 4, 1.5)];
+        map_of(&points, edges, &[0, 1, 2])
+    }
+
+    #[test]
+    fn a_frontier_node_is_kept_when_a_look_there_is_expected_to_pay() {
+        let map = detour_map();
+        let paths = ShortestPaths::new(&map, NodeId(0), 0);
+        let goal = NodeId(3);
+        let hopeful = Unknowns { density: 0.5, cost_per_length: vec![1.0] };
+        let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &hopeful, 0);
+        // From 4: the goal at 0.5 with p = 0.5, else back through 0 (1.5 + 10).
+        let expected = 0.5 * 0.5 + 0.5 * 11.5;
+        assert_eq!(list[0].node, NodeId(4), "{list:?}");
+        assert_eq!(list[0].c1, tcgre::cost_from_f64(1.5));
+        assert_eq!(list[0].c2, tcgre::cost_from_f64(expected));
+        assert_eq!(list[1], Candidate { node: goal, c1: tcgre::cost_from_f64(10.0), c2: 0 });
+        // On a graph believed sparse the known route wins, as in the paper.
+        let sparse = Unknowns { density: 0.05, cost_per_length: vec![1.0] };
+        let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &sparse, 0);
+        assert_eq!(list.iter().map(|c| c.node).collect::<Vec<_>>(), vec![goal]);
+        // An unknown goal: the paper's frontier list.
+        let far = candidates(&map, &paths, 0, NodeId(9), (5.0, 0.0), &hopeful, 0);
+        assert_eq!(far, crate::planner::candidates(&map, &paths, NodeId(9), (5.0, 0.0), 0));
+    }
+
+    #[test]
+    fn explorers_may_wait_but_not_all_of_them() {
+        let member = |robot: u32, node: u32, goal: u32| Member {
+            robot,
+            robot_type: 0,
+            node: NodeId(node),
+            goal: NodeId(goal),
+            goal_point: (0.0, 0.0),
+            finished: false,
+        };
+        let c = |node: u32, c1: i64| Candidate { node: NodeId(node), c1, c2: 100 };
+        // Robot 0 explores, robot 1 heads for its goal: nobody may wait.
+        let members = [member(0, 0, 9), member(1, 1, 5)];
+        let mut lists = vec![vec![c(3, 10), c(4, 20)], vec![c(5, 10)]];
+        assert_eq!(add_waits(&members, &mut lists, 2187), vec![false, false]);
+        assert_eq!(lists[0].len(), 2);
+        // Two explorers: each gets its own node, scored at a twentieth of its best move.
+        let members = [member(0, 0, 9), member(1, 1, 8)];
+        let mut lists = vec![vec![c(3, 10), c(4, 20)], vec![c(5, 40)]];
+        assert_eq!(add_waits(&members, &mut lists, 2187), vec![true, true]);
+        assert_eq!(
+            lists[0].last(),
+            Some(&Candidate { node: NodeId(0), c1: 0, c2: tcgre::cost_from_f64(tcgre::cost_to_f64(110) * WAIT_SHARE) })
+        );
+        assert_eq!(lists[1].last().unwrap().node, NodeId(1));
+    }
+}
