@@ -625,7 +625,7 @@ mod tests {
         )
         .unwrap();
         let plan = config.plan().unwrap();
-        assert_eq!(plan.runs.len(), 2 * 2 * 5);
+        assert_eq!(plan.runs.len(), 2 * 2 * Algo::ALL.len());
         let scenario = &plan.scenarios[1][1];
         assert_eq!(scenario.n_nodes, 12);
         assert_eq!(scenario.robots.len(), 3);
