@@ -90,15 +90,40 @@ fn an_experiment_writes_every_output_and_a_second_invocation_reuses_it() {
         if row["algo"] == "naive" {
             assert_eq!(row["messages"], 0, "naive robots do not talk");
         }
+        // The setting is an object of the swept keys; every other field is a plain value.
+        let setting = row["setting"].as_object().expect("the setting is an object");
+        assert_eq!(setting.keys().collect::<Vec<_>>(), ["comm_factor", "n_types"], "{row}");
+        assert!(row.as_object().unwrap().iter().all(|(k, v)| k == "setting" || !(v.is_object() || v.is_array())));
+        // Every robot home: the makespan is the run's length, the flowtime at most robots x steps.
+        let (steps, makespan) = (row["steps"].as_u64().unwrap(), row["makespan"].as_u64().unwrap());
+        assert_eq!(row["all_home"], 1, "{row}");
+        assert_eq!(makespan, steps, "{row}");
+        let flowtime = row["sum_of_arrival_steps"].as_u64().unwrap();
+        assert!(flowtime >= steps && flowtime <= 3 * steps, "{row}");
     }
-    // The CSV has the swept keys as columns and one line per run.
+    let first = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
+    assert!(first.starts_with("{\"setting\":{\"n_types\":1,\"comm_factor\":0.2},"), "in sweep order: {first}");
+    // The CSV has the swept keys as columns, each column name once, and one line per run.
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let mut lines = csv.lines();
-    assert!(lines.next().unwrap().starts_with("n_types,comm_factor,seed,algo,"));
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(&header[..4], ["n_types", "comm_factor", "seed", "algo"]);
+    let mut unique = header.clone();
+    unique.sort_unstable();
+    unique.dedup();
+    assert_eq!(unique.len(), header.len(), "a column name repeats: {header:?}");
+    for column in ["all_home", "makespan", "sum_of_arrival_steps", "total_cost_micro"] {
+        assert!(header.contains(&column), "{column}: {header:?}");
+    }
     assert_eq!(lines.count(), 24);
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("24 of 24 planned runs (4 settings x 2 graphs x 3 algorithms)"), "{summary}");
     assert!(summary.contains("## By comm_factor") && summary.contains("### n_types = 2, comm_factor = 0.6"));
+    // Paired against both references, pooled and per setting; ties shown, never folded in.
+    assert!(summary.contains("### All settings pooled, against `hpr`"), "{summary}");
+    assert!(summary.contains("### All settings pooled, against `naive`"), "{summary}");
+    assert!(summary.contains("| naive − hpr | 2 |") && summary.contains("| oracle − naive | 2 |"), "{summary}");
+    assert!(!summary.contains("<="), "{summary}");
 
     // Again: nothing to run, the same results.
     let output = hpr(&["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
@@ -110,12 +135,37 @@ fn an_experiment_writes_every_output_and_a_second_invocation_reuses_it() {
     let full = std::fs::read_to_string(out.join("all-runs.jsonl")).unwrap();
     assert_eq!(full.lines().count(), 24);
     let kept: Vec<&str> = full.lines().take(10).collect();
-    std::fs::write(out.join("all-runs.jsonl"), format!("{}\n{{\"setting\":[[\"n_ty", kept.join("\n"))).unwrap();
+    std::fs::write(out.join("all-runs.jsonl"), format!("{}\n{{\"setting\":{{\"n_ty", kept.join("\n"))).unwrap();
     std::fs::remove_file(out.join("results.jsonl")).unwrap();
     let output = hpr(&["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "-j", "1"]);
     assert!(output.status.success(), "{}", text(&output));
     assert!(text(&output).contains("24 runs: 10 reused, 14 ran"), "{}", text(&output));
     assert_eq!(deterministic_rows(&out), rows, "a resumed sweep gives the same results");
+
+    // Rows of an older hpr (no makespan, the setting as a list of pairs) are made again.
+    let full = std::fs::read_to_string(out.join("all-runs.jsonl")).unwrap();
+    let aged: Vec<String> = full
+        .lines()
+        .enumerate()
+        .map(|(i, line)| {
+            let mut row: serde_json::Value = serde_json::from_str(line).unwrap();
+            if i < 5 {
+                let object = row.as_object_mut().unwrap();
+                object.remove("makespan");
+                let pairs: Vec<serde_json::Value> =
+                    object["setting"].as_object().unwrap().iter().map(|(k, v)| serde_json::json!([k, v])).collect();
+                object.insert("setting".into(), serde_json::Value::Array(pairs));
+            }
+            row.to_string()
+        })
+        .collect();
+    std::fs::write(out.join("all-runs.jsonl"), aged.join("\n") + "\n").unwrap();
+    std::fs::remove_file(out.join("results.jsonl")).unwrap();
+    let output = hpr(&["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "-j", "1"]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert!(text(&output).contains("5 rows in"), "{}", text(&output));
+    assert!(text(&output).contains("24 runs: 19 reused, 5 ran"), "{}", text(&output));
+    assert_eq!(deterministic_rows(&out), rows);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -286,7 +336,7 @@ fn runs_made_under_another_configuration_are_reused_with_this_one_s_settings_and
     assert_eq!(rows.len(), 12);
     for row in &rows {
         let n_robots = row["n_robots"].as_u64().unwrap();
-        assert_eq!(row["setting"], serde_json::json!([["n_robots", n_robots]]), "{row}");
+        assert_eq!(row["setting"], serde_json::json!({"n_robots": n_robots}), "{row}");
     }
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert!(csv.lines().skip(1).all(|l| l.starts_with("3,") || l.starts_with("4,")), "{csv}");

@@ -15,6 +15,7 @@
 pub mod config;
 pub mod plots;
 pub mod results;
+pub mod stats;
 
 use crate::run::{run_scenario, RunOptions};
 use crate::{output, procs, ExitError};
@@ -78,7 +79,10 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
     let keys: Vec<(String, String, String)> = plan.runs.iter().map(|run| run_key(&plan, run)).collect();
     let jsonl = out.join(ALL_RUNS);
     let mut earlier = results::read_jsonl(&out.join("results.jsonl")).map_err(ExitError::bad_input)?;
-    earlier.extend(results::read_jsonl(&jsonl).map_err(ExitError::bad_input)?);
+    let log = results::read_jsonl(&jsonl).map_err(ExitError::bad_input)?;
+    earlier.rows.extend(log.rows);
+    let outdated = earlier.outdated + log.outdated;
+    let earlier = earlier.rows;
     let mut done: BTreeMap<(String, String, String), Row> = BTreeMap::new();
     let mut kept: Vec<Row> = Vec::new();
     for row in earlier.into_iter().filter(|r| r.ok()) {
@@ -94,6 +98,12 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
     let jobs = options.jobs.max(1).min(pending.len().max(1));
     let mode = mode_name(options);
     let progress = Progress::new(options.progress, pending.len() as u64);
+    if outdated > 0 {
+        progress.println(&format!(
+            "{outdated} rows in {} were written by an older hpr without makespan and flowtime: their runs are made again",
+            out.display()
+        ));
+    }
     progress.println(&format!(
         "experiment {}: {} runs planned, {} done before, {} to run ({mode}, {jobs} jobs)",
         plan.config.name,
@@ -271,6 +281,9 @@ fn make_row(
         robots_at_goal: 0,
         success_rate: 0.0,
         steps: 0,
+        all_home: false,
+        makespan: 0,
+        sum_of_arrival_steps: 0,
         end_reason: String::new(),
         supports: 0,
         planning_ms: 0.0,
@@ -284,19 +297,8 @@ fn make_row(
     };
     match result {
         Ok(s) => {
-            row.total_cost = s.total_cost;
-            row.total_cost_micro = s.total_cost_micro;
-            row.robots_at_goal = s.robots_at_goal;
-            row.success_rate = s.success_rate;
-            row.steps = s.steps;
-            row.end_reason = s.end_reason.name().to_string();
+            row.set_outcome(&s);
             row.error = failure_of(&s);
-            row.supports = s.supports;
-            row.planning_ms = s.timing.planning_ms;
-            row.wall_ms = s.timing.wall_ms;
-            row.messages = s.messages.sent;
-            row.delivered = s.messages.delivered;
-            row.bytes = s.messages.bytes;
         }
         Err(e) => row.error = Some(e),
     }

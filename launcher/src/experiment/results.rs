@@ -1,7 +1,8 @@
 //! One row per run, the files they are written to (`results.jsonl`, `results.csv`), and the
-//! statistics of `summary.md`.
+//! statistics of `summary.md` (the paired tests are in [`super::stats`]).
 
 use super::config::{describe, value_text, Style};
+use super::stats;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -13,7 +14,9 @@ use std::path::Path;
 /// same run is made.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Row {
-    /// The setting: every swept key and its value, in sweep order.
+    /// The setting: every swept key and its value, in sweep order (a JSON object in
+    /// `results.jsonl`; older files wrote a list of pairs, which is still read).
+    #[serde(with = "setting_object")]
     pub setting: Vec<(String, Value)>,
     /// The graph's seed (also the run's seed).
     pub seed: u64,
@@ -29,6 +32,15 @@ pub struct Row {
     pub robots_at_goal: u32,
     pub success_rate: f64,
     pub steps: u32,
+    /// Every robot at its goal at the end (written as 1 or 0).
+    #[serde(with = "zero_one")]
+    pub all_home: bool,
+    /// The step at which the last robot arrived when every robot reached its goal, else
+    /// `steps` (the run ended with robots out).
+    pub makespan: u32,
+    /// Flowtime: the sum over robots of the step at which each reached its goal, `steps` for a
+    /// robot that did not.
+    pub sum_of_arrival_steps: u64,
     pub end_reason: String,
     pub supports: u32,
     /// Planning time of all robots together (the agents' own measurement), ms.
@@ -58,27 +70,154 @@ impl Row {
     pub fn ok(&self) -> bool {
         self.error.is_none()
     }
+
+    /// Fills in the run's outcome from its summary: costs, arrivals and counters.
+    pub fn set_outcome(&mut self, s: &world::report::Summary) {
+        self.total_cost = s.total_cost;
+        self.total_cost_micro = s.total_cost_micro;
+        self.robots_at_goal = s.robots_at_goal;
+        self.success_rate = s.success_rate;
+        self.steps = s.steps;
+        let arrivals = arrivals(s);
+        self.all_home = arrivals.all_home;
+        self.makespan = arrivals.makespan;
+        self.sum_of_arrival_steps = arrivals.sum_of_arrival_steps;
+        self.end_reason = s.end_reason.name().to_string();
+        self.supports = s.supports;
+        self.planning_ms = s.timing.planning_ms;
+        self.wall_ms = s.timing.wall_ms;
+        self.messages = s.messages.sent;
+        self.delivered = s.messages.delivered;
+        self.bytes = s.messages.bytes;
+    }
+}
+
+/// The MAPF measures of a run (docs/experiments.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Arrivals {
+    pub all_home: bool,
+    pub makespan: u32,
+    pub sum_of_arrival_steps: u64,
+}
+
+/// A robot's arrival is the step count at which it reached its goal for good (`arrival_step`);
+/// a robot that did not reach its goal counts the run's steps.
+pub fn arrivals(s: &world::report::Summary) -> Arrivals {
+    let arrival = |r: &world::report::RobotReport| match (r.reached, r.arrival_step) {
+        (true, Some(step)) => step,
+        _ => s.steps,
+    };
+    let all_home = s.robots.iter().all(|r| r.reached);
+    Arrivals {
+        all_home,
+        makespan: if all_home { s.robots.iter().map(arrival).max().unwrap_or(0) } else { s.steps },
+        sum_of_arrival_steps: s.robots.iter().map(|r| arrival(r) as u64).sum(),
+    }
+}
+
+/// `setting` as a JSON object in sweep order (`{"n_types": 2, "comm_factor": 0.3}`), read
+/// back in the file's order; the list of pairs older versions wrote is read too.
+mod setting_object {
+    use serde::de::{MapAccess, SeqAccess, Visitor};
+    use serde::ser::SerializeMap;
+    use serde::{Deserializer, Serializer};
+    use serde_json::Value;
+
+    pub fn serialize<S: Serializer>(setting: &[(String, Value)], serializer: S) -> Result<S::Ok, S::Error> {
+        let mut map = serializer.serialize_map(Some(setting.len()))?;
+        for (key, value) in setting {
+            map.serialize_entry(key, value)?;
+        }
+        map.end()
+    }
+
+    struct Pairs;
+
+    impl<'de> Visitor<'de> for Pairs {
+        type Value = Vec<(String, Value)>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object of swept keys and their values")
+        }
+
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+            let mut out = Vec::new();
+            while let Some((key, value)) = map.next_entry::<String, Value>()? {
+                out.push((key, value));
+            }
+            Ok(out)
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let mut out = Vec::new();
+            while let Some(pair) = seq.next_element::<(String, Value)>()? {
+                out.push(pair);
+            }
+            Ok(out)
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Vec<(String, Value)>, D::Error> {
+        deserializer.deserialize_any(Pairs)
+    }
+}
+
+/// A flag as 1 or 0 (pandas reads it as a number, as in the CSV).
+mod zero_one {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(flag: &bool, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_u8(u8::from(*flag))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(deserializer: D) -> Result<bool, D::Error> {
+        match u8::deserialize(deserializer)? {
+            0 => Ok(false),
+            1 => Ok(true),
+            other => Err(serde::de::Error::custom(format!("expected 0 or 1, found {other}"))),
+        }
+    }
+}
+
+/// What [`read_jsonl`] found.
+#[derive(Debug, Default, PartialEq)]
+pub struct ReadRows {
+    pub rows: Vec<Row>,
+    /// Rows written by an older version of hpr, without the measures this one writes
+    /// (`makespan` and the rest): left out, so their runs are made again.
+    pub outdated: usize,
 }
 
 /// Reads the rows of an earlier, possibly interrupted, invocation. A torn last line (the
-/// process was killed while writing it) is skipped; any other unreadable line is an error.
-pub fn read_jsonl(path: &Path) -> Result<Vec<Row>, String> {
+/// process was killed while writing it) is skipped, and so are rows of an older version
+/// (counted); any other unreadable line is an error.
+pub fn read_jsonl(path: &Path) -> Result<ReadRows, String> {
     let file = match std::fs::File::open(path) {
         Ok(file) => file,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(ReadRows::default()),
         Err(e) => return Err(format!("{}: {e}", path.display())),
     };
     let lines: Vec<String> = std::io::BufReader::new(file)
         .lines()
         .collect::<Result<_, _>>()
         .map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut rows = Vec::new();
+    let mut read = ReadRows::default();
     for (i, line) in lines.iter().enumerate() {
         if line.trim().is_empty() {
             continue;
         }
-        match serde_json::from_str::<Row>(line) {
-            Ok(row) => rows.push(row),
+        let parsed = serde_json::from_str::<Value>(line).and_then(|value| {
+            let outdated =
+                value.as_object().is_some_and(|o| o.contains_key("total_cost") && !o.contains_key("makespan"));
+            if outdated {
+                Ok(None)
+            } else {
+                serde_json::from_value::<Row>(value).map(Some)
+            }
+        });
+        match parsed {
+            Ok(Some(row)) => read.rows.push(row),
+            Ok(None) => read.outdated += 1,
             Err(_) if i + 1 == lines.len() => {}
             Err(e) => {
                 return Err(format!(
@@ -89,7 +228,7 @@ pub fn read_jsonl(path: &Path) -> Result<Vec<Row>, String> {
             }
         }
     }
-    Ok(rows)
+    Ok(read)
 }
 
 /// Fills in `ratio_to_oracle` from the oracle rows of the same scenarios.
@@ -127,37 +266,45 @@ fn csv_field(text: &str) -> String {
     }
 }
 
-/// The rows as CSV: the swept keys first, then the fixed columns.
+/// The columns of `results.csv` after the swept keys, and how a row writes each.
+type Column = (&'static str, fn(&Row) -> String);
+
+const COLUMNS: [Column; 26] = [
+    ("seed", |r| r.seed.to_string()),
+    ("algo", |r| r.algo.clone()),
+    ("solver", |r| r.solver.clone()),
+    ("mode", |r| r.mode.clone()),
+    ("scenario", |r| csv_field(&r.scenario)),
+    ("scenario_hash", |r| r.scenario_hash.clone()),
+    ("n_nodes", |r| r.n_nodes.to_string()),
+    ("n_robots", |r| r.n_robots.to_string()),
+    ("n_types", |r| r.n_types.to_string()),
+    ("total_cost", |r| format!("{:.6}", r.total_cost)),
+    ("total_cost_micro", |r| r.total_cost_micro.to_string()),
+    ("success_rate", |r| format!("{:.4}", r.success_rate)),
+    ("robots_at_goal", |r| r.robots_at_goal.to_string()),
+    ("all_home", |r| u8::from(r.all_home).to_string()),
+    ("steps", |r| r.steps.to_string()),
+    ("makespan", |r| r.makespan.to_string()),
+    ("sum_of_arrival_steps", |r| r.sum_of_arrival_steps.to_string()),
+    ("end_reason", |r| r.end_reason.clone()),
+    ("supports", |r| r.supports.to_string()),
+    ("planning_ms", |r| format!("{:.3}", r.planning_ms)),
+    ("wall_ms", |r| format!("{:.3}", r.wall_ms)),
+    ("messages", |r| r.messages.to_string()),
+    ("delivered", |r| r.delivered.to_string()),
+    ("bytes", |r| r.bytes.to_string()),
+    ("ratio_to_oracle", |r| r.ratio_to_oracle.map(|x| format!("{x:.6}")).unwrap_or_default()),
+    ("error", |r| csv_field(r.error.as_deref().unwrap_or(""))),
+];
+
+/// The rows as CSV: the swept keys first, then the fixed columns but those a swept key
+/// already gives (a swept `n_types` is the `n_types` column), so every name is unique.
 pub fn to_csv(rows: &[Row], sweep_keys: &[String]) -> String {
+    let columns: Vec<&Column> = COLUMNS.iter().filter(|(name, _)| !sweep_keys.iter().any(|k| k == name)).collect();
     let mut out = String::new();
-    let mut header: Vec<String> = sweep_keys.to_vec();
-    header.extend(
-        [
-            "seed",
-            "algo",
-            "solver",
-            "mode",
-            "scenario",
-            "scenario_hash",
-            "n_nodes",
-            "n_robots",
-            "n_types",
-            "total_cost",
-            "success_rate",
-            "robots_at_goal",
-            "steps",
-            "end_reason",
-            "supports",
-            "planning_ms",
-            "wall_ms",
-            "messages",
-            "delivered",
-            "bytes",
-            "ratio_to_oracle",
-            "error",
-        ]
-        .map(String::from),
-    );
+    let mut header: Vec<&str> = sweep_keys.iter().map(String::as_str).collect();
+    header.extend(columns.iter().map(|(name, _)| *name));
     out.push_str(&header.join(","));
     out.push('\n');
     for row in rows {
@@ -165,30 +312,7 @@ pub fn to_csv(rows: &[Row], sweep_keys: &[String]) -> String {
             .iter()
             .map(|k| row.setting.iter().find(|(key, _)| key == k).map(|(_, v)| value_text(v)).unwrap_or_default())
             .collect();
-        fields.extend([
-            row.seed.to_string(),
-            row.algo.clone(),
-            row.solver.clone(),
-            row.mode.clone(),
-            csv_field(&row.scenario),
-            row.scenario_hash.clone(),
-            row.n_nodes.to_string(),
-            row.n_robots.to_string(),
-            row.n_types.to_string(),
-            format!("{:.6}", row.total_cost),
-            format!("{:.4}", row.success_rate),
-            row.robots_at_goal.to_string(),
-            row.steps.to_string(),
-            row.end_reason.clone(),
-            row.supports.to_string(),
-            format!("{:.3}", row.planning_ms),
-            format!("{:.3}", row.wall_ms),
-            row.messages.to_string(),
-            row.delivered.to_string(),
-            row.bytes.to_string(),
-            row.ratio_to_oracle.map(|r| format!("{r:.6}")).unwrap_or_default(),
-            csv_field(row.error.as_deref().unwrap_or("")),
-        ]);
+        fields.extend(columns.iter().map(|(_, write)| write(row)));
         out.push_str(&fields.join(","));
         out.push('\n');
     }
@@ -218,7 +342,11 @@ pub struct Cell {
     pub planning_ms: Option<(f64, f64)>,
     pub wall_ms: Option<(f64, f64)>,
     pub success: Option<f64>,
+    /// Share of runs in which every robot reached its goal.
+    pub all_home: Option<f64>,
     pub steps: Option<f64>,
+    /// Mean of `sum_of_arrival_steps`.
+    pub flowtime: Option<f64>,
     pub supports: Option<f64>,
     pub messages: Option<f64>,
     pub ratio: Option<(f64, f64)>,
@@ -237,7 +365,9 @@ pub fn cell<'a>(rows: impl Iterator<Item = &'a Row>) -> Cell {
         planning_ms: mean_sd(&take(&|r| r.planning_ms)),
         wall_ms: mean_sd(&take(&|r| r.wall_ms)),
         success: mean(&|r| r.success_rate),
+        all_home: mean(&|r| f64::from(u8::from(r.all_home))),
         steps: mean(&|r| r.steps as f64),
+        flowtime: mean(&|r| r.sum_of_arrival_steps as f64),
         supports: mean(&|r| r.supports as f64),
         messages: mean(&|r| r.messages as f64),
         ratio: mean_sd(&ratios),
@@ -255,23 +385,139 @@ fn opt(value: Option<f64>, digits: usize) -> String {
     value.map(|v| format!("{v:.digits$}")).unwrap_or_else(|| "-".into())
 }
 
+/// A share as a percentage: `100%` only when it is all, never rounded up to it.
+fn percent(value: Option<f64>) -> String {
+    match value {
+        None => "-".into(),
+        Some(s) if s >= 1.0 => "100%".into(),
+        Some(s) => {
+            let text = format!("{:.1}%", s * 100.0);
+            if text == "100.0%" {
+                ">99.9%".into()
+            } else {
+                text
+            }
+        }
+    }
+}
+
+/// The references of the paired comparisons, when they are among the algorithms.
+pub const REFERENCES: [&str; 2] = ["hpr", "naive"];
+
+/// Differences `algo - reference` of total cost (micro-units) over the runs of `rows` paired
+/// by (setting, graph seed), both runs successful; in the order of `algo`'s rows. Also how
+/// many pairs have a run that did not bring every robot home.
+pub fn paired_differences(rows: &[&Row], algo: &str, reference: &str) -> (Vec<i64>, usize) {
+    let key = |r: &Row| (describe(&r.setting, Style::Label), r.seed);
+    let references: BTreeMap<(String, u64), &Row> =
+        rows.iter().filter(|r| r.algo == reference && r.ok()).map(|r| (key(r), *r)).collect();
+    let mut diffs = Vec::new();
+    let mut not_home = 0;
+    for row in rows.iter().filter(|r| r.algo == algo && r.ok()) {
+        if let Some(base) = references.get(&key(row)) {
+            diffs.push(row.total_cost_micro - base.total_cost_micro);
+            if !(row.all_home && base.all_home) {
+                not_home += 1;
+            }
+        }
+    }
+    (diffs, not_home)
+}
+
+fn signed(x: f64) -> String {
+    // No "-0.000": a mean that rounds to zero is written as zero.
+    let text = format!("{x:+.3}");
+    if text == "-0.000" || text == "+0.000" {
+        "0.000".into()
+    } else {
+        text
+    }
+}
+
+fn p_value(p: f64) -> String {
+    if p >= 0.001 {
+        format!("{p:.3}")
+    } else {
+        format!("{p:.1e}")
+    }
+}
+
+fn paired_header(out: &mut String, first: &str) {
+    let _ = writeln!(
+        out,
+        "| {first} | pairs | mean difference | 95% CI | better | equal | worse | Wilcoxon p | pairs not all home |"
+    );
+    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+}
+
+fn paired_row(out: &mut String, first: &str, diffs: &[i64], not_home: usize) {
+    let Some(p) = stats::paired(diffs) else {
+        let _ = writeln!(out, "| {first} | 0 | - | - | - | - | - | - | - |");
+        return;
+    };
+    let ci = p.ci.map(|(lo, hi)| format!("[{}, {}]", signed(lo), signed(hi))).unwrap_or_else(|| "-".into());
+    let wilcoxon = p.wilcoxon.as_ref().map(|w| p_value(w.p)).unwrap_or_else(|| "-".into());
+    let _ = writeln!(
+        out,
+        "| {first} | {} | {} | {ci} | {} | {} | {} | {wilcoxon} | {not_home} |",
+        p.pairs,
+        signed(p.mean),
+        p.better,
+        p.equal,
+        p.worse
+    );
+}
+
+/// The comparisons of `rows`: every algorithm against every reference present, one table per
+/// reference (`pooled`) or one table for all (a setting's section).
+fn paired_tables(out: &mut String, rows: &[&Row], algos: &[String], heading: Option<&str>) {
+    let references: Vec<&String> = REFERENCES.iter().filter_map(|r| algos.iter().find(|a| a == r)).collect();
+    if references.is_empty() || algos.len() < 2 {
+        return;
+    }
+    match heading {
+        Some(heading) => {
+            for reference in references {
+                let _ = writeln!(out, "\n### {heading} against `{reference}`\n");
+                paired_header(out, &format!("algo − {reference}"));
+                for algo in algos.iter().filter(|a| *a != reference) {
+                    let (diffs, not_home) = paired_differences(rows, algo, reference);
+                    paired_row(out, algo, &diffs, not_home);
+                }
+            }
+        }
+        None => {
+            out.push('\n');
+            paired_header(out, "paired: algo − reference");
+            for reference in references {
+                for algo in algos.iter().filter(|a| *a != reference) {
+                    let (diffs, not_home) = paired_differences(rows, algo, reference);
+                    paired_row(out, &format!("{algo} − {reference}"), &diffs, not_home);
+                }
+            }
+        }
+    }
+}
+
 fn table_header(out: &mut String, first: &str) {
     let _ = writeln!(
         out,
-        "| {first} | runs | cost (mean ± sd) | cost / oracle | success | steps | supports | messages | planning ms (mean ± sd) | wall ms |"
+        "| {first} | runs | cost (mean ± sd) | cost / oracle | success | all home | steps | flowtime | supports | messages | planning ms (mean ± sd) | wall ms |"
     );
-    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
 }
 
 fn table_row(out: &mut String, first: &str, c: &Cell) {
     let runs = if c.failed > 0 { format!("{} ({} failed)", c.runs, c.failed) } else { c.runs.to_string() };
     let _ = writeln!(
         out,
-        "| {first} | {runs} | {} | {} | {} | {} | {} | {} | {} | {} |",
+        "| {first} | {runs} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
         pm(c.cost, 3),
         c.ratio.map(|r| format!("{:.3}", r.0)).unwrap_or_else(|| "-".into()),
-        c.success.map(|s| format!("{:.0}%", s * 100.0)).unwrap_or_else(|| "-".into()),
+        percent(c.success),
+        percent(c.all_home),
         opt(c.steps, 1),
+        opt(c.flowtime, 1),
         opt(c.supports, 1),
         opt(c.messages, 0),
         pm(c.planning_ms, 2),
@@ -313,6 +559,9 @@ pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
     let _ = writeln!(
         out,
         "\nCost: total over all robots (scenario units). Success: share of robots at their goal. \
+         All home: share of runs in which every robot reached its goal. \
+         Steps: the run's length (its makespan when all are home). \
+         Flowtime: the sum over robots of the step each arrived at (the run's steps for a robot that did not). \
          cost / oracle: mean over runs of the run's cost over the oracle's (full knowledge, central plan) on the same graph. \
          Planning ms: the robots' planning time added up (wall-clock, machine-dependent). \
          Means ± sample standard deviation over the runs in the cell.\n"
@@ -321,6 +570,27 @@ pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
     table_header(&mut out, "algo");
     for algo in ctx.algos {
         table_row(&mut out, algo, &cell(rows.iter().filter(|r| &r.algo == algo)));
+    }
+    if REFERENCES.iter().any(|r| ctx.algos.iter().any(|a| a == r)) && ctx.algos.len() > 1 {
+        let _ = writeln!(out, "\n## Paired comparisons\n");
+        let _ = writeln!(
+            out,
+            "Each algorithm against `hpr` and against `naive` (where they ran), on the same graphs: \
+             a pair is the two runs of one setting and graph seed, both without failure. \
+             Mean difference: the algorithm's total cost minus the reference's (negative: the algorithm is cheaper), \
+             with its 95% confidence interval from Student's t distribution (pairs - 1 degrees of freedom). \
+             Better / equal / worse: pairs in which the algorithm cost strictly less, exactly the same \
+             (costs are fixed-point, 10^-6 units, as `total_cost_micro`; the same as equal in `results.csv`'s six decimals), or more. \
+             Wilcoxon p: the two-sided signed-rank test of the differences, zero differences dropped, tied magnitudes given their average rank; \
+             exact for up to {} non-zero differences (the exact distribution of the rank sum given the ranks), above that the normal approximation \
+             with the variance corrected for ties and a continuity correction; - when every difference is zero. \
+             Pairs not all home: pairs in which at least one of the runs ended with a robot away from its goal \
+             (its cost is what it spent until it ended, so it can look cheap). \
+             Pooled pairs are not independent: the sensing and communication factors do not change the graph, \
+             so one graph seed appears in several settings; read the pooled p-values as descriptive.",
+            stats::WILCOXON_EXACT_MAX
+        );
+        paired_tables(&mut out, &rows.iter().collect::<Vec<_>>(), ctx.algos, Some("All settings pooled,"));
     }
     for (key, values) in ctx.sweep {
         if values.len() < 2 {
@@ -345,6 +615,8 @@ pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
             for algo in ctx.algos {
                 table_row(&mut out, algo, &cell(rows.iter().filter(|r| &r.algo == algo && &r.setting == setting)));
             }
+            let in_setting: Vec<&Row> = rows.iter().filter(|r| &r.setting == setting).collect();
+            paired_tables(&mut out, &in_setting, ctx.algos, None);
             out.push('\n');
         }
     }
@@ -381,10 +653,13 @@ mod tests {
             n_robots: 7,
             n_types: 2,
             total_cost: cost,
-            total_cost_micro: (cost * 1e6) as i64,
+            total_cost_micro: (cost * 1e6).round() as i64,
             robots_at_goal: 7,
             success_rate: 1.0,
             steps: 4,
+            all_home: true,
+            makespan: 4,
+            sum_of_arrival_steps: 20,
             end_reason: "all_home".into(),
             supports: 1,
             planning_ms: 1.5,
@@ -426,6 +701,33 @@ mod tests {
         assert!(lines[0].starts_with("comm_factor,seed,algo,"));
         assert!(lines[1].contains("\"s, \"\"quoted\"\"\""), "{}", lines[1]);
         assert!(lines[1].starts_with("0.3,1,hpr,rhoca,in-process,"));
+        assert!(lines[0].contains(",total_cost,total_cost_micro,success_rate,robots_at_goal,all_home,steps,makespan,sum_of_arrival_steps,end_reason,"), "{}", lines[0]);
+        assert!(lines[1].contains(",6.000000,6000000,1.0000,7,1,4,4,20,all_home,"), "{}", lines[1]);
+    }
+
+    #[test]
+    fn csv_column_names_are_unique_when_generator_numbers_are_swept() {
+        let mut r = row("hpr", "a", 6.0);
+        r.scenario = "plain".into();
+        r.setting = vec![
+            ("n_nodes".into(), Value::from(20)),
+            ("n_robots".into(), Value::from(7)),
+            ("n_types".into(), Value::from(2)),
+        ];
+        let keys: Vec<String> = ["n_nodes", "n_robots", "n_types"].map(String::from).to_vec();
+        let text = to_csv(&[r], &keys);
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        let mut unique = header.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        assert_eq!(unique.len(), header.len(), "{header:?}");
+        assert_eq!(&header[..4], ["n_nodes", "n_robots", "n_types", "seed"]);
+        let fields: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+        assert_eq!(fields.len(), header.len());
+        assert_eq!(&fields[..3], ["20", "7", "2"]);
+        // Nothing swept: the fixed columns are all there.
+        let plain = to_csv(&[row("hpr", "a", 6.0)], &[]);
+        assert!(plain.starts_with("seed,algo,solver,mode,scenario,scenario_hash,n_nodes,n_robots,n_types,"), "{plain}");
     }
 
     #[test]
@@ -435,13 +737,160 @@ mod tests {
         let path = dir.join("results.jsonl");
         let rows = vec![row("hpr", "a", 6.0), row("oracle", "a", 4.0)];
         let mut text = to_jsonl(&rows);
-        text.push_str("{\"setting\":[[\"comm");
+        text.push_str("{\"setting\":{\"comm");
         std::fs::write(&path, &text).unwrap();
-        assert_eq!(read_jsonl(&path).unwrap(), rows);
+        assert_eq!(read_jsonl(&path).unwrap(), ReadRows { rows: rows.clone(), outdated: 0 });
         std::fs::write(&path, format!("garbage\n{text}")).unwrap();
         let error = read_jsonl(&path).unwrap_err();
         assert!(error.contains("results.jsonl:1: not a result row"), "{error}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_jsonl_line_is_an_object_of_scalars_and_a_flat_setting_object() {
+        let mut r = row("hpr", "a", 6.0);
+        r.setting = vec![("n_types".into(), Value::from(2)), ("comm_factor".into(), Value::from(0.3))];
+        r.all_home = false;
+        let line = to_jsonl(&[r.clone()]);
+        assert!(line.starts_with("{\"setting\":{\"n_types\":2,\"comm_factor\":0.3},"), "{line}");
+        let value: Value = serde_json::from_str(line.trim()).unwrap();
+        for (key, field) in value.as_object().unwrap() {
+            match field {
+                Value::Object(inner) => {
+                    assert_eq!(key, "setting");
+                    assert!(inner.values().all(|v| !v.is_object() && !v.is_array()), "{line}");
+                }
+                Value::Array(_) => panic!("{key} is a list: {line}"),
+                _ => {}
+            }
+        }
+        assert_eq!(value["all_home"], 0);
+        assert_eq!(value["makespan"], 4);
+        // Read back in the file's order (not sorted by key).
+        let back: Row = serde_json::from_str(line.trim()).unwrap();
+        assert_eq!(back, r);
+    }
+
+    #[test]
+    fn rows_of_an_older_version_are_counted_and_left_out_and_its_setting_list_is_still_read() {
+        let dir = std::env::temp_dir().join(format!("hpr-results-old-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("all-runs.jsonl");
+        let current = row("hpr", "a", 6.0);
+        let mut old: Value = serde_json::to_value(&current).unwrap();
+        let object = old.as_object_mut().unwrap();
+        object.insert("setting".into(), serde_json::json!([["comm_factor", 0.3]]));
+        let with_list = serde_json::to_string(&old).unwrap();
+        for key in ["makespan", "sum_of_arrival_steps", "all_home"] {
+            old.as_object_mut().unwrap().remove(key);
+        }
+        let outdated = serde_json::to_string(&old).unwrap();
+        std::fs::write(&path, format!("{outdated}\n{with_list}\n{}", to_jsonl(std::slice::from_ref(&current))))
+            .unwrap();
+        let read = read_jsonl(&path).unwrap();
+        assert_eq!(read.outdated, 1);
+        assert_eq!(read.rows, vec![current.clone(), current]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn robot(reached: bool, arrival_step: Option<u32>) -> world::report::RobotReport {
+        world::report::RobotReport {
+            id: 0,
+            robot_type: 0,
+            start: 0,
+            goal: 1,
+            reached,
+            failed: false,
+            cost: 0.0,
+            path: Vec::new(),
+            supports_given: 0,
+            supports_received: 0,
+            arrival_step,
+            replans_individual: 0,
+            replans_group: 0,
+            fallbacks: 0,
+            bad_messages: 0,
+            map_nodes: 0,
+            map_sensed: 0,
+            map_edges: 0,
+        }
+    }
+
+    #[test]
+    fn makespan_and_flowtime_count_arrivals_and_the_run_s_steps_for_robots_out() {
+        let scenario = scenarios::builtin_default();
+        let mut summary =
+            crate::run::run_scenario(&scenario, &crate::run::RunOptions::default(), |_| {}).unwrap().summary;
+        summary.steps = 9;
+        summary.robots = vec![robot(true, Some(3)), robot(true, Some(7)), robot(true, Some(5))];
+        assert_eq!(arrivals(&summary), Arrivals { all_home: true, makespan: 7, sum_of_arrival_steps: 15 });
+        summary.robots[1] = robot(false, None);
+        assert_eq!(arrivals(&summary), Arrivals { all_home: false, makespan: 9, sum_of_arrival_steps: 17 });
+    }
+
+    #[test]
+    fn percentages_are_never_rounded_up_to_all() {
+        assert_eq!(percent(Some(1.0)), "100%");
+        assert_eq!(percent(Some(269.0 / 270.0)), "99.6%");
+        assert_eq!(percent(Some(0.99999)), ">99.9%");
+        assert_eq!(percent(Some(0.0)), "0.0%");
+        assert_eq!(percent(None), "-");
+    }
+
+    #[test]
+    fn pairs_are_matched_by_setting_and_seed_and_ties_are_counted() {
+        let make = |algo: &str, seed: u64, comm: f64, cost: f64| {
+            let mut r = row(algo, "h", cost);
+            r.seed = seed;
+            r.setting = vec![("comm_factor".into(), Value::from(comm))];
+            r
+        };
+        let mut rows = vec![
+            make("hpr", 1, 0.3, 5.0),
+            make("naive", 1, 0.3, 6.0),
+            make("hpr", 2, 0.3, 5.0),
+            make("naive", 2, 0.3, 5.0),
+            make("hpr", 1, 0.6, 4.0),
+            make("naive", 1, 0.6, 3.5),
+            make("naive", 3, 0.6, 3.5), // no hpr run: no pair
+            make("hpr", 2, 0.6, 4.0),
+            make("naive", 2, 0.6, 9.0), // failed: no pair
+        ];
+        rows[8].error = Some("boom".into());
+        rows[5].all_home = false;
+        let refs: Vec<&Row> = rows.iter().collect();
+        let (diffs, not_home) = paired_differences(&refs, "naive", "hpr");
+        assert_eq!(diffs, vec![1_000_000, 0, -500_000]);
+        assert_eq!(not_home, 1);
+        let algos = vec!["naive".to_string(), "hpr".to_string()];
+        let sweep = vec![("comm_factor".to_string(), vec![Value::from(0.3), Value::from(0.6)])];
+        let settings: Vec<Vec<(String, Value)>> =
+            sweep[0].1.iter().map(|v| vec![("comm_factor".to_string(), v.clone())]).collect();
+        let ctx = SummaryContext {
+            name: "t",
+            algos: &algos,
+            sweep: &sweep,
+            settings: &settings,
+            planned: 9,
+            mode: "in-process",
+            jobs: 1,
+        };
+        let md = summary_markdown(&rows, &ctx);
+        // Pooled against hpr: differences 1, 0, -0.5: mean 1/6, sd sqrt(7/12), t(0.975, 2) =
+        // 4.302653, half-width 4.302653 * sqrt(7/36) = 1.897; one better, one equal, one worse.
+        // Signed ranks of (1, -0.5): W+ = 2 of {0, 1, 2, 3}, two-sided p = 2 * 2/4 = 1.
+        assert!(md.contains("### All settings pooled, against `hpr`"), "{md}");
+        assert!(md.contains("| naive | 3 | +0.167 | [-1.731, +2.064] | 1 | 1 | 1 | 1.000 | 1 |"), "{md}");
+        assert!(md.contains("| hpr | 3 | -0.167 | [-2.064, +1.731] | 1 | 1 | 1 | 1.000 | 1 |"), "{md}");
+        // Per setting, both directions in one table: at 0.3 differences 1 and 0, t(0.975, 1) =
+        // 12.706, half-width 12.706 * 0.5; at 0.6 one pair, no interval.
+        assert!(md.contains("| naive − hpr | 2 | +0.500 | [-5.853, +6.853] | 0 | 1 | 1 | 1.000 | 0 |"), "{md}");
+        assert!(md.contains("| hpr − naive | 1 | +0.500 | - | 0 | 0 | 1 | 1.000 | 1 |"), "{md}");
+        assert!(!md.contains("<="), "{md}");
+        // Without either reference there are no paired tables.
+        let other = vec!["eps".to_string(), "oracle".to_string()];
+        let ctx = SummaryContext { algos: &other, ..ctx };
+        assert!(!summary_markdown(&rows, &ctx).contains("Paired"));
     }
 
     #[test]
@@ -461,7 +910,7 @@ mod tests {
             jobs: 2,
         };
         let md = summary_markdown(&rows, &ctx);
-        assert!(md.contains("| hpr | 2 | 5.500 ± 0.707 | 1.500 | 100% |"), "{md}");
+        assert!(md.contains("| hpr | 2 | 5.500 ± 0.707 | 1.500 | 100% | 100% | 4.0 | 20.0 |"), "{md}");
         assert!(md.contains("| oracle | 1 | 4.000 ± 0.000 | 1.000 |"), "{md}");
         assert!(md.contains("**Partial:**"));
     }
