@@ -94,12 +94,18 @@ fn an_experiment_writes_every_output_and_a_second_invocation_reuses_it() {
         let setting = row["setting"].as_object().expect("the setting is an object");
         assert_eq!(setting.keys().collect::<Vec<_>>(), ["comm_factor", "n_types"], "{row}");
         assert!(row.as_object().unwrap().iter().all(|(k, v)| k == "setting" || !(v.is_object() || v.is_array())));
-        // Every robot home: the makespan is the run's length, the flowtime at most robots x steps.
+        // Every robot home: a run ends when its last robot arrives, so the makespan is its
+        // length (the oracle's robots may wait at their goals for the plan to end); the
+        // flowtime is at least the makespan and at most robots x makespan.
         let (steps, makespan) = (row["steps"].as_u64().unwrap(), row["makespan"].as_u64().unwrap());
         assert_eq!(row["all_home"], 1, "{row}");
-        assert_eq!(makespan, steps, "{row}");
+        if row["algo"] == "oracle" {
+            assert!(makespan <= steps, "{row}");
+        } else {
+            assert_eq!(makespan, steps, "{row}");
+        }
         let flowtime = row["sum_of_arrival_steps"].as_u64().unwrap();
-        assert!(flowtime >= steps && flowtime <= 3 * steps, "{row}");
+        assert!(flowtime >= makespan && flowtime <= 3 * makespan, "{row}");
     }
     let first = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
     assert!(first.starts_with("{\"setting\":{\"n_types\":1,\"comm_factor\":0.2},"), "in sweep order: {first}");

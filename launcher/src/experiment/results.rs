@@ -100,12 +100,22 @@ pub struct Arrivals {
     pub sum_of_arrival_steps: u64,
 }
 
-/// A robot's arrival is the step count at which it reached its goal for good (`arrival_step`);
+/// A robot's arrival is the step from which on it stayed at its goal (MAPF's arrival time:
+/// read from its path, so an `oracle` robot that waits at its goal for the team's plan to end
+/// arrived when it got there, and one that passed through its goal and left arrived later);
 /// a robot that did not reach its goal counts the run's steps.
 pub fn arrivals(s: &world::report::Summary) -> Arrivals {
-    let arrival = |r: &world::report::RobotReport| match (r.reached, r.arrival_step) {
-        (true, Some(step)) => step,
-        _ => s.steps,
+    let arrival = |r: &world::report::RobotReport| {
+        if !r.reached {
+            return s.steps;
+        }
+        match r.path.last() {
+            Some(&last) if last == r.goal => {
+                let stayed = r.path.iter().rev().take_while(|&&node| node == r.goal).count();
+                (r.path.len() - stayed) as u32
+            }
+            _ => r.arrival_step.unwrap_or(s.steps),
+        }
     };
     let all_home = s.robots.iter().all(|r| r.reached);
     Arrivals {
@@ -793,7 +803,7 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
-    fn robot(reached: bool, arrival_step: Option<u32>) -> world::report::RobotReport {
+    fn robot(reached: bool, arrival_step: Option<u32>, path: &[u32]) -> world::report::RobotReport {
         world::report::RobotReport {
             id: 0,
             robot_type: 0,
@@ -802,7 +812,7 @@ mod tests {
             reached,
             failed: false,
             cost: 0.0,
-            path: Vec::new(),
+            path: path.to_vec(),
             supports_given: 0,
             supports_received: 0,
             arrival_step,
@@ -822,10 +832,18 @@ mod tests {
         let mut summary =
             crate::run::run_scenario(&scenario, &crate::run::RunOptions::default(), |_| {}).unwrap().summary;
         summary.steps = 9;
-        summary.robots = vec![robot(true, Some(3)), robot(true, Some(7)), robot(true, Some(5))];
-        assert_eq!(arrivals(&summary), Arrivals { all_home: true, makespan: 7, sum_of_arrival_steps: 15 });
-        summary.robots[1] = robot(false, None);
-        assert_eq!(arrivals(&summary), Arrivals { all_home: false, makespan: 9, sum_of_arrival_steps: 17 });
+        // Goal 1. Arrived at step 3 and stayed; passed through its goal at step 1, left, came
+        // back at step 7; at its goal from step 2 but told it arrived at 9 (an oracle robot
+        // waiting for the team's plan to end): 2 counts; no path recorded: its arrival_step.
+        summary.robots = vec![
+            robot(true, Some(3), &[0, 2, 3, 1, 1, 1, 1, 1, 1, 1]),
+            robot(true, Some(7), &[0, 1, 2, 3, 4, 2, 3, 1, 1, 1]),
+            robot(true, Some(9), &[0, 2, 1, 1, 1, 1, 1, 1, 1, 1]),
+            robot(true, Some(5), &[]),
+        ];
+        assert_eq!(arrivals(&summary), Arrivals { all_home: true, makespan: 7, sum_of_arrival_steps: 17 });
+        summary.robots[1] = robot(false, None, &[0, 1, 2, 3, 4, 2, 3, 2, 3, 2]);
+        assert_eq!(arrivals(&summary), Arrivals { all_home: false, makespan: 9, sum_of_arrival_steps: 19 });
     }
 
     #[test]
