@@ -531,6 +531,37 @@ mod tests {
     }
 
     #[test]
+    fn the_sparse_preset_plans_600_runs_on_connected_sparse_graphs() {
+        let text = include_str!("../../../experiments/sparse.toml");
+        let config = parse_config("experiments/sparse.toml", text, false).unwrap();
+        assert_eq!(config.seeds, (1..=30).collect::<Vec<u64>>());
+        let keys: Vec<&str> = config.sweep.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(keys, ["sensing_factor", "comm_factor"]);
+        let plan = config.plan().unwrap();
+        assert_eq!(plan.runs.len(), 4 * 30 * 5);
+        for scenario in plan.scenarios.iter().flatten() {
+            assert_eq!((scenario.n_nodes, scenario.robots.len(), scenario.n_types()), (50, 7, 2));
+            // Connected (the generator redraws until it is), and sparse: far fewer edges than
+            // the paper's (edge probability 0.5).
+            let mut seen = vec![false; scenario.n_nodes];
+            let mut stack = vec![0usize];
+            seen[0] = true;
+            while let Some(node) = stack.pop() {
+                for edge in &scenario.edges {
+                    for (a, b) in [(edge.u, edge.v), (edge.v, edge.u)] {
+                        if a == node && !seen[b] {
+                            seen[b] = true;
+                            stack.push(b);
+                        }
+                    }
+                }
+            }
+            assert!(seen.iter().all(|&s| s), "{} is not connected", scenario.name);
+            assert!(scenario.edges.len() < 50 * 49 / 2 / 5, "{}: {} edges", scenario.name, scenario.edges.len());
+        }
+    }
+
+    #[test]
     fn the_paper_configuration_is_the_paper_grid() {
         let config = parse_config("paper", PAPER_CONFIG, false).unwrap();
         assert_eq!(config.algos, vec![Algo::Naive, Algo::NoC3, Algo::Eps, Algo::Hpr, Algo::Oracle]);
