@@ -596,8 +596,9 @@ pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
              with the variance corrected for ties and a continuity correction; - when every difference is zero. \
              Pairs not all home: pairs in which at least one of the runs ended with a robot away from its goal \
              (its cost is what it spent until it ended, so it can look cheap). \
-             Pooled pairs are not independent: the sensing and communication factors do not change the graph, \
-             so one graph seed appears in several settings; read the pooled p-values as descriptive.",
+             Pooled pairs are not independent: a graph seed gives the same graph, starts and goals in every setting \
+             that keeps the generator's numbers (the number of types changes only the robots' types, the factors only the radii), \
+             so the pooled pairs come from far fewer graphs than pairs; read the pooled p-values as descriptive.",
             stats::WILCOXON_EXACT_MAX
         );
         paired_tables(&mut out, &rows.iter().collect::<Vec<_>>(), ctx.algos, Some("All settings pooled,"));
