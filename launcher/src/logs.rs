@@ -91,7 +91,7 @@ pub struct LogLine {
     pub text: String,
 }
 
-/// One log file of a run: its source's name, its sort key and its path.
+/// A log file: its source (`world`, `agent-3`), the source's sort rank and its path.
 pub type LogFile = (String, (u32, u32), PathBuf);
 
 /// The log files of a run folder, with their sources.

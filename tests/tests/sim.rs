@@ -11,9 +11,6 @@ use scenarios::Scenario;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 
-/// A robot's map as sets: known nodes, sensed nodes, edges.
-type MapSets = (BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>);
-
 fn shipped(name: &str) -> Scenario {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("scenarios").join(name);
     scenarios::load(&path).unwrap_or_else(|e| panic!("{e}"))
@@ -119,6 +116,9 @@ fn every_algorithm_brings_every_robot_home_on_sparse_graphs_with_short_sight() {
         }
     }
 }
+
+/// A robot's map as sets: nodes, sensed nodes, edges.
+type MapSets = (BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>);
 
 /// What a tap collects to check the invariants afterwards.
 #[derive(Default)]
