@@ -62,6 +62,8 @@ pub enum InvalidKind {
     UnknownField { expected: String },
     #[error("missing field{hint}")]
     Missing { hint: String },
+    #[error("unknown value {found:?} (expected one of: {expected})")]
+    UnknownName { found: String, expected: String },
     #[error("expected {expected}, found {found}")]
     WrongType { expected: &'static str, found: String },
     #[error("unsupported format version {found} (this build reads version {supported})")]

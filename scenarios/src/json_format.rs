@@ -9,8 +9,8 @@
 use serde::Deserialize;
 
 use crate::error::{InvalidKind, ScenarioError};
-use crate::model::{EdgeSpec, Point, RobotSpec, RobotType, RunParams, Scenario};
-use crate::toml_format::name_from_origin;
+use crate::model::{EdgeSpec, LossModel, Point, RobotSpec, RobotType, RunParams, Scenario};
+use crate::toml_format::{name_from_origin, PARAM_FIELDS, RADIO_DELAY};
 use crate::validate::{validate_located, Locator};
 
 #[derive(Deserialize)]
@@ -29,6 +29,9 @@ struct Instance {
     name: Option<String>,
     #[serde(default)]
     side: Option<f64>,
+    /// Run parameters, as in a TOML file's `[params]` (not part of SPEC section 8).
+    #[serde(default)]
+    params: Option<serde_json::Value>,
 }
 
 #[derive(Deserialize)]
@@ -193,10 +196,79 @@ pub fn parse_instance_json(text: &str, origin: &str) -> Result<Scenario, Scenari
         edges,
         types: vec![instance_robot_type()],
         robots,
-        params: RunParams { finished_robots_support: true, ..RunParams::default() },
+        params: instance_params(instance.params.as_ref(), &invalid)?,
     };
     validate_located(&scenario, origin, &JsonLocator)?;
     Ok(scenario)
+}
+
+/// The run parameters of an instance: the defaults with `finished_robots_support = true`, and
+/// whatever its optional `params` object sets (the keys of a TOML file's `[params]`; unknown
+/// keys are errors there, as in TOML, since a misspelt parameter must not silently do nothing).
+fn instance_params(
+    value: Option<&serde_json::Value>,
+    invalid: &dyn Fn(&str, InvalidKind) -> ScenarioError,
+) -> Result<RunParams, ScenarioError> {
+    use serde_json::Value;
+    let mut params = RunParams { finished_robots_support: true, ..RunParams::default() };
+    let Some(value) = value else { return Ok(params) };
+    let found = |v: &Value| match v {
+        Value::Null => "null".to_string(),
+        Value::Bool(b) => format!("boolean {b}"),
+        Value::Number(n) => format!("number {n}"),
+        Value::String(s) => format!("string {s:?}"),
+        Value::Array(_) => "an array".to_string(),
+        Value::Object(_) => "an object".to_string(),
+    };
+    let wrong = |path: &str, expected: &'static str, v: &Value| {
+        invalid(path, InvalidKind::WrongType { expected, found: found(v) })
+    };
+    let Value::Object(table) = value else { return Err(wrong("params", "an object", value)) };
+    for (key, v) in table {
+        let path = format!("params.{key}");
+        let number = || v.as_f64().ok_or_else(|| wrong(&path, "a number", v));
+        let unsigned = |expected: &'static str| v.as_u64().ok_or_else(|| wrong(&path, expected, v));
+        match key.as_str() {
+            "sensing_factor" => params.sensing_factor = number()?,
+            "comm_factor" => params.comm_factor = number()?,
+            "alpha" => params.alpha = number()?,
+            "epsilon" => params.epsilon = number()?,
+            "loss_probability" => params.loss_probability = number()?,
+            "step_limit" => {
+                const STEPS: &str = "a step count (an integer from 0 to 4294967295)";
+                params.step_limit = Some(u32::try_from(unsigned(STEPS)?).map_err(|_| wrong(&path, STEPS, v))?);
+            }
+            "candidate_cap" => {
+                params.candidate_cap = usize::try_from(unsigned("an integer >= 1")?).unwrap_or(usize::MAX)
+            }
+            "horizon" => params.horizon = usize::try_from(unsigned("an integer >= 1")?).unwrap_or(usize::MAX),
+            "seed" => {
+                const SEED: &str = "a seed (an integer from 0 to 2^64 - 1, or such a number in a string)";
+                params.seed = match v {
+                    Value::String(text) => text.trim().parse::<u64>().map_err(|_| wrong(&path, SEED, v))?,
+                    _ => unsigned(SEED)?,
+                };
+            }
+            "finished_robots_support" => {
+                params.finished_robots_support = v.as_bool().ok_or_else(|| wrong(&path, "true or false", v))?
+            }
+            "loss_model" => {
+                let name = v.as_str().ok_or_else(|| wrong(&path, "a string", v))?;
+                params.loss_model = LossModel::from_name(name).ok_or_else(|| {
+                    invalid(&path, InvalidKind::UnknownName { found: name.to_string(), expected: LossModel::names() })
+                })?;
+            }
+            "radio_budget_bytes" => {
+                params.radio_budget_bytes = unsigned("a byte count (an integer >= 0; 0 is unlimited)")?
+            }
+            "radio_delay_steps" => {
+                params.radio_delay_steps =
+                    u32::try_from(unsigned(RADIO_DELAY)?).map_err(|_| wrong(&path, RADIO_DELAY, v))?
+            }
+            _ => return Err(invalid(&path, InvalidKind::UnknownField { expected: PARAM_FIELDS.join(", ") })),
+        }
+    }
+    Ok(params)
 }
 
 #[cfg(test)]

@@ -89,11 +89,66 @@ pub struct RunParams {
     pub seed: u64,
     /// A robot at its goal stays available as a supporter.
     pub finished_robots_support: bool,
-    /// Probability that one delivery of one radio message is lost.
+    /// Probability that one delivery of one radio message is lost (at the range, for
+    /// [`LossModel::Distance`]).
     pub loss_probability: f64,
     /// RHOC-A* horizon H.
     pub horizon: usize,
+    /// How the loss probability applies to one delivery.
+    #[serde(default)]
+    pub loss_model: LossModel,
+    /// Wire bytes each robot may put on the air per step; 0 is unlimited.
+    #[serde(default)]
+    pub radio_budget_bytes: u64,
+    /// Whole steps between a transmission and its delivery; 0 delivers within the step.
+    #[serde(default)]
+    pub radio_delay_steps: u32,
 }
+
+/// How a delivery's loss probability depends on the distance `d` between sender and recipient,
+/// with `R` the pair's range (the smaller of their transmission distances).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LossModel {
+    /// Every delivery is lost with `loss_probability`.
+    #[default]
+    Uniform,
+    /// None up to `R / 2`, rising linearly to `loss_probability` at `R`.
+    Distance,
+}
+
+impl LossModel {
+    pub const ALL: [LossModel; 2] = [LossModel::Uniform, LossModel::Distance];
+
+    /// The name in scenario files and experiment configurations.
+    pub fn name(self) -> &'static str {
+        match self {
+            LossModel::Uniform => "uniform",
+            LossModel::Distance => "distance",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<LossModel> {
+        LossModel::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// The names, for error messages: `"uniform", "distance"`.
+    pub fn names() -> String {
+        LossModel::ALL.iter().map(|m| format!("{:?}", m.name())).collect::<Vec<_>>().join(", ")
+    }
+
+    /// The loss probability of one delivery over `ratio = d / R` (0 to 1) when the scenario's
+    /// probability is `p`.
+    pub fn loss_at(self, p: f64, ratio: f64) -> f64 {
+        match self {
+            LossModel::Uniform => p,
+            LossModel::Distance => p * (2.0 * ratio - 1.0).clamp(0.0, 1.0),
+        }
+    }
+}
+
+/// The longest radio delay a scenario may ask for, in steps.
+pub const MAX_RADIO_DELAY_STEPS: u32 = 1000;
 
 impl Default for RunParams {
     fn default() -> Self {
@@ -108,6 +163,9 @@ impl Default for RunParams {
             finished_robots_support: false,
             loss_probability: 0.0,
             horizon: 3,
+            loss_model: LossModel::Uniform,
+            radio_budget_bytes: 0,
+            radio_delay_steps: 0,
         }
     }
 }

@@ -18,7 +18,7 @@ use toml::de::{DeArray, DeTable, DeValue};
 use toml::Spanned;
 
 use crate::error::{InvalidKind, LineIndex, ScenarioError};
-use crate::model::{EdgeSpec, Point, RobotSpec, RobotType, RunParams, Scenario};
+use crate::model::{EdgeSpec, LossModel, Point, RobotSpec, RobotType, RunParams, Scenario};
 use crate::validate::{parent_path, validate_located, Locator};
 
 /// The version of the TOML format this build reads and writes (the `format` key).
@@ -40,6 +40,9 @@ pub const PARAM_FIELDS: &[&str] = &[
     "finished_robots_support",
     "loss_probability",
     "horizon",
+    "loss_model",
+    "radio_budget_bytes",
+    "radio_delay_steps",
 ];
 
 /// The robot type used when a scenario has no `types`, and the defaults of each type field:
@@ -492,6 +495,23 @@ impl Reader<'_> {
         if let Some(v) = table.get("finished_robots_support") {
             params.finished_robots_support = self.boolean(v, "params.finished_robots_support")?;
         }
+        if let Some(v) = table.get("loss_model") {
+            let name = self.string(v, "params.loss_model")?;
+            params.loss_model = LossModel::from_name(&name).ok_or_else(|| {
+                self.error_at(
+                    "params.loss_model",
+                    Some(v.span().start),
+                    InvalidKind::UnknownName { found: name.clone(), expected: LossModel::names() },
+                )
+            })?;
+        }
+        if let Some(v) = table.get("radio_budget_bytes") {
+            params.radio_budget_bytes =
+                self.unsigned(v, "params.radio_budget_bytes", "a byte count (an integer >= 0; 0 is unlimited)")?;
+        }
+        if let Some(v) = table.get("radio_delay_steps") {
+            params.radio_delay_steps = self.unsigned(v, "params.radio_delay_steps", RADIO_DELAY)?;
+        }
         if let Some(v) = table.get("seed") {
             const SEED: &str = "a seed (an integer from 0 to 2^64 - 1, or such a number in a string)";
             // TOML integers are i64, so seeds above i64::MAX are written as strings.
@@ -506,6 +526,9 @@ impl Reader<'_> {
         Ok(params)
     }
 }
+
+/// What `radio_delay_steps` must be.
+pub(crate) const RADIO_DELAY: &str = "a step count (an integer from 0 to 1000)";
 
 /// A float in Rust's shortest round-trip form, always TOML-float shaped (`1.0`, `1e-7`).
 fn float(value: f64) -> String {
@@ -639,6 +662,17 @@ fn write_toml(s: &Scenario, out: &mut String) -> std::fmt::Result {
     writeln!(out, "finished_robots_support = {}", p.finished_robots_support)?;
     writeln!(out, "loss_probability = {}", float(p.loss_probability))?;
     writeln!(out, "horizon = {}", p.horizon)?;
+    // The radio options beyond the paper are written only when set, so that the fingerprint
+    // of every scenario that does not use them is what it was before they existed.
+    if p.loss_model != LossModel::Uniform {
+        writeln!(out, "loss_model = {}", quoted(p.loss_model.name()))?;
+    }
+    if p.radio_budget_bytes != 0 {
+        writeln!(out, "radio_budget_bytes = {}", p.radio_budget_bytes)?;
+    }
+    if p.radio_delay_steps != 0 {
+        writeln!(out, "radio_delay_steps = {}", p.radio_delay_steps)?;
+    }
     Ok(())
 }
 

@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 use petgraph::unionfind::UnionFind;
 
 use crate::error::{InvalidKind, ScenarioError};
-use crate::model::Scenario;
+use crate::model::{Scenario, MAX_RADIO_DELAY_STEPS};
 
 /// The largest cost (in scenario units) an edge may have, explicit or derived. Fixed-point
 /// totals are `i64` micro-units; with this cap even millions of charged crossings cannot
@@ -290,6 +290,12 @@ impl Checker<'_> {
         }
         if p.horizon == 0 {
             return self.fail("params.horizon", InvalidKind::OutOfRange { value: "0".into(), range: "at least 1" });
+        }
+        if p.radio_delay_steps > MAX_RADIO_DELAY_STEPS {
+            return self.fail(
+                "params.radio_delay_steps",
+                InvalidKind::OutOfRange { value: p.radio_delay_steps.to_string(), range: "from 0 to 1000 steps" },
+            );
         }
         Ok(())
     }

@@ -305,6 +305,33 @@ fn bad_params() {
     assert_names(&rejected(&text), &text, "step_limit", "params.step_limit", "found integer 5000000000");
 }
 
+#[test]
+fn bad_radio_params() {
+    let text = with("sensing_factor = 0.25", "sensing_factor = 0.25\nradio_budget_bytes = -5");
+    assert_names(&rejected(&text), &text, "radio_budget_bytes", "params.radio_budget_bytes", "found integer -5");
+    let text = with("sensing_factor = 0.25", "sensing_factor = 0.25\nradio_budget_bytes = 1.5");
+    assert_names(&rejected(&text), &text, "radio_budget_bytes", "params.radio_budget_bytes", "a byte count");
+    let text = with("sensing_factor = 0.25", "sensing_factor = 0.25\nradio_delay_steps = 5000");
+    assert_names(&rejected(&text), &text, "radio_delay_steps", "params.radio_delay_steps", "from 0 to 1000");
+    let text = with("sensing_factor = 0.25", "sensing_factor = 0.25\nradio_delay_steps = -1");
+    assert_names(&rejected(&text), &text, "radio_delay_steps", "params.radio_delay_steps", "found integer -1");
+    let text = with("sensing_factor = 0.25", "sensing_factor = 0.25\nloss_model = \"quadratic\"");
+    let error = rejected(&text);
+    assert_names(&error, &text, "loss_model", "params.loss_model", "unknown value \"quadratic\"");
+    assert!(error.to_string().contains("\"uniform\", \"distance\""), "{error}");
+    let text = with("sensing_factor = 0.25", "sensing_factor = 0.25\nloss_model = 1");
+    assert_names(&rejected(&text), &text, "loss_model", "params.loss_model", "expected a string");
+    // The good values.
+    let text = with(
+        "sensing_factor = 0.25",
+        "loss_model = \"distance\"\nradio_budget_bytes = 300\nradio_delay_steps = 1000\nloss_probability = 0.5",
+    );
+    let scenario = parse_toml(&text, ORIGIN).unwrap();
+    assert_eq!(scenario.params.loss_model, scenarios::LossModel::Distance);
+    assert_eq!((scenario.params.radio_budget_bytes, scenario.params.radio_delay_steps), (300, 1000));
+    assert_eq!(parse_toml(&scenarios::to_toml(&scenario), ORIGIN).unwrap(), scenario);
+}
+
 // ---- The TCGRE instance JSON ----
 
 const JSON_ORIGIN: &str = "vectors/bad.json";
@@ -384,6 +411,35 @@ fn json_semantic_errors_name_the_field_path() {
         .starts_with(&format!("{JSON_ORIGIN}: x: 3 values for 4 nodes")));
     assert!(json_rejected(r#""num_nodes": 4,"#, r#""num_nodes": 4, "x": [0, 1, 2, -3], "y": [0, 0, 0, 0],"#)
         .starts_with(&format!("{JSON_ORIGIN}: x[3]: -3 is negative")));
+}
+
+#[test]
+fn json_params_are_read_and_checked() {
+    let with_params = |params: &str| {
+        let text = JSON_GOOD.replacen(r#""num_nodes": 4,"#, &format!(r#""num_nodes": 4, "params": {params},"#), 1);
+        parse_instance_json(&text, JSON_ORIGIN).map_err(|e| e.to_string())
+    };
+    let scenario = with_params(
+        r#"{"loss_model": "distance", "loss_probability": 0.4, "radio_budget_bytes": 512, "radio_delay_steps": 2}"#,
+    )
+    .unwrap();
+    assert_eq!(scenario.params.loss_model, scenarios::LossModel::Distance);
+    assert_eq!(scenario.params.loss_probability, 0.4);
+    assert_eq!((scenario.params.radio_budget_bytes, scenario.params.radio_delay_steps), (512, 2));
+    assert!(scenario.params.finished_robots_support, "the instance default stays");
+    let cases = [
+        (r#"{"radio_budget_bytes": -1}"#, "params.radio_budget_bytes: expected a byte count"),
+        (r#"{"radio_delay_steps": 1001}"#, "params.radio_delay_steps: 1001 is out of range: it must be from 0 to 1000"),
+        (r#"{"loss_model": "quadratic"}"#, "params.loss_model: unknown value \"quadratic\""),
+        (r#"{"loss_model": 3}"#, "params.loss_model: expected a string, found number 3"),
+        (r#"{"loss_probabilty": 0.1}"#, "params.loss_probabilty: unknown field"),
+        (r#"{"loss_probability": 2}"#, "params.loss_probability: 2 is out of range"),
+        (r#"[1]"#, "params: expected an object"),
+    ];
+    for (params, expected) in cases {
+        let message = with_params(params).expect_err(params);
+        assert!(message.starts_with(&format!("{JSON_ORIGIN}: {expected}")), "{params}: {message}");
+    }
 }
 
 #[test]

@@ -5,7 +5,7 @@ use std::collections::BTreeSet;
 
 use proptest::prelude::*;
 use scenarios::generate::{default_types, generate, try_generate, GeneratorConfig};
-use scenarios::{parse_toml, to_toml, RunParams, Scenario};
+use scenarios::{parse_toml, to_toml, LossModel, RunParams, Scenario};
 
 fn config(seed: u64) -> GeneratorConfig {
     GeneratorConfig { seed, ..Default::default() }
@@ -133,11 +133,13 @@ fn arbitrary_params() -> impl Strategy<Value = RunParams> {
     (
         (0.0..2.0f64, 0.0..2.0f64, proptest::option::of(0u32..1000), 0.0..5.0f64, 1usize..6),
         (0.0..=1.0f64, any::<u64>(), any::<bool>(), 0.0..=1.0f64, 1usize..6),
+        (any::<bool>(), prop_oneof![Just(0u64), 1u64..100_000, Just(u64::MAX)], 0u32..=1000),
     )
         .prop_map(
             |(
                 (sensing_factor, comm_factor, step_limit, alpha, candidate_cap),
                 (epsilon, seed, finished_robots_support, loss_probability, horizon),
+                (distance, radio_budget_bytes, radio_delay_steps),
             )| RunParams {
                 sensing_factor,
                 comm_factor,
@@ -149,6 +151,9 @@ fn arbitrary_params() -> impl Strategy<Value = RunParams> {
                 finished_robots_support,
                 loss_probability,
                 horizon,
+                loss_model: if distance { LossModel::Distance } else { LossModel::Uniform },
+                radio_budget_bytes,
+                radio_delay_steps,
             },
         )
 }

@@ -1,7 +1,9 @@
 //! `parse_toml(to_toml(s)) == s`, and the fingerprint built on it.
 
 use proptest::prelude::*;
-use scenarios::{builtin_default, parse_toml, to_toml, EdgeSpec, Point, RobotSpec, RobotType, RunParams, Scenario};
+use scenarios::{
+    builtin_default, parse_toml, to_toml, EdgeSpec, LossModel, Point, RobotSpec, RobotType, RunParams, Scenario,
+};
 
 #[test]
 fn shipped_scenarios_round_trip() {
@@ -158,16 +160,24 @@ fn arbitrary_scenario() -> impl Strategy<Value = Scenario> {
                 float_in(0.0, 10.0),
                 any::<u64>(),
                 float_in(0.0, 1.0),
+                (any::<bool>(), any::<u64>(), 0u32..=1000),
             )
-                .prop_map(|(sensing_factor, comm_factor, step_limit, alpha, seed, epsilon)| RunParams {
-                    sensing_factor,
-                    comm_factor,
-                    step_limit,
-                    alpha,
-                    seed,
-                    epsilon,
-                    ..RunParams::default()
-                });
+                .prop_map(
+                    |(sensing_factor, comm_factor, step_limit, alpha, seed, epsilon, (distance, budget, delay))| {
+                        RunParams {
+                            sensing_factor,
+                            comm_factor,
+                            step_limit,
+                            alpha,
+                            seed,
+                            epsilon,
+                            loss_model: if distance { LossModel::Distance } else { LossModel::Uniform },
+                            radio_budget_bytes: budget,
+                            radio_delay_steps: delay,
+                            ..RunParams::default()
+                        }
+                    },
+                );
             ("\\PC{0,16}", float_in(1e-3, 1e3), coordinates, edges, types, robots, params).prop_map(
                 move |(name, side, coordinates, edges, types, robots, params)| Scenario {
                     name,
