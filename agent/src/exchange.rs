@@ -80,6 +80,8 @@ impl PeerModel {
 #[derive(Clone, Debug)]
 pub struct Exchange {
     me: RobotId,
+    /// The step this exchange belongs to; a message sent in an earlier one is late.
+    step: u32,
     robot_type: u32,
     n_robots: u32,
     /// The digest of the sensed set the step began with, that set's log length, and the number
@@ -107,13 +109,16 @@ pub struct Exchange {
     queue: VecDeque<(usize, RadioMessage)>,
     /// Messages that made no sense (counted into the agent's `bad_messages`).
     bad: u32,
+    /// Late control messages, ignored (counted into the agent's `stale_messages`).
+    stale: u32,
 }
 
 impl Exchange {
-    /// A step begins: `map` is the robot's map before this step's observation.
-    pub fn begin(me: MemberInfo, n_robots: u32, map: &PartialMap) -> Exchange {
+    /// Step `step` begins: `map` is the robot's map before this step's observation.
+    pub fn begin(me: MemberInfo, n_robots: u32, map: &PartialMap, step: u32) -> Exchange {
         let mut exchange = Exchange {
             me: me.robot,
+            step,
             robot_type: me.robot_type,
             n_robots,
             base: map.digest(),
@@ -133,6 +138,7 @@ impl Exchange {
             joint_sent: BTreeSet::new(),
             queue: VecDeque::new(),
             bad: 0,
+            stale: 0,
         };
         exchange.add_member(me);
         exchange
@@ -141,6 +147,30 @@ impl Exchange {
     /// Messages that made no sense since the last call.
     pub fn take_bad(&mut self) -> u32 {
         std::mem::take(&mut self.bad)
+    }
+
+    /// Late control messages ignored since the last call.
+    pub fn take_stale(&mut self) -> u32 {
+        std::mem::take(&mut self.stale)
+    }
+
+    /// A message sent in another step than this one (the radio held it back: a byte budget,
+    /// a delay). Its stars are facts about the graph, merged as any stars are (whoever sent
+    /// them: the link they travelled over belonged to a step that is over); its control
+    /// content (handshake, tree, lists, wants, roster, joint step) was about that step, and is
+    /// ignored. A message from a later step makes no sense.
+    fn take_late(&mut self, map: &mut PartialMap, message: Heard) {
+        if message.sent_step > self.step {
+            self.bad += 1;
+            return;
+        }
+        match message.body {
+            Radio::MapDelta(delta) => {
+                let outcome = map.merge(&delta);
+                self.bad += outcome.rejected;
+            }
+            _ => self.stale += 1,
+        }
     }
 
     /// The group as this robot sees it: every roster entry that reached it, by id.
@@ -209,11 +239,15 @@ impl Exchange {
     }
 
     /// A round of the plan phase: takes the joint step and passes it on to the children.
-    pub fn plan_receive(&mut self, inbox: Vec<Heard>) {
+    pub fn plan_receive(&mut self, map: &mut PartialMap, inbox: Vec<Heard>) {
         for message in inbox {
             let from = message.from;
             if !self.valid_robot(from) {
                 self.bad += 1;
+                continue;
+            }
+            if message.sent_step != self.step {
+                self.take_late(map, message);
                 continue;
             }
             match message.body {
@@ -258,6 +292,10 @@ impl Exchange {
             let from = message.from;
             if !self.valid_robot(from) {
                 self.bad += 1;
+                continue;
+            }
+            if message.sent_step != self.step {
+                self.take_late(map, message);
                 continue;
             }
             // Anything that arrives was sent in range.
@@ -699,7 +737,7 @@ mod tests {
     /// Robot 1 between the leader 0 (its parent) and robot 2, all linked.
     fn middle_robot() -> Exchange {
         let map = PartialMap::new(1);
-        let mut exchange = Exchange::begin(info(1, 1), 3, &map);
+        let mut exchange = Exchange::begin(info(1, 1), 3, &map, 0);
         exchange.links.extend([RobotId(0), RobotId(2)]);
         exchange.place = Place { root: RobotId(0), hops: 1, parent: Some(RobotId(0)) };
         for r in [0, 1, 2] {
@@ -726,15 +764,16 @@ mod tests {
     fn a_joint_step_is_taken_only_from_the_parent_for_the_real_leader() {
         // Robot 2 poses as a relay of leader 0: not this robot's parent, not believed.
         let mut exchange = middle_robot();
-        exchange.plan_receive(vec![Heard { from: RobotId(2), body: joint(0, 7) }]);
+        let mut map = PartialMap::new(1);
+        exchange.plan_receive(&mut map, vec![Heard { from: RobotId(2), sent_step: 0, body: joint(0, 7) }]);
         assert!(exchange.joint().is_none());
         assert_eq!(exchange.take_bad(), 1);
         // The parent claiming another leader is not believed either.
-        exchange.plan_receive(vec![Heard { from: RobotId(0), body: joint(2, 7) }]);
+        exchange.plan_receive(&mut map, vec![Heard { from: RobotId(0), sent_step: 0, body: joint(2, 7) }]);
         assert!(exchange.joint().is_none());
         assert_eq!(exchange.take_bad(), 1);
         // The real one, from the parent.
-        exchange.plan_receive(vec![Heard { from: RobotId(0), body: joint(0, 5) }]);
+        exchange.plan_receive(&mut map, vec![Heard { from: RobotId(0), sent_step: 0, body: joint(0, 5) }]);
         assert_eq!(exchange.joint().unwrap().2[1].move_to, Some(NodeId(5)));
         assert_eq!(exchange.take_bad(), 0);
     }
@@ -746,12 +785,60 @@ mod tests {
         exchange.heard.insert(RobotId(2), None);
         // Robot 2 says robot 1 (this one) is elsewhere, and names a robot that does not exist.
         let lies = Radio::Roster(vec![info(1, 8), info(7, 0)]);
-        exchange.receive(&mut map, vec![Heard { from: RobotId(2), body: lies }]);
+        exchange.receive(&mut map, vec![Heard { from: RobotId(2), sent_step: 0, body: lies }]);
         assert_eq!(exchange.member(RobotId(1)).unwrap().node, NodeId(1));
         assert!(exchange.member(RobotId(7)).is_none());
         assert_eq!(exchange.take_bad(), 2);
         // Repeating what is known is fine.
-        exchange.receive(&mut map, vec![Heard { from: RobotId(2), body: Radio::Roster(vec![info(0, 0)]) }]);
+        exchange
+            .receive(&mut map, vec![Heard { from: RobotId(2), sent_step: 0, body: Radio::Roster(vec![info(0, 0)]) }]);
         assert_eq!(exchange.take_bad(), 0);
+    }
+
+    #[test]
+    fn late_stars_are_merged_and_late_control_messages_ignored_as_stale() {
+        // Robot 1 in step 5, linked to nobody yet.
+        let map = PartialMap::new(1);
+        let mut exchange = Exchange::begin(info(1, 1), 3, &map, 5);
+        let mut map = PartialMap::new(1);
+        let star = MapDelta {
+            nodes: vec![NodeInfo { id: NodeId(4), x: 0.1, y: 0.2 }, NodeInfo { id: NodeId(6), x: 0.3, y: 0.2 }],
+            sensed: vec![NodeId(4)],
+            edges: vec![protocol::EdgeInfo {
+                u: NodeId(4),
+                v: NodeId(6),
+                cost: vec![5],
+                support: Vec::new(),
+                c_hat: Vec::new(),
+            }],
+        };
+        let late = |from: u32, body: Radio| Heard { from: RobotId(from), sent_step: 4, body };
+        let hello = Radio::Hello { version: PROTOCOL_VERSION, robot_type: 0, base: Digest::default() };
+        let tree = Radio::Tree { root: RobotId(0), hops: 0, parent: None };
+        let inbox = vec![
+            late(0, hello.clone()),
+            late(0, Radio::Confirm),
+            late(2, Radio::Reply),
+            late(0, tree),
+            late(2, Radio::Want(vec![NodeId(4)])),
+            late(2, Radio::Roster(vec![info(2, 2)])),
+            late(2, Radio::MapDelta(star.clone())),
+        ];
+        let (replies, confirms) = exchange.receive(&mut map, inbox);
+        assert!(replies.is_empty() && confirms.is_empty(), "no handshake from a step that is over");
+        assert!(exchange.links.is_empty() && exchange.heard.is_empty() && exchange.places.is_empty());
+        assert_eq!(exchange.group(), vec![RobotId(1)]);
+        assert!(map.is_sensed(NodeId(4)), "a late star is merged without a link");
+        assert_eq!((exchange.take_stale(), exchange.take_bad()), (6, 0));
+        // In the plan phase too: a late joint step is stale, a late star merged.
+        let mut other = PartialMap::new(1);
+        exchange.plan_receive(&mut other, vec![late(0, joint(0, 7)), late(2, Radio::MapDelta(star))]);
+        assert!(exchange.joint().is_none() && other.is_sensed(NodeId(4)));
+        assert_eq!((exchange.take_stale(), exchange.take_bad()), (1, 0));
+        // The same messages of this step are taken as they always were; one of a later step is bad.
+        let (replies, _) = exchange.receive(&mut map, vec![Heard { from: RobotId(0), sent_step: 5, body: hello }]);
+        assert_eq!(replies, vec![RobotId(0)]);
+        exchange.receive(&mut map, vec![Heard { from: RobotId(2), sent_step: 6, body: Radio::Reply }]);
+        assert_eq!((exchange.take_stale(), exchange.take_bad()), (0, 1));
     }
 }

@@ -149,7 +149,7 @@ impl Robot {
         Robot {
             node: setup.start.id,
             rng: Stream::new(setup.seed),
-            exchange: Exchange::begin(me, setup.n_robots, &map),
+            exchange: Exchange::begin(me, setup.n_robots, &map, 0),
             map,
             step: 0,
             observed: None,
@@ -169,7 +169,7 @@ impl Robot {
             self.node = node;
             self.finished = node == self.setup.goal.id;
             // The exchange starts from the map as the step began: the base peers compare.
-            self.exchange = Exchange::begin(self.me(), self.setup.n_robots, &self.map);
+            self.exchange = Exchange::begin(self.me(), self.setup.n_robots, &self.map, step);
         }
         let outcome = self.map.merge(sensed);
         self.stats.bad_messages += outcome.rejected;
@@ -190,7 +190,7 @@ impl Robot {
         let out = match phase {
             Phase::Exchange => self.exchange.exchange_round(&mut self.map, round, inbox),
             Phase::Plan => {
-                self.exchange.plan_receive(inbox);
+                self.exchange.plan_receive(&mut self.map, inbox);
                 if round == 0 {
                     self.lead();
                 }
@@ -198,6 +198,7 @@ impl Robot {
             }
         };
         self.stats.bad_messages += self.exchange.take_bad();
+        self.stats.stale_messages += self.exchange.take_stale();
         out
     }
 

@@ -266,7 +266,7 @@ mod tests {
     }
 
     fn heard(from: u32, body: Radio) -> Heard {
-        Heard { from: RobotId(from), body }
+        Heard { from: RobotId(from), sent_step: 4, body }
     }
 
     #[test]

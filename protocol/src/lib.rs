@@ -53,7 +53,7 @@ pub use codec::{decode, decode_frame, encode, encode_frame, encoded_len, round_f
 use serde::{Deserialize, Serialize};
 
 /// Version of every message in this crate.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// A robot, as it is named on the wire.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -225,10 +225,15 @@ pub struct RadioMessage {
     pub body: Radio,
 }
 
-/// A radio transmission as the world delivers it: who sent it, and the body.
+/// A radio transmission as the world delivers it: who sent it, the step in which the sender
+/// handed it to the world, and the body. `sent_step` is earlier than the round's step when the
+/// scenario's radio holds transmissions back (a byte budget per step, a delay of whole steps):
+/// such a *late* message carries map content an agent still merges (stars are facts) and
+/// control messages of a step that is over, which it ignores.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Heard {
     pub from: RobotId,
+    pub sent_step: u32,
     pub body: Radio,
 }
 
@@ -336,6 +341,9 @@ pub struct AgentStats {
     pub fallbacks: u32,
     /// Planning time in microseconds (wall clock, report only; never steers behaviour).
     pub planning_us: u64,
+    /// Control messages sent in an earlier step (held back by the radio's budget or delay),
+    /// ignored.
+    pub stale_messages: u32,
 }
 
 /// World to agent.

@@ -113,7 +113,7 @@ fn pinned() -> Vec<(&'static str, Vec<u8>)> {
             step: 1,
             phase: Phase::Exchange,
             round: 2,
-            inbox: vec![Heard { from: RobotId(3), body: radio.clone() }],
+            inbox: vec![Heard { from: RobotId(3), sent_step: 0, body: radio.clone() }],
         };
         out.push((name, encode(&heard).unwrap()));
         let sent = ToWorld::Outbox {
@@ -144,6 +144,7 @@ fn pinned() -> Vec<(&'static str, Vec<u8>)> {
                 bad_messages: 3,
                 fallbacks: 4,
                 planning_us: 5,
+                stale_messages: 9,
             },
             map: MapCounts { nodes: 6, sensed: 7, edges: 8 },
         },

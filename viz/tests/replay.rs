@@ -117,6 +117,7 @@ fn robot_report(id: u32, robot_type: u32, path: &[u32], cost: f64) -> RobotRepor
         replans_individual: 0,
         replans_group: 0,
         fallbacks: 0,
+        stale_messages: 0,
         bad_messages: 0,
         map_nodes: 8,
         map_sensed: 5,

@@ -30,7 +30,7 @@ use protocol::{
     encode_frame, round_frame, Action, AgentSetup, Algo, Frame, MapDelta, NodeId, NodeInfo, Phase, RadioMessage,
     RobotId, SolverChoice, ToAgent, ToWorld,
 };
-use radio::{Neighbourhood, Radio};
+use radio::{Delivery, Neighbourhood, Radio};
 use report::{ActionEvent, EndReason, MessageCounts, RobotReport, StepEvent, Summary, SupportEvent, Timing, Violation};
 use scenarios::Scenario;
 use sensing::Sensing;
@@ -193,8 +193,11 @@ impl World {
                 ..RobotState::default()
             })
             .collect();
-        let radio =
-            Radio::new(rng::stream_seed(config.seed, rng::STREAM_RADIO, 0), scenario.params.loss_probability, n_robots);
+        let radio = Radio::new(
+            rng::stream_seed(config.seed, rng::STREAM_RADIO, 0),
+            radio::RadioConfig::of(&scenario.params),
+            n_robots,
+        );
         let round_cap = config.round_cap.max(64 + 8 * n_robots.min(1 << 24) as u32);
         Ok(World {
             round_cap,
@@ -282,6 +285,7 @@ impl World {
         if let Some(robot) = self.robots.get_mut(robot_idx) {
             if !robot.failed {
                 robot.failed = true;
+                self.radio.forget(robot_idx);
                 self.violations.push(Violation { step: self.step, robot: robot_idx as u32, what });
             }
         }
@@ -395,16 +399,21 @@ impl World {
             .collect();
         self.compute_groups();
         self.step_messages = MessageCounts::default();
-        let first = if self.config.algo.communicates() && self.config.algo != Algo::Oracle {
+        let exchanges = self.config.algo.communicates() && self.config.algo != Algo::Oracle;
+        let first = if exchanges {
+            // Deliveries delayed until this step arrive in its first round.
+            let arrived = self.radio.begin_step(self.step, &self.is_participant);
+            self.step_messages.add(&arrived);
             self.stage = Stage::Rounds { phase: Phase::Exchange, round: 0 };
             frame(&ToAgent::Round { step: self.step, phase: Phase::Exchange, round: 0, inbox: Vec::new() })
         } else {
             self.stage = Stage::Act;
             frame(&ToAgent::Act { step: self.step })
         };
-        let points = self.scenario.coordinates.as_ref().expect("checked simulatable");
         let mut messages = Vec::with_capacity(self.participants.len());
-        for &r in &self.participants {
+        for i in 0..self.participants.len() {
+            let r = self.participants[i];
+            let points = self.scenario.coordinates.as_ref().expect("checked simulatable");
             let robot = &mut self.robots[r];
             let robot_type = self.scenario.robots[r].robot_type;
             let observation = self.sensing.observe(points, &self.problem.graph, robot_type, robot.node);
@@ -412,7 +421,11 @@ impl World {
             let sensed = robot.known.take_observation(&observation, &self.problem.graph, points);
             let mut frames: Vec<Frame> =
                 observe_frames(self.step, NodeId(robot.node), sensed).iter().map(frame).collect();
-            frames.push(first.clone());
+            if exchanges && self.radio.has_inbox(r) {
+                frames.push(self.inbox_frame(r, Phase::Exchange, 0));
+            } else {
+                frames.push(first.clone());
+            }
             messages.push((r, frames));
         }
         Next::Turn(Turn { messages, finishing: false })
@@ -442,7 +455,7 @@ impl World {
                 |a, b| reach[a].min(reach[b]),
             );
         } else {
-            self.hood = Neighbourhood { neighbours: vec![Vec::new(); n_robots] };
+            self.hood = Neighbourhood::empty(n_robots);
         }
         self.links = self.hood.links();
         if self.config.algo == Algo::Oracle {
@@ -511,31 +524,44 @@ impl World {
     fn round_turn(&mut self, phase: Phase, round: u32) -> Next {
         let participants: Vec<usize> = self.participants.iter().copied().filter(|&r| !self.robots[r].failed).collect();
         self.participants = participants;
-        let n_types = self.scenario.n_types();
         let mut messages = Vec::with_capacity(self.participants.len());
-        for &r in &self.participants {
-            let inbox = self.radio.take_inbox(r);
-            let known = &mut self.robots[r].known;
-            for delivery in &inbox {
-                let from = delivery.from;
-                match &delivery.body {
-                    protocol::Radio::Reply if from > r as u32 => {
-                        known.links.insert(from);
-                    }
-                    protocol::Radio::Confirm if from < r as u32 => {
-                        known.links.insert(from);
-                    }
-                    protocol::Radio::MapDelta(delta) if phase == Phase::Exchange && known.links.contains(&from) => {
-                        known.absorb(delta, &self.problem.graph, n_types)
-                    }
-                    _ => {}
-                }
-            }
-            let pieces: Vec<std::sync::Arc<[u8]>> = inbox.iter().map(|d| d.encoded.clone()).collect();
-            let round = round_frame(self.step, phase, round, &pieces).expect("encoding a round never fails");
-            messages.push((r, vec![round]));
+        for i in 0..self.participants.len() {
+            let r = self.participants[i];
+            messages.push((r, vec![self.inbox_frame(r, phase, round)]));
         }
         Next::Turn(Turn { messages, finishing: false })
+    }
+
+    /// Robot `r`'s round: its inbox from the radio, recorded in the world's copy of its map
+    /// with the agents' rules (links from this step's handshake; stars over a link, or sent in
+    /// an earlier step, which an agent merges whoever sent them).
+    fn inbox_frame(&mut self, r: usize, phase: Phase, round: u32) -> Frame {
+        let n_types = self.scenario.n_types();
+        let inbox: Vec<std::sync::Arc<Delivery>> = self.radio.take_inbox(r);
+        let known = &mut self.robots[r].known;
+        for delivery in &inbox {
+            let from = delivery.from;
+            let current = delivery.sent_step == self.step;
+            match &delivery.body {
+                protocol::Radio::Reply if current && from > r as u32 => {
+                    known.links.insert(from);
+                }
+                protocol::Radio::Confirm if current && from < r as u32 => {
+                    known.links.insert(from);
+                }
+                protocol::Radio::MapDelta(delta) if delivery.sent_step < self.step => {
+                    known.absorb(delta, &self.problem.graph, n_types)
+                }
+                protocol::Radio::MapDelta(delta)
+                    if current && phase == Phase::Exchange && known.links.contains(&from) =>
+                {
+                    known.absorb(delta, &self.problem.graph, n_types)
+                }
+                _ => {}
+            }
+        }
+        let pieces: Vec<std::sync::Arc<[u8]>> = inbox.iter().map(|d| d.encoded.clone()).collect();
+        round_frame(self.step, phase, round, &pieces).expect("encoding a round never fails")
     }
 
     fn on_actions(&mut self, replies: Vec<(usize, ToWorld)>) -> Next {
@@ -685,6 +711,7 @@ impl World {
                     replans_group: robot.stats.replans_group,
                     fallbacks: robot.stats.fallbacks,
                     bad_messages: robot.stats.bad_messages,
+                    stale_messages: robot.stats.stale_messages,
                     map_nodes: robot.map.0,
                     map_sensed: robot.map.1,
                     map_edges: robot.map.2,

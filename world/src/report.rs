@@ -19,6 +19,18 @@ pub struct MessageCounts {
     pub delivered_bytes: u64,
     /// Communication rounds run.
     pub rounds: u64,
+    /// Transmissions that did not fit their sender's byte budget of the step and waited for a
+    /// later one (each counted once, in the step it was first held back; `sent` and `bytes`
+    /// count it when it goes on the air). Left out of the JSON when 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub deferred: u64,
+    /// Wire bytes of the deferred transmissions.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub deferred_bytes: u64,
+}
+
+fn is_zero<T: Default + PartialEq>(value: &T) -> bool {
+    *value == T::default()
 }
 
 impl MessageCounts {
@@ -29,6 +41,8 @@ impl MessageCounts {
         self.bytes += other.bytes;
         self.delivered_bytes += other.delivered_bytes;
         self.rounds += other.rounds;
+        self.deferred += other.deferred;
+        self.deferred_bytes += other.deferred_bytes;
     }
 }
 
@@ -73,6 +87,10 @@ pub struct RobotReport {
     pub replans_group: u32,
     pub fallbacks: u32,
     pub bad_messages: u32,
+    /// Control messages of an earlier step it heard and ignored (the radio's budget or delay
+    /// held them back). Left out of the JSON when 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub stale_messages: u32,
     /// Nodes and edges of its partial map at the end.
     pub map_nodes: u32,
     pub map_sensed: u32,
@@ -256,6 +274,7 @@ impl Summary {
                 replans_group: 0,
                 fallbacks: 0,
                 bad_messages: 0,
+                stale_messages: 0,
                 map_nodes: 0,
                 map_sensed: 0,
                 map_edges: 0,
