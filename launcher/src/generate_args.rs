@@ -1,6 +1,7 @@
 //! The flags of `hpr generate`: one for every number of the generator and the run parameters.
 
 use scenarios::generate::GeneratorConfig;
+use scenarios::LossModel;
 
 #[derive(clap::Args, Clone, Debug)]
 pub struct GeneratorArgs {
@@ -58,6 +59,20 @@ pub struct GeneratorArgs {
     /// RHOC-A* horizon H.
     #[arg(long, default_value_t = 3)]
     pub horizon: usize,
+    /// How loss depends on distance: uniform, or distance (none up to half the range, rising
+    /// linearly to --loss at the range).
+    #[arg(long, default_value = "uniform", value_parser = loss_model)]
+    pub loss_model: LossModel,
+    /// Wire bytes each robot may transmit per step (0: unlimited).
+    #[arg(long, default_value_t = 0)]
+    pub radio_budget_bytes: u64,
+    /// Whole steps between a transmission and its delivery.
+    #[arg(long, default_value_t = 0)]
+    pub radio_delay_steps: u32,
+}
+
+fn loss_model(name: &str) -> Result<LossModel, String> {
+    LossModel::from_name(name).ok_or_else(|| format!("unknown loss model {name:?} (known: {})", LossModel::names()))
 }
 
 impl GeneratorArgs {
@@ -85,6 +100,9 @@ impl GeneratorArgs {
         p.finished_robots_support = self.finished_robots_support;
         p.loss_probability = self.loss;
         p.horizon = self.horizon;
+        p.loss_model = self.loss_model;
+        p.radio_budget_bytes = self.radio_budget_bytes;
+        p.radio_delay_steps = self.radio_delay_steps;
         config
     }
 }

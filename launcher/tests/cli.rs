@@ -107,6 +107,30 @@ fn malformed_input_exits_with_2_and_names_the_place() {
 }
 
 #[test]
+fn bad_radio_options_exit_with_2_naming_the_field() {
+    let dir = scratch("radio");
+    let base =
+        "nodes = [[0.0, 0.0], [1.0, 0.0]]\nedges = [{ u = 0, v = 1 }]\nrobots = [{ start = 0, goal = 1 }]\n[params]\n";
+    for (line, field, what) in [
+        ("radio_budget_bytes = -100", "params.radio_budget_bytes", "found integer -100"),
+        ("radio_delay_steps = 1001", "params.radio_delay_steps", "from 0 to 1000"),
+        ("loss_model = \"fading\"", "params.loss_model", "unknown value \"fading\""),
+    ] {
+        let file = dir.join("radio.toml");
+        std::fs::write(&file, format!("{base}{line}\n")).unwrap();
+        let output = hpr(&["run", file.to_str().unwrap(), "--in-process", "--out", dir.join("out").to_str().unwrap()]);
+        assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
+        let message = stderr(&output);
+        assert!(message.contains(&format!("radio.toml:5: {field}: ")) && message.contains(what), "{message}");
+    }
+    for flags in [["--loss-model", "fading"], ["--radio-delay-steps", "5000"]] {
+        let output = hpr(&["generate", flags[0], flags[1]]);
+        assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn an_instance_without_coordinates_is_solved_but_not_simulated() {
     let demo = vectors_dir().join("demo6.json");
     assert!(hpr(&["solve", demo.to_str().unwrap()]).status.success());

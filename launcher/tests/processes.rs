@@ -237,6 +237,43 @@ fn processes_give_the_same_bytes_as_in_process() {
     }
 }
 
+#[test]
+fn radio_options_give_the_same_bytes_in_process_and_as_processes() {
+    // A byte budget, a delay and distance loss: backlogs, delayed deliveries and late messages
+    // must come out the same whether the agents share the launcher's process or not.
+    let scratch = Scratch::new("radio");
+    let shipped = std::fs::read_to_string(scenario_file("default.toml")).unwrap();
+    let cases = [
+        ("budget", "radio_budget_bytes = 120\nloss_model = \"distance\"\nloss_probability = 0.5\n"),
+        ("all", "radio_budget_bytes = 16\nradio_delay_steps = 1\nloss_model = \"distance\"\nloss_probability = 0.5\n"),
+    ];
+    for (name, params) in cases {
+        let text: String =
+            shipped.lines().filter(|l| !l.starts_with("loss_probability")).map(|l| format!("{l}\n")).collect();
+        let file = scratch.path(&format!("{name}.toml"));
+        std::fs::write(&file, format!("{text}{params}")).unwrap();
+        let file = file.display().to_string();
+        for algo in ["hpr", "eps"] {
+            let one = scratch.path(&format!("in-{name}-{algo}"));
+            let many = scratch.path(&format!("proc-{name}-{algo}"));
+            let (status, _, err) =
+                run_hpr(&["run", &file, "--in-process", "--algo", algo, "--out", one.to_str().unwrap(), "-q"]);
+            assert!(status.success(), "{err}");
+            let (status, _, err) = run_hpr(&["run", &file, "--algo", algo, "--out", many.to_str().unwrap(), "-q"]);
+            assert!(status.success(), "{err}");
+            let (summary, events) = deterministic_part(&many);
+            assert_eq!(deterministic_part(&one), (summary.clone(), events), "{name}, {algo}");
+            assert!(summary["messages"]["deferred"].as_u64().unwrap_or(0) > 0, "{name}, {algo}: nothing deferred");
+            if name == "all" {
+                let stale: u64 =
+                    summary["robots"].as_array().unwrap().iter().filter_map(|r| r["stale_messages"].as_u64()).sum();
+                assert!(stale > 0, "{algo}: a delay makes stale messages");
+            }
+            assert_clean(&scratch, &many);
+        }
+    }
+}
+
 /// A long line graph so that a run lasts long enough to be interfered with: every robot walks
 /// from one end to the other, one edge per step.
 fn long_scenario(scratch: &Scratch, n_robots: usize) -> PathBuf {

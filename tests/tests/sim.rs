@@ -120,8 +120,8 @@ fn every_algorithm_brings_every_robot_home_on_sparse_graphs_with_short_sight() {
 /// What a tap collects to check the invariants afterwards.
 #[derive(Default)]
 struct Recorded {
-    /// (step, recipient, sender) of every delivered radio message.
-    deliveries: Vec<(u32, usize, usize)>,
+    /// (step, recipient, sender, step it was sent) of every delivered radio message.
+    deliveries: Vec<(u32, usize, usize, u32)>,
     /// Per robot: every node, sensed node and edge it was shown or told.
     shown: BTreeMap<usize, (BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>)>,
     /// Per robot: its final map.
@@ -157,7 +157,7 @@ fn run_recorded(scenario: &Scenario, algo: Algo) -> (RunOutput, Recorded) {
                 }
                 ToAgent::Round { step, inbox, .. } => {
                     for message in inbox {
-                        recorded.deliveries.push((*step, robot, message.from.0 as usize));
+                        recorded.deliveries.push((*step, robot, message.from.0 as usize, message.sent_step));
                         if let Radio::MapDelta(delta) = &message.body {
                             absorb(delta);
                             *recorded.delta_bytes.entry((*step, robot)).or_default() +=
@@ -242,9 +242,16 @@ fn check_invariants(
             prop_assert_eq!(got, expected, "step {}", event.step);
         }
     }
-    // No message was delivered out of range.
-    for &(step, recipient, sender) in &recorded.deliveries {
-        let positions = &output.events[step as usize].positions;
+    // No message was delivered out of range: of the positions of the step it went on the air,
+    // which is the step it was delivered in, minus the delay; it went on the air in the step it
+    // was sent in, or later when a budget held it back.
+    let (budget, delay) = (scenario.params.radio_budget_bytes, scenario.params.radio_delay_steps);
+    for &(step, recipient, sender, sent_step) in &recorded.deliveries {
+        prop_assert!(step >= delay, "step {}: a delivery before the delay could pass", step);
+        let on_air = step - delay;
+        prop_assert!(sent_step <= on_air, "step {}: sent in step {}", step, sent_step);
+        prop_assert!(budget > 0 || sent_step == on_air, "step {}: held back without a budget", step);
+        let positions = &output.events[on_air as usize].positions;
         prop_assert!(
             in_range(scenario, positions, recipient, sender),
             "step {}: {} heard {} out of range",
@@ -254,6 +261,8 @@ fn check_invariants(
         );
         prop_assert!(algo.communicates(), "a naive robot received a message");
     }
+    let held_back = summary.messages.deferred > 0 || delay > 0;
+    prop_assert!(budget > 0 || summary.messages.deferred == 0);
     // A map holds only what its robot was shown or told, and all of it is true.
     let problem = scenario.to_problem();
     let true_edges: BTreeMap<(u32, u32), &tcgre::Edge> =
@@ -296,7 +305,7 @@ fn check_invariants(
         prop_assert_eq!(&sensed, &agent_sensed, "robot {} sensed", robot);
         prop_assert_eq!(&edges, &agent_edges, "robot {} edges", robot);
     }
-    if scenario.params.loss_probability == 0.0 && summary.rounds_capped == 0 {
+    if scenario.params.loss_probability == 0.0 && summary.rounds_capped == 0 && !held_back {
         groups_end_each_exchange_with_one_map(algo, output)?;
     }
     Ok(())
@@ -405,6 +414,89 @@ proptest! {
         let algo = Algo::ALL[algo_idx];
         let (output, recorded) = run_recorded(&scenario, algo);
         check_invariants(&scenario, algo, &output, &recorded)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 10, .. ProptestConfig::default() })]
+
+    /// The radio options beyond the paper: the same invariants, and the world's record of every
+    /// map still equals the agent's own (late stars merged on both sides, late control
+    /// messages ignored).
+    #[test]
+    fn invariants_hold_with_a_budget_a_delay_and_distance_loss(
+        seed in 0u64..10_000,
+        nodes in 8usize..16,
+        robots in 2usize..6,
+        budget in prop_oneof![Just(0u64), Just(60u64), Just(400u64), Just(3000u64)],
+        delay in prop_oneof![Just(0u32), Just(1u32), Just(3u32)],
+        distance in any::<bool>(),
+        loss in prop_oneof![Just(0.0), Just(0.5)],
+        algo in prop_oneof![Just(Algo::Hpr), Just(Algo::Hpr), Just(Algo::NoC3), Just(Algo::Eps), Just(Algo::Naive)],
+    ) {
+        let mut scenario = generated(nodes, robots.min(nodes), 2, seed);
+        scenario.params.comm_factor = 0.6;
+        scenario.params.radio_budget_bytes = budget;
+        scenario.params.radio_delay_steps = delay;
+        scenario.params.loss_probability = loss;
+        scenario.params.loss_model = if distance { scenarios::LossModel::Distance } else { scenarios::LossModel::Uniform };
+        let (output, recorded) = run_recorded(&scenario, algo);
+        check_invariants(&scenario, algo, &output, &recorded)?;
+        prop_assert_eq!(output.summary.bad_messages, 0);
+        prop_assert!(output.summary.robots.iter().all(|r| r.bad_messages == 0), "late messages are not bad");
+        prop_assert!(output.summary.violations.is_empty(), "{:?}", output.summary.violations);
+    }
+}
+
+/// A scenario with every radio option on.
+fn with_radio_options(mut scenario: Scenario, budget: u64, delay: u32) -> Scenario {
+    scenario.params.radio_budget_bytes = budget;
+    scenario.params.radio_delay_steps = delay;
+    scenario.params.loss_model = scenarios::LossModel::Distance;
+    scenario.params.loss_probability = 0.4;
+    scenario
+}
+
+#[test]
+fn radio_options_are_deterministic_and_held_back_messages_are_counted() {
+    let scenario = with_radio_options(scenarios::builtin_default(), 16, 1);
+    for algo in [Algo::Hpr, Algo::Eps, Algo::Naive] {
+        let a = run(&scenario, algo);
+        assert_eq!(fingerprint(&a), fingerprint(&run(&scenario, algo)), "{} is not deterministic", algo.name());
+        if algo.communicates() {
+            assert!(a.summary.messages.deferred > 0 && a.summary.messages.deferred_bytes > 0);
+            assert!(a.summary.robots.iter().map(|r| r.stale_messages).sum::<u32>() > 0, "a delay makes stale messages");
+        }
+    }
+    // The counts reach the JSON only when the options are used.
+    let text = serde_json::to_string(&run(&scenarios::builtin_default(), Algo::Hpr).summary).unwrap();
+    assert!(!text.contains("deferred") && !text.contains("stale_messages"));
+    let text = serde_json::to_string(&run(&scenario, Algo::Hpr).summary).unwrap();
+    assert!(text.contains("\"deferred\"") && text.contains("\"stale_messages\""));
+}
+
+#[test]
+fn a_budget_alone_delays_map_sharing_but_stars_still_arrive_late() {
+    // Without a delay the handshake still forms links; a small budget makes stars wait for the
+    // next step, where they are merged as late messages.
+    let scenario = with_radio_options(scenarios::builtin_default(), 120, 0);
+    let (output, recorded) = run_recorded(&scenario, Algo::Hpr);
+    let late_stars = recorded.deliveries.iter().filter(|d| d.3 < d.0).count();
+    assert!(late_stars > 0, "nothing arrived late");
+    assert!(output.summary.messages.deferred > 0);
+    check_invariants(&scenario, Algo::Hpr, &output, &recorded).unwrap();
+}
+
+#[test]
+fn radio_options_still_bring_everyone_home() {
+    for seed in 0..3u64 {
+        for (budget, delay) in [(80, 0), (0, 2), (200, 1)] {
+            let mut scenario = with_radio_options(generated(16, 6, 2, 700 + seed), budget, delay);
+            scenario.params.step_limit = Some(2000);
+            let output = run(&scenario, Algo::Hpr);
+            let what = format!("seed {seed}, budget {budget}, delay {delay}");
+            assert_eq!(output.summary.robots_at_goal, output.summary.n_robots, "{what}");
+        }
     }
 }
 

@@ -20,12 +20,13 @@
 //! ```
 //!
 //! Keys of `[scenario]`, `[sweep]` and `[quick.sweep]` are the generator's numbers
-//! ([`GENERATOR_KEYS`]) and the run parameters ([`PARAM_KEYS`]). A run's seed is its graph's seed.
+//! ([`GENERATOR_KEYS`]) and the run parameters ([`PARAM_KEYS`]); values are numbers or
+//! booleans, and for `loss_model` a name. A run's seed is its graph's seed.
 
 use crate::ExitError;
 use protocol::{Algo, SolverChoice};
 use scenarios::generate::{try_generate, GeneratorConfig};
-use scenarios::Scenario;
+use scenarios::{LossModel, Scenario};
 use serde::Deserialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -37,7 +38,7 @@ pub const PAPER_CONFIG: &str = include_str!("../../../experiments/paper.toml");
 /// Generator numbers a configuration may set or sweep, in the order settings are listed.
 pub const GENERATOR_KEYS: [&str; 6] = ["n_nodes", "edge_prob", "risky_fraction", "n_robots", "n_types", "side"];
 /// Run parameters a configuration may set or sweep.
-pub const PARAM_KEYS: [&str; 9] = [
+pub const PARAM_KEYS: [&str; 12] = [
     "sensing_factor",
     "comm_factor",
     "step_limit",
@@ -47,6 +48,9 @@ pub const PARAM_KEYS: [&str; 9] = [
     "finished_robots_support",
     "loss_probability",
     "horizon",
+    "loss_model",
+    "radio_budget_bytes",
+    "radio_delay_steps",
 ];
 
 /// Most runs one experiment may plan (a typo in a range should not plan a billion runs).
@@ -154,6 +158,9 @@ pub fn short_key(key: &str) -> String {
         "comm_factor" => "c=".into(),
         "n_robots" => "N=".into(),
         "n_nodes" => "V=".into(),
+        "radio_budget_bytes" => "B=".into(),
+        "radio_delay_steps" => "delay=".into(),
+        "loss_model" => "loss:".into(),
         other => format!("{other}="),
     }
 }
@@ -305,14 +312,17 @@ pub fn parse_config(origin: &str, text: &str, quick: bool) -> Result<ExperimentC
                 format!("scenario.{key}: also swept in [sweep] or [quick.sweep]"),
             ));
         }
-        fixed.push((key.clone(), to_json(origin, text, &format!("scenario.{key}"), value)?));
+        fixed.push((key.clone(), to_json(origin, text, key, &format!("scenario.{key}"), value)?));
     }
     let mut sweep = Vec::new();
     for (key, value) in &sweep_raw {
         check_key(origin, text, "sweep", key, value.span())?;
         let values = sweep_values(origin, text, key, value)?;
         for (i, v) in values.iter().enumerate() {
-            if values[..i].iter().any(|w| w.as_f64() == v.as_f64() && w.as_bool() == v.as_bool()) {
+            if values[..i]
+                .iter()
+                .any(|w| w.as_f64() == v.as_f64() && w.as_bool() == v.as_bool() && w.as_str() == v.as_str())
+            {
                 let message = format!("sweep.{key}: the value {} is listed twice", value_text(v));
                 return Err(at(origin, text, value.span(), message));
             }
@@ -349,7 +359,42 @@ fn check_key(origin: &str, text: &str, table: &str, key: &str, span: std::ops::R
     ))
 }
 
-fn to_json(origin: &str, text: &str, path: &str, value: &toml::Spanned<toml::Value>) -> Result<Value, ExitError> {
+fn to_json(
+    origin: &str,
+    text: &str,
+    key: &str,
+    path: &str,
+    value: &toml::Spanned<toml::Value>,
+) -> Result<Value, ExitError> {
+    if key == "loss_model" {
+        return match value.get_ref() {
+            toml::Value::String(name) if LossModel::from_name(name).is_some() => Ok(Value::from(name.as_str())),
+            toml::Value::String(name) => Err(at(
+                origin,
+                text,
+                value.span(),
+                format!("{path}: unknown loss model {name:?} (known: {})", LossModel::names()),
+            )),
+            other => Err(at(
+                origin,
+                text,
+                value.span(),
+                format!("{path}: expected a loss model name ({}), found {}", LossModel::names(), other.type_str()),
+            )),
+        };
+    }
+    if key == "radio_budget_bytes" || key == "radio_delay_steps" {
+        return match value.get_ref() {
+            toml::Value::Integer(i) if *i >= 0 => Ok(Value::from(*i)),
+            toml::Value::Integer(i) => Err(at(origin, text, value.span(), format!("{path}: {i} is negative"))),
+            other => Err(at(
+                origin,
+                text,
+                value.span(),
+                format!("{path}: expected a whole number >= 0, found {}", other.type_str()),
+            )),
+        };
+    }
     match value.get_ref() {
         toml::Value::Integer(i) => Ok(Value::from(*i)),
         toml::Value::Float(f) if f.is_finite() => Ok(Value::from(*f)),
@@ -377,11 +422,12 @@ fn sweep_values(
     let path = format!("sweep.{key}");
     let err = |m: String| at(origin, text, value.span(), format!("{path}: {m}"));
     let values = match value.get_ref() {
+        toml::Value::Table(_) if key == "loss_model" => return Err(err("a loss model is swept as a list".into())),
         toml::Value::Array(items) => {
             let mut out = Vec::new();
             for item in items {
                 let spanned = toml::Spanned::new(value.span(), item.clone());
-                out.push(to_json(origin, text, &path, &spanned)?);
+                out.push(to_json(origin, text, key, &path, &spanned)?);
             }
             out
         }
@@ -434,7 +480,7 @@ fn sweep_values(
         }
         other => {
             let spanned = toml::Spanned::new(value.span(), other.clone());
-            vec![to_json(origin, text, &path, &spanned)?]
+            vec![to_json(origin, text, key, &path, &spanned)?]
         }
     };
     if values.is_empty() {
@@ -580,6 +626,15 @@ mod tests {
             ("[sweep]\ncomm_factor = [0.2, 0.3, 0.2]\n", "x.toml:2: sweep.comm_factor: the value 0.2 is listed twice"),
             ("[sweep]\nn_robots = [2, 2.0]\n", "the value 2.0 is listed twice"),
             ("[sweep]\nalpha = { from = 0, to = 1e-10, count = 3 }\n", "listed twice"),
+            (
+                "[sweep]\nloss_model = [\"uniform\", \"cubic\"]\n",
+                "x.toml:2: sweep.loss_model: unknown loss model \"cubic\"",
+            ),
+            ("[scenario]\nloss_model = 1\n", "x.toml:2: scenario.loss_model: expected a loss model name"),
+            ("[sweep]\nloss_model = [\"distance\", \"distance\"]\n", "the value distance is listed twice"),
+            ("[sweep]\nradio_budget_bytes = [\"big\"]\n", "sweep.radio_budget_bytes: expected a whole number"),
+            ("[sweep]\nradio_budget_bytes = [100, -5]\n", "x.toml:2: sweep.radio_budget_bytes: -5 is negative"),
+            ("[scenario]\nradio_delay_steps = 1.5\n", "x.toml:2: scenario.radio_delay_steps: expected a whole number"),
         ];
         for (text, expected) in cases {
             let error = parse(text).expect_err(text);
@@ -616,6 +671,30 @@ mod tests {
         let config = parse("graphs = 1\n[sweep]\ncandidate_cap = [1.5]\n").unwrap();
         let error = config.plan().err().expect("a cap must be whole").message;
         assert!(error.contains("candidate_cap=1.5"), "{error}");
+    }
+
+    #[test]
+    fn radio_options_reach_the_scenarios_and_bad_values_name_the_setting() {
+        let text = "graphs = 1\n[scenario]\nloss_model = \"distance\"\nradio_delay_steps = 2\n\
+                    [sweep]\nradio_budget_bytes = [0, 400]\nloss_model_unused = 1\n";
+        assert!(parse(text).unwrap_err().contains("sweep.loss_model_unused: not a scenario setting"));
+        let text = "graphs = 1\n[scenario]\nloss_model = \"distance\"\nradio_delay_steps = 2\n\
+                    [sweep]\nradio_budget_bytes = [0, 400]\n";
+        let plan = parse(text).unwrap().plan().unwrap();
+        let params = &plan.scenarios[1][0].params;
+        assert_eq!(params.loss_model, LossModel::Distance);
+        assert_eq!((params.radio_budget_bytes, params.radio_delay_steps), (400, 2));
+        assert_eq!(plan.scenarios[0][0].params.radio_budget_bytes, 0);
+        assert_ne!(plan.hashes[0][0], plan.hashes[1][0], "the budget is part of the fingerprint");
+        assert_eq!(plan.settings[1].label(), "radio_budget_bytes=400");
+        let text = "graphs = 1\n[sweep]\nloss_model = [\"uniform\", \"distance\"]\n";
+        assert_eq!(parse(text).unwrap().settings()[1].label(), "loss_model=distance");
+        for (text, expected) in
+            [("graphs = 1\n[sweep]\nradio_delay_steps = [5000]\n", "params.radio_delay_steps: 5000 is out of range")]
+        {
+            let error = parse(text).unwrap().plan().err().expect(text).message;
+            assert!(error.contains(expected), "{text}: {error}");
+        }
     }
 
     #[test]
