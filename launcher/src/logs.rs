@@ -91,8 +91,11 @@ pub struct LogLine {
     pub text: String,
 }
 
+/// A log file: its source, its rank in the merged order, its path.
+pub type LogFile = (String, (u32, u32), PathBuf);
+
 /// The log files of a run folder, with their sources.
-pub fn log_files(run_dir: &Path) -> std::io::Result<Vec<(String, (u32, u32), PathBuf)>> {
+pub fn log_files(run_dir: &Path) -> std::io::Result<Vec<LogFile>> {
     let mut files = Vec::new();
     for entry in std::fs::read_dir(run_dir)? {
         let path = entry?.path();

@@ -444,13 +444,11 @@ mod tests {
         Problem { graph: Graph::new(n_nodes, n_types, edges), robots }
     }
 
+    /// A crossing as the brute force finds it.
+    type Crossing = (usize, u32, Node, Node, Node);
+
     /// Every coordination, none left out: the value and the crossing of the best one.
-    fn brute_force(
-        problem: &Problem,
-        a: usize,
-        b: usize,
-        at: (Node, Node),
-    ) -> (Cost, Option<(usize, u32, Node, Node, Node)>) {
+    fn brute_force(problem: &Problem, a: usize, b: usize, at: (Node, Node)) -> (Cost, Option<Crossing>) {
         let graph = &problem.graph;
         let table = |t: usize, target: Node| {
             DistanceTable::compute(graph, TableKey { robot_type: t, target, weights: Weights::Alone })
@@ -464,7 +462,7 @@ mod tests {
             if rr.frozen {
                 continue;
             }
-            let mut directed: Option<(Cost, (usize, u32, Node, Node, Node))> = None;
+            let mut directed: Option<(Cost, Crossing)> = None;
             for (edge_idx, edge) in graph.edges.iter().enumerate() {
                 if !edge.is_risky() || edge.u == edge.v {
                     continue;

@@ -117,13 +117,16 @@ fn every_algorithm_brings_every_robot_home_on_sparse_graphs_with_short_sight() {
     }
 }
 
+/// Nodes, sensed nodes and edges `(u, v)` of a map, by id.
+type MapItems = (BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>);
+
 /// What a tap collects to check the invariants afterwards.
 #[derive(Default)]
 struct Recorded {
     /// (step, recipient, sender, step it was sent) of every delivered radio message.
     deliveries: Vec<(u32, usize, usize, u32)>,
     /// Per robot: every node, sensed node and edge it was shown or told.
-    shown: BTreeMap<usize, (BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>)>,
+    shown: BTreeMap<usize, MapItems>,
     /// Per robot: its final map.
     final_maps: BTreeMap<usize, protocol::MapDelta>,
     step: u32,
@@ -318,7 +321,7 @@ fn groups_end_each_exchange_with_one_map(algo: Algo, output: &RunOutput) -> Resu
         return Ok(());
     }
     let n = output.summary.n_robots as usize;
-    let mut maps: Vec<(BTreeSet<u32>, BTreeSet<u32>, BTreeSet<(u32, u32)>)> = vec![Default::default(); n];
+    let mut maps: Vec<MapItems> = vec![Default::default(); n];
     for event in &output.events {
         for (robot, learned) in event.learned.iter().enumerate() {
             maps[robot].0.extend(&learned.nodes);
