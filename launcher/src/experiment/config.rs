@@ -674,6 +674,18 @@ mod tests {
     }
 
     #[test]
+    fn the_radio_preset_sweeps_the_budget_for_naive_and_hpr() {
+        let text = include_str!("../../../experiments/radio.toml");
+        let config = parse_config("experiments/radio.toml", text, false).unwrap();
+        assert_eq!(config.algos, vec![Algo::Naive, Algo::Hpr]);
+        assert_eq!(config.sweep.len(), 1);
+        assert_eq!(config.sweep[0].0, "radio_budget_bytes");
+        assert_eq!(config.sweep[0].1[0], Value::from(0), "unlimited first");
+        let plan = parse_config("experiments/radio.toml", text, true).unwrap().plan().unwrap();
+        assert_eq!(plan.scenarios[0][0].n_nodes, 30);
+    }
+
+    #[test]
     fn radio_options_reach_the_scenarios_and_bad_values_name_the_setting() {
         let text = "graphs = 1\n[scenario]\nloss_model = \"distance\"\nradio_delay_steps = 2\n\
                     [sweep]\nradio_budget_bytes = [0, 400]\nloss_model_unused = 1\n";
@@ -689,12 +701,9 @@ mod tests {
         assert_eq!(plan.settings[1].label(), "radio_budget_bytes=400");
         let text = "graphs = 1\n[sweep]\nloss_model = [\"uniform\", \"distance\"]\n";
         assert_eq!(parse(text).unwrap().settings()[1].label(), "loss_model=distance");
-        for (text, expected) in
-            [("graphs = 1\n[sweep]\nradio_delay_steps = [5000]\n", "params.radio_delay_steps: 5000 is out of range")]
-        {
-            let error = parse(text).unwrap().plan().err().expect(text).message;
-            assert!(error.contains(expected), "{text}: {error}");
-        }
+        let text = "graphs = 1\n[sweep]\nradio_delay_steps = [5000]\n";
+        let error = parse(text).unwrap().plan().err().expect(text).message;
+        assert!(error.contains("params.radio_delay_steps: 5000 is out of range"), "{error}");
     }
 
     #[test]
