@@ -13,9 +13,9 @@
 //! ```
 //!
 //! Radio messages travel inside `Outbox` ([`RadioMessage`]: addressees and body) and `Round`
-//! ([`Heard`]: sender and body). The radio is a broadcast medium: one transmission reaches
-//! every robot in range of the sender, or, when it names addressees, those of them in range; it
-//! is counted once in the bytes, each reception once in the deliveries.
+//! ([`Heard`]: sender, the step it was sent in, and body). The radio is a broadcast medium: one
+//! transmission reaches every robot in range of the sender, or, when it names addressees, those
+//! of them in range; it is counted once in the bytes, each reception once in the deliveries.
 //!
 //! One step's exchange, for a robot and its neighbours (robots in range):
 //!

@@ -604,7 +604,7 @@ mod option_tests {
         radio.transmit(vec![(0, vec![want(3, 1)])], &hood).unwrap();
         let inbox: Vec<(u32, u32)> = radio.take_inbox(1).iter().map(|d| (tag(d), d.sent_step)).collect();
         assert_eq!(inbox, [(2, 4), (3, 5)]);
-        let heard: Heard = protocol::decode(&radio_encoding(&radio, 0, 6, want(9, 1))).unwrap();
+        let heard: Heard = protocol::decode(&radio_encoding(0, 6, want(9, 1))).unwrap();
         assert_eq!(heard.sent_step, 6);
         // A robot that stops taking part loses its backlog.
         radio.begin_step(6, &[true; 2]);
@@ -615,7 +615,7 @@ mod option_tests {
     }
 
     /// The encoding the radio gives a transmission handed over in `step`.
-    fn radio_encoding(_: &Radio, from: usize, step: u32, message: RadioMessage) -> Vec<u8> {
+    fn radio_encoding(from: usize, step: u32, message: RadioMessage) -> Vec<u8> {
         let (_, hood) = line(2);
         let mut radio = Radio::new(1, RadioConfig::default(), 2);
         radio.begin_step(step, &[true; 2]);
