@@ -705,10 +705,10 @@ mod tests {
     }
 
     #[test]
-    fn the_radio_preset_sweeps_the_budget_for_naive_and_hpr() {
+    fn the_radio_preset_sweeps_the_budget_for_naive_hpr_and_hpr_plus() {
         let text = include_str!("../../../experiments/radio.toml");
         let config = parse_config("experiments/radio.toml", text, false).unwrap();
-        assert_eq!(config.algos, vec![Algo::Naive, Algo::Hpr]);
+        assert_eq!(config.algos, vec![Algo::Naive, Algo::Hpr, Algo::HprPlus]);
         assert_eq!(config.sweep.len(), 1);
         assert_eq!(config.sweep[0].0, "radio_budget_bytes");
         assert_eq!(config.sweep[0].1[0], Value::from(0), "unlimited first");
