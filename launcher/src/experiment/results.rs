@@ -821,6 +821,7 @@ mod tests {
             replans_group: 0,
             fallbacks: 0,
             bad_messages: 0,
+            stale_messages: 0,
             map_nodes: 0,
             map_sensed: 0,
             map_edges: 0,
