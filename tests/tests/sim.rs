@@ -446,7 +446,11 @@ proptest! {
         let (output, recorded) = run_recorded(&scenario, algo);
         check_invariants(&scenario, algo, &output, &recorded)?;
         prop_assert_eq!(output.summary.bad_messages, 0);
-        prop_assert!(output.summary.robots.iter().all(|r| r.bad_messages == 0), "late messages are not bad");
+        // Late messages are stale, never bad. (A lossy radio can make an honest message one
+        // its receiver rejects: a push after the Confirm that would have linked them was lost.)
+        if loss == 0.0 {
+            prop_assert!(output.summary.robots.iter().all(|r| r.bad_messages == 0), "late messages are not bad");
+        }
         prop_assert!(output.summary.violations.is_empty(), "{:?}", output.summary.violations);
     }
 }

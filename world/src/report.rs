@@ -86,6 +86,9 @@ pub struct RobotReport {
     pub replans_individual: u32,
     pub replans_group: u32,
     pub fallbacks: u32,
+    /// Messages it rejected (malformed, impossible, or not from whom the handshakes allow).
+    /// Mostly a peer's fault, but a lossy radio can make an honest message one of these: a map
+    /// push after the Confirm that would have linked the two was lost.
     pub bad_messages: u32,
     /// Control messages of an earlier step it heard and ignored (the radio's budget or delay
     /// held them back). Left out of the JSON when 0.
