@@ -327,3 +327,35 @@ fn killed_agent_process_is_detected_and_cleaned() {
     });
     assert_clean_after_run(&prefix);
 }
+
+#[test]
+fn empty_node_folders_a_crash_left_are_removed_once_a_minute_old() {
+    let nodes = std::path::Path::new(bus::iox::ROOT_DIR).join("nodes");
+    std::fs::create_dir_all(&nodes).unwrap();
+    let tag = bus::iox::random_u64();
+    let old_empty = nodes.join(format!("hprtest_{tag:x}_old"));
+    let fresh_empty = nodes.join(format!("hprtest_{tag:x}_fresh"));
+    let old_full = nodes.join(format!("hprtest_{tag:x}_full"));
+    for dir in [&old_empty, &fresh_empty, &old_full] {
+        std::fs::create_dir(dir).unwrap();
+    }
+    std::fs::write(old_full.join("node"), b"a live node's file").unwrap();
+    for dir in [&old_empty, &old_full] {
+        let c = std::ffi::CString::new(dir.to_str().unwrap()).unwrap();
+        let two_minutes_ago = libc::timespec { tv_sec: now_secs() - 120, tv_nsec: 0 };
+        let times = [two_minutes_ago, two_minutes_ago];
+        assert_eq!(unsafe { libc::utimensat(libc::AT_FDCWD, c.as_ptr(), times.as_ptr(), 0) }, 0);
+    }
+    bus::iox::remove_abandoned_node_dirs(Duration::from_secs(60));
+    let (a, b, c) = (old_empty.exists(), fresh_empty.exists(), old_full.exists());
+    let _ = std::fs::remove_dir(&fresh_empty);
+    let _ = std::fs::remove_dir_all(&old_full);
+    let _ = std::fs::remove_dir(&old_empty);
+    assert!(!a, "an empty folder two minutes old was kept");
+    assert!(b, "a folder just made (a node being built) was removed");
+    assert!(c, "a folder holding a file was removed");
+}
+
+fn now_secs() -> libc::time_t {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs() as libc::time_t
+}

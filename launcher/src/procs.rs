@@ -113,6 +113,11 @@ pub fn process_alive(pid: u32) -> bool {
 /// and never waits on iceoryx2 or on another process cleaning up; what it cannot delete is
 /// logged, never hidden.
 pub fn clean_stale_runs() -> usize {
+    // Node folders a crash left empty (a minute old: a live node's folder always holds its files).
+    let folders = bus::iox::remove_abandoned_node_dirs(Duration::from_secs(60));
+    if folders > 0 {
+        tracing::info!(folders, "removed empty node folders crashed runs left in shared memory");
+    }
     let mut prefixes = std::collections::BTreeMap::new();
     for dir in ["/dev/shm", bus::iox::ROOT_DIR] {
         collect_prefixes(Path::new(dir), &mut prefixes);

@@ -599,10 +599,12 @@ fn a_half_cleaned_crashed_run_is_removed_whole() {
     let prefix = crash_a_run(&scratch);
     let nodes = Path::new("/dev/shm/hpr_iceoryx2/nodes");
     let mut emptied = 0;
+    let mut folders = Vec::new();
     for file in shm_files_of(&prefix) {
         let path = Path::new(&file);
-        if path.parent().is_some_and(|dir| dir != nodes && dir.starts_with(nodes)) {
+        if let Some(dir) = path.parent().filter(|dir| *dir != nodes && dir.starts_with(nodes)) {
             std::fs::remove_file(path).unwrap();
+            folders.push(dir.to_path_buf());
             emptied += 1;
         }
     }
@@ -612,6 +614,10 @@ fn a_half_cleaned_crashed_run_is_removed_whole() {
     assert!(status.success(), "{err}");
     assert_eq!(shm_files_of(&prefix), Vec::<String>::new(), "the next run left the half-cleaned run");
     assert_clean(&scratch, &next);
+    // The folders this test emptied are a minute from being anybody's to remove: not ours to leave.
+    for folder in folders {
+        let _ = std::fs::remove_dir(folder);
+    }
 }
 
 #[test]

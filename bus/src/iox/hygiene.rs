@@ -113,6 +113,31 @@ pub fn remove_dead_prefix(prefix: &str) -> Result<usize, BusError> {
     }
 }
 
+/// Deletes the empty folders under iceoryx2's node directory that have been empty for at least
+/// `min_age`: a node writes its files as it makes its folder, so such a folder belongs to no
+/// live node; it is what a crash, or a cleanup cut short, leaves (its name carries no prefix,
+/// so [`remove_dead_prefix`] cannot tell whose it was). Returns how many were deleted.
+pub fn remove_abandoned_node_dirs(min_age: std::time::Duration) -> usize {
+    let nodes = Path::new(super::ROOT_DIR).join("nodes");
+    let Ok(entries) = std::fs::read_dir(&nodes) else { return 0 };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let old_enough = entry
+            .metadata()
+            .ok()
+            .filter(std::fs::Metadata::is_dir)
+            .and_then(|m| m.modified().ok())
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age >= min_age);
+        // remove_dir fails on a folder that is not empty: nothing of a live node is touched.
+        if old_enough && std::fs::remove_dir(&path).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 /// Deletes the files in `dir` whose names start with `prefix`, descending into subdirectories
 /// when `recursive`; a subdirectory left empty by that is deleted too. Files that vanish
 /// meanwhile count as deleted by someone else; other failures are collected.

@@ -74,7 +74,9 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 pub use agent::IoxAgent;
-pub use hygiene::{cleanup_stale, random_u64, remove_dead_prefix, remove_prefix_leftovers, unique_prefix};
+pub use hygiene::{
+    cleanup_stale, random_u64, remove_abandoned_node_dirs, remove_dead_prefix, remove_prefix_leftovers, unique_prefix,
+};
 pub use world::IoxWorld;
 
 use crate::{BusError, BusOptions};
