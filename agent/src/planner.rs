@@ -540,31 +540,13 @@ mod tests {
             for plus in [false, true] {
                 for solver in [SolverChoice::Rhoca, SolverChoice::Ces] {
                     let mut stream = crate::Stream::new(1);
-                    let pruned = coordinate(
-                        &map,
-                        &mut PlanCache::default(),
-                        &members,
-                        3,
-                        1.0,
-                        solver,
-                        3,
-                        None,
-                        plus,
-                        &mut stream,
-                    );
+                    let mut decide = |epsilon| {
+                        let mut cache = PlanCache::default();
+                        coordinate(&map, &mut cache, &members, 3, 1.0, solver, 3, epsilon, plus, &mut stream)
+                    };
+                    let pruned = decide(None);
                     // Epsilon 1 always takes the best, but scores every combination to do so.
-                    let every = coordinate(
-                        &map,
-                        &mut PlanCache::default(),
-                        &members,
-                        3,
-                        1.0,
-                        solver,
-                        3,
-                        Some(1.0),
-                        plus,
-                        &mut stream,
-                    );
+                    let every = decide(Some(1.0));
                     assert_eq!(pruned, every, "seed {seed}, plus {plus}, {solver:?}");
                     compared += usize::from(every.as_ref().is_some_and(|d| d.combinations > 1));
                 }
