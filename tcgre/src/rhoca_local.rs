@@ -52,8 +52,9 @@ pub(crate) fn run(
     let mut seen: HashSet<Vec<u32>> = HashSet::new();
     let max_hops = robots.iter().zip(goal_ids).map(|(r, &t)| cache.get(t).hops(r.start) as usize).max().unwrap_or(0);
     let step_cap = 2 * (graph.n_nodes + max_hops) + 8;
+    // Every robot can support, a frozen one from its goal: its type counts too.
     let mut supporter_types = vec![false; n_types];
-    for robot in robots.iter().filter(|r| !r.frozen) {
+    for robot in robots {
         supporter_types[robot.robot_type] = true;
     }
     // Tables toward the robots' current nodes, kept while some robot stands there.

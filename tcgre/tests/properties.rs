@@ -312,3 +312,18 @@ proptest! {
         }
     }
 }
+
+/// Found by `over_its_table_budget_rhoca_still_coordinates` (seed 9057964871253990105): over
+/// its table budget RHOC-A* left out supporters frozen at their goals, whose type no moving
+/// robot had, so robot 0 never took the support robot 2 offers from node 0 (CES: 1.6, alone 1.9).
+#[test]
+fn over_its_table_budget_rhoca_takes_a_frozen_robot_s_support() {
+    let problem = instance(9057964871253990105, 5, 2, 3);
+    assert!(problem.robots[2].frozen);
+    let no_coordination = nocoord::no_coordination_cost(&problem).unwrap();
+    let options = tcgre::rhoca::RhocaOptions { table_budget: 0, ..Default::default() };
+    let local = tcgre::rhoca::solve_with_options(&problem, &options, &mut DistanceCache::new()).unwrap();
+    assert_rechecks(&problem, &local, "rhoca, over its table budget");
+    assert_eq!(local.plan.supports.len(), 1);
+    assert!(local.total_cost < no_coordination, "local {} alone {no_coordination}", local.total_cost);
+}
