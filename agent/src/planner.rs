@@ -211,7 +211,7 @@ pub fn coordinate(
     let alpha = if plus { alpha * crate::plus::C3_WEIGHT } else { alpha };
     let PlanCache { graph, tables, .. } = cache;
     let map_graph = graph.as_ref().expect("refreshed");
-    let lists: Vec<Vec<Candidate>> = members
+    let mut lists: Vec<Vec<Candidate>> = members
         .iter()
         .map(|m| {
             if m.finished {
@@ -232,15 +232,10 @@ pub fn coordinate(
             }
         })
         .collect();
-    let mut lists = lists;
     // hpr-plus: members exploring (goal not known) may also wait; somebody must explore.
-    let budget = if plus {
-        std::env::var("HPRP_BUDGET").ok().and_then(|v| v.parse().ok()).unwrap_or(MAX_COMBINATIONS)
-    } else {
-        MAX_COMBINATIONS
-    };
-    let waits = if plus { crate::plus::add_waits(members, &mut lists, budget) } else { vec![false; members.len()] };
-    shrink_to_cap(&mut lists, budget);
+    let waits =
+        if plus { crate::plus::add_waits(members, &mut lists, MAX_COMBINATIONS) } else { vec![false; members.len()] };
+    shrink_to_cap(&mut lists, MAX_COMBINATIONS);
     // Best teammate of each moving member: the other moving member with the closest goal.
     let teammate: Vec<Option<usize>> = members
         .iter()

@@ -108,20 +108,13 @@ fn robot_report(id: u32, robot_type: u32, path: &[u32], cost: f64) -> RobotRepor
         start: path[0],
         goal: *path.last().unwrap(),
         reached: true,
-        failed: false,
         cost,
         path: path.to_vec(),
-        supports_given: 0,
-        supports_received: 0,
         arrival_step: Some(path.len() as u32 - 1),
-        replans_individual: 0,
-        replans_group: 0,
-        fallbacks: 0,
-        stale_messages: 0,
-        bad_messages: 0,
         map_nodes: 8,
         map_sensed: 5,
         map_edges: 7,
+        ..RobotReport::default()
     }
 }
 

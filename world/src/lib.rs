@@ -260,7 +260,7 @@ impl World {
             horizon: params.horizon as u32,
             n_robots: self.robots.len() as u32,
             seed: rng::stream_seed(self.config.seed, rng::STREAM_ROBOT, robot_idx as u64),
-            finished_robots_support: params.finished_robots_support || self.config.algo.keeps_finished_robots(),
+            finished_robots_support: self.finished_robots_support(),
             script: self.scripts.as_ref().map(|s| s[robot_idx].clone()).unwrap_or_default(),
         }
     }
@@ -374,10 +374,14 @@ impl World {
         self.violations.push(Violation { step: self.step, robot: robot_idx as u32, what });
     }
 
+    /// Whether robots at their goal stay as supporters: the scenario says so, or the algorithm
+    /// always keeps them (`hpr-plus`).
+    fn finished_robots_support(&self) -> bool {
+        self.scenario.params.finished_robots_support || self.config.algo.keeps_finished_robots()
+    }
+
     fn keeps_finished(&self) -> bool {
-        (self.scenario.params.finished_robots_support || self.config.algo.keeps_finished_robots())
-            && self.config.algo.communicates()
-            && self.config.algo != Algo::Oracle
+        self.finished_robots_support() && self.config.algo.communicates() && self.config.algo != Algo::Oracle
     }
 
     fn begin_step(&mut self) -> Next {

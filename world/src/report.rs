@@ -66,7 +66,7 @@ pub struct Violation {
 }
 
 /// Per-robot outcome.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RobotReport {
     pub id: u32,
     #[serde(rename = "type")]
@@ -266,21 +266,8 @@ impl Summary {
                 robot_type: spec.robot_type as u32,
                 start: spec.start as u32,
                 goal: spec.goal as u32,
-                reached: false,
-                failed: false,
-                cost: 0.0,
                 path: vec![spec.start as u32],
-                supports_given: 0,
-                supports_received: 0,
-                arrival_step: None,
-                replans_individual: 0,
-                replans_group: 0,
-                fallbacks: 0,
-                bad_messages: 0,
-                stale_messages: 0,
-                map_nodes: 0,
-                map_sensed: 0,
-                map_edges: 0,
+                ..RobotReport::default()
             })
             .collect();
         let mut messages = MessageCounts::default();

@@ -805,27 +805,7 @@ mod tests {
     }
 
     fn robot(reached: bool, arrival_step: Option<u32>, path: &[u32]) -> world::report::RobotReport {
-        world::report::RobotReport {
-            id: 0,
-            robot_type: 0,
-            start: 0,
-            goal: 1,
-            reached,
-            failed: false,
-            cost: 0.0,
-            path: path.to_vec(),
-            supports_given: 0,
-            supports_received: 0,
-            arrival_step,
-            replans_individual: 0,
-            replans_group: 0,
-            fallbacks: 0,
-            bad_messages: 0,
-            stale_messages: 0,
-            map_nodes: 0,
-            map_sensed: 0,
-            map_edges: 0,
-        }
+        world::report::RobotReport { goal: 1, reached, path: path.to_vec(), arrival_step, ..Default::default() }
     }
 
     #[test]
