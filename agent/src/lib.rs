@@ -15,6 +15,7 @@
 //! told it; it does no I/O, reads no clock and draws randomness only from its own seeded
 //! stream.
 
+pub mod algorithms;
 pub mod bits;
 pub mod exchange;
 pub mod map;
@@ -22,14 +23,16 @@ pub mod planner;
 pub mod plus;
 pub mod pool;
 
+use algorithms::Policy;
 use exchange::Exchange;
 use map::PartialMap;
-use planner::{Candidate, Member, PlanCache, ShortestPaths};
+use planner::{Member, PlanCache, ShortestPaths};
 pub use protocol::rng::Stream;
 use protocol::{
-    Action, AgentSetup, AgentStats, Algo, MapCounts, MapDelta, MemberInfo, MemberStep, NodeId, Phase, RadioMessage,
-    RobotId, ToAgent, ToWorld, PROTOCOL_VERSION,
+    Action, AgentSetup, AgentStats, MapCounts, MapDelta, MemberInfo, MemberStep, NodeId, Phase, RadioMessage, RobotId,
+    ToAgent, ToWorld, PROTOCOL_VERSION,
 };
+use tcgre::solvers::SolverEntry;
 
 /// The sub-goal a robot is heading to and the map version it was chosen on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -61,6 +64,11 @@ pub struct Agent {
 /// An agent after `Setup`.
 struct Robot {
     setup: AgentSetup,
+    /// The algorithm's decisions.
+    policy: Box<dyn Policy>,
+    /// Whether the algorithm talks (it leads groups).
+    exchanges: bool,
+    solver: &'static SolverEntry,
     map: PartialMap,
     node: NodeId,
     step: u32,
@@ -104,8 +112,13 @@ impl Agent {
         match message {
             ToAgent::Setup(setup) => {
                 let robot = setup.robot;
-                self.robot = Some(Box::new(Robot::new(setup, self.pool.clone())));
-                Some(ToWorld::Ready { version: PROTOCOL_VERSION, robot })
+                match Robot::new(setup, self.pool.clone()) {
+                    Ok(built) => {
+                        self.robot = Some(Box::new(built));
+                        Some(ToWorld::Ready { version: PROTOCOL_VERSION, robot })
+                    }
+                    Err(reason) => Some(ToWorld::Fault { reason }),
+                }
             }
             ToAgent::Observe { step, node, sensed } => {
                 if let Some(robot) = &mut self.robot {
@@ -138,7 +151,15 @@ impl Agent {
 }
 
 impl Robot {
-    fn new(setup: AgentSetup, pool: std::sync::Arc<pool::EdgePool>) -> Robot {
+    /// The robot of `setup`, or why it cannot be (an algorithm or solver this program does not
+    /// have).
+    fn new(setup: AgentSetup, pool: std::sync::Arc<pool::EdgePool>) -> Result<Robot, String> {
+        let Some(entry) = algorithms::find(&setup.algo) else {
+            return Err(format!("unknown algorithm {:?} (this agent has {})", setup.algo, algorithms::names()));
+        };
+        let Some(solver) = tcgre::solvers::find(&setup.solver) else {
+            return Err(format!("unknown solver {:?} (this agent has {})", setup.solver, tcgre::solvers::names()));
+        };
         let map = PartialMap::with_pool(setup.n_types as usize, pool);
         let me = MemberInfo {
             robot: setup.robot,
@@ -147,7 +168,10 @@ impl Robot {
             goal: setup.goal,
             finished: false,
         };
-        Robot {
+        Ok(Robot {
+            policy: (entry.make)(&setup),
+            exchanges: entry.exchanges,
+            solver,
             node: setup.start.id,
             rng: Stream::new(setup.seed),
             exchange: Exchange::begin(me, setup.n_robots, &map, 0),
@@ -160,7 +184,7 @@ impl Robot {
             plan_cache: PlanCache::default(),
             stats: AgentStats::default(),
             setup,
-        }
+        })
     }
 
     fn observe(&mut self, step: u32, node: NodeId, sensed: &MapDelta) {
@@ -212,8 +236,7 @@ impl Robot {
     fn lead(&mut self) {
         let me = self.setup.robot;
         let group = self.group();
-        let algo = self.setup.algo;
-        if group.len() < 2 || group[0] != me || !algo.communicates() {
+        if group.len() < 2 || group[0] != me || !self.exchanges {
             return;
         }
         let moving = self.exchange.members().filter(|m| !m.finished).count();
@@ -274,19 +297,14 @@ impl Robot {
             self.stats.bad_messages += 1;
             return;
         }
-        let epsilon = (setup.algo == Algo::Eps).then_some(setup.epsilon);
-        let decision = planner::coordinate(
-            &self.map,
-            &mut self.plan_cache,
-            &members,
-            setup.candidate_cap as usize,
-            setup.alpha,
-            setup.solver,
-            setup.horizon as usize,
-            epsilon,
-            setup.algo == Algo::HprPlus,
-            &mut self.rng,
-        );
+        let decision = self.policy.plan_group(algorithms::Group {
+            map: &self.map,
+            cache: &mut self.plan_cache,
+            members: &members,
+            setup,
+            solver: self.solver,
+            rng: &mut self.rng,
+        });
         self.stats.replans_group += 1;
         if let Some(decision) = decision {
             if decision.solution.plan.n_steps() == 0 {
@@ -304,8 +322,8 @@ impl Robot {
 
     /// This step's action: the oracle's script, the group's joint step, or Alg. 1.
     fn act(&mut self) -> Action {
-        if self.setup.algo == Algo::Oracle {
-            return self.setup.script.get(self.step as usize).copied().unwrap_or(Action::STAY);
+        if let Some(action) = self.policy.scripted(self.step) {
+            return action;
         }
         let me = self.setup.robot;
         let group = self.group();
@@ -346,19 +364,19 @@ impl Robot {
             c.map_version == self.map.version() && c.subgoal != self.node && paths.cost_to(c.subgoal).is_some()
         });
         if !keep {
-            let list: Vec<Candidate> = if self.setup.algo == Algo::HprPlus {
-                let unknowns = plus::Unknowns::of(&self.map);
-                plus::candidates(&self.map, &paths, robot_type, goal.id, (goal.x, goal.y), &unknowns, 0)
-            } else {
-                planner::candidates(&self.map, &paths, goal.id, (goal.x, goal.y), 0)
-            };
-            if list.is_empty() {
+            let chosen = self.policy.subgoal(algorithms::Solo {
+                map: &self.map,
+                paths: &paths,
+                robot_type,
+                goal,
+                setup: &self.setup,
+                rng: &mut self.rng,
+            });
+            let Some(subgoal) = chosen else {
                 self.commitment = None;
                 return None;
-            }
-            let epsilon = (self.setup.algo == Algo::Eps).then_some(self.setup.epsilon);
-            let pick = planner::epsilon_pick(list.len(), epsilon, &mut self.rng);
-            self.commitment = Some(Commitment { subgoal: list[pick].node, map_version: self.map.version() });
+            };
+            self.commitment = Some(Commitment { subgoal, map_version: self.map.version() });
             self.stats.replans_individual += 1;
         }
         let subgoal = self.commitment.expect("set above").subgoal;

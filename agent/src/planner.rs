@@ -3,9 +3,10 @@
 //! random stream.
 
 use crate::map::{MapGraph, PartialMap};
-use protocol::{NodeId, SolverChoice};
+use protocol::NodeId;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+use tcgre::solvers::{SolverEntry, SolverParams};
 use tcgre::{Cost, Problem, Robot, Solution};
 
 /// Single-source shortest paths for one robot type on a partial map. Ties: lowest predecessor
@@ -200,7 +201,7 @@ pub fn coordinate(
     members: &[Member],
     cap: usize,
     alpha: f64,
-    solver: SolverChoice,
+    solver: &SolverEntry,
     horizon: usize,
     epsilon: Option<f64>,
     plus: bool,
@@ -385,21 +386,23 @@ pub fn coordinate(
     })
 }
 
+/// One solve of Alg. 2 with the run's solver; a solver that runs past its budget of joint
+/// states (JSG, at 200,000 inside Alg. 2) gives way to RHOC-A*.
 fn solve(
     problem: &Problem,
-    solver: SolverChoice,
+    solver: &SolverEntry,
     horizon: usize,
     cache: &mut tcgre::dist::DistanceCache,
 ) -> Result<Solution, tcgre::SolveError> {
-    match solver {
-        SolverChoice::Jsg => {
-            tcgre::jsg::solve_with(problem, &tcgre::jsg::JsgOptions { max_expansions: 200_000 }, cache)
-                .or_else(|_| tcgre::rhoca::solve_with(problem, horizon, cache))
-        }
-        SolverChoice::Ces => tcgre::ces::solve_with(problem, cache),
-        SolverChoice::Rhoca => tcgre::rhoca::solve_with(problem, horizon, cache),
-    }
+    let params = SolverParams { horizon, max_states: ALG2_MAX_STATES };
+    (solver.solve)(problem, &params, cache).or_else(|e| match e {
+        tcgre::SolveError::TooLarge { .. } => tcgre::rhoca::solve_with(problem, horizon, cache),
+        other => Err(other),
+    })
 }
+
+/// The budget of joint states a solver may use inside one decision of Alg. 2.
+pub const ALG2_MAX_STATES: usize = 200_000;
 
 fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
     ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt()
@@ -533,7 +536,7 @@ mod tests {
                 })
                 .collect();
             for plus in [false, true] {
-                for solver in [SolverChoice::Rhoca, SolverChoice::Ces] {
+                for solver in ["rhoca", "ces"].map(|n| tcgre::solvers::find(n).unwrap()) {
                     let mut stream = crate::Stream::new(1);
                     let mut decide = |epsilon| {
                         let mut cache = PlanCache::default();
@@ -542,7 +545,7 @@ mod tests {
                     let pruned = decide(None);
                     // Epsilon 1 always takes the best, but scores every combination to do so.
                     let every = decide(Some(1.0));
-                    assert_eq!(pruned, every, "seed {seed}, plus {plus}, {solver:?}");
+                    assert_eq!(pruned, every, "seed {seed}, plus {plus}, {}", solver.name);
                     compared += usize::from(every.as_ref().is_some_and(|d| d.combinations > 1));
                 }
             }

@@ -26,10 +26,39 @@
 //! Everything is computed from the robot's (or the group's merged) map. ARCHITECTURE.md has the
 //! measurements behind each choice.
 
+use crate::algorithms::{Group, Policy, Solo};
 use crate::map::PartialMap;
-use crate::planner::{shrink_to_cap, Candidate, Member, ShortestPaths};
+use crate::planner::{shrink_to_cap, Candidate, GroupDecision, Member, ShortestPaths};
 use protocol::NodeId;
 use tcgre::Cost;
+
+/// The `hpr-plus` policy (the registry entry keeps finished robots in the team).
+pub struct HprPlus;
+
+impl Policy for HprPlus {
+    fn subgoal(&mut self, solo: Solo<'_>) -> Option<NodeId> {
+        let goal = solo.goal;
+        let unknowns = Unknowns::of(solo.map);
+        let list = candidates(solo.map, solo.paths, solo.robot_type, goal.id, (goal.x, goal.y), &unknowns, 0);
+        list.first().map(|c| c.node)
+    }
+
+    fn plan_group(&mut self, group: Group<'_>) -> Option<GroupDecision> {
+        let setup = group.setup;
+        crate::planner::coordinate(
+            group.map,
+            group.cache,
+            group.members,
+            setup.candidate_cap as usize,
+            setup.alpha,
+            group.solver,
+            setup.horizon as usize,
+            None,
+            true,
+            group.rng,
+        )
+    }
+}
 
 /// How many unsensed nodes (besides the goal) an unknown edge from a frontier node may lead to.
 pub const OPTIONS: usize = 8;

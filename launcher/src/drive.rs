@@ -265,20 +265,59 @@ pub enum AgentNote<'a> {
     BadMessage(String),
 }
 
+/// What answers a robot's messages: the built-in [`Agent`], or an external program's bridge.
+pub trait Handler: Send {
+    fn handle(&mut self, message: ToAgent) -> Option<ToWorld>;
+
+    /// Whether any answer may take long (a program's): then every message is handled while
+    /// heartbeats go out, not only rounds and `Act`.
+    fn slow(&self) -> bool {
+        false
+    }
+}
+
+impl Handler for Agent {
+    fn handle(&mut self, message: ToAgent) -> Option<ToWorld> {
+        Agent::handle(self, message)
+    }
+}
+
+impl<T: Handler + ?Sized> Handler for Box<T> {
+    fn handle(&mut self, message: ToAgent) -> Option<ToWorld> {
+        (**self).handle(message)
+    }
+
+    fn slow(&self) -> bool {
+        (**self).slow()
+    }
+}
+
+impl Handler for crate::external::ExternalAgent {
+    fn handle(&mut self, message: ToAgent) -> Option<ToWorld> {
+        crate::external::ExternalAgent::handle(self, &message)
+    }
+
+    fn slow(&self) -> bool {
+        true
+    }
+}
+
 /// Runs one agent over `link` until the world says goodbye or is gone. Every round and `Act`
 /// (where a leader runs Alg. 2, and where a big group's exchange may take a while) is answered
 /// on a worker thread while this one sends heartbeats. The time spent on the plan phase's first
 /// round and on `Act` is the agent's planning time.
-pub fn drive_agent<L: AgentLink>(
+pub fn drive_agent<L: AgentLink, H: Handler>(
     link: &mut L,
     options: &AgentDriveOptions,
+    handler: H,
     world_alive: impl Fn() -> bool,
     mut note: impl FnMut(AgentNote<'_>),
 ) -> Result<AgentExit, DriveError> {
     // The agent is shared with a worker thread that computes planning answers, so that this
     // thread can send heartbeats meanwhile; everything else is handled right here. Only one of
     // the two touches the agent at a time: this thread waits for the worker's answer.
-    let agent = std::sync::Mutex::new(Agent::new());
+    let slow = handler.slow();
+    let agent = std::sync::Mutex::new(handler);
     std::thread::scope(|scope| {
         let (to_worker, worker_inbox) = mpsc::channel::<ToAgent>();
         let (worker_outbox, from_worker) = mpsc::channel::<(Option<ToWorld>, Duration)>();
@@ -334,7 +373,8 @@ pub fn drive_agent<L: AgentLink>(
             // much): they go to the worker while this thread sends heartbeats.
             let is_planning =
                 matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, round: 0, .. });
-            let may_take_long = matches!(message, ToAgent::Act { .. } | ToAgent::Round { .. });
+            let may_take_long = matches!(message, ToAgent::Act { .. } | ToAgent::Round { .. })
+                || (slow && matches!(message, ToAgent::Setup(_) | ToAgent::Finish));
             let (reply, spent) = if may_take_long {
                 if to_worker.send(message).is_err() {
                     return Ok(AgentExit::WorldLost);
@@ -408,7 +448,7 @@ mod tests {
     #[test]
     fn an_undecodable_outbox_is_answered_at_once_not_waited_out() {
         let scenario = scenarios::builtin_default();
-        let world = World::new(&scenario, WorldConfig::new(protocol::Algo::Hpr, 1), None).unwrap();
+        let world = World::new(&scenario, WorldConfig::new(agent::algorithms::spec("hpr"), 1), None).unwrap();
         let n = world.n_robots();
         let (mut world_link, agent_links) = bus::memory::pair(n);
         // An hour: a world that waited for the garbling agent would never finish this test.
@@ -420,7 +460,7 @@ mod tests {
                     if idx == 2 {
                         garbling_agent(&mut link);
                     } else {
-                        let _ = drive_agent(&mut link, &AgentDriveOptions::default(), || true, |_| {});
+                        let _ = drive_agent(&mut link, &AgentDriveOptions::default(), Agent::new(), || true, |_| {});
                     }
                 });
             }

@@ -6,6 +6,7 @@
 
 use crate::drive::DriveError;
 pub use crate::drive::{RunOutput, Traffic};
+use crate::external::ExternalAgent;
 use agent::Agent;
 use protocol::{decode, decode_frame, encode, AgentStats, Frame, Phase, ToAgent, ToWorld};
 use rayon::prelude::*;
@@ -26,12 +27,29 @@ pub fn run_in_process(
     on_events: impl FnMut(&[StepEvent]),
     keep_events: bool,
 ) -> Result<RunOutput, DriveError> {
-    step_all(world, extra_planning, on_events, |_, _| {}, keep_events).map(|(output, _)| output)
+    step_all(world, extra_planning, on_events, |_, _| {}, keep_events, Vec::new()).map(|(output, _)| output)
+}
+
+/// As [`run_in_process`], with some robots driven by programs (`externals[robot]`; a shorter
+/// list leaves the rest built in). Each turn the programs get their messages first and work
+/// while the built-in agents do; their answers are then read in robot order.
+pub fn run_in_process_with(
+    world: World,
+    extra_planning: Duration,
+    on_events: impl FnMut(&[StepEvent]),
+    keep_events: bool,
+    externals: Vec<Option<ExternalAgent>>,
+) -> Result<RunOutput, DriveError> {
+    step_all(world, extra_planning, on_events, |_, _| {}, keep_events, externals).map(|(output, _)| output)
 }
 
 /// One robot's agent and what the harness measures of it.
 struct Slot {
     agent: Agent,
+    /// The program driving this robot instead of `agent`.
+    external: Option<ExternalAgent>,
+    /// Whether the program's answer due is to a planning message.
+    external_planning: bool,
     planning: Duration,
     failed: bool,
 }
@@ -45,7 +63,7 @@ pub fn run_tapped(
     on_events: impl FnMut(&[StepEvent]),
     tap: impl FnMut(usize, Traffic<'_>),
 ) -> Result<(RunOutput, Vec<Agent>), DriveError> {
-    step_all(world, extra_planning, on_events, tap, true)
+    step_all(world, extra_planning, on_events, tap, true, Vec::new())
 }
 
 fn step_all(
@@ -54,13 +72,21 @@ fn step_all(
     mut on_events: impl FnMut(&[StepEvent]),
     mut tap: impl FnMut(usize, Traffic<'_>),
     keep_events: bool,
+    externals: Vec<Option<ExternalAgent>>,
 ) -> Result<(RunOutput, Vec<Agent>), DriveError> {
     let started = Instant::now();
     let n_robots = world.n_robots();
     // The agents of this process keep one copy of each edge description between them.
     let pool = agent::pool::EdgePool::new();
+    let mut externals = externals.into_iter();
     let mut slots: Vec<Slot> = (0..n_robots)
-        .map(|_| Slot { agent: Agent::with_pool(pool.clone()), planning: Duration::ZERO, failed: false })
+        .map(|_| Slot {
+            agent: Agent::with_pool(pool.clone()),
+            external: externals.next().flatten(),
+            external_planning: false,
+            planning: Duration::ZERO,
+            failed: false,
+        })
         .collect();
     let mut events = Vec::new();
     let mut next = Next::Turn(world.start());
@@ -77,12 +103,33 @@ fn step_all(
             }
             work[robot_idx] = Some(frames);
         }
+        // Programs get their messages first, so that they work while the built-in agents do.
+        let mut failures: Vec<(usize, String)> = Vec::new();
+        for (robot_idx, slot) in slots.iter_mut().enumerate() {
+            if slot.external.is_none() {
+                continue;
+            }
+            if let Some(frames) = work[robot_idx].take() {
+                if let Err(why) = submit(slot, frames) {
+                    failures.push((robot_idx, why));
+                }
+            }
+        }
         let step = |(slot, frames): (&mut Slot, Option<Vec<Frame>>)| frames.and_then(|frames| answer(slot, frames));
         let answers: Vec<Option<Result<Vec<u8>, String>>> = if bytes >= PARALLEL_BYTES && n_robots > 1 {
             slots.par_iter_mut().zip(work.into_par_iter()).map(step).collect()
         } else {
             slots.iter_mut().zip(work).map(step).collect()
         };
+        let mut answers = answers;
+        for (robot_idx, slot) in slots.iter_mut().enumerate() {
+            if slot.external.is_some() && answers[robot_idx].is_none() {
+                answers[robot_idx] = collect(slot);
+            }
+        }
+        for (robot_idx, why) in failures {
+            answers[robot_idx] = Some(Err(why));
+        }
         let mut replies = Vec::new();
         for (robot_idx, answer) in answers.into_iter().enumerate() {
             match answer {
@@ -120,6 +167,33 @@ fn step_all(
     };
     let output = RunOutput { summary: world.summary(timing), events };
     Ok((output, slots.into_iter().map(|s| s.agent).collect()))
+}
+
+/// Writes a turn's messages to a robot's program.
+fn submit(slot: &mut Slot, frames: Vec<Frame>) -> Result<(), String> {
+    let external = slot.external.as_mut().expect("a program");
+    for frame in frames {
+        let message: ToAgent =
+            decode_frame(&frame).map_err(|e| format!("a message from the world did not decode: {e}"))?;
+        slot.external_planning =
+            matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, round: 0, .. });
+        external.send(&message);
+    }
+    Ok(())
+}
+
+/// A program's encoded answer to its turn, if one is due.
+fn collect(slot: &mut Slot) -> Option<Result<Vec<u8>, String>> {
+    let external = slot.external.as_mut()?;
+    let t0 = Instant::now();
+    let mut reply = external.receive()?;
+    if slot.external_planning {
+        slot.planning += t0.elapsed();
+    }
+    if let ToWorld::Done { stats, .. } = &mut reply {
+        *stats = AgentStats { planning_us: slot.planning.as_micros() as u64, ..*stats };
+    }
+    Some(encode(&reply).map_err(|e| e.to_string()))
 }
 
 /// Hands an agent its frames and returns its encoded answer (`None` if the frames want none),

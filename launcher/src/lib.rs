@@ -7,8 +7,10 @@
 
 pub mod bench;
 pub mod bench_scale;
+pub mod cli;
 pub mod drive;
 pub mod experiment;
+pub mod external;
 pub mod generate_args;
 pub mod harness;
 pub mod limits;

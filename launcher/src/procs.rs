@@ -287,6 +287,24 @@ pub struct LaunchReport {
     pub startup: Duration,
 }
 
+/// The registered algorithm whose rounds the world process runs for `algo`: itself, or (an
+/// external algorithm with its own name) the built-in one with the same spec.
+fn world_algo(algo: &protocol::AlgoSpec) -> Result<&'static str, ExitError> {
+    agent::algorithms::all()
+        .find(|e| e.name == algo.name && e.spec() == *algo)
+        .or_else(|| {
+            agent::algorithms::all().find(|e| {
+                e.exchanges == algo.exchanges
+                    && e.central == algo.central
+                    && e.keeps_finished_robots == algo.keeps_finished_robots
+            })
+        })
+        .map(|e| e.name)
+        .ok_or_else(|| {
+            ExitError::bad_input(format!("algorithm {}: no registered algorithm runs its rounds", algo.name))
+        })
+}
+
 /// Runs a scenario as one world and N agent processes; the run folder gets the scenario, the
 /// logs, `events.jsonl` and `summary.json`.
 pub fn launch(
@@ -316,9 +334,11 @@ pub fn launch(
         .arg("--out")
         .arg(dir)
         .arg("--algo")
-        .arg(options.algo.name())
+        .arg(world_algo(&options.algo)?)
+        .arg("--algo-name")
+        .arg(&options.algo.name)
         .arg("--solver")
-        .arg(world::solver_name(options.solver))
+        .arg(&options.solver)
         .arg("--step-timeout-ms")
         .arg(launch.step_timeout.as_millis().to_string())
         .arg("--startup-timeout-ms")
@@ -365,8 +385,14 @@ pub fn launch(
                         .arg("--log")
                         .arg(dir.join(format!("agent-{agent_idx}.log")))
                         .arg("--heartbeat-ms")
-                        .arg(launch.heartbeat().as_millis().to_string())
-                        .env(AGENT_SECRET_ENV, format!("{secret:016x}"))
+                        .arg(launch.heartbeat().as_millis().to_string());
+                    if let Some(command) = options.agents.for_robot(agent_idx) {
+                        cmd.arg("--agent-cmd")
+                            .arg(command)
+                            .arg("--reply-timeout-ms")
+                            .arg(launch.step_timeout.as_millis().to_string());
+                    }
+                    cmd.env(AGENT_SECRET_ENV, format!("{secret:016x}"))
                         .spawn()
                         .map_err(io(format!("spawning agent {agent_idx}")))
                 });
@@ -509,14 +535,7 @@ fn summary_from_events(scenario_path: &Path, options: &RunOptions, dir: &Path, w
     let events: Vec<world::report::StepEvent> =
         text.lines().map_while(|line| serde_json::from_str(line).ok()).collect();
     let seed = options.seed.unwrap_or(scenario.params.seed);
-    let summary = Summary::from_events(
-        &scenario,
-        options.algo.name(),
-        world::solver_name(options.solver),
-        seed,
-        &events,
-        why.to_string(),
-    );
+    let summary = Summary::from_events(&scenario, &options.algo.name, &options.solver, seed, &events, why.to_string());
     write_summary(dir, &summary).map_err(|e| format!("writing summary.json: {e}"))?;
     Ok(events.len())
 }
@@ -717,6 +736,10 @@ pub struct AgentProcessArgs {
     pub world_pid: Option<u32>,
     pub protocol_version: u32,
     pub heartbeat: Duration,
+    /// The program that drives this robot (an external agent), bridged to the bus.
+    pub agent_cmd: Option<String>,
+    /// How long the program may take to answer one message.
+    pub reply_timeout: Duration,
 }
 
 /// An agent process: opens the bus and runs its robot until the world says goodbye; exits
@@ -743,6 +766,22 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
     tracing::info!(robot = args.id, "attached to the world");
     // The world's liveness through a descriptor (a pidfd), which needs no file system later.
     let world = args.world_pid.map(WorldWatch::new);
+    // An external agent's program starts before the file system is closed: it needs its
+    // interpreter and its files, and is not confined (ARCHITECTURE.md).
+    let external = match &args.agent_cmd {
+        Some(command) => {
+            let started = crate::external::ExternalAgent::spawn(
+                args.id,
+                command,
+                args.reply_timeout,
+                crate::external::StderrSink::Tracing,
+            )
+            .map_err(ExitError::failed)?;
+            tracing::info!(robot = args.id, command = command.as_str(), "external agent started");
+            Some(started)
+        }
+        None => None,
+    };
     // From here on the agent needs its bus and nothing else of the file system.
     match crate::sandbox::close_file_system(&["/dev/shm"]) {
         crate::sandbox::Sandbox::Closed { abi } => {
@@ -769,9 +808,14 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
         ..AgentDriveOptions::default()
     };
     let robot = args.id;
+    let handler: Box<dyn crate::drive::Handler> = match external {
+        Some(external) => Box::new(external),
+        None => Box::new(agent::Agent::new()),
+    };
     let exit = drive_agent(
         &mut link,
         &options,
+        handler,
         || world.as_ref().is_none_or(WorldWatch::alive),
         |note| match note {
             AgentNote::Received(ToAgent::Observe { step, node, sensed }) => {

@@ -1,8 +1,9 @@
 //! Turning a scenario and the run flags into a `World`, and running it in one process.
 
-use crate::harness::{run_in_process, RunOutput};
+use crate::external::{AgentCommands, ExternalAgent, StderrSink};
+use crate::harness::{run_in_process_with, RunOutput};
 use crate::ExitError;
-use protocol::{Algo, SolverChoice};
+use protocol::AlgoSpec;
 use scenarios::Scenario;
 use std::time::{Duration, Instant};
 use world::report::StepEvent;
@@ -11,8 +12,16 @@ use world::{World, WorldConfig};
 /// Everything that selects a run besides the scenario.
 #[derive(Clone, Debug)]
 pub struct RunOptions {
-    pub algo: Algo,
-    pub solver: SolverChoice,
+    /// The algorithm (`agent::algorithms` has the registry; an external one names its own).
+    pub algo: AlgoSpec,
+    /// The TCGRE solver's registry name (`tcgre::solvers`).
+    pub solver: String,
+    /// Programs that drive some robots instead of the built-in agent.
+    pub agents: AgentCommands,
+    /// How long a program may take to answer one message (the step timeout).
+    pub reply_timeout: Duration,
+    /// Where an in-process run writes each program's stderr (`agent-<i>.log`); `None`: nowhere.
+    pub log_dir: Option<std::path::PathBuf>,
     /// Overrides the scenario's seed.
     pub seed: Option<u64>,
     /// Whether the events record every robot's map.
@@ -21,7 +30,15 @@ pub struct RunOptions {
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { algo: Algo::Hpr, solver: SolverChoice::Rhoca, seed: None, maps: MapRecording::Auto }
+        RunOptions {
+            algo: agent::algorithms::spec("hpr"),
+            solver: "rhoca".into(),
+            agents: AgentCommands::default(),
+            reply_timeout: Duration::from_millis(2000),
+            log_dir: None,
+            seed: None,
+            maps: MapRecording::Auto,
+        }
     }
 }
 
@@ -75,11 +92,11 @@ pub struct Prepared {
 pub fn prepare(scenario: &Scenario, options: &RunOptions) -> Result<Prepared, ExitError> {
     scenario.check_simulatable().map_err(|e| ExitError::bad_input(e.to_string()))?;
     let seed = options.seed.unwrap_or(scenario.params.seed);
-    let mut config = WorldConfig::new(options.algo, seed);
-    config.solver = options.solver;
+    let mut config = WorldConfig::new(options.algo.clone(), seed);
+    config.solver = options.solver.clone();
     config.record_maps = options.maps.records(scenario);
     let t0 = Instant::now();
-    let (scripts, oracle_solver) = if options.algo == Algo::Oracle {
+    let (scripts, oracle_solver) = if options.algo.central {
         let plan = world::oracle::plan(scenario).map_err(|e| ExitError::unsolvable(format!("oracle: {e}")))?;
         (Some(plan.scripts), Some(plan.solver))
     } else {
@@ -115,6 +132,26 @@ fn run_prepared(
     keep_events: bool,
 ) -> Result<RunOutput, ExitError> {
     let prepared = prepare(scenario, options)?;
-    run_in_process(prepared.world, prepared.planning, on_events, keep_events)
+    let externals = spawn_externals(scenario.robots.len(), options)?;
+    run_in_process_with(prepared.world, prepared.planning, on_events, keep_events, externals)
         .map_err(|e| ExitError::failed(format!("in-process run failed: {e}")))
+}
+
+/// Starts the program of every robot that has one (their stderr to `agent-<i>.log` in the run
+/// folder, when there is one).
+pub fn spawn_externals(n_robots: usize, options: &RunOptions) -> Result<Vec<Option<ExternalAgent>>, ExitError> {
+    if options.agents.is_empty() {
+        return Ok(Vec::new());
+    }
+    options.agents.check(n_robots).map_err(ExitError::bad_input)?;
+    (0..n_robots)
+        .map(|robot| {
+            let Some(command) = options.agents.for_robot(robot) else { return Ok(None) };
+            let sink = match &options.log_dir {
+                Some(dir) => StderrSink::File(dir.join(format!("agent-{robot}.log"))),
+                None => StderrSink::Discard,
+            };
+            ExternalAgent::spawn(robot, command, options.reply_timeout, sink).map(Some).map_err(ExitError::failed)
+        })
+        .collect()
 }

@@ -5,7 +5,8 @@ use crate::ExitError;
 use scenarios::Scenario;
 use serde::Serialize;
 use std::time::Instant;
-use tcgre::{cost_to_f64, SolveError, SolverKind};
+use tcgre::solvers::{SolverEntry, SolverParams};
+use tcgre::{cost_to_f64, SolveError};
 
 #[derive(Clone, Debug, Serialize)]
 pub struct SolveReport {
@@ -41,20 +42,13 @@ pub struct SupportLine {
     pub support_node: u32,
 }
 
-pub fn solver_name(kind: SolverKind) -> &'static str {
-    match kind {
-        SolverKind::Jsg => "jsg",
-        SolverKind::Ces => "ces",
-        SolverKind::Rhoca => "rhoca",
-    }
-}
-
 /// Which solver `hpr solve` uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug)]
 pub enum SolveChoice {
     /// JSG where it fits, otherwise the better of CES and RHOC-A* ([`tcgre::auto`]).
     Auto,
-    Only(SolverKind),
+    /// One solver of the registry.
+    Only(&'static SolverEntry),
 }
 
 /// Solves `scenario` and checks the plan. A problem the solver cannot solve gives exit code 1;
@@ -78,16 +72,11 @@ pub fn solve_scenario(
     let t0 = Instant::now();
     let (requested, found) = match choice {
         SolveChoice::Auto => ("auto", tcgre::auto::solve(&problem, horizon, max_states).map_err(unsolvable)?),
-        SolveChoice::Only(kind) => {
-            let solution = match kind {
-                SolverKind::Jsg => tcgre::jsg::solve(&problem, &tcgre::jsg::JsgOptions { max_expansions: max_states }),
-                other => tcgre::solve(&problem, other, horizon),
-            }
-            .map_err(unsolvable)?;
-            let optimal = kind == SolverKind::Jsg;
+        SolveChoice::Only(entry) => {
+            let solution = entry.run(&problem, &SolverParams { horizon, max_states }).map_err(unsolvable)?;
             (
-                solver_name(kind),
-                tcgre::auto::AutoSolution { solution, solver: solver_name(kind), optimal, jsg_skipped: None },
+                entry.name,
+                tcgre::auto::AutoSolution { solution, solver: entry.name, optimal: entry.optimal, jsg_skipped: None },
             )
         }
     };

@@ -53,7 +53,7 @@ pub use codec::{decode, decode_frame, encode, encode_frame, encoded_len, round_f
 use serde::{Deserialize, Serialize};
 
 /// Version of every message in this crate.
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// A robot, as it is named on the wire.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -161,8 +161,9 @@ impl Digest {
     }
 }
 
-/// The sizes of a partial map.
+/// The sizes of a partial map. (In JSON a missing size is 0.)
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct MapCounts {
     pub nodes: u32,
     pub sensed: u32,
@@ -246,60 +247,33 @@ pub enum Phase {
     Plan,
 }
 
-/// Which decision procedure an agent runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-pub enum Algo {
-    /// Alg. 1-3 in full.
-    Hpr,
-    /// Alg. 2 without C3 (alpha = 0).
-    NoC3,
-    /// Epsilon-greedy sub-goal choice.
-    Eps,
-    /// No communication: everyone runs Alg. 1.
-    Naive,
-    /// Full knowledge, one central solve.
-    Oracle,
-    /// This project's own decentralized algorithm (not the paper's): same knowledge and
-    /// messages as `Hpr`; its rules are in ARCHITECTURE.md ("hpr-plus").
-    HprPlus,
+/// What the world must know of an algorithm to run it; everything else about it lives in the
+/// agents (the registry in `agent::algorithms` names each algorithm with its spec, its
+/// description and its constructor). Not a wire type: the world is built with one.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct AlgoSpec {
+    /// The name in reports, on the command line and in the agents' `Setup`.
+    pub name: String,
+    /// Robots talk: the world forms groups by range and runs the exchange and plan rounds.
+    pub exchanges: bool,
+    /// One central plan from full knowledge: the world solves the scenario and sends each
+    /// robot its actions in `Setup` (`AgentSetup::script`); the team is one group.
+    pub central: bool,
+    /// Robots at their goals stay in the team (sense, relay, support) whatever the scenario's
+    /// `finished_robots_support` says.
+    pub keeps_finished_robots: bool,
 }
 
-impl Algo {
-    pub const ALL: [Algo; 6] = [Algo::Naive, Algo::NoC3, Algo::Eps, Algo::Hpr, Algo::HprPlus, Algo::Oracle];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Algo::Hpr => "hpr",
-            Algo::NoC3 => "no-c3",
-            Algo::Eps => "eps",
-            Algo::Naive => "naive",
-            Algo::Oracle => "oracle",
-            Algo::HprPlus => "hpr-plus",
-        }
+impl AlgoSpec {
+    /// An algorithm whose robots talk (`exchanges`), with the other flags off.
+    pub fn talking(name: &str) -> AlgoSpec {
+        AlgoSpec { name: name.to_string(), exchanges: true, central: false, keeps_finished_robots: false }
     }
 
-    pub fn from_name(name: &str) -> Option<Algo> {
-        Algo::ALL.into_iter().find(|a| a.name() == name)
+    /// An algorithm whose robots never talk.
+    pub fn silent(name: &str) -> AlgoSpec {
+        AlgoSpec { name: name.to_string(), exchanges: false, central: false, keeps_finished_robots: false }
     }
-
-    /// Whether robots that reached their goal stay in the team (sense, relay, support) whatever
-    /// the scenario's `finished_robots_support` says.
-    pub fn keeps_finished_robots(self) -> bool {
-        matches!(self, Algo::HprPlus)
-    }
-
-    /// Whether robots talk at all.
-    pub fn communicates(self) -> bool {
-        !matches!(self, Algo::Naive)
-    }
-}
-
-/// TCGRE solver used inside Alg. 2 (mirrors `tcgre::SolverKind` without depending on it).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum SolverChoice {
-    Jsg,
-    Ces,
-    Rhoca,
 }
 
 /// The parameters an agent is given: its own robot only, never the ground truth.
@@ -313,8 +287,10 @@ pub struct AgentSetup {
     pub n_robots: u32,
     pub start: NodeInfo,
     pub goal: NodeInfo,
-    pub algo: Algo,
-    pub solver: SolverChoice,
+    /// The algorithm's registry name (`hpr`, `naive`, ..., or a user's).
+    pub algo: String,
+    /// The TCGRE solver's registry name used inside Alg. 2 (`rhoca`, `ces`, `jsg`).
+    pub solver: String,
     pub alpha: f64,
     pub candidate_cap: u32,
     pub epsilon: f64,
@@ -339,8 +315,9 @@ impl Action {
     pub const STAY: Action = Action { move_to: None, supports: None };
 }
 
-/// Counters an agent reports at the end, for the summary.
+/// Counters an agent reports at the end, for the summary. (In JSON a missing counter is 0.)
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct AgentStats {
     /// Alg. 1 / Alg. 2 decisions made (re-plans).
     pub replans_individual: u32,
@@ -402,12 +379,20 @@ pub enum ToWorld {
     },
     /// Answer to `Finish`: the agent's counters and the size of its final partial map.
     Done {
+        #[serde(default)]
         stats: AgentStats,
+        #[serde(default)]
         map: MapCounts,
     },
     /// Not an answer: the agent is alive and still computing its answer (a heartbeat sent while
     /// planning takes long, so the world's step timeout only catches hung agents).
     Working {
         step: u32,
+    },
+    /// The agent cannot go on, and why (an external agent's program exited, hung, wrote what
+    /// is not a message, or broke the protocol): the world fails the robot with this reason in
+    /// `violations`. Said by the bridge of an external agent, never by a built-in one.
+    Fault {
+        reason: String,
     },
 }

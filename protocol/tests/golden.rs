@@ -61,6 +61,7 @@ fn to_world_name(message: &ToWorld) -> &'static str {
         ToWorld::Action { .. } => "ToWorld::Action",
         ToWorld::Done { .. } => "ToWorld::Done",
         ToWorld::Working { .. } => "ToWorld::Working",
+        ToWorld::Fault { .. } => "ToWorld::Fault",
     }
 }
 
@@ -95,8 +96,8 @@ fn pinned() -> Vec<(&'static str, Vec<u8>)> {
         n_robots: 7,
         start: node(0),
         goal: node(19),
-        algo: Algo::Hpr,
-        solver: SolverChoice::Rhoca,
+        algo: "hpr".into(),
+        solver: "rhoca".into(),
         alpha: 0.5,
         candidate_cap: 8,
         epsilon: 0.1,
@@ -149,6 +150,7 @@ fn pinned() -> Vec<(&'static str, Vec<u8>)> {
             map: MapCounts { nodes: 6, sensed: 7, edges: 8 },
         },
         ToWorld::Working { step: 3 },
+        ToWorld::Fault { reason: "exited".into() },
     ];
     for message in &to_world {
         out.push((to_world_name(message), encode(message).unwrap()));

@@ -1,7 +1,7 @@
 //! Full-knowledge TCGRE: the problem model ([`model`]), the cost rules and plan checker
 //! ([`check`]), and the solvers: exact joint-state-graph search ([`jsg`]), coordination
 //! exhaustive search ([`ces`]), receding-horizon optimistic cooperative A* ([`rhoca`]) and the
-//! no-coordination baseline ([`nocoord`]).
+//! no-coordination baseline ([`nocoord`]); [`solvers`] is the registry every caller reads.
 //!
 //! **Invariant:** this crate never does I/O and never reads a clock; every search breaks ties
 //! explicitly, so the same problem always gives the same plan.
@@ -17,21 +17,13 @@ pub mod model;
 pub mod nocoord;
 pub mod rhoca;
 mod rhoca_local;
+pub mod solvers;
 
 pub use check::{charge_step, check_plan, CheckedCost, PlanError, StepCharge, SupportClaim};
 pub use dist::DistanceCache;
 pub use model::{
     cost_from_f64, cost_to_f64, Cost, Edge, Graph, JointPlan, Node, Problem, Robot, Solution, Support, COST_SCALE,
 };
-
-/// Which solver to run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SolverKind {
-    Jsg,
-    Ces,
-    Rhoca,
-}
 
 /// Why a problem could not be solved.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -42,14 +34,4 @@ pub enum SolveError {
     FrozenOffGoal { robot: usize },
     #[error("search exceeded its limit of {limit} joint states")]
     TooLarge { limit: usize },
-}
-
-/// Solves `problem` with the chosen solver. `horizon` is RHOC-A*'s horizon H (ignored by the
-/// others).
-pub fn solve(problem: &Problem, kind: SolverKind, horizon: usize) -> Result<Solution, SolveError> {
-    match kind {
-        SolverKind::Jsg => jsg::solve(problem, &jsg::JsgOptions::default()),
-        SolverKind::Ces => ces::solve(problem),
-        SolverKind::Rhoca => rhoca::solve(problem, horizon),
-    }
 }

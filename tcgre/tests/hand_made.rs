@@ -2,7 +2,8 @@
 //! right), heterogeneous supported costs, frozen supporters, and the error cases.
 
 use tcgre::jsg::JsgOptions;
-use tcgre::{check_plan, nocoord, Cost, Edge, Graph, Node, Problem, Robot, Solution, SolveError, SolverKind, Support};
+use tcgre::solvers::{SolverParams, SOLVERS};
+use tcgre::{check_plan, nocoord, Cost, Edge, Graph, Node, Problem, Robot, Solution, SolveError, Support};
 
 const UNIT: Cost = tcgre::COST_SCALE;
 
@@ -136,17 +137,30 @@ fn nothing_to_coordinate() {
 fn errors_are_reported() {
     let graph = Graph::new(4, 1, vec![plain(0, 1, 1), plain(2, 3, 1)]);
     let unreachable = Problem { graph: graph.clone(), robots: vec![robot(0, 1), robot(0, 3)] };
-    for kind in [SolverKind::Jsg, SolverKind::Ces, SolverKind::Rhoca] {
+    for kind in SOLVERS {
         assert_eq!(
-            tcgre::solve(&unreachable, kind, 2),
+            kind.run(&unreachable, &SolverParams { horizon: 2, ..SolverParams::default() }),
             Err(SolveError::Unreachable { robot: 1, start: 0, goal: 3 }),
-            "{kind:?}"
+            "{}",
+            kind.name
         );
         let frozen =
             Problem { graph: graph.clone(), robots: vec![Robot { robot_type: 0, start: 0, goal: 1, frozen: true }] };
-        assert_eq!(tcgre::solve(&frozen, kind, 2), Err(SolveError::FrozenOffGoal { robot: 0 }), "{kind:?}");
+        assert_eq!(
+            kind.run(&frozen, &SolverParams { horizon: 2, ..SolverParams::default() }),
+            Err(SolveError::FrozenOffGoal { robot: 0 }),
+            "{}",
+            kind.name
+        );
         let out_of_range = Problem { graph: graph.clone(), robots: vec![robot(0, 9)] };
-        assert!(matches!(tcgre::solve(&out_of_range, kind, 2), Err(SolveError::Unreachable { .. })), "{kind:?}");
+        assert!(
+            matches!(
+                kind.run(&out_of_range, &SolverParams { horizon: 2, ..SolverParams::default() }),
+                Err(SolveError::Unreachable { .. })
+            ),
+            "{}",
+            kind.name
+        );
     }
     assert!(nocoord::no_coordination_cost(&unreachable).is_err());
 }
@@ -156,10 +170,10 @@ fn empty_and_finished_teams() {
     let graph = Graph::new(2, 1, vec![risky(0, 1, 10, vec![0], 2)]);
     for robots in [vec![], vec![robot(1, 1), Robot { robot_type: 0, start: 0, goal: 0, frozen: true }]] {
         let problem = Problem { graph: graph.clone(), robots };
-        for kind in [SolverKind::Jsg, SolverKind::Ces, SolverKind::Rhoca] {
-            let solution = tcgre::solve(&problem, kind, 2).unwrap();
-            assert_eq!(checked(&problem, &solution), 0, "{kind:?}");
-            assert_eq!(solution.plan.n_steps(), 0, "{kind:?}");
+        for kind in SOLVERS {
+            let solution = kind.run(&problem, &SolverParams { horizon: 2, ..SolverParams::default() }).unwrap();
+            assert_eq!(checked(&problem, &solution), 0, "{}", kind.name);
+            assert_eq!(solution.plan.n_steps(), 0, "{}", kind.name);
         }
     }
 }

@@ -4,7 +4,8 @@
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use tcgre::{check_plan, nocoord, Cost, Edge, Graph, Problem, Robot, Solution, SolverKind, COST_SCALE};
+use tcgre::solvers::{find, SolverParams};
+use tcgre::{check_plan, nocoord, Cost, Edge, Graph, Problem, Robot, Solution, COST_SCALE};
 
 struct Vector {
     name: String,
@@ -99,7 +100,7 @@ fn assert_checks(vector: &Vector, solver: &str, solution: &Solution) {
 #[test]
 fn jsg_matches_reference_optimum() {
     for vector in all_vectors() {
-        let solution = tcgre::solve(&vector.problem, SolverKind::Jsg, 0).unwrap();
+        let solution = find("jsg").unwrap().run(&vector.problem, &SolverParams::default()).unwrap();
         assert_checks(&vector, "jsg", &solution);
         assert_eq!(solution.total_cost, vector.optimal_cost, "{}: JSG optimum", vector.name);
     }
@@ -119,9 +120,12 @@ fn no_coordination_matches_reference() {
 #[test]
 fn heuristic_solvers_are_valid_and_bounded() {
     for vector in all_vectors() {
-        for (kind, name) in [(SolverKind::Ces, "ces"), (SolverKind::Rhoca, "rhoca")] {
+        for name in ["ces", "rhoca"] {
             for horizon in [1, 2, 4] {
-                let solution = tcgre::solve(&vector.problem, kind, horizon).unwrap();
+                let solution = find(name)
+                    .unwrap()
+                    .run(&vector.problem, &SolverParams { horizon, ..SolverParams::default() })
+                    .unwrap();
                 assert_checks(&vector, name, &solution);
                 assert!(solution.total_cost >= vector.optimal_cost, "{}: {name} beats the optimum", vector.name);
                 assert!(

@@ -5,7 +5,7 @@
 use agent::map::PartialMap;
 use agent::planner::{candidates, coordinate, Member, PlanCache, ShortestPaths};
 use criterion::{criterion_group, criterion_main, Criterion};
-use protocol::{NodeId, SolverChoice};
+use protocol::NodeId;
 use scenarios::generate::{generate, GeneratorConfig};
 use world::sensing::Sensing;
 
@@ -63,7 +63,8 @@ fn bench(c: &mut Criterion) {
     let (map, members) = group();
     let mut g = c.benchmark_group("alg2_7_robots_2187_combinations");
     g.sample_size(10);
-    for (name, solver) in [("rhoca", SolverChoice::Rhoca), ("ces", SolverChoice::Ces)] {
+    for name in ["rhoca", "ces"] {
+        let solver = tcgre::solvers::find(name).unwrap();
         // A leader's first decision on this map: graph and distance tables built from scratch.
         g.bench_function(name, |b| {
             b.iter(|| {

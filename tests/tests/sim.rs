@@ -5,7 +5,19 @@
 use launcher::harness::{run_tapped, RunOutput, Traffic};
 use launcher::run::{prepare, run_scenario, RunOptions};
 use proptest::prelude::*;
-use protocol::{Algo, Radio, ToAgent};
+use protocol::{Radio, ToAgent};
+
+/// An algorithm, by its registry name.
+type Algo = &'static str;
+
+/// The built-in algorithms, in the registry's order.
+fn all() -> Vec<Algo> {
+    agent::algorithms::BUILTIN.iter().map(|e| e.name).collect()
+}
+
+fn spec(algo: Algo) -> protocol::AlgoSpec {
+    agent::algorithms::spec(algo)
+}
 use scenarios::generate::{generate, GeneratorConfig};
 use scenarios::Scenario;
 use std::collections::{BTreeMap, BTreeSet};
@@ -17,8 +29,8 @@ fn shipped(name: &str) -> Scenario {
 }
 
 fn run(scenario: &Scenario, algo: Algo) -> RunOutput {
-    let options = RunOptions { algo, ..RunOptions::default() };
-    run_scenario(scenario, &options, |_| {}).unwrap_or_else(|e| panic!("{}: {e}", algo.name()))
+    let options = RunOptions { algo: spec(algo), ..RunOptions::default() };
+    run_scenario(scenario, &options, |_| {}).unwrap_or_else(|e| panic!("{}: {e}", algo))
 }
 
 /// The deterministic part of a run: summary without timing, and the events.
@@ -38,17 +50,17 @@ fn generated(nodes: usize, robots: usize, types: usize, seed: u64) -> Scenario {
 #[test]
 fn same_scenario_and_seed_give_identical_bytes() {
     let scenario = scenarios::builtin_default();
-    for algo in Algo::ALL {
+    for algo in all() {
         let a = fingerprint(&run(&scenario, algo));
         let b = fingerprint(&run(&scenario, algo));
-        assert_eq!(a, b, "{} is not deterministic", algo.name());
+        assert_eq!(a, b, "{} is not deterministic", algo);
     }
 }
 
 #[test]
 fn eps_with_another_seed_may_differ_but_is_reproducible() {
     let scenario = scenarios::builtin_default();
-    let options = RunOptions { algo: Algo::Eps, seed: Some(99), ..RunOptions::default() };
+    let options = RunOptions { algo: spec("eps"), seed: Some(99), ..RunOptions::default() };
     let a = fingerprint(&run_scenario(&scenario, &options, |_| {}).unwrap());
     let b = fingerprint(&run_scenario(&scenario, &options, |_| {}).unwrap());
     assert_eq!(a, b);
@@ -57,8 +69,8 @@ fn eps_with_another_seed_may_differ_but_is_reproducible() {
 #[test]
 fn support_pays_off_where_it_must() {
     let scenario = shipped("support-pays.toml");
-    let hpr = run(&scenario, Algo::Hpr);
-    let naive = run(&scenario, Algo::Naive);
+    let hpr = run(&scenario, "hpr");
+    let naive = run(&scenario, "naive");
     assert_eq!(hpr.summary.robots_at_goal, hpr.summary.n_robots);
     assert_eq!(naive.summary.robots_at_goal, naive.summary.n_robots);
     assert!(hpr.summary.supports >= 1, "no support happened: {:#?}", hpr.summary);
@@ -75,19 +87,15 @@ fn every_algorithm_brings_every_robot_home_on_connected_graphs() {
     for seed in 0..12u64 {
         let mut scenario = generated(20, 7, 1 + (seed as usize % 3), 1000 + seed);
         scenario.params.step_limit = Some(2000);
-        for algo in Algo::ALL {
+        for algo in all() {
             let output = run(&scenario, algo);
             let s = &output.summary;
             assert_eq!(
-                s.robots_at_goal,
-                s.n_robots,
+                s.robots_at_goal, s.n_robots,
                 "seed {seed}, {}: {} of {} home, end {:?}",
-                algo.name(),
-                s.robots_at_goal,
-                s.n_robots,
-                s.end_reason
+                algo, s.robots_at_goal, s.n_robots, s.end_reason
             );
-            assert!(s.violations.is_empty(), "seed {seed}, {}: {:?}", algo.name(), s.violations);
+            assert!(s.violations.is_empty(), "seed {seed}, {}: {:?}", algo, s.violations);
         }
     }
 }
@@ -109,10 +117,10 @@ fn every_algorithm_brings_every_robot_home_on_sparse_graphs_with_short_sight() {
         scenario.params.sensing_factor = 0.1;
         scenario.params.comm_factor = 0.3;
         scenario.params.step_limit = Some(3000);
-        for algo in Algo::ALL {
+        for algo in all() {
             let s = run(&scenario, algo).summary;
-            assert_eq!(s.robots_at_goal, s.n_robots, "seed {seed}, {}: end {:?}", algo.name(), s.end_reason);
-            assert!(s.violations.is_empty(), "seed {seed}, {}: {:?}", algo.name(), s.violations);
+            assert_eq!(s.robots_at_goal, s.n_robots, "seed {seed}, {}: end {:?}", algo, s.end_reason);
+            assert!(s.violations.is_empty(), "seed {seed}, {}: {:?}", algo, s.violations);
         }
     }
 }
@@ -136,7 +144,7 @@ struct Recorded {
 }
 
 fn run_recorded(scenario: &Scenario, algo: Algo) -> (RunOutput, Recorded) {
-    let options = RunOptions { algo, ..RunOptions::default() };
+    let options = RunOptions { algo: spec(algo), ..RunOptions::default() };
     let prepared = prepare(scenario, &options).unwrap();
     let mut recorded = Recorded::default();
     let (output, agents) = run_tapped(
@@ -238,7 +246,7 @@ fn check_invariants(
             prop_assert!(in_support.insert(s.supporter), "robot {} in two supports", s.supporter);
         }
         // Groups are the connected components of the range graph among active robots.
-        if algo.communicates() && algo != Algo::Oracle {
+        if spec(algo).exchanges {
             let expected = components_bfs(scenario, positions, &event.active);
             let mut got = event.groups.clone();
             got.sort();
@@ -262,7 +270,7 @@ fn check_invariants(
             recipient,
             sender
         );
-        prop_assert!(algo.communicates(), "a naive robot received a message");
+        prop_assert!((algo != "naive"), "a naive robot received a message");
     }
     let held_back = summary.messages.deferred > 0 || delay > 0;
     prop_assert!(budget > 0 || summary.messages.deferred == 0);
@@ -317,7 +325,7 @@ fn check_invariants(
 /// The paper's semantics of the exchange: at the end of a step's exchange every member of a
 /// group holds the same map (the group's merged map), from the maps the events record.
 fn groups_end_each_exchange_with_one_map(algo: Algo, output: &RunOutput) -> Result<(), TestCaseError> {
-    if !algo.communicates() || algo == Algo::Oracle {
+    if !spec(algo).exchanges {
         return Ok(());
     }
     let n = output.summary.n_robots as usize;
@@ -357,12 +365,12 @@ fn sixty_four_robots_on_four_hundred_nodes_get_home_sharing_maps_at_the_cost_of_
         ..GeneratorConfig::default()
     };
     let scenario = generate(&config);
-    let (output, recorded) = run_recorded(&scenario, Algo::Hpr);
+    let (output, recorded) = run_recorded(&scenario, "hpr");
     let summary = &output.summary;
     assert_eq!(summary.robots_at_goal, 64, "end {:?}", summary.end_reason);
     assert!(summary.violations.is_empty(), "{:?}", summary.violations);
     assert_eq!((summary.rounds_capped, summary.bad_messages), (0, 0));
-    check_invariants(&scenario, Algo::Hpr, &output, &recorded).unwrap();
+    check_invariants(&scenario, "hpr", &output, &recorded).unwrap();
     // Radio bytes follow what is new: 10.6 bytes per robot per map item here; the pairwise
     // exchange this replaced sent 1248.
     let items = (scenario.n_nodes + scenario.edges.len()) as f64;
@@ -387,8 +395,8 @@ fn maps_bigger_than_a_round_travel_in_pieces_and_arrive_whole() {
     scenario.params.sensing_factor = 0.3;
     scenario.params.comm_factor = 3.0;
     scenario.params.step_limit = Some(2);
-    let (output, recorded) = run_recorded(&scenario, Algo::Hpr);
-    check_invariants(&scenario, Algo::Hpr, &output, &recorded).unwrap();
+    let (output, recorded) = run_recorded(&scenario, "hpr");
+    check_invariants(&scenario, "hpr", &output, &recorded).unwrap();
     let most = recorded.delta_bytes.values().copied().max().unwrap_or(0);
     assert!(most > protocol::codec::ROUND_BUDGET, "a robot received only {most} bytes of stars in a step");
     // No frame is much longer than a round's budget: big deltas went in pieces over rounds.
@@ -414,7 +422,7 @@ proptest! {
         let mut scenario = generated(nodes, robots.min(nodes), types, seed);
         scenario.params.comm_factor = comm;
         scenario.params.loss_probability = loss;
-        let algo = Algo::ALL[algo_idx];
+        let algo = all()[algo_idx];
         let (output, recorded) = run_recorded(&scenario, algo);
         check_invariants(&scenario, algo, &output, &recorded)?;
     }
@@ -435,7 +443,7 @@ proptest! {
         delay in prop_oneof![Just(0u32), Just(1u32), Just(3u32)],
         distance in any::<bool>(),
         loss in prop_oneof![Just(0.0), Just(0.5)],
-        algo in prop_oneof![Just(Algo::Hpr), Just(Algo::Hpr), Just(Algo::NoC3), Just(Algo::Eps), Just(Algo::Naive)],
+        algo in prop_oneof![Just("hpr"), Just("hpr"), Just("no-c3"), Just("eps"), Just("naive")],
     ) {
         let mut scenario = generated(nodes, robots.min(nodes), 2, seed);
         scenario.params.comm_factor = 0.6;
@@ -467,18 +475,18 @@ fn with_radio_options(mut scenario: Scenario, budget: u64, delay: u32) -> Scenar
 #[test]
 fn radio_options_are_deterministic_and_held_back_messages_are_counted() {
     let scenario = with_radio_options(scenarios::builtin_default(), 16, 1);
-    for algo in [Algo::Hpr, Algo::Eps, Algo::Naive] {
+    for algo in ["hpr", "eps", "naive"] {
         let a = run(&scenario, algo);
-        assert_eq!(fingerprint(&a), fingerprint(&run(&scenario, algo)), "{} is not deterministic", algo.name());
-        if algo.communicates() {
+        assert_eq!(fingerprint(&a), fingerprint(&run(&scenario, algo)), "{} is not deterministic", algo);
+        if algo != "naive" {
             assert!(a.summary.messages.deferred > 0 && a.summary.messages.deferred_bytes > 0);
             assert!(a.summary.robots.iter().map(|r| r.stale_messages).sum::<u32>() > 0, "a delay makes stale messages");
         }
     }
     // The counts reach the JSON only when the options are used.
-    let text = serde_json::to_string(&run(&scenarios::builtin_default(), Algo::Hpr).summary).unwrap();
+    let text = serde_json::to_string(&run(&scenarios::builtin_default(), "hpr").summary).unwrap();
     assert!(!text.contains("deferred") && !text.contains("stale_messages"));
-    let text = serde_json::to_string(&run(&scenario, Algo::Hpr).summary).unwrap();
+    let text = serde_json::to_string(&run(&scenario, "hpr").summary).unwrap();
     assert!(text.contains("\"deferred\"") && text.contains("\"stale_messages\""));
 }
 
@@ -487,11 +495,11 @@ fn a_budget_alone_delays_map_sharing_but_stars_still_arrive_late() {
     // Without a delay the handshake still forms links; a small budget makes stars wait for the
     // next step, where they are merged as late messages.
     let scenario = with_radio_options(scenarios::builtin_default(), 120, 0);
-    let (output, recorded) = run_recorded(&scenario, Algo::Hpr);
+    let (output, recorded) = run_recorded(&scenario, "hpr");
     let late_stars = recorded.deliveries.iter().filter(|d| d.3 < d.0).count();
     assert!(late_stars > 0, "nothing arrived late");
     assert!(output.summary.messages.deferred > 0);
-    check_invariants(&scenario, Algo::Hpr, &output, &recorded).unwrap();
+    check_invariants(&scenario, "hpr", &output, &recorded).unwrap();
 }
 
 #[test]
@@ -500,7 +508,7 @@ fn radio_options_still_bring_everyone_home() {
         for (budget, delay) in [(80, 0), (0, 2), (200, 1)] {
             let mut scenario = with_radio_options(generated(16, 6, 2, 700 + seed), budget, delay);
             scenario.params.step_limit = Some(2000);
-            let output = run(&scenario, Algo::Hpr);
+            let output = run(&scenario, "hpr");
             let what = format!("seed {seed}, budget {budget}, delay {delay}");
             assert_eq!(output.summary.robots_at_goal, output.summary.n_robots, "{what}");
         }
@@ -513,7 +521,7 @@ fn lossy_radio_still_brings_everyone_home() {
         let mut scenario = generated(16, 6, 2, 500 + seed);
         scenario.params.loss_probability = 0.3;
         scenario.params.step_limit = Some(2000);
-        let output = run(&scenario, Algo::Hpr);
+        let output = run(&scenario, "hpr");
         assert_eq!(output.summary.robots_at_goal, output.summary.n_robots, "seed {seed}");
         assert!(output.summary.messages.dropped > 0);
     }

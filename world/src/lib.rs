@@ -27,8 +27,8 @@ use known::Known;
 use protocol::codec::ROUND_BUDGET;
 pub use protocol::rng;
 use protocol::{
-    encode_frame, round_frame, Action, AgentSetup, Algo, Frame, MapDelta, NodeId, NodeInfo, Phase, RadioMessage,
-    RobotId, SolverChoice, ToAgent, ToWorld,
+    encode_frame, round_frame, Action, AgentSetup, AlgoSpec, Frame, MapDelta, NodeId, NodeInfo, Phase, RadioMessage,
+    RobotId, ToAgent, ToWorld,
 };
 use radio::{Delivery, Neighbourhood, Radio};
 use report::{ActionEvent, EndReason, MessageCounts, RobotReport, StepEvent, Summary, SupportEvent, Timing, Violation};
@@ -39,8 +39,10 @@ use tcgre::{charge_step, cost_to_f64, Cost, Problem, SupportClaim};
 /// How a run is driven.
 #[derive(Clone, Debug)]
 pub struct WorldConfig {
-    pub algo: Algo,
-    pub solver: SolverChoice,
+    /// The algorithm, as far as the world must know it (`agent::algorithms` has the registry).
+    pub algo: AlgoSpec,
+    /// The TCGRE solver's name, passed to the agents (`tcgre::solvers`).
+    pub solver: String,
     /// Seed of the run (overrides nothing by itself: the driver chooses it).
     pub seed: u64,
     /// Communication rounds per phase before the world moves on anyway, at least; the world
@@ -53,8 +55,8 @@ pub struct WorldConfig {
 }
 
 impl WorldConfig {
-    pub fn new(algo: Algo, seed: u64) -> WorldConfig {
-        WorldConfig { algo, solver: SolverChoice::Rhoca, seed, round_cap: 64, stall_steps: 3, record_maps: true }
+    pub fn new(algo: AlgoSpec, seed: u64) -> WorldConfig {
+        WorldConfig { algo, solver: "rhoca".into(), seed, round_cap: 64, stall_steps: 3, record_maps: true }
     }
 }
 
@@ -162,7 +164,7 @@ pub enum WorldError {
 }
 
 impl World {
-    /// Builds the world. `scripts` is required for `Algo::Oracle` (one action list per robot,
+    /// Builds the world. `scripts` is required for a central algorithm (one action list per robot,
     /// see [`oracle::plan`]) and ignored otherwise.
     pub fn new(
         scenario: &Scenario,
@@ -174,7 +176,7 @@ impl World {
         let sensing = Sensing::new(scenario);
         let n_robots = scenario.robots.len();
         let n_edges = problem.graph.edges.len();
-        let scripts = if config.algo == Algo::Oracle {
+        let scripts = if config.algo.central {
             let scripts = scripts.unwrap_or_default();
             if scripts.len() != n_robots {
                 return Err(WorldError::BadScripts { expected: n_robots, found: scripts.len() });
@@ -252,9 +254,9 @@ impl World {
             n_types: self.scenario.n_types() as u32,
             start: node_info(spec.start),
             goal: node_info(spec.goal),
-            algo: self.config.algo,
-            solver: self.config.solver,
-            alpha: if self.config.algo == Algo::NoC3 { 0.0 } else { params.alpha },
+            algo: self.config.algo.name.clone(),
+            solver: self.config.solver.clone(),
+            alpha: params.alpha,
             candidate_cap: params.candidate_cap as u32,
             epsilon: params.epsilon,
             horizon: params.horizon as u32,
@@ -333,6 +335,16 @@ impl World {
 
     fn on_messages(&mut self, mut replies: Vec<(usize, ToWorld)>) -> Next {
         replies.sort_by_key(|(r, _)| *r);
+        // An agent that says it cannot go on (an external agent's program failed) is failed with
+        // its reason; its robot stays where it is.
+        replies.retain_mut(|(robot_idx, reply)| match reply {
+            ToWorld::Fault { reason } => {
+                let reason = short(reason, MAX_FAULT_CHARS);
+                self.mark_failed_because(*robot_idx, format!("agent fault: {reason}"));
+                false
+            }
+            _ => true,
+        });
         match self.stage {
             Stage::Setup => {
                 for (robot_idx, reply) in replies {
@@ -377,11 +389,11 @@ impl World {
     /// Whether robots at their goal stay as supporters: the scenario says so, or the algorithm
     /// always keeps them (`hpr-plus`).
     fn finished_robots_support(&self) -> bool {
-        self.scenario.params.finished_robots_support || self.config.algo.keeps_finished_robots()
+        self.scenario.params.finished_robots_support || self.config.algo.keeps_finished_robots
     }
 
     fn keeps_finished(&self) -> bool {
-        self.finished_robots_support() && self.config.algo.communicates() && self.config.algo != Algo::Oracle
+        self.finished_robots_support() && self.config.algo.exchanges
     }
 
     fn begin_step(&mut self) -> Next {
@@ -403,7 +415,7 @@ impl World {
             .collect();
         self.compute_groups();
         self.step_messages = MessageCounts::default();
-        let exchanges = self.config.algo.communicates() && self.config.algo != Algo::Oracle;
+        let exchanges = self.config.algo.exchanges;
         let first = if exchanges {
             // Deliveries delayed until this step arrive in its first round.
             let arrived = self.radio.begin_step(self.step, &self.is_participant);
@@ -445,7 +457,7 @@ impl World {
         for &r in &self.participants {
             self.is_participant[r] = true;
         }
-        if self.config.algo.communicates() && self.config.algo != Algo::Oracle {
+        if self.config.algo.exchanges {
             let scenario = &self.scenario;
             let points = scenario.coordinates.as_ref().expect("checked simulatable");
             let robots = &self.robots;
@@ -462,7 +474,7 @@ impl World {
             self.hood = Neighbourhood::empty(n_robots);
         }
         self.links = self.hood.links();
-        if self.config.algo == Algo::Oracle {
+        if self.config.algo.central {
             self.groups.push(self.participants.clone());
         } else {
             self.groups = radio::components(&self.participants, &self.links);
@@ -727,8 +739,8 @@ impl World {
         Summary {
             scenario: self.scenario.name.clone(),
             scenario_hash: self.scenario.fingerprint(),
-            algo: self.config.algo.name().to_string(),
-            solver: solver_name(self.config.solver).to_string(),
+            algo: self.config.algo.name.clone(),
+            solver: self.config.solver.clone(),
             seed: self.config.seed,
             total_cost: cost_to_f64(total),
             total_cost_micro: total,
@@ -800,11 +812,14 @@ fn observe_frames(step: u32, node: NodeId, sensed: MapDelta) -> Vec<ToAgent> {
     pieces
 }
 
-pub fn solver_name(solver: SolverChoice) -> &'static str {
-    match solver {
-        SolverChoice::Jsg => "jsg",
-        SolverChoice::Ces => "ces",
-        SolverChoice::Rhoca => "rhoca",
+/// The most characters of an agent's fault reason kept in `violations`.
+pub const MAX_FAULT_CHARS: usize = 1000;
+
+/// `text` cut to at most `max` characters (marked when cut).
+fn short(text: &str, max: usize) -> String {
+    match text.char_indices().nth(max) {
+        Some((at, _)) => format!("{}... ({} bytes in all)", &text[..at], text.len()),
+        None => text.to_string(),
     }
 }
 
@@ -815,5 +830,6 @@ fn kind(message: &ToWorld) -> &'static str {
         ToWorld::Action { .. } => "Action",
         ToWorld::Done { .. } => "Done",
         ToWorld::Working { .. } => "Working",
+        ToWorld::Fault { .. } => "Fault",
     }
 }

@@ -3,7 +3,8 @@
 //!
 //! ```toml
 //! name = "paper"
-//! algos = ["naive", "no-c3", "eps", "hpr", "oracle"]
+//! algos = ["naive", "no-c3", "eps", "hpr", "oracle",
+//!          { name = "mine", agent_cmd = "python3 my_agent.py", like = "naive" }]
 //! graphs = 10            # graph seeds first_seed .. first_seed + graphs - 1
 //! first_seed = 1         # or: seeds = [3, 7, 11]
 //!
@@ -22,9 +23,14 @@
 //! Keys of `[scenario]`, `[sweep]` and `[quick.sweep]` are the generator's numbers
 //! ([`GENERATOR_KEYS`]) and the run parameters ([`PARAM_KEYS`]); values are numbers or
 //! booleans, and for `loss_model` a name. A run's seed is its graph's seed.
+//!
+//! An `algos` entry is a registered algorithm's name (`agent::algorithms`), or a program of the
+//! user's that drives every robot: `{ name, agent_cmd, like }`, where `like` (default `hpr`)
+//! names the registered algorithm whose rounds the world runs for it (`naive`: none, so the
+//! robots never talk).
 
 use crate::ExitError;
-use protocol::{Algo, SolverChoice};
+use protocol::AlgoSpec;
 use scenarios::generate::{try_generate, GeneratorConfig};
 use scenarios::{LossModel, Scenario};
 use serde::Deserialize;
@@ -60,7 +66,7 @@ pub const MAX_RUNS: usize = 1_000_000;
 #[serde(deny_unknown_fields)]
 struct RawConfig {
     name: Option<String>,
-    algos: Option<Vec<toml::Spanned<String>>>,
+    algos: Option<Vec<toml::Spanned<toml::Value>>>,
     solver: Option<toml::Spanned<String>>,
     graphs: Option<u64>,
     first_seed: Option<u64>,
@@ -85,13 +91,33 @@ struct RawQuick {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExperimentConfig {
     pub name: String,
-    pub algos: Vec<Algo>,
-    pub solver: SolverChoice,
+    pub algos: Vec<AlgoRun>,
+    /// The TCGRE solver's registry name.
+    pub solver: String,
     pub seeds: Vec<u64>,
     /// Fixed settings, by key.
     pub fixed: Vec<(String, Value)>,
     /// Swept keys (in [`GENERATOR_KEYS`] then [`PARAM_KEYS`] order) and their values.
     pub sweep: Vec<(String, Vec<Value>)>,
+}
+
+/// An algorithm of a sweep: a registered one, or a program that drives every robot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AlgoRun {
+    pub spec: AlgoSpec,
+    /// The program driving every robot (`agent_cmd`).
+    pub agent_cmd: Option<String>,
+}
+
+impl AlgoRun {
+    pub fn name(&self) -> &str {
+        &self.spec.name
+    }
+
+    /// A registered algorithm.
+    pub fn registered(name: &str) -> AlgoRun {
+        AlgoRun { spec: agent::algorithms::spec(name), agent_cmd: None }
+    }
 }
 
 /// One setting: a value for every swept key.
@@ -182,7 +208,8 @@ pub struct PlannedRun {
     /// Index of the graph in the configuration's seeds.
     pub graph: usize,
     pub seed: u64,
-    pub algo: Algo,
+    /// Index of the algorithm in the configuration's `algos`.
+    pub algo: usize,
 }
 
 /// The expanded experiment: settings, the scenario of every (setting, seed), and the runs.
@@ -204,6 +231,53 @@ impl Plan {
     pub fn hash(&self, run: &PlannedRun) -> &str {
         &self.hashes[run.setting][run.graph]
     }
+
+    pub fn algo(&self, run: &PlannedRun) -> &AlgoRun {
+        &self.config.algos[run.algo]
+    }
+}
+
+/// One `algos` entry: a registered name, or `{ name, agent_cmd, like }`.
+fn parse_algo(value: &toml::Value) -> Result<AlgoRun, String> {
+    let known = || format!("known: {}, or {{ name, agent_cmd, like }}", agent::algorithms::names());
+    match value {
+        toml::Value::String(name) => match agent::algorithms::find(name) {
+            Some(entry) => Ok(AlgoRun { spec: entry.spec(), agent_cmd: None }),
+            None => Err(format!("unknown algorithm {name:?} ({})", known())),
+        },
+        toml::Value::Table(table) => {
+            for key in table.keys() {
+                if !["name", "agent_cmd", "like"].contains(&key.as_str()) {
+                    return Err(format!("unknown key {key:?} in an algorithm entry (name, agent_cmd, like)"));
+                }
+            }
+            let text = |key: &str| -> Result<Option<String>, String> {
+                match table.get(key) {
+                    None => Ok(None),
+                    Some(toml::Value::String(s)) if !s.trim().is_empty() => Ok(Some(s.clone())),
+                    Some(other) => Err(format!("{key} must be a non-empty string, not {other}")),
+                }
+            };
+            let name = text("name")?.ok_or("an algorithm entry needs a name")?;
+            let agent_cmd = text("agent_cmd")?
+                .ok_or_else(|| format!("{name:?}: agent_cmd is missing (the program that drives every robot)"))?;
+            let like = text("like")?.unwrap_or_else(|| "hpr".into());
+            let Some(base) = agent::algorithms::find(&like) else {
+                return Err(format!("{name:?}: like: unknown algorithm {like:?} ({})", agent::algorithms::names()));
+            };
+            if base.central {
+                return Err(format!(
+                    "{name:?}: like = {like:?}: a central algorithm's robots only play the world's script"
+                ));
+            }
+            let name_ok = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+            if !name_ok {
+                return Err(format!("{name:?}: a name has only letters, digits, '-' and '_' (it names run folders)"));
+            }
+            Ok(AlgoRun { spec: AlgoSpec { name, ..base.spec() }, agent_cmd: Some(agent_cmd) })
+        }
+        other => Err(format!("an entry is a name or a table, not {other} ({})", known())),
+    }
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
@@ -221,22 +295,14 @@ pub fn parse_config(origin: &str, text: &str, quick: bool) -> Result<ExperimentC
         ExitError::bad_input(format!("{origin}{line}: {}", e.message()))
     })?;
     let algos = match &raw.algos {
-        None => Algo::ALL.to_vec(),
+        None => agent::algorithms::BUILTIN.iter().map(|e| AlgoRun::registered(e.name)).collect(),
         Some(list) => {
-            let mut algos = Vec::new();
-            for name in list {
+            let mut algos: Vec<AlgoRun> = Vec::new();
+            for entry in list {
                 let algo =
-                    Algo::ALL.iter().copied().find(|a| a.name() == name.get_ref().as_str()).ok_or_else(|| {
-                        let known: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
-                        at(
-                            origin,
-                            text,
-                            name.span(),
-                            format!("algos: unknown algorithm {:?} (known: {})", name.get_ref(), known.join(", ")),
-                        )
-                    })?;
-                if algos.contains(&algo) {
-                    return Err(at(origin, text, name.span(), format!("algos: {:?} is listed twice", name.get_ref())));
+                    parse_algo(entry.get_ref()).map_err(|e| at(origin, text, entry.span(), format!("algos: {e}")))?;
+                if algos.iter().any(|a| a.name() == algo.name()) {
+                    return Err(at(origin, text, entry.span(), format!("algos: {:?} is listed twice", algo.name())));
                 }
                 algos.push(algo);
             }
@@ -247,17 +313,15 @@ pub fn parse_config(origin: &str, text: &str, quick: bool) -> Result<ExperimentC
         }
     };
     let solver = match &raw.solver {
-        None => SolverChoice::Rhoca,
-        Some(name) => match name.get_ref().as_str() {
-            "rhoca" => SolverChoice::Rhoca,
-            "ces" => SolverChoice::Ces,
-            "jsg" => SolverChoice::Jsg,
-            other => {
+        None => "rhoca".to_string(),
+        Some(name) => match tcgre::solvers::find(name.get_ref()) {
+            Some(entry) => entry.name.to_string(),
+            None => {
                 return Err(at(
                     origin,
                     text,
                     name.span(),
-                    format!("solver: unknown solver {other:?} (rhoca, ces, jsg)"),
+                    format!("solver: unknown solver {:?} ({})", name.get_ref(), tcgre::solvers::names()),
                 ))
             }
         },
@@ -559,7 +623,7 @@ impl ExperimentConfig {
         let mut runs = Vec::new();
         for setting in 0..settings.len() {
             for (graph, &seed) in self.seeds.iter().enumerate() {
-                for &algo in &self.algos {
+                for algo in 0..self.algos.len() {
                     runs.push(PlannedRun { index: runs.len(), setting, graph, seed, algo });
                 }
             }
@@ -610,7 +674,8 @@ mod tests {
     #[test]
     fn the_paper_configuration_is_the_paper_grid() {
         let config = parse_config("paper", PAPER_CONFIG, false).unwrap();
-        assert_eq!(config.algos, vec![Algo::Naive, Algo::NoC3, Algo::Eps, Algo::Hpr, Algo::HprPlus, Algo::Oracle]);
+        let names: Vec<&str> = config.algos.iter().map(AlgoRun::name).collect();
+        assert_eq!(names, ["naive", "no-c3", "eps", "hpr", "hpr-plus", "oracle"]);
         assert_eq!(config.seeds, (1..=10).collect::<Vec<u64>>());
         let keys: Vec<&str> = config.sweep.iter().map(|(k, _)| k.as_str()).collect();
         assert_eq!(keys, ["n_types", "sensing_factor", "comm_factor"]);
@@ -708,7 +773,8 @@ mod tests {
     fn the_radio_preset_sweeps_the_budget_for_naive_hpr_and_hpr_plus() {
         let text = include_str!("../../../experiments/radio.toml");
         let config = parse_config("experiments/radio.toml", text, false).unwrap();
-        assert_eq!(config.algos, vec![Algo::Naive, Algo::Hpr, Algo::HprPlus]);
+        let names: Vec<&str> = config.algos.iter().map(AlgoRun::name).collect();
+        assert_eq!(names, ["naive", "hpr", "hpr-plus"]);
         assert_eq!(config.sweep.len(), 1);
         assert_eq!(config.sweep[0].0, "radio_budget_bytes");
         assert_eq!(config.sweep[0].1[0], Value::from(0), "unlimited first");
@@ -744,7 +810,7 @@ mod tests {
         )
         .unwrap();
         let plan = config.plan().unwrap();
-        assert_eq!(plan.runs.len(), 2 * 2 * Algo::ALL.len());
+        assert_eq!(plan.runs.len(), 2 * 2 * agent::algorithms::BUILTIN.len());
         let scenario = &plan.scenarios[1][1];
         assert_eq!(scenario.n_nodes, 12);
         assert_eq!(scenario.robots.len(), 3);

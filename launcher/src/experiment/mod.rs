@@ -211,17 +211,32 @@ pub fn failure_of(summary: &world::report::Summary) -> Option<String> {
 }
 
 fn run_key(plan: &Plan, run: &PlannedRun) -> (String, String, String) {
-    (plan.hash(run).to_string(), run.algo.name().to_string(), world::solver_name(plan.config.solver).to_string())
+    (plan.hash(run).to_string(), plan.algo(run).name().to_string(), plan.config.solver.clone())
 }
 
 fn run_dir(plan: &Plan, run: &PlannedRun, out: &Path) -> PathBuf {
-    out.join("runs").join(plan.settings[run.setting].dir_name()).join(format!("seed-{}-{}", run.seed, run.algo.name()))
+    out.join("runs").join(plan.settings[run.setting].dir_name()).join(format!(
+        "seed-{}-{}",
+        run.seed,
+        plan.algo(run).name()
+    ))
 }
 
 /// Makes one run; `None` when it was interrupted by a signal.
 fn run_one(plan: &Plan, run: &PlannedRun, options: &ExperimentOptions) -> Option<Row> {
     let scenario = plan.scenario(run);
-    let run_options = RunOptions { algo: run.algo, solver: plan.config.solver, ..RunOptions::default() };
+    let algo = plan.algo(run);
+    let mut run_options =
+        RunOptions { algo: algo.spec.clone(), solver: plan.config.solver.clone(), ..RunOptions::default() };
+    if let Some(command) = &algo.agent_cmd {
+        run_options.agents.all = Some(command.clone());
+        if options.keep_runs && !options.processes {
+            let dir = run_dir(plan, run, &options.out);
+            if std::fs::create_dir_all(&dir).is_ok() {
+                run_options.log_dir = Some(dir);
+            }
+        }
+    }
     let mode = mode_name(options);
     let result: Result<world::report::Summary, String> = if options.processes {
         let dir = run_dir(plan, run, &options.out);
@@ -269,8 +284,8 @@ fn make_row(
     let mut row = Row {
         setting: plan.settings[run.setting].values.clone(),
         seed: run.seed,
-        algo: run.algo.name().to_string(),
-        solver: world::solver_name(plan.config.solver).to_string(),
+        algo: plan.algo(run).name().to_string(),
+        solver: plan.config.solver.clone(),
         scenario: scenario.name.clone(),
         scenario_hash: plan.hash(run).to_string(),
         n_nodes: scenario.n_nodes as u32,
