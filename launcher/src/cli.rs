@@ -56,6 +56,15 @@ enum Command {
     /// An agent process of a multi-process run (started by `hpr run`).
     #[command(hide = true)]
     Agent(AgentArgs),
+    /// The built-in agent as an external program: JSON lines on stdin and stdout
+    /// (docs/agent-protocol.md). `hpr run --agent-cmd "hpr agent-json"` gives the built-in
+    /// run's results; a reference for agents in other languages.
+    AgentJson {
+        /// Run this built-in algorithm whatever `Setup` names (for an external algorithm of a
+        /// sweep, whose `Setup` carries its own name).
+        #[arg(long)]
+        algo: Option<String>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -394,6 +403,7 @@ pub fn main_with(extra: Vec<agent::algorithms::AlgorithmEntry>) -> ExitCode {
         }
         Command::World(args) => cmd_world(args),
         Command::Agent(args) => cmd_agent(args),
+        Command::AgentJson { algo } => launcher::external::serve_json_agent(algo).map_err(Into::into),
     };
     launcher::logs::flush();
     match result {

@@ -347,6 +347,38 @@ impl Drop for ExternalAgent {
     }
 }
 
+/// `hpr agent-json`: the built-in agent behind the JSON lines of stdin and stdout, so that the
+/// bridge can be checked against the built-in run (the same results) and other languages have
+/// a reference. A line that is not a message is an error naming the line. `algo` replaces the
+/// algorithm `Setup` names.
+pub fn serve_json_agent(algo: Option<String>) -> Result<(), crate::ExitError> {
+    let mut agent = agent::Agent::new();
+    let stdin = std::io::stdin().lock();
+    let mut stdout = std::io::BufWriter::new(std::io::stdout().lock());
+    for (index, line) in stdin.lines().enumerate() {
+        let line = line.map_err(|e| crate::ExitError::failed(format!("reading stdin: {e}")))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let mut message: ToAgent = serde_json::from_str(&line)
+            .map_err(|e| crate::ExitError::bad_input(format!("stdin line {}: not a message: {e}", index + 1)))?;
+        if let (ToAgent::Setup(setup), Some(algo)) = (&mut message, &algo) {
+            setup.algo = algo.clone();
+        }
+        let finish = matches!(message, ToAgent::Finish);
+        if let Some(answer) = agent.handle(message) {
+            let text = serde_json::to_string(&answer).map_err(|e| crate::ExitError::failed(e.to_string()))?;
+            writeln!(stdout, "{text}")
+                .and_then(|()| stdout.flush())
+                .map_err(|e| crate::ExitError::failed(format!("writing stdout: {e}")))?;
+        }
+        if finish {
+            break;
+        }
+    }
+    Ok(())
+}
+
 fn what(message: &ToAgent) -> String {
     match message {
         ToAgent::Setup(_) => "Setup".into(),

@@ -137,3 +137,245 @@ fn agent_cmd_values_are_checked_before_anything_runs() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A run's deterministic part: the summary without `timing`, and the events.
+fn outcome(run: &Path) -> (String, String) {
+    let mut summary = summary(run);
+    summary.as_object_mut().unwrap().remove("timing");
+    (summary.to_string(), std::fs::read_to_string(run.join("events.jsonl")).unwrap())
+}
+
+/// `hpr agent-json` is the built-in agent behind the JSON lines: driving every robot with it
+/// through the bridge gives the built-in run's bytes, for every built-in algorithm, in one
+/// process and as processes. So nothing a built-in agent needs is lost on the way.
+#[test]
+fn the_built_in_agent_behind_the_bridge_gives_the_built_in_results() {
+    let dir = scratch("json-identity");
+    let generated = dir.join("generated.toml");
+    let out = hpr(&[
+        "generate",
+        "--seed",
+        "11",
+        "--robots",
+        "6",
+        "--nodes",
+        "24",
+        "--types",
+        "3",
+        "-o",
+        generated.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let bridge = format!("{} agent-json", common::HPR);
+    for scenario in [None, Some(generated.to_str().unwrap())] {
+        for algo in ["naive", "no-c3", "eps", "hpr", "hpr-plus", "oracle"] {
+            let run = |name: &str, extra: &[&str]| {
+                let folder = dir.join(format!("{name}-{algo}-{}", scenario.is_some()));
+                let mut args = vec!["run"];
+                args.extend(scenario);
+                args.extend(["--algo", algo, "--out", folder.to_str().unwrap(), "-q"]);
+                args.extend(extra);
+                let out = hpr(&args);
+                assert!(out.status.success(), "{name} {algo}: {}", text(&out));
+                outcome(&folder)
+            };
+            let built_in = run("built-in", &["--in-process"]);
+            assert_eq!(run("bridged", &["--in-process", "--agent-cmd", &bridge]), built_in, "{algo} in one process");
+            if algo == "hpr" || scenario.is_none() {
+                assert_eq!(run("bridged-processes", &["--agent-cmd", &bridge]), built_in, "{algo} as processes");
+            }
+            // A mixed team: every other robot through the bridge.
+            assert_eq!(
+                run("mixed", &["--in-process", "--agent-cmd", &format!("1,3={bridge}")]),
+                built_in,
+                "{algo} mixed"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// docs/agent-protocol.md walks through these lines: a run still gives exactly them.
+#[test]
+fn the_documented_transcript_is_what_a_run_gives() {
+    let dir = scratch("transcript");
+    let (input, output) = (dir.join("in.jsonl"), dir.join("out.jsonl"));
+    let cmd = format!("1=sh -c 'tee {} | {} agent-json | tee {}'", input.display(), common::HPR, output.display());
+    let run = dir.join("run");
+    let out = hpr(&["run", "--in-process", "--agent-cmd", &cmd, "--out", run.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/agent-protocol");
+    for (got, committed) in [(&input, "robot-1.in.jsonl"), (&output, "robot-1.out.jsonl")] {
+        let got = std::fs::read_to_string(got).unwrap();
+        let want = std::fs::read_to_string(docs.join(committed)).unwrap();
+        // planning_us is wall clock; everything else must be the same.
+        let strip = |t: &str| {
+            t.lines().map(|l| if l.starts_with("{\"Done\"") { "Done" } else { l }).collect::<Vec<_>>().join("\n")
+        };
+        assert_eq!(strip(&got), strip(&want), "docs/agent-protocol/{committed} is out of date");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A sweep whose algorithm is a program: `{ name, agent_cmd, like }` in `algos`. Its rows carry
+/// its name and, since the program here is the built-in agent, the built-in algorithm's costs.
+#[test]
+fn a_sweep_runs_an_external_algorithm_beside_built_in_ones() {
+    let dir = scratch("sweep");
+    let config = dir.join("mine.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "name = \"mine\"\nalgos = [\"hpr\", {{ name = \"bridged\", agent_cmd = \"{} agent-json --algo hpr\" }}, \
+             {{ name = \"bridged-naive\", agent_cmd = \"{} agent-json --algo naive\", like = \"naive\" }}, \"naive\"]\n\
+             graphs = 2\n[scenario]\nn_nodes = 12\nn_robots = 3\n",
+            common::HPR,
+            common::HPR
+        ),
+    )
+    .unwrap();
+    let out_dir = dir.join("out");
+    let out = hpr(&["experiment", config.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--jobs", "2"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let rows: Vec<serde_json::Value> = std::fs::read_to_string(out_dir.join("results.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let cost = |algo: &str, seed: u64| {
+        rows.iter().find(|r| r["algo"] == algo && r["seed"] == seed).unwrap_or_else(|| panic!("no {algo} row")).clone()
+            ["total_cost"]
+            .clone()
+    };
+    for seed in [1, 2] {
+        assert_eq!(cost("bridged", seed), cost("hpr", seed), "seed {seed}");
+        assert_eq!(cost("bridged-naive", seed), cost("naive", seed), "seed {seed}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_external_algorithm_entries_name_the_line_and_the_field() {
+    let dir = scratch("bad-entries");
+    for (entry, says) in [
+        ("{ name = \"x\" }", "agent_cmd is missing"),
+        ("{ name = \"x\", agent_cmd = \"a\", like = \"nope\" }", "like: unknown algorithm \"nope\""),
+        ("{ name = \"x\", agent_cmd = \"a\", like = \"oracle\" }", "central algorithm"),
+        ("{ name = \"x y\", agent_cmd = \"a\" }", "only letters, digits"),
+        ("{ name = \"x\", agent_cmd = \"a\", colour = 1 }", "unknown key \"colour\""),
+        ("3", "a name or a table"),
+    ] {
+        let config = dir.join("bad.toml");
+        std::fs::write(&config, format!("graphs = 1\nalgos = [\n  {entry},\n]\n")).unwrap();
+        let out = hpr(&["experiment", config.to_str().unwrap(), "--out", dir.join("out").to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{entry}: {}", text(&out));
+        assert!(text(&out).contains("bad.toml:3: algos:") && text(&out).contains(says), "{entry}: {}", text(&out));
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A program that plays the built-in agent (through `hpr agent-json`) until step `at`, then
+/// fails: `exit`, `hang` or `garbage`. Needs python3 (on every machine the README names); the
+/// test says it is skipped where there is none.
+const FAIL_LATER: &str = r#"
+import json, subprocess, sys, time
+mode, at, hpr = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+inner = subprocess.Popen([hpr, "agent-json"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+for line in sys.stdin:
+    message = json.loads(line)
+    body = message.get("Act") if isinstance(message, dict) else None
+    if body is not None and body["step"] >= at:
+        if mode == "exit":
+            sys.exit(5)
+        if mode == "hang":
+            time.sleep(1000)
+        print("{not json", flush=True)
+        time.sleep(1000)
+    inner.stdin.write(line)
+    inner.stdin.flush()
+    if not (isinstance(message, dict) and "Observe" in message):
+        print(inner.stdout.readline(), end="", flush=True)
+"#;
+
+fn python3() -> bool {
+    std::process::Command::new("python3").arg("--version").output().is_ok_and(|o| o.status.success())
+}
+
+/// Robot 2 moves for two steps, then its program fails: the robot stops where it is, with the
+/// reason in `violations`, and the others finish; nothing is left running.
+#[test]
+fn a_program_that_fails_mid_run_fails_its_robot_there_and_the_others_finish() {
+    if !python3() {
+        eprintln!("skipped: python3 not found (the mid-run fault agents are Python)");
+        return;
+    }
+    let dir = scratch("mid-run");
+    let script = dir.join("fail_later.py");
+    std::fs::write(&script, FAIL_LATER).unwrap();
+    let scenario = dir.join("scenario.toml");
+    let out = hpr(&[
+        "generate",
+        "--seed",
+        "8",
+        "--robots",
+        "4",
+        "--nodes",
+        "40",
+        "--edge-prob",
+        "0.1",
+        "-o",
+        scenario.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let reference = dir.join("reference");
+    let out = hpr(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--in-process",
+        "--algo",
+        "naive",
+        "--out",
+        reference.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let reference = summary(&reference);
+    let path_2: Vec<u64> =
+        reference["robots"][2]["path"].as_array().unwrap().iter().map(|n| n.as_u64().unwrap()).collect();
+    assert!(path_2.len() > 4 && path_2[1] != path_2[2], "robot 2 must move in steps 0 and 1: {path_2:?}");
+    for (mode, says) in
+        [("exit", "exit status: 5"), ("hang", "no answer to Act (step 2)"), ("garbage", "is not a message")]
+    {
+        for in_process in [true, false] {
+            let run = dir.join(format!("{mode}-{in_process}"));
+            let cmd = format!("2=python3 {} {mode} 2 {}", script.display(), common::HPR);
+            let mut args = vec!["run", scenario.to_str().unwrap(), "--algo", "naive", "--agent-cmd", &cmd];
+            args.extend(["--step-timeout-ms", "800", "--out", run.to_str().unwrap(), "-q"]);
+            if in_process {
+                args.push("--in-process");
+            }
+            let out = hpr(&args);
+            assert!(out.status.success(), "{mode}: {}", text(&out));
+            let s = summary(&run);
+            let robot = &s["robots"][2];
+            assert_eq!(robot["failed"], true, "{mode} (in-process {in_process}): {s}");
+            let path: Vec<u64> = robot["path"].as_array().unwrap().iter().map(|n| n.as_u64().unwrap()).collect();
+            assert_eq!(&path[..3], &path_2[..3], "{mode}: robot 2 moved as the built-in one for two steps");
+            assert!(path[2..].iter().all(|&n| n == path_2[2]), "{mode}: then it stays: {path:?}");
+            let violations = s["violations"].as_array().unwrap();
+            assert!(
+                violations
+                    .iter()
+                    .any(|v| v["robot"] == 2 && v["step"] == 2 && v["what"].as_str().unwrap().contains(says)),
+                "{mode} (in-process {in_process}): {violations:?}"
+            );
+            for i in [0, 1, 3] {
+                assert_eq!(s["robots"][i]["reached"], true, "{mode}: robot {i}: {s}");
+                assert_eq!(s["robots"][i]["cost"], reference["robots"][i]["cost"], "{mode}: robot {i} is not affected");
+            }
+            let left = processes_with(script.to_str().unwrap());
+            assert!(left.is_empty(), "{mode} (in-process {in_process}): left running: {left:?}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -48,19 +48,21 @@
 
 pub mod codec;
 pub mod rng;
+pub mod schema;
 
 pub use codec::{decode, decode_frame, encode, encode_frame, encoded_len, round_frame, CodecError, Frame};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Version of every message in this crate.
 pub const PROTOCOL_VERSION: u32 = 4;
 
 /// A robot, as it is named on the wire.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, JsonSchema)]
 pub struct RobotId(pub u32);
 
 /// A node of the true graph, as it is named on the wire.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, JsonSchema)]
 pub struct NodeId(pub u32);
 
 impl std::fmt::Display for RobotId {
@@ -76,7 +78,7 @@ impl std::fmt::Display for NodeId {
 }
 
 /// A node with its coordinates.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct NodeInfo {
     pub id: NodeId,
     pub x: f64,
@@ -85,7 +87,7 @@ pub struct NodeInfo {
 
 /// An edge as a robot observes it: endpoints (`u < v`), crossing cost per type, support set
 /// and supported costs (`n_types * n_types`, receiver-major), all in fixed point.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct EdgeInfo {
     pub u: NodeId,
     pub v: NodeId,
@@ -122,7 +124,7 @@ impl NodeInfo {
 }
 
 /// A piece of a partial map: nodes now known (with coordinates), nodes sensed, edges.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct MapDelta {
     pub nodes: Vec<NodeInfo>,
     pub sensed: Vec<NodeId>,
@@ -138,7 +140,7 @@ impl MapDelta {
 /// A compact description of a sensed set: its size and an order-independent hash of its ids
 /// ([`Digest::of`]). Two robots whose base digests are equal hold the same sensed set, hence the
 /// same map.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, JsonSchema)]
 pub struct Digest {
     pub sensed: u32,
     pub hash: u64,
@@ -162,7 +164,7 @@ impl Digest {
 }
 
 /// The sizes of a partial map. (In JSON a missing size is 0.)
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(default)]
 pub struct MapCounts {
     pub nodes: u32,
@@ -171,7 +173,7 @@ pub struct MapCounts {
 }
 
 /// A group member as the group roster carries it.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct MemberInfo {
     pub robot: RobotId,
     pub robot_type: u32,
@@ -182,7 +184,7 @@ pub struct MemberInfo {
 }
 
 /// One member's part of a joint step: where it goes (`None`: stays) and whom it supports.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct MemberStep {
     pub robot: RobotId,
     pub move_to: Option<NodeId>,
@@ -192,7 +194,7 @@ pub struct MemberStep {
 }
 
 /// The body of a radio message between robots (the exchange is described in the module docs).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub enum Radio {
     /// Broadcast at the start of every step. `base` digests the sensed set the robot had when
     /// the step began (before this step's observation).
@@ -220,7 +222,7 @@ pub enum Radio {
 
 /// A radio transmission as a robot hands it to the world: whom it is for (`to` empty: every
 /// robot in range) and the body.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RadioMessage {
     pub to: Vec<RobotId>,
     pub body: Radio,
@@ -231,7 +233,7 @@ pub struct RadioMessage {
 /// scenario's radio holds transmissions back (a byte budget per step, a delay of whole steps):
 /// such a *late* message carries map content an agent still merges (stars are facts) and
 /// control messages of a step that is over, which it ignores.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Heard {
     pub from: RobotId,
     pub sent_step: u32,
@@ -239,7 +241,7 @@ pub struct Heard {
 }
 
 /// The phase of a step's communication rounds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub enum Phase {
     /// Handshake, map and roster exchange.
     Exchange,
@@ -250,7 +252,7 @@ pub enum Phase {
 /// What the world must know of an algorithm to run it; everything else about it lives in the
 /// agents (the registry in `agent::algorithms` names each algorithm with its spec, its
 /// description and its constructor). Not a wire type: the world is built with one.
-#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, JsonSchema)]
 pub struct AlgoSpec {
     /// The name in reports, on the command line and in the agents' `Setup`.
     pub name: String,
@@ -277,7 +279,7 @@ impl AlgoSpec {
 }
 
 /// The parameters an agent is given: its own robot only, never the ground truth.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct AgentSetup {
     pub version: u32,
     pub robot: RobotId,
@@ -303,7 +305,7 @@ pub struct AgentSetup {
 }
 
 /// A robot's action for one step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct Action {
     /// Node to move to along an edge; `None` stays.
     pub move_to: Option<NodeId>,
@@ -316,7 +318,7 @@ impl Action {
 }
 
 /// Counters an agent reports at the end, for the summary. (In JSON a missing counter is 0.)
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(default)]
 pub struct AgentStats {
     /// Alg. 1 / Alg. 2 decisions made (re-plans).
@@ -334,7 +336,7 @@ pub struct AgentStats {
 }
 
 /// World to agent.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub enum ToAgent {
     Setup(AgentSetup),
     /// The robot's node at step `step` and the part of what it senses there that its map
@@ -362,7 +364,7 @@ pub enum ToAgent {
 }
 
 /// Agent to world.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub enum ToWorld {
     Ready {
         version: u32,
