@@ -336,6 +336,14 @@ struct GenerateArgs {
     output: Option<PathBuf>,
 }
 
+/// Prints a line on stdout; a reader that went away (`hpr run | head`) is not an error.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 /// `--algo` and `--solver` values with their one line of help, from the registries.
 fn algo_values() -> PossibleValuesParser {
     PossibleValuesParser::new(agent::algorithms::all().map(|e| PossibleValue::new(e.name).help(e.summary)))
@@ -520,8 +528,8 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         launcher::procs::launch(&scenario_file, scenario.robots.len(), &options, &dir, &launch)?.summary
     };
     if !args.quiet {
-        println!("{}", output::describe(&summary));
-        println!("wrote {}", dir.display());
+        out!("{}", output::describe(&summary));
+        out!("wrote {}", dir.display());
     }
     Ok(())
 }
@@ -546,7 +554,7 @@ fn cmd_solve(args: SolveArgs) -> anyhow::Result<()> {
     let max_states = args.max_states.unwrap_or(default_states);
     let report = solve::solve_scenario(&scenario, choice, horizon, max_states)?;
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        out!("{}", serde_json::to_string(&report)?);
     } else {
         print!("{}", solve::describe(&report));
     }
@@ -564,9 +572,9 @@ fn cmd_soak(args: SoakArgs) -> anyhow::Result<()> {
         exe,
         run_timeout: std::time::Duration::from_secs(120),
     };
-    println!("run  robots  killed  stopped  world  exit  summary  end           stranded  orphans  leftovers");
+    out!("run  robots  killed  stopped  world  exit  summary  end           stranded  orphans  leftovers");
     let totals = launcher::soak::soak(&options, |run| {
-        println!(
+        out!(
             "{:<4} {:<7} {:<7} {:<8} {:<6} {:<5} {:<8} {:<13} {:<9} {:<8} {}{}",
             run.index,
             run.robots,
@@ -582,7 +590,7 @@ fn cmd_soak(args: SoakArgs) -> anyhow::Result<()> {
             if run.timed_out { "  TIMEOUT" } else { "" },
         );
     })?;
-    println!(
+    out!(
         "{} runs, {} accounted for: {} agents killed, {} stopped, {} worlds killed; {} summaries, {} robots stranded, \
          {} orphan processes, {} files left in /dev/shm, {} timeouts",
         totals.runs,
@@ -668,7 +676,7 @@ fn cmd_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
 fn cmd_render(args: RenderArgs) -> anyhow::Result<()> {
     let request = launcher::render::RenderRequest { run_dir: args.run_dir, output: args.output, step: args.step };
     for path in launcher::render::render(&request)? {
-        println!("wrote {}", path.display());
+        out!("wrote {}", path.display());
     }
     Ok(())
 }
@@ -734,19 +742,23 @@ fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
     match command {
         BenchCommand::Bus { agents, ticks, payload, json } => {
             if !json {
-                println!("{:<20} {:>7} {:>8} {:>12} {:>11}", "transport", "agents", "ticks", "ticks/s", "startup ms");
+                out!("{:<20} {:>7} {:>8} {:>12} {:>11}", "transport", "agents", "ticks", "ticks/s", "startup ms");
             }
             for n in agents {
                 for row in
                     [launcher::bench::bench_iox(n, ticks, payload)?, launcher::bench::bench_memory(n, ticks, payload)?]
                 {
                     if json {
-                        println!("{}", serde_json::to_string(&row)?);
+                        out!("{}", serde_json::to_string(&row)?);
                     } else {
                         let startup = row.startup_ms.map_or_else(|| "-".to_string(), |s| format!("{s:.1}"));
-                        println!(
+                        out!(
                             "{:<20} {:>7} {:>8} {:>12.0} {:>11}",
-                            row.transport, row.n_agents, row.ticks, row.ticks_per_second, startup
+                            row.transport,
+                            row.n_agents,
+                            row.ticks,
+                            row.ticks_per_second,
+                            startup
                         );
                     }
                 }
@@ -770,13 +782,13 @@ fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
             };
             let dir = out.clone().unwrap_or_else(launcher::bench_scale::default_dir);
             if !json {
-                println!("{}", launcher::bench_scale::header());
+                out!("{}", launcher::bench_scale::header());
             }
             let result = launcher::bench_scale::run_ladder(&ladder, &dir, |row| {
                 if json {
-                    println!("{}", serde_json::to_string(row).unwrap_or_default());
+                    out!("{}", serde_json::to_string(row).unwrap_or_default());
                 } else {
-                    println!("{}", launcher::bench_scale::line(row));
+                    out!("{}", launcher::bench_scale::line(row));
                 }
             });
             if out.is_none() {
@@ -813,15 +825,15 @@ fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
             }
             let _ = std::fs::remove_dir_all(&base);
             let (a, b) = (median(&mut in_process), median(&mut processes));
-            println!(
+            out!(
                 "scenario {} ({} robots), algo {}, {repeat} runs each (medians)",
                 scenario.name,
                 scenario.robots.len(),
                 options.algo.name
             );
-            println!("in-process wall       {a:.2} ms");
-            println!("processes wall        {b:.2} ms  ({:.2}x in-process, start-up excluded)", b / a);
-            println!("processes start-up    {:.2} ms", median(&mut startup));
+            out!("in-process wall       {a:.2} ms");
+            out!("processes wall        {b:.2} ms  ({:.2}x in-process, start-up excluded)", b / a);
+            out!("processes start-up    {:.2} ms", median(&mut startup));
             Ok(())
         }
     }

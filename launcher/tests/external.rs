@@ -379,3 +379,69 @@ fn a_program_that_fails_mid_run_fails_its_robot_there_and_the_others_finish() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `examples/rust/share_only.rs`: an algorithm added in one file. Its binary is all of hpr with
+/// `share-only` in the registry: the help lists it, and it runs in one process and as
+/// processes (its agent processes are the example binary too) with the same bytes: robots
+/// talk and share maps as in `hpr` but never plan jointly.
+#[test]
+fn an_algorithm_added_in_one_file_runs_everywhere_the_built_in_ones_do() {
+    let example = Path::new(common::HPR).parent().unwrap().join("examples/share_only");
+    assert!(
+        example.exists(),
+        "{} is missing: `cargo test --workspace` builds examples; alone, run \
+         `cargo build --release -p launcher --example share_only` first",
+        example.display()
+    );
+    let example = example.to_str().unwrap();
+    let help = std::process::Command::new(example).args(["run", "--help"]).output().unwrap();
+    assert!(text(&help).contains("share-only: example: maps shared"), "{}", text(&help));
+    let dir = scratch("share-only");
+    let scenario = dir.join("scenario.toml");
+    let out = hpr(&[
+        "generate",
+        "--seed",
+        "4",
+        "--robots",
+        "5",
+        "--nodes",
+        "25",
+        "--edge-prob",
+        "0.2",
+        "-o",
+        scenario.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let run = |name: &str, bin: &str, algo: &str, in_process: bool| {
+        let folder = dir.join(name);
+        let mut args = vec!["run", scenario.to_str().unwrap(), "--algo", algo, "--out", folder.to_str().unwrap(), "-q"];
+        if in_process {
+            args.push("--in-process");
+        }
+        let out = std::process::Command::new(bin).args(&args).env("CI", "1").output().unwrap();
+        assert!(out.status.success(), "{name}: {}", text(&out));
+        folder
+    };
+    let one = run("one", example, "share-only", true);
+    let many = run("many", example, "share-only", false);
+    assert_eq!(outcome(&one), outcome(&many));
+    let s = summary(&one);
+    assert_eq!(s["algo"], "share-only");
+    assert!(s["messages"]["sent"].as_u64().unwrap() > 0, "share-only robots talk: {s}");
+    assert_eq!(s["supports"], 0, "no joint plans, so no supports");
+    // No joint step ever comes: group members fall back to Alg. 1 (each counts it).
+    for robot in s["robots"].as_array().unwrap() {
+        assert!(robot["fallbacks"].as_u64().unwrap() > 0, "every robot was in a group and fell back: {s}");
+    }
+    // Shared maps: bigger than what naive robots (who never talk) end with.
+    let naive = summary(&run("naive", common::HPR, "naive", true));
+    let map_sum = |s: &serde_json::Value| {
+        s["robots"].as_array().unwrap().iter().map(|r| r["map_nodes"].as_u64().unwrap()).sum::<u64>()
+    };
+    assert!(map_sum(&s) > map_sum(&naive), "maps: share-only {} vs naive {}", map_sum(&s), map_sum(&naive));
+    // The plain hpr binary does not know it, and says which it knows.
+    let out = hpr(&["run", scenario.to_str().unwrap(), "--algo", "share-only", "--in-process"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out).contains("hpr-plus"), "{}", text(&out));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
