@@ -445,3 +445,47 @@ fn an_algorithm_added_in_one_file_runs_everywhere_the_built_in_ones_do() {
     assert!(text(&out).contains("hpr-plus"), "{}", text(&out));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// What a program writes on stderr is in its robot's log, in one process and as processes,
+/// and `hpr logs --agent` shows it.
+#[test]
+fn a_program_s_stderr_goes_to_its_robot_s_log() {
+    let dir = scratch("stderr");
+    let scenario = scenario(&dir);
+    let program = format!("1=sh -c 'echo robot $HPR_ROBOT says hi >&2; exec {} agent-json'", common::HPR);
+    for in_process in [true, false] {
+        let run = dir.join(format!("run-{in_process}"));
+        let mut args = vec!["run", &scenario, "--agent-cmd", &program, "--out", run.to_str().unwrap(), "-q"];
+        if in_process {
+            args.push("--in-process");
+        }
+        let out = hpr(&args);
+        assert!(out.status.success(), "{}", text(&out));
+        let log = std::fs::read_to_string(run.join("agent-1.log")).unwrap();
+        assert!(log.contains("robot 1 says hi"), "in-process {in_process}: {log}");
+        let logs = hpr(&["logs", run.to_str().unwrap(), "--agent", "1"]);
+        assert!(text(&logs).contains("robot 1 says hi"), "{}", text(&logs));
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The help of `run` and `experiment` lists every registered algorithm and solver with its
+/// line.
+#[test]
+fn the_help_lists_the_registries() {
+    let run = text(&hpr(&["run", "--help"]));
+    let experiment = text(&hpr(&["experiment", "--help"]));
+    for (name, line) in [
+        ("naive", "no communication"),
+        ("hpr", "the paper's Alg. 1-3: handshake"),
+        ("hpr-plus", "this project's algorithm"),
+        ("oracle", "full knowledge"),
+        ("rhoca", "receding-horizon"),
+        ("jsg", "A* over the joint state graph"),
+    ] {
+        for (which, help) in [("run", &run), ("experiment", &experiment)] {
+            assert!(help.lines().any(|l| l.contains(name) && l.contains(line)), "{which} --help lacks {name}: {help}");
+        }
+    }
+    assert!(experiment.contains("agent_cmd"), "{experiment}");
+}
