@@ -70,6 +70,8 @@ use std::time::Duration;
 
 pub mod iox;
 pub mod memory;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
 
 pub use iox::{
     cleanup_stale, init_iceoryx_logging, remove_dead_prefix, remove_prefix_leftovers, unique_prefix, IoxAgent, IoxWorld,
@@ -143,6 +145,9 @@ pub enum BusError {
     /// The prefix cannot be used as an iceoryx2 file name prefix.
     #[error("invalid bus prefix {prefix:?}: {reason}")]
     InvalidPrefix { prefix: String, reason: &'static str },
+    /// A Zenoh call failed; `operation` names what the bus was doing.
+    #[error("zenoh failed while {operation}: {detail}")]
+    Zenoh { operation: String, detail: String },
     /// An iceoryx2 call failed; `operation` names what the bus was doing.
     #[error("iceoryx2 failed while {operation}: {detail}")]
     Iceoryx { operation: String, detail: String },

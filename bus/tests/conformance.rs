@@ -1,5 +1,6 @@
 //! The bus conformance suite: every test is written once, generic over a [`Harness`], and run
-//! against the in-memory bus and the iceoryx2 bus (the `conformance!` macro at the bottom).
+//! against the in-memory bus, the iceoryx2 bus and the Zenoh bus over loopback TCP (the
+//! `conformance!` macro at the bottom).
 
 mod common;
 
@@ -7,6 +8,8 @@ use std::sync::Barrier;
 use std::time::Duration;
 
 use bus::{AgentLink, BusError, BusOptions, WorldLink};
+#[cfg(feature = "zenoh")]
+use common::ZenohHarness;
 use common::{pattern, Harness, IoxHarness, MemoryHarness, Then, WATCHDOG};
 
 fn encode(a: u32, b: u32) -> Vec<u8> {
@@ -433,3 +436,5 @@ macro_rules! conformance {
 
 conformance!(memory, MemoryHarness);
 conformance!(iox, IoxHarness);
+#[cfg(feature = "zenoh")]
+conformance!(zenoh, ZenohHarness);

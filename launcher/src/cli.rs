@@ -56,6 +56,11 @@ enum Command {
     /// An agent process of a multi-process run (started by `hpr run`).
     #[command(hide = true)]
     Agent(AgentArgs),
+    /// Run a scenario's world for robots that join over the network (`hpr join`, any host).
+    Serve(Box<ServeArgs>),
+    /// Drive one robot of a world served elsewhere (`hpr serve`), with the built-in agent or
+    /// a program of your own.
+    Join(JoinArgs),
     /// The built-in agent as an external program: JSON lines on stdin and stdout
     /// (docs/agent-protocol.md). `hpr run --agent-cmd "hpr agent-json"` gives the built-in
     /// run's results; a reference for agents in other languages.
@@ -179,8 +184,13 @@ struct RenderArgs {
 
 #[derive(clap::Args)]
 struct WorldArgs {
-    #[arg(long)]
+    #[arg(long, default_value = "")]
     prefix: String,
+    #[arg(long, value_enum, default_value_t = TransportArg::Iox)]
+    transport: TransportArg,
+    /// Zenoh: the endpoint to listen on.
+    #[arg(long)]
+    listen: Option<String>,
     #[arg(long)]
     scenario: PathBuf,
     #[arg(long)]
@@ -195,8 +205,13 @@ struct WorldArgs {
 
 #[derive(clap::Args)]
 struct AgentArgs {
-    #[arg(long)]
+    #[arg(long, default_value = "")]
     prefix: String,
+    #[arg(long, value_enum, default_value_t = TransportArg::Iox)]
+    transport: TransportArg,
+    /// Zenoh: the world's endpoint.
+    #[arg(long)]
+    connect: Option<String>,
     #[arg(long)]
     id: usize,
     #[arg(long)]
@@ -249,6 +264,70 @@ struct RunArgs {
     /// bounds each of its answers.
     #[arg(long, value_name = "[ROBOTS=]CMD")]
     agent_cmd: Vec<String>,
+    /// The bus between the processes: iceoryx2 shared memory, or Zenoh over loopback TCP (as
+    /// `hpr serve` and `hpr join` across hosts).
+    #[arg(long, value_enum, default_value_t = TransportArg::Iox)]
+    transport: TransportArg,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum TransportArg {
+    Iox,
+    Zenoh,
+}
+
+#[derive(clap::Args)]
+struct ServeArgs {
+    /// Scenario file (default: the built-in default scenario).
+    scenario: Option<PathBuf>,
+    /// The Zenoh endpoint to listen on (docs/hosts.md).
+    #[arg(long, default_value = "tcp/0.0.0.0:7447")]
+    listen: String,
+    #[command(flatten)]
+    select: RunSelect,
+    /// Output folder (default: a new folder under runs/).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Replace the run already in --out.
+    #[arg(long)]
+    force: bool,
+    /// How long to wait for every robot to join; the run starts without the missing ones.
+    #[arg(long, default_value_t = 300)]
+    join_timeout_s: u64,
+    /// A joined agent silent this long (no answer, no heartbeat) is failed.
+    #[arg(long, default_value_t = 2000)]
+    step_timeout_ms: u64,
+    /// The token every `hpr join` must present (16 hex digits; default: $HPR_JOIN_TOKEN, or a
+    /// new random one, printed).
+    #[arg(long)]
+    token: Option<String>,
+    /// Print nothing but errors and the token.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct JoinArgs {
+    /// The world's endpoint, as `hpr serve` prints it (`tcp/HOST:7447`).
+    endpoint: String,
+    /// Which robot this process drives.
+    #[arg(long)]
+    robot: usize,
+    /// The run's token (default: $HPR_JOIN_TOKEN).
+    #[arg(long)]
+    token: Option<String>,
+    /// Drive the robot with this program instead of the built-in agent (docs/agent-protocol.md).
+    #[arg(long)]
+    agent_cmd: Option<String>,
+    /// How long the program may take for one answer.
+    #[arg(long, default_value_t = 2000)]
+    reply_timeout_ms: u64,
+    /// Log to this file (JSON lines; default: none).
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// How long to keep trying to reach the world.
+    #[arg(long, default_value_t = 60)]
+    timeout_s: u64,
 }
 
 /// What selects a run besides the scenario: the flags `hpr run` and the world process share.
@@ -381,6 +460,7 @@ fn command() -> clap::Command {
     Cli::command()
         .mut_subcommand("run", select)
         .mut_subcommand("world", select)
+        .mut_subcommand("serve", select)
         .mut_subcommand("solve", |c| c.mut_arg("solver", |a| a.value_parser(solver_values(true))))
         .mut_subcommand("experiment", |c| c.after_help(registry_help()))
         .mut_subcommand("bench", |c| c.mut_subcommand("run", |r| r.mut_arg("algo", |a| a.value_parser(algo_values()))))
@@ -411,6 +491,8 @@ pub fn main_with(extra: Vec<agent::algorithms::AlgorithmEntry>) -> ExitCode {
         }
         Command::World(args) => cmd_world(args),
         Command::Agent(args) => cmd_agent(args),
+        Command::Serve(args) => cmd_serve(*args),
+        Command::Join(args) => cmd_join(args),
         Command::AgentJson { algo } => launcher::external::serve_json_agent(algo).map_err(Into::into),
     };
     launcher::logs::flush();
@@ -523,6 +605,10 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         let launch = launcher::procs::LaunchOptions {
             step_timeout: std::time::Duration::from_millis(args.step_timeout_ms),
             startup_timeout: std::time::Duration::from_millis(args.startup_timeout_ms),
+            transport: match args.transport {
+                TransportArg::Iox => launcher::procs::Transport::Iox,
+                TransportArg::Zenoh => launcher::procs::Transport::Zenoh,
+            },
             ..Default::default()
         };
         launcher::procs::launch(&scenario_file, scenario.robots.len(), &options, &dir, &launch)?.summary
@@ -709,10 +795,118 @@ fn cmd_world(args: WorldArgs) -> anyhow::Result<()> {
         options: args.select.options(),
         step_timeout: std::time::Duration::from_millis(args.step_timeout_ms),
         startup_timeout: std::time::Duration::from_millis(args.startup_timeout_ms),
+        transport: match args.transport {
+            TransportArg::Iox => launcher::procs::WorldTransport::Iox,
+            TransportArg::Zenoh => launcher::procs::WorldTransport::Zenoh {
+                endpoint: args.listen.ok_or_else(|| ExitError::bad_input("--transport zenoh needs --listen"))?,
+                token: None,
+            },
+        },
     });
     if let Err(e) = &result {
         tracing::error!(error = %e, "world failed");
     }
+    Ok(result?)
+}
+
+/// A join token: 16 hex digits, not all zero.
+fn parse_token(text: &str, flag: &str) -> Result<u64, ExitError> {
+    match u64::from_str_radix(text.trim(), 16) {
+        Ok(token) if token != 0 && text.trim().len() == 16 => Ok(token),
+        _ => Err(ExitError::bad_input(format!(
+            "{flag}: a token is 16 hex digits (as hpr serve prints it), not {text:?}"
+        ))),
+    }
+}
+
+fn token_from(flag: Option<&str>) -> Result<Option<u64>, ExitError> {
+    match flag {
+        Some(text) => parse_token(text, "--token").map(Some),
+        None => match std::env::var(JOIN_TOKEN_ENV) {
+            Ok(text) => parse_token(&text, JOIN_TOKEN_ENV).map(Some),
+            Err(_) => Ok(None),
+        },
+    }
+}
+
+/// The environment variable `hpr serve` and `hpr join` take the run's token from.
+const JOIN_TOKEN_ENV: &str = "HPR_JOIN_TOKEN";
+
+fn cmd_serve(args: ServeArgs) -> anyhow::Result<()> {
+    let scenario = match &args.scenario {
+        Some(path) => load(path)?,
+        None => scenarios::builtin_default(),
+    };
+    let options = args.select.options();
+    if args.step_timeout_ms < launcher::procs::MIN_STEP_TIMEOUT_MS {
+        return Err(ExitError::bad_input(format!(
+            "--step-timeout-ms: at least {} ms",
+            launcher::procs::MIN_STEP_TIMEOUT_MS
+        ))
+        .into());
+    }
+    let token = token_from(args.token.as_deref())?.unwrap_or_else(|| bus::iox::random_u64() | 1);
+    let dir = match &args.out {
+        Some(dir) => {
+            prepare_out_dir(dir, args.force)?;
+            dir.clone()
+        }
+        None => {
+            let name = format!("{}-{}", sanitize(&scenario.name), options.algo.name);
+            output::fresh_run_dir(Path::new("runs"), &name).context("creating a folder under runs/")?
+        }
+    };
+    let scenario_file = dir.join("scenario.toml");
+    std::fs::write(&scenario_file, scenarios::to_toml(&scenario))
+        .with_context(|| format!("writing {}", scenario_file.display()))?;
+    launcher::logs::init_file_log(&dir.join("world.log")).context("opening world.log")?;
+    launcher::procs::install_signal_flag();
+    out!("serving {} ({} robots) on {}", scenario.name, scenario.robots.len(), args.listen);
+    out!("token {token:016x}");
+    if !args.quiet {
+        out!(
+            "join each robot with: {JOIN_TOKEN_ENV}={token:016x} hpr join tcp/THIS_HOST:{} --robot I",
+            args.listen.rsplit(':').next().unwrap_or("7447")
+        );
+    }
+    let result = launcher::procs::world_process(launcher::procs::WorldProcessArgs {
+        prefix: String::new(),
+        scenario: scenario_file,
+        out: dir.clone(),
+        options,
+        step_timeout: std::time::Duration::from_millis(args.step_timeout_ms),
+        startup_timeout: std::time::Duration::from_secs(args.join_timeout_s),
+        transport: launcher::procs::WorldTransport::Zenoh { endpoint: args.listen.clone(), token: Some(token) },
+    });
+    if let Err(e) = &result {
+        tracing::error!(error = %e, "world failed");
+    }
+    result?;
+    if !args.quiet {
+        let summary: world::report::Summary =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).context("reading summary.json")?)?;
+        out!("{}", output::describe(&summary));
+        out!("wrote {}", dir.display());
+    }
+    Ok(())
+}
+
+fn cmd_join(args: JoinArgs) -> anyhow::Result<()> {
+    if let Some(log) = &args.log {
+        launcher::logs::init_file_log(log).context("opening the log")?;
+    }
+    let token = token_from(args.token.as_deref())?;
+    let result = launcher::procs::agent_process(launcher::procs::AgentProcessArgs {
+        prefix: String::new(),
+        id: args.robot,
+        world_pid: None,
+        protocol_version: protocol::PROTOCOL_VERSION,
+        heartbeat: std::time::Duration::from_millis(250),
+        agent_cmd: args.agent_cmd,
+        reply_timeout: std::time::Duration::from_millis(args.reply_timeout_ms.max(1)),
+        transport: launcher::procs::AgentTransport::Zenoh { endpoint: args.endpoint },
+        secret: Some(token.unwrap_or(0)),
+    });
     Ok(result?)
 }
 
@@ -729,6 +923,13 @@ fn cmd_agent(args: AgentArgs) -> anyhow::Result<()> {
         heartbeat: std::time::Duration::from_millis(args.heartbeat_ms.max(1)),
         agent_cmd: args.agent_cmd,
         reply_timeout: std::time::Duration::from_millis(args.reply_timeout_ms.max(1)),
+        transport: match args.transport {
+            TransportArg::Iox => launcher::procs::AgentTransport::Iox,
+            TransportArg::Zenoh => launcher::procs::AgentTransport::Zenoh {
+                endpoint: args.connect.ok_or_else(|| ExitError::bad_input("--transport zenoh needs --connect"))?,
+            },
+        },
+        secret: None,
     });
     Ok(result?)
 }

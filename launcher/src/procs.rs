@@ -47,11 +47,38 @@ pub struct LaunchOptions {
     pub startup_timeout: Duration,
     /// The binary to run as world and agents (default: this one).
     pub exe: Option<PathBuf>,
+    /// The bus between them.
+    pub transport: Transport,
+}
+
+/// The bus between a run's processes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Transport {
+    /// iceoryx2 shared memory (one host).
+    #[default]
+    Iox,
+    /// Zenoh over TCP on this machine's loopback (what `hpr serve` and `hpr join` do across
+    /// hosts).
+    Zenoh,
+}
+
+impl Transport {
+    pub fn name(self) -> &'static str {
+        match self {
+            Transport::Iox => "iox",
+            Transport::Zenoh => "zenoh",
+        }
+    }
 }
 
 impl Default for LaunchOptions {
     fn default() -> Self {
-        LaunchOptions { step_timeout: Duration::from_secs(2), startup_timeout: Duration::from_secs(30), exe: None }
+        LaunchOptions {
+            step_timeout: Duration::from_secs(2),
+            startup_timeout: Duration::from_secs(30),
+            exe: None,
+            transport: Transport::Iox,
+        }
     }
 }
 
@@ -287,6 +314,11 @@ pub struct LaunchReport {
     pub startup: Duration,
 }
 
+/// A TCP port of this machine's loopback that nothing listens on now.
+fn free_port() -> std::io::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
 /// The registered algorithm whose rounds the world process runs for `algo`: itself, or (an
 /// external algorithm with its own name) the built-in one with the same spec.
 fn world_algo(algo: &protocol::AlgoSpec) -> Result<&'static str, ExitError> {
@@ -324,9 +356,20 @@ pub fn launch(
     tracing::info!(prefix, n_robots, "launching");
     crate::logs::flush();
     let started = Instant::now();
+    let endpoint = match launch.transport {
+        Transport::Iox => None,
+        Transport::Zenoh => {
+            let port = free_port().map_err(io("finding a free port for the world".into()))?;
+            Some(format!("tcp/127.0.0.1:{port}"))
+        }
+    };
     let mut world_cmd = child_command(&exe, &dir.join("world.log"))?;
+    if let Some(endpoint) = &endpoint {
+        world_cmd.arg("world").arg("--transport").arg("zenoh").arg("--listen").arg(endpoint);
+    } else {
+        world_cmd.arg("world");
+    }
     world_cmd
-        .arg("world")
         .arg("--prefix")
         .arg(&prefix)
         .arg("--scenario")
@@ -375,8 +418,11 @@ pub fn launch(
         Ok(()) => {
             for (agent_idx, secret) in secrets.iter().enumerate() {
                 let spawned = child_command(&exe, &dir.join(format!("agent-{agent_idx}.log"))).and_then(|mut cmd| {
-                    cmd.arg("agent")
-                        .arg("--prefix")
+                    cmd.arg("agent");
+                    if let Some(endpoint) = &endpoint {
+                        cmd.arg("--transport").arg("zenoh").arg("--connect").arg(endpoint);
+                    }
+                    cmd.arg("--prefix")
                         .arg(&prefix)
                         .arg("--id")
                         .arg(agent_idx.to_string())
@@ -573,6 +619,18 @@ pub struct WorldProcessArgs {
     pub options: RunOptions,
     pub step_timeout: Duration,
     pub startup_timeout: Duration,
+    pub transport: WorldTransport,
+}
+
+/// The bus a world process offers its agents.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum WorldTransport {
+    /// iceoryx2 shared memory under the run's prefix; a launcher on stdin.
+    Iox,
+    /// Zenoh, listening on `endpoint`. Without `token`, a launcher on stdin gives each agent's
+    /// secret; with it (`hpr serve`), every joining agent presents it, there is no launcher and
+    /// a signal stops the run.
+    Zenoh { endpoint: String, token: Option<u64> },
 }
 
 /// The world process: creates the bus, waits for the agents, runs the lockstep, writes the
@@ -586,10 +644,24 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     let scenario = scenarios::load(&args.scenario).map_err(|e| ExitError::bad_input(e.to_string()))?;
     let n_robots = scenario.robots.len();
     // Control from the launcher arrives on stdin: "dead <i>" and "stop", from the start-up on;
-    // "secrets <hex>,..." (one per agent) comes first, before the bus is made.
+    // "secrets <hex>,..." (one per agent) comes first, before the bus is made. A served world
+    // (`hpr serve`) has no launcher: a signal stops it.
+    let served = matches!(args.transport, WorldTransport::Zenoh { token: Some(_), .. });
     let (control_tx, control_rx) = mpsc::channel::<String>();
     let (secrets_tx, secrets_rx) = mpsc::channel::<Vec<u64>>();
+    let signals = control_tx.clone();
+    if served {
+        std::thread::spawn(move || {
+            while !signalled() {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = signals.send("stop".into());
+        });
+    }
     std::thread::spawn(move || {
+        if served {
+            return;
+        }
         let mut secrets_tx = Some(secrets_tx);
         for line in std::io::stdin().lock().lines().map_while(Result::ok) {
             if let Some(list) = line.strip_prefix("secrets ") {
@@ -606,45 +678,112 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
         }
     });
     // A world started by hand, without secrets, runs without them.
-    let secrets = match secrets_rx.recv_timeout(Duration::from_secs(10)) {
+    let secrets = if served {
+        Err(mpsc::RecvTimeoutError::Disconnected)
+    } else {
+        secrets_rx.recv_timeout(Duration::from_secs(10))
+    };
+    let secrets = match secrets {
         Ok(secrets) if secrets.len() == n_robots && !secrets.contains(&0) => Some(secrets),
         Ok(secrets) => {
             return Err(ExitError::bad_input(format!("{} secrets for {n_robots} agents on stdin", secrets.len())))
         }
         Err(_) => None,
     };
-    let mut link = IoxWorld::create_with_secrets(&args.prefix, n_robots, BusOptions::default(), secrets)
-        .map_err(fail("creating the bus"))?;
-    println!("ready");
-    tracing::info!(prefix = args.prefix, n_robots, "services created");
     // Lines that are not about the start-up wait for the run.
     let mut held = Vec::new();
     let mut stop_early = false;
-    let missing = link
-        .wait_for_agents_or_give_up(args.startup_timeout, || {
-            let mut dead = Vec::new();
-            while let Ok(line) = control_rx.try_recv() {
-                if line == "stop" {
-                    // Stopped during the start-up: nobody else is waited for.
-                    stop_early = true;
-                    dead.extend(0..n_robots);
-                    held.push(line);
-                } else if let Some(idx) = line.strip_prefix("dead ").and_then(|i| i.parse().ok()) {
-                    dead.push(idx);
-                } else {
-                    held.push(line);
-                }
+    let abandoned = || {
+        let mut dead = Vec::new();
+        while let Ok(line) = control_rx.try_recv() {
+            if line == "stop" {
+                // Stopped during the start-up: nobody else is waited for.
+                stop_early = true;
+                dead.extend(0..n_robots);
+                held.push(line);
+            } else if let Some(idx) = line.strip_prefix("dead ").and_then(|i| i.parse().ok()) {
+                dead.push(idx);
+            } else {
+                held.push(line);
             }
-            dead
-        })
-        .map_err(fail("waiting for the agents"))?;
-    println!("agents-ready");
+        }
+        dead
+    };
+    match &args.transport {
+        WorldTransport::Iox => {
+            let mut link = IoxWorld::create_with_secrets(&args.prefix, n_robots, BusOptions::default(), secrets)
+                .map_err(fail("creating the bus"))?;
+            println!("ready");
+            tracing::info!(prefix = args.prefix, n_robots, "services created");
+            let missing = link
+                .wait_for_agents_or_give_up(args.startup_timeout, abandoned)
+                .map_err(fail("waiting for the agents"))?;
+            run_world(link, missing, stop_early, held, control_rx, &scenario, &args)
+        }
+        #[cfg(feature = "zenoh")]
+        WorldTransport::Zenoh { endpoint, token } => {
+            use bus::zenoh::{Admission, ZenohWorld};
+            let admission = match (token, secrets) {
+                (Some(token), _) => Admission::Token(*token),
+                (None, Some(secrets)) => Admission::PerAgent(secrets),
+                (None, None) => Admission::Open,
+            };
+            let mut link =
+                ZenohWorld::listen(std::slice::from_ref(endpoint), n_robots, BusOptions::default(), admission)
+                    .map_err(fail(&format!("listening on {endpoint}")))?;
+            if !served {
+                println!("ready");
+            }
+            tracing::info!(endpoint = endpoint.as_str(), n_robots, "listening");
+            if served {
+                println!("waiting for {n_robots} robots to join {endpoint} (for {} s)", args.startup_timeout.as_secs());
+            }
+            let missing = link
+                .wait_for_agents_or_give_up(args.startup_timeout, abandoned, |joined, n| {
+                    tracing::info!(joined, n_robots = n, "a robot joined");
+                    if served {
+                        println!("{joined} of {n} robots joined");
+                    }
+                })
+                .map_err(fail("waiting for the agents"))?;
+            if served && !missing.is_empty() {
+                println!(
+                    "starting without robots {missing:?}: they did not join within {} s",
+                    args.startup_timeout.as_secs()
+                );
+            }
+            run_world(link, missing, stop_early, held, control_rx, &scenario, &args)
+        }
+        #[cfg(not(feature = "zenoh"))]
+        WorldTransport::Zenoh { .. } => Err(ExitError::bad_input(
+            "this hpr was built without the zenoh feature (cargo build --release --features zenoh)",
+        )),
+    }
+}
+
+/// The world's part after the barrier, over any bus.
+fn run_world<L: WorldLink>(
+    mut link: L,
+    missing: Vec<usize>,
+    stop_early: bool,
+    held: Vec<String>,
+    control_rx: mpsc::Receiver<String>,
+    scenario: &scenarios::Scenario,
+    args: &WorldProcessArgs,
+) -> Result<(), ExitError> {
+    let served = matches!(args.transport, WorldTransport::Zenoh { token: Some(_), .. });
+    let to_launcher = |line: &str| {
+        if !served {
+            println!("{line}");
+        }
+    };
+    to_launcher("agents-ready");
     if missing.is_empty() {
         tracing::info!("every agent said hello");
     } else {
         tracing::warn!(missing = %json(&missing), "agents that did not say hello are failed; the others run");
     }
-    let mut prepared = prepare(&scenario, &args.options)?;
+    let mut prepared = prepare(scenario, &args.options)?;
     if !stop_early {
         for &idx in &missing {
             prepared.world.mark_failed_because(
@@ -720,11 +859,11 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     let any_failed = output.summary.robots.iter().any(|r| r.failed);
     let patience = if any_failed { Duration::from_millis(500) } else { Duration::from_secs(3) };
     // From here on agents leave because they were told to.
-    println!("finishing");
+    to_launcher("finishing");
     if let Err(e) = link.shutdown(patience) {
         tracing::warn!(error = %e, "not every agent acknowledged the goodbye");
     }
-    println!("done");
+    to_launcher("done");
     Ok(())
 }
 
@@ -740,6 +879,20 @@ pub struct AgentProcessArgs {
     pub agent_cmd: Option<String>,
     /// How long the program may take to answer one message.
     pub reply_timeout: Duration,
+    /// The bus: iceoryx2 under `prefix`, or Zenoh to a world at an endpoint.
+    pub transport: AgentTransport,
+    /// The secret to present (`hpr join`'s token); `None`: the one in the environment.
+    pub secret: Option<u64>,
+}
+
+/// The bus an agent process uses.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum AgentTransport {
+    Iox,
+    /// Zenoh, joining the world listening at `endpoint` (`tcp/HOST:7447`).
+    Zenoh {
+        endpoint: String,
+    },
 }
 
 /// An agent process: opens the bus and runs its robot until the world says goodbye; exits
@@ -752,7 +905,9 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
     // agents, and they die with it).
     // The secret is read and dropped from the environment, and the process made non-dumpable,
     // so that other processes cannot read it from /proc.
-    let secret = std::env::var(AGENT_SECRET_ENV).ok().and_then(|h| u64::from_str_radix(&h, 16).ok()).unwrap_or(0);
+    let secret = args.secret.unwrap_or_else(|| {
+        std::env::var(AGENT_SECRET_ENV).ok().and_then(|h| u64::from_str_radix(&h, 16).ok()).unwrap_or(0)
+    });
     // SAFETY: prctl(PR_SET_DUMPABLE) only changes this process's dumpable flag.
     unsafe { libc::prctl(libc::PR_SET_DUMPABLE, 0, 0, 0, 0) };
     let options = BusOptions {
@@ -761,8 +916,29 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
         open_timeout: Duration::from_secs(600),
         ..BusOptions::default()
     };
-    let mut link = IoxAgent::open(&args.prefix, args.id, options)
-        .map_err(|e| ExitError::failed(format!("agent {}: opening the bus: {e}", args.id)))?;
+    match &args.transport {
+        AgentTransport::Iox => {
+            let link = IoxAgent::open(&args.prefix, args.id, options)
+                .map_err(|e| ExitError::failed(format!("agent {}: opening the bus: {e}", args.id)))?;
+            run_agent(link, &args)
+        }
+        #[cfg(feature = "zenoh")]
+        AgentTransport::Zenoh { endpoint } => {
+            let link = bus::zenoh::ZenohAgent::join(endpoint, args.id, options).map_err(|e| match e {
+                bus::BusError::Protocol { detail, .. } => ExitError::bad_input(format!("robot {}: {detail}", args.id)),
+                other => ExitError::failed(format!("robot {}: joining {endpoint}: {other}", args.id)),
+            })?;
+            run_agent(link, &args)
+        }
+        #[cfg(not(feature = "zenoh"))]
+        AgentTransport::Zenoh { .. } => Err(ExitError::bad_input(
+            "this hpr was built without the zenoh feature (cargo build --release --features zenoh)",
+        )),
+    }
+}
+
+/// An agent process's part once its bus is open, over any bus.
+fn run_agent<L: bus::AgentLink>(mut link: L, args: &AgentProcessArgs) -> Result<(), ExitError> {
     tracing::info!(robot = args.id, "attached to the world");
     // The world's liveness through a descriptor (a pidfd), which needs no file system later.
     let world = args.world_pid.map(WorldWatch::new);

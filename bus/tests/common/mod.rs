@@ -114,6 +114,49 @@ impl Harness for IoxHarness {
     }
 }
 
+/// The Zenoh bus over loopback TCP: the world listens on a free port, every agent joins from
+/// its own thread with its own session.
+#[cfg(feature = "zenoh")]
+pub struct ZenohHarness;
+
+#[cfg(feature = "zenoh")]
+impl Harness for ZenohHarness {
+    type World = bus::zenoh::ZenohWorld;
+    type Agent = bus::zenoh::ZenohAgent;
+
+    fn run<W, A>(&self, n_agents: usize, options: BusOptions, world_body: W, agent_body: A)
+    where
+        W: FnOnce(&mut Self::World),
+        A: Fn(&mut Self::Agent) -> Then + Sync,
+    {
+        use bus::zenoh::{Admission, ZenohAgent, ZenohWorld};
+        let port = bus::zenoh::free_local_port().expect("a free port");
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let mut world = ZenohWorld::listen(&[endpoint.clone()], n_agents, options.clone(), Admission::Open)
+            .expect("opening the world");
+        let agent_body = &agent_body;
+        let endpoint = &endpoint;
+        thread::scope(|scope| {
+            for agent_idx in 0..n_agents {
+                let options = options.clone();
+                thread::Builder::new()
+                    .name(format!("agent-{agent_idx}"))
+                    .spawn_scoped(scope, move || {
+                        let mut agent = ZenohAgent::join(endpoint, agent_idx, options)
+                            .unwrap_or_else(|e| panic!("joining agent {agent_idx}: {e}"));
+                        if agent_body(&mut agent) == Then::AwaitShutdown {
+                            await_shutdown(&mut agent);
+                        }
+                    })
+                    .expect("spawning an agent thread");
+            }
+            world.wait_for_agents(WATCHDOG).expect("waiting for the agents");
+            world_body(&mut world);
+            world.shutdown(WATCHDOG).expect("shutting the world down");
+        });
+    }
+}
+
 /// Removes the prefix's files when dropped, so a failing test leaves nothing behind either.
 /// Declare it before the bus ends so it is dropped after them.
 pub struct PrefixGuard(pub String);

@@ -1,0 +1,820 @@
+//! The Zenoh bus: the same two ends, [`ZenohWorld`] and [`ZenohAgent`], over a Zenoh session
+//! (TCP), so that the world and its agents can run on different hosts.
+//!
+//! The world's session listens (`tcp/0.0.0.0:7447`, say) in peer mode; each agent's session
+//! connects to it in client mode. Nothing is discovered: multicast scouting is off and the
+//! agents connect to the one endpoint they are given, as `rmw_zenoh` does with its static
+//! endpoints. Zenoh runs its own tokio runtime inside the session; both ends here are blocking,
+//! like the other buses.
+//!
+//! Keys, under `hpr/run`: agent `i` with Zenoh session id `z` sends on `up/i/z` and listens on
+//! `down/i/z`, and declares the liveliness token `alive/i/z`; the world declares
+//! `alive/world`. Every frame is `[kind: u8][number: u64 LE][payload]`.
+//!
+//! - **Joining.** The agent sends `HELLO` (number: its secret) every half second until the
+//!   world answers `START` (the barrier is over) or `REFUSED` (why: a wrong secret, its robot
+//!   taken by another session, the run started without it). The first session with the right
+//!   secret gets the robot; frames of any other session for that robot are ignored.
+//! - **The promises of the other buses** (the conformance suite): per-sender order, checked by
+//!   sequence numbers; no loss (Zenoh's reliable, blocking publication over TCP); bounded
+//!   buffers: a sender may have at most [`BusOptions::buffer_size`] messages the receiver has
+//!   not read, the receiver returning credit (`ACK`, the count read so far) every half buffer,
+//!   and a sender without credit waits up to [`BusOptions::send_timeout`]; `try_send` never
+//!   waits.
+//! - **Departures.** An agent whose session closes or whose host vanishes loses its liveliness
+//!   token (within the lease, [`LEASE`]): the world sees it gone. A world that goes away says
+//!   `BYE` (after every earlier message, acknowledged by `BYE_ACK`); one that vanishes loses its
+//!   token, and its agents see [`BusError::WorldGone`].
+
+use std::collections::VecDeque;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::time::{Duration, Instant};
+
+use ::zenoh::liveliness::LivelinessToken;
+use ::zenoh::pubsub::{Publisher, Subscriber};
+use ::zenoh::qos::CongestionControl;
+use ::zenoh::sample::SampleKind;
+use ::zenoh::{Config, Session, Wait};
+
+use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Peer, WorldLink};
+
+const ROOT: &str = "hpr/run";
+const DATA: u8 = 0;
+const ACK: u8 = 1;
+const HELLO: u8 = 2;
+const START: u8 = 3;
+const REFUSED: u8 = 4;
+const BYE: u8 = 5;
+const BYE_ACK: u8 = 6;
+const HEADER: usize = 9;
+
+/// How long a session may be silent before its peer counts it as gone (Zenoh's link lease;
+/// keep-alives go out four times per lease).
+pub const LEASE: Duration = Duration::from_millis(1000);
+
+/// How often an agent repeats its HELLO until the world answers.
+const HELLO_PERIOD: Duration = Duration::from_millis(500);
+
+fn frame(kind: u8, number: u64, payload: &[u8]) -> Vec<u8> {
+    let mut bytes = Vec::with_capacity(HEADER + payload.len());
+    bytes.push(kind);
+    bytes.extend_from_slice(&number.to_le_bytes());
+    bytes.extend_from_slice(payload);
+    bytes
+}
+
+fn parse(bytes: &[u8]) -> Option<(u8, u64, &[u8])> {
+    if bytes.len() < HEADER {
+        return None;
+    }
+    Some((bytes[0], u64::from_le_bytes(bytes[1..HEADER].try_into().ok()?), &bytes[HEADER..]))
+}
+
+fn zenoh_error(operation: impl Into<String>, detail: impl std::fmt::Display) -> BusError {
+    BusError::Zenoh { operation: operation.into(), detail: detail.to_string() }
+}
+
+/// The Zenoh configuration of an end: no scouting, the given endpoints, a short lease.
+fn config(mode: &str, listen: &[String], connect: &[String]) -> Result<Config, BusError> {
+    let mut config = Config::default();
+    let set = |config: &mut Config, key: &str, value: String| {
+        config.insert_json5(key, &value).map_err(|e| zenoh_error(format!("setting {key} = {value}"), e))
+    };
+    for endpoint in listen.iter().chain(connect) {
+        if endpoint.contains(['"', '\\']) || endpoint.is_empty() {
+            return Err(zenoh_error(
+                "reading an endpoint",
+                format!("{endpoint:?} is not an endpoint like tcp/HOST:7447"),
+            ));
+        }
+    }
+    let list = |endpoints: &[String]| {
+        format!("[{}]", endpoints.iter().map(|e| format!("\"{e}\"")).collect::<Vec<_>>().join(","))
+    };
+    set(&mut config, "mode", format!("\"{mode}\""))?;
+    set(&mut config, "scouting/multicast/enabled", "false".into())?;
+    set(&mut config, "scouting/gossip/enabled", "false".into())?;
+    set(&mut config, "listen/endpoints", list(listen))?;
+    set(&mut config, "connect/endpoints", list(connect))?;
+    set(&mut config, "transport/link/tx/lease", LEASE.as_millis().to_string())?;
+    set(&mut config, "timestamping/enabled", "false".into())?;
+    Ok(config)
+}
+
+/// `hpr/run/<part>/<i>/<zid>` → `(i, zid)`.
+fn agent_of(key: &str, part: &str) -> Option<(AgentIdx, String)> {
+    let rest = key.strip_prefix(ROOT)?.strip_prefix('/')?.strip_prefix(part)?.strip_prefix('/')?;
+    let (idx, zid) = rest.split_once('/')?;
+    Some((idx.parse().ok()?, zid.to_string()))
+}
+
+/// What the callbacks hand the world.
+enum WorldEvent {
+    Frame { agent_idx: AgentIdx, zid: String, bytes: Vec<u8> },
+    Alive { agent_idx: AgentIdx, zid: String, alive: bool },
+}
+
+#[derive(Default)]
+struct Link {
+    /// The session that holds this robot.
+    zid: Option<String>,
+    publisher: Option<Publisher<'static>>,
+    secret_ok: bool,
+    gone: bool,
+    /// Sequence numbers.
+    next_out: u64,
+    next_in: u64,
+    /// Credit: data frames sent, and how many of them the agent has read.
+    sent: u64,
+    acked: u64,
+    /// Data frames read from this agent, and the count last acknowledged.
+    read: u64,
+    read_acked: u64,
+    bye_acked: bool,
+}
+
+/// Who may join: the secret each agent's HELLO must carry, one for all, or anyone.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Admission {
+    /// Agent `i` must present `secrets[i]` (a launcher that gave each agent its own).
+    PerAgent(Vec<u64>),
+    /// Every agent presents the run's token (`hpr serve`).
+    Token(u64),
+    /// Anyone may take a free robot (tests).
+    Open,
+}
+
+impl Admission {
+    fn admits(&self, agent_idx: AgentIdx, secret: u64) -> bool {
+        match self {
+            Admission::PerAgent(secrets) => secrets.get(agent_idx) == Some(&secret),
+            Admission::Token(token) => *token == secret,
+            Admission::Open => true,
+        }
+    }
+}
+
+/// The world's end over Zenoh.
+pub struct ZenohWorld {
+    session: Session,
+    n_agents: usize,
+    options: BusOptions,
+    admission: Admission,
+    links: Vec<Link>,
+    events: Receiver<WorldEvent>,
+    /// Data frames taken off the queue while waiting for credit, in arrival order.
+    stash: VecDeque<(AgentIdx, Vec<u8>)>,
+    ready: bool,
+    refused: usize,
+    _subscriber: Subscriber<()>,
+    _alive: Subscriber<()>,
+    _token: LivelinessToken,
+}
+
+impl ZenohWorld {
+    /// Opens the world's session listening on `endpoints` (Zenoh endpoints such as
+    /// `tcp/0.0.0.0:7447`) for `n_agents` agents.
+    pub fn listen(
+        endpoints: &[String],
+        n_agents: usize,
+        options: BusOptions,
+        admission: Admission,
+    ) -> Result<ZenohWorld, BusError> {
+        let session = ::zenoh::open(config("peer", endpoints, &[])?)
+            .wait()
+            .map_err(|e| zenoh_error(format!("listening on {}", endpoints.join(", ")), e))?;
+        let (tx, events) = mpsc::channel::<WorldEvent>();
+        let frames = tx.clone();
+        let subscriber = session
+            .declare_subscriber(format!("{ROOT}/up/**"))
+            .callback(move |sample| {
+                if let Some((agent_idx, zid)) = agent_of(sample.key_expr().as_str(), "up") {
+                    let bytes = sample.payload().to_bytes().into_owned();
+                    let _ = frames.send(WorldEvent::Frame { agent_idx, zid, bytes });
+                }
+            })
+            .wait()
+            .map_err(|e| zenoh_error("subscribing to the agents", e))?;
+        let alive = session
+            .liveliness()
+            .declare_subscriber(format!("{ROOT}/alive/*/*"))
+            .history(true)
+            .callback(move |sample| {
+                if let Some((agent_idx, zid)) = agent_of(sample.key_expr().as_str(), "alive") {
+                    let alive = sample.kind() == SampleKind::Put;
+                    let _ = tx.send(WorldEvent::Alive { agent_idx, zid, alive });
+                }
+            })
+            .wait()
+            .map_err(|e| zenoh_error("watching the agents' liveliness", e))?;
+        let token = session
+            .liveliness()
+            .declare_token(format!("{ROOT}/alive/world"))
+            .wait()
+            .map_err(|e| zenoh_error("declaring the world's liveliness", e))?;
+        Ok(ZenohWorld {
+            session,
+            n_agents,
+            options,
+            admission,
+            links: (0..n_agents).map(|_| Link::default()).collect(),
+            events,
+            stash: VecDeque::new(),
+            ready: false,
+            refused: 0,
+            _subscriber: subscriber,
+            _alive: alive,
+            _token: token,
+        })
+    }
+
+    /// HELLOs refused so far (a wrong secret, a robot already taken, too late).
+    pub fn refused_hellos(&self) -> usize {
+        self.refused
+    }
+
+    /// Robots whose agent has joined (said HELLO with the right secret).
+    pub fn joined(&self) -> usize {
+        self.links.iter().filter(|l| l.zid.is_some()).count()
+    }
+
+    /// The barrier: waits until every agent joined, was reported dead by `abandoned`, or
+    /// `timeout` passed; `progress(joined, n_agents)` is called whenever one joins. Then sends
+    /// START to those that came and returns the others (gone from then on), ascending.
+    pub fn wait_for_agents_or_give_up(
+        &mut self,
+        timeout: Duration,
+        mut abandoned: impl FnMut() -> Vec<AgentIdx>,
+        mut progress: impl FnMut(usize, usize),
+    ) -> Result<Vec<AgentIdx>, BusError> {
+        let deadline = Instant::now() + timeout;
+        let settled = |links: &[Link]| links.iter().filter(|l| l.zid.is_some() || l.gone).count();
+        while settled(&self.links) < self.n_agents {
+            for agent_idx in abandoned() {
+                if let Some(link) = self.links.get_mut(agent_idx) {
+                    if link.zid.is_none() {
+                        link.gone = true;
+                    }
+                }
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            let wait = (deadline - now).min(Duration::from_millis(20));
+            let before = self.joined();
+            match self.events.recv_timeout(wait) {
+                Ok(event) => {
+                    if let Some(data) = self.handle(event)? {
+                        self.stash.push_back(data);
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return Err(zenoh_error("waiting for agents", "session closed")),
+            }
+            if self.joined() > before {
+                progress(self.joined(), self.n_agents);
+            }
+        }
+        let mut missing = Vec::new();
+        for agent_idx in 0..self.n_agents {
+            if self.links[agent_idx].zid.is_some() && !self.links[agent_idx].gone {
+                self.put_to(agent_idx, frame(START, 0, &[]))?;
+            } else {
+                self.links[agent_idx].gone = true;
+                missing.push(agent_idx);
+            }
+        }
+        self.ready = true;
+        Ok(missing)
+    }
+
+    /// [`ZenohWorld::wait_for_agents_or_give_up`] that fails unless every agent came.
+    pub fn wait_for_agents(&mut self, timeout: Duration) -> Result<(), BusError> {
+        let missing = self.wait_for_agents_or_give_up(timeout, Vec::new, |_, _| {})?;
+        if missing.is_empty() {
+            Ok(())
+        } else {
+            let arrived = self.n_agents - missing.len();
+            Err(BusError::BarrierTimeout { timeout, arrived, n_agents: self.n_agents, missing })
+        }
+    }
+
+    fn refuse(&mut self, agent_idx: AgentIdx, zid: &str, why: &str) {
+        self.refused += 1;
+        tracing::warn!(agent_idx, zid, why, "refused a HELLO");
+        let key = format!("{ROOT}/down/{agent_idx}/{zid}");
+        let _ = self
+            .session
+            .put(key, frame(REFUSED, 0, why.as_bytes()))
+            .congestion_control(CongestionControl::Block)
+            .wait();
+    }
+
+    /// Takes one event into the links' state; returns a data frame to deliver, if it is one.
+    fn handle(&mut self, event: WorldEvent) -> Result<Option<(AgentIdx, Vec<u8>)>, BusError> {
+        match event {
+            WorldEvent::Alive { agent_idx, zid, alive } => {
+                if let Some(link) = self.links.get_mut(agent_idx) {
+                    if !alive && link.zid.as_deref() == Some(zid.as_str()) && !link.gone {
+                        tracing::warn!(agent_idx, "agent's liveliness token gone: agent gone");
+                        link.gone = true;
+                        link.publisher = None;
+                    }
+                }
+                Ok(None)
+            }
+            WorldEvent::Frame { agent_idx, zid, bytes } => {
+                let Some((kind, number, payload)) = parse(&bytes) else { return Ok(None) };
+                if agent_idx >= self.n_agents {
+                    return Ok(None);
+                }
+                let holder = self.links[agent_idx].zid.clone();
+                if kind == HELLO {
+                    match holder {
+                        Some(z) if z == zid => {} // a repeat
+                        Some(_) => {
+                            self.refuse(agent_idx, &zid, &format!("robot {agent_idx} is taken by another session"))
+                        }
+                        None if self.ready || self.links[agent_idx].gone => {
+                            self.refuse(agent_idx, &zid, &format!("the run started without robot {agent_idx}"))
+                        }
+                        None if !self.admission.admits(agent_idx, number) => {
+                            self.refuse(agent_idx, &zid, "wrong secret or token")
+                        }
+                        None => {
+                            let key = format!("{ROOT}/down/{agent_idx}/{zid}");
+                            let publisher = self
+                                .session
+                                .declare_publisher(key)
+                                .congestion_control(CongestionControl::Block)
+                                .wait()
+                                .map_err(|e| zenoh_error(format!("declaring agent {agent_idx}'s downlink"), e))?;
+                            let link = &mut self.links[agent_idx];
+                            link.zid = Some(zid);
+                            link.publisher = Some(publisher);
+                            link.secret_ok = true;
+                            tracing::info!(agent_idx, "agent joined");
+                        }
+                    }
+                    return Ok(None);
+                }
+                if holder.as_deref() != Some(zid.as_str()) {
+                    return Ok(None);
+                }
+                let link = &mut self.links[agent_idx];
+                match kind {
+                    DATA => {
+                        if number != link.next_in {
+                            return Err(BusError::SequenceGap {
+                                peer: Peer::Agent(agent_idx),
+                                expected: link.next_in,
+                                got: number,
+                            });
+                        }
+                        link.next_in += 1;
+                        Ok(Some((agent_idx, payload.to_vec())))
+                    }
+                    ACK => {
+                        link.acked = link.acked.max(number);
+                        Ok(None)
+                    }
+                    BYE_ACK => {
+                        link.bye_acked = true;
+                        Ok(None)
+                    }
+                    _ => Ok(None),
+                }
+            }
+        }
+    }
+
+    fn put_to(&mut self, agent_idx: AgentIdx, bytes: Vec<u8>) -> Result<(), BusError> {
+        let link = &self.links[agent_idx];
+        let Some(publisher) = &link.publisher else { return Err(BusError::AgentGone(agent_idx)) };
+        publisher.put(bytes).wait().map_err(|e| zenoh_error(format!("sending to agent {agent_idx}"), e))
+    }
+
+    /// Reads what has arrived without waiting (credit, departures), stashing data frames.
+    fn drain(&mut self) -> Result<(), BusError> {
+        while let Ok(event) = self.events.try_recv() {
+            if let Some(data) = self.handle(event)? {
+                self.stash.push_back(data);
+            }
+        }
+        Ok(())
+    }
+
+    /// Counts a data frame read from `agent_idx` and returns credit every half buffer.
+    fn consumed(&mut self, agent_idx: AgentIdx) -> Result<(), BusError> {
+        let every = (self.options.buffer_size as u64 / 2).max(1);
+        let link = &mut self.links[agent_idx];
+        link.read += 1;
+        if link.read - link.read_acked >= every && !link.gone {
+            link.read_acked = link.read;
+            let read = link.read;
+            // A departed agent needs no credit.
+            let _ = self.put_to(agent_idx, frame(ACK, read, &[]));
+        }
+        Ok(())
+    }
+
+    fn check(&self, agent_idx: AgentIdx) -> Result<(), BusError> {
+        if agent_idx >= self.n_agents {
+            return Err(BusError::AgentOutOfRange { agent_idx, n_agents: self.n_agents });
+        }
+        if !self.ready {
+            return Err(BusError::NotReady("send before wait_for_agents"));
+        }
+        if self.links[agent_idx].gone {
+            return Err(BusError::AgentGone(agent_idx));
+        }
+        Ok(())
+    }
+
+    fn send_data(&mut self, agent_idx: AgentIdx, msg: &[u8]) -> Result<(), BusError> {
+        let link = &mut self.links[agent_idx];
+        let bytes = frame(DATA, link.next_out, msg);
+        link.next_out += 1;
+        link.sent += 1;
+        self.put_to(agent_idx, bytes)
+    }
+}
+
+impl WorldLink for ZenohWorld {
+    fn n_agents(&self) -> usize {
+        self.n_agents
+    }
+
+    fn send(&mut self, to: AgentIdx, msg: &[u8]) -> Result<(), BusError> {
+        check_len(msg, &self.options)?;
+        self.check(to)?;
+        let deadline = Instant::now() + self.options.send_timeout;
+        loop {
+            self.drain()?;
+            self.check(to)?;
+            let link = &self.links[to];
+            if link.sent - link.acked < self.options.buffer_size as u64 {
+                return self.send_data(to, msg);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(BusError::SendTimeout { peer: Peer::Agent(to), timeout: self.options.send_timeout });
+            }
+            // Wait for the next event (credit, most likely).
+            match self.events.recv_timeout((deadline - now).min(Duration::from_millis(50))) {
+                Ok(event) => {
+                    if let Some(data) = self.handle(event)? {
+                        self.stash.push_back(data);
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return Err(zenoh_error("sending", "session closed")),
+            }
+        }
+    }
+
+    fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<AgentIdx>, BusError> {
+        buf.clear();
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some((agent_idx, data)) = self.stash.pop_front() {
+                buf.extend_from_slice(&data);
+                self.consumed(agent_idx)?;
+                return Ok(Some(agent_idx));
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.events.recv_timeout(left) {
+                Ok(event) => {
+                    if let Some(data) = self.handle(event)? {
+                        self.stash.push_back(data);
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => return Ok(None),
+                Err(RecvTimeoutError::Disconnected) => return Err(zenoh_error("receiving", "session closed")),
+            }
+        }
+    }
+
+    fn dead_agents(&mut self) -> Result<Vec<AgentIdx>, BusError> {
+        self.drain()?;
+        Ok((0..self.n_agents).filter(|&i| self.links[i].gone).collect())
+    }
+
+    fn is_gone(&self, agent_idx: AgentIdx) -> bool {
+        self.links.get(agent_idx).is_some_and(|l| l.gone)
+    }
+
+    fn shutdown(mut self, timeout: Duration) -> Result<(), BusError> {
+        if !self.ready {
+            return Ok(());
+        }
+        let deadline = Instant::now() + timeout;
+        for agent_idx in 0..self.n_agents {
+            if !self.links[agent_idx].gone {
+                let _ = self.put_to(agent_idx, frame(BYE, 0, &[]));
+            }
+        }
+        let waiting = |links: &[Link]| -> Vec<AgentIdx> {
+            (0..links.len()).filter(|&i| !links[i].gone && !links[i].bye_acked).collect()
+        };
+        while !waiting(&self.links).is_empty() {
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            match self.events.recv_timeout(deadline - now) {
+                // Data that crossed the BYE is discarded.
+                Ok(event) => {
+                    let _ = self.handle(event)?;
+                }
+                Err(_) => break,
+            }
+        }
+        let unconfirmed = waiting(&self.links);
+        drop(self.links);
+        let _ = self.session.close().wait();
+        if unconfirmed.is_empty() {
+            Ok(())
+        } else {
+            Err(BusError::ShutdownIncomplete { timeout, unconfirmed })
+        }
+    }
+}
+
+/// What the callbacks hand an agent.
+enum AgentEvent {
+    Frame(Vec<u8>),
+    WorldAlive(bool),
+}
+
+/// An agent's end over Zenoh.
+pub struct ZenohAgent {
+    session: Session,
+    agent_idx: AgentIdx,
+    options: BusOptions,
+    publisher: Publisher<'static>,
+    events: Receiver<AgentEvent>,
+    stash: VecDeque<Vec<u8>>,
+    next_out: u64,
+    next_in: u64,
+    sent: u64,
+    acked: u64,
+    read: u64,
+    read_acked: u64,
+    world_gone: bool,
+    _subscriber: Subscriber<()>,
+    _world: Subscriber<()>,
+    _token: LivelinessToken,
+}
+
+impl ZenohAgent {
+    /// Connects to the world at `endpoint` as agent `agent_idx`, says HELLO (with
+    /// `options.secret`) until the world answers, and returns once the world's START came.
+    /// A refusal is [`BusError::Protocol`] with the world's reason; no answer within
+    /// `options.open_timeout` is [`BusError::NoWorld`].
+    pub fn join(endpoint: &str, agent_idx: AgentIdx, options: BusOptions) -> Result<ZenohAgent, BusError> {
+        let open_timeout = options.open_timeout;
+        let no_world = move || BusError::NoWorld { prefix: endpoint.to_string(), timeout: open_timeout };
+        let session = ::zenoh::open(config("client", &[], &[endpoint.to_string()])?).wait().map_err(|e| {
+            tracing::warn!(endpoint, error = %e, "cannot connect to the world");
+            no_world()
+        })?;
+        let zid = session.zid().to_string();
+        let (tx, events) = mpsc::channel::<AgentEvent>();
+        let frames = tx.clone();
+        let subscriber = session
+            .declare_subscriber(format!("{ROOT}/down/{agent_idx}/{zid}"))
+            .callback(move |sample| {
+                let _ = frames.send(AgentEvent::Frame(sample.payload().to_bytes().into_owned()));
+            })
+            .wait()
+            .map_err(|e| zenoh_error("subscribing to the world", e))?;
+        let world = session
+            .liveliness()
+            .declare_subscriber(format!("{ROOT}/alive/world"))
+            .history(true)
+            .callback(move |sample| {
+                let _ = tx.send(AgentEvent::WorldAlive(sample.kind() == SampleKind::Put));
+            })
+            .wait()
+            .map_err(|e| zenoh_error("watching the world's liveliness", e))?;
+        let token = session
+            .liveliness()
+            .declare_token(format!("{ROOT}/alive/{agent_idx}/{zid}"))
+            .wait()
+            .map_err(|e| zenoh_error("declaring this agent's liveliness", e))?;
+        let publisher = session
+            .declare_publisher(format!("{ROOT}/up/{agent_idx}/{zid}"))
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| zenoh_error("declaring the uplink", e))?;
+        let agent = ZenohAgent {
+            session,
+            agent_idx,
+            options,
+            publisher,
+            events,
+            stash: VecDeque::new(),
+            next_out: 0,
+            next_in: 0,
+            sent: 0,
+            acked: 0,
+            read: 0,
+            read_acked: 0,
+            world_gone: false,
+            _subscriber: subscriber,
+            _world: world,
+            _token: token,
+        };
+        let deadline = Instant::now() + agent.options.open_timeout;
+        let mut next_hello = Instant::now();
+        loop {
+            let now = Instant::now();
+            if now >= next_hello {
+                agent.put(frame(HELLO, agent.options.secret, &[]))?;
+                next_hello = now + HELLO_PERIOD;
+            }
+            if now >= deadline {
+                return Err(no_world());
+            }
+            match agent.events.recv_timeout((deadline - now).min(next_hello - now)) {
+                Ok(AgentEvent::Frame(bytes)) => match parse(&bytes) {
+                    Some((START, _, _)) => return Ok(agent),
+                    Some((REFUSED, _, why)) => {
+                        return Err(BusError::Protocol {
+                            peer: Peer::World,
+                            detail: format!("the world refused robot {agent_idx}: {}", String::from_utf8_lossy(why)),
+                        })
+                    }
+                    _ => {}
+                },
+                Ok(AgentEvent::WorldAlive(_)) | Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return Err(no_world()),
+            }
+        }
+    }
+
+    fn put(&self, bytes: Vec<u8>) -> Result<(), BusError> {
+        self.publisher.put(bytes).wait().map_err(|e| zenoh_error("sending to the world", e))
+    }
+
+    /// Takes one event; returns a data frame to deliver, if it is one.
+    fn handle(&mut self, event: AgentEvent) -> Result<Option<Vec<u8>>, BusError> {
+        match event {
+            AgentEvent::WorldAlive(false) => {
+                self.world_gone = true;
+                Ok(None)
+            }
+            AgentEvent::WorldAlive(true) => Ok(None),
+            AgentEvent::Frame(bytes) => {
+                let Some((kind, number, payload)) = parse(&bytes) else { return Ok(None) };
+                match kind {
+                    DATA => {
+                        if number != self.next_in {
+                            return Err(BusError::SequenceGap {
+                                peer: Peer::World,
+                                expected: self.next_in,
+                                got: number,
+                            });
+                        }
+                        self.next_in += 1;
+                        Ok(Some(payload.to_vec()))
+                    }
+                    ACK => {
+                        self.acked = self.acked.max(number);
+                        Ok(None)
+                    }
+                    BYE => {
+                        let _ = self.put(frame(BYE_ACK, 0, &[]));
+                        self.world_gone = true;
+                        Ok(None)
+                    }
+                    _ => Ok(None),
+                }
+            }
+        }
+    }
+
+    fn drain(&mut self) -> Result<(), BusError> {
+        while let Ok(event) = self.events.try_recv() {
+            if let Some(data) = self.handle(event)? {
+                self.stash.push_back(data);
+            }
+        }
+        Ok(())
+    }
+
+    fn send_data(&mut self, msg: &[u8]) -> Result<(), BusError> {
+        let bytes = frame(DATA, self.next_out, msg);
+        self.next_out += 1;
+        self.sent += 1;
+        self.put(bytes)
+    }
+}
+
+impl AgentLink for ZenohAgent {
+    fn agent_idx(&self) -> AgentIdx {
+        self.agent_idx
+    }
+
+    fn send(&mut self, msg: &[u8]) -> Result<(), BusError> {
+        check_len(msg, &self.options)?;
+        let deadline = Instant::now() + self.options.send_timeout;
+        loop {
+            self.drain()?;
+            if self.world_gone && self.stash.is_empty() {
+                return Err(BusError::WorldGone);
+            }
+            if self.sent - self.acked < self.options.buffer_size as u64 {
+                return self.send_data(msg);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(BusError::SendTimeout { peer: Peer::World, timeout: self.options.send_timeout });
+            }
+            if let Ok(event) = self.events.recv_timeout((deadline - now).min(Duration::from_millis(50))) {
+                if let Some(data) = self.handle(event)? {
+                    self.stash.push_back(data);
+                }
+            }
+        }
+    }
+
+    fn try_send(&mut self, msg: &[u8]) -> Result<bool, BusError> {
+        check_len(msg, &self.options)?;
+        self.drain()?;
+        if self.world_gone && self.stash.is_empty() {
+            return Err(BusError::WorldGone);
+        }
+        if self.sent - self.acked < self.options.buffer_size as u64 {
+            self.send_data(msg)?;
+            return Ok(true);
+        }
+        Ok(false)
+    }
+
+    fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
+        buf.clear();
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(data) = self.stash.pop_front() {
+                buf.extend_from_slice(&data);
+                self.read += 1;
+                let every = (self.options.buffer_size as u64 / 2).max(1);
+                if self.read - self.read_acked >= every {
+                    self.read_acked = self.read;
+                    let _ = self.put(frame(ACK, self.read, &[]));
+                }
+                return Ok(Some(buf.len()));
+            }
+            if self.world_gone {
+                return Err(BusError::WorldGone);
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.events.recv_timeout(left) {
+                Ok(event) => {
+                    if let Some(data) = self.handle(event)? {
+                        self.stash.push_back(data);
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => return Ok(None),
+                Err(RecvTimeoutError::Disconnected) => return Err(BusError::WorldGone),
+            }
+        }
+    }
+}
+
+impl Drop for ZenohAgent {
+    fn drop(&mut self) {
+        let _ = self.session.close().wait();
+    }
+}
+
+/// A free TCP port on this machine's loopback (for a world started here).
+pub fn free_local_port() -> std::io::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_name_the_agent_and_the_session() {
+        assert_eq!(agent_of("hpr/run/up/12/abc", "up"), Some((12, "abc".to_string())));
+        assert_eq!(agent_of("hpr/run/alive/3/z", "alive"), Some((3, "z".to_string())));
+        assert_eq!(agent_of("hpr/run/alive/world", "alive"), None);
+        assert_eq!(agent_of("hpr/run/up/x/abc", "up"), None);
+        assert_eq!(parse(&frame(DATA, 7, b"hi")), Some((DATA, 7, &b"hi"[..])));
+        assert_eq!(parse(&[1, 2]), None);
+    }
+
+    #[test]
+    fn admission() {
+        assert!(Admission::PerAgent(vec![5, 6]).admits(1, 6));
+        assert!(!Admission::PerAgent(vec![5, 6]).admits(2, 6));
+        assert!(Admission::Token(9).admits(3, 9) && !Admission::Token(9).admits(3, 8));
+        assert!(Admission::Open.admits(0, 0));
+    }
+}
