@@ -563,6 +563,8 @@ pub struct ZenohAgent {
     read: u64,
     read_acked: u64,
     world_gone: bool,
+    /// The world's token went without a goodbye (its process or host vanished).
+    vanished: bool,
     _subscriber: Subscriber<()>,
     _world: Subscriber<()>,
     _token: LivelinessToken,
@@ -576,10 +578,22 @@ impl ZenohAgent {
     pub fn join(endpoint: &str, agent_idx: AgentIdx, options: BusOptions) -> Result<ZenohAgent, BusError> {
         let open_timeout = options.open_timeout;
         let no_world = move || BusError::NoWorld { prefix: endpoint.to_string(), timeout: open_timeout };
-        let session = ::zenoh::open(config("client", &[], &[endpoint.to_string()])?).wait().map_err(|e| {
-            tracing::warn!(endpoint, error = %e, "cannot connect to the world");
-            no_world()
-        })?;
+        // The world may not listen yet (its host starting, or `hpr serve` started after the
+        // joins): keep trying until the open timeout.
+        let give_up = Instant::now() + open_timeout;
+        let session = loop {
+            match ::zenoh::open(config("client", &[], &[endpoint.to_string()])?).wait() {
+                Ok(session) => break session,
+                Err(e) if Instant::now() < give_up => {
+                    tracing::debug!(endpoint, error = %e, "the world does not answer yet");
+                    std::thread::sleep(Duration::from_millis(200));
+                }
+                Err(e) => {
+                    tracing::warn!(endpoint, error = %e, "cannot connect to the world");
+                    return Err(no_world());
+                }
+            }
+        };
         let zid = session.zid().to_string();
         let (tx, events) = mpsc::channel::<AgentEvent>();
         let frames = tx.clone();
@@ -623,11 +637,12 @@ impl ZenohAgent {
             read: 0,
             read_acked: 0,
             world_gone: false,
+            vanished: false,
             _subscriber: subscriber,
             _world: world,
             _token: token,
         };
-        let deadline = Instant::now() + agent.options.open_timeout;
+        let deadline = give_up;
         let mut next_hello = Instant::now();
         loop {
             let now = Instant::now();
@@ -659,10 +674,23 @@ impl ZenohAgent {
         self.publisher.put(bytes).wait().map_err(|e| zenoh_error("sending to the world", e))
     }
 
+    /// What a world that left looks like: [`BusError::WorldGone`] after its goodbye, an error
+    /// saying so when it vanished without one.
+    fn gone_error(&self) -> BusError {
+        if self.vanished {
+            zenoh_error("talking to the world", "the world vanished: its session is gone and no goodbye came")
+        } else {
+            BusError::WorldGone
+        }
+    }
+
     /// Takes one event; returns a data frame to deliver, if it is one.
     fn handle(&mut self, event: AgentEvent) -> Result<Option<Vec<u8>>, BusError> {
         match event {
             AgentEvent::WorldAlive(false) => {
+                if !self.world_gone {
+                    self.vanished = true;
+                }
                 self.world_gone = true;
                 Ok(None)
             }
@@ -724,7 +752,7 @@ impl AgentLink for ZenohAgent {
         loop {
             self.drain()?;
             if self.world_gone && self.stash.is_empty() {
-                return Err(BusError::WorldGone);
+                return Err(self.gone_error());
             }
             if self.sent - self.acked < self.options.buffer_size as u64 {
                 return self.send_data(msg);
@@ -745,7 +773,7 @@ impl AgentLink for ZenohAgent {
         check_len(msg, &self.options)?;
         self.drain()?;
         if self.world_gone && self.stash.is_empty() {
-            return Err(BusError::WorldGone);
+            return Err(self.gone_error());
         }
         if self.sent - self.acked < self.options.buffer_size as u64 {
             self.send_data(msg)?;
@@ -769,7 +797,7 @@ impl AgentLink for ZenohAgent {
                 return Ok(Some(buf.len()));
             }
             if self.world_gone {
-                return Err(BusError::WorldGone);
+                return Err(self.gone_error());
             }
             let left = deadline.saturating_duration_since(Instant::now());
             match self.events.recv_timeout(left) {

@@ -906,6 +906,7 @@ fn cmd_join(args: JoinArgs) -> anyhow::Result<()> {
         reply_timeout: std::time::Duration::from_millis(args.reply_timeout_ms.max(1)),
         transport: launcher::procs::AgentTransport::Zenoh { endpoint: args.endpoint },
         secret: Some(token.unwrap_or(0)),
+        open_timeout: Some(std::time::Duration::from_secs(args.timeout_s)),
     });
     Ok(result?)
 }
@@ -930,6 +931,7 @@ fn cmd_agent(args: AgentArgs) -> anyhow::Result<()> {
             },
         },
         secret: None,
+        open_timeout: None,
     });
     Ok(result?)
 }

@@ -9,8 +9,8 @@
 //! into lines and lines back into messages.
 //!
 //! What goes wrong is said to the world as [`ToWorld::Fault`], which fails the robot with the
-//! reason in `violations`: the program exits, gives no answer within the reply timeout (a
-//! `{"Working":{"step":t}}` line restarts it), writes a line that is not a message, or answers
+//! reason in `violations`: the program exits, gives no answer within the reply timeout (the
+//! step timeout; [`SETUP_TIMEOUT`] for `Setup`; a `{"Working":{"step":t}}` line restarts it), writes a line that is not a message, or answers
 //! `Setup` with another protocol version. An answer of the wrong kind (an `Action` where an
 //! `Outbox` was asked for) goes to the world, which rejects it as it rejects any agent's. The
 //! program is killed when its robot is done, and dies with the process that started it
@@ -23,6 +23,10 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
 use protocol::{ToAgent, ToWorld, PROTOCOL_VERSION};
+
+/// How long a program may take to answer `Setup` (at least; the step timeout if longer): an
+/// interpreter starting beside a hundred others on a busy machine takes seconds.
+pub const SETUP_TIMEOUT: Duration = Duration::from_secs(60);
 
 /// The longest line a program may write (the bus's own limit on a message).
 pub const MAX_LINE_BYTES: usize = protocol::codec::MAX_MESSAGE_BYTES;
@@ -249,7 +253,8 @@ impl ExternalAgent {
 
     /// Reads lines until an answer (`Working` lines restart the wait).
     fn answer(&mut self, wanted: &str, about: String) -> Result<ToWorld, String> {
-        let mut deadline = Instant::now() + self.timeout;
+        let timeout = if wanted == "Ready" { self.timeout.max(SETUP_TIMEOUT) } else { self.timeout };
+        let mut deadline = Instant::now() + timeout;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             let line = match self.lines.recv_timeout(left) {
@@ -257,7 +262,7 @@ impl ExternalAgent {
                 Err(RecvTimeoutError::Timeout) => {
                     return Err(format!(
                         "no answer to {about} within {} ms (a {{\"Working\":{{\"step\":t}}}} line restarts the wait)",
-                        self.timeout.as_millis()
+                        timeout.as_millis()
                     ))
                 }
                 Err(RecvTimeoutError::Disconnected) => Line::End,
@@ -269,7 +274,7 @@ impl ExternalAgent {
                         continue;
                     }
                     match serde_json::from_str::<ToWorld>(&text) {
-                        Ok(ToWorld::Working { .. }) => deadline = Instant::now() + self.timeout,
+                        Ok(ToWorld::Working { .. }) => deadline = Instant::now() + timeout,
                         Ok(answer) => return Ok(answer),
                         Err(e) => {
                             return Err(format!(

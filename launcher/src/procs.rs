@@ -883,6 +883,8 @@ pub struct AgentProcessArgs {
     pub transport: AgentTransport,
     /// The secret to present (`hpr join`'s token); `None`: the one in the environment.
     pub secret: Option<u64>,
+    /// How long to wait for the world to answer (default: 600 s).
+    pub open_timeout: Option<Duration>,
 }
 
 /// The bus an agent process uses.
@@ -913,7 +915,7 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ExitError> {
     let options = BusOptions {
         secret,
         send_timeout: Duration::from_secs(600),
-        open_timeout: Duration::from_secs(600),
+        open_timeout: args.open_timeout.unwrap_or(Duration::from_secs(600)),
         ..BusOptions::default()
     };
     match &args.transport {

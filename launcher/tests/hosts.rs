@@ -1,0 +1,364 @@
+//! Several hosts over Zenoh, on this machine's loopback: `hpr run --transport zenoh`,
+//! `hpr serve` with `hpr join`s, and what goes wrong between hosts (a robot joined twice, a
+//! wrong token, a joined agent's host vanishing, the world vanishing). Results must be the
+//! in-process run's bytes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+mod common;
+use common::{hpr, text, HPR};
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("hosts", name)
+}
+
+/// A run's deterministic part: the summary without `timing`, and the events.
+fn outcome(run: &Path) -> (String, String) {
+    let mut summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    summary.as_object_mut().unwrap().remove("timing");
+    (summary.to_string(), std::fs::read_to_string(run.join("events.jsonl")).unwrap())
+}
+
+fn summary(run: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap()
+}
+
+/// A port nothing listens on now.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// Kills what it holds when dropped, so a failing test leaves no process behind.
+struct Procs(Vec<Child>);
+
+impl Drop for Procs {
+    fn drop(&mut self) {
+        for child in &mut self.0 {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+fn spawn(args: &[&str], envs: &[(&str, &str)]) -> Child {
+    let mut cmd = Command::new(HPR);
+    cmd.args(args).env("CI", "1").stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    for (k, v) in envs {
+        cmd.env(k, v);
+    }
+    cmd.spawn().unwrap()
+}
+
+fn wait_output(child: Child) -> (Option<i32>, String) {
+    let out = child.wait_with_output().unwrap();
+    (out.status.code(), text(&out))
+}
+
+const TOKEN: &str = "0123456789abcdef";
+
+fn generated(dir: &Path, seed: &str, robots: &str, nodes: &str) -> String {
+    let path = dir.join(format!("g{seed}.toml"));
+    let out = hpr(&[
+        "generate",
+        "--seed",
+        seed,
+        "--robots",
+        robots,
+        "--nodes",
+        nodes,
+        "--types",
+        "3",
+        "-o",
+        path.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    path.display().to_string()
+}
+
+#[test]
+fn run_over_zenoh_gives_the_in_process_bytes() {
+    let dir = scratch("run");
+    let scenario = generated(&dir, "7", "6", "30");
+    for (name, extra) in
+        [("plain", vec![]), ("external", vec!["--agent-cmd".to_string(), format!("2={HPR} agent-json")])]
+    {
+        let run = |mode: &str, more: &[&str]| {
+            let folder = dir.join(format!("{name}-{mode}"));
+            let mut args = vec!["run", scenario.as_str(), "--out", folder.to_str().unwrap(), "-q"];
+            args.extend(more);
+            args.extend(extra.iter().map(String::as_str));
+            let out = hpr(&args);
+            assert!(out.status.success(), "{name} {mode}: {}", text(&out));
+            outcome(&folder)
+        };
+        let in_process = run("in-process", &["--in-process"]);
+        assert_eq!(run("zenoh", &["--transport", "zenoh"]), in_process, "{name}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `hpr serve` and one `hpr join` per robot, each its own process (as on separate hosts), give
+/// the in-process run's bytes; the world says how many joined as they come.
+#[test]
+fn serve_and_join_give_the_in_process_bytes() {
+    let dir = scratch("serve");
+    let scenario = generated(&dir, "9", "5", "25");
+    let reference = dir.join("reference");
+    let out = hpr(&["run", &scenario, "--in-process", "--out", reference.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let served = dir.join("served");
+    let mut procs = Procs(Vec::new());
+    let server = spawn(
+        &[
+            "serve",
+            &scenario,
+            "--listen",
+            &endpoint,
+            "--out",
+            served.to_str().unwrap(),
+            "--token",
+            TOKEN,
+            "--join-timeout-s",
+            "60",
+        ],
+        &[],
+    );
+    for robot in 0..5 {
+        let robot = robot.to_string();
+        let mut args = vec!["join", endpoint.as_str(), "--robot", robot.as_str()];
+        // One robot driven by a program, as a user's agent on its own host would be.
+        let program = format!("{HPR} agent-json");
+        if robot == "3" {
+            args.extend(["--agent-cmd", program.as_str()]);
+        }
+        procs.0.push(spawn(&args, &[("HPR_JOIN_TOKEN", TOKEN)]));
+    }
+    let (code, said) = wait_output(server);
+    assert_eq!(code, Some(0), "{said}");
+    assert!(said.contains(&format!("token {TOKEN}")) && said.contains("5 of 5 robots joined"), "{said}");
+    for child in procs.0.drain(..) {
+        let (code, said) = wait_output(child);
+        assert_eq!(code, Some(0), "a joined agent: {said}");
+    }
+    assert_eq!(outcome(&served), outcome(&reference));
+    assert!(served.join("world.log").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A second `hpr join` for a robot that is taken is refused (exit 2, saying so), a join with
+/// the wrong token too, and the run goes on with the rightful agents; a robot nobody joins in
+/// time is failed and the others run.
+#[test]
+fn a_robot_joined_twice_or_with_a_wrong_token_is_refused() {
+    let dir = scratch("refused");
+    let scenario = generated(&dir, "3", "3", "20");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let served = dir.join("served");
+    let mut procs = Procs(Vec::new());
+    let server = spawn(
+        &[
+            "serve",
+            &scenario,
+            "--listen",
+            &endpoint,
+            "--out",
+            served.to_str().unwrap(),
+            "--token",
+            TOKEN,
+            "--join-timeout-s",
+            "8",
+        ],
+        &[],
+    );
+    let join = |robot: &str, token: &str| spawn(&["join", &endpoint, "--robot", robot, "--token", token], &[]);
+    procs.0.push(join("0", TOKEN));
+    // Wait until robot 0 is surely joined before the second claim on it.
+    std::thread::sleep(Duration::from_millis(1500));
+    let (code, said) = wait_output(join("0", TOKEN));
+    assert_eq!(code, Some(2), "{said}");
+    assert!(said.contains("robot 0 is taken by another session"), "{said}");
+    let (code, said) = wait_output(join("1", "ffffffffffffffff"));
+    assert_eq!(code, Some(2), "{said}");
+    assert!(said.contains("wrong secret or token"), "{said}");
+    procs.0.push(join("1", TOKEN));
+    // Robot 2 never joins: after the join timeout the run starts without it.
+    let (code, said) = wait_output(server);
+    assert_eq!(code, Some(0), "{said}");
+    assert!(said.contains("starting without robots [2]"), "{said}");
+    let s = summary(&served);
+    assert_eq!(s["robots"][2]["failed"], true, "{s}");
+    assert_eq!(s["robots"][0]["reached"], true, "{s}");
+    assert_eq!(s["robots"][1]["reached"], true, "{s}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A program that plays the built-in agent but takes `delay` seconds for each `Act`, so that a
+/// run lasts long enough to lose a host in the middle of it.
+const SLOW: &str = r#"
+import json, subprocess, sys, time
+delay, hpr = float(sys.argv[1]), sys.argv[2]
+inner = subprocess.Popen([hpr, "agent-json"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+for line in sys.stdin:
+    message = json.loads(line)
+    if isinstance(message, dict) and "Act" in message:
+        time.sleep(delay)
+    inner.stdin.write(line)
+    inner.stdin.flush()
+    if not (isinstance(message, dict) and "Observe" in message):
+        print(inner.stdout.readline(), end="", flush=True)
+"#;
+
+fn python3() -> bool {
+    Command::new("python3").arg("--version").output().is_ok_and(|o| o.status.success())
+}
+
+/// A scenario where robot 1 walks for many steps.
+fn long_walk(dir: &Path) -> String {
+    let path = dir.join("long.toml");
+    let out = hpr(&[
+        "generate",
+        "--seed",
+        "8",
+        "--robots",
+        "4",
+        "--nodes",
+        "40",
+        "--edge-prob",
+        "0.1",
+        "-o",
+        path.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    path.display().to_string()
+}
+
+/// A joined agent's host vanishes mid-run (its process stopped: no goodbye, no closed socket,
+/// its keep-alives just stop, as when a host loses power or its network): its robot is failed
+/// within the step timeout and the others finish. The same for a host whose process is killed.
+#[test]
+fn a_joined_agent_s_host_vanishing_fails_its_robot_and_the_others_finish() {
+    if !python3() {
+        eprintln!("skipped: python3 not found (the slow agent is Python)");
+        return;
+    }
+    for how in ["stopped", "killed"] {
+        let dir = scratch(&format!("vanish-{how}"));
+        let scenario = long_walk(&dir);
+        let slow = dir.join("slow.py");
+        std::fs::write(&slow, SLOW).unwrap();
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let served = dir.join("served");
+        let mut procs = Procs(Vec::new());
+        let server = spawn(
+            &[
+                "serve",
+                &scenario,
+                "--algo",
+                "naive",
+                "--listen",
+                &endpoint,
+                "--out",
+                served.to_str().unwrap(),
+                "--token",
+                TOKEN,
+                "--step-timeout-ms",
+                "3000",
+            ],
+            &[],
+        );
+        // Robot 2 walks for 7 steps, each taking its program 0.6 s.
+        let program = format!("python3 {} 0.6 {HPR}", slow.display());
+        for robot in ["0", "1", "2", "3"] {
+            let mut args = vec!["join", endpoint.as_str(), "--robot", robot, "--token", TOKEN];
+            if robot == "2" {
+                args.extend(["--agent-cmd", program.as_str()]);
+            }
+            procs.0.push(spawn(&args, &[]));
+        }
+        // Let a few steps go by, then lose robot 2's host.
+        std::thread::sleep(Duration::from_millis(2500));
+        let victim = procs.0[2].id() as i32;
+        let lost = Instant::now();
+        // SAFETY: signalling a child of this test.
+        unsafe { libc_kill(victim, if how == "stopped" { 19 } else { 9 }) };
+        let (code, said) = wait_output(server);
+        let took = lost.elapsed();
+        assert_eq!(code, Some(0), "{how}: {said}");
+        let s = summary(&served);
+        assert_eq!(s["robots"][2]["failed"], true, "{how}: {s}");
+        let path = s["robots"][2]["path"].as_array().unwrap();
+        assert!(path.iter().any(|n| *n != path[0]), "{how}: robot 2 moved before: {s}");
+        assert!(s["violations"].as_array().unwrap().iter().all(|v| v["robot"] == 2), "{how}: only robot 2 failed: {s}");
+        for i in [0, 1, 3] {
+            assert_eq!(s["robots"][i]["reached"], true, "{how}: robot {i}: {s}");
+        }
+        // Detected within the step timeout (plus the run's remaining steps, which are quick).
+        assert!(took < Duration::from_secs(20), "{how}: the world took {took:?}");
+        if how == "stopped" {
+            unsafe { libc_kill(victim, 9) };
+        }
+        drop(procs);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+/// The world vanishing mid-run (killed): every joined agent notices and exits within 3 s,
+/// saying why.
+#[test]
+fn the_world_vanishing_makes_joined_agents_exit_within_3_s() {
+    if !python3() {
+        eprintln!("skipped: python3 not found (the slow agent is Python)");
+        return;
+    }
+    let dir = scratch("world-vanish");
+    let scenario = long_walk(&dir);
+    let slow = dir.join("slow.py");
+    std::fs::write(&slow, SLOW).unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let served = dir.join("served");
+    let mut procs = Procs(Vec::new());
+    let mut server = spawn(
+        &[
+            "serve",
+            &scenario,
+            "--algo",
+            "naive",
+            "--listen",
+            &endpoint,
+            "--out",
+            served.to_str().unwrap(),
+            "--token",
+            TOKEN,
+        ],
+        &[],
+    );
+    let program = format!("python3 {} 0.6 {HPR}", slow.display());
+    for robot in ["0", "1", "2", "3"] {
+        let mut args = vec!["join", endpoint.as_str(), "--robot", robot, "--token", TOKEN];
+        if robot == "2" {
+            args.extend(["--agent-cmd", program.as_str()]);
+        }
+        procs.0.push(spawn(&args, &[]));
+    }
+    std::thread::sleep(Duration::from_millis(2500));
+    let killed = Instant::now();
+    server.kill().unwrap();
+    server.wait().unwrap();
+    for child in procs.0.drain(..) {
+        let (code, said) = wait_output(child);
+        let took = killed.elapsed();
+        assert!(took < Duration::from_secs(3), "an agent took {took:?} to notice: {said}");
+        assert_ne!(code, Some(0), "{said}");
+        assert!(said.contains("the world vanished"), "{said}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, signal: i32) -> i32;
+}
