@@ -14,12 +14,13 @@ rule is marked RULE below:
 
 - the partial map accepts and rejects exactly what the built-in one does (`PartialMap.merge`),
   and its *version* changes exactly when it grows;
-- shortest paths are Dijkstra with the same tie-breaks (`shortest_paths`);
+- shortest paths are Dijkstra with the same tie-breaks (`ShortestPaths`);
 - the candidate list and its order (`candidates`), with distances rounded to fixed point as
   the Rust code rounds them (`cost_from_f64`);
 - the commitment rule: keep heading to the chosen sub-goal while the map has not changed
   (`NaiveRobot.individual`);
-- the counters reported at the end (`NaiveRobot.done`), which the summary prints.
+- the counters and map sizes reported at the end (`NaiveRobot.done`), which the summary
+  prints.
 
 `talking_agent.py` imports this module and adds the radio exchange.
 """
@@ -444,7 +445,11 @@ class NaiveRobot:
         return []
 
     def act(self):
-        """RULE: a robot on its goal stays (it is done); otherwise Alg. 1."""
+        """RULE: a robot on its goal stays (it is done); otherwise Alg. 1. (With `--algo
+        oracle` the world computed every action with full knowledge: follow the script.)"""
+        if self.algo == "oracle":
+            script = self.setup.get("script") or []
+            return script[self.step] if self.step < len(script) else {"move_to": None, "supports": None}
         if self.finished:
             return {"move_to": None, "supports": None}
         return {"move_to": self.individual(), "supports": None}

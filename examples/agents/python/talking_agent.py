@@ -28,6 +28,9 @@ node of another's risky edge waits there and supports it when that is cheaper. W
 counts a fallback), as when a joint step is lost. With a built-in robot of lower id in its
 group it is an ordinary member.
 
+Its own moves are always the paper's Alg. 1 (naive_agent.py): with `--algo eps` it does not
+draw epsilon-greedy choices, with `--algo hpr-plus` it does not use hpr-plus's candidates.
+
 Nothing a peer sends can crash it: what makes no sense is counted in `bad_messages`.
 """
 
@@ -36,6 +39,7 @@ import sys
 from collections import deque
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.dont_write_bytecode = True  # leave no __pycache__ beside the examples
 
 import naive_agent as na  # noqa: E402
 from naive_agent import BadMessage, as_bool, as_dict, as_list, as_opt_uint, as_uint, want, variant  # noqa: E402
