@@ -146,12 +146,14 @@ fn grid(scratch: &Scratch, name: &str, sensing_factor: f64) -> String {
     path.display().to_string()
 }
 
-/// `hpr run SCENARIO ARGS --out <scratch>/<name> -q`, which must succeed; the run folder.
+/// `hpr run SCENARIO ARGS --out <scratch>/<name> -q`, which must succeed; the run folder. The
+/// step timeout is a minute: these tests are about what agents decide, not how fast (a loaded
+/// machine starting dozens of interpreters at once can take seconds to answer `Setup`).
 fn run(scratch: &Scratch, name: &str, scenario: &str, args: &[&str]) -> PathBuf {
     let dir = scratch.path(name);
     let mut all = vec!["run", scenario];
     all.extend_from_slice(args);
-    all.extend(["--out", dir.to_str().unwrap(), "-q"]);
+    all.extend(["--step-timeout-ms", "60000", "--out", dir.to_str().unwrap(), "-q"]);
     let out = hpr(&all);
     assert!(out.status.success(), "run {name} {args:?}: {}", text(&out));
     dir
@@ -292,15 +294,17 @@ fn a_talking_python_robot_that_never_leads_changes_nothing() {
         return;
     }
     let scratch = Scratch::new("member");
-    let cases: [(&str, &[&str]); 5] = [
+    let cases: [(&str, &[&str]); 7] = [
         ("one-support", &["--seed", "1", "--robots", "7", "--nodes", "20", "--types", "2"]),
+        // Seed 4: robot 6 supports robots 5 and 3 (steps 1 and 2); seed 8: robot 2 supports 6.
+        ("python-supports", &["--seed", "4", "--robots", "7", "--nodes", "20", "--types", "2"]),
+        ("python-is-supported", &["--seed", "8", "--robots", "7", "--nodes", "20", "--types", "3"]),
         ("three-types", &["--seed", "5", "--robots", "7", "--nodes", "40", "--types", "3"]),
         ("deep-trees", &["--seed", "31", "--robots", "10", "--nodes", "100", "--types", "3", "--comm-factor", "0.3", "--edge-prob", "0.06", "--sensing-factor", "0.1"]),
         ("finished-support", &["--seed", "41", "--robots", "7", "--nodes", "30", "--finished-robots-support", "--comm-factor", "0.3"]),
         ("late-messages", &["--seed", "47", "--robots", "7", "--nodes", "30", "--radio-budget-bytes", "200", "--radio-delay-steps", "1"]),
     ];
-    let mut supports_seen = 0;
-    let mut stale_seen = 0;
+    let (mut given, mut received, mut stale_seen) = (0, 0, 0);
     for (name, args) in cases {
         let scenario = generate(&scratch, name, args);
         let n: usize = args[args.iter().position(|a| *a == "--robots").unwrap() + 1].parse().unwrap();
@@ -311,8 +315,9 @@ fn a_talking_python_robot_that_never_leads_changes_nothing() {
             run(&scratch, &format!("{name}-mixed"), &scenario, &["--in-process", "--algo", "hpr", "--agent-cmd", &command]);
         assert_same_run(&built_in, &mixed, name);
         let s = summary(&mixed);
-        supports_seen += s["supports"].as_u64().unwrap();
-        stale_seen += s["robots"][last]["stale_messages"].as_u64().unwrap();
+        given += s["robots"][last]["supports_given"].as_u64().unwrap();
+        received += s["robots"][last]["supports_received"].as_u64().unwrap();
+        stale_seen += s["robots"][last]["stale_messages"].as_u64().unwrap_or(0); // left out when 0
         let groups_with_python = events(&mixed)
             .iter()
             .flat_map(|e| e["groups"].as_array().unwrap().clone())
@@ -320,7 +325,7 @@ fn a_talking_python_robot_that_never_leads_changes_nothing() {
             .count();
         assert!(groups_with_python > 0, "{name}: the Python robot must have been in a group");
     }
-    assert!(supports_seen > 0, "some joint step must have had a support");
+    assert!(given >= 2 && received >= 1, "the Python robot supported {given} times, was supported {received} times");
     assert!(stale_seen > 0, "the delayed radio must have brought the Python robot late messages");
     scratch.assert_nothing_left();
 }
