@@ -1,16 +1,42 @@
-//! The flags of `hpr generate`: one for every number of the generator and the run parameters.
+//! The flags of `hpr generate` (one for every number of the generator) and the run parameters
+//! `hpr generate` and `hpr import` share.
 
-use scenarios::generate::GeneratorConfig;
-use scenarios::LossModel;
+use crate::ExitError;
+use scenarios::generate::{GeneratorConfig, GraphFamily, FAMILY_SETTINGS};
+use scenarios::{LossModel, RunParams};
 
 #[derive(clap::Args, Clone, Debug)]
 pub struct GeneratorArgs {
-    /// Number of nodes, placed uniformly in the square.
-    #[arg(long, default_value_t = 20)]
-    pub nodes: usize,
-    /// Probability that a node pair is an edge (the graph is redrawn until connected).
-    #[arg(long, default_value_t = 0.5)]
-    pub edge_prob: f64,
+    /// Graph family: erdos-renyi (SPEC section 7), geometric, knn, grid, delaunay or voronoi
+    /// (docs/graphs.md).
+    #[arg(long, default_value = "erdos-renyi", value_parser = family)]
+    pub family: GraphFamily,
+    /// Number of nodes [default: 20; for a grid with --grid-rows and --grid-cols, their product].
+    #[arg(long)]
+    pub nodes: Option<usize>,
+    /// erdos-renyi: probability that a node pair is an edge (the graph is redrawn until
+    /// connected) [default: 0.5].
+    #[arg(long)]
+    pub edge_prob: Option<f64>,
+    /// geometric: nodes this close (a fraction of the side) are joined [default: sqrt(6 / (pi
+    /// nodes)), a mean degree of about 6].
+    #[arg(long)]
+    pub radius: Option<f64>,
+    /// knn: each node is joined to its K nearest nodes [default: 4].
+    #[arg(long)]
+    pub knn_k: Option<usize>,
+    /// grid: number of rows [default: about square].
+    #[arg(long)]
+    pub grid_rows: Option<usize>,
+    /// grid: number of columns [default: about square].
+    #[arg(long)]
+    pub grid_cols: Option<usize>,
+    /// grid: move each node by up to this fraction of the spacing in x and y (0 to 0.5).
+    #[arg(long)]
+    pub grid_jitter: Option<f64>,
+    /// grid: remove this fraction of the edges, never disconnecting the grid (0 to 1).
+    #[arg(long)]
+    pub grid_removal: Option<f64>,
     /// Fraction of edges that are risky.
     #[arg(long, default_value_t = 0.2)]
     pub risky: f64,
@@ -29,6 +55,13 @@ pub struct GeneratorArgs {
     /// Scenario name (default: made from the numbers).
     #[arg(long)]
     pub name: Option<String>,
+    #[command(flatten)]
+    pub run: RunParamArgs,
+}
+
+/// The run parameters of a scenario, with the defaults of SPEC sections 3-5.
+#[derive(clap::Args, Clone, Debug)]
+pub struct RunParamArgs {
     /// Sensing factor f_s.
     #[arg(long, default_value_t = 0.25)]
     pub sensing_factor: f64,
@@ -75,34 +108,79 @@ fn loss_model(name: &str) -> Result<LossModel, String> {
     LossModel::from_name(name).ok_or_else(|| format!("unknown loss model {name:?} (known: {})", LossModel::names()))
 }
 
+fn family(name: &str) -> Result<GraphFamily, String> {
+    GraphFamily::from_name(name)
+        .ok_or_else(|| format!("unknown graph family {name:?} (known: {})", GraphFamily::names()))
+}
+
+impl RunParamArgs {
+    /// The run parameters; the run seed is `--run-seed`, else `seed`.
+    pub fn to_params(&self, seed: u64) -> RunParams {
+        RunParams {
+            sensing_factor: self.sensing_factor,
+            comm_factor: self.comm_factor,
+            step_limit: self.step_limit,
+            alpha: self.alpha,
+            candidate_cap: self.candidate_cap,
+            epsilon: self.epsilon,
+            seed: self.run_seed.unwrap_or(seed),
+            finished_robots_support: self.finished_robots_support,
+            loss_probability: self.loss,
+            horizon: self.horizon,
+            loss_model: self.loss_model,
+            radio_budget_bytes: self.radio_budget_bytes,
+            radio_delay_steps: self.radio_delay_steps,
+        }
+    }
+}
+
 impl GeneratorArgs {
-    /// The generator configuration (checked by the generator itself).
-    pub fn to_config(&self) -> GeneratorConfig {
-        let mut config = GeneratorConfig {
+    /// The generator configuration (its numbers are checked by the generator itself); a flag
+    /// of another family than `--family` is refused here, naming the flag.
+    pub fn to_config(&self) -> Result<GeneratorConfig, ExitError> {
+        let given = [
+            ("edge_prob", self.edge_prob.is_some()),
+            ("radius", self.radius.is_some()),
+            ("knn_k", self.knn_k.is_some()),
+            ("grid_rows", self.grid_rows.is_some()),
+            ("grid_cols", self.grid_cols.is_some()),
+            ("grid_jitter", self.grid_jitter.is_some()),
+            ("grid_removal", self.grid_removal.is_some()),
+        ];
+        for (setting, is_given) in given {
+            let owner = FAMILY_SETTINGS.iter().find(|(name, _)| *name == setting).map(|(_, f)| *f);
+            if let Some(owner) = owner.filter(|&owner| is_given && owner != self.family) {
+                return Err(ExitError::bad_input(format!(
+                    "--{}: only used by --family {} (this is --family {})",
+                    setting.replace('_', "-"),
+                    owner.name(),
+                    self.family.name()
+                )));
+            }
+        }
+        let defaults = GeneratorConfig::default();
+        let n_nodes = match (self.nodes, self.family, self.grid_rows, self.grid_cols) {
+            (Some(nodes), ..) => nodes,
+            (None, GraphFamily::Grid, Some(rows), Some(cols)) => rows.saturating_mul(cols),
+            (None, ..) => defaults.n_nodes,
+        };
+        Ok(GeneratorConfig {
             name: self.name.clone(),
-            n_nodes: self.nodes,
-            edge_prob: self.edge_prob,
+            family: self.family,
+            n_nodes,
+            edge_prob: self.edge_prob.unwrap_or(defaults.edge_prob),
+            radius: self.radius,
+            knn_k: self.knn_k,
+            grid_rows: self.grid_rows,
+            grid_cols: self.grid_cols,
+            grid_jitter: self.grid_jitter.unwrap_or(0.0),
+            grid_removal: self.grid_removal.unwrap_or(0.0),
             risky_fraction: self.risky,
             n_robots: self.robots,
             n_types: self.types,
             seed: self.seed,
             side: self.side,
-            ..GeneratorConfig::default()
-        };
-        let p = &mut config.params;
-        p.sensing_factor = self.sensing_factor;
-        p.comm_factor = self.comm_factor;
-        p.step_limit = self.step_limit;
-        p.alpha = self.alpha;
-        p.candidate_cap = self.candidate_cap;
-        p.epsilon = self.epsilon;
-        p.seed = self.run_seed.unwrap_or(self.seed);
-        p.finished_robots_support = self.finished_robots_support;
-        p.loss_probability = self.loss;
-        p.horizon = self.horizon;
-        p.loss_model = self.loss_model;
-        p.radio_budget_bytes = self.radio_budget_bytes;
-        p.radio_delay_steps = self.radio_delay_steps;
-        config
+            params: self.run.to_params(self.seed),
+        })
     }
 }

@@ -569,7 +569,7 @@ fn cmd_soak(args: SoakArgs) -> anyhow::Result<()> {
 }
 
 fn cmd_generate(args: GenerateArgs) -> anyhow::Result<()> {
-    let config = args.generator.to_config();
+    let config = args.generator.to_config()?;
     let scenario = scenarios::generate::try_generate(&config).map_err(|e| ExitError::bad_input(e.to_string()))?;
     let text = scenarios::to_toml(&scenario);
     match &args.output {

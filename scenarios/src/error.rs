@@ -116,6 +116,10 @@ pub enum InvalidKind {
     NeverConnected { draws: usize },
     #[error("missing field: c_hat_rule is \"explicit\", so every risky edge needs c_hat")]
     MissingExplicitCHat,
+    #[error("only used by family {used_by:?} (this configuration's family is {family:?})")]
+    NotForFamily { used_by: &'static str, family: String },
+    #[error("n_nodes = {n_nodes} but a {rows} x {cols} grid has {} nodes", *rows as u128 * *cols as u128)]
+    GridSize { n_nodes: usize, rows: usize, cols: usize },
 }
 
 /// `origin:line:column: field`, leaving out whatever is unknown.

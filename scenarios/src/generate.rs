@@ -1,11 +1,13 @@
-//! The SPEC section 7 generator: nodes uniform in a square, Erdos-Renyi edges (redrawn until
-//! connected), a fraction of them risky with one support node each, robots with distinct starts
-//! and distinct goals, and the robot types of SPEC section 2.
+//! The scenario generator: SPEC section 7's Erdős-Rényi graphs and five spatial families
+//! ([`GraphFamily`]: random geometric, k nearest neighbours, grid, Delaunay, Voronoi), a
+//! fraction of the edges risky with one support node each, robots with distinct starts and
+//! distinct goals, and the robot types of SPEC section 2. Every family's graph is connected.
 //!
 //! The random stream is ChaCha8 keyed with the seed (its 8 little-endian bytes followed by 24
-//! zero bytes), read through this module's own two helpers, [`unit_f64`] and [`below`], so the
+//! zero bytes), read through this module's own helpers, [`unit_f64`] and [`below`], so the
 //! output depends on nothing but the ChaCha8 block function: no distribution code of `rand`.
-//! Draws are taken in this order, which is part of the output's definition:
+//! Draws are taken in this order, which is part of the output's definition. For Erdős-Rényi
+//! (the default, unchanged since the first generator):
 //!
 //! 1. node coordinates, node by node, x then y, each `side * unit_f64()`;
 //! 2. the edge set: for every pair `i < j` in lexicographic order, an edge if
@@ -17,8 +19,39 @@
 //! 5. the starts: a partial Fisher-Yates shuffle of the nodes;
 //! 6. the goals: the same, drawn again until no robot's goal is its own start.
 //!
+//! The other families replace steps 1 and 2 with their own; steps 3 to 6 follow unchanged on
+//! their edges, sorted by `(u, v)` with `u < v`. Their points are drawn as in step 1 (x then y,
+//! `unit_f64`'s 53 bits), except that a point exactly equal to an earlier one is drawn again;
+//! geometric questions about them (which side of a line, inside which circle) are answered
+//! exactly on those 53-bit integers ([`crate::geometry`]).
+//!
+//! - `geometric`: the nodes; every pair at distance at most `radius * side` (default radius
+//!   `sqrt(6 / (pi n))`, a mean degree of about 6) is an edge; then components are joined by
+//!   the shortest possible edges (Kruskal from the components over the Delaunay edges by
+//!   length, which holds the Euclidean minimum spanning tree): no further draws.
+//! - `knn`: the nodes; `i` and `j` are joined if either is among the other's `knn_k` nearest
+//!   nodes (default 4; by distance, then index); components joined as for `geometric`.
+//! - `delaunay`: the nodes; the Delaunay triangulation's edges (connected).
+//! - `grid`: no draws unless `grid_jitter > 0`: then node by node (row-major) an x and a y
+//!   offset, each `(2 unit_f64() - 1) * grid_jitter * spacing`; if `grid_removal > 0`, a
+//!   Fisher-Yates shuffle of the edges, Kruskal along it to choose a spanning tree, and the
+//!   first `round(grid_removal * |E|)` edges of the shuffle outside the tree removed (at most
+//!   all of them: the tree stays).
+//! - `voronoi`: `s = (n_nodes - 2) / 2` sites (rounded down, at least 1), whose clipped
+//!   diagram has `2 s + 2` nodes ([`families::voronoi_sites_for`]); should it have more
+//!   (never in general position), `s` shrinks by half the excess and a new set of sites is
+//!   drawn; then the longest edges are split at their middles (ties: lowest endpoints) until
+//!   there are exactly `n_nodes` nodes, numbered by y, then x.
+//!
 //! **Invariant:** the same [`GeneratorConfig`] always gives the same [`Scenario`], hence the
 //! same [`crate::to_toml`] bytes and [`Scenario::fingerprint`].
+
+mod families;
+
+pub use families::{
+    geometric_radius, grid_shape, voronoi_sites_for, GraphFamily, DEFAULT_GEOMETRIC_DEGREE, DEFAULT_KNN_K,
+    FAMILY_SETTINGS,
+};
 
 use std::collections::BTreeSet;
 
@@ -56,8 +89,23 @@ pub struct GeneratorConfig {
     pub name: Option<String>,
     /// Number of nodes (at least 2).
     pub n_nodes: usize,
-    /// Probability that a node pair is an edge (greater than 0, at most 1).
+    /// Which kind of graph (default: Erdős-Rényi, SPEC section 7).
+    pub family: GraphFamily,
+    /// Erdős-Rényi: probability that a node pair is an edge (greater than 0, at most 1).
     pub edge_prob: f64,
+    /// Geometric: the connection radius as a fraction of the side (default
+    /// [`geometric_radius`]'s `sqrt(6 / (pi n))`).
+    pub radius: Option<f64>,
+    /// Knn: how many nearest nodes each node is joined to (default [`DEFAULT_KNN_K`]).
+    pub knn_k: Option<usize>,
+    /// Grid: rows and columns (default [`grid_shape`]'s: about square); both given, their
+    /// product must be `n_nodes`.
+    pub grid_rows: Option<usize>,
+    pub grid_cols: Option<usize>,
+    /// Grid: each node moved by up to this fraction of the spacing in x and in y (0 to 0.5).
+    pub grid_jitter: f64,
+    /// Grid: the fraction of edges removed, never disconnecting the grid (0 to 1).
+    pub grid_removal: f64,
     /// Fraction of the edges that are risky (0 to 1), rounded to the nearest count.
     pub risky_fraction: f64,
     /// Number of robots (1 to `n_nodes`; starts are distinct, goals are distinct).
@@ -77,7 +125,14 @@ impl Default for GeneratorConfig {
         GeneratorConfig {
             name: None,
             n_nodes: 20,
+            family: GraphFamily::ErdosRenyi,
             edge_prob: 0.5,
+            radius: None,
+            knn_k: None,
+            grid_rows: None,
+            grid_cols: None,
+            grid_jitter: 0.0,
+            grid_removal: 0.0,
             risky_fraction: 0.2,
             n_robots: 7,
             n_types: 2,
@@ -126,7 +181,17 @@ pub fn generate(config: &GeneratorConfig) -> Scenario {
 
 /// A uniform float in `[0, 1)` from the top 53 bits of one draw.
 pub fn unit_f64(rng: &mut impl RngCore) -> f64 {
-    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    lattice_to_unit(lattice_draw(rng))
+}
+
+/// The top 53 bits of one draw: the integer behind [`unit_f64`].
+pub fn lattice_draw(rng: &mut impl RngCore) -> i64 {
+    (rng.next_u64() >> 11) as i64
+}
+
+/// The float in `[0, 1)` of a [`lattice_draw`].
+pub fn lattice_to_unit(value: i64) -> f64 {
+    value as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
 /// A uniform integer in `0..n` by rejection: draws below `2^64 mod n` are thrown away so that
@@ -173,9 +238,14 @@ fn config_error(field: &str, value: String, range: &'static str) -> ScenarioErro
 }
 
 fn check_config(c: &GeneratorConfig) -> Result<(), ScenarioError> {
-    if !(2..=MAX_GENERATED_NODES).contains(&c.n_nodes) {
+    if c.family.is_spatial() {
+        if !(2..=crate::MAX_NODES).contains(&c.n_nodes) {
+            return Err(config_error("n_nodes", c.n_nodes.to_string(), "from 2 to 1000000"));
+        }
+    } else if !(2..=MAX_GENERATED_NODES).contains(&c.n_nodes) {
         return Err(config_error("n_nodes", c.n_nodes.to_string(), "from 2 to 50000"));
     }
+    families::check_family_settings(c)?;
     if !(c.edge_prob > 0.0 && c.edge_prob <= 1.0) {
         return Err(config_error("edge_prob", c.edge_prob.to_string(), "greater than 0 and at most 1"));
     }
@@ -198,84 +268,33 @@ fn check_config(c: &GeneratorConfig) -> Result<(), ScenarioError> {
 /// range (including the run parameters, checked like a scenario file's).
 pub fn try_generate(config: &GeneratorConfig) -> Result<Scenario, ScenarioError> {
     check_config(config)?;
-    let n_nodes = config.n_nodes;
     let mut rng = rng_for_seed(config.seed);
-
-    let coordinates: Vec<Point> = (0..n_nodes)
-        .map(|_| {
-            let x = config.side * unit_f64(&mut rng);
-            let y = config.side * unit_f64(&mut rng);
-            Point { x, y }
-        })
-        .collect();
-
-    let mut pairs = Vec::new();
-    let mut connected = false;
-    let draws = edge_draws(n_nodes);
-    for _ in 0..draws {
-        pairs.clear();
-        for i in 0..n_nodes {
-            for j in i + 1..n_nodes {
-                if unit_f64(&mut rng) < config.edge_prob {
-                    pairs.push((i, j));
-                }
-            }
-        }
-        let mut components = UnionFind::<usize>::new(n_nodes);
-        for &(i, j) in &pairs {
-            components.union(i, j);
-        }
-        if (1..n_nodes).all(|node| components.equiv(0, node)) {
-            connected = true;
-            break;
-        }
-    }
-    if !connected {
-        return Err(ScenarioError::Invalid {
-            origin: "generator config".to_string(),
-            line: None,
-            field: "edge_prob".to_string(),
-            kind: InvalidKind::NeverConnected { draws },
-        });
-    }
-
-    let mut neighbours: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n_nodes];
-    for &(i, j) in &pairs {
-        neighbours[i].insert(j);
-        neighbours[j].insert(i);
-    }
-    let n_risky = ((config.risky_fraction * pairs.len() as f64).round() as usize).min(pairs.len());
-    let mut risky = sample(&mut rng, (0..pairs.len()).collect(), n_risky);
-    risky.sort_unstable();
-    let mut edges: Vec<EdgeSpec> =
-        pairs.iter().map(|&(u, v)| EdgeSpec { u, v, support: Vec::new(), cost: None, c_hat: None }).collect();
-    for edge_idx in risky {
-        let (u, v) = pairs[edge_idx];
-        let candidates: Vec<usize> = neighbours[u].union(&neighbours[v]).copied().collect();
-        let support = candidates[below(&mut rng, candidates.len() as u64) as usize];
-        edges[edge_idx].support = vec![support];
-    }
-
-    let starts = sample(&mut rng, (0..n_nodes).collect(), config.n_robots);
-    let goals = loop {
-        let goals = sample(&mut rng, (0..n_nodes).collect(), config.n_robots);
-        if goals.iter().zip(&starts).all(|(goal, start)| goal != start) {
-            break goals;
+    let (coordinates, pairs) = match config.family {
+        GraphFamily::ErdosRenyi => erdos_renyi(config, &mut rng)?,
+        spatial => {
+            let graph = match spatial {
+                GraphFamily::Geometric => families::geometric(config, &mut rng),
+                GraphFamily::Knn => families::knn(config, &mut rng),
+                GraphFamily::Grid => families::grid(config, &mut rng),
+                GraphFamily::Delaunay => families::delaunay_graph(config, &mut rng),
+                GraphFamily::Voronoi | GraphFamily::ErdosRenyi => families::voronoi(config, &mut rng),
+            };
+            (graph.coordinates, graph.pairs)
         }
     };
-    let robots = starts
-        .iter()
-        .zip(&goals)
-        .enumerate()
-        .map(|(robot_idx, (&start, &goal))| RobotSpec { robot_type: robot_idx % config.n_types, start, goal })
-        .collect();
+    let n_nodes = coordinates.len();
+    if config.n_robots > n_nodes {
+        return Err(config_error("n_robots", config.n_robots.to_string(), "from 1 to n_nodes"));
+    }
 
-    let name = config.name.clone().unwrap_or_else(|| {
-        format!(
-            "generated-n{}-p{}-r{}-k{}-h{}-seed{}",
-            n_nodes, config.edge_prob, config.risky_fraction, config.n_robots, config.n_types, config.seed
-        )
-    });
+    let mut edges: Vec<EdgeSpec> = pairs
+        .iter()
+        .map(|&(u, v)| EdgeSpec { u, v, support: Vec::new(), cost: None, c_hat: None, length: None })
+        .collect();
+    draw_risky_edges(&mut rng, &mut edges, n_nodes, config.risky_fraction);
+    let robots = draw_robots(&mut rng, n_nodes, config.n_robots, config.n_types);
+
+    let name = config.name.clone().unwrap_or_else(|| default_name(config));
     let scenario = Scenario {
         name,
         side: config.side,
@@ -288,6 +307,126 @@ pub fn try_generate(config: &GeneratorConfig) -> Result<Scenario, ScenarioError>
     };
     validate(&scenario, "generator config")?;
     Ok(scenario)
+}
+
+/// `generated-n20-p0.5-r0.2-k7-h2-seed1` for Erdős-Rényi (as it always was); other families
+/// put their name and the settings given after `generated-`.
+fn default_name(c: &GeneratorConfig) -> String {
+    let tail = format!("r{}-k{}-h{}-seed{}", c.risky_fraction, c.n_robots, c.n_types, c.seed);
+    let mut settings = String::new();
+    match c.family {
+        GraphFamily::ErdosRenyi => return format!("generated-n{}-p{}-{tail}", c.n_nodes, c.edge_prob),
+        GraphFamily::Geometric => {
+            if let Some(radius) = c.radius {
+                settings = format!("-radius{radius}");
+            }
+        }
+        GraphFamily::Knn => {
+            if let Some(k) = c.knn_k {
+                settings = format!("-knn{k}");
+            }
+        }
+        GraphFamily::Grid => {
+            let (rows, cols) = grid_shape(c);
+            settings = format!("-{rows}x{cols}");
+            if c.grid_jitter != 0.0 {
+                settings += &format!("-jitter{}", c.grid_jitter);
+            }
+            if c.grid_removal != 0.0 {
+                settings += &format!("-removal{}", c.grid_removal);
+            }
+        }
+        GraphFamily::Delaunay | GraphFamily::Voronoi => {}
+    }
+    format!("generated-{}-n{}{settings}-{tail}", c.family.name(), c.n_nodes)
+}
+
+/// Steps 1 and 2 for Erdős-Rényi.
+fn erdos_renyi(
+    config: &GeneratorConfig,
+    rng: &mut ChaCha8Rng,
+) -> Result<(Vec<Point>, Vec<(usize, usize)>), ScenarioError> {
+    let n_nodes = config.n_nodes;
+    let coordinates: Vec<Point> = (0..n_nodes)
+        .map(|_| {
+            let x = config.side * unit_f64(rng);
+            let y = config.side * unit_f64(rng);
+            Point { x, y }
+        })
+        .collect();
+
+    let mut pairs = Vec::new();
+    let draws = edge_draws(n_nodes);
+    for _ in 0..draws {
+        pairs.clear();
+        for i in 0..n_nodes {
+            for j in i + 1..n_nodes {
+                if unit_f64(rng) < config.edge_prob {
+                    pairs.push((i, j));
+                }
+            }
+        }
+        let mut components = UnionFind::<usize>::new(n_nodes);
+        for &(i, j) in &pairs {
+            components.union(i, j);
+        }
+        if (1..n_nodes).all(|node| components.equiv(0, node)) {
+            return Ok((coordinates, pairs));
+        }
+    }
+    Err(ScenarioError::Invalid {
+        origin: "generator config".to_string(),
+        line: None,
+        field: "edge_prob".to_string(),
+        kind: InvalidKind::NeverConnected { draws },
+    })
+}
+
+/// The neighbours of every node over `edges`.
+pub(crate) fn neighbourhoods(n_nodes: usize, edges: &[EdgeSpec]) -> Vec<BTreeSet<usize>> {
+    let mut neighbours: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n_nodes];
+    for edge in edges {
+        neighbours[edge.u].insert(edge.v);
+        neighbours[edge.v].insert(edge.u);
+    }
+    neighbours
+}
+
+/// Step 4 for one edge: a support node uniform over the union of its endpoints'
+/// neighbourhoods.
+pub(crate) fn draw_support(rng: &mut impl RngCore, neighbours: &[BTreeSet<usize>], u: usize, v: usize) -> usize {
+    let candidates: Vec<usize> = neighbours[u].union(&neighbours[v]).copied().collect();
+    candidates[below(rng, candidates.len() as u64) as usize]
+}
+
+/// Steps 3 and 4: `round(fraction * |E|)` risky edges, each with one support node.
+pub(crate) fn draw_risky_edges(rng: &mut impl RngCore, edges: &mut [EdgeSpec], n_nodes: usize, fraction: f64) {
+    let neighbours = neighbourhoods(n_nodes, edges);
+    let n_risky = ((fraction * edges.len() as f64).round() as usize).min(edges.len());
+    let mut risky = sample(rng, (0..edges.len()).collect(), n_risky);
+    risky.sort_unstable();
+    for edge_idx in risky {
+        let (u, v) = (edges[edge_idx].u, edges[edge_idx].v);
+        edges[edge_idx].support = vec![draw_support(rng, &neighbours, u, v)];
+    }
+}
+
+/// Steps 5 and 6: distinct starts, distinct goals, no goal at its own start; robot `i` of type
+/// `i mod n_types`.
+pub(crate) fn draw_robots(rng: &mut impl RngCore, n_nodes: usize, n_robots: usize, n_types: usize) -> Vec<RobotSpec> {
+    let starts = sample(rng, (0..n_nodes).collect(), n_robots);
+    let goals = loop {
+        let goals = sample(rng, (0..n_nodes).collect(), n_robots);
+        if goals.iter().zip(&starts).all(|(goal, start)| goal != start) {
+            break goals;
+        }
+    };
+    starts
+        .iter()
+        .zip(&goals)
+        .enumerate()
+        .map(|(robot_idx, (&start, &goal))| RobotSpec { robot_type: robot_idx % n_types, start, goal })
+        .collect()
 }
 
 #[cfg(test)]

@@ -172,7 +172,7 @@ pub fn parse_instance_json(text: &str, origin: &str) -> Result<Scenario, Scenari
             };
             Some(vec![vec![value]])
         };
-        edges.push(EdgeSpec { u: edge.u, v: edge.v, support, cost: Some(vec![edge.cost]), c_hat });
+        edges.push(EdgeSpec { u: edge.u, v: edge.v, support, cost: Some(vec![edge.cost]), c_hat, length: None });
     }
 
     if instance.goals.len() != instance.starts.len() {

@@ -9,6 +9,7 @@
 
 pub mod error;
 pub mod generate;
+pub mod geometry;
 mod json_format;
 pub mod model;
 mod toml_format;

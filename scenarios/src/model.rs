@@ -35,6 +35,10 @@ pub struct EdgeSpec {
     pub cost: Option<Vec<f64>>,
     /// Explicit supported cost `c_hat[receiver_type][supporter_type]`; derived when absent.
     pub c_hat: Option<Vec<Vec<f64>>>,
+    /// The base length `b_e` the costs derive from (a road's length, say); the Euclidean
+    /// length of the edge when absent.
+    #[serde(default)]
+    pub length: Option<f64>,
 }
 
 impl EdgeSpec {
@@ -204,8 +208,17 @@ impl Scenario {
         self.params.step_limit.unwrap_or(5 * self.n_nodes as u32)
     }
 
-    /// Euclidean length of an edge (0 without coordinates).
+    /// The base length `b_e` of an edge: its explicit `length`, else its Euclidean length (0
+    /// without coordinates).
     pub fn base_length(&self, edge: &EdgeSpec) -> f64 {
+        if let Some(length) = edge.length {
+            return length;
+        }
+        self.euclidean_length(edge)
+    }
+
+    /// The straight-line length of an edge (0 without coordinates).
+    pub fn euclidean_length(&self, edge: &EdgeSpec) -> f64 {
         match &self.coordinates {
             Some(points) => points[edge.u].distance(points[edge.v]),
             None => 0.0,
@@ -361,7 +374,7 @@ mod tests {
             coordinates: None,
             edges: [(0, 1), (1, 2), (3, 4)]
                 .into_iter()
-                .map(|(u, v)| EdgeSpec { u, v, support: vec![], cost: Some(vec![1.0]), c_hat: None })
+                .map(|(u, v)| EdgeSpec { u, v, support: vec![], cost: Some(vec![1.0]), c_hat: None, length: None })
                 .collect(),
             types: vec![crate::default_robot_type(1)],
             robots: vec![RobotSpec { robot_type: 0, start: 0, goal: 2 }],
@@ -378,7 +391,7 @@ mod tests {
         assert!(!scenario.are_connected(2, 3));
         assert!(!scenario.are_connected(2, 99));
         let mut joined = scenario.clone();
-        joined.edges.push(EdgeSpec { u: 4, v: 2, support: vec![], cost: Some(vec![1.0]), c_hat: None });
+        joined.edges.push(EdgeSpec { u: 4, v: 2, support: vec![], cost: Some(vec![1.0]), c_hat: None, length: None });
         assert!(joined.is_connected());
     }
 

@@ -26,7 +26,7 @@ pub const FORMAT_VERSION: i64 = 1;
 
 const ROOT_FIELDS: &[&str] = &["format", "name", "side", "n_nodes", "nodes", "types", "edges", "robots", "params"];
 const TYPE_FIELDS: &[&str] = &["name", "kappa", "rho", "sigma", "tau", "beta", "gamma"];
-const EDGE_FIELDS: &[&str] = &["u", "v", "support", "cost", "c_hat"];
+const EDGE_FIELDS: &[&str] = &["u", "v", "support", "cost", "c_hat", "length"];
 const ROBOT_FIELDS: &[&str] = &["type", "start", "goal"];
 /// The keys of a scenario's `[params]` table.
 pub const PARAM_FIELDS: &[&str] = &[
@@ -445,7 +445,11 @@ impl Reader<'_> {
             }
             None => None,
         };
-        Ok(EdgeSpec { u, v, support, cost, c_hat })
+        let length = match table.get("length") {
+            Some(value) => Some(self.number(value, &format!("{path}.length"))?),
+            None => None,
+        };
+        Ok(EdgeSpec { u, v, support, cost, c_hat, length })
     }
 
     fn robot(&mut self, value: &Value<'_>, path: &str) -> Result<RobotSpec, ScenarioError> {
@@ -630,6 +634,9 @@ fn write_toml(s: &Scenario, out: &mut String) -> std::fmt::Result {
         if let Some(c_hat) = &e.c_hat {
             let rows: Vec<String> = c_hat.iter().map(|row| floats(row)).collect();
             write!(out, ", c_hat = [{}]", rows.join(", "))?;
+        }
+        if let Some(length) = e.length {
+            write!(out, ", length = {}", float(length))?;
         }
         writeln!(out, " }},")?;
     }

@@ -222,6 +222,9 @@ impl Checker<'_> {
                 }
                 None => {}
             }
+            if let Some(length) = edge.length {
+                self.cost(length, &format!("{path}.length"))?;
+            }
             if let Some(rows) = &edge.c_hat {
                 let c_hat_path = format!("{path}.c_hat");
                 if !edge.is_risky() {

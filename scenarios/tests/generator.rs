@@ -171,6 +171,7 @@ fn arbitrary_config() -> impl Strategy<Value = GeneratorConfig> {
                 seed,
                 side,
                 params: params.clone(),
+                ..GeneratorConfig::default()
             })
         })
 }

@@ -45,8 +45,9 @@ fn scenario_without_coordinates_round_trips() {
                 support: vec![2],
                 cost: Some(vec![3.5, 1e-7]),
                 c_hat: Some(vec![vec![1.0, 2.0], vec![0.0, 0.1]]),
+                length: None,
             },
-            EdgeSpec { u: 2, v: 1, support: vec![], cost: Some(vec![1e9, 0.0]), c_hat: None },
+            EdgeSpec { u: 2, v: 1, support: vec![], cost: Some(vec![1e9, 0.0]), c_hat: None, length: Some(2.5) },
         ],
         types: vec![
             RobotType {
@@ -141,6 +142,7 @@ fn arbitrary_scenario() -> impl Strategy<Value = Scenario> {
                             support,
                             cost: explicit.then_some(cost),
                             c_hat: (risky && explicit_c_hat).then_some(c_hat),
+                            length: (i % 3 == 1).then_some(0.25 * i as f64),
                         }
                     })
                     .collect::<Vec<_>>()

@@ -19,13 +19,15 @@
 //! graphs = 2
 //! ```
 //!
-//! Keys of `[scenario]`, `[sweep]` and `[quick.sweep]` are the generator's numbers
+//! Keys of `[scenario]`, `[sweep]` and `[quick.sweep]` are the generator's settings
 //! ([`GENERATOR_KEYS`]) and the run parameters ([`PARAM_KEYS`]); values are numbers or
-//! booleans, and for `loss_model` a name. A run's seed is its graph's seed.
+//! booleans, and for `family` and `loss_model` a name. A family's own settings (`edge_prob`
+//! for erdos-renyi, `radius` for geometric, ...: [`FAMILY_SETTINGS`]) may be set only when
+//! every graph of the configuration is of that family. A run's seed is its graph's seed.
 
 use crate::ExitError;
 use protocol::{Algo, SolverChoice};
-use scenarios::generate::{try_generate, GeneratorConfig};
+use scenarios::generate::{try_generate, GeneratorConfig, GraphFamily, FAMILY_SETTINGS};
 use scenarios::{LossModel, Scenario};
 use serde::Deserialize;
 use serde_json::Value;
@@ -35,8 +37,22 @@ use std::path::Path;
 /// The built-in configuration: the paper's experiment (SPEC section 7).
 pub const PAPER_CONFIG: &str = include_str!("../../../experiments/paper.toml");
 
-/// Generator numbers a configuration may set or sweep, in the order settings are listed.
-pub const GENERATOR_KEYS: [&str; 6] = ["n_nodes", "edge_prob", "risky_fraction", "n_robots", "n_types", "side"];
+/// Generator settings a configuration may set or sweep, in the order settings are listed.
+pub const GENERATOR_KEYS: [&str; 13] = [
+    "family",
+    "n_nodes",
+    "edge_prob",
+    "radius",
+    "knn_k",
+    "grid_rows",
+    "grid_cols",
+    "grid_jitter",
+    "grid_removal",
+    "risky_fraction",
+    "n_robots",
+    "n_types",
+    "side",
+];
 /// Run parameters a configuration may set or sweep.
 pub const PARAM_KEYS: [&str; 12] = [
     "sensing_factor",
@@ -161,6 +177,7 @@ pub fn short_key(key: &str) -> String {
         "radio_budget_bytes" => "B=".into(),
         "radio_delay_steps" => "delay=".into(),
         "loss_model" => "loss:".into(),
+        "family" => "".into(),
         other => format!("{other}="),
     }
 }
@@ -301,6 +318,20 @@ pub fn parse_config(origin: &str, text: &str, quick: bool) -> Result<ExperimentC
     if unique.len() != seeds.len() {
         return Err(ExitError::bad_input(format!("{origin}: seeds: a seed is listed twice")));
     }
+    let families = families_of(origin, text, &raw.scenario, &sweep_raw)?;
+    for (table, entries) in [("scenario", &raw.scenario), ("sweep", &sweep_raw)] {
+        for (key, value) in entries.iter() {
+            let Some((_, owner)) = FAMILY_SETTINGS.iter().find(|(name, _)| name == key) else { continue };
+            if let Some(other) = families.iter().find(|f| *f != owner) {
+                let message = format!(
+                    "{table}.{key}: only used by family {:?}, but this configuration makes {:?} graphs (family)",
+                    owner.name(),
+                    other.name()
+                );
+                return Err(at(origin, text, value.span(), message));
+            }
+        }
+    }
     let mut fixed = Vec::new();
     for (key, value) in &raw.scenario {
         check_key(origin, text, "scenario", key, value.span())?;
@@ -340,6 +371,23 @@ pub fn parse_config(origin: &str, text: &str, quick: bool) -> Result<ExperimentC
         return Err(ExitError::bad_input(format!("{origin}: {runs} runs planned, more than {MAX_RUNS}")));
     }
     Ok(config)
+}
+
+/// The families a configuration's graphs are of: its `family` setting or sweep, else
+/// Erdős-Rényi.
+fn families_of(
+    origin: &str,
+    text: &str,
+    fixed: &BTreeMap<String, toml::Spanned<toml::Value>>,
+    sweep: &BTreeMap<String, toml::Spanned<toml::Value>>,
+) -> Result<Vec<GraphFamily>, ExitError> {
+    let values = match (fixed.get("family"), sweep.get("family")) {
+        (Some(value), None) => vec![to_json(origin, text, "family", "scenario.family", value)?],
+        (None, Some(value)) => sweep_values(origin, text, "family", value)?,
+        // Both: reported as "also swept" by the caller.
+        _ => return Ok(vec![GraphFamily::ErdosRenyi]),
+    };
+    Ok(values.iter().filter_map(|v| v.as_str().and_then(GraphFamily::from_name)).collect())
 }
 
 fn check_key(origin: &str, text: &str, table: &str, key: &str, span: std::ops::Range<usize>) -> Result<(), ExitError> {
@@ -383,6 +431,23 @@ fn to_json(
             )),
         };
     }
+    if key == "family" {
+        return match value.get_ref() {
+            toml::Value::String(name) if GraphFamily::from_name(name).is_some() => Ok(Value::from(name.as_str())),
+            toml::Value::String(name) => Err(at(
+                origin,
+                text,
+                value.span(),
+                format!("{path}: unknown graph family {name:?} (known: {})", GraphFamily::names()),
+            )),
+            other => Err(at(
+                origin,
+                text,
+                value.span(),
+                format!("{path}: expected a graph family name ({}), found {}", GraphFamily::names(), other.type_str()),
+            )),
+        };
+    }
     if key == "radio_budget_bytes" || key == "radio_delay_steps" {
         return match value.get_ref() {
             toml::Value::Integer(i) if *i >= 0 => Ok(Value::from(*i)),
@@ -423,6 +488,7 @@ fn sweep_values(
     let err = |m: String| at(origin, text, value.span(), format!("{path}: {m}"));
     let values = match value.get_ref() {
         toml::Value::Table(_) if key == "loss_model" => return Err(err("a loss model is swept as a list".into())),
+        toml::Value::Table(_) if key == "family" => return Err(err("a family is swept as a list".into())),
         toml::Value::Array(items) => {
             let mut out = Vec::new();
             for item in items {
@@ -532,6 +598,13 @@ impl ExperimentConfig {
             let target = if PARAM_KEYS.contains(&key.as_str()) { &mut value["params"] } else { &mut value };
             target[key.as_str()] = v.clone();
         }
+        // A grid given as rows x columns has that many nodes unless n_nodes says otherwise.
+        let given = |key: &str| self.fixed.iter().chain(setting.values.iter()).any(|(k, _)| k == key);
+        if value["family"] == "grid" && !given("n_nodes") {
+            if let (Some(rows), Some(cols)) = (value["grid_rows"].as_u64(), value["grid_cols"].as_u64()) {
+                value["n_nodes"] = Value::from(rows.saturating_mul(cols));
+            }
+        }
         value["seed"] = Value::from(seed);
         value["params"]["seed"] = Value::from(seed);
         serde_json::from_value(value).map_err(|e| e.to_string())
@@ -571,6 +644,7 @@ impl ExperimentConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::collections::BTreeSet;
 
     fn parse(text: &str) -> Result<ExperimentConfig, String> {
         parse_config("x.toml", text, false).map_err(|e| e.message)
@@ -735,6 +809,55 @@ mod tests {
         let text = "graphs = 1\n[sweep]\nradio_delay_steps = [5000]\n";
         let error = parse(text).unwrap().plan().err().expect(text).message;
         assert!(error.contains("params.radio_delay_steps: 5000 is out of range"), "{error}");
+    }
+
+    #[test]
+    fn graph_families_and_their_settings_are_swept_and_reach_the_fingerprint() {
+        let text = "graphs = 1\nalgos = [\"hpr\"]\n[scenario]\nn_nodes = 30\n\
+                    [sweep]\nfamily = [\"erdos-renyi\", \"geometric\", \"voronoi\"]\n";
+        let plan = parse(text).unwrap().plan().unwrap();
+        let labels: Vec<String> = plan.settings.iter().map(Setting::label).collect();
+        assert_eq!(labels, ["family=erdos-renyi", "family=geometric", "family=voronoi"]);
+        assert!(plan.scenarios[1][0].name.starts_with("generated-geometric-n30-"));
+        assert!(plan.scenarios.iter().all(|row| row[0].n_nodes == 30));
+        let hashes: BTreeSet<&String> = plan.hashes.iter().map(|row| &row[0]).collect();
+        assert_eq!(hashes.len(), 3, "the family is part of the fingerprint");
+        assert_eq!(describe(&plan.settings[1].values, Style::Short), "geometric");
+
+        let text = "graphs = 1\n[scenario]\nfamily = \"geometric\"\nn_nodes = 40\n[sweep]\nradius = [0.1, 0.2]\n";
+        let plan = parse(text).unwrap().plan().unwrap();
+        assert_ne!(plan.hashes[0][0], plan.hashes[1][0], "the radius is part of the fingerprint");
+        assert!(plan.scenarios[0][0].edges.len() < plan.scenarios[1][0].edges.len());
+
+        // A grid given as rows x columns has that many nodes.
+        let text = "graphs = 1\n[scenario]\nfamily = \"grid\"\ngrid_cols = 6\n[sweep]\ngrid_rows = [2, 5]\n";
+        let plan = parse(text).unwrap().plan().unwrap();
+        assert_eq!((plan.scenarios[0][0].n_nodes, plan.scenarios[1][0].n_nodes), (12, 30));
+    }
+
+    #[test]
+    fn a_family_setting_needs_that_family_everywhere() {
+        let cases = [
+            ("[scenario]\nradius = 0.1\n", "x.toml:2: scenario.radius: only used by family \"geometric\", but this configuration makes \"erdos-renyi\" graphs"),
+            (
+                "[scenario]\nfamily = \"geometric\"\nedge_prob = 0.1\n",
+                "x.toml:3: scenario.edge_prob: only used by family \"erdos-renyi\", but this configuration makes \"geometric\"",
+            ),
+            (
+                "[sweep]\nfamily = [\"geometric\", \"knn\"]\nradius = [0.1, 0.2]\n",
+                "x.toml:3: sweep.radius: only used by family \"geometric\", but this configuration makes \"knn\" graphs",
+            ),
+            ("[sweep]\nfamily = [\"geometric\", \"roads\"]\n", "x.toml:2: sweep.family: unknown graph family \"roads\""),
+            ("[scenario]\nfamily = 3\n", "x.toml:2: scenario.family: expected a graph family name"),
+            ("[sweep]\nfamily = { from = 1, to = 2, step = 1 }\n", "sweep.family: a family is swept as a list"),
+        ];
+        for (text, expected) in cases {
+            let error = parse(text).expect_err(text);
+            assert!(error.contains(expected), "{text:?}: {error}");
+        }
+        let config = parse("graphs = 1\n[scenario]\nfamily = \"knn\"\n[sweep]\nknn_k = [0, 2]\n").unwrap();
+        let error = config.plan().err().expect("k = 0").message;
+        assert!(error.contains("setting knn_k=0, graph seed 1: generator config: knn_k: 0 is out of range"), "{error}");
     }
 
     #[test]
