@@ -11,6 +11,7 @@ pub mod drive;
 pub mod experiment;
 pub mod generate_args;
 pub mod harness;
+pub mod interchange;
 pub mod limits;
 pub mod logs;
 pub mod output;

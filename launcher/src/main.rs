@@ -22,8 +22,12 @@ enum Command {
     Run(RunArgs),
     /// Solve a scenario or TCGRE instance with full knowledge.
     Solve(SolveArgs),
-    /// Generate a random scenario (SPEC section 7) as TOML.
+    /// Generate a random scenario (SPEC section 7, or another graph family) as TOML.
     Generate(Box<GenerateArgs>),
+    /// A scenario from a graph file (networkx node-link JSON, GraphML, osmnx road graphs).
+    Import(Box<launcher::interchange::ImportArgs>),
+    /// A scenario's graph as networkx node-link JSON or GraphML.
+    Export(launcher::interchange::ExportArgs),
     /// A sweep of generated scenarios x graphs x algorithms (the paper's experiment by default).
     Experiment(ExperimentArgs),
     /// A run folder as a self-contained replay page, or one step as SVG and PNG.
@@ -354,6 +358,8 @@ fn main() -> ExitCode {
         Command::Run(args) => cmd_run(args),
         Command::Solve(args) => cmd_solve(args),
         Command::Generate(args) => cmd_generate(*args),
+        Command::Import(args) => launcher::interchange::import(&args),
+        Command::Export(args) => launcher::interchange::export(&args),
         Command::Experiment(args) => cmd_experiment(args),
         Command::Render(args) => cmd_render(args),
         Command::Logs(args) => cmd_logs(args),

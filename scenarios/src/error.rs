@@ -12,8 +12,12 @@ pub enum ScenarioError {
     Io { origin: String, message: String },
 
     /// `load` was given a path that is neither `.toml` nor `.json`.
-    #[error("{origin}: unknown scenario file extension: expected .toml (scenario) or .json (TCGRE instance)")]
+    #[error("{origin}: unknown scenario file extension: expected .toml (scenario) or .json (TCGRE instance); a graph (.graphml, node-link .json) becomes a scenario with `hpr import`")]
     UnsupportedExtension { origin: String },
+
+    /// A graph file (networkx node-link JSON, GraphML) where a scenario was expected.
+    #[error("{origin}: a {format} graph, not a scenario: make a scenario of it with `hpr import {origin} --robots N`")]
+    GraphFile { origin: String, format: &'static str },
 
     /// The text is not TOML or JSON at all, or (JSON) a value has the wrong type.
     #[error("{}: {message}", Place::new(.origin, .line, .column, ""))]
@@ -120,6 +124,18 @@ pub enum InvalidKind {
     NotForFamily { used_by: &'static str, family: String },
     #[error("n_nodes = {n_nodes} but a {rows} x {cols} grid has {} nodes", *rows as u128 * *cols as u128)]
     GridSize { n_nodes: usize, rows: usize, cols: usize },
+    #[error("no node has id {id:?}")]
+    UnknownNodeId { id: String },
+    #[error("node id {id:?} is used twice (first by {first})")]
+    DuplicateNodeId { id: String, first: String },
+    #[error("no coordinates: expected a `pos` attribute [x, y], or `x` and `y` attributes")]
+    NoCoordinates,
+    #[error("no <key> declares id {key:?}")]
+    UndeclaredKey { key: String },
+    #[error("{what} is not supported")]
+    Unsupported { what: String },
+    #[error("the graph has no edges")]
+    NoEdges,
 }
 
 /// `origin:line:column: field`, leaving out whatever is unknown.

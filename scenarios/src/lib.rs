@@ -10,6 +10,7 @@
 pub mod error;
 pub mod generate;
 pub mod geometry;
+pub mod interchange;
 mod json_format;
 pub mod model;
 mod toml_format;
@@ -46,16 +47,33 @@ pub fn builtin_default() -> Scenario {
     builtin("default").expect("the default scenario is shipped")
 }
 
-/// Loads a scenario file: `.toml` is the scenario format, `.json` a TCGRE instance.
+/// Loads a scenario file: `.toml` is the scenario format, `.json` a TCGRE instance. A graph
+/// file (`.graphml`, or node-link JSON) is refused with a pointer to `hpr import`.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
     let origin = path.display().to_string();
     let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let parse: fn(&str, &str) -> Result<Scenario, ScenarioError> = match extension.as_deref() {
         Some("toml") => parse_toml,
         Some("json") => parse_instance_json,
+        Some("graphml" | "xml") => return Err(ScenarioError::GraphFile { origin, format: "GraphML" }),
         _ => return Err(ScenarioError::UnsupportedExtension { origin }),
     };
     let text = std::fs::read_to_string(path)
         .map_err(|error| ScenarioError::Io { origin: origin.clone(), message: error.to_string() })?;
-    parse(&text, &origin)
+    parse(&text, &origin).map_err(|error| match extension.as_deref() {
+        Some("json") if is_node_link(&text) => ScenarioError::GraphFile { origin: origin.clone(), format: "node-link" },
+        _ => error,
+    })
+}
+
+/// Whether JSON text is a networkx node-link graph rather than a TCGRE instance.
+fn is_node_link(text: &str) -> bool {
+    match serde_json::from_str::<serde_json::Value>(text) {
+        Ok(serde_json::Value::Object(map)) => {
+            map.contains_key("nodes")
+                && (map.contains_key("edges") || map.contains_key("links"))
+                && !map.contains_key("num_nodes")
+        }
+        _ => false,
+    }
 }

@@ -1,0 +1,323 @@
+//! GraphML (graphml.graphdrawing.org), as networkx and osmnx write it: `<key>` declarations
+//! with `attr.name` and `attr.type` (`boolean`, `int`, `long`, `float`, `double`, `string`;
+//! a `<default>` applies where an element has no `<data>` for the key), one `<graph>` with
+//! `edgedefault`, its `<node>`s and `<edge>`s (an edge's `id` is a multigraph's key) and
+//! their `<data key=...>`. Keys without `attr.name` (yEd's graphics) are skipped; nested graphs
+//! and hyperedges are refused, as networkx refuses them.
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+
+use super::{element_error, Attr, Attrs, EdgeData, GraphData, NodeData, Place};
+use crate::error::{InvalidKind, ScenarioError};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum KeyType {
+    Boolean,
+    Int,
+    Double,
+    Text,
+}
+
+struct Key {
+    name: String,
+    domain: String,
+    kind: KeyType,
+    default: Option<Attr>,
+}
+
+fn line_of(doc: &roxmltree::Document<'_>, node: roxmltree::Node<'_, '_>) -> usize {
+    doc.text_pos_at(node.range().start).row as usize
+}
+
+fn convert(kind: KeyType, text: &str) -> Result<Attr, &'static str> {
+    let trimmed = text.trim();
+    match kind {
+        KeyType::Text => Ok(Attr::Text(text.to_string())),
+        KeyType::Boolean => match trimmed.to_ascii_lowercase().as_str() {
+            "true" | "1" => Ok(Attr::Bool(true)),
+            "false" | "0" => Ok(Attr::Bool(false)),
+            _ => Err("true or false (attr.type boolean)"),
+        },
+        KeyType::Int => trimmed.parse::<i64>().map(Attr::Int).map_err(|_| "an integer (attr.type int)"),
+        KeyType::Double => trimmed.parse::<f64>().map(Attr::Float).map_err(|_| "a number (attr.type double)"),
+    }
+}
+
+/// Reads GraphML.
+pub fn parse_graphml(text: &str, origin: &str) -> Result<GraphData, ScenarioError> {
+    let options = roxmltree::ParsingOptions { allow_dtd: true, ..Default::default() };
+    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|error| {
+        let position = error.pos();
+        ScenarioError::Syntax {
+            origin: origin.to_string(),
+            line: Some(position.row as usize),
+            column: Some(position.col as usize),
+            message: format!("XML syntax error: {error}"),
+        }
+    })?;
+    let root = doc.root_element();
+    let at = |node: roxmltree::Node<'_, '_>, what: String| Place { line: Some(line_of(&doc, node)), what };
+    if root.tag_name().name() != "graphml" {
+        let place = at(root, format!("<{}>", root.tag_name().name()));
+        return Err(element_error(
+            origin,
+            &place,
+            "",
+            InvalidKind::Unsupported { what: "a root element other than <graphml>".into() },
+        ));
+    }
+    let mut keys: HashMap<String, Key> = HashMap::new();
+    for key in root.children().filter(|n| n.tag_name().name() == "key") {
+        let place = at(key, "<key>".into());
+        let Some(id) = key.attribute("id") else {
+            return Err(element_error(origin, &place, "id", InvalidKind::Missing { hint: String::new() }));
+        };
+        let Some(name) = key.attribute("attr.name") else { continue };
+        let kind = match key.attribute("attr.type").unwrap_or("string") {
+            "boolean" => KeyType::Boolean,
+            "int" | "long" | "integer" => KeyType::Int,
+            "float" | "double" => KeyType::Double,
+            "string" => KeyType::Text,
+            other => {
+                return Err(element_error(
+                    origin,
+                    &Place { line: place.line, what: format!("<key id={id:?}>") },
+                    "attr.type",
+                    InvalidKind::UnknownName {
+                        found: other.to_string(),
+                        expected: "boolean, int, long, float, double, string".into(),
+                    },
+                ))
+            }
+        };
+        let default = match key.children().find(|n| n.tag_name().name() == "default") {
+            Some(default) => {
+                let text = default.text().unwrap_or("");
+                Some(convert(kind, text).map_err(|expected| {
+                    element_error(
+                        origin,
+                        &at(default, format!("<key id={id:?}>")),
+                        "default",
+                        InvalidKind::WrongType { expected, found: format!("{text:?}") },
+                    )
+                })?)
+            }
+            None => None,
+        };
+        let domain = key.attribute("for").unwrap_or("all").to_string();
+        keys.insert(id.to_string(), Key { name: name.to_string(), domain, kind, default });
+    }
+    let Some(graph) = root.children().find(|n| n.tag_name().name() == "graph") else {
+        let place = at(root, "<graphml>".into());
+        return Err(element_error(origin, &place, "", InvalidKind::Missing { hint: ": no <graph> element".into() }));
+    };
+    let directed = graph.attribute("edgedefault") == Some("directed");
+    let read_data = |element: roxmltree::Node<'_, '_>, place: &Place, domain: &str| -> Result<Attrs, ScenarioError> {
+        let mut attrs: Attrs = Vec::new();
+        for data in element.children().filter(|n| n.tag_name().name() == "data") {
+            let data_place = Place { line: Some(line_of(&doc, data)), what: place.what.clone() };
+            let Some(key_id) = data.attribute("key") else {
+                return Err(element_error(
+                    origin,
+                    &data_place,
+                    "<data>",
+                    InvalidKind::Missing { hint: ": key".into() },
+                ));
+            };
+            let Some(key) = keys.get(key_id) else {
+                if root.children().any(|n| n.tag_name().name() == "key" && n.attribute("id") == Some(key_id)) {
+                    continue; // a key without attr.name, like yEd's graphics
+                }
+                return Err(element_error(
+                    origin,
+                    &data_place,
+                    &format!("<data key={key_id:?}>"),
+                    InvalidKind::UndeclaredKey { key: key_id.to_string() },
+                ));
+            };
+            let text: String = data.children().filter_map(|c| c.text()).collect();
+            let value = convert(key.kind, &text).map_err(|expected| {
+                element_error(
+                    origin,
+                    &data_place,
+                    &key.name,
+                    InvalidKind::WrongType { expected, found: format!("{text:?}") },
+                )
+            })?;
+            attrs.push((key.name.clone(), value));
+        }
+        let mut defaults: Vec<(&String, &Key)> =
+            keys.iter().filter(|(_, k)| k.default.is_some() && (k.domain == domain || k.domain == "all")).collect();
+        defaults.sort_by(|a, b| a.0.cmp(b.0));
+        for (_, key) in defaults {
+            if !attrs.iter().any(|(name, _)| name == &key.name) {
+                attrs.push((key.name.clone(), key.default.clone().unwrap_or(Attr::Text(String::new()))));
+            }
+        }
+        Ok(attrs)
+    };
+    let graph_attrs = read_data(graph, &at(graph, "<graph>".into()), "graph")?;
+    let mut nodes = Vec::new();
+    let mut index_of: HashMap<String, usize> = HashMap::new();
+    for element in graph.children().filter(|n| n.is_element()) {
+        match element.tag_name().name() {
+            "node" => {
+                let Some(id) = element.attribute("id") else {
+                    let place = at(element, "<node>".into());
+                    return Err(element_error(origin, &place, "id", InvalidKind::Missing { hint: String::new() }));
+                };
+                let place = at(element, format!("node {id:?}"));
+                if element.children().any(|n| n.tag_name().name() == "graph") {
+                    return Err(element_error(
+                        origin,
+                        &place,
+                        "",
+                        InvalidKind::Unsupported { what: "a nested graph".into() },
+                    ));
+                }
+                if let Some(&first) = index_of.get(id) {
+                    let first_line = nodes.get(first).and_then(|n: &NodeData| n.place.line).unwrap_or(0);
+                    return Err(element_error(
+                        origin,
+                        &place,
+                        "id",
+                        InvalidKind::DuplicateNodeId { id: id.to_string(), first: format!("line {first_line}") },
+                    ));
+                }
+                let attrs = read_data(element, &place, "node")?;
+                index_of.insert(id.to_string(), nodes.len());
+                nodes.push(NodeData { id: id.to_string(), attrs, place });
+            }
+            "hyperedge" => {
+                let place = at(element, "<hyperedge>".into());
+                return Err(element_error(origin, &place, "", InvalidKind::Unsupported { what: "a hyperedge".into() }));
+            }
+            _ => {}
+        }
+    }
+    let mut edges = Vec::new();
+    let mut multigraph = false;
+    let mut seen_pairs: HashMap<(usize, usize), usize> = HashMap::new();
+    for element in graph.children().filter(|n| n.tag_name().name() == "edge") {
+        let (source, target) = (element.attribute("source"), element.attribute("target"));
+        let what = format!("edge {}-{}", source.unwrap_or("?"), target.unwrap_or("?"));
+        let place = at(element, what);
+        let mut ends = [0usize; 2];
+        for (slot, (name, id)) in [("source", source), ("target", target)].into_iter().enumerate() {
+            let Some(id) = id else {
+                return Err(element_error(origin, &place, name, InvalidKind::Missing { hint: String::new() }));
+            };
+            ends[slot] = *index_of.get(id).ok_or_else(|| {
+                element_error(origin, &place, name, InvalidKind::UnknownNodeId { id: id.to_string() })
+            })?;
+        }
+        let key = element.attribute("id").map(str::to_string);
+        let attrs = read_data(element, &place, "edge")?;
+        let pair = (ends[0].min(ends[1]), ends[0].max(ends[1]));
+        *seen_pairs.entry(pair).or_default() += 1;
+        multigraph |= seen_pairs[&pair] > 1 + usize::from(directed);
+        edges.push(EdgeData { source: ends[0], target: ends[1], key, attrs, place });
+    }
+    Ok(GraphData { directed, multigraph, graph: graph_attrs, nodes, edges })
+}
+
+fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+fn type_name(value: &Attr) -> &'static str {
+    match value {
+        Attr::Bool(_) => "boolean",
+        Attr::Int(_) => "int",
+        Attr::Float(_) => "double",
+        Attr::Text(_) | Attr::List(_) | Attr::Other(_) => "string",
+    }
+}
+
+fn value_text(value: &Attr) -> String {
+    match value {
+        Attr::Bool(b) => b.to_string(),
+        Attr::Int(i) => i.to_string(),
+        // Debug is Rust's shortest round-trip form with a decimal point or exponent.
+        Attr::Float(f) => format!("{f:?}"),
+        Attr::Text(s) => s.clone(),
+        Attr::List(items) => items.iter().map(value_text).collect::<Vec<_>>().join(" "),
+        Attr::Other(_) => String::new(),
+    }
+}
+
+/// Writes GraphML: one typed `<key>` per attribute name and domain (typed by its first value;
+/// lists are written as space-separated strings).
+pub fn write_graphml(data: &GraphData) -> String {
+    let mut keys: Vec<(&'static str, String, &'static str)> = Vec::new();
+    let mut key_id: HashMap<(&'static str, String), String> = HashMap::new();
+    let mut declare = |domain: &'static str, attrs: &Attrs| {
+        for (name, value) in attrs {
+            key_id.entry((domain, name.clone())).or_insert_with(|| {
+                keys.push((domain, name.clone(), type_name(value)));
+                format!("d{}", keys.len() - 1)
+            });
+        }
+    };
+    declare("graph", &data.graph);
+    for node in &data.nodes {
+        declare("node", &node.attrs);
+    }
+    for edge in &data.edges {
+        declare("edge", &edge.attrs);
+    }
+    let mut out = String::new();
+    let _ = writeln!(out, "<?xml version='1.0' encoding='utf-8'?>");
+    let _ = writeln!(
+        out,
+        "<graphml xmlns=\"http://graphml.graphdrawing.org/xmlns\" \
+         xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\" \
+         xsi:schemaLocation=\"http://graphml.graphdrawing.org/xmlns http://graphml.graphdrawing.org/xmlns/1.0/graphml.xsd\">"
+    );
+    for (i, (domain, name, kind)) in keys.iter().enumerate() {
+        let _ =
+            writeln!(out, "  <key id=\"d{i}\" for=\"{domain}\" attr.name=\"{}\" attr.type=\"{kind}\"/>", escape(name));
+    }
+    let edgedefault = if data.directed { "directed" } else { "undirected" };
+    let _ = writeln!(out, "  <graph edgedefault=\"{edgedefault}\">");
+    let write_data = |out: &mut String, domain: &'static str, attrs: &Attrs, indent: &str| {
+        for (name, value) in attrs {
+            let id = &key_id[&(domain, name.clone())];
+            let _ = writeln!(out, "{indent}<data key=\"{id}\">{}</data>", escape(&value_text(value)));
+        }
+    };
+    write_data(&mut out, "graph", &data.graph, "    ");
+    for node in &data.nodes {
+        let _ = writeln!(out, "    <node id=\"{}\">", escape(&node.id));
+        write_data(&mut out, "node", &node.attrs, "      ");
+        let _ = writeln!(out, "    </node>");
+    }
+    for edge in &data.edges {
+        let (source, target) = (escape(&data.nodes[edge.source].id), escape(&data.nodes[edge.target].id));
+        match &edge.key {
+            Some(key) => {
+                let _ = writeln!(out, "    <edge source=\"{source}\" target=\"{target}\" id=\"{}\">", escape(key));
+            }
+            None => {
+                let _ = writeln!(out, "    <edge source=\"{source}\" target=\"{target}\">");
+            }
+        }
+        write_data(&mut out, "edge", &edge.attrs, "      ");
+        let _ = writeln!(out, "    </edge>");
+    }
+    let _ = writeln!(out, "  </graph>");
+    let _ = writeln!(out, "</graphml>");
+    out
+}
