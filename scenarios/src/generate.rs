@@ -341,11 +341,11 @@ fn default_name(c: &GeneratorConfig) -> String {
     format!("generated-{}-n{}{settings}-{tail}", c.family.name(), c.n_nodes)
 }
 
+/// Node coordinates and edges `(u, v)`, `u < v`.
+type Graph = (Vec<Point>, Vec<(usize, usize)>);
+
 /// Steps 1 and 2 for Erdős-Rényi.
-fn erdos_renyi(
-    config: &GeneratorConfig,
-    rng: &mut ChaCha8Rng,
-) -> Result<(Vec<Point>, Vec<(usize, usize)>), ScenarioError> {
+fn erdos_renyi(config: &GeneratorConfig, rng: &mut ChaCha8Rng) -> Result<Graph, ScenarioError> {
     let n_nodes = config.n_nodes;
     let coordinates: Vec<Point> = (0..n_nodes)
         .map(|_| {

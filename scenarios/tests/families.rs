@@ -154,7 +154,7 @@ fn delaunay_graphs_are_planar_triangulations() {
         check_common(&config, &scenario);
         // A triangulation of n points has 3n - 3 - h edges, h >= 3 the hull's size.
         let e = scenario.edges.len();
-        assert!(e <= 3 * 300 - 6 && e >= 2 * 300, "{e} edges");
+        assert!((2 * 300..=3 * 300 - 6).contains(&e), "{e} edges");
     }
 }
 

@@ -300,9 +300,7 @@ impl<'a> Builder<'a> {
                 }
             }
         }
-        for k in 0..self.boundary.len() {
-            let (_, y, _) = self.boundary[k];
-            let t = slots[k];
+        for (&(_, y, _), &t) in self.boundary.iter().zip(&slots) {
             // Edge (y, p) of t is edge (p, y) of the new triangle that starts at y.
             let next = self.by_start[&y];
             self.triangles[t as usize].neighbours[0] = next;

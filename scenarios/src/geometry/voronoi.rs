@@ -190,7 +190,8 @@ fn clip(
             }
         }
     }
-    if !(t0 < t1) {
+    // Also when either is NaN (a degenerate direction).
+    if t0.partial_cmp(&t1) != Some(std::cmp::Ordering::Less) {
         return None;
     }
     let at = |t: f64, border: Side| {

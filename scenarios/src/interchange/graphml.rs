@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 
 use super::{element_error, Attr, Attrs, EdgeData, GraphData, NodeData, Place};
-use crate::error::{InvalidKind, ScenarioError};
+use crate::error::{InvalidKind, LineIndex, ScenarioError};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum KeyType {
@@ -26,8 +26,10 @@ struct Key {
     default: Option<Attr>,
 }
 
-fn line_of(doc: &roxmltree::Document<'_>, node: roxmltree::Node<'_, '_>) -> usize {
-    doc.text_pos_at(node.range().start).row as usize
+/// The line of an element (roxmltree's own `text_pos_at` scans from the start of the text, which
+/// would make reading a big file quadratic).
+fn line_of(lines: &LineIndex, node: roxmltree::Node<'_, '_>) -> usize {
+    lines.line(node.range().start)
 }
 
 fn convert(kind: KeyType, text: &str) -> Result<Attr, &'static str> {
@@ -57,7 +59,8 @@ pub fn parse_graphml(text: &str, origin: &str) -> Result<GraphData, ScenarioErro
         }
     })?;
     let root = doc.root_element();
-    let at = |node: roxmltree::Node<'_, '_>, what: String| Place { line: Some(line_of(&doc, node)), what };
+    let lines = LineIndex::new(text);
+    let at = |node: roxmltree::Node<'_, '_>, what: String| Place { line: Some(line_of(&lines, node)), what };
     if root.tag_name().name() != "graphml" {
         let place = at(root, format!("<{}>", root.tag_name().name()));
         return Err(element_error(
@@ -116,7 +119,7 @@ pub fn parse_graphml(text: &str, origin: &str) -> Result<GraphData, ScenarioErro
     let read_data = |element: roxmltree::Node<'_, '_>, place: &Place, domain: &str| -> Result<Attrs, ScenarioError> {
         let mut attrs: Attrs = Vec::new();
         for data in element.children().filter(|n| n.tag_name().name() == "data") {
-            let data_place = Place { line: Some(line_of(&doc, data)), what: place.what.clone() };
+            let data_place = Place { line: Some(line_of(&lines, data)), what: place.what.clone() };
             let Some(key_id) = data.attribute("key") else {
                 return Err(element_error(
                     origin,

@@ -315,17 +315,18 @@ pub fn import_graph(data: &GraphData, options: &ImportOptions, origin: &str) -> 
         size.iter().max_by(|a, b| a.1 .0.cmp(&b.1 .0).then(b.1 .1.cmp(&a.1 .1))).expect("at least one node");
     if size.len() > 1 {
         notes.push(format!(
-            "kept the largest connected component: {kept_nodes} of {n_file} nodes ({} nodes in {} other component{} dropped)",
+            "kept the largest connected component: {kept_nodes} of {n_file} nodes ({} node{} in {} other component{} dropped)",
             n_file - kept_nodes,
+            plural(n_file - kept_nodes),
             size.len() - 1,
             plural(size.len() - 1)
         ));
     }
     let mut new_index = vec![usize::MAX; n_file];
     let mut node_ids = Vec::with_capacity(kept_nodes);
-    for node in 0..n_file {
+    for (node, index) in new_index.iter_mut().enumerate() {
         if components.find(node) == keep_root {
-            new_index[node] = node_ids.len();
+            *index = node_ids.len();
             node_ids.push(data.nodes[node].id.clone());
         }
     }
