@@ -456,3 +456,69 @@ fn node_link_nodes_without_ids_are_numbered_as_networkx_numbers_them() {
     let data = node_link::parse_node_link(text, "n.json").unwrap();
     assert_eq!(data.nodes.iter().map(|n| n.id.as_str()).collect::<Vec<_>>(), ["0", "1"]);
 }
+
+mod no_panic {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn texts() -> Vec<(GraphFormat, String)> {
+        ["tcgre.nodelink.json", "planar.graphml", "osm-style.graphml", "export-source.networkx.json"]
+            .iter()
+            .map(|name| {
+                let (_, text) = fixture(name);
+                (GraphFormat::detect(std::path::Path::new(name), &text).unwrap(), text)
+            })
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 96, failure_persistence: None, ..ProptestConfig::default() })]
+
+        /// Damaged files (cut short, a stretch deleted, a character replaced) are errors or
+        /// scenarios, never panics.
+        #[test]
+        fn damaged_graph_files_never_panic(which in 0usize..4, at in 0.0..1.0f64, span in 0usize..40, replacement in any::<char>(), cut in any::<bool>()) {
+            let (format, text) = texts().swap_remove(which);
+            let mut bytes: Vec<char> = text.chars().collect();
+            let position = ((bytes.len() as f64) * at) as usize;
+            if cut {
+                bytes.truncate(position);
+            } else {
+                let end = (position + span).min(bytes.len());
+                bytes.splice(position..end, [replacement]);
+            }
+            let damaged: String = bytes.into_iter().collect();
+            let _ = import_text(format, &damaged, "damaged", &options(2));
+        }
+    }
+}
+
+#[test]
+fn the_documented_messages_are_real() {
+    let doc = std::fs::read_to_string(common::crate_dir().join("../docs/graphs.md")).unwrap();
+    // The notes of the example: the osmnx fixture with three robots of two types.
+    for note in import_fixture("osm-style.graphml", &options(3)).notes {
+        assert!(doc.contains(&format!("hpr import: {note}\n")), "docs/graphs.md should quote {note:?}");
+    }
+    let nl = r#"{"nodes": [{"id": 0, "pos": [0, 0]}, {"id": 1}], "links": [{"source": 0, "target": 7}]}"#;
+    let graphml = "<graphml xmlns=\"http://graphml.graphdrawing.org/xmlns\">\n\
+        <key id=\"x\" for=\"node\" attr.name=\"x\" attr.type=\"double\"/>\n\
+        <key id=\"y\" for=\"node\" attr.name=\"y\" attr.type=\"double\"/>\n\
+        <key id=\"l\" for=\"edge\" attr.name=\"length\" attr.type=\"double\"/>\n<graph>\n\
+        <node id=\"101\"><data key=\"x\">0</data><data key=\"y\">0</data></node>\n\
+        <node id=\"102\"><data key=\"x\">1</data><data key=\"y\">0</data></node>\n\
+        <edge source=\"101\" target=\"102\"><data key=\"l\">abc</data></edge>\n</graph>\n</graphml>\n";
+    let keyless = "<graphml>\n<graph>\n<node id=\"a\">\n<data key=\"x\">1</data>\n</node>\n</graph>\n</graphml>\n";
+    let no_pos = nl.replace(r#""target": 7"#, r#""target": 1"#);
+    let messages = [
+        import_text(GraphFormat::NodeLink, nl, "g.json", &options(1)).unwrap_err(),
+        import_text(GraphFormat::NodeLink, &no_pos, "g.json", &options(1)).unwrap_err(),
+        import_text(GraphFormat::GraphMl, graphml, "roads.graphml", &options(1)).unwrap_err(),
+        import_text(GraphFormat::GraphMl, keyless, "g.graphml", &options(1)).unwrap_err(),
+        scenarios::ScenarioError::GraphFile { origin: "roads.graphml".into(), format: "GraphML" }.to_string(),
+    ];
+    for message in messages {
+        let tail = message.split_once(": ").unwrap().1;
+        assert!(doc.contains(tail), "docs/graphs.md should quote {message:?}");
+    }
+}
