@@ -13,6 +13,7 @@ pub mod experiment;
 pub mod external;
 pub mod generate_args;
 pub mod harness;
+pub mod interchange;
 pub mod limits;
 pub mod logs;
 pub mod output;
