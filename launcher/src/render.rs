@@ -1,4 +1,7 @@
 //! `hpr render`: a run folder as a replay page, or one step as a picture.
+//!
+//! A large run's page keeps its data in a sidecar next to it (`replay.html` loads
+//! `replay.data.js`, see `viz::replay::SIDECAR_BYTES`); both are written, and both are listed.
 
 use crate::ExitError;
 use std::path::{Path, PathBuf};
@@ -17,10 +20,20 @@ pub fn render(request: &RenderRequest) -> anyhow::Result<Vec<PathBuf>> {
     let run = RunRecord::load(&request.run_dir).map_err(|e| ExitError::bad_input(e.to_string()))?;
     match request.step {
         None => {
-            let html = viz::replay::replay_html(&run).map_err(|e| ExitError::bad_input(e.to_string()))?;
             let path = request.output.clone().unwrap_or_else(|| request.run_dir.join("replay.html"));
-            write(&path, html.as_bytes())?;
-            Ok(vec![path])
+            let sidecar_path = path.with_extension("data.js");
+            let sidecar_name = sidecar_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let page = viz::replay::replay_page(&run, &sidecar_name, viz::replay::DataPlacement::Auto)
+                .map_err(|e| ExitError::bad_input(e.to_string()))?;
+            let mut written = Vec::new();
+            // The sidecar first: a page is never left pointing at data that is not there yet.
+            if let Some(sidecar) = &page.sidecar {
+                write(&sidecar_path, sidecar.as_bytes())?;
+                written.push(sidecar_path);
+            }
+            write(&path, page.html.as_bytes())?;
+            written.insert(0, path);
+            Ok(written)
         }
         Some(step) => {
             let svg = viz::replay::step_svg(&run, step).map_err(|e| ExitError::bad_input(e.to_string()))?;

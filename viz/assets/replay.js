@@ -1,14 +1,127 @@
-// The replay page of one hpr run. Everything it shows comes from the JSON in #run-data (see
-// viz/src/replay/page.rs for its layout); the page needs no network and nothing installed.
+// The replay page of one hpr run. Everything it shows comes from the run's data: the JSON in
+// #run-data, or for a large run `window.hprReplayData`, set by the sidecar script next to the
+// page (see viz/src/replay/page.rs for its layout; bulky lists are packed, see `unpack`). The
+// page needs no network and nothing installed.
+//
+// Small runs are drawn as SVG (every element hoverable, with a tooltip); past CANVAS_ABOVE
+// elements the graph is drawn on a canvas, the static graph cached as a bitmap, with level of
+// detail: marks shrink and labels, flags and links appear only when there is room for them.
+// Pan and zoom work the same on both: wheel, drag, Shift+arrows, + / -, 0 or the fit button.
 (function () {
   'use strict';
 
   var SVGNS = 'http://www.w3.org/2000/svg';
-  var D = JSON.parse(document.getElementById('run-data').textContent);
+
+  function loadData() {
+    var inline = document.getElementById('run-data');
+    if (inline) return JSON.parse(inline.textContent);
+    if (window.hprReplayData) return window.hprReplayData;
+    var file = document.getElementById('run-data-file');
+    var name = file ? file.getAttribute('src') : 'the data file';
+    throw new Error('This page keeps its run in ' + decodeURIComponent(name) +
+      ', which should sit next to it; it could not be loaded. Keep the two files together (hpr render writes both).');
+  }
+
+  var D;
+  try {
+    D = loadData();
+  } catch (error) {
+    var box = document.getElementById('caption');
+    if (box) { box.textContent = String(error.message || error); box.className = 'error'; }
+    throw error;
+  }
+
+  // Packed lists (viz/src/replay/pack.rs): each character is 5 bits of a number, least
+  // significant first, plus a bit saying that more follow.
+  var DIGIT = new Int8Array(128).fill(-1);
+  'ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_'.split('').forEach(function (c, i) {
+    DIGIT[c.charCodeAt(0)] = i;
+  });
+  function unpack(text) {
+    var out = [], value = 0, scale = 1;
+    for (var i = 0; i < text.length; i++) {
+      var d = DIGIT[text.charCodeAt(i)];
+      if (d < 0) throw new Error('corrupt packed list in the run data');
+      value += (d & 31) * scale;
+      if (d & 32) { scale *= 32; } else { out.push(value); value = 0; scale = 1; }
+    }
+    return out;
+  }
+  function unpackIncreasing(text) {
+    var v = unpack(text);
+    for (var i = 1; i < v.length; i++) v[i] += v[i - 1] + 1;
+    return v;
+  }
+  function unpackDeltas(text) {
+    var v = unpack(text), previous = 0;
+    for (var i = 0; i < v.length; i++) {
+      var code = v[i];
+      previous += code % 2 ? -(code + 1) / 2 : code / 2;
+      v[i] = previous;
+    }
+    return v;
+  }
+  function pairs(flat) {
+    var out = new Array(flat.length / 2);
+    for (var i = 0; i < out.length; i++) out[i] = [flat[2 * i], flat[2 * i + 1]];
+    return out;
+  }
+
   var S = D.scenario, R = D.run, L = D.layout, ST = D.style;
+  S.coordinates = pairs(S.coordinates);
+  (function () {
+    var us = unpackDeltas(S.edge_u), vs = unpackDeltas(S.edge_v);
+    var edges = new Array(us.length);
+    for (var i = 0; i < us.length; i++) edges[i] = [us[i], vs[i], []];
+    S.risky.forEach(function (r) { edges[r[0]][2] = r[1]; });
+    S.edges = edges;
+    var robots = [];
+    for (var j = 0; j < S.robots.length; j += 3) robots.push([S.robots[j], S.robots[j + 1], S.robots[j + 2]]);
+    S.robots = robots;
+    var xs = unpack(L.x10), ys = unpack(L.y10);
+    L.nodes = xs.map(function (x, n) { return [x / 10, ys[n] / 10]; });
+  })();
   var T = D.steps.length;
   var N_ROBOTS = S.robots.length;
+  D.steps.forEach(function (step) {
+    step.pos = unpack(step.pos);
+    step.next = unpack(step.next);
+    step.costs = unpack(step.costs).map(function (c) { return c / 1e6; });
+    var active = unpackIncreasing(step.active);
+    step.activeSet = new Uint8Array(N_ROBOTS);
+    active.forEach(function (r) { step.activeSet[r] = 1; });
+    step.active = active;
+    step.packedLinks = step.links;
+    step.links = null;
+  });
+  // Step t's links as a flat list a0, b0, a1, b1, ...; unpacked when first drawn (a thousand
+  // robots have hundreds of thousands of links a step).
+  function linksOf(step) {
+    if (!step.links) {
+      var codes = unpackIncreasing(step.packedLinks);
+      var flat = new Int32Array(codes.length * 2);
+      for (var i = 0; i < codes.length; i++) {
+        flat[2 * i] = Math.floor(codes[i] / N_ROBOTS);
+        flat[2 * i + 1] = codes[i] % N_ROBOTS;
+      }
+      step.links = flat;
+    }
+    return step.links;
+  }
+  D.maps = D.maps.map(function (m) {
+    function firstSteps(text) { return Int32Array.from(unpack(text), function (v) { return v - 1; }); }
+    return { nodes: firstSteps(m.nodes), sensed: firstSteps(m.sensed), edges: firstSteps(m.edges) };
+  });
   var HAS_MAPS = D.maps.length === N_ROBOTS && N_ROBOTS > 0;
+
+  // Past this many drawn elements (nodes, edges, robots) the graph goes on a canvas.
+  var CANVAS_ABOVE = 1200;
+  var CANVAS = S.n_nodes + S.edges.length + N_ROBOTS > CANVAS_ABOVE;
+  // Typical distance between neighbouring nodes, in drawing units: what level of detail uses.
+  var SPACING = Math.sqrt(L.width * L.height / Math.max(1, S.n_nodes));
+
+  // Lists in the side panel stop after this many items (and say how many more there are).
+  var MAX_LISTED = 60;
 
   var state = { t: 0, robot: -1, hoverEdge: -1, pinnedEdge: -1, playing: false, speed: 1 };
 
@@ -73,12 +186,14 @@
     return S.robots.map(function (r) { return r[1]; });
   }
 
-  // Where robots are drawn: on their node, or around it when they share it.
+  // Where robots are drawn: on their node, or around it when they share it (the k-th of the
+  // robots on a node, by robot id, at angle k of a circle).
   function robotPoints(pos) {
+    var on = {};
+    pos.forEach(function (node, r) { (on[node] = on[node] || []).push(r); });
     return pos.map(function (node, r) {
       var p = L.nodes[node] || [0, 0];
-      var sharing = [];
-      for (var i = 0; i < pos.length; i++) if (pos[i] === node) sharing.push(i);
+      var sharing = on[node];
       if (sharing.length < 2) return [p[0], p[1]];
       var k = sharing.indexOf(r);
       var angle = -Math.PI / 2 + 2 * Math.PI * k / sharing.length;
@@ -115,38 +230,7 @@
     robotCostBefore.push(robotCostBefore[t].map(function (c, r) { return c + (step.costs[r] || 0); }));
   });
 
-  // ---------------------------------------------------------------- the static drawing
-
-  var svg = document.getElementById('graph');
-  svg.setAttribute('viewBox', '0 0 ' + L.width + ' ' + L.height);
-  var layerNames = ['background', 'ranges', 'hulls', 'supportUnder', 'edges', 'links', 'supportLines',
-    'supportNodes', 'nodes', 'supportRings', 'labels', 'goals', 'hits', 'moves', 'robots'];
-  var layer = {};
-  layerNames.forEach(function (name) { layer[name] = svgEl('g', { 'class': 'layer-' + name }, svg); });
-
-  var background = svgEl('rect', { x: 0, y: 0, width: L.width, height: L.height, fill: 'transparent' },
-    layer.background);
-  background.addEventListener('click', function () {
-    state.pinnedEdge = -1;
-    updateEdgeHighlight();
-  });
-
-  var edgeEls = S.edges.map(function (edge, i) {
-    var a = L.nodes[edge[0]], b = L.nodes[edge[1]];
-    var line = svgEl('line', {
-      x1: a[0], y1: a[1], x2: b[0], y2: b[1], 'class': edge[2].length ? 'edge risky' : 'edge'
-    }, layer.edges);
-    var hit = svgEl('line', { x1: a[0], y1: a[1], x2: b[0], y2: b[1], 'class': 'edge-hit' }, layer.hits);
-    svgEl('title', null, hit).textContent = edgeTitle(i);
-    hit.addEventListener('mouseenter', function () { state.hoverEdge = i; updateEdgeHighlight(); });
-    hit.addEventListener('mouseleave', function () { state.hoverEdge = -1; updateEdgeHighlight(); });
-    hit.addEventListener('click', function (ev) {
-      ev.stopPropagation();
-      state.pinnedEdge = state.pinnedEdge === i ? -1 : i;
-      updateEdgeHighlight();
-    });
-    return line;
-  });
+  // ---------------------------------------------------------------- the static drawing (SVG)
 
   function edgeTitle(i) {
     var e = S.edges[i];
@@ -155,66 +239,101 @@
     return text;
   }
 
-  var supportNodeEls = {};
-  S.edges.forEach(function (edge) {
-    edge[2].forEach(function (n) {
-      if (supportNodeEls[n]) return;
-      var p = L.nodes[n], d = 9;
-      supportNodeEls[n] = svgEl('path', {
-        d: 'M' + p[0] + ',' + (p[1] - d) + ' L' + (p[0] + d) + ',' + p[1] + ' L' + p[0] + ',' + (p[1] + d) +
-          ' L' + (p[0] - d) + ',' + p[1] + ' Z',
-        'class': 'support-node'
-      }, layer.supportNodes);
+  var svg, layerNames, layer, background, edgeEls, supportNodeEls, nodeEls, labelEls, robotEls, sensingCircle, commCircle;
+  function buildSvg() {
+    svg = document.getElementById('graph');
+    svg.setAttribute('viewBox', '0 0 ' + L.width + ' ' + L.height);
+    layerNames = ['background', 'ranges', 'hulls', 'supportUnder', 'edges', 'links', 'supportLines',
+      'supportNodes', 'nodes', 'supportRings', 'labels', 'goals', 'hits', 'moves', 'robots'];
+    layer = {};
+    layerNames.forEach(function (name) { layer[name] = svgEl('g', { 'class': 'layer-' + name }, svg); });
+
+    background = svgEl('rect', { x: 0, y: 0, width: L.width, height: L.height, fill: 'transparent' },
+      layer.background);
+    background.addEventListener('click', function () {
+      state.pinnedEdge = -1;
+      updateEdgeHighlight();
     });
-  });
 
-  var nodeEls = L.nodes.map(function (p, n) {
-    var c = svgEl('circle', { cx: p[0], cy: p[1], r: 4.5, 'class': 'node' }, layer.nodes);
-    var xy = S.coordinates[n];
-    svgEl('title', null, c).textContent = 'node ' + n + ' (' + xy[0] + ', ' + xy[1] + ')';
-    return c;
-  });
-  var labelEls = L.nodes.map(function (p, n) {
-    var t = svgEl('text', { x: r1(p[0] + 6), y: r1(p[1] + 14), 'class': 'node-label' }, layer.labels);
-    t.textContent = String(n);
-    return t;
-  });
-
-  S.robots.forEach(function (robot, r) {
-    var p = L.nodes[robot[2]], colour = robotColour(r);
-    var g = svgEl('g', { 'class': 'goal' }, layer.goals);
-    svgEl('line', { x1: p[0], y1: p[1], x2: p[0], y2: p[1] - 22, 'class': 'goal-pole' }, g);
-    svgEl('path', {
-      d: 'M' + p[0] + ',' + (p[1] - 22) + ' L' + (p[0] + 13) + ',' + (p[1] - 18) + ' L' + p[0] + ',' + (p[1] - 14) + ' Z',
-      fill: colour, stroke: colour
-    }, g);
-    var label = svgEl('text', { x: p[0] + 14, y: p[1] - 21, fill: colour, 'class': 'goal-label' }, g);
-    label.textContent = String(r);
-    svgEl('title', null, g).textContent = 'goal of robot ' + r + ' (node ' + robot[2] + ')';
-  });
-
-  var robotEls = S.robots.map(function (robot, r) {
-    var g = svgEl('g', { 'class': 'robot' }, layer.robots);
-    svgEl('circle', { cx: 0, cy: 0, r: ST.robot_radius, fill: robotColour(r) }, g);
-    var label = svgEl('text', { x: 0, y: 4 }, g);
-    label.textContent = String(r);
-    var title = svgEl('title', null, g);
-    g.addEventListener('click', function (ev) {
-      ev.stopPropagation();
-      selectRobot(state.robot === r ? -1 : r);
+    edgeEls = S.edges.map(function (edge, i) {
+      var a = L.nodes[edge[0]], b = L.nodes[edge[1]];
+      var line = svgEl('line', {
+        x1: a[0], y1: a[1], x2: b[0], y2: b[1], 'class': edge[2].length ? 'edge risky' : 'edge'
+      }, layer.edges);
+      var hit = svgEl('line', { x1: a[0], y1: a[1], x2: b[0], y2: b[1], 'class': 'edge-hit' }, layer.hits);
+      svgEl('title', null, hit).textContent = edgeTitle(i);
+      hit.addEventListener('mouseenter', function () { state.hoverEdge = i; updateEdgeHighlight(); });
+      hit.addEventListener('mouseleave', function () { state.hoverEdge = -1; updateEdgeHighlight(); });
+      hit.addEventListener('click', function (ev) {
+        ev.stopPropagation();
+        state.pinnedEdge = state.pinnedEdge === i ? -1 : i;
+        updateEdgeHighlight();
+      });
+      return line;
     });
-    return { g: g, title: title };
-  });
 
-  var sensingCircle = svgEl('circle', { 'class': 'range sensing', r: 0, cx: 0, cy: 0 }, layer.ranges);
-  var commCircle = svgEl('circle', { 'class': 'range comm', r: 0, cx: 0, cy: 0 }, layer.ranges);
+
+    supportNodeEls = {};
+    S.edges.forEach(function (edge) {
+      edge[2].forEach(function (n) {
+        if (supportNodeEls[n]) return;
+        var p = L.nodes[n], d = 9;
+        supportNodeEls[n] = svgEl('path', {
+          d: 'M' + p[0] + ',' + (p[1] - d) + ' L' + (p[0] + d) + ',' + p[1] + ' L' + p[0] + ',' + (p[1] + d) +
+            ' L' + (p[0] - d) + ',' + p[1] + ' Z',
+          'class': 'support-node'
+        }, layer.supportNodes);
+      });
+    });
+
+    nodeEls = L.nodes.map(function (p, n) {
+      var c = svgEl('circle', { cx: p[0], cy: p[1], r: 4.5, 'class': 'node' }, layer.nodes);
+      var xy = S.coordinates[n];
+      svgEl('title', null, c).textContent = 'node ' + n + ' (' + xy[0] + ', ' + xy[1] + ')';
+      return c;
+    });
+    labelEls = L.nodes.map(function (p, n) {
+      var t = svgEl('text', { x: r1(p[0] + 6), y: r1(p[1] + 14), 'class': 'node-label' }, layer.labels);
+      t.textContent = String(n);
+      return t;
+    });
+
+    S.robots.forEach(function (robot, r) {
+      var p = L.nodes[robot[2]], colour = robotColour(r);
+      var g = svgEl('g', { 'class': 'goal' }, layer.goals);
+      svgEl('line', { x1: p[0], y1: p[1], x2: p[0], y2: p[1] - 22, 'class': 'goal-pole' }, g);
+      svgEl('path', {
+        d: 'M' + p[0] + ',' + (p[1] - 22) + ' L' + (p[0] + 13) + ',' + (p[1] - 18) + ' L' + p[0] + ',' + (p[1] - 14) + ' Z',
+        fill: colour, stroke: colour
+      }, g);
+      var label = svgEl('text', { x: p[0] + 14, y: p[1] - 21, fill: colour, 'class': 'goal-label' }, g);
+      label.textContent = String(r);
+      svgEl('title', null, g).textContent = 'goal of robot ' + r + ' (node ' + robot[2] + ')';
+    });
+
+    robotEls = S.robots.map(function (robot, r) {
+      var g = svgEl('g', { 'class': 'robot' }, layer.robots);
+      svgEl('circle', { cx: 0, cy: 0, r: ST.robot_radius, fill: robotColour(r) }, g);
+      var label = svgEl('text', { x: 0, y: 4 }, g);
+      label.textContent = String(r);
+      var title = svgEl('title', null, g);
+      g.addEventListener('click', function (ev) {
+        ev.stopPropagation();
+        selectRobot(state.robot === r ? -1 : r);
+      });
+      return { g: g, title: title };
+    });
+
+    sensingCircle = svgEl('circle', { 'class': 'range sensing', r: 0, cx: 0, cy: 0 }, layer.ranges);
+    commCircle = svgEl('circle', { 'class': 'range comm', r: 0, cx: 0, cy: 0 }, layer.ranges);
+  }
 
   // ---------------------------------------------------------------- what changes with the step
 
   function ease(x) { return x < 0.5 ? 2 * x * x : 1 - Math.pow(-2 * x + 2, 2) / 2; }
 
   // Robots and everything attached to them at step t, `frac` of the way to the next nodes.
-  function drawDynamic(t, frac) {
+  function svgDrawDynamic(t, frac) {
     var step = t < T ? D.steps[t] : null;
     var pts = robotPoints(positionsAt(t));
     var nextPts = step ? robotPoints(step.next) : pts;
@@ -244,10 +363,11 @@
           d: d, 'class': 'hull', fill: ST.group, stroke: ST.group, 'stroke-width': 2 * ST.robot_radius + 14
         }, layer.hulls);
       });
-      step.links.forEach(function (link) {
-        var a = pts[link[0]], b = pts[link[1]];
+      var links = linksOf(step);
+      for (var l = 0; l < links.length; l += 2) {
+        var a = pts[links[l]], b = pts[links[l + 1]];
         svgEl('line', { x1: a[0], y1: a[1], x2: b[0], y2: b[1], 'class': 'link', stroke: ST.link }, layer.links);
-      });
+      }
       step.supports.forEach(function (s) {
         var a = L.nodes[s[2]], b = L.nodes[s[3]], n = L.nodes[s[4]], p = pts[s[1]];
         svgEl('line', { x1: a[0], y1: a[1], x2: b[0], y2: b[1], 'class': 'support-under' }, layer.supportUnder);
@@ -300,6 +420,16 @@
     }, g);
   }
 
+  function drawDynamic(t, frac) {
+    if (CANVAS) canvasView.drawDynamic(t, frac); else svgDrawDynamic(t, frac);
+  }
+
+  function drawMap(t) {
+    var map = state.robot >= 0 ? mapAt(state.robot, t) : null;
+    if (CANVAS) canvasView.drawMap(map); else svgDrawMap(map);
+    return map;
+  }
+
   // The selected robot's partial map at step t: what it has learned in steps 0..=t.
   // Robot r's partial map after step t's communication; null without a robot or maps.
   function mapAt(r, t) {
@@ -313,9 +443,8 @@
     };
   }
 
-  function drawMap(t) {
+  function svgDrawMap(map) {
     var r = state.robot;
-    var map = r >= 0 ? mapAt(r, t) : null;
     svg.classList.toggle('map', !!map);
     var colour = r >= 0 ? robotColour(r) : null;
     edgeEls.forEach(function (e, i) {
@@ -349,15 +478,18 @@
       }
     });
     robotEls.forEach(function (e, i) { e.g.classList.toggle('sel', i === r); });
-    return map;
   }
 
-  function updateEdgeHighlight() {
-    var shown = state.hoverEdge >= 0 ? state.hoverEdge : state.pinnedEdge;
+  function svgHighlight(shown) {
     edgeEls.forEach(function (e, i) { e.classList.toggle('hl', i === shown); });
     var hot = {};
     if (shown >= 0) S.edges[shown][2].forEach(function (n) { hot[n] = true; });
     Object.keys(supportNodeEls).forEach(function (n) { supportNodeEls[n].classList.toggle('hl', !!hot[n]); });
+  }
+
+  function updateEdgeHighlight() {
+    var shown = state.hoverEdge >= 0 ? state.hoverEdge : state.pinnedEdge;
+    if (CANVAS) canvasView.highlight(shown); else svgHighlight(shown);
     var info = document.getElementById('edge-info');
     clear(info);
     if (shown < 0) {
@@ -375,6 +507,628 @@
       if (map) htmlEl('div', null, 'robot ' + state.robot + (map.edge[shown] ? ' knows' : ' does not know') + ' this edge', info);
     }
   }
+
+  // ---------------------------------------------------------------- the camera: pan and zoom
+
+  // The camera looks at (cx, cy) in drawing units with zoom z (1: the whole graph fits).
+  var stage = document.getElementById('view');
+  var camera = { cx: L.width / 2, cy: L.height / 2, z: 1 };
+  // Node labels (and, on a canvas, robot ids, flags and move arrows) need this much room.
+  var LABEL_SPACING_PX = 34;
+  var lastInteraction = -1e9;
+
+  function viewSize() {
+    var r = stage.getBoundingClientRect();
+    return { w: Math.max(1, r.width), h: Math.max(1, r.height), left: r.left, top: r.top };
+  }
+  function fitScale(v) { return Math.min(v.w / L.width, v.h / L.height); }
+  // Screen pixels per drawing unit.
+  function pixelsPerUnit() { return fitScale(viewSize()) * camera.z; }
+  // Deep enough to spread neighbouring nodes 300 pixels apart, and at least 8 times.
+  function maxZoom() { return Math.max(8, 300 / (SPACING * fitScale(viewSize()))); }
+
+  function toWorld(sx, sy) {
+    var v = viewSize(), k = fitScale(v) * camera.z;
+    return [camera.cx + (sx - v.w / 2) / k, camera.cy + (sy - v.h / 2) / k];
+  }
+
+  // Zooms by `factor` keeping the point under the screen position (sx, sy) where it is.
+  function zoomAt(factor, sx, sy) {
+    var v = viewSize();
+    if (sx === undefined) { sx = v.w / 2; sy = v.h / 2; }
+    var before = toWorld(sx, sy);
+    camera.z = Math.max(0.5, Math.min(maxZoom(), camera.z * factor));
+    var k = fitScale(v) * camera.z;
+    camera.cx = before[0] - (sx - v.w / 2) / k;
+    camera.cy = before[1] - (sy - v.h / 2) / k;
+    cameraChanged();
+  }
+
+  function panBy(dx, dy) {
+    var k = pixelsPerUnit();
+    camera.cx -= dx / k;
+    camera.cy -= dy / k;
+    cameraChanged();
+  }
+
+  function fit() {
+    camera.cx = L.width / 2;
+    camera.cy = L.height / 2;
+    camera.z = 1;
+    cameraChanged();
+  }
+
+  function cameraChanged() {
+    lastInteraction = performance.now();
+    if (CANVAS) canvasView.request(); else applySvgCamera();
+    var label = document.getElementById('zoom-level');
+    if (label) label.textContent = (camera.z < 10 ? camera.z.toFixed(1) : Math.round(camera.z)) + '\u00d7';
+  }
+
+  function applySvgCamera() {
+    var v = viewSize(), k = fitScale(v) * camera.z;
+    svg.setAttribute('viewBox', [camera.cx - v.w / (2 * k), camera.cy - v.h / (2 * k), v.w / k, v.h / k]
+      .map(function (x) { return Math.round(x * 100) / 100; }).join(' '));
+    // Labels only where there is room for them.
+    svg.classList.toggle('far', SPACING * k < LABEL_SPACING_PX);
+  }
+
+  function installCamera() {
+    stage.setAttribute('data-renderer', CANVAS ? 'canvas' : 'svg');
+    stage.addEventListener('wheel', function (ev) {
+      ev.preventDefault();
+      var v = viewSize();
+      var lines = ev.deltaMode === 1 ? 16 : ev.deltaMode === 2 ? v.h : 1;
+      zoomAt(Math.exp(-ev.deltaY * lines * 0.002), ev.clientX - v.left, ev.clientY - v.top);
+    }, { passive: false });
+
+    // A drag pans; the click that ends a drag selects nothing.
+    var drag = null, swallowClick = false;
+    stage.addEventListener('pointerdown', function (ev) {
+      if (ev.button !== 0 || (ev.target && ev.target.closest && ev.target.closest('.overlay'))) return;
+      drag = { x: ev.clientX, y: ev.clientY, moved: false, id: ev.pointerId };
+    });
+    window.addEventListener('pointermove', function (ev) {
+      if (drag) {
+        var dx = ev.clientX - drag.x, dy = ev.clientY - drag.y;
+        if (!drag.moved && Math.abs(dx) + Math.abs(dy) < 4) return;
+        if (!drag.moved) {
+          drag.moved = true;
+          stage.classList.add('dragging');
+          if (CANVAS) canvasView.hover(-1, -1);
+        }
+        drag.x = ev.clientX;
+        drag.y = ev.clientY;
+        panBy(dx, dy);
+      } else if (CANVAS && (ev.target === stage || stage.contains(ev.target))) {
+        var v = viewSize();
+        canvasView.hover(ev.clientX - v.left, ev.clientY - v.top);
+      }
+    });
+    window.addEventListener('pointerup', function () {
+      if (drag && drag.moved) swallowClick = true;
+      drag = null;
+      stage.classList.remove('dragging');
+    });
+    stage.addEventListener('click', function (ev) {
+      if (swallowClick) {
+        swallowClick = false;
+        ev.stopPropagation();
+        ev.preventDefault();
+        return;
+      }
+      if (CANVAS && !(ev.target.closest && ev.target.closest('.overlay'))) {
+        var v = viewSize();
+        canvasView.click(ev.clientX - v.left, ev.clientY - v.top);
+      }
+    }, true);
+    stage.addEventListener('pointerleave', function () { if (CANVAS && !drag) canvasView.hover(-1, -1); });
+    stage.addEventListener('dblclick', function (ev) {
+      if (ev.target.closest && ev.target.closest('.overlay')) return;
+      var v = viewSize();
+      zoomAt(ev.shiftKey ? 0.5 : 2, ev.clientX - v.left, ev.clientY - v.top);
+    });
+    button('zoom-in', function () { zoomAt(1.5); });
+    button('zoom-out', function () { zoomAt(1 / 1.5); });
+    button('fit', fit);
+    button('help', function () { document.getElementById('help-box').classList.toggle('shown'); });
+    window.addEventListener('resize', cameraChanged);
+    cameraChanged();
+  }
+
+  // Keys of the camera: + and - zoom, 0 fits, Shift+arrows pan. True when the key was one.
+  function cameraKey(ev) {
+    var step = 80;
+    if (ev.shiftKey && ev.key === 'ArrowLeft') panBy(step, 0);
+    else if (ev.shiftKey && ev.key === 'ArrowRight') panBy(-step, 0);
+    else if (ev.shiftKey && ev.key === 'ArrowUp') panBy(0, step);
+    else if (ev.shiftKey && ev.key === 'ArrowDown') panBy(0, -step);
+    else if (ev.key === '+' || ev.key === '=') zoomAt(1.5);
+    else if (ev.key === '-' || ev.key === '_') zoomAt(1 / 1.5);
+    else if (ev.key === '0' || ev.key === 'f') fit();
+    else if (ev.key === '?' || ev.key === 'h') document.getElementById('help-box').classList.toggle('shown');
+    else if (ev.key === 'Escape') document.getElementById('help-box').classList.remove('shown');
+    else return false;
+    return true;
+  }
+
+  // ---------------------------------------------------------------- the drawing on a canvas
+
+  var canvasView = null;
+
+  function buildCanvas() {
+    document.getElementById('graph').style.display = 'none';
+    var canvas = document.createElement('canvas');
+    canvas.id = 'graph-canvas';
+    canvas.setAttribute('role', 'img');
+    canvas.setAttribute('aria-label', 'the run\u2019s graph and robots');
+    stage.insertBefore(canvas, stage.firstChild);
+    var ctx = canvas.getContext('2d');
+    // The static graph (edges, nodes, goals, the partial map) for one camera, reused while only
+    // robots move; while the camera moves it is stretched until the view settles.
+    var cache = document.createElement('canvas');
+    var cacheCtx = cache.getContext('2d');
+    var cacheAt = null, cacheMs = 0, staticDirty = true;
+    var dpr = Math.max(1, Math.min(2, window.devicePixelRatio || 1));
+    var size = { w: 0, h: 0 };
+    var shown = { t: 0, frac: 0 }, map = null, highlighted = -1, hovered = null;
+    var drawnPoints = [], requested = false, settleTimer = 0;
+    var tip = document.createElement('div');
+    tip.id = 'tip';
+    tip.className = 'overlay';
+    stage.appendChild(tip);
+
+    function transform() {
+      var v = viewSize(), k = fitScale(v) * camera.z;
+      return { k: k, ox: v.w / 2 - camera.cx * k, oy: v.h / 2 - camera.cy * k, w: v.w, h: v.h };
+    }
+    // Marks shrink where nodes sit closer than 40 pixels on screen (to 0.3 of their size).
+    function markScale(tr) { return Math.max(0.3, Math.min(1, SPACING * tr.k / 40)); }
+    function sx(tr, p) { return p[0] * tr.k + tr.ox; }
+    function sy(tr, p) { return p[1] * tr.k + tr.oy; }
+
+    function resize() {
+      var v = viewSize();
+      if (v.w === size.w && v.h === size.h) return;
+      size = { w: v.w, h: v.h };
+      [canvas, cache].forEach(function (c) {
+        c.width = Math.round(v.w * dpr);
+        c.height = Math.round(v.h * dpr);
+      });
+      canvas.style.width = v.w + 'px';
+      canvas.style.height = v.h + 'px';
+      staticDirty = true;
+    }
+
+    // Edges whose two ends lie beyond the same side of the screen are left out.
+    function visible(tr, ax, ay, bx, by, pad) {
+      return !((ax < -pad && bx < -pad) || (ay < -pad && by < -pad) || (ax > tr.w + pad && bx > tr.w + pad) ||
+        (ay > tr.h + pad && by > tr.h + pad));
+    }
+
+    function drawStatic(c, tr) {
+      var started = performance.now();
+      var ms = markScale(tr);
+      c.setTransform(dpr, 0, 0, dpr, 0, 0);
+      c.clearRect(0, 0, tr.w, tr.h);
+      c.fillStyle = '#fff';
+      c.fillRect(0, 0, tr.w, tr.h);
+      var colour = state.robot >= 0 ? robotColour(state.robot) : null;
+      // Edges: plain, then risky (dashed), each known / unknown when a partial map is shown.
+      var passes = map ? [[false, false], [false, true], [true, false], [true, true]] : [[false, null], [true, null]];
+      passes.forEach(function (pass) {
+        var risky = pass[0], known = pass[1];
+        c.beginPath();
+        for (var i = 0; i < S.edges.length; i++) {
+          var e = S.edges[i];
+          if ((e[2].length > 0) !== risky) continue;
+          if (known !== null && (map.edge[i] > 0) !== known) continue;
+          var a = L.nodes[e[0]], b = L.nodes[e[1]];
+          var ax = sx(tr, a), ay = sy(tr, a), bx = sx(tr, b), by = sy(tr, b);
+          if (!visible(tr, ax, ay, bx, by, 2)) continue;
+          c.moveTo(ax, ay);
+          c.lineTo(bx, by);
+        }
+        c.globalAlpha = known === false ? 0.12 : 1;
+        c.strokeStyle = risky ? ST.risky : ST.edge;
+        c.lineWidth = Math.max(0.6, (risky ? 2.4 : 1.5) * ms * (known ? 1.4 : 1));
+        c.setLineDash(risky ? [7 * ms, 4 * ms] : []);
+        c.stroke();
+      });
+      c.setLineDash([]);
+      c.globalAlpha = 1;
+      // Support nodes.
+      var d = Math.max(2, 9 * ms);
+      c.beginPath();
+      supportNodes.forEach(function (n) {
+        var p = L.nodes[n], x = sx(tr, p), y = sy(tr, p);
+        if (x < -d || y < -d || x > tr.w + d || y > tr.h + d) return;
+        c.moveTo(x, y - d); c.lineTo(x + d, y); c.lineTo(x, y + d); c.lineTo(x - d, y); c.closePath();
+      });
+      c.fillStyle = '#fff3e6';
+      c.fill();
+      c.strokeStyle = ST.risky;
+      c.lineWidth = Math.max(0.6, 1.6 * ms);
+      c.stroke();
+      // Nodes: by kind (plain, sensed, frontier, unknown); tiny ones as squares.
+      var radius = Math.max(1, 4.5 * ms);
+      var kinds = { plain: [], sensed: [], frontier: [], unknown: [] };
+      var labelled = [];
+      for (var n = 0; n < L.nodes.length; n++) {
+        var p = L.nodes[n], x = sx(tr, p), y = sy(tr, p);
+        if (x < -8 || y < -8 || x > tr.w + 8 || y > tr.h + 8) continue;
+        var kind = 'plain';
+        if (map) kind = map.sensed[n] ? 'sensed' : map.node[n] ? 'frontier' : 'unknown';
+        kinds[kind].push(x, y);
+        labelled.push(n, x, y, kind === 'unknown');
+      }
+      function dots(list, r, fill, stroke, alpha, dash) {
+        if (!list.length) return;
+        c.globalAlpha = alpha;
+        c.beginPath();
+        for (var i = 0; i < list.length; i += 2) {
+          c.moveTo(list[i] + r, list[i + 1]);
+          c.arc(list[i], list[i + 1], r, 0, 2 * Math.PI);
+        }
+        c.fillStyle = fill;
+        c.fill();
+        if (r >= 2) {
+          c.setLineDash(dash ? [2, 2] : []);
+          c.strokeStyle = stroke;
+          c.lineWidth = Math.max(0.8, 1.2 * ms * (map ? 1.5 : 1));
+          c.stroke();
+          c.setLineDash([]);
+        }
+        c.globalAlpha = 1;
+      }
+      dots(kinds.unknown, radius, '#fff', '#666', 0.15, false);
+      dots(kinds.plain, radius, radius >= 2 ? '#fff' : '#888', '#666', 1, false);
+      if (colour) {
+        dots(kinds.sensed, radius * 1.2, colour, colour, 0.6, false);
+        dots(kinds.frontier, radius * 1.2, '#fff', colour, 1, true);
+      }
+      // Node ids where nodes are far enough apart.
+      if (SPACING * tr.k >= LABEL_SPACING_PX && labelled.length <= 4 * 3000) {
+        c.font = '10px "DejaVu Sans", Arial, sans-serif';
+        c.fillStyle = '#8a8a8a';
+        for (var l = 0; l < labelled.length; l += 4) {
+          c.globalAlpha = labelled[l + 3] ? 0.15 : 1;
+          c.fillText(String(labelled[l]), labelled[l + 1] + 6, labelled[l + 2] + 14);
+        }
+        c.globalAlpha = 1;
+      }
+      // Goals: flags with the robot's id when there is room, small triangles otherwise.
+      var flags = ms >= 0.7;
+      S.robots.forEach(function (robot, r) {
+        var p = L.nodes[robot[2]], x = sx(tr, p), y = sy(tr, p);
+        if (x < -30 || y < -30 || x > tr.w + 30 || y > tr.h + 30) return;
+        var col = robotColour(r);
+        c.fillStyle = col;
+        c.beginPath();
+        if (flags) {
+          c.strokeStyle = '#333';
+          c.lineWidth = 1.5;
+          c.moveTo(x, y); c.lineTo(x, y - 22); c.stroke();
+          c.beginPath();
+          c.moveTo(x, y - 22); c.lineTo(x + 13, y - 18); c.lineTo(x, y - 14); c.closePath();
+          c.fill();
+          c.font = 'bold 9px "DejaVu Sans", Arial, sans-serif';
+          c.fillText(String(r), x + 14, y - 21);
+        } else {
+          var f = Math.max(2.5, 8 * ms);
+          c.moveTo(x, y - f * 1.6); c.lineTo(x + f, y - f * 1.2); c.lineTo(x, y - f * 0.8); c.closePath();
+          c.fill();
+        }
+      });
+      cacheMs = performance.now() - started;
+    }
+
+    var supportNodes = [];
+    (function () {
+      var seen = {};
+      S.edges.forEach(function (e) {
+        e[2].forEach(function (n) { if (!seen[n]) { seen[n] = true; supportNodes.push(n); } });
+      });
+    })();
+
+    // Radio links drawn at most this many at a time; past it only the chosen robot's.
+    var LINK_CAP = 6000;
+
+    function drawDynamicLayer(c, tr) {
+      var t = shown.t, frac = shown.frac, ms = markScale(tr);
+      var step = t < T ? D.steps[t] : null;
+      var world = robotPoints(positionsAt(t));
+      var nextWorld = step ? robotPoints(step.next) : world;
+      var f = frac > 0 && step ? ease(Math.min(1, frac)) : 0;
+      var pts = world.map(function (p, r) {
+        var q = nextWorld[r];
+        return [(p[0] + (q[0] - p[0]) * f) * tr.k + tr.ox, (p[1] + (q[1] - p[1]) * f) * tr.k + tr.oy];
+      });
+      drawnPoints = pts;
+      var rr = Math.max(2.5, ST.robot_radius * ms);
+      var note = '';
+      if (step) {
+        // Communication groups.
+        c.globalAlpha = 0.18;
+        c.fillStyle = ST.group;
+        c.strokeStyle = ST.group;
+        c.lineJoin = 'round';
+        c.lineWidth = 2 * rr + 14 * ms;
+        step.groups.forEach(function (group) {
+          if (group.length < 2) return;
+          var hull = convexHull(group.map(function (r) { return pts[r]; }));
+          if (!hull.length) return;
+          c.beginPath();
+          hull.forEach(function (p, i) { if (i) c.lineTo(p[0], p[1]); else c.moveTo(p[0], p[1]); });
+          c.closePath();
+          c.fill();
+          c.stroke();
+        });
+        c.globalAlpha = 1;
+        // Links: those with an end on screen, all of them or, past LINK_CAP, the chosen robot's.
+        var links = linksOf(step), inView = [];
+        for (var l = 0; l < links.length; l += 2) {
+          var a = pts[links[l]], b = pts[links[l + 1]];
+          if (visible(tr, a[0], a[1], b[0], b[1], 0)) inView.push(l);
+        }
+        var drawn = inView;
+        if (inView.length > LINK_CAP) {
+          drawn = inView.filter(function (l) { return links[l] === state.robot || links[l + 1] === state.robot; });
+          note = inView.length + ' radio links in view, not drawn: zoom in' + (state.robot >= 0 ? '' : ' or pick a robot');
+        }
+        c.beginPath();
+        drawn.forEach(function (l) {
+          var a = pts[links[l]], b = pts[links[l + 1]];
+          c.moveTo(a[0], a[1]);
+          c.lineTo(b[0], b[1]);
+        });
+        c.globalAlpha = 0.85;
+        c.strokeStyle = ST.link;
+        c.lineWidth = Math.max(0.7, 1.8 * ms);
+        c.stroke();
+        c.globalAlpha = 1;
+        // Supports: the receiver's edge, the supporter's line to the support node, a ring there.
+        var pos = positionsAt(t);
+        step.supports.forEach(function (s) {
+          var a = L.nodes[s[2]], b = L.nodes[s[3]], n = L.nodes[s[4]], p = pts[s[1]];
+          c.globalAlpha = 0.45;
+          c.strokeStyle = ST.support;
+          c.lineCap = 'round';
+          c.lineWidth = Math.max(3, 10 * ms);
+          c.beginPath(); c.moveTo(sx(tr, a), sy(tr, a)); c.lineTo(sx(tr, b), sy(tr, b)); c.stroke();
+          c.globalAlpha = 1;
+          c.lineCap = 'butt';
+          c.lineWidth = Math.max(1, 2.2 * ms);
+          c.setLineDash([3, 3]);
+          c.beginPath(); c.moveTo(p[0], p[1]); c.lineTo(sx(tr, n), sy(tr, n)); c.stroke();
+          c.setLineDash([]);
+          c.lineWidth = Math.max(1, 2.5 * ms);
+          c.beginPath();
+          c.arc(sx(tr, n), sy(tr, n), ringRadius(pos, s[4]) * ms, 0, 2 * Math.PI);
+          c.stroke();
+        });
+        // Moves about to be made, where there is room for arrows.
+        if (f <= 0 && ms >= 0.6) {
+          step.pos.forEach(function (node, r) {
+            if (node === step.next[r]) return;
+            var q = nextWorld[r];
+            canvasArrow(c, pts[r], [q[0] * tr.k + tr.ox, q[1] * tr.k + tr.oy], robotColour(r), rr);
+          });
+        }
+      }
+      // The chosen robot's sensing and communication ranges.
+      if (state.robot >= 0) {
+        var me = pts[state.robot], type = S.types[robotType(state.robot)];
+        c.strokeStyle = robotColour(state.robot);
+        c.lineWidth = 1.5;
+        c.setLineDash([5, 4]);
+        c.beginPath(); c.arc(me[0], me[1], type.sensing * L.scale * tr.k, 0, 2 * Math.PI); c.stroke();
+        c.setLineDash([1, 4]);
+        c.lineWidth = 2;
+        c.beginPath(); c.arc(me[0], me[1], type.comm * L.scale * tr.k, 0, 2 * Math.PI); c.stroke();
+        c.setLineDash([]);
+      }
+      // The highlighted edge and its support nodes.
+      if (highlighted >= 0) {
+        var e = S.edges[highlighted], ea = L.nodes[e[0]], eb = L.nodes[e[1]];
+        c.strokeStyle = e[2].length ? ST.risky : '#777';
+        c.lineWidth = 5.5;
+        c.beginPath(); c.moveTo(sx(tr, ea), sy(tr, ea)); c.lineTo(sx(tr, eb), sy(tr, eb)); c.stroke();
+        e[2].forEach(function (n) {
+          var p = L.nodes[n], x = sx(tr, p), y = sy(tr, p), dd = 10;
+          c.beginPath();
+          c.moveTo(x, y - dd); c.lineTo(x + dd, y); c.lineTo(x, y + dd); c.lineTo(x - dd, y); c.closePath();
+          c.fillStyle = ST.risky; c.fill();
+          c.strokeStyle = '#a04f06'; c.lineWidth = 2; c.stroke();
+        });
+      }
+      // Robots, one path per colour; ids where they fit.
+      var byColour = {};
+      pts.forEach(function (p, r) {
+        if (p[0] < -rr || p[1] < -rr || p[0] > tr.w + rr || p[1] > tr.h + rr) return;
+        var col = robotColour(r);
+        (byColour[col] = byColour[col] || []).push(r);
+      });
+      Object.keys(byColour).sort().forEach(function (col) {
+        c.beginPath();
+        byColour[col].forEach(function (r) {
+          var p = pts[r];
+          c.moveTo(p[0] + rr, p[1]);
+          c.arc(p[0], p[1], rr, 0, 2 * Math.PI);
+        });
+        c.fillStyle = col;
+        c.fill();
+        if (rr >= 4) { c.strokeStyle = '#fff'; c.lineWidth = 2 * Math.min(1, ms + 0.2); c.stroke(); }
+      });
+      [state.robot, hovered !== null && hovered.robot !== undefined ? hovered.robot : -1].forEach(function (r, i) {
+        if (r < 0) return;
+        c.strokeStyle = i === 0 ? '#111' : '#555';
+        c.lineWidth = i === 0 ? 3 : 1.5;
+        c.beginPath(); c.arc(pts[r][0], pts[r][1], rr + 1.5, 0, 2 * Math.PI); c.stroke();
+      });
+      if (rr >= 7) {
+        c.font = 'bold 11px "DejaVu Sans", Arial, sans-serif';
+        c.fillStyle = '#fff';
+        c.textAlign = 'center';
+        pts.forEach(function (p, r) {
+          if (p[0] < 0 || p[1] < 0 || p[0] > tr.w || p[1] > tr.h) return;
+          c.fillText(String(r), p[0], p[1] + 4);
+        });
+        c.textAlign = 'start';
+      }
+      var lod = document.getElementById('lod');
+      if (lod) setText(lod, note);
+    }
+
+    function canvasArrow(c, from, to, colour, rr) {
+      var dx = to[0] - from[0], dy = to[1] - from[1], len = Math.sqrt(dx * dx + dy * dy);
+      if (len < 2 * rr + 6) return;
+      var ux = dx / len, uy = dy / len;
+      var s0 = [from[0] + ux * (rr + 2), from[1] + uy * (rr + 2)], e = [to[0] - ux * 7, to[1] - uy * 7];
+      var b = [e[0] - ux * 9, e[1] - uy * 9], px = -uy * 4.5, py = ux * 4.5;
+      c.globalAlpha = 0.8;
+      c.strokeStyle = colour;
+      c.fillStyle = colour;
+      c.lineWidth = 2;
+      c.beginPath(); c.moveTo(s0[0], s0[1]); c.lineTo(b[0], b[1]); c.stroke();
+      c.beginPath(); c.moveTo(e[0], e[1]); c.lineTo(b[0] + px, b[1] + py); c.lineTo(b[0] - px, b[1] - py); c.closePath();
+      c.fill();
+      c.globalAlpha = 1;
+    }
+
+    function frame() {
+      requested = false;
+      resize();
+      var tr = transform();
+      var moved = !cacheAt || cacheAt.k !== tr.k || cacheAt.ox !== tr.ox || cacheAt.oy !== tr.oy;
+      // While the camera moves, a slow static graph is stretched rather than redrawn.
+      var settling = moved && !staticDirty && cacheMs > 12 && performance.now() - lastInteraction < 150;
+      if (staticDirty || (moved && !settling)) {
+        drawStatic(cacheCtx, tr);
+        cacheAt = tr;
+        staticDirty = false;
+      }
+      ctx.setTransform(1, 0, 0, 1, 0, 0);
+      ctx.clearRect(0, 0, canvas.width, canvas.height);
+      var s = tr.k / cacheAt.k;
+      ctx.drawImage(cache, (tr.ox - cacheAt.ox * s) * dpr, (tr.oy - cacheAt.oy * s) * dpr, cache.width * s, cache.height * s);
+      ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+      drawDynamicLayer(ctx, tr);
+      stage.setAttribute('data-drawn-step', String(shown.t));
+      if (settling) {
+        clearTimeout(settleTimer);
+        settleTimer = setTimeout(request, 160);
+      }
+    }
+
+    function request() {
+      if (requested) return;
+      requested = true;
+      requestAnimationFrame(frame);
+    }
+
+    // What is under the pointer: a robot, else an edge (within 5 pixels), else a node.
+    function pick(x, y) {
+      var tr = transform(), best = -1, bestD = Infinity, rr = Math.max(2.5, ST.robot_radius * markScale(tr)) + 3;
+      drawnPoints.forEach(function (p, r) {
+        var d = Math.hypot(p[0] - x, p[1] - y);
+        if (d <= rr && d < bestD) { best = r; bestD = d; }
+      });
+      if (best >= 0) return { robot: best };
+      var node = -1;
+      bestD = 6;
+      L.nodes.forEach(function (p, n) {
+        var d = Math.hypot(sx(tr, p) - x, sy(tr, p) - y);
+        if (d < bestD) { bestD = d; node = n; }
+      });
+      if (node >= 0) return { node: node };
+      var edge = -1;
+      bestD = 5;
+      S.edges.forEach(function (e, i) {
+        var a = L.nodes[e[0]], b = L.nodes[e[1]];
+        var ax = sx(tr, a), ay = sy(tr, a), bx = sx(tr, b), by = sy(tr, b);
+        if (!visible(tr, ax, ay, bx, by, 0)) return;
+        var vx = bx - ax, vy = by - ay, len2 = vx * vx + vy * vy;
+        var u = len2 > 0 ? Math.max(0, Math.min(1, ((x - ax) * vx + (y - ay) * vy) / len2)) : 0;
+        var d = Math.hypot(ax + u * vx - x, ay + u * vy - y);
+        if (d < bestD) { bestD = d; edge = i; }
+      });
+      return edge >= 0 ? { edge: edge } : null;
+    }
+
+    function tipText(hit) {
+      if (hit.robot !== undefined) {
+        var r = hit.robot, pos = positionsAt(state.t);
+        return 'robot ' + r + ' (' + typeName(robotType(r)) + ') at node ' + pos[r] + ', goal ' + robotGoal(r) + '; ' +
+          robotStatus(r, state.t) + '. Click for its partial map.';
+      }
+      if (hit.node !== undefined) {
+        var xy = S.coordinates[hit.node];
+        return 'node ' + hit.node + ' (' + xy[0] + ', ' + xy[1] + ')';
+      }
+      return edgeTitle(hit.edge);
+    }
+
+    var pendingHover = null;
+    return {
+      request: request,
+      flush: function () { if (requested) frame(); else frame(); },
+      drawDynamic: function (t, frac) { shown = { t: t, frac: frac }; request(); },
+      drawMap: function (m) {
+        map = m ? { node: m.node, sensed: m.sensed, edge: m.edge } : null;
+        staticDirty = true;
+        request();
+      },
+      highlight: function (edge) { if (edge !== highlighted) { highlighted = edge; request(); } },
+      hover: function (x, y) {
+        // At most one look-up a frame.
+        var first = pendingHover === null;
+        pendingHover = [x, y];
+        if (!first) return;
+        requestAnimationFrame(function () {
+          var at = pendingHover;
+          pendingHover = null;
+          var hit = at[0] < 0 ? null : pick(at[0], at[1]);
+          var previous = hovered;
+          hovered = hit;
+          var edge = hit && hit.edge !== undefined ? hit.edge : -1;
+          if (edge !== state.hoverEdge) { state.hoverEdge = edge; updateEdgeHighlight(); }
+          if (hit) {
+            tip.textContent = tipText(hit);
+            tip.style.left = Math.min(at[0] + 14, size.w - 260) + 'px';
+            tip.style.top = (at[1] + 16) + 'px';
+            tip.classList.add('shown');
+          } else {
+            tip.classList.remove('shown');
+          }
+          stage.style.cursor = hit && hit.node === undefined ? 'pointer' : '';
+          if (JSON.stringify(previous) !== JSON.stringify(hit)) request();
+        });
+      },
+      click: function (x, y) {
+        var hit = pick(x, y);
+        if (hit && hit.robot !== undefined) {
+          selectRobot(state.robot === hit.robot ? -1 : hit.robot);
+        } else if (hit && hit.edge !== undefined) {
+          state.pinnedEdge = state.pinnedEdge === hit.edge ? -1 : hit.edge;
+          updateEdgeHighlight();
+        } else {
+          state.pinnedEdge = -1;
+          updateEdgeHighlight();
+        }
+      }
+    };
+  }
+
+  // What the page shows, for tests and for scripts that drive it (read only).
+  window.hprReplay = {
+    renderer: CANVAS ? 'canvas' : 'svg',
+    steps: T,
+    view: function () {
+      return { cx: camera.cx, cy: camera.cy, zoom: camera.z, pixelsPerUnit: pixelsPerUnit(), step: state.t,
+        robot: state.robot, playing: state.playing, labels: SPACING * pixelsPerUnit() >= LABEL_SPACING_PX };
+    }
+  };
 
   // ---------------------------------------------------------------- the side panel
 
@@ -460,7 +1214,7 @@
       return 'not home';
     }
     var step = D.steps[t];
-    if (step.active.indexOf(r) >= 0) {
+    if (step.activeSet[r]) {
       if (step.pos[r] !== step.next[r]) return 'moves to ' + step.next[r];
       for (var i = 0; i < step.supports.length; i++) if (step.supports[i][1] === r) return 'supports ' + step.supports[i][0];
       return 'waits';
@@ -500,7 +1254,8 @@
     var sup = document.getElementById('supports');
     clear(sup);
     if (step && step.supports.length) {
-      step.supports.forEach(function (s) { htmlEl('div', { 'class': 'support-line' }, supportText(s), sup); });
+      step.supports.slice(0, MAX_LISTED).forEach(function (s) { htmlEl('div', { 'class': 'support-line' }, supportText(s), sup); });
+      if (step.supports.length > MAX_LISTED) htmlEl('div', { 'class': 'muted' }, '\u2026 and ' + (step.supports.length - MAX_LISTED) + ' more', sup);
     } else {
       htmlEl('div', { 'class': 'muted' }, step ? 'no support this step' : '\u2014', sup);
     }
@@ -511,9 +1266,15 @@
       var line = htmlEl('div', null, null, groups);
       htmlEl('span', { 'class': 'muted' }, 'groups: ', line);
       if (!step.groups.length) htmlEl('span', { 'class': 'muted' }, 'none', line);
-      step.groups.forEach(function (g) { htmlEl('span', { 'class': 'chip' }, '{' + g.join(', ') + '}', line); });
-      htmlEl('div', { 'class': 'muted' }, step.links.length + ' link' + (step.links.length === 1 ? '' : 's') +
-        (step.links.length ? ': ' + step.links.map(function (l) { return l[0] + '\u2013' + l[1]; }).join(', ') : ''), groups);
+      step.groups.slice(0, MAX_LISTED).forEach(function (g) {
+        htmlEl('span', { 'class': 'chip' }, '{' + g.join(', ') + '}', line);
+      });
+      if (step.groups.length > MAX_LISTED) htmlEl('span', { 'class': 'muted' }, '\u2026 and ' + (step.groups.length - MAX_LISTED) + ' more', line);
+      var links = linksOf(step), nLinks = links.length / 2, shown = [];
+      for (var l = 0; l < Math.min(nLinks, MAX_LISTED) * 2; l += 2) shown.push(links[l] + '\u2013' + links[l + 1]);
+      htmlEl('div', { 'class': 'muted' }, nLinks + ' link' + (nLinks === 1 ? '' : 's') +
+        (nLinks ? ': ' + shown.join(', ') + (nLinks > MAX_LISTED ? ', \u2026 (' + (nLinks - MAX_LISTED) + ' more)' : '') : ''),
+        groups);
     } else {
       htmlEl('div', { 'class': 'muted' }, '\u2014', groups);
     }
@@ -537,6 +1298,12 @@
       htmlEl('div', { 'class': 'muted' }, 'sensing radius ' + fmt(type.sensing) + ', communication range ' + fmt(type.comm), mapInfo);
     }
 
+    updateRobotTable(t);
+  }
+
+  // The robots' table is built once; a step changes only its node, cost and status cells.
+  var robotRows = null, teamCells = null;
+  function buildRobotTable() {
     var table = document.getElementById('robots');
     clear(table);
     var headRow = htmlEl('tr', null, null, htmlEl('thead', null, null, table));
@@ -544,26 +1311,42 @@
       htmlEl('th', h[1] ? { 'class': h[1] } : null, h[0], headRow);
     });
     var body = htmlEl('tbody', null, null, table);
-    var pos = positionsAt(t);
-    S.robots.forEach(function (robot, r) {
-      var tr = htmlEl('tr', r === state.robot ? { 'class': 'sel' } : null, null, body);
+    robotRows = S.robots.map(function (robot, r) {
+      var tr = htmlEl('tr', null, null, body);
       var cell = htmlEl('td', null, null, tr);
       var dot = htmlEl('span', { 'class': 'dot' }, null, cell);
       dot.style.background = robotColour(r);
       cell.appendChild(document.createTextNode(String(r)));
       htmlEl('td', null, typeName(robot[0]), tr);
-      htmlEl('td', { 'class': 'r' }, String(pos[r]), tr);
+      var node = htmlEl('td', { 'class': 'r' }, '', tr);
       htmlEl('td', { 'class': 'r' }, String(robot[2]), tr);
-      htmlEl('td', { 'class': 'r' }, fmt(robotCostBefore[t][r]), tr);
-      htmlEl('td', null, robotStatus(r, t), tr);
+      var cost = htmlEl('td', { 'class': 'r' }, '', tr);
+      var status = htmlEl('td', null, '', tr);
       tr.addEventListener('click', function () { selectRobot(state.robot === r ? -1 : r); });
-      robotEls[r].title.textContent = 'robot ' + r + ' (' + typeName(robot[0]) + ') at node ' + pos[r] + ', goal ' +
-        robot[2] + '; ' + robotStatus(r, t) + '. Click for its partial map.';
+      return { tr: tr, node: node, cost: cost, status: status };
     });
     var totalRow = htmlEl('tr', null, null, body);
     htmlEl('td', { colspan: '4' }, 'team', totalRow);
-    htmlEl('td', { 'class': 'r' }, fmt(costBefore[t]), totalRow);
-    htmlEl('td', null, t >= T ? 'total ' + fmt(R.total_cost) : '', totalRow);
+    teamCells = [htmlEl('td', { 'class': 'r' }, '', totalRow), htmlEl('td', null, '', totalRow)];
+  }
+
+  function setText(e, text) { if (e.textContent !== text) e.textContent = text; }
+
+  function updateRobotTable(t) {
+    var pos = positionsAt(t);
+    robotRows.forEach(function (row, r) {
+      var status = robotStatus(r, t);
+      row.tr.className = r === state.robot ? 'sel' : '';
+      setText(row.node, String(pos[r]));
+      setText(row.cost, fmt(robotCostBefore[t][r]));
+      setText(row.status, status);
+      if (!CANVAS) {
+        robotEls[r].title.textContent = 'robot ' + r + ' (' + typeName(robotType(r)) + ') at node ' + pos[r] + ', goal ' +
+          robotGoal(r) + '; ' + status + '. Click for its partial map.';
+      }
+    });
+    setText(teamCells[0], fmt(costBefore[t]));
+    setText(teamCells[1], t >= T ? 'total ' + fmt(R.total_cost) : '');
   }
 
   // ---------------------------------------------------------------- state changes
@@ -700,6 +1483,7 @@
   document.addEventListener('keydown', function (ev) {
     if (ev.target && ev.target.tagName === 'SELECT') return;
     if (ev.altKey || ev.ctrlKey || ev.metaKey) return;
+    if (cameraKey(ev)) { ev.preventDefault(); return; }
     if (ev.key === 'ArrowLeft') { ev.preventDefault(); stepBy(-1); }
     else if (ev.key === 'ArrowRight') { ev.preventDefault(); stepBy(1); }
     else if (ev.key === ' ' || ev.key === 'Spacebar') { ev.preventDefault(); toggle(); }
@@ -714,11 +1498,15 @@
 
   // ---------------------------------------------------------------- start
 
+  if (CANVAS) canvasView = buildCanvas(); else buildSvg();
   buildHead();
   buildSelect();
   buildLegend();
+  buildRobotTable();
+  installCamera();
   var initial = applyParams();
   if (String(initial.speed) !== 'undefined') speed.value = String(state.speed);
   render();
+  if (CANVAS) canvasView.flush();
   if (initial.play === '1' || initial.play === 'true') play();
 })();

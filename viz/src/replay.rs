@@ -2,16 +2,20 @@
 //!
 //! A run folder (written by `hpr run`) holds `scenario.toml`, `summary.json` and
 //! `events.jsonl`; [`RunRecord::load`] reads and cross-checks them, [`replay_html`] turns the
-//! record into one self-contained HTML page (inline SVG, script and style, the run's data
-//! embedded as JSON) and [`step_svg`] draws one step as a standalone SVG.
+//! record into one self-contained HTML page (script and style inline, the run's data embedded
+//! as compact JSON), [`replay_page`] does the same with the data of a large run in a sidecar
+//! file next to the page, and [`step_svg`] draws one step as a standalone SVG.
 //!
 //! "Step `t`" of a picture shows the robots where they are *before* step `t`'s moves, together
 //! with what happens during step `t` (links, groups, supports, the moves about to be made). Step
 //! `T` (the number of steps) shows the final positions.
 
 mod geometry;
+pub mod pack;
 mod page;
 mod picture;
+
+pub use page::{DataPlacement, Page, SIDECAR_BYTES};
 
 use scenarios::Scenario;
 use std::collections::BTreeMap;
@@ -341,10 +345,16 @@ fn edge_index(scenario: &Scenario) -> BTreeMap<(u32, u32), usize> {
     scenario.edges.iter().enumerate().map(|(i, e)| (edge_key(e.u as u32, e.v as u32), i)).collect()
 }
 
-/// The self-contained replay page (HTML with inline SVG, script and the run's data).
+/// The self-contained replay page (HTML with its script, style and the run's data inline).
 pub fn replay_html(run: &RunRecord) -> Result<String, ReplayError> {
+    Ok(replay_page(run, "", DataPlacement::Inline)?.html)
+}
+
+/// The replay page, its data inline or in a sidecar file as `placement` says; `sidecar_name`
+/// is the sidecar's file name, to be written next to the page (`replay.data.js`).
+pub fn replay_page(run: &RunRecord, sidecar_name: &str, placement: DataPlacement) -> Result<Page, ReplayError> {
     check_record(run).map_err(ReplayError::Inconsistent)?;
-    Ok(page::html(run))
+    Ok(page::page(run, sidecar_name, placement))
 }
 
 /// A static SVG of the world at step `step` (robots where they are before the step's moves).

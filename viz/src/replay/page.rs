@@ -1,5 +1,11 @@
 //! The replay page: a fixed HTML skeleton, the style and script of `viz/assets/`, and the run's
-//! data as compact JSON in `<script type="application/json" id="run-data">`.
+//! data as compact JSON, either in `<script type="application/json" id="run-data">` or, when it
+//! is large ([`SIDECAR_BYTES`]), in a sidecar script next to the page (`replay.data.js`, which
+//! sets `window.hprReplayData`: a `<script src>` of a file next to the page works offline from
+//! `file://`, where `fetch()` does not).
+//!
+//! The bulky lists (links, positions, active robots, partial maps, edges, node positions) are
+//! packed strings of [`super::pack`]; the script unpacks them into the arrays it draws from.
 
 use serde::Serialize;
 use world::report::EndReason;
@@ -8,13 +14,35 @@ use super::geometry::{
     escape, layout, round1, type_colour, EDGE_COLOUR, GROUP_COLOUR, LINK_COLOUR, RISKY_COLOUR, ROBOT_RADIUS,
     SHARE_OFFSET, SUPPORT_COLOUR,
 };
-use super::{first_known, FirstKnown, RunRecord};
+use super::pack::{pack, pack_deltas, pack_increasing};
+use super::{first_known, RunRecord};
 
 const STYLE: &str = include_str!("../../assets/replay.css");
 const SCRIPT: &str = include_str!("../../assets/replay.js");
 
 /// Version of the embedded data layout (bump when the page's script changes what it reads).
-const DATA_VERSION: u32 = 1;
+/// 2: packed lists (see the module docs of `pack`).
+const DATA_VERSION: u32 = 2;
+
+/// Data above this size goes to the sidecar file: a page of a few megabytes still opens in an
+/// editor and a diff, and the browser shows the page's frame while it parses the data.
+pub const SIDECAR_BYTES: usize = 4 << 20;
+
+/// Where the run's data goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DataPlacement {
+    /// Inside the page up to [`SIDECAR_BYTES`], in the sidecar above.
+    Auto,
+    Inline,
+    Sidecar,
+}
+
+/// A page and, when its data is in a sidecar, the sidecar's text.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Page {
+    pub html: String,
+    pub sidecar: Option<String>,
+}
 
 #[derive(Serialize)]
 struct PageData<'a> {
@@ -25,9 +53,9 @@ struct PageData<'a> {
     style: StyleData,
     /// One per step.
     steps: Vec<StepData>,
-    /// Per robot, the first step its partial map held each node / sensed node / edge (-1:
-    /// never); empty when the run did not record maps.
-    maps: Vec<FirstKnown>,
+    /// Per robot, the first step its partial map held each node / sensed node / edge, plus one
+    /// (0: never), packed; empty when the run did not record maps.
+    maps: Vec<MapData>,
 }
 
 #[derive(Serialize)]
@@ -35,13 +63,16 @@ struct ScenarioData<'a> {
     name: &'a str,
     side: f64,
     n_nodes: usize,
-    /// `[x, y]` in scenario units, per node.
-    coordinates: Vec<(f64, f64)>,
-    /// `[u, v, [support nodes]]`.
-    edges: Vec<(usize, usize, &'a [usize])>,
+    /// `x0, y0, x1, y1, ...` in scenario units.
+    coordinates: Vec<f64>,
+    /// Ends of every edge, packed as deltas: `edge_u[i]`-`edge_v[i]` is edge `i`.
+    edge_u: String,
+    edge_v: String,
+    /// `[edge index, [support nodes]]` of every risky edge, by edge index.
+    risky: Vec<(usize, &'a [usize])>,
     types: Vec<TypeData<'a>>,
-    /// `[type, start, goal]`.
-    robots: Vec<(usize, usize, usize)>,
+    /// `type, start, goal` per robot, flat.
+    robots: Vec<usize>,
     sensing_factor: f64,
     comm_factor: f64,
 }
@@ -91,8 +122,9 @@ struct LayoutData {
     height: f64,
     /// Drawing units per scenario unit.
     scale: f64,
-    /// `[x, y]` in drawing units (y down), per node.
-    nodes: Vec<(f64, f64)>,
+    /// Node positions in tenths of a drawing unit (y down), packed.
+    x10: String,
+    y10: String,
 }
 
 #[derive(Serialize)]
@@ -108,16 +140,35 @@ struct StyleData {
 
 #[derive(Serialize)]
 struct StepData {
-    pos: Vec<u32>,
-    next: Vec<u32>,
-    costs: Vec<f64>,
+    /// Node of every robot, packed.
+    pos: String,
+    next: String,
+    /// Every robot's cost of the step in millionths, packed.
+    costs: String,
     step_cost: f64,
     cost_so_far: f64,
     /// `[receiver, supporter, u, v, support node]`.
     supports: Vec<(u32, u32, u32, u32, u32)>,
     groups: Vec<Vec<u32>>,
-    links: Vec<(u32, u32)>,
-    active: Vec<u32>,
+    /// Every link `a`-`b` (`a < b`) as `a * n_robots + b`, sorted and packed as gaps.
+    links: String,
+    /// Robots that chose an action, sorted and packed as gaps.
+    active: String,
+}
+
+#[derive(Serialize)]
+struct MapData {
+    nodes: String,
+    sensed: String,
+    edges: String,
+}
+
+fn pack_tenths(values: impl Iterator<Item = f64>) -> String {
+    pack(values.map(|v| (v * 10.0).round().max(0.0) as u64))
+}
+
+fn pack_first_known(steps: &[i64]) -> String {
+    pack(steps.iter().map(|&s| (s + 1).max(0) as u64))
 }
 
 /// The run's data as the page's script reads it.
@@ -125,14 +176,23 @@ fn page_data(run: &RunRecord) -> PageData<'_> {
     let scenario = &run.scenario;
     let points = scenario.coordinates.as_deref().unwrap_or(&[]);
     let lay = layout(points, scenario.side);
+    let n_robots = scenario.robots.len() as u64;
     PageData {
         version: DATA_VERSION,
         scenario: ScenarioData {
             name: &scenario.name,
             side: scenario.side,
             n_nodes: scenario.n_nodes,
-            coordinates: points.iter().map(|p| (p.x, p.y)).collect(),
-            edges: scenario.edges.iter().map(|e| (e.u, e.v, e.support.as_slice())).collect(),
+            coordinates: points.iter().flat_map(|p| [p.x, p.y]).collect(),
+            edge_u: pack_deltas(scenario.edges.iter().map(|e| e.u as i64)),
+            edge_v: pack_deltas(scenario.edges.iter().map(|e| e.v as i64)),
+            risky: scenario
+                .edges
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| !e.support.is_empty())
+                .map(|(i, e)| (i, e.support.as_slice()))
+                .collect(),
             types: scenario
                 .types
                 .iter()
@@ -144,7 +204,7 @@ fn page_data(run: &RunRecord) -> PageData<'_> {
                     comm: scenario.comm_distance(t),
                 })
                 .collect(),
-            robots: scenario.robots.iter().map(|r| (r.robot_type, r.start, r.goal)).collect(),
+            robots: scenario.robots.iter().flat_map(|r| [r.robot_type, r.start, r.goal]).collect(),
             sensing_factor: scenario.params.sensing_factor,
             comm_factor: scenario.params.comm_factor,
         },
@@ -181,7 +241,8 @@ fn page_data(run: &RunRecord) -> PageData<'_> {
             width: lay.width,
             height: lay.height,
             scale: round1(lay.scale * 1000.0) / 1000.0,
-            nodes: lay.nodes,
+            x10: pack_tenths(lay.nodes.iter().map(|p| p.0)),
+            y10: pack_tenths(lay.nodes.iter().map(|p| p.1)),
         },
         style: StyleData {
             edge: EDGE_COLOUR,
@@ -195,23 +256,39 @@ fn page_data(run: &RunRecord) -> PageData<'_> {
         steps: run
             .events
             .iter()
-            .map(|e| StepData {
-                pos: e.positions.clone(),
-                next: e.next_positions.clone(),
-                costs: e.costs.clone(),
-                step_cost: e.step_cost,
-                cost_so_far: e.cost_so_far,
-                supports: e
-                    .supports
-                    .iter()
-                    .map(|s| (s.receiver, s.supporter, s.edge.0, s.edge.1, s.support_node))
-                    .collect(),
-                groups: e.groups.clone(),
-                links: e.links.clone(),
-                active: e.active.clone(),
+            .map(|e| {
+                let mut links: Vec<u64> =
+                    e.links.iter().map(|&(a, b)| a.min(b) as u64 * n_robots + a.max(b) as u64).collect();
+                links.sort_unstable();
+                links.dedup();
+                let mut active: Vec<u64> = e.active.iter().map(|&r| r as u64).collect();
+                active.sort_unstable();
+                active.dedup();
+                StepData {
+                    pos: pack(e.positions.iter().map(|&n| n as u64)),
+                    next: pack(e.next_positions.iter().map(|&n| n as u64)),
+                    costs: pack(e.costs.iter().map(|&c| (c * 1e6).round().max(0.0) as u64)),
+                    step_cost: e.step_cost,
+                    cost_so_far: e.cost_so_far,
+                    supports: e
+                        .supports
+                        .iter()
+                        .map(|s| (s.receiver, s.supporter, s.edge.0, s.edge.1, s.support_node))
+                        .collect(),
+                    groups: e.groups.clone(),
+                    links: pack_increasing(&links),
+                    active: pack_increasing(&active),
+                }
             })
             .collect(),
-        maps: first_known(run),
+        maps: first_known(run)
+            .iter()
+            .map(|m| MapData {
+                nodes: pack_first_known(&m.nodes),
+                sensed: pack_first_known(&m.sensed),
+                edges: pack_first_known(&m.edges),
+            })
+            .collect(),
     }
 }
 
@@ -220,12 +297,32 @@ fn script_safe_json(json: &str) -> String {
     json.replace("</", "<\\/").replace("<!--", "<\\u0021--")
 }
 
-pub fn html(run: &RunRecord) -> String {
+/// A file name as a relative URL (`replay.data.js`; other characters percent-encoded).
+fn relative_url(name: &str) -> String {
+    let mut out = String::new();
+    for byte in name.bytes() {
+        if byte.is_ascii_alphanumeric() || b"-._~".contains(&byte) {
+            out.push(byte as char);
+        } else {
+            out.push_str(&format!("%{byte:02X}"));
+        }
+    }
+    out
+}
+
+/// The page; `sidecar_name` is the sidecar's file name (next to the page) if one is written.
+pub fn page(run: &RunRecord, sidecar_name: &str, placement: DataPlacement) -> Page {
     let data = page_data(run);
     // Serialising plain structs of numbers, strings and vectors cannot fail.
-    let json = serde_json::to_string(&data).unwrap_or_else(|_| "null".to_string());
+    let json = script_safe_json(&serde_json::to_string(&data).unwrap_or_else(|_| "null".to_string()));
+    let sidecar = match placement {
+        DataPlacement::Inline => false,
+        DataPlacement::Sidecar => true,
+        DataPlacement::Auto => json.len() > SIDECAR_BYTES,
+    };
     let title = format!("hpr replay: {} ({})", run.scenario.name, run.summary.algo);
-    let mut out = String::with_capacity(json.len() + STYLE.len() + SCRIPT.len() + 4096);
+    let inline_len = if sidecar { 0 } else { json.len() };
+    let mut out = String::with_capacity(inline_len + STYLE.len() + SCRIPT.len() + 4096);
     out.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
     out.push_str("<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n");
     out.push_str("<title>");
@@ -234,19 +331,39 @@ pub fn html(run: &RunRecord) -> String {
     out.push_str(STYLE);
     out.push_str("</style>\n</head>\n<body>\n");
     out.push_str(BODY);
-    out.push_str("<script type=\"application/json\" id=\"run-data\">");
-    out.push_str(&script_safe_json(&json));
-    out.push_str("</script>\n<script>\n");
+    if sidecar {
+        out.push_str("<script src=\"");
+        out.push_str(&relative_url(sidecar_name));
+        out.push_str("\" id=\"run-data-file\"></script>\n<script>\n");
+    } else {
+        out.push_str("<script type=\"application/json\" id=\"run-data\">");
+        out.push_str(&json);
+        out.push_str("</script>\n<script>\n");
+    }
     out.push_str(SCRIPT);
     out.push_str("</script>\n</body>\n</html>\n");
-    out
+    let sidecar = sidecar.then(|| {
+        let mut text = String::with_capacity(json.len() + 200);
+        text.push_str("// The data of an hpr replay page, written by `hpr render` next to the page, which loads it.\n");
+        text.push_str("window.hprReplayData = ");
+        text.push_str(&json);
+        text.push_str(";\n");
+        text
+    });
+    Page { html: out, sidecar }
 }
 
 /// The page's fixed markup; the script fills it in from the data.
 const BODY: &str = r#"<div id="app">
 <main id="stage">
 <div id="view"><svg id="graph" xmlns="http://www.w3.org/2000/svg" preserveAspectRatio="xMidYMid meet" role="img" aria-label="the run's graph and robots"></svg>
-<div id="caption"></div></div>
+<div id="caption"></div>
+<div id="zoom" class="overlay"><button type="button" id="zoom-in" title="zoom in (+, wheel, double-click)">+</button><button type="button" id="zoom-out" title="zoom out (-, wheel, Shift+double-click)">&minus;</button><button type="button" id="fit" title="fit the whole graph (0)">fit</button><span id="zoom-level">1.0&times;</span><button type="button" id="help" title="controls (?)">?</button></div>
+<div id="lod" class="overlay"></div>
+<div id="help-box" class="overlay"><div id="help-text"><b>Controls</b><br>
+drag: pan &middot; wheel or +/&minus;: zoom at the pointer &middot; double-click: zoom in (Shift: out) &middot; 0 or fit: whole graph &middot; Shift+arrows: pan<br>
+&larr; &rarr;: step &middot; space: play/pause &middot; Home/End: first/last step &middot; click a robot: its partial map &middot; hover or click an edge: its support nodes &middot; ?: this help<br>
+Big runs are drawn on a canvas with level of detail: node ids, flags, robot ids and move arrows appear as you zoom in; radio links are drawn while at most 6000 are in view.</div></div></div>
 <div id="controls">
 <button type="button" id="first" title="first step (Home)">&laquo;</button>
 <button type="button" id="prev" title="previous step (left arrow)">&lsaquo; prev</button>
@@ -267,7 +384,7 @@ const BODY: &str = r#"<div id="app">
 <section><h2>Robots</h2><table id="robots"></table></section>
 <section><h2>Edge</h2><div id="edge-info" class="muted">hover or click an edge</div></section>
 <section><h2>Legend</h2><div id="legend"></div></section>
-<footer class="muted">Keys: &larr; &rarr; step, space play/pause, Home/End. URL: <code>#step=5&amp;robot=2</code></footer>
+<footer class="muted">Keys: &larr; &rarr; step, space play/pause, Home/End; drag, wheel, +/&minus;, 0 (fit), Shift+arrows move the view; ? for help. URL: <code>#step=5&amp;robot=2</code></footer>
 </aside>
 </div>
 "#;
