@@ -1,12 +1,17 @@
 //! `hpr render` as a user types it, on folders written by `hpr run` (one process and many) and
-//! by `hpr experiment --keep-runs`. The check in a real browser is `#[ignore]`d: it needs
-//! Chromium (`apt-get install -y chromium`) and runs with `cargo test -p launcher --test render
-//! -- --ignored`.
+//! by `hpr experiment --keep-runs`, and the pages in headless Chromium (`browser/`, driven over
+//! the DevTools pipe): the existing checks, pan and zoom with real input events, a large run
+//! on a canvas, a sidecar. Without Chromium the browser checks print `SKIPPED ...: headless
+//! Chromium is needed and ...` and pass; `.ci/run` installs it (`apt-get install -y chromium`),
+//! and `HPR_CHROMIUM=/nonexistent` shows the skip path.
 
+use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod browser;
 mod common;
+use browser::Chromium;
 use common::{hpr, text, HPR};
 
 fn scratch(name: &str) -> PathBuf {
@@ -33,9 +38,8 @@ fn a_run_renders_as_a_page_and_a_step_as_svg_and_png() {
     let output = hpr(&["render", run.to_str().unwrap()]);
     assert!(output.status.success(), "{}", text(&output));
     let html = std::fs::read_to_string(run.join("replay.html")).unwrap();
-    for fetch in ["src=\"http", "href=\"http", "url(http", "<script src", "<link ", "import(", "fetch("] {
-        assert!(!html.contains(fetch), "the page must load nothing, found {fetch}");
-    }
+    assert_loads_at_most_its_sidecar(&run.join("replay.html"));
+    assert!(!html.contains("<script src"), "a small run's page is self-contained");
     let data = embedded(&html);
     assert!(data.is_object());
     // The same folder renders to the same bytes.
@@ -96,29 +100,109 @@ fn bad_run_folders_exit_with_2_and_name_the_file() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The page in a real browser: its script runs, draws the step asked for in the URL and shows
-/// the chosen robot's partial map, without a script error.
-#[test]
-#[ignore = "needs Chromium (apt-get install -y chromium)"]
-fn the_page_works_in_headless_chromium() {
-    let dir = scratch("chromium");
+/// A page loads nothing from the network, and no file but its own sidecar (`NAME.data.js`
+/// next to it, which must exist).
+fn assert_loads_at_most_its_sidecar(page: &Path) {
+    let html = std::fs::read_to_string(page).unwrap();
+    for fetch in ["src=\"http", "href=\"http", "url(http", "<link ", "import(", "fetch(", "XMLHttpRequest"] {
+        assert!(!html.contains(fetch), "the page must load nothing, found {fetch}");
+    }
+    let sidecar = page.with_extension("data.js");
+    let name = sidecar.file_name().unwrap().to_str().unwrap();
+    for (i, _) in html.match_indices("<script src=\"") {
+        let rest = &html[i + "<script src=\"".len()..];
+        let src = &rest[..rest.find('"').unwrap()];
+        assert_eq!(src, name, "the only script a page may load is its own sidecar");
+        assert!(sidecar.is_file(), "{} is missing", sidecar.display());
+    }
+}
+
+/// A run of `hpr run` and its page, under `dir`.
+fn rendered_run(dir: &Path, run_args: &[&str]) -> PathBuf {
     let run = dir.join("run");
-    assert!(hpr(&["run", &shipped("support-pays.toml"), "--in-process", "--out", run.to_str().unwrap(), "-q"])
-        .status
-        .success());
-    assert!(hpr(&["render", run.to_str().unwrap()]).status.success());
+    let mut args = vec!["run"];
+    args.extend_from_slice(run_args);
+    args.extend_from_slice(&["--in-process", "--out", run.to_str().unwrap(), "-q"]);
+    let output = hpr(&args);
+    assert!(output.status.success(), "{}", text(&output));
+    let output = hpr(&["render", run.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    run
+}
+
+/// A scratch folder removed when the test ends, passed or failed (the browser's profile is
+/// inside: `Chromium` is dropped first, since it is declared after).
+struct Scratch(PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn url(page: &Path, fragment: &str) -> String {
+    format!("file://{}{fragment}", page.display())
+}
+
+/// Opens `url`, waits until the page has drawn (its step counter holds `/ T`) and returns the
+/// text of the page and the script errors it raised.
+fn open_page(chromium: &mut Chromium, url: &str) -> (String, Vec<String>) {
+    chromium.navigate("about:blank");
+    chromium.navigate(url);
+    let body = chromium.eval("document.body.innerText");
+    let mut errors = chromium.page_errors();
+    let probe = chromium.eval("window.__hprProbe ? window.__hprProbe.errors : []");
+    errors.extend(probe.as_array().into_iter().flatten().map(|e| e.to_string()));
+    (body.as_str().unwrap_or("").to_string(), errors)
+}
+
+fn view(chromium: &mut Chromium) -> Value {
+    chromium.eval("window.hprReplay.view()")
+}
+
+fn number(value: &Value, key: &str) -> f64 {
+    value[key].as_f64().unwrap_or_else(|| panic!("{key} in {value}"))
+}
+
+/// The centre of the graph's view, in window coordinates.
+fn view_centre(chromium: &mut Chromium) -> (f64, f64) {
+    let rect = chromium.eval(
+        "(function () { var r = document.getElementById('view').getBoundingClientRect(); \
+         return [r.left + r.width / 2, r.top + r.height / 2]; })()",
+    );
+    (rect[0].as_f64().unwrap(), rect[1].as_f64().unwrap())
+}
+
+fn world_at(chromium: &mut Chromium, x: f64, y: f64) -> (f64, f64) {
+    let p = chromium.eval(&format!("window.hprReplay.worldAt({x}, {y})"));
+    (p[0].as_f64().unwrap(), p[1].as_f64().unwrap())
+}
+
+/// The page in a real browser: its script runs, draws the step asked for in the URL and shows
+/// the chosen robot's partial map, without a script error; playing and a malformed fragment
+/// draw too, and the screenshot script writes a picture.
+#[test]
+fn the_page_works_in_headless_chromium() {
+    let Some(binary) = browser::find_or_skip("the_page_works_in_headless_chromium") else { return };
+    let dir = scratch("chromium");
+    let _cleanup = Scratch(dir.clone());
+    let run = rendered_run(&dir, &[&shipped("support-pays.toml")]);
     let page = run.join("replay.html");
-    let (dom, log) = chromium(&dir, &format!("file://{}#step=1&robot=0", page.display()));
-    assert!(!log.contains("Uncaught"), "script error: {log}");
-    assert!(dom.contains("step 1 / 3"), "the script did not draw step 1: {dom}");
-    assert!(dom.contains("robot 1 supports robot 0"), "step 1's support is not shown");
-    assert!(dom.contains("partial map of robot 0"), "robot 0's map is not shown");
+    let mut chromium = Chromium::launch(&binary, &dir, 1400, 900);
+    chromium.open(1400, 900, browser::PROBE);
+    let (body, errors) = open_page(&mut chromium, &url(&page, "#step=1&robot=0"));
+    assert!(errors.is_empty(), "script errors: {errors:?}");
+    assert!(body.contains("step 1 / 3"), "the script did not draw step 1: {body}");
+    assert!(body.contains("robot 1 supports robot 0"), "step 1's support is not shown: {body}");
+    assert!(body.contains("partial map of robot 0"), "robot 0's map is not shown: {body}");
+    assert_eq!(chromium.eval("window.hprReplay.renderer"), json!("svg"), "a small run stays SVG");
     // Playing without a chosen robot, and a malformed fragment, draw without a script error.
     for fragment in ["#play=1", "#robot=%E0&step=2"] {
-        let (dom, log) = chromium(&dir, &format!("file://{}{fragment}", page.display()));
-        assert!(!log.contains("Uncaught"), "{fragment}: script error: {log}");
-        assert!(dom.contains(" / 3"), "{fragment}: the page did not draw: {dom}");
+        let (body, errors) = open_page(&mut chromium, &url(&page, fragment));
+        assert!(errors.is_empty(), "{fragment}: script errors: {errors:?}");
+        assert!(body.contains(" / 3"), "{fragment}: the page did not draw: {body}");
     }
+    drop(chromium);
     let output = Command::new("bash")
         .args([
             Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/screenshot-replay.sh").to_str().unwrap(),
@@ -127,6 +211,7 @@ fn the_page_works_in_headless_chromium() {
             "1",
         ])
         .env("HPR", HPR)
+        .env("CHROMIUM", &binary)
         .output()
         .unwrap();
     assert!(output.status.success(), "{}", text(&output));
@@ -135,36 +220,138 @@ fn the_page_works_in_headless_chromium() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The DOM after the page's script ran, and Chromium's log.
-fn chromium(dir: &Path, url: &str) -> (String, String) {
-    let profile = tempdir_in(dir);
-    let output = Command::new(std::env::var("CHROMIUM").unwrap_or_else(|_| "chromium".into()))
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--enable-logging=stderr",
-            "--v=0",
-            "--virtual-time-budget=2000",
-            &format!("--user-data-dir={}", profile.display()),
-            "--dump-dom",
-            url,
-        ])
-        .output()
-        .expect("chromium is installed");
-    let _ = std::fs::remove_dir_all(&profile);
-    (String::from_utf8_lossy(&output.stdout).into_owned(), String::from_utf8_lossy(&output.stderr).into_owned())
+/// Wheel, drag, keys and the fit button move the view of an SVG page and of a canvas page with
+/// real input events: the wheel keeps the point under the pointer in place, a drag moves the
+/// drawing with the pointer (and selects nothing), `+` `-` `0` and Shift+arrows work, fit
+/// returns to the whole graph, and labels appear only when zoomed in on a big graph.
+#[test]
+fn pan_and_zoom_in_headless_chromium() {
+    let Some(binary) = browser::find_or_skip("pan_and_zoom_in_headless_chromium") else { return };
+    let dir = scratch("panzoom");
+    let _cleanup = Scratch(dir.clone());
+    let small = rendered_run(&dir.join("small"), &[]);
+    let config = dir.join("big.toml");
+    let generated = hpr(&["generate", "--nodes", "600", "--robots", "40", "--edge-prob", "0.01", "--seed", "3"]);
+    assert!(generated.status.success(), "{}", text(&generated));
+    std::fs::write(&config, &generated.stdout).unwrap();
+    let big = rendered_run(&dir.join("big"), &[config.to_str().unwrap()]);
+    let mut chromium = Chromium::launch(&binary, &dir, 1400, 900);
+    chromium.open(1400, 900, browser::PROBE);
+    for (run, renderer) in [(&small, "svg"), (&big, "canvas")] {
+        let (_, errors) = open_page(&mut chromium, &url(&run.join("replay.html"), ""));
+        assert!(errors.is_empty(), "{renderer}: script errors: {errors:?}");
+        assert_eq!(chromium.eval("window.hprReplay.renderer"), json!(renderer));
+        let fitted = view(&mut chromium);
+        assert_eq!(number(&fitted, "zoom"), 1.0);
+        let (cx, cy) = view_centre(&mut chromium);
+        // The wheel zooms in at the pointer: the drawing's point under it stays there.
+        let (px, py) = (cx - 150.0, cy + 80.0);
+        let before = world_at(&mut chromium, px, py);
+        for _ in 0..3 {
+            chromium.wheel(px, py, -240.0);
+        }
+        let zoomed = view(&mut chromium);
+        assert!(number(&zoomed, "zoom") > 2.0, "{renderer}: the wheel did not zoom in: {zoomed}");
+        let after = world_at(&mut chromium, px, py);
+        assert!((before.0 - after.0).abs() < 0.5 && (before.1 - after.1).abs() < 0.5, "{before:?} moved to {after:?}");
+        // A drag moves the drawing with the pointer and selects nothing.
+        let k = number(&zoomed, "pixelsPerUnit");
+        chromium.drag((cx, cy), (cx + 120.0, cy + 60.0), 6);
+        let dragged = view(&mut chromium);
+        assert!((number(&zoomed, "cx") - number(&dragged, "cx") - 120.0 / k).abs() < 0.5, "{zoomed} -> {dragged}");
+        assert!((number(&zoomed, "cy") - number(&dragged, "cy") - 60.0 / k).abs() < 0.5, "{zoomed} -> {dragged}");
+        assert_eq!(number(&dragged, "robot"), -1.0, "the click that ends a drag selected a robot");
+        // Keys: + zooms in, - out, Shift+Right pans, 0 fits.
+        chromium.key("+", "Equal");
+        let plus = view(&mut chromium);
+        assert!(number(&plus, "zoom") > number(&dragged, "zoom") * 1.4, "{dragged} -> {plus}");
+        chromium.key("-", "Minus");
+        let minus = view(&mut chromium);
+        assert!((number(&minus, "zoom") - number(&dragged, "zoom")).abs() < 1e-6, "{plus} -> {minus}");
+        let shift_right = json!({ "type": "rawKeyDown", "key": "ArrowRight", "code": "ArrowRight", "modifiers": 8 });
+        chromium.call("Input.dispatchKeyEvent", shift_right);
+        chromium.call("Input.dispatchKeyEvent", json!({ "type": "keyUp", "key": "ArrowRight", "code": "ArrowRight" }));
+        let panned = view(&mut chromium);
+        assert!(number(&panned, "cx") > number(&minus, "cx"), "Shift+Right did not pan: {minus} -> {panned}");
+        assert_eq!(number(&panned, "step"), 0.0, "Shift+Right must not step");
+        chromium.key("0", "Digit0");
+        assert_eq!(number(&view(&mut chromium), "zoom"), 1.0, "0 did not fit");
+        // The fit button, after zooming again.
+        chromium.wheel(cx, cy, -500.0);
+        let rect = chromium.eval(
+            "(function () { var r = document.getElementById('fit').getBoundingClientRect(); \
+             return [r.left + r.width / 2, r.top + r.height / 2]; })()",
+        );
+        chromium.click(rect[0].as_f64().unwrap(), rect[1].as_f64().unwrap());
+        let refitted = view(&mut chromium);
+        assert_eq!(number(&refitted, "zoom"), 1.0, "the fit button did not fit");
+        assert!((number(&refitted, "cx") - number(&fitted, "cx")).abs() < 1e-6);
+        if renderer == "canvas" {
+            // Level of detail: 600 nodes fitted leave no room for ids; zoomed in they show.
+            assert_eq!(refitted["labels"], json!(false), "{refitted}");
+            for _ in 0..8 {
+                chromium.wheel(cx, cy, -300.0);
+            }
+            assert_eq!(view(&mut chromium)["labels"], json!(true));
+        }
+        let errors = chromium.page_errors();
+        assert!(errors.is_empty(), "{renderer}: script errors: {errors:?}");
+    }
+    drop(chromium);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
-fn tempdir_in(dir: &Path) -> PathBuf {
-    static COUNTER: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
-    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let profile = dir.join(format!("profile-{n}"));
-    std::fs::create_dir_all(&profile).unwrap();
-    profile
+/// A 128-robot, 1000-node run loads on a canvas and plays to its last step in Chromium without
+/// a script error; the same page with its data in a sidecar works too, and without the sidecar
+/// it says which file is missing. (Budgets are measured by `scripts/replay-bench.sh`, not
+/// asserted.)
+#[test]
+fn a_large_run_plays_in_headless_chromium() {
+    let Some(binary) = browser::find_or_skip("a_large_run_plays_in_headless_chromium") else { return };
+    let dir = scratch("large");
+    let _cleanup = Scratch(dir.clone());
+    let config = dir.join("large.toml");
+    let generated = hpr(&["generate", "--nodes", "1000", "--robots", "128", "--edge-prob", "0.01"]);
+    assert!(generated.status.success(), "{}", text(&generated));
+    std::fs::write(&config, &generated.stdout).unwrap();
+    let run = rendered_run(&dir, &[config.to_str().unwrap()]);
+    let page = run.join("replay.html");
+    assert_loads_at_most_its_sidecar(&page);
+    let mut chromium = Chromium::launch(&binary, &dir, 1400, 900);
+    chromium.set_watchdog(std::time::Duration::from_secs(180));
+    chromium.open(1400, 900, browser::PROBE);
+    let (body, errors) = open_page(&mut chromium, &url(&page, "?play=1&speed=4"));
+    assert!(errors.is_empty(), "script errors: {errors:?}");
+    assert_eq!(chromium.eval("window.hprReplay.renderer"), json!("canvas"));
+    let steps = chromium.eval("window.hprReplay.steps").as_u64().unwrap();
+    assert!(steps > 0, "{body}");
+    let frames = chromium.eval(&browser::RECORD_FRAMES.replace("LIMIT", "120000"));
+    let frames =
+        browser::Frames::from_times(&frames.as_array().unwrap().iter().filter_map(Value::as_f64).collect::<Vec<_>>());
+    let shown = view(&mut chromium);
+    assert_eq!(number(&shown, "step") as u64, steps, "playing did not reach the last step: {shown}");
+    let drawn = chromium.eval("document.getElementById('view').getAttribute('data-drawn-step')");
+    assert_eq!(drawn, json!(steps.to_string()), "the canvas did not draw the last step");
+    eprintln!(
+        "128 robots, 1000 nodes: {} frames while playing, p50 {:.1} ms, p95 {:.1} ms",
+        frames.n, frames.p50, frames.p95
+    );
+    let errors = chromium.page_errors();
+    assert!(errors.is_empty(), "script errors while playing: {errors:?}");
+
+    // The same run with its data in a sidecar (as a run past SIDECAR_BYTES is written).
+    let record = viz::replay::RunRecord::load(&run).unwrap();
+    let side = viz::replay::replay_page(&record, "side.data.js", viz::replay::DataPlacement::Sidecar).unwrap();
+    let side_page = dir.join("side.html");
+    std::fs::write(&side_page, &side.html).unwrap();
+    std::fs::write(dir.join("side.data.js"), side.sidecar.as_ref().unwrap()).unwrap();
+    assert_loads_at_most_its_sidecar(&side_page);
+    let (body, errors) = open_page(&mut chromium, &url(&side_page, "#step=end"));
+    assert!(errors.is_empty(), "sidecar page: script errors: {errors:?}");
+    assert!(body.contains(&format!("step {steps} / {steps}")), "the sidecar page did not draw: {body}");
+    std::fs::remove_file(dir.join("side.data.js")).unwrap();
+    let (body, _) = open_page(&mut chromium, &url(&side_page, ""));
+    assert!(body.contains("side.data.js") && body.contains("next to it"), "no word on the missing sidecar: {body}");
+    drop(chromium);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

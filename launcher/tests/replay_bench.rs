@@ -3,7 +3,7 @@
 //! measures, it checks nothing, and it runs only when asked:
 //!
 //! ```sh
-//! HPR_REPLAY_BENCH="runs/a/replay.html runs/b/replay.html" \
+//! HPR_REPLAY_BENCH="$(printf '%s\n' runs/a/replay.html runs/b/replay.html)" \
 //!     cargo test --release -p launcher --test replay_bench -- --ignored --nocapture
 //! ```
 
@@ -23,7 +23,8 @@ fn sizes(page: &Path) -> (u64, u64) {
 fn replay_bench() {
     let pages: Vec<PathBuf> = std::env::var("HPR_REPLAY_BENCH")
         .expect("HPR_REPLAY_BENCH names the pages to measure")
-        .split_whitespace()
+        .lines()
+        .filter(|line| !line.trim().is_empty())
         .map(PathBuf::from)
         .collect();
     let binary = browser::find().unwrap_or_else(|why| panic!("{why}"));

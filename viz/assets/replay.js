@@ -514,7 +514,7 @@
   var stage = document.getElementById('view');
   var camera = { cx: L.width / 2, cy: L.height / 2, z: 1 };
   // Node labels (and, on a canvas, robot ids, flags and move arrows) need this much room.
-  var LABEL_SPACING_PX = 34;
+  var LABEL_SPACING_PX = 40;
   var lastInteraction = -1e9;
 
   function viewSize() {
@@ -1127,6 +1127,11 @@
     view: function () {
       return { cx: camera.cx, cy: camera.cy, zoom: camera.z, pixelsPerUnit: pixelsPerUnit(), step: state.t,
         robot: state.robot, playing: state.playing, labels: SPACING * pixelsPerUnit() >= LABEL_SPACING_PX };
+    },
+    // The drawing's point (in drawing units) under a point of the window.
+    worldAt: function (clientX, clientY) {
+      var v = viewSize();
+      return toWorld(clientX - v.left, clientY - v.top);
     }
   };
 

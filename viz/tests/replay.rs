@@ -199,8 +199,42 @@ fn embedded_data(html: &str) -> &str {
     &html[start..end]
 }
 
+/// The embedded data with its packed lists unpacked into the arrays the page's script builds
+/// (the layout the page embedded before packing: `edges` as `[u, v, [support nodes]]`, `pos`
+/// and `next` as arrays, `links` as pairs, maps as first steps with -1 for never).
 fn embedded_json(html: &str) -> serde_json::Value {
-    serde_json::from_str(embedded_data(html)).expect("the embedded data is JSON")
+    use serde_json::{json, Value};
+    use viz::replay::pack::{unpack, unpack_deltas, unpack_increasing};
+    let mut data: Value = serde_json::from_str(embedded_data(html)).expect("the embedded data is JSON");
+    assert_eq!(data["version"], 2);
+    let text = |v: &Value| v.as_str().expect("a packed list").to_string();
+    let scenario = &mut data["scenario"];
+    let us = unpack_deltas(&text(&scenario["edge_u"])).unwrap();
+    let vs = unpack_deltas(&text(&scenario["edge_v"])).unwrap();
+    let mut edges: Vec<Value> = us.iter().zip(&vs).map(|(u, v)| json!([u, v, []])).collect();
+    for risky in scenario["risky"].as_array().unwrap() {
+        edges[risky[0].as_u64().unwrap() as usize][2] = risky[1].clone();
+    }
+    scenario["edges"] = Value::Array(edges);
+    let n_robots = scenario["robots"].as_array().unwrap().len() as u64 / 3;
+    let layout = &mut data["layout"];
+    let xs = unpack(&text(&layout["x10"])).unwrap();
+    let ys = unpack(&text(&layout["y10"])).unwrap();
+    layout["nodes"] = xs.iter().zip(&ys).map(|(x, y)| json!([*x as f64 / 10.0, *y as f64 / 10.0])).collect();
+    for step in data["steps"].as_array_mut().unwrap() {
+        for key in ["pos", "next"] {
+            step[key] = json!(unpack(&text(&step[key])).unwrap());
+        }
+        step["active"] = json!(unpack_increasing(&text(&step["active"])).unwrap());
+        let links = unpack_increasing(&text(&step["links"])).unwrap();
+        step["links"] = links.iter().map(|code| json!([code / n_robots, code % n_robots])).collect();
+    }
+    for map in data["maps"].as_array_mut().unwrap() {
+        for key in ["nodes", "sensed", "edges"] {
+            map[key] = unpack(&text(&map[key])).unwrap().iter().map(|&v| json!(v as i64 - 1)).collect();
+        }
+    }
+    data
 }
 
 fn usvg_parses(svg: &str) {
@@ -594,4 +628,24 @@ proptest! {
             }
         }
     }
+}
+
+#[test]
+fn a_sidecar_holds_the_same_data_and_the_page_loads_only_it() {
+    use viz::replay::{replay_page, DataPlacement};
+    let run = record();
+    let inline = replay_page(&run, "replay.data.js", DataPlacement::Auto).unwrap();
+    assert!(inline.sidecar.is_none(), "a small run stays in one file");
+    assert_eq!(inline.html, replay_html(&run).unwrap());
+    let page = replay_page(&run, "my run.data.js", DataPlacement::Sidecar).unwrap();
+    assert!(!page.html.contains("id=\"run-data\">"), "the data is not in the page as well");
+    assert_eq!(page.html.matches("<script src=").count(), 1);
+    assert!(page.html.contains("<script src=\"my%20run.data.js\" id=\"run-data-file\"></script>"));
+    let sidecar = page.sidecar.expect("the sidecar's text");
+    let json = sidecar
+        .split_once("window.hprReplayData = ")
+        .and_then(|(_, rest)| rest.strip_suffix(";\n"))
+        .expect("the sidecar assigns the data");
+    assert_eq!(json, embedded_data(&inline.html), "the sidecar holds what the page would embed");
+    assert_eq!(replay_page(&run, "my run.data.js", DataPlacement::Sidecar).unwrap().sidecar.unwrap(), sidecar);
 }

@@ -30,11 +30,7 @@ use std::time::{Duration, Instant};
 pub fn find() -> Result<PathBuf, String> {
     if let Some(path) = std::env::var_os("HPR_CHROMIUM") {
         let path = PathBuf::from(path);
-        return if path.is_file() {
-            Ok(path)
-        } else {
-            Err(format!("HPR_CHROMIUM={} is not a file", path.display()))
-        };
+        return if path.is_file() { Ok(path) } else { Err(format!("HPR_CHROMIUM={} is not a file", path.display())) };
     }
     let dirs = std::env::var_os("PATH").unwrap_or_default();
     for name in ["chromium", "chromium-browser", "google-chrome"] {
@@ -55,7 +51,9 @@ pub fn find_or_skip(test: &str) -> Option<PathBuf> {
     match find() {
         Ok(path) => Some(path),
         Err(why) => {
-            eprintln!("SKIPPED {test}: headless Chromium is needed and {why}");
+            // Straight to the process's stderr: the test harness captures `eprintln!` of a
+            // passing test, and a skip must be seen.
+            let _ = writeln!(std::io::stderr(), "SKIPPED {test}: headless Chromium is needed and {why}");
             None
         }
     }
@@ -295,10 +293,8 @@ impl Chromium {
     /// Evaluates `expression` (awaiting a promise) and returns its value; an exception fails the
     /// test with its text.
     pub fn eval(&mut self, expression: &str) -> Value {
-        let result = self.call(
-            "Runtime.evaluate",
-            json!({ "expression": expression, "awaitPromise": true, "returnByValue": true }),
-        );
+        let result = self
+            .call("Runtime.evaluate", json!({ "expression": expression, "awaitPromise": true, "returnByValue": true }));
         if let Some(details) = result.get("exceptionDetails") {
             panic!("script failed: {details}\n{expression}");
         }
