@@ -61,6 +61,13 @@
     }
     return v;
   }
+  // A list packed densely (after a 'd') or as runs of equal values (after an 'r').
+  function unpackEither(text) {
+    if (text.charAt(0) === 'd') return unpack(text.slice(1));
+    var runs = unpack(text.slice(1)), out = [];
+    for (var i = 0; i < runs.length; i += 2) for (var n = 0; n <= runs[i + 1]; n++) out.push(runs[i]);
+    return out;
+  }
   function pairs(flat) {
     var out = new Array(flat.length / 2);
     for (var i = 0; i < out.length; i++) out[i] = [flat[2 * i], flat[2 * i + 1]];
@@ -109,7 +116,7 @@
     return step.links;
   }
   D.maps = D.maps.map(function (m) {
-    function firstSteps(text) { return Int32Array.from(unpack(text), function (v) { return v - 1; }); }
+    function firstSteps(text) { return Int32Array.from(unpackEither(text), function (v) { return v - 1; }); }
     return { nodes: firstSteps(m.nodes), sensed: firstSteps(m.sensed), edges: firstSteps(m.edges) };
   });
   var HAS_MAPS = D.maps.length === N_ROBOTS && N_ROBOTS > 0;
@@ -199,6 +206,19 @@
       var angle = -Math.PI / 2 + 2 * Math.PI * k / sharing.length;
       return [r1(p[0] + ST.share_offset * Math.cos(angle)), r1(p[1] + ST.share_offset * Math.sin(angle))];
     });
+  }
+
+  // Robot points at step t and after step t's moves, kept per step (a frame of a thousand
+  // robots needs them twice).
+  function pointsAt(t) {
+    var holder = t < T ? D.steps[t] : finalPoints;
+    if (!holder.points) holder.points = robotPoints(positionsAt(t));
+    return holder.points;
+  }
+  var finalPoints = {};
+  function nextPointsOf(step) {
+    if (!step.nextPoints) step.nextPoints = robotPoints(step.next);
+    return step.nextPoints;
   }
 
   function convexHull(points) {
@@ -517,9 +537,15 @@
   var LABEL_SPACING_PX = 40;
   var lastInteraction = -1e9;
 
+  // The view's size and place, read again only when the window changes: reading it after the
+  // side panel changed would lay the page out again in the middle of a frame.
+  var stageRect = null;
   function viewSize() {
-    var r = stage.getBoundingClientRect();
-    return { w: Math.max(1, r.width), h: Math.max(1, r.height), left: r.left, top: r.top };
+    if (!stageRect) {
+      var r = stage.getBoundingClientRect();
+      stageRect = { w: Math.max(1, r.width), h: Math.max(1, r.height), left: r.left, top: r.top };
+    }
+    return stageRect;
   }
   function fitScale(v) { return Math.min(v.w / L.width, v.h / L.height); }
   // Screen pixels per drawing unit.
@@ -632,7 +658,7 @@
     button('zoom-out', function () { zoomAt(1 / 1.5); });
     button('fit', fit);
     button('help', function () { document.getElementById('help-box').classList.toggle('shown'); });
-    window.addEventListener('resize', cameraChanged);
+    window.addEventListener('resize', function () { stageRect = null; cameraChanged(); });
     cameraChanged();
   }
 
@@ -658,16 +684,23 @@
 
   function buildCanvas() {
     document.getElementById('graph').style.display = 'none';
+    // Two canvases, one over the other: below, the static graph (edges, nodes, goals, the
+    // partial map) for one camera, kept while only robots move (while the camera moves it is
+    // stretched by a CSS transform until the view settles); above, robots, links, groups and
+    // supports, redrawn each frame. Copying the graph into one canvas each frame (drawImage)
+    // cost more than drawing the robots.
+    var cache = document.createElement('canvas');
+    cache.id = 'graph-static';
+    cache.className = 'graph-layer';
     var canvas = document.createElement('canvas');
     canvas.id = 'graph-canvas';
+    canvas.className = 'graph-layer';
     canvas.setAttribute('role', 'img');
     canvas.setAttribute('aria-label', 'the run\u2019s graph and robots');
     stage.insertBefore(canvas, stage.firstChild);
+    stage.insertBefore(cache, canvas);
     var ctx = canvas.getContext('2d');
-    // The static graph (edges, nodes, goals, the partial map) for one camera, reused while only
-    // robots move; while the camera moves it is stretched until the view settles.
-    var cache = document.createElement('canvas');
-    var cacheCtx = cache.getContext('2d');
+    var cacheCtx = cache.getContext('2d', { alpha: false });
     var cacheAt = null, cacheMs = 0, staticDirty = true;
     var dpr = Math.max(1, Math.min(2, window.devicePixelRatio || 1));
     var size = { w: 0, h: 0 };
@@ -695,8 +728,10 @@
         c.width = Math.round(v.w * dpr);
         c.height = Math.round(v.h * dpr);
       });
-      canvas.style.width = v.w + 'px';
-      canvas.style.height = v.h + 'px';
+      [canvas, cache].forEach(function (c) {
+        c.style.width = v.w + 'px';
+        c.style.height = v.h + 'px';
+      });
       staticDirty = true;
     }
 
@@ -704,6 +739,21 @@
     function visible(tr, ax, ay, bx, by, pad) {
       return !((ax < -pad && bx < -pad) || (ay < -pad && by < -pad) || (ax > tr.w + pad && bx > tr.w + pad) ||
         (ay > tr.h + pad && by > tr.h + pad));
+    }
+
+    // Risky edges with an end in view (for the choice of dashes before they are drawn).
+    function riskyCount(tr) {
+      if (riskyCount.at === tr) return riskyCount.n;
+      var n = 0;
+      for (var i = 0; i < S.edges.length; i++) {
+        var e = S.edges[i];
+        if (!e[2].length) continue;
+        var a = L.nodes[e[0]], b = L.nodes[e[1]];
+        if (visible(tr, sx(tr, a), sy(tr, a), sx(tr, b), sy(tr, b), 2)) n++;
+      }
+      riskyCount.at = tr;
+      riskyCount.n = n;
+      return n;
     }
 
     function drawStatic(c, tr) {
@@ -732,7 +782,7 @@
         c.globalAlpha = known === false ? 0.12 : 1;
         c.strokeStyle = risky ? ST.risky : ST.edge;
         c.lineWidth = Math.max(0.6, (risky ? 2.4 : 1.5) * ms * (known ? 1.4 : 1));
-        c.setLineDash(risky ? [7 * ms, 4 * ms] : []);
+        c.setLineDash(risky && riskyCount(tr) <= DASHED_CAP ? [7 * ms, 4 * ms] : []);
         c.stroke();
       });
       c.setLineDash([]);
@@ -831,14 +881,17 @@
       });
     })();
 
-    // Radio links drawn at most this many at a time; past it only the chosen robot's.
-    var LINK_CAP = 6000;
+    // Radio links drawn at most this many at a time; past it only the chosen robot's. Past
+    // MANY_LINKS they are hairlines.
+    var LINK_CAP = 6000, MANY_LINKS = 400, LIGHT_LINK = '#8ad4dc';
+    // Risky edges are dashed while at most this many are in view (dashes are slow to draw).
+    var DASHED_CAP = 600;
 
     function drawDynamicLayer(c, tr) {
       var t = shown.t, frac = shown.frac, ms = markScale(tr);
       var step = t < T ? D.steps[t] : null;
-      var world = robotPoints(positionsAt(t));
-      var nextWorld = step ? robotPoints(step.next) : world;
+      var world = pointsAt(t);
+      var nextWorld = step ? nextPointsOf(step) : world;
       var f = frac > 0 && step ? ease(Math.min(1, frac)) : 0;
       var pts = world.map(function (p, r) {
         var q = nextWorld[r];
@@ -866,25 +919,36 @@
         });
         c.globalAlpha = 1;
         // Links: those with an end on screen, all of them or, past LINK_CAP, the chosen robot's.
-        var links = linksOf(step), inView = [];
-        for (var l = 0; l < links.length; l += 2) {
-          var a = pts[links[l]], b = pts[links[l + 1]];
-          if (visible(tr, a[0], a[1], b[0], b[1], 0)) inView.push(l);
+        var links = linksOf(step), inView = 0, l, a, b;
+        for (l = 0; l < links.length; l += 2) {
+          a = pts[links[l]];
+          b = pts[links[l + 1]];
+          if (visible(tr, a[0], a[1], b[0], b[1], 0)) inView++;
         }
-        var drawn = inView;
-        if (inView.length > LINK_CAP) {
-          drawn = inView.filter(function (l) { return links[l] === state.robot || links[l + 1] === state.robot; });
-          note = inView.length + ' radio links in view, not drawn: zoom in' + (state.robot >= 0 ? '' : ' or pick a robot');
+        var onlyRobot = inView > LINK_CAP ? state.robot : -2, drawn = 0;
+        if (onlyRobot !== -2) {
+          note = inView + ' radio links in view, not drawn: zoom in' + (state.robot >= 0 ? '' : ' or pick a robot');
         }
         c.beginPath();
-        drawn.forEach(function (l) {
-          var a = pts[links[l]], b = pts[links[l + 1]];
+        for (l = 0; l < links.length; l += 2) {
+          if (onlyRobot !== -2 && links[l] !== onlyRobot && links[l + 1] !== onlyRobot) continue;
+          a = pts[links[l]];
+          b = pts[links[l + 1]];
+          if (!visible(tr, a[0], a[1], b[0], b[1], 0)) continue;
           c.moveTo(a[0], a[1]);
           c.lineTo(b[0], b[1]);
-        });
-        c.globalAlpha = 0.85;
-        c.strokeStyle = ST.link;
-        c.lineWidth = Math.max(0.7, 1.8 * ms);
+          drawn++;
+        }
+        // Many links as opaque hairlines in a lighter tone: thick translucent lines cost a
+        // software rasteriser several frames' time at a few thousand.
+        if (drawn > MANY_LINKS) {
+          c.strokeStyle = LIGHT_LINK;
+          c.lineWidth = 1;
+        } else {
+          c.globalAlpha = 0.85;
+          c.strokeStyle = ST.link;
+          c.lineWidth = Math.max(0.7, 1.8 * ms);
+        }
         c.stroke();
         c.globalAlpha = 1;
         // Supports: the receiver's edge, the supporter's line to the support node, a ring there.
@@ -1008,10 +1072,12 @@
         cacheAt = tr;
         staticDirty = false;
       }
+      var s = tr.k / cacheAt.k;
+      var stretch = s === 1 && tr.ox === cacheAt.ox && tr.oy === cacheAt.oy ? '' :
+        'translate(' + (tr.ox - cacheAt.ox * s) + 'px,' + (tr.oy - cacheAt.oy * s) + 'px) scale(' + s + ')';
+      if (cache.style.transform !== stretch) cache.style.transform = stretch;
       ctx.setTransform(1, 0, 0, 1, 0, 0);
       ctx.clearRect(0, 0, canvas.width, canvas.height);
-      var s = tr.k / cacheAt.k;
-      ctx.drawImage(cache, (tr.ox - cacheAt.ox * s) * dpr, (tr.oy - cacheAt.oy * s) * dpr, cache.width * s, cache.height * s);
       ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
       drawDynamicLayer(ctx, tr);
       stage.setAttribute('data-drawn-step', String(shown.t));
@@ -1069,12 +1135,16 @@
       return edgeTitle(hit.edge);
     }
 
-    var pendingHover = null;
+    var pendingHover = null, mapKey = null;
     return {
       request: request,
-      flush: function () { if (requested) frame(); else frame(); },
+      flush: frame,
       drawDynamic: function (t, frac) { shown = { t: t, frac: frac }; request(); },
       drawMap: function (m) {
+        // The static graph changes with the map shown, not with the step alone.
+        var key = m ? state.robot + '@' + Math.min(state.t, T - 1) : '';
+        if (key === mapKey) return;
+        mapKey = key;
         map = m ? { node: m.node, sensed: m.sensed, edge: m.edge } : null;
         staticDirty = true;
         request();
@@ -1440,11 +1510,21 @@
     if (elapsed >= p) {
       phaseStart = now;
       setStep(state.t + 1);
+      prepareNext();
       if (state.t >= T) { stop(); return; }
     } else if (elapsed > hold) {
       drawDynamic(state.t, (elapsed - hold) / (p - hold));
     }
     requestAnimationFrame(tick);
+  }
+
+  // While playing, the next step's links are unpacked when the browser is idle, not in the
+  // frame that shows the step.
+  function prepareNext() {
+    var next = D.steps[state.t + 1];
+    if (!next || next.links) return;
+    var idle = window.requestIdleCallback || function (f) { return setTimeout(f, 1); };
+    idle(function () { linksOf(next); nextPointsOf(next); pointsAt(state.t + 1); });
   }
 
   function play() {

@@ -204,7 +204,7 @@ fn embedded_data(html: &str) -> &str {
 /// and `next` as arrays, `links` as pairs, maps as first steps with -1 for never).
 fn embedded_json(html: &str) -> serde_json::Value {
     use serde_json::{json, Value};
-    use viz::replay::pack::{unpack, unpack_deltas, unpack_increasing};
+    use viz::replay::pack::{unpack, unpack_deltas, unpack_either, unpack_increasing};
     let mut data: Value = serde_json::from_str(embedded_data(html)).expect("the embedded data is JSON");
     assert_eq!(data["version"], 2);
     let text = |v: &Value| v.as_str().expect("a packed list").to_string();
@@ -231,7 +231,7 @@ fn embedded_json(html: &str) -> serde_json::Value {
     }
     for map in data["maps"].as_array_mut().unwrap() {
         for key in ["nodes", "sensed", "edges"] {
-            map[key] = unpack(&text(&map[key])).unwrap().iter().map(|&v| json!(v as i64 - 1)).collect();
+            map[key] = unpack_either(&text(&map[key])).unwrap().iter().map(|&v| json!(v as i64 - 1)).collect();
         }
     }
     data

@@ -63,6 +63,48 @@ pub fn pack_deltas(values: impl IntoIterator<Item = i64>) -> String {
     out
 }
 
+/// A list as runs of equal values: `value, count - 1` per run.
+pub fn pack_runs(values: &[u64]) -> String {
+    let mut out = String::new();
+    let mut i = 0;
+    while i < values.len() {
+        let run = values[i..].iter().take_while(|&&v| v == values[i]).count();
+        push_number(&mut out, values[i]);
+        push_number(&mut out, run as u64 - 1);
+        i += run;
+    }
+    out
+}
+
+/// The shorter of [`pack`] (after a `d`) and [`pack_runs`] (after an `r`; ties go to `d`): a
+/// robot's partial map is often the whole graph from the first step on, thousands of equal
+/// values, and otherwise a jumble that runs would double.
+pub fn pack_either(values: &[u64]) -> String {
+    let dense = pack(values.iter().copied());
+    let runs = pack_runs(values);
+    if runs.len() < dense.len() {
+        format!("r{runs}")
+    } else {
+        format!("d{dense}")
+    }
+}
+
+/// The list [`pack_either`] wrote.
+pub fn unpack_either(text: &str) -> Option<Vec<u64>> {
+    if let Some(dense) = text.strip_prefix('d') {
+        return unpack(dense);
+    }
+    let numbers = unpack(text.strip_prefix('r')?)?;
+    if numbers.len() % 2 != 0 {
+        return None;
+    }
+    let mut values = Vec::new();
+    for pair in numbers.chunks(2) {
+        values.extend(std::iter::repeat_n(pair[0], pair[1] as usize + 1));
+    }
+    Some(values)
+}
+
 /// The numbers of [`pack`] (and the raw digits of the others); `None` for a character outside
 /// the alphabet or a number cut short.
 pub fn unpack(text: &str) -> Option<Vec<u64>> {
@@ -128,6 +170,9 @@ mod tests {
         assert_eq!(unpack(""), Some(vec![]));
         assert_eq!(unpack("g"), None, "a number cut short");
         assert_eq!(unpack("A!"), None, "a character outside the alphabet");
+        assert_eq!(pack_either(&[1; 5000]), format!("r{}", pack([1, 4999])));
+        assert_eq!(unpack_either(&pack_either(&[1; 5000])).unwrap(), vec![1; 5000]);
+        assert_eq!(pack_either(&[0, 1, 2]), "dABC");
     }
 
     proptest! {
@@ -140,6 +185,9 @@ mod tests {
             prop_assert_eq!(unpack_increasing(&pack_increasing(&sorted)).unwrap(), sorted);
             let signed: Vec<i64> = values.iter().map(|&v| (v as i64) - (1 << 58)).collect();
             prop_assert_eq!(unpack_deltas(&pack_deltas(signed.iter().copied())).unwrap(), signed);
+            let runs: Vec<u64> = values.iter().map(|v| v % 3).collect();
+            prop_assert_eq!(unpack_either(&pack_either(&runs)).unwrap(), runs.clone());
+            prop_assert_eq!(unpack_either(&pack_either(&values)).unwrap(), values.clone());
         }
     }
 }

@@ -14,7 +14,7 @@ use super::geometry::{
     escape, layout, round1, type_colour, EDGE_COLOUR, GROUP_COLOUR, LINK_COLOUR, RISKY_COLOUR, ROBOT_RADIUS,
     SHARE_OFFSET, SUPPORT_COLOUR,
 };
-use super::pack::{pack, pack_deltas, pack_increasing};
+use super::pack::{pack, pack_deltas, pack_either, pack_increasing};
 use super::{first_known, RunRecord};
 
 const STYLE: &str = include_str!("../../assets/replay.css");
@@ -54,7 +54,8 @@ struct PageData<'a> {
     /// One per step.
     steps: Vec<StepData>,
     /// Per robot, the first step its partial map held each node / sensed node / edge, plus one
-    /// (0: never), packed; empty when the run did not record maps.
+    /// (0: never), packed densely or as runs (`pack_either`); empty when the run did not record
+    /// maps.
     maps: Vec<MapData>,
 }
 
@@ -168,7 +169,8 @@ fn pack_tenths(values: impl Iterator<Item = f64>) -> String {
 }
 
 fn pack_first_known(steps: &[i64]) -> String {
-    pack(steps.iter().map(|&s| (s + 1).max(0) as u64))
+    let values: Vec<u64> = steps.iter().map(|&s| (s + 1).max(0) as u64).collect();
+    pack_either(&values)
 }
 
 /// The run's data as the page's script reads it.
@@ -381,7 +383,7 @@ Big runs are drawn on a canvas with level of detail: node ids, flags, robot ids 
 <section><h2>Supports</h2><div id="supports"></div></section>
 <section><h2>Communication</h2><div id="groups"></div></section>
 <section><h2>Partial map</h2><label>robot <select id="robot-select"></select></label><div id="map-info"></div></section>
-<section><h2>Robots</h2><table id="robots"></table></section>
+<section id="robots-section"><h2>Robots</h2><table id="robots"></table></section>
 <section><h2>Edge</h2><div id="edge-info" class="muted">hover or click an edge</div></section>
 <section><h2>Legend</h2><div id="legend"></div></section>
 <footer class="muted">Keys: &larr; &rarr; step, space play/pause, Home/End; drag, wheel, +/&minus;, 0 (fit), Shift+arrows move the view; ? for help. URL: <code>#step=5&amp;robot=2</code></footer>
