@@ -19,7 +19,10 @@
 #   - frames: open PAGE?play=1&speed=4 and record requestAnimationFrame times until the counter
 #     reads "step T / T" (at most 60 s); p50, p95 and max of the intervals between frames, and
 #     how many were over 50 ms (the repeat with the median p95). Headless Chromium paints at
-#     60 Hz, so 16.7 ms is a frame on time.
+#     60 Hz, so 16.7 ms is a frame on time;
+#   - pan and zoom: on the ?step=end page, frame intervals while 10 wheel notches zoom in, a
+#     drag of 20 moves pans and 10 notches zoom out (events sent as fast as the page takes
+#     them), and 600 ms after, when the canvas redraws its graph for the settled view.
 # The hpr binary is $HPR if set, else target/release/hpr (built with cargo if missing).
 # Chromium is `chromium` on the PATH or $HPR_CHROMIUM.
 #

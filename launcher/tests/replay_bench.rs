@@ -32,10 +32,10 @@ fn replay_bench() {
     std::fs::create_dir_all(&scratch).unwrap();
     let repeat: usize = std::env::var("HPR_REPLAY_BENCH_REPEAT").ok().and_then(|r| r.parse().ok()).unwrap_or(3);
     println!(
-        "| page | page bytes | sidecar bytes | last step drawn, ms (median of {repeat}) | frame p50 ms | frame p95 ms | \
-         frame max ms | frames > 50 ms | frames |"
+        "| page | page bytes | sidecar bytes | last step drawn, ms (median of {repeat}) | playing: frame p50 / p95 / max ms | \
+         frames > 50 ms / frames | pan and zoom: frame p50 / p95 / max ms |"
     );
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
     for page in &pages {
         let page = std::fs::canonicalize(page).unwrap_or_else(|e| panic!("{}: {e}", page.display()));
         let mut runs = Vec::new();
@@ -53,15 +53,21 @@ fn replay_bench() {
         let frames = &runs[runs.len() / 2].playing;
         let errors: Vec<&String> = runs.iter().flat_map(|m| &m.errors).collect();
         let (bytes, sidecar) = sizes(&page);
+        let mut pans: Vec<&browser::Frames> = runs.iter().map(|m| &m.panning).collect();
+        pans.sort_by(|a, b| a.p95.total_cmp(&b.p95));
+        let pan = pans[pans.len() / 2];
         println!(
-            "| {} | {bytes} | {sidecar} | {:.0} | {:.1} | {:.1} | {:.1} | {} | {} |",
+            "| {} | {bytes} | {sidecar} | {:.0} | {:.1} / {:.1} / {:.1} | {} / {} | {:.1} / {:.1} / {:.1} |",
             page.display(),
             loads[loads.len() / 2],
             frames.p50,
             frames.p95,
             frames.max,
             frames.over_50ms,
-            frames.n
+            frames.n,
+            pan.p50,
+            pan.p95,
+            pan.max
         );
         if !errors.is_empty() {
             println!("  script errors: {errors:?}");

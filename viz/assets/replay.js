@@ -115,10 +115,15 @@
     }
     return step.links;
   }
-  D.maps = D.maps.map(function (m) {
-    function firstSteps(text) { return Int32Array.from(unpackEither(text), function (v) { return v - 1; }); }
-    return { nodes: firstSteps(m.nodes), sensed: firstSteps(m.sensed), edges: firstSteps(m.edges) };
-  });
+  // A robot's partial map (first steps, -1: never), unpacked when the robot is first chosen.
+  function mapOf(r) {
+    var m = D.maps[r];
+    if (!m.unpacked) {
+      var firstSteps = function (text) { return Int32Array.from(unpackEither(text), function (v) { return v - 1; }); };
+      m.unpacked = { nodes: firstSteps(m.nodes), sensed: firstSteps(m.sensed), edges: firstSteps(m.edges) };
+    }
+    return m.unpacked;
+  }
   var HAS_MAPS = D.maps.length === N_ROBOTS && N_ROBOTS > 0;
 
   // Past this many drawn elements (nodes, edges, robots) the graph goes on a canvas.
@@ -454,7 +459,7 @@
   // Robot r's partial map after step t's communication; null without a robot or maps.
   function mapAt(r, t) {
     if (!HAS_MAPS || T === 0 || !(r >= 0 && r < D.maps.length)) return null;
-    var upTo = Math.min(t, T - 1), m = D.maps[r];
+    var upTo = Math.min(t, T - 1), m = mapOf(r);
     function known(k) { return k >= 0 && k <= upTo; }
     return {
       node: m.nodes.map(known),

@@ -490,6 +490,10 @@ pub struct Measured {
     pub last_step_ms: f64,
     /// While playing at speed 4 (`?play=1&speed=4`) from step 0 to the end.
     pub playing: Frames,
+    /// While the view is zoomed in with 10 wheel notches, dragged in 20 moves and zoomed out
+    /// with 10 notches, as fast as the browser takes the events, and 600 ms after (the canvas
+    /// redraws its graph once the view settles).
+    pub panning: Frames,
     pub errors: Vec<String>,
 }
 
@@ -511,10 +515,33 @@ pub fn measure(chromium: &mut Chromium, page: &Path) -> Measured {
         }
         std::thread::sleep(Duration::from_millis(50));
     }
+    chromium.eval(
+        "window.__frames = []; window.__stopFrames = false; \
+         (function f(t) { window.__frames.push(t); if (!window.__stopFrames) requestAnimationFrame(f); })(performance.now()); 0",
+    );
+    let centre = chromium.eval(
+        "(function () { var r = document.getElementById('view').getBoundingClientRect(); \
+         return [r.left + r.width / 2, r.top + r.height / 2]; })()",
+    );
+    let (cx, cy) = (centre[0].as_f64().unwrap_or(400.0), centre[1].as_f64().unwrap_or(400.0));
+    for _ in 0..10 {
+        chromium.wheel(cx, cy, -120.0);
+    }
+    chromium.drag((cx, cy), (cx + 300.0, cy + 150.0), 20);
+    for _ in 0..10 {
+        chromium.wheel(cx, cy, 120.0);
+    }
+    std::thread::sleep(Duration::from_millis(600));
+    let panning = times(&chromium.eval("window.__stopFrames = true; window.__frames"));
     let mut errors = chromium.page_errors();
     chromium.navigate("about:blank");
     chromium.navigate(&format!("{url}?play=1&speed=4"));
     let frames = times(&chromium.eval(&RECORD_FRAMES.replace("LIMIT", "60000")));
     errors.extend(chromium.page_errors());
-    Measured { last_step_ms: last_step_ms.as_f64().unwrap_or(f64::NAN), playing: Frames::from_times(&frames), errors }
+    Measured {
+        last_step_ms: last_step_ms.as_f64().unwrap_or(f64::NAN),
+        playing: Frames::from_times(&frames),
+        panning: Frames::from_times(&panning),
+        errors,
+    }
 }
