@@ -30,6 +30,14 @@ fn replay_bench() {
     let binary = browser::find().unwrap_or_else(|why| panic!("{why}"));
     let scratch = std::env::temp_dir().join(format!("hpr-replay-bench-{}", std::process::id()));
     std::fs::create_dir_all(&scratch).unwrap();
+    // Removed however the measurement ends (each browser's profile inside goes with its drop).
+    struct Cleanup(PathBuf);
+    impl Drop for Cleanup {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+    let _cleanup = Cleanup(scratch.clone());
     let repeat: usize = std::env::var("HPR_REPLAY_BENCH_REPEAT").ok().and_then(|r| r.parse().ok()).unwrap_or(3);
     println!(
         "| page | page bytes | sidecar bytes | last step drawn, ms (median of {repeat}) | playing: frame p50 / p95 / max ms | \
@@ -73,5 +81,4 @@ fn replay_bench() {
             println!("  script errors: {errors:?}");
         }
     }
-    let _ = std::fs::remove_dir_all(&scratch);
 }

@@ -356,12 +356,6 @@ impl Chromium {
         self.call("Input.dispatchKeyEvent", json!({ "type": down, "key": key, "code": code, "text": text }));
         self.call("Input.dispatchKeyEvent", json!({ "type": "keyUp", "key": key, "code": code }));
     }
-
-    /// A PNG of the page.
-    pub fn screenshot(&mut self) -> Vec<u8> {
-        let result = self.call("Page.captureScreenshot", json!({ "format": "png" }));
-        decode_base64(result["data"].as_str().expect("screenshot data"))
-    }
 }
 
 impl Drop for Chromium {
@@ -387,38 +381,13 @@ impl Drop for Chromium {
     }
 }
 
-fn decode_base64(text: &str) -> Vec<u8> {
-    let value = |c: u8| -> u32 {
-        match c {
-            b'A'..=b'Z' => (c - b'A') as u32,
-            b'a'..=b'z' => (c - b'a' + 26) as u32,
-            b'0'..=b'9' => (c - b'0' + 52) as u32,
-            b'+' => 62,
-            _ => 63,
-        }
-    };
-    let bytes: Vec<u8> = text.bytes().filter(|&c| c != b'=' && !c.is_ascii_whitespace()).collect();
-    let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
-    for chunk in bytes.chunks(4) {
-        let mut n = 0u32;
-        for (i, &c) in chunk.iter().enumerate() {
-            n |= value(c) << (18 - 6 * i);
-        }
-        let produced = chunk.len().saturating_sub(1);
-        for i in 0..produced {
-            out.push((n >> (16 - 8 * i)) as u8);
-        }
-    }
-    out
-}
-
 // ------------------------------------------------------------------ measuring a replay page
 
 /// Runs in every document before the page's scripts: notes script errors and the time (from
 /// navigation start, `performance.now()`) of the first frame after the one in which the page's
-/// step counter first read `step T / T` (T > 0: the page's markup reads `step 0 / 0` before its script runs), i.e. when
-/// the last step has been painted. It reads only
-/// what any version of the page shows (`#counter`), so old and new pages are measured alike.
+/// step counter first read `step T / T` (T > 0: the page's markup reads `step 0 / 0` before
+/// its script runs), i.e. when the last step has been painted. It reads only what any version
+/// of the page shows (`#counter`), so old and new pages are measured alike.
 pub const PROBE: &str = r#"(function () {
   var probe = window.__hprProbe = { lastStepAt: null, errors: [] };
   window.addEventListener('error', function (e) { probe.errors.push(String(e.message)); });
