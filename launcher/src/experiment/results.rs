@@ -216,13 +216,15 @@ pub fn read_jsonl(path: &Path) -> Result<ReadRows, String> {
         if line.trim().is_empty() {
             continue;
         }
+        // The row is read from the text, not from a `Value`, whose objects sort their keys:
+        // the setting keeps the file's (sweep) order.
         let parsed = serde_json::from_str::<Value>(line).and_then(|value| {
             let outdated =
                 value.as_object().is_some_and(|o| o.contains_key("total_cost") && !o.contains_key("makespan"));
             if outdated {
                 Ok(None)
             } else {
-                serde_json::from_value::<Row>(value).map(Some)
+                serde_json::from_str::<Row>(line).map(Some)
             }
         });
         match parsed {
@@ -746,7 +748,9 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("hpr-results-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("results.jsonl");
-        let rows = vec![row("hpr", "a", 6.0), row("oracle", "a", 4.0)];
+        let mut rows = vec![row("hpr", "a", 6.0), row("oracle", "a", 4.0)];
+        // Read back in the file's order, not sorted by key (a resumed all-runs.jsonl keeps it).
+        rows[1].setting = vec![("n_types".into(), Value::from(2)), ("comm_factor".into(), Value::from(0.3))];
         let mut text = to_jsonl(&rows);
         text.push_str("{\"setting\":{\"comm");
         std::fs::write(&path, &text).unwrap();
