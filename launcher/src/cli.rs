@@ -145,7 +145,10 @@ struct LogsArgs {
 }
 
 #[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
 struct ExperimentArgs {
+    #[command(subcommand)]
+    command: Option<ExperimentCommand>,
     /// Experiment configuration (default: the paper's, experiments/paper.toml).
     config: Option<PathBuf>,
     /// A small subset of the configuration (its [quick] table) with the same outputs.
@@ -163,6 +166,24 @@ struct ExperimentArgs {
     /// Keep every run's folder (scenario, summary, events) under OUT/runs/ for `hpr render`.
     #[arg(long)]
     keep_runs: bool,
+    /// Make only shard I of N of the plan, counted from 0 (`--shard $SLURM_ARRAY_TASK_ID/N`
+    /// with `--array=0-(N-1)`); `hpr experiment merge` combines the shards' folders
+    /// (default OUT: results/<name>[-quick]-shard-I-of-N).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<launcher::experiment::shard::Shard>,
+}
+
+#[derive(Subcommand)]
+enum ExperimentCommand {
+    /// Combine the folders of a sharded sweep (`--shard I/N`) into the outputs one machine
+    /// would have written; names the shard of every run no folder holds (then exits 3).
+    Merge {
+        /// Output folder (a new one, or one to merge into again).
+        out: PathBuf,
+        /// The shards' folders; the first that holds a run gives its row.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
 }
 
 #[derive(clap::Args)]
@@ -632,16 +653,49 @@ fn cmd_generate(args: GenerateArgs) -> anyhow::Result<()> {
 
 fn cmd_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     use std::io::IsTerminal;
+    let say = launcher::experiment::say;
+    if let Some(ExperimentCommand::Merge { out, dirs }) = args.command {
+        let options = launcher::experiment::merge::MergeOptions { out: out.clone(), dirs };
+        let report = launcher::experiment::merge::merge(&options)?;
+        if report.outdated > 0 {
+            say(&format!(
+                "{} rows were written by an older hpr without makespan and flowtime: left out",
+                report.outdated
+            ));
+        }
+        if let Some(message) = report.conflict_message() {
+            say(&message);
+        }
+        say(&format!(
+            "merged {} of {} runs of experiment {} ({} shards), {} failed",
+            report.found, report.planned, report.name, report.shards, report.failed
+        ));
+        say(&format!("wrote {} ({} files)", out.display(), report.files.len()));
+        if report.failed > 0 {
+            say("failed runs are listed at the end of summary.md; making their shard again tries them again");
+        }
+        return match report.missing_message(&out) {
+            None => Ok(()),
+            Some(message) => Err(ExitError::failed(message).into()),
+        };
+    }
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     if jobs == 0 {
         return Err(ExitError::bad_input("--jobs must be at least 1").into());
     }
+    let shard = args.shard.unwrap_or(launcher::experiment::shard::Shard::WHOLE);
     let out = match &args.out {
         Some(out) => out.clone(),
         None => {
             let config = launcher::experiment::config::load_config(args.config.as_deref(), args.quick)?;
-            let name = sanitize(&config.name);
-            PathBuf::from("results").join(if args.quick { format!("{name}-quick") } else { name })
+            let mut name = sanitize(&config.name);
+            if args.quick {
+                name.push_str("-quick");
+            }
+            if !shard.is_whole() {
+                name.push_str(&format!("-shard-{}-of-{}", shard.index, shard.count));
+            }
+            PathBuf::from("results").join(name)
         }
     };
     let progress = std::io::stdout().is_terminal() && std::env::var_os("CI").is_none();
@@ -655,9 +709,9 @@ fn cmd_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         keep_runs: args.keep_runs,
         progress,
         exe: None,
+        shard,
     };
     let report = launcher::experiment::run_experiment(&options)?;
-    let say = launcher::experiment::say;
     say(&format!(
         "{} runs: {} reused, {} ran, {} failed, in {:.1} s",
         report.planned, report.reused, report.ran, report.failed, report.seconds
@@ -665,6 +719,12 @@ fn cmd_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     say(&format!("wrote {} ({} files)", out.display(), report.files.len()));
     if report.failed > 0 {
         say("failed runs are listed at the end of summary.md; the next invocation tries them again");
+    }
+    if !shard.is_whole() {
+        say(&format!(
+            "shard {} of {}: {} of the plan's {} runs; `hpr experiment merge OUT DIR...` combines the shards' folders",
+            shard.index, shard.count, report.planned, report.sweep_runs
+        ));
     }
     if report.interrupted {
         let message = format!("interrupted: run the same command again to finish the sweep in {}", out.display());

@@ -354,3 +354,412 @@ fn runs_made_under_another_configuration_are_reused_with_this_one_s_settings_and
     assert_eq!(deterministic_rows(&out), rows);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `line` with the number after `"field":` replaced by `*`.
+fn mask_json_number(line: &str, field: &str) -> String {
+    let tag = format!("\"{field}\":");
+    let Some(start) = line.find(&tag).map(|i| i + tag.len()) else { return line.to_string() };
+    let end = line[start..].find([',', '}']).map_or(line.len(), |i| start + i);
+    format!("{}*{}", &line[..start], &line[end..])
+}
+
+/// A sweep folder's outputs with their wall-clock parts masked, by file name: the
+/// `planning_ms` and `wall_ms` values of results.jsonl and results.csv, summary.md's planning
+/// and wall ms columns and the end of its counts line (mode and jobs); the runtime charts,
+/// `all-runs.jsonl` (finish order) and `sweep.json` (the folder's share) are left out, every
+/// other file is taken byte for byte.
+fn outputs_without_the_wall_clock(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut files = std::collections::BTreeMap::new();
+    for entry in std::fs::read_dir(dir).unwrap().flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with("runtime") || name == "all-runs.jsonl" || name == "sweep.json" || entry.path().is_dir() {
+            continue;
+        }
+        let bytes = std::fs::read(entry.path()).unwrap();
+        let masked = match name.as_str() {
+            "results.jsonl" => String::from_utf8(bytes)
+                .unwrap()
+                .lines()
+                .map(|line| mask_json_number(&mask_json_number(line, "planning_ms"), "wall_ms") + "\n")
+                .collect::<String>()
+                .into_bytes(),
+            "results.csv" => {
+                let text = String::from_utf8(bytes).unwrap();
+                let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+                let timed: Vec<usize> = header
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| **c == "planning_ms" || **c == "wall_ms")
+                    .map(|(i, _)| i)
+                    .collect();
+                assert_eq!(timed.len(), 2, "{header:?}");
+                text.lines()
+                    .enumerate()
+                    .map(|(n, line)| {
+                        let mut fields: Vec<&str> = line.split(',').collect();
+                        assert_eq!(fields.len(), header.len(), "{line}");
+                        if n > 0 {
+                            for &i in &timed {
+                                fields[i] = "*";
+                            }
+                        }
+                        fields.join(",") + "\n"
+                    })
+                    .collect::<String>()
+                    .into_bytes()
+            }
+            "summary.md" => {
+                let mut masked = String::new();
+                let mut in_timed_table = false;
+                for line in String::from_utf8(bytes).unwrap().lines() {
+                    if !line.starts_with('|') {
+                        in_timed_table = false;
+                    } else if line.contains("| planning ms (mean ± sd) | wall ms |") {
+                        in_timed_table = true;
+                    }
+                    let line = if let Some((counts, _)) = line.split_once(" failed; ") {
+                        format!("{counts} failed; *")
+                    } else if in_timed_table {
+                        let mut cells: Vec<&str> = line.split('|').collect();
+                        let n = cells.len();
+                        cells[n - 3] = " * ";
+                        cells[n - 2] = " * ";
+                        cells.join("|")
+                    } else {
+                        line.to_string()
+                    };
+                    masked.push_str(&line);
+                    masked.push('\n');
+                }
+                masked.into_bytes()
+            }
+            _ => bytes,
+        };
+        files.insert(name, masked);
+    }
+    files
+}
+
+fn sweep(config: &Path, out: &Path, extra: &[&str]) -> String {
+    let mut args = vec!["experiment", config.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let output = hpr(&args);
+    assert!(output.status.success(), "{args:?}: {}", text(&output));
+    text(&output)
+}
+
+fn merge(out: &Path, dirs: &[&Path]) -> Output {
+    let mut args = vec!["experiment", "merge", out.to_str().unwrap()];
+    args.extend(dirs.iter().map(|d| d.to_str().unwrap()));
+    hpr(&args)
+}
+
+#[test]
+fn three_shards_merge_to_the_single_machine_sweep_byte_for_byte_but_the_wall_clock() {
+    let dir = scratch("shards");
+    let config = dir.join("small.toml");
+    std::fs::write(&config, SMALL).unwrap();
+    let whole = dir.join("whole");
+    sweep(&config, &whole, &["-j", "2"]);
+    let shards: Vec<PathBuf> = (0..3).map(|i| dir.join(format!("shard-{i}"))).collect();
+    let mut keys_of_shards = Vec::new();
+    for (i, shard) in shards.iter().enumerate() {
+        let said = sweep(&config, shard, &["--shard", &format!("{i}/3"), "-j", "1"]);
+        assert!(said.contains(&format!("experiment small, shard {i} of 3: 8 of the plan's 24 runs")), "{said}");
+        assert!(said.contains("8 runs: 0 reused, 8 ran, 0 failed"), "{said}");
+        let summary = std::fs::read_to_string(shard.join("summary.md")).unwrap();
+        assert!(summary.contains("8 of 8 planned runs"), "{summary}");
+        assert!(
+            summary.contains(&format!("**Shard {i} of 3** (`--shard {i}/3`): 8 of the sweep's 24 runs")),
+            "{summary}"
+        );
+        assert!(!summary.contains("**Partial:**"), "{summary}");
+        let record: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(shard.join("sweep.json")).unwrap()).unwrap();
+        assert_eq!(record, serde_json::json!({"quick": false, "shard": i, "shards": 3, "runs": 8, "planned": 24}));
+        // Every shard makes every algorithm (8 runs of 3 algorithms: 3, 3 and 2).
+        let rows = deterministic_rows(shard);
+        for algo in ["naive", "hpr", "oracle"] {
+            let count = rows.iter().filter(|r| r["algo"] == algo).count();
+            assert!((2..=3).contains(&count), "shard {i}: {count} {algo} runs");
+        }
+        keys_of_shards.extend(rows.iter().map(|r| (r["scenario_hash"].to_string(), r["algo"].to_string())));
+    }
+    // The shards are a partition of the plan.
+    let mut whole_keys: Vec<(String, String)> =
+        deterministic_rows(&whole).iter().map(|r| (r["scenario_hash"].to_string(), r["algo"].to_string())).collect();
+    whole_keys.sort();
+    keys_of_shards.sort();
+    assert_eq!(keys_of_shards, whole_keys);
+
+    // Merged in any order of the folders: the single-machine outputs.
+    let merged = dir.join("merged");
+    let output = merge(&merged, &[&shards[2], &shards[0], &shards[1]]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert!(
+        text(&output).contains("merged 24 of 24 runs of experiment small (3 shards), 0 failed"),
+        "{}",
+        text(&output)
+    );
+    let expected = outputs_without_the_wall_clock(&whole);
+    let names: Vec<&String> = expected.keys().collect();
+    assert_eq!(names.len(), 10, "{names:?}");
+    for name in ["results.jsonl", "results.csv", "summary.md", "experiment.toml", "cost.svg", "cost_vs_n_types.png"] {
+        assert!(expected.contains_key(name), "{name}: {names:?}");
+    }
+    let got = outputs_without_the_wall_clock(&merged);
+    assert_eq!(got.keys().collect::<Vec<_>>(), names);
+    for (name, bytes) in &expected {
+        assert!(
+            &got[name] == bytes,
+            "{name} differs:\n{}\n---\n{}",
+            String::from_utf8_lossy(bytes),
+            String::from_utf8_lossy(&got[name])
+        );
+    }
+    let files = |dir: &Path| {
+        let mut names: Vec<String> =
+            std::fs::read_dir(dir).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+        names.sort();
+        names
+    };
+    assert_eq!(files(&merged), files(&whole), "the same files, runtime charts too");
+    let summary = std::fs::read_to_string(merged.join("summary.md")).unwrap();
+    assert!(summary.contains("0 failed; in-process runs, merged from 3 folders.\n"), "{summary}");
+    // all-runs.jsonl holds the same runs, in plan order.
+    let masked_lines = |dir: &Path| {
+        let text = std::fs::read_to_string(dir.join("all-runs.jsonl")).unwrap();
+        let mut lines: Vec<String> =
+            text.lines().map(|l| mask_json_number(&mask_json_number(l, "planning_ms"), "wall_ms")).collect();
+        lines.sort();
+        lines
+    };
+    assert_eq!(masked_lines(&merged), masked_lines(&whole));
+
+    // Merging again into the same folder changes nothing, the runtime charts included.
+    let before: Vec<(String, Vec<u8>)> =
+        files(&merged).into_iter().map(|n| (n.clone(), std::fs::read(merged.join(&n)).unwrap())).collect();
+    let output = merge(&merged, &[&shards[2], &shards[0], &shards[1]]);
+    assert!(output.status.success(), "{}", text(&output));
+    for (name, bytes) in &before {
+        assert!(&std::fs::read(merged.join(name)).unwrap() == bytes, "{name} changed on a second merge");
+    }
+    // The merged folder is a sweep folder: resuming it makes nothing.
+    let said = sweep(&config, &merged, &[]);
+    assert!(said.contains("24 runs: 24 reused, 0 ran"), "{said}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_merge_refuses_folders_of_different_sweeps_and_names_them() {
+    let dir = scratch("merge-refuses");
+    let config = dir.join("tiny.toml");
+    std::fs::write(&config, TINY).unwrap();
+    let other = dir.join("other.toml");
+    std::fs::write(&other, TINY.replace("graphs = 2", "graphs = 3")).unwrap();
+    let (a, b, quick, changed, four) =
+        (dir.join("a"), dir.join("b"), dir.join("quick"), dir.join("changed"), dir.join("four"));
+    sweep(&config, &a, &["--shard", "0/2"]);
+    sweep(&config, &b, &["--shard", "1/2"]);
+    sweep(&config, &quick, &["--shard", "1/2", "--quick"]);
+    sweep(&other, &changed, &["--shard", "1/2"]);
+    sweep(&config, &four, &["--shard", "1/4"]);
+    let out = dir.join("out");
+    let refused = |dirs: &[&Path], expected: &[String]| {
+        let output = merge(&out, dirs);
+        assert_eq!(output.status.code(), Some(2), "{}", text(&output));
+        for part in expected {
+            assert!(text(&output).contains(part), "{part}: {}", text(&output));
+        }
+        assert!(!out.exists(), "nothing is written for folders of different sweeps");
+    };
+    let (a_, b_) = (a.display().to_string(), b.display().to_string());
+    let head = "the folders are not shards of one sweep (one experiment.toml, --quick or not, one shard count): ";
+    refused(
+        &[&a, &b, &quick],
+        &[
+            format!("{head}{a_}, {b_}: the experiment.toml of {a_}, not --quick, 2 shards; "),
+            format!("{}: the experiment.toml of {a_}, --quick, 2 shards", quick.display()),
+        ],
+    );
+    refused(
+        &[&a, &changed],
+        &[format!("{}: an experiment.toml unlike {a_}'s, not --quick, 2 shards", changed.display())],
+    );
+    refused(&[&a, &four], &[format!("{}: the experiment.toml of {a_}, not --quick, 4 shards", four.display())]);
+    // A folder that is not a sweep's.
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    refused(&[&a, &empty], &[format!("{}: cannot read", empty.join("experiment.toml").display())]);
+    std::fs::remove_file(b.join("sweep.json")).unwrap();
+    refused(
+        &[&a, &b],
+        &[
+            format!("{}: cannot read", b.join("sweep.json").display()),
+            "run the same `hpr experiment` command once more".into(),
+        ],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Two algorithms on 2 graphs x 2 settings: 8 runs.
+const TINY: &str = "name = \"tiny\"\nalgos = [\"naive\", \"hpr\"]\ngraphs = 2\n[scenario]\nn_nodes = 10\nn_robots = 3\n[sweep]\ncomm_factor = [0.3, 0.6]\n";
+
+#[test]
+fn a_missing_shard_is_named_with_its_index_and_the_rest_is_written() {
+    let dir = scratch("merge-missing");
+    let config = dir.join("tiny.toml");
+    std::fs::write(&config, TINY).unwrap();
+    let shards: Vec<PathBuf> = (0..4).map(|i| dir.join(format!("s{i}"))).collect();
+    for i in [0, 1, 3] {
+        sweep(&config, &shards[i], &["--shard", &format!("{i}/4")]);
+    }
+    // Shard 1 stopped after one of its two runs.
+    let log = std::fs::read_to_string(shards[1].join("all-runs.jsonl")).unwrap();
+    std::fs::write(shards[1].join("all-runs.jsonl"), log.lines().next().unwrap().to_string() + "\n").unwrap();
+    std::fs::remove_file(shards[1].join("results.jsonl")).unwrap();
+    let out = dir.join("out");
+    let output = merge(&out, &[&shards[0], &shards[1], &shards[3]]);
+    assert_eq!(output.status.code(), Some(3), "{}", text(&output));
+    let said = text(&output);
+    assert!(said.contains("merged 5 of 8 runs of experiment tiny (4 shards)"), "{said}");
+    assert!(said.contains("3 of the plan's 8 runs are in none of the folders:"), "{said}");
+    let config_copy = out.join("experiment.toml").display().to_string();
+    let s1 = shards[1].display().to_string();
+    assert!(said.contains("  shard 1 of 4: 1 of its 2 runs, e.g. comm_factor="), "{said}");
+    assert!(
+        said.contains(&format!("; {s1} stopped early: hpr experiment {config_copy} --shard 1/4 --out {s1}\n")),
+        "{said}"
+    );
+    assert!(said.contains("  shard 2 of 4: 2 of its 2 runs, e.g. comm_factor="), "{said}");
+    assert!(
+        said.contains(&format!("; no folder made shard 2: hpr experiment {config_copy} --shard 2/4 --out DIR\n")),
+        "{said}"
+    );
+    assert!(!said.contains("shard 0 of 4:") && !said.contains("shard 3 of 4:"), "{said}");
+    // What there is is written, marked partial with the shards to make.
+    assert_eq!(deterministic_rows(&out).len(), 5);
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("5 of 8 planned runs"), "{summary}");
+    assert!(
+        summary.contains("**Partial:** 3 of the plan's runs are in none of the merged folders: shard 1 of 4 (1 run), shard 2 of 4 (2 runs);"),
+        "{summary}"
+    );
+    // Make what is missing as the message says, merge again: the whole sweep.
+    let command = |shard: &str, folder: &Path| sweep(Path::new(&config_copy), folder, &["--shard", shard]);
+    assert!(command("1/4", &shards[1]).contains("2 runs: 1 reused, 1 ran"));
+    command("2/4", &shards[2]);
+    let output = merge(&out, &[&shards[0], &shards[1], &shards[2], &shards[3]]);
+    assert!(output.status.success(), "{}", text(&output));
+    let whole = dir.join("whole");
+    sweep(&config, &whole, &[]);
+    assert_eq!(outputs_without_the_wall_clock(&out), outputs_without_the_wall_clock(&whole));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_shard_resumes_like_any_sweep_and_bad_shards_are_refused() {
+    let dir = scratch("shard-resume");
+    let config = dir.join("tiny.toml");
+    std::fs::write(&config, TINY).unwrap();
+    let out = dir.join("s1");
+    assert!(sweep(&config, &out, &["--shard", "1/2"]).contains("4 runs: 0 reused, 4 ran"));
+    let rows = deterministic_rows(&out);
+    assert_eq!(rows.len(), 4);
+    assert!(sweep(&config, &out, &["--shard", "1/2"]).contains("4 runs: 4 reused, 0 ran"));
+    // Interrupted (one row and a torn line left): the rest is made, with the same results.
+    let log = std::fs::read_to_string(out.join("all-runs.jsonl")).unwrap();
+    std::fs::write(out.join("all-runs.jsonl"), log.lines().next().unwrap().to_string() + "\n{\"setting\":{\"co")
+        .unwrap();
+    std::fs::remove_file(out.join("results.jsonl")).unwrap();
+    assert!(sweep(&config, &out, &["--shard", "1/2"]).contains("4 runs: 1 reused, 3 ran"));
+    assert_eq!(deterministic_rows(&out), rows);
+    // The other shard in the same folder: its runs are added, none of shard 1's is lost.
+    assert!(sweep(&config, &out, &["--shard", "0/2"]).contains("4 runs: 0 reused, 4 ran"));
+    assert_eq!(std::fs::read_to_string(out.join("all-runs.jsonl")).unwrap().lines().count(), 8);
+    // Without --shard, the folder holds the whole sweep.
+    assert!(sweep(&config, &out, &[]).contains("8 runs: 8 reused, 0 ran"));
+    for (shard, expected) in [
+        ("2/2", "invalid value '2/2' for '--shard <I/N>': I must be below N: shards are numbered 0 to 1"),
+        ("0/0", "invalid value '0/0' for '--shard <I/N>': N must be at least 1"),
+        ("1", "invalid value '1' for '--shard <I/N>': not I/N"),
+        ("one/2", "invalid value 'one/2' for '--shard <I/N>': I is not a whole number"),
+    ] {
+        let output = hpr(&[
+            "experiment",
+            config.to_str().unwrap(),
+            "--shard",
+            shard,
+            "--out",
+            dir.join("bad").to_str().unwrap(),
+        ]);
+        assert_eq!(output.status.code(), Some(2), "{shard}: {}", text(&output));
+        assert!(text(&output).contains(expected), "{shard}: {}", text(&output));
+    }
+    assert!(!dir.join("bad").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_row_without_failure_beats_a_failed_one_and_rows_that_disagree_are_reported() {
+    let dir = scratch("merge-duplicates");
+    let config = dir.join("tiny.toml");
+    std::fs::write(&config, TINY).unwrap();
+    let (s0, s1, edited) = (dir.join("s0"), dir.join("s1"), dir.join("s1-edited"));
+    sweep(&config, &s0, &["--shard", "0/2"]);
+    sweep(&config, &s1, &["--shard", "1/2"]);
+    // A copy of shard 1 whose first run failed and whose second cost something else.
+    std::fs::create_dir_all(&edited).unwrap();
+    for file in ["experiment.toml", "sweep.json"] {
+        std::fs::copy(s1.join(file), edited.join(file)).unwrap();
+    }
+    let lines: Vec<String> = std::fs::read_to_string(s1.join("all-runs.jsonl"))
+        .unwrap()
+        .lines()
+        .enumerate()
+        .map(|(i, line)| {
+            let mut row: serde_json::Value = serde_json::from_str(line).unwrap();
+            match i {
+                0 => row["error"] = "the agent of robot 0 failed".into(),
+                1 => row["total_cost"] = 99.5.into(),
+                _ => {}
+            }
+            serde_json::to_string(&row).unwrap()
+        })
+        .collect();
+    std::fs::write(edited.join("all-runs.jsonl"), lines.join("\n") + "\n").unwrap();
+    let first: serde_json::Value = serde_json::from_str(&lines[0]).unwrap();
+    let out = dir.join("out");
+    let row_of = |out: &Path, algo: &serde_json::Value, hash: &serde_json::Value| {
+        deterministic_rows(out).into_iter().find(|r| &r["algo"] == algo && &r["scenario_hash"] == hash).unwrap()
+    };
+    let second: serde_json::Value = serde_json::from_str(&lines[1]).unwrap();
+
+    // The edited folder first: its failed run is taken from s1, its other cost is kept.
+    let output = merge(&out, &[&s0, &edited, &s1]);
+    assert!(output.status.success(), "{}", text(&output));
+    let said = text(&output);
+    assert!(said.contains("merged 8 of 8 runs of experiment tiny (2 shards), 0 failed"), "{said}");
+    assert!(said.contains("1 run has rows that differ in more than the wall-clock columns"), "{said}");
+    assert!(said.contains("total cost 99.5 and "), "{said}");
+    assert!(row_of(&out, &first["algo"], &first["scenario_hash"])["error"].is_null());
+    assert_eq!(row_of(&out, &second["algo"], &second["scenario_hash"])["total_cost"], 99.5);
+
+    // The edited folder last: the merge is the sweep's.
+    let out = dir.join("out-2");
+    let output = merge(&out, &[&s0, &s1, &edited]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert!(text(&output).contains("1 run has rows that differ"), "{}", text(&output));
+    let whole = dir.join("whole");
+    sweep(&config, &whole, &[]);
+    assert_eq!(outputs_without_the_wall_clock(&out), outputs_without_the_wall_clock(&whole));
+
+    // Only a failed row: the run is there, failed, as a sweep lists it (not missing).
+    let out = dir.join("out-3");
+    let output = merge(&out, &[&s0, &edited]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert!(text(&output).contains("merged 8 of 8 runs of experiment tiny (2 shards), 1 failed"), "{}", text(&output));
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("## Failed runs") && summary.contains("the agent of robot 0 failed"), "{summary}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -11,16 +11,23 @@
 //! and the seed), algorithm and solver match a planned run, and runs only the others. Failed
 //! runs (an error, or a robot whose agent died or hung) are tried again. `all-runs.jsonl`
 //! keeps every run ever made in the folder; `results.jsonl` holds the current plan's.
+//!
+//! Many machines: `--shard I/N` plans every run but makes only shard I's share ([`shard`]),
+//! and [`merge`] combines the shards' folders into the outputs one invocation would have
+//! written, byte for byte but the wall-clock parts above.
 
 pub mod config;
+pub mod merge;
 pub mod plots;
 pub mod results;
+pub mod shard;
 pub mod stats;
 
 use crate::run::{run_scenario, RunOptions};
 use crate::{output, procs, ExitError};
 use config::{Plan, PlannedRun};
 use results::Row;
+use shard::{Shard, SweepRecord};
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -46,12 +53,17 @@ pub struct ExperimentOptions {
     pub progress: bool,
     /// The `hpr` binary multi-process runs start (default: this executable).
     pub exe: Option<PathBuf>,
+    /// The share of the plan to make ([`Shard::WHOLE`]: every run).
+    pub shard: Shard,
 }
 
 /// What an invocation did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExperimentReport {
+    /// The runs of this invocation's share (the whole plan without `--shard`).
     pub planned: usize,
+    /// The runs of the whole plan.
+    pub sweep_runs: usize,
     /// Rows taken over from an earlier invocation.
     pub reused: usize,
     pub ran: usize,
@@ -71,19 +83,30 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
     let started = Instant::now();
     let (origin, config_text) = config::read_config(options.config.as_deref())?;
     let plan = config::parse_config(&origin, &config_text, options.quick)?.plan()?;
+    let shard = options.shard;
+    let share: Vec<&PlannedRun> = plan.runs.iter().filter(|run| shard.owns(&plan, run)).collect();
     let out = &options.out;
     std::fs::create_dir_all(out).map_err(io_error(out))?;
-    let config_copy = out.join("experiment.toml");
+    let config_copy = out.join(CONFIG_COPY);
     std::fs::write(&config_copy, &config_text).map_err(io_error(&config_copy))?;
+    let record = SweepRecord {
+        quick: options.quick,
+        shard: (!shard.is_whole()).then_some(shard.index),
+        shards: shard.count,
+        runs: share.len(),
+        planned: plan.runs.len(),
+        merged_from: Vec::new(),
+    };
+    write_atomically(out, shard::RECORD, record.to_json().as_bytes())?;
 
-    let keys: Vec<(String, String, String)> = plan.runs.iter().map(|run| run_key(&plan, run)).collect();
+    let keys: Vec<RunKey> = plan.runs.iter().map(|run| run_key(&plan, run)).collect();
     let jsonl = out.join(ALL_RUNS);
     let mut earlier = results::read_jsonl(&out.join("results.jsonl")).map_err(ExitError::bad_input)?;
     let log = results::read_jsonl(&jsonl).map_err(ExitError::bad_input)?;
     earlier.rows.extend(log.rows);
     let outdated = earlier.outdated + log.outdated;
     let earlier = earlier.rows;
-    let mut done: BTreeMap<(String, String, String), Row> = BTreeMap::new();
+    let mut done: BTreeMap<RunKey, Row> = BTreeMap::new();
     let mut kept: Vec<Row> = Vec::new();
     for row in earlier.into_iter().filter(|r| r.ok()) {
         if done.insert(row.key(), row.clone()).is_none() {
@@ -92,8 +115,8 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
     }
     // Rewrite what is kept (a torn last line must not stay in front of new lines).
     write_atomically(out, ALL_RUNS, results::to_jsonl(&kept).as_bytes())?;
-    let pending: Vec<&PlannedRun> = plan.runs.iter().filter(|run| !done.contains_key(&keys[run.index])).collect();
-    let reused = plan.runs.len() - pending.len();
+    let pending: Vec<&PlannedRun> = share.iter().copied().filter(|run| !done.contains_key(&keys[run.index])).collect();
+    let reused = share.len() - pending.len();
 
     let jobs = options.jobs.max(1).min(pending.len().max(1));
     let mode = mode_name(options);
@@ -104,11 +127,14 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
             out.display()
         ));
     }
+    let which = if shard.is_whole() {
+        format!("{} runs planned", plan.runs.len())
+    } else {
+        format!("shard {} of {}: {} of the plan's {} runs", shard.index, shard.count, share.len(), plan.runs.len())
+    };
     progress.println(&format!(
-        "experiment {}: {} runs planned, {} done before, {} to run ({mode}, {jobs} jobs)",
+        "experiment {}, {which}, {reused} done before, {} to run ({mode}, {jobs} jobs)",
         plan.config.name,
-        plan.runs.len(),
-        reused,
         pending.len()
     ));
     let mut file = std::fs::OpenOptions::new().append(true).open(&jsonl).map_err(io_error(&jsonl))?;
@@ -152,24 +178,33 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
     if let Some(e) = write_error {
         return Err(io_error(&jsonl)(e));
     }
-    let interrupted = plan.runs.iter().any(|run| !done.contains_key(&keys[run.index]));
+    let interrupted = share.iter().any(|run| !done.contains_key(&keys[run.index]));
 
-    // A reused row may come from another configuration that made the same run: it takes this
-    // plan's setting (the keys swept now); its mode stays the one it was made in.
-    let mut rows: Vec<Row> = plan
-        .runs
-        .iter()
-        .filter_map(|run| {
-            let mut row = done.get(&keys[run.index])?.clone();
-            row.setting = plan.settings[run.setting].values.clone();
-            Some(row)
-        })
-        .collect();
-    results::fill_ratios(&mut rows);
+    let rows = plan_rows(&plan, &share, &keys, &done);
     let failed = rows.iter().filter(|r| !r.ok()).count();
-    let files = write_outputs(&plan, &rows, out, mode, jobs)?;
+    let note = if shard.is_whole() {
+        String::new()
+    } else {
+        format!(
+            "**Shard {i} of {n}** (`--shard {i}/{n}`): {} of the sweep's {} runs, so every number below is over \
+             this shard's runs only (cost / oracle only where this shard made the oracle's run of the same graph). \
+             `hpr experiment merge OUT DIR...` combines the shards' folders into the sweep's results.",
+            share.len(),
+            plan.runs.len(),
+            i = shard.index,
+            n = shard.count,
+        )
+    };
+    let provenance = Provenance {
+        planned: share.len(),
+        made: format!("{mode} runs, {jobs} jobs"),
+        note,
+        partial: INTERRUPTED.into(),
+    };
+    let files = write_outputs(&plan, &rows, out, &provenance)?;
     Ok(ExperimentReport {
-        planned: plan.runs.len(),
+        planned: share.len(),
+        sweep_runs: plan.runs.len(),
         reused,
         ran,
         failed,
@@ -181,6 +216,43 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
 
 /// Every run ever made in an output folder, appended as runs finish.
 const ALL_RUNS: &str = "all-runs.jsonl";
+
+/// The configuration's text, as the results came from it.
+const CONFIG_COPY: &str = "experiment.toml";
+
+/// What identifies a run: scenario fingerprint, algorithm, solver ([`Row::key`]).
+type RunKey = (String, String, String);
+
+/// What `summary.md` says when a sweep stopped before every run was made.
+const INTERRUPTED: &str = "the sweep was interrupted; run the same command again to finish it.";
+
+/// The rows of `runs` that have one in `done`, in plan order, with their ratios to the oracle.
+/// A reused row may come from another configuration that made the same run: it takes this
+/// plan's setting (the keys swept now); its mode stays the one it was made in.
+fn plan_rows(plan: &Plan, runs: &[&PlannedRun], keys: &[RunKey], done: &BTreeMap<RunKey, Row>) -> Vec<Row> {
+    let mut rows: Vec<Row> = runs
+        .iter()
+        .filter_map(|run| {
+            let mut row = done.get(&keys[run.index])?.clone();
+            row.setting = plan.settings[run.setting].values.clone();
+            Some(row)
+        })
+        .collect();
+    results::fill_ratios(&mut rows);
+    rows
+}
+
+/// Where the rows of a folder's outputs come from, as `summary.md` tells it.
+struct Provenance {
+    /// The runs the outputs should hold (a shard's share, or the plan).
+    planned: usize,
+    /// The end of the counts line: `in-process runs, 2 jobs`.
+    made: String,
+    /// A paragraph after the counts line (a shard says which it is); empty for none.
+    note: String,
+    /// What to do about missing runs, after `**Partial:**`.
+    partial: String,
+}
 
 fn mode_name(options: &ExperimentOptions) -> &'static str {
     if options.processes {
@@ -210,7 +282,7 @@ pub fn failure_of(summary: &world::report::Summary) -> Option<String> {
     }
 }
 
-fn run_key(plan: &Plan, run: &PlannedRun) -> (String, String, String) {
+fn run_key(plan: &Plan, run: &PlannedRun) -> RunKey {
     (plan.hash(run).to_string(), plan.algo(run).name().to_string(), plan.config.solver.clone())
 }
 
@@ -320,7 +392,7 @@ fn make_row(
     row
 }
 
-fn write_outputs(plan: &Plan, rows: &[Row], out: &Path, mode: &str, jobs: usize) -> Result<Vec<PathBuf>, ExitError> {
+fn write_outputs(plan: &Plan, rows: &[Row], out: &Path, provenance: &Provenance) -> Result<Vec<PathBuf>, ExitError> {
     let mut files = Vec::new();
     let mut write = |name: &str, bytes: &[u8]| -> Result<(), ExitError> {
         files.push(write_atomically(out, name, bytes)?);
@@ -336,9 +408,10 @@ fn write_outputs(plan: &Plan, rows: &[Row], out: &Path, mode: &str, jobs: usize)
         algos: &algos,
         sweep: &plan.config.sweep,
         settings: &settings,
-        planned: plan.runs.len(),
-        mode,
-        jobs,
+        planned: provenance.planned,
+        made: &provenance.made,
+        note: &provenance.note,
+        partial: &provenance.partial,
     };
     write("summary.md", results::summary_markdown(rows, &ctx).as_bytes())?;
     for chart in plots::charts(plan, rows, &algos) {

@@ -543,9 +543,15 @@ pub struct SummaryContext<'a> {
     pub algos: &'a [String],
     pub sweep: &'a [(String, Vec<Value>)],
     pub settings: &'a [Vec<(String, Value)>],
+    /// The runs the summary should cover (a shard's share, or the whole plan).
     pub planned: usize,
-    pub mode: &'a str,
-    pub jobs: usize,
+    /// How the rows were made, the end of the counts line: `in-process runs, 2 jobs` (the only
+    /// words that differ between a sweep and the merge of its shards).
+    pub made: &'a str,
+    /// A paragraph after the counts line (a shard says which it is); empty for none.
+    pub note: &'a str,
+    /// What to do when runs are missing, after `**Partial:**`.
+    pub partial: &'a str,
 }
 
 /// `summary.md`: pooled per algorithm, per value of every swept key, and per setting.
@@ -557,16 +563,18 @@ pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
     let graphs: std::collections::BTreeSet<u64> = rows.iter().map(|r| r.seed).collect();
     let _ = writeln!(
         out,
-        "{done} of {} planned runs ({} settings x {} graphs x {} algorithms), {failed} failed; {} runs, {} jobs.",
+        "{done} of {} planned runs ({} settings x {} graphs x {} algorithms), {failed} failed; {}.",
         ctx.planned,
         ctx.settings.len(),
         graphs.len(),
         ctx.algos.len(),
-        ctx.mode,
-        ctx.jobs
+        ctx.made,
     );
+    if !ctx.note.is_empty() {
+        let _ = writeln!(out, "\n{}", ctx.note);
+    }
     if done < ctx.planned {
-        let _ = writeln!(out, "\n**Partial:** the sweep was interrupted; run the same command again to finish it.");
+        let _ = writeln!(out, "\n**Partial:** {}", ctx.partial);
     }
     let _ = writeln!(
         out,
@@ -876,8 +884,9 @@ mod tests {
             sweep: &sweep,
             settings: &settings,
             planned: 9,
-            mode: "in-process",
-            jobs: 1,
+            made: "in-process runs, 1 jobs",
+            note: "",
+            partial: "",
         };
         let md = summary_markdown(&rows, &ctx);
         // Pooled against hpr: differences 1, 0, -0.5: mean 1/6, sd sqrt(7/12), t(0.975, 2) =
@@ -910,12 +919,17 @@ mod tests {
             sweep: &sweep,
             settings: &settings,
             planned: 4,
-            mode: "in-process",
-            jobs: 2,
+            made: "in-process runs, 2 jobs",
+            note: "**Shard 1 of 3** (`--shard 1/3`): ...",
+            partial: "run it again.",
         };
         let md = summary_markdown(&rows, &ctx);
         assert!(md.contains("| hpr | 2 | 5.500 ± 0.707 | 1.500 | 100% | 100% | 4.0 | 20.0 |"), "{md}");
         assert!(md.contains("| oracle | 1 | 4.000 ± 0.000 | 1.000 |"), "{md}");
-        assert!(md.contains("**Partial:**"));
+        assert!(md.contains("failed; in-process runs, 2 jobs.\n\n**Shard 1 of 3** (`--shard 1/3`): ...\n"), "{md}");
+        assert!(md.contains("\n**Partial:** run it again.\n"), "{md}");
+        let whole = SummaryContext { planned: 3, note: "", ..ctx };
+        let md = summary_markdown(&rows, &whole);
+        assert!(!md.contains("**Partial:**") && !md.contains("Shard"), "{md}");
     }
 }
