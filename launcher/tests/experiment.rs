@@ -734,6 +734,10 @@ fn a_row_without_failure_beats_a_failed_one_and_rows_that_disagree_are_reported(
         deterministic_rows(out).into_iter().find(|r| &r["algo"] == algo && &r["scenario_hash"] == hash).unwrap()
     };
     let second: serde_json::Value = serde_json::from_str(&lines[1]).unwrap();
+    // OUT held a sweep of other graphs: its rows are kept beside the merged ones.
+    let elsewhere = dir.join("elsewhere.toml");
+    std::fs::write(&elsewhere, TINY.replace("graphs = 2", "graphs = 1\nfirst_seed = 9")).unwrap();
+    sweep(&elsewhere, &out, &[]);
 
     // The edited folder first: its failed run is taken from s1, its other cost is kept.
     let output = merge(&out, &[&s0, &edited, &s1]);
@@ -744,6 +748,8 @@ fn a_row_without_failure_beats_a_failed_one_and_rows_that_disagree_are_reported(
     assert!(said.contains("total cost 99.5 and "), "{said}");
     assert!(row_of(&out, &first["algo"], &first["scenario_hash"])["error"].is_null());
     assert_eq!(row_of(&out, &second["algo"], &second["scenario_hash"])["total_cost"], 99.5);
+    assert_eq!(std::fs::read_to_string(out.join("all-runs.jsonl")).unwrap().lines().count(), 8 + 4);
+    assert!(sweep(&elsewhere, &out, &[]).contains("4 runs: 4 reused, 0 ran"));
 
     // The edited folder last: the merge is the sweep's.
     let out = dir.join("out-2");

@@ -227,7 +227,12 @@ pub fn merge(options: &MergeOptions) -> Result<MergeReport, ExitError> {
     }
     let out = &options.out;
     let out_rows = if out.is_dir() { read_rows(out, &mut outdated)? } else { Vec::new() };
-    let others: Vec<Row> = out_rows.iter().filter(|r| r.ok() && !planned_keys.contains(&r.key())).cloned().collect();
+    let mut other_keys: BTreeSet<RunKey> = BTreeSet::new();
+    let others: Vec<Row> = out_rows
+        .iter()
+        .filter(|r| r.ok() && !planned_keys.contains(&r.key()) && other_keys.insert(r.key()))
+        .cloned()
+        .collect();
     sources.push(out_rows);
 
     let Choice { chosen, conflicts, conflict_example } = choose(sources.into_iter().flatten(), &planned_keys);

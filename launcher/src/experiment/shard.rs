@@ -21,8 +21,10 @@
 //!
 //! Dealing in plan order (run index mod N) would be simpler but aliases with the plan's shape:
 //! with the paper's 6 algorithms and 3 shards, each shard would make the same 2 algorithms on
-//! every graph (measured on the committed paper run's wall times: the slowest shard 1.54 times
-//! the mean, against 1.02 dealt as here; with 10 shards, 1.24 against 1.03).
+//! every graph. Measured by giving each run of two paper sweeps (the committed one and a fresh
+//! one, in-process, one job) to its shard, the slowest shard's wall time over the mean is 1.53
+//! to 1.54 dealt by plan index against 1.02 to 1.04 dealt as here for 3 shards, 1.23 to 1.24
+//! against 1.03 to 1.13 for 10 shards.
 //!
 //! **The folder's record.** Every sweep writes `sweep.json` beside `experiment.toml` (the
 //! configuration's text): whether it was `--quick`, and its shard ([`SweepRecord`]). The
