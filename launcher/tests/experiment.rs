@@ -465,7 +465,12 @@ fn three_shards_merge_to_the_single_machine_sweep_byte_for_byte_but_the_wall_clo
     let mut keys_of_shards = Vec::new();
     for (i, shard) in shards.iter().enumerate() {
         let said = sweep(&config, shard, &["--shard", &format!("{i}/3"), "-j", "1"]);
-        assert!(said.contains(&format!("experiment small, shard {i} of 3: 8 of the plan's 24 runs")), "{said}");
+        assert!(
+            said.contains(&format!(
+                "experiment small: shard {i} of 3, 8 of the plan's 24 runs, 0 done before, 8 to run"
+            )),
+            "{said}"
+        );
         assert!(said.contains("8 runs: 0 reused, 8 ran, 0 failed"), "{said}");
         let summary = std::fs::read_to_string(shard.join("summary.md")).unwrap();
         assert!(summary.contains("8 of 8 planned runs"), "{summary}");

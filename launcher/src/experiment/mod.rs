@@ -130,10 +130,10 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<ExperimentReport, E
     let which = if shard.is_whole() {
         format!("{} runs planned", plan.runs.len())
     } else {
-        format!("shard {} of {}: {} of the plan's {} runs", shard.index, shard.count, share.len(), plan.runs.len())
+        format!("shard {} of {}, {} of the plan's {} runs", shard.index, shard.count, share.len(), plan.runs.len())
     };
     progress.println(&format!(
-        "experiment {}, {which}, {reused} done before, {} to run ({mode}, {jobs} jobs)",
+        "experiment {}: {which}, {reused} done before, {} to run ({mode}, {jobs} jobs)",
         plan.config.name,
         pending.len()
     ));
