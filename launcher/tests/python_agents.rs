@@ -250,8 +250,12 @@ fn a_team_of_python_naive_agents_gives_the_bytes_of_algo_naive() {
     let mut most_replans = 0;
     for (i, scenario) in scenarios.iter().enumerate() {
         let built_in = run(&scratch, &format!("built-in-{i}"), scenario, &["--in-process", "--algo", "naive"]);
-        let python =
-            run(&scratch, &format!("python-{i}"), scenario, &["--in-process", "--algo", "naive", "--agent-cmd", &command]);
+        let python = run(
+            &scratch,
+            &format!("python-{i}"),
+            scenario,
+            &["--in-process", "--algo", "naive", "--agent-cmd", &command],
+        );
         assert_same_run(&built_in, &python, scenario);
         let s = summary(&python);
         assert_eq!(s["robots_at_goal"], s["n_robots"], "{scenario}: the comparison should be of whole runs");
@@ -300,9 +304,44 @@ fn a_talking_python_robot_that_never_leads_changes_nothing() {
         ("python-supports", &["--seed", "4", "--robots", "7", "--nodes", "20", "--types", "2"]),
         ("python-is-supported", &["--seed", "8", "--robots", "7", "--nodes", "20", "--types", "3"]),
         ("three-types", &["--seed", "5", "--robots", "7", "--nodes", "40", "--types", "3"]),
-        ("deep-trees", &["--seed", "31", "--robots", "10", "--nodes", "100", "--types", "3", "--comm-factor", "0.3", "--edge-prob", "0.06", "--sensing-factor", "0.1"]),
-        ("finished-support", &["--seed", "41", "--robots", "7", "--nodes", "30", "--finished-robots-support", "--comm-factor", "0.3"]),
-        ("late-messages", &["--seed", "47", "--robots", "7", "--nodes", "30", "--radio-budget-bytes", "200", "--radio-delay-steps", "1"]),
+        (
+            "deep-trees",
+            &[
+                "--seed",
+                "31",
+                "--robots",
+                "10",
+                "--nodes",
+                "100",
+                "--types",
+                "3",
+                "--comm-factor",
+                "0.3",
+                "--edge-prob",
+                "0.06",
+                "--sensing-factor",
+                "0.1",
+            ],
+        ),
+        (
+            "finished-support",
+            &["--seed", "41", "--robots", "7", "--nodes", "30", "--finished-robots-support", "--comm-factor", "0.3"],
+        ),
+        (
+            "late-messages",
+            &[
+                "--seed",
+                "47",
+                "--robots",
+                "7",
+                "--nodes",
+                "30",
+                "--radio-budget-bytes",
+                "200",
+                "--radio-delay-steps",
+                "1",
+            ],
+        ),
     ];
     let (mut given, mut received, mut stale_seen) = (0, 0, 0);
     for (name, args) in cases {
@@ -311,8 +350,12 @@ fn a_talking_python_robot_that_never_leads_changes_nothing() {
         let last = n - 1;
         let command = format!("{last}={}", scratch.command("talking_agent.py", ""));
         let built_in = run(&scratch, &format!("{name}-built-in"), &scenario, &["--in-process", "--algo", "hpr"]);
-        let mixed =
-            run(&scratch, &format!("{name}-mixed"), &scenario, &["--in-process", "--algo", "hpr", "--agent-cmd", &command]);
+        let mixed = run(
+            &scratch,
+            &format!("{name}-mixed"),
+            &scenario,
+            &["--in-process", "--algo", "hpr", "--agent-cmd", &command],
+        );
         assert_same_run(&built_in, &mixed, name);
         let s = summary(&mixed);
         given += s["robots"][last]["supports_given"].as_u64().unwrap();
@@ -342,9 +385,19 @@ fn talking_python_robots_support_built_in_ones_and_are_supported() {
     // Seed 30 (one type): in step 1 Python robot 1 waits on node 12 and supports built-in robot
     // 2 across the risky edge 0-7. Seed 11 (three types): in step 0 Python robot 1 crosses 7-16
     // supported by built-in robot 5 from node 13. Built-in robot 0 leads both groups.
-    let cases: [(&str, &[&str], (u64, u64, u64, Vec<u64>, u64)); 2] = [
-        ("python-supports", &["--seed", "30", "--robots", "7", "--nodes", "20", "--types", "1"], (1, 2, 1, vec![0, 7], 12)),
-        ("python-is-supported", &["--seed", "11", "--robots", "7", "--nodes", "20", "--types", "3"], (0, 1, 5, vec![7, 16], 13)),
+    /// (step, receiver, supporter, edge, support node) of the support each case must show.
+    type Support = (u64, u64, u64, Vec<u64>, u64);
+    let cases: [(&str, &[&str], Support); 2] = [
+        (
+            "python-supports",
+            &["--seed", "30", "--robots", "7", "--nodes", "20", "--types", "1"],
+            (1, 2, 1, vec![0, 7], 12),
+        ),
+        (
+            "python-is-supported",
+            &["--seed", "11", "--robots", "7", "--nodes", "20", "--types", "3"],
+            (0, 1, 5, vec![7, 16], 13),
+        ),
     ];
     for (name, args, expected) in cases {
         let scenario = generate(&scratch, name, args);
@@ -443,15 +496,19 @@ fn the_talking_agent_counts_what_makes_no_sense_and_goes_on() {
     let heard = |from: u32, sent_step: u32, body: serde_json::Value| serde_json::json!({"from": from, "sent_step": sent_step, "body": body});
     // Eight senseless radio messages.
     let inbox = vec![
-        heard(9, 0, "Reply".into()),                                              // no robot 9
-        heard(0, 0, serde_json::json!({"Bogus": 1})),                             // no such message
+        heard(9, 0, "Reply".into()),                  // no robot 9
+        heard(0, 0, serde_json::json!({"Bogus": 1})), // no such message
         heard(0, 0, serde_json::json!({"Tree": {"root": 2, "hops": 0, "parent": null}})), // root above itself
-        heard(2, 0, serde_json::json!({"Want": [5]})),                            // not linked
-        heard(2, 5, "Reply".into()),                                              // from a later step
-        heard(0, 0, hello(99)),                                                   // another version
-        "garbage".into(),                                                         // not a message
-        heard(0, 0, serde_json::json!({"MapDelta": {"nodes": [{"id": 1, "x": "a", "y": 0}], "sensed": [], "edges": []}})),
-        heard(0, 0, hello(4)),                                                    // fine: a lower id, answered
+        heard(2, 0, serde_json::json!({"Want": [5]})), // not linked
+        heard(2, 5, "Reply".into()),                  // from a later step
+        heard(0, 0, hello(99)),                       // another version
+        "garbage".into(),                             // not a message
+        heard(
+            0,
+            0,
+            serde_json::json!({"MapDelta": {"nodes": [{"id": 1, "x": "a", "y": 0}], "sensed": [], "edges": []}}),
+        ),
+        heard(0, 0, hello(4)), // fine: a lower id, answered
     ];
     let round = serde_json::json!({"Round": {"step": 0, "phase": "Exchange", "round": 0, "inbox": inbox}});
     // Three senseless lines: not JSON, a round without its fields (answered all the same), a list.
@@ -502,10 +559,12 @@ fn the_minimal_agent_brings_every_robot_home() {
     let scratch = Scratch::new("minimal");
     let source = std::fs::read_to_string(agent("minimal_agent.py")).unwrap();
     assert!(source.lines().count() <= 50, "the tutorial promises 50 lines at most");
-    let tutorial = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/agent-tutorial.md")).unwrap();
+    let tutorial =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/agent-tutorial.md")).unwrap();
     assert!(tutorial.contains(&source), "docs/agent-tutorial.md shows minimal_agent.py as it is");
     let command = scratch.command("minimal_agent.py", "");
-    let scenario = generate(&scratch, "s", &["--seed", "4", "--robots", "4", "--nodes", "25", "--sensing-factor", "0.15"]);
+    let scenario =
+        generate(&scratch, "s", &["--seed", "4", "--robots", "4", "--nodes", "25", "--sensing-factor", "0.15"]);
     for algo in ["naive", "hpr"] {
         let dir = run(&scratch, algo, &scenario, &["--in-process", "--algo", algo, "--agent-cmd", &command]);
         assert_all_home(&dir, algo);

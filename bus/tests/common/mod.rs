@@ -132,7 +132,7 @@ impl Harness for ZenohHarness {
         use bus::zenoh::{Admission, ZenohAgent, ZenohWorld};
         let port = bus::zenoh::free_local_port().expect("a free port");
         let endpoint = format!("tcp/127.0.0.1:{port}");
-        let mut world = ZenohWorld::listen(&[endpoint.clone()], n_agents, options.clone(), Admission::Open)
+        let mut world = ZenohWorld::listen(std::slice::from_ref(&endpoint), n_agents, options.clone(), Admission::Open)
             .expect("opening the world");
         let agent_body = &agent_body;
         let endpoint = &endpoint;
