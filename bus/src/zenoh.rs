@@ -48,6 +48,10 @@ const BYE: u8 = 5;
 const BYE_ACK: u8 = 6;
 const HEADER: usize = 9;
 
+/// The environment variable naming a Zenoh configuration file (JSON5) to start from, for what
+/// hpr does not set itself: TLS certificates for `tls/` endpoints, interfaces, buffer sizes.
+pub const CONFIG_ENV: &str = "HPR_ZENOH_CONFIG";
+
 /// How long a session may be silent before its peer counts it as gone (Zenoh's link lease;
 /// keep-alives go out four times per lease).
 pub const LEASE: Duration = Duration::from_millis(1000);
@@ -76,7 +80,13 @@ fn zenoh_error(operation: impl Into<String>, detail: impl std::fmt::Display) -> 
 
 /// The Zenoh configuration of an end: no scouting, the given endpoints, a short lease.
 fn config(mode: &str, listen: &[String], connect: &[String]) -> Result<Config, BusError> {
-    let mut config = Config::default();
+    // A Zenoh configuration file of the user's (TLS certificates, say) is the base; the
+    // settings below are laid over it.
+    let mut config = match std::env::var_os(CONFIG_ENV) {
+        Some(path) => Config::from_file(&path)
+            .map_err(|e| zenoh_error(format!("reading {CONFIG_ENV}={}", path.to_string_lossy()), e))?,
+        None => Config::default(),
+    };
     let set = |config: &mut Config, key: &str, value: String| {
         config.insert_json5(key, &value).map_err(|e| zenoh_error(format!("setting {key} = {value}"), e))
     };

@@ -61,12 +61,52 @@ pub fn echo_agent<L: AgentLink>(link: &mut L) -> Result<(), BusError> {
     }
 }
 
-/// The hidden `hpr bench-agent`: one echoing agent process.
+/// The hidden `hpr bench-agent`: one echoing agent process, over iceoryx2 under `prefix`, or
+/// over Zenoh to the world at `prefix` when it is an endpoint (`tcp/...`).
 pub fn bench_agent_process(prefix: &str, id: usize) -> Result<(), ExitError> {
     bus::init_iceoryx_logging();
     let fail = |e: BusError| ExitError::failed(format!("bench agent {id}: {e}"));
+    #[cfg(feature = "zenoh")]
+    if prefix.starts_with("tcp/") {
+        let mut link = bus::zenoh::ZenohAgent::join(prefix, id, BusOptions::default()).map_err(fail)?;
+        return echo_agent(&mut link).map_err(fail);
+    }
     let mut link = IoxAgent::open(prefix, id, BusOptions::default()).map_err(fail)?;
     echo_agent(&mut link).map_err(fail)
+}
+
+/// Lockstep over Zenoh on loopback TCP with `n_agents` echo processes.
+#[cfg(feature = "zenoh")]
+pub fn bench_zenoh(n_agents: usize, ticks: usize, payload: usize) -> Result<BusRow, ExitError> {
+    use bus::zenoh::{Admission, ZenohWorld};
+    let exe = std::env::current_exe().map_err(|e| ExitError::failed(e.to_string()))?;
+    let fail = |e: BusError| ExitError::failed(format!("bench over zenoh: {e}"));
+    let port = bus::zenoh::free_local_port().map_err(|e| ExitError::failed(format!("a free port: {e}")))?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut link =
+        ZenohWorld::listen(std::slice::from_ref(&endpoint), n_agents, BusOptions::default(), Admission::Open)
+            .map_err(fail)?;
+    let t0 = Instant::now();
+    let mut children = Vec::new();
+    for id in 0..n_agents {
+        let mut command = child_command_plain(&exe);
+        command.arg("bench-agent").arg("--prefix").arg(&endpoint).arg("--id").arg(id.to_string());
+        children.push(command.spawn().map_err(|e| ExitError::failed(format!("spawning: {e}")))?);
+    }
+    let barrier = link.wait_for_agents(Duration::from_secs(60)).map(|()| t0.elapsed());
+    let result = barrier.and_then(|startup| Ok((startup, lockstep(&mut link, ticks, &vec![7u8; payload])?)));
+    let _ = link.shutdown(Duration::from_secs(3));
+    for mut child in children {
+        let _ = child.wait();
+    }
+    let (startup, rate) = result.map_err(fail)?;
+    Ok(BusRow {
+        transport: "zenoh processes",
+        n_agents,
+        ticks,
+        ticks_per_second: rate,
+        startup_ms: Some(startup.as_secs_f64() * 1e3),
+    })
 }
 
 /// Lockstep over iceoryx2 with `n_agents` echo processes.

@@ -92,6 +92,10 @@ enum BenchCommand {
         /// Print JSON lines instead of a table.
         #[arg(long)]
         json: bool,
+        /// The buses to measure: iox (iceoryx2 processes), zenoh (processes over loopback
+        /// TCP), memory (threads).
+        #[arg(long, value_delimiter = ',', default_value = "iox,memory")]
+        transport: Vec<String>,
     },
     /// A scenario in one process and in processes: wall time without start-up.
     Run {
@@ -583,6 +587,9 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         None => scenarios::builtin_default(),
     };
     let mut options = args.select.options();
+    if args.in_process && args.transport != TransportArg::Iox {
+        return Err(ExitError::bad_input("--transport: an --in-process run has no bus between processes").into());
+    }
     for value in &args.agent_cmd {
         options.agents.add(value).map_err(ExitError::bad_input)?;
     }
@@ -1009,14 +1016,26 @@ fn median(values: &mut [f64]) -> f64 {
 
 fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
     match command {
-        BenchCommand::Bus { agents, ticks, payload, json } => {
+        BenchCommand::Bus { agents, ticks, payload, json, transport } => {
             if !json {
                 out!("{:<20} {:>7} {:>8} {:>12} {:>11}", "transport", "agents", "ticks", "ticks/s", "startup ms");
             }
             for n in agents {
-                for row in
-                    [launcher::bench::bench_iox(n, ticks, payload)?, launcher::bench::bench_memory(n, ticks, payload)?]
-                {
+                let mut rows = Vec::new();
+                for name in &transport {
+                    rows.push(match name.as_str() {
+                        "iox" => launcher::bench::bench_iox(n, ticks, payload)?,
+                        "memory" => launcher::bench::bench_memory(n, ticks, payload)?,
+                        #[cfg(feature = "zenoh")]
+                        "zenoh" => launcher::bench::bench_zenoh(n, ticks, payload)?,
+                        other => {
+                            return Err(
+                                ExitError::bad_input(format!("--transport {other}: iox, zenoh or memory")).into()
+                            )
+                        }
+                    });
+                }
+                for row in rows {
                     if json {
                         out!("{}", serde_json::to_string(&row)?);
                     } else {
@@ -1077,6 +1096,7 @@ fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
             let scenario_file = base.join("scenario.toml");
             std::fs::write(&scenario_file, scenarios::to_toml(&scenario))?;
             let (mut in_process, mut processes, mut startup) = (Vec::new(), Vec::new(), Vec::new());
+            let (mut zenoh, mut zenoh_startup): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
             for i in 0..repeat {
                 let result = run_scenario(&scenario, &options, |_| {})?;
                 in_process.push(result.summary.timing.wall_ms);
@@ -1091,6 +1111,19 @@ fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
                 )?;
                 processes.push(report.summary.timing.wall_ms);
                 startup.push(report.summary.timing.startup_ms);
+                #[cfg(feature = "zenoh")]
+                {
+                    let dir = base.join(format!("zenoh-{i}"));
+                    std::fs::create_dir_all(&dir)?;
+                    let launch = launcher::procs::LaunchOptions {
+                        transport: launcher::procs::Transport::Zenoh,
+                        ..launcher::procs::LaunchOptions::default()
+                    };
+                    let report =
+                        launcher::procs::launch(&scenario_file, scenario.robots.len(), &options, &dir, &launch)?;
+                    zenoh.push(report.summary.timing.wall_ms);
+                    zenoh_startup.push(report.summary.timing.startup_ms);
+                }
             }
             let _ = std::fs::remove_dir_all(&base);
             let (a, b) = (median(&mut in_process), median(&mut processes));
@@ -1103,6 +1136,11 @@ fn cmd_bench(command: BenchCommand) -> anyhow::Result<()> {
             out!("in-process wall       {a:.2} ms");
             out!("processes wall        {b:.2} ms  ({:.2}x in-process, start-up excluded)", b / a);
             out!("processes start-up    {:.2} ms", median(&mut startup));
+            if !zenoh.is_empty() {
+                let z = median(&mut zenoh);
+                out!("zenoh processes wall  {z:.2} ms  ({:.2}x in-process, start-up excluded)", z / a);
+                out!("zenoh start-up        {:.2} ms", median(&mut zenoh_startup));
+            }
             Ok(())
         }
     }

@@ -362,3 +362,122 @@ extern "C" {
     #[link_name = "kill"]
     fn libc_kill(pid: i32, signal: i32) -> i32;
 }
+
+/// Two network namespaces joined by a veth pair, removed when dropped.
+struct Namespaces {
+    names: [String; 2],
+}
+
+impl Namespaces {
+    /// The namespaces `a` (10.77.x.1) and `b` (10.77.x.2), or why they cannot be made here.
+    fn new() -> Result<Namespaces, String> {
+        let tag = std::process::id() % 10_000;
+        let names = [format!("hpra{tag}"), format!("hprb{tag}")];
+        let run = |args: &[&str]| -> Result<(), String> {
+            let out = Command::new("ip").args(args).output().map_err(|e| format!("ip: {e}"))?;
+            if out.status.success() {
+                Ok(())
+            } else {
+                Err(format!("ip {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim()))
+            }
+        };
+        let spaces = Namespaces { names: names.clone() };
+        let subnet = 1 + tag % 250;
+        let (va, vb) = (format!("hva{tag}"), format!("hvb{tag}"));
+        run(&["netns", "add", &names[0]])?;
+        run(&["netns", "add", &names[1]])?;
+        run(&["link", "add", &va, "type", "veth", "peer", "name", &vb])?;
+        run(&["link", "set", &va, "netns", &names[0]])?;
+        run(&["link", "set", &vb, "netns", &names[1]])?;
+        for (ns, dev, host) in [(&names[0], &va, 1), (&names[1], &vb, 2)] {
+            run(&["-n", ns, "addr", "add", &format!("10.77.{subnet}.{host}/24"), "dev", dev])?;
+            run(&["-n", ns, "link", "set", dev, "up"])?;
+            run(&["-n", ns, "link", "set", "lo", "up"])?;
+        }
+        Ok(spaces)
+    }
+
+    fn address(&self, host: u32) -> String {
+        format!("10.77.{}.{host}", 1 + (std::process::id() % 10_000) % 250)
+    }
+
+    /// Adds delay and loss to both ends with netem, or says why it cannot.
+    fn impair(&self) -> Result<(), String> {
+        let tag = std::process::id() % 10_000;
+        for (ns, dev) in [(&self.names[0], format!("hva{tag}")), (&self.names[1], format!("hvb{tag}"))] {
+            let out = Command::new("ip")
+                .args([
+                    "netns", "exec", ns, "tc", "qdisc", "add", "dev", &dev, "root", "netem", "delay", "20ms", "loss",
+                    "5%",
+                ])
+                .output()
+                .map_err(|e| format!("tc: {e}"))?;
+            if !out.status.success() {
+                return Err(format!("tc netem: {}", String::from_utf8_lossy(&out.stderr).trim()));
+            }
+        }
+        Ok(())
+    }
+
+    fn spawn(&self, which: usize, args: &[&str]) -> Child {
+        Command::new("ip")
+            .args(["netns", "exec", &self.names[which], HPR])
+            .args(args)
+            .env("CI", "1")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    }
+}
+
+impl Drop for Namespaces {
+    fn drop(&mut self) {
+        for name in &self.names {
+            let _ = Command::new("ip").args(["netns", "del", name]).output();
+        }
+    }
+}
+
+/// The world in one network namespace, the robots in another, over a veth pair (two hosts'
+/// network stacks on one machine), with 20 ms delay and 5% loss where netem is available: the
+/// results are the in-process run's. Skipped, saying why, where namespaces cannot be made
+/// (not root); the delay and loss are left out, saying so, where netem is missing.
+#[test]
+fn two_network_namespaces_with_delay_and_loss_give_the_in_process_bytes() {
+    let spaces = match Namespaces::new() {
+        Ok(spaces) => spaces,
+        Err(why) => {
+            eprintln!("skipped: network namespaces cannot be made here ({why})");
+            return;
+        }
+    };
+    match spaces.impair() {
+        Ok(()) => eprintln!("netem: 20 ms delay and 5% loss on both ends of the link"),
+        Err(why) => {
+            eprintln!("netem is not available ({why}): the link between the namespaces runs without delay or loss")
+        }
+    }
+    let dir = scratch("netns");
+    let scenario = generated(&dir, "9", "5", "25");
+    let reference = dir.join("reference");
+    let out = hpr(&["run", &scenario, "--in-process", "--out", reference.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let served = dir.join("served");
+    let listen = format!("tcp/{}:7447", spaces.address(1));
+    let mut procs = Procs(Vec::new());
+    let server = spaces
+        .spawn(0, &["serve", &scenario, "--listen", &listen, "--out", served.to_str().unwrap(), "--token", TOKEN]);
+    for robot in ["0", "1", "2", "3", "4"] {
+        procs.0.push(spaces.spawn(1, &["join", &listen, "--robot", robot, "--token", TOKEN]));
+    }
+    let (code, said) = wait_output(server);
+    assert_eq!(code, Some(0), "{said}");
+    for child in procs.0.drain(..) {
+        let (code, said) = wait_output(child);
+        assert_eq!(code, Some(0), "{said}");
+    }
+    assert_eq!(outcome(&served), outcome(&reference));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
