@@ -604,19 +604,7 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         .into());
     }
     launcher::limits::check_fits(&scenario, !args.in_process)?;
-    let dir = match &args.out {
-        Some(dir) => {
-            prepare_out_dir(dir, args.force)?;
-            dir.clone()
-        }
-        None => {
-            let name = format!("{}-{}", sanitize(&scenario.name), options.algo.name);
-            output::fresh_run_dir(Path::new("runs"), &name).context("creating a folder under runs/")?
-        }
-    };
-    let scenario_file = dir.join("scenario.toml");
-    std::fs::write(&scenario_file, scenarios::to_toml(&scenario))
-        .with_context(|| format!("writing {}", scenario_file.display()))?;
+    let (dir, scenario_file) = run_folder(args.out.as_deref(), args.force, &scenario, &options.algo.name)?;
     let summary = if args.in_process {
         options.log_dir = Some(dir.clone());
         let mut events =
@@ -652,6 +640,25 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         out!("wrote {}", dir.display());
     }
     Ok(())
+}
+
+/// The folder of a run (`--out`, checked, or a new one under runs/) with the scenario written
+/// into it; returns the folder and the scenario file.
+fn run_folder(out: Option<&Path>, force: bool, scenario: &Scenario, algo: &str) -> anyhow::Result<(PathBuf, PathBuf)> {
+    let dir = match out {
+        Some(dir) => {
+            prepare_out_dir(dir, force)?;
+            dir.to_path_buf()
+        }
+        None => {
+            let name = format!("{}-{}", sanitize(&scenario.name), algo);
+            output::fresh_run_dir(Path::new("runs"), &name).context("creating a folder under runs/")?
+        }
+    };
+    let scenario_file = dir.join("scenario.toml");
+    std::fs::write(&scenario_file, scenarios::to_toml(scenario))
+        .with_context(|| format!("writing {}", scenario_file.display()))?;
+    Ok((dir, scenario_file))
 }
 
 fn sanitize(name: &str) -> String {
@@ -919,19 +926,7 @@ fn cmd_serve(args: ServeArgs) -> anyhow::Result<()> {
         .into());
     }
     let token = token_from(args.token.as_deref())?.unwrap_or_else(|| bus::iox::random_u64() | 1);
-    let dir = match &args.out {
-        Some(dir) => {
-            prepare_out_dir(dir, args.force)?;
-            dir.clone()
-        }
-        None => {
-            let name = format!("{}-{}", sanitize(&scenario.name), options.algo.name);
-            output::fresh_run_dir(Path::new("runs"), &name).context("creating a folder under runs/")?
-        }
-    };
-    let scenario_file = dir.join("scenario.toml");
-    std::fs::write(&scenario_file, scenarios::to_toml(&scenario))
-        .with_context(|| format!("writing {}", scenario_file.display()))?;
+    let (dir, scenario_file) = run_folder(args.out.as_deref(), args.force, &scenario, &options.algo.name)?;
     launcher::logs::init_file_log(&dir.join("world.log")).context("opening world.log")?;
     launcher::procs::install_signal_flag();
     out!("serving {} ({} robots) on {}", scenario.name, scenario.robots.len(), args.listen);

@@ -275,44 +275,17 @@ fn bad_external_algorithm_entries_name_the_line_and_the_field() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A program that plays the built-in agent (through `hpr agent-json`) until step `at`, then
-/// fails: `exit`, `hang` or `garbage`. Needs python3 (on every machine the README names); the
-/// test says it is skipped where there is none.
-const FAIL_LATER: &str = r#"
-import json, subprocess, sys, time
-mode, at, hpr = sys.argv[1], int(sys.argv[2]), sys.argv[3]
-inner = subprocess.Popen([hpr, "agent-json"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-for line in sys.stdin:
-    message = json.loads(line)
-    body = message.get("Act") if isinstance(message, dict) else None
-    if body is not None and body["step"] >= at:
-        if mode == "exit":
-            sys.exit(5)
-        if mode == "hang":
-            time.sleep(1000)
-        print("{not json", flush=True)
-        time.sleep(1000)
-    inner.stdin.write(line)
-    inner.stdin.flush()
-    if not (isinstance(message, dict) and "Observe" in message):
-        print(inner.stdout.readline(), end="", flush=True)
-"#;
-
-fn python3() -> bool {
-    std::process::Command::new("python3").arg("--version").output().is_ok_and(|o| o.status.success())
-}
-
 /// Robot 2 moves for two steps, then its program fails: the robot stops where it is, with the
 /// reason in `violations`, and the others finish; nothing is left running.
 #[test]
 fn a_program_that_fails_mid_run_fails_its_robot_there_and_the_others_finish() {
-    if !python3() {
+    if !common::python3() {
         eprintln!("skipped: python3 not found (the mid-run fault agents are Python)");
         return;
     }
     let dir = scratch("mid-run");
     let script = dir.join("fail_later.py");
-    std::fs::write(&script, FAIL_LATER).unwrap();
+    std::fs::write(&script, common::PROXY_AGENT).unwrap();
     let scenario = dir.join("scenario.toml");
     let out = hpr(&[
         "generate",
@@ -349,7 +322,7 @@ fn a_program_that_fails_mid_run_fails_its_robot_there_and_the_others_finish() {
     {
         for in_process in [true, false] {
             let run = dir.join(format!("{mode}-{in_process}"));
-            let cmd = format!("2=python3 {} {mode} 2 {}", script.display(), common::HPR);
+            let cmd = format!("2=python3 {} {} {mode} 2", script.display(), common::HPR);
             let mut args = vec!["run", scenario.to_str().unwrap(), "--algo", "naive", "--agent-cmd", &cmd];
             args.extend(["--step-timeout-ms", "800", "--out", run.to_str().unwrap(), "-q"]);
             if in_process {

@@ -196,26 +196,6 @@ fn a_robot_joined_twice_or_with_a_wrong_token_is_refused() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A program that plays the built-in agent but takes `delay` seconds for each `Act`, so that a
-/// run lasts long enough to lose a host in the middle of it.
-const SLOW: &str = r#"
-import json, subprocess, sys, time
-delay, hpr = float(sys.argv[1]), sys.argv[2]
-inner = subprocess.Popen([hpr, "agent-json"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-for line in sys.stdin:
-    message = json.loads(line)
-    if isinstance(message, dict) and "Act" in message:
-        time.sleep(delay)
-    inner.stdin.write(line)
-    inner.stdin.flush()
-    if not (isinstance(message, dict) and "Observe" in message):
-        print(inner.stdout.readline(), end="", flush=True)
-"#;
-
-fn python3() -> bool {
-    Command::new("python3").arg("--version").output().is_ok_and(|o| o.status.success())
-}
-
 /// A scenario where robot 1 walks for many steps.
 fn long_walk(dir: &Path) -> String {
     let path = dir.join("long.toml");
@@ -241,7 +221,7 @@ fn long_walk(dir: &Path) -> String {
 /// within the step timeout and the others finish. The same for a host whose process is killed.
 #[test]
 fn a_joined_agent_s_host_vanishing_fails_its_robot_and_the_others_finish() {
-    if !python3() {
+    if !common::python3() {
         eprintln!("skipped: python3 not found (the slow agent is Python)");
         return;
     }
@@ -249,7 +229,7 @@ fn a_joined_agent_s_host_vanishing_fails_its_robot_and_the_others_finish() {
         let dir = scratch(&format!("vanish-{how}"));
         let scenario = long_walk(&dir);
         let slow = dir.join("slow.py");
-        std::fs::write(&slow, SLOW).unwrap();
+        std::fs::write(&slow, common::PROXY_AGENT).unwrap();
         let endpoint = format!("tcp/127.0.0.1:{}", free_port());
         let served = dir.join("served");
         let mut procs = Procs(Vec::new());
@@ -271,7 +251,7 @@ fn a_joined_agent_s_host_vanishing_fails_its_robot_and_the_others_finish() {
             &[],
         );
         // Robot 2 walks for 7 steps, each taking its program 0.6 s.
-        let program = format!("python3 {} 0.6 {HPR}", slow.display());
+        let program = format!("python3 {} {HPR} slow 0.6", slow.display());
         for robot in ["0", "1", "2", "3"] {
             let mut args = vec!["join", endpoint.as_str(), "--robot", robot, "--token", TOKEN];
             if robot == "2" {
@@ -310,14 +290,14 @@ fn a_joined_agent_s_host_vanishing_fails_its_robot_and_the_others_finish() {
 /// saying why.
 #[test]
 fn the_world_vanishing_makes_joined_agents_exit_within_3_s() {
-    if !python3() {
+    if !common::python3() {
         eprintln!("skipped: python3 not found (the slow agent is Python)");
         return;
     }
     let dir = scratch("world-vanish");
     let scenario = long_walk(&dir);
     let slow = dir.join("slow.py");
-    std::fs::write(&slow, SLOW).unwrap();
+    std::fs::write(&slow, common::PROXY_AGENT).unwrap();
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let served = dir.join("served");
     let mut procs = Procs(Vec::new());
@@ -336,7 +316,7 @@ fn the_world_vanishing_makes_joined_agents_exit_within_3_s() {
         ],
         &[],
     );
-    let program = format!("python3 {} 0.6 {HPR}", slow.display());
+    let program = format!("python3 {} {HPR} slow 0.6", slow.display());
     for robot in ["0", "1", "2", "3"] {
         let mut args = vec!["join", endpoint.as_str(), "--robot", robot, "--token", TOKEN];
         if robot == "2" {

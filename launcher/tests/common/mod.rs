@@ -36,3 +36,34 @@ pub fn spawn_hpr(args: &[&str]) -> Child {
 pub fn text(output: &Output) -> String {
     format!("{}{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr))
 }
+
+/// A program that plays the built-in agent (`hpr agent-json`) with a twist, for tests of what
+/// goes wrong: `python3 PROXY HPR slow SECONDS` takes that long for every `Act`;
+/// `python3 PROXY HPR exit|hang|garbage STEP` fails that way at the first `Act` of step STEP or
+/// later.
+pub const PROXY_AGENT: &str = r#"
+import json, subprocess, sys, time
+hpr, mode, arg = sys.argv[1], sys.argv[2], float(sys.argv[3])
+inner = subprocess.Popen([hpr, "agent-json"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+for line in sys.stdin:
+    message = json.loads(line)
+    act = message.get("Act") if isinstance(message, dict) else None
+    if act is not None and mode == "slow":
+        time.sleep(arg)
+    elif act is not None and act["step"] >= arg:
+        if mode == "exit":
+            sys.exit(5)
+        if mode == "hang":
+            time.sleep(1000)
+        print("{not json", flush=True)
+        time.sleep(1000)
+    inner.stdin.write(line)
+    inner.stdin.flush()
+    if not (isinstance(message, dict) and "Observe" in message):
+        print(inner.stdout.readline(), end="", flush=True)
+"#;
+
+/// Whether python3 runs here.
+pub fn python3() -> bool {
+    Command::new("python3").arg("--version").output().is_ok_and(|o| o.status.success())
+}
