@@ -59,6 +59,13 @@ fn wait_output(child: Child) -> (Option<i32>, String) {
 
 const TOKEN: &str = "0123456789abcdef";
 
+/// `hpr serve SCENARIO --listen ENDPOINT --out OUT --token TOKEN EXTRA...`.
+fn serve(scenario: &str, endpoint: &str, out: &Path, extra: &[&str]) -> Child {
+    let mut args = vec!["serve", scenario, "--listen", endpoint, "--out", out.to_str().unwrap(), "--token", TOKEN];
+    args.extend(extra);
+    spawn(&args, &[])
+}
+
 fn generated(dir: &Path, seed: &str, robots: &str, nodes: &str) -> String {
     let path = dir.join(format!("g{seed}.toml"));
     let out = hpr(&[
@@ -112,21 +119,7 @@ fn serve_and_join_give_the_in_process_bytes() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let served = dir.join("served");
     let mut procs = Procs(Vec::new());
-    let server = spawn(
-        &[
-            "serve",
-            &scenario,
-            "--listen",
-            &endpoint,
-            "--out",
-            served.to_str().unwrap(),
-            "--token",
-            TOKEN,
-            "--join-timeout-s",
-            "60",
-        ],
-        &[],
-    );
+    let server = serve(&scenario, &endpoint, &served, &["--join-timeout-s", "60"]);
     for robot in 0..5 {
         let robot = robot.to_string();
         let mut args = vec!["join", endpoint.as_str(), "--robot", robot.as_str()];
@@ -159,21 +152,7 @@ fn a_robot_joined_twice_or_with_a_wrong_token_is_refused() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let served = dir.join("served");
     let mut procs = Procs(Vec::new());
-    let server = spawn(
-        &[
-            "serve",
-            &scenario,
-            "--listen",
-            &endpoint,
-            "--out",
-            served.to_str().unwrap(),
-            "--token",
-            TOKEN,
-            "--join-timeout-s",
-            "8",
-        ],
-        &[],
-    );
+    let server = serve(&scenario, &endpoint, &served, &["--join-timeout-s", "8"]);
     let join = |robot: &str, token: &str| spawn(&["join", &endpoint, "--robot", robot, "--token", token], &[]);
     procs.0.push(join("0", TOKEN));
     // Wait until robot 0 is surely joined before the second claim on it.
@@ -233,23 +212,7 @@ fn a_joined_agent_s_host_vanishing_fails_its_robot_and_the_others_finish() {
         let endpoint = format!("tcp/127.0.0.1:{}", free_port());
         let served = dir.join("served");
         let mut procs = Procs(Vec::new());
-        let server = spawn(
-            &[
-                "serve",
-                &scenario,
-                "--algo",
-                "naive",
-                "--listen",
-                &endpoint,
-                "--out",
-                served.to_str().unwrap(),
-                "--token",
-                TOKEN,
-                "--step-timeout-ms",
-                "3000",
-            ],
-            &[],
-        );
+        let server = serve(&scenario, &endpoint, &served, &["--algo", "naive", "--step-timeout-ms", "3000"]);
         // Robot 2 walks for 7 steps, each taking its program 0.6 s.
         let program = format!("python3 {} {HPR} slow 0.6", slow.display());
         for robot in ["0", "1", "2", "3"] {
@@ -301,21 +264,7 @@ fn the_world_vanishing_makes_joined_agents_exit_within_3_s() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let served = dir.join("served");
     let mut procs = Procs(Vec::new());
-    let mut server = spawn(
-        &[
-            "serve",
-            &scenario,
-            "--algo",
-            "naive",
-            "--listen",
-            &endpoint,
-            "--out",
-            served.to_str().unwrap(),
-            "--token",
-            TOKEN,
-        ],
-        &[],
-    );
+    let mut server = serve(&scenario, &endpoint, &served, &["--algo", "naive"]);
     let program = format!("python3 {} {HPR} slow 0.6", slow.display());
     for robot in ["0", "1", "2", "3"] {
         let mut args = vec!["join", endpoint.as_str(), "--robot", robot, "--token", TOKEN];
