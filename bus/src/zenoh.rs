@@ -118,6 +118,58 @@ fn agent_of(key: &str, part: &str) -> Option<(AgentIdx, String)> {
     Some((idx.parse().ok()?, zid.to_string()))
 }
 
+/// The counting of one end of a link: sequence numbers both ways, and the credit.
+#[derive(Default)]
+struct Flow {
+    /// Data frames sent (the next one's number), and how many of them the peer has read.
+    sent: u64,
+    acked: u64,
+    /// Data frames received (the next expected number).
+    received: u64,
+    /// Data frames the application read, and the count last acknowledged.
+    read: u64,
+    read_acked: u64,
+}
+
+impl Flow {
+    /// Whether fewer than `buffer` sent frames are unread at the peer.
+    fn has_credit(&self, buffer: usize) -> bool {
+        self.sent - self.acked < buffer as u64
+    }
+
+    /// The next data frame carrying `msg`.
+    fn data(&mut self, msg: &[u8]) -> Vec<u8> {
+        let bytes = frame(DATA, self.sent, msg);
+        self.sent += 1;
+        bytes
+    }
+
+    /// Checks the number of a data frame that arrived from `peer`.
+    fn arrived(&mut self, number: u64, peer: Peer) -> Result<(), BusError> {
+        if number != self.received {
+            return Err(BusError::SequenceGap { peer, expected: self.received, got: number });
+        }
+        self.received += 1;
+        Ok(())
+    }
+
+    /// The peer has read `count` of the frames sent.
+    fn credit(&mut self, count: u64) {
+        self.acked = self.acked.max(count);
+    }
+
+    /// Counts one frame the application read; returns the ACK to send once half a buffer was
+    /// read since the last one.
+    fn read_one(&mut self, buffer: usize) -> Option<Vec<u8>> {
+        self.read += 1;
+        let every = (buffer as u64 / 2).max(1);
+        (self.read - self.read_acked >= every).then(|| {
+            self.read_acked = self.read;
+            frame(ACK, self.read, &[])
+        })
+    }
+}
+
 /// What the callbacks hand the world.
 enum WorldEvent {
     Frame { agent_idx: AgentIdx, zid: String, bytes: Vec<u8> },
@@ -129,17 +181,8 @@ struct Link {
     /// The session that holds this robot.
     zid: Option<String>,
     publisher: Option<Publisher<'static>>,
-    secret_ok: bool,
     gone: bool,
-    /// Sequence numbers.
-    next_out: u64,
-    next_in: u64,
-    /// Credit: data frames sent, and how many of them the agent has read.
-    sent: u64,
-    acked: u64,
-    /// Data frames read from this agent, and the count last acknowledged.
-    read: u64,
-    read_acked: u64,
+    flow: Flow,
     bye_acked: bool,
 }
 
@@ -271,17 +314,8 @@ impl ZenohWorld {
             if now >= deadline {
                 break;
             }
-            let wait = (deadline - now).min(Duration::from_millis(20));
             let before = self.joined();
-            match self.events.recv_timeout(wait) {
-                Ok(event) => {
-                    if let Some(data) = self.handle(event)? {
-                        self.stash.push_back(data);
-                    }
-                }
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return Err(zenoh_error("waiting for agents", "session closed")),
-            }
+            self.wait_event((deadline - now).min(Duration::from_millis(20)), "waiting for agents")?;
             if self.joined() > before {
                 progress(self.joined(), self.n_agents);
             }
@@ -363,7 +397,6 @@ impl ZenohWorld {
                             let link = &mut self.links[agent_idx];
                             link.zid = Some(zid);
                             link.publisher = Some(publisher);
-                            link.secret_ok = true;
                             tracing::info!(agent_idx, "agent joined");
                         }
                     }
@@ -375,18 +408,11 @@ impl ZenohWorld {
                 let link = &mut self.links[agent_idx];
                 match kind {
                     DATA => {
-                        if number != link.next_in {
-                            return Err(BusError::SequenceGap {
-                                peer: Peer::Agent(agent_idx),
-                                expected: link.next_in,
-                                got: number,
-                            });
-                        }
-                        link.next_in += 1;
+                        link.flow.arrived(number, Peer::Agent(agent_idx))?;
                         Ok(Some((agent_idx, payload.to_vec())))
                     }
                     ACK => {
-                        link.acked = link.acked.max(number);
+                        link.flow.credit(number);
                         Ok(None)
                     }
                     BYE_ACK => {
@@ -408,25 +434,37 @@ impl ZenohWorld {
     /// Reads what has arrived without waiting (credit, departures), stashing data frames.
     fn drain(&mut self) -> Result<(), BusError> {
         while let Ok(event) = self.events.try_recv() {
-            if let Some(data) = self.handle(event)? {
-                self.stash.push_back(data);
-            }
+            self.take(event)?;
         }
         Ok(())
     }
 
-    /// Counts a data frame read from `agent_idx` and returns credit every half buffer.
-    fn consumed(&mut self, agent_idx: AgentIdx) -> Result<(), BusError> {
-        let every = (self.options.buffer_size as u64 / 2).max(1);
-        let link = &mut self.links[agent_idx];
-        link.read += 1;
-        if link.read - link.read_acked >= every && !link.gone {
-            link.read_acked = link.read;
-            let read = link.read;
-            // A departed agent needs no credit.
-            let _ = self.put_to(agent_idx, frame(ACK, read, &[]));
+    /// Takes one event into the links' state, stashing it if it is data.
+    fn take(&mut self, event: WorldEvent) -> Result<(), BusError> {
+        if let Some(data) = self.handle(event)? {
+            self.stash.push_back(data);
         }
         Ok(())
+    }
+
+    /// Waits up to `wait` for one event and takes it; false when none came.
+    fn wait_event(&mut self, wait: Duration, doing: &str) -> Result<bool, BusError> {
+        match self.events.recv_timeout(wait) {
+            Ok(event) => self.take(event).map(|()| true),
+            Err(RecvTimeoutError::Timeout) => Ok(false),
+            Err(RecvTimeoutError::Disconnected) => Err(zenoh_error(doing, "session closed")),
+        }
+    }
+
+    /// Counts a data frame read from `agent_idx` and returns credit every half buffer.
+    fn consumed(&mut self, agent_idx: AgentIdx) {
+        let link = &mut self.links[agent_idx];
+        if let Some(ack) = link.flow.read_one(self.options.buffer_size) {
+            // A departed agent needs no credit.
+            if !link.gone {
+                let _ = self.put_to(agent_idx, ack);
+            }
+        }
     }
 
     fn check(&self, agent_idx: AgentIdx) -> Result<(), BusError> {
@@ -443,10 +481,7 @@ impl ZenohWorld {
     }
 
     fn send_data(&mut self, agent_idx: AgentIdx, msg: &[u8]) -> Result<(), BusError> {
-        let link = &mut self.links[agent_idx];
-        let bytes = frame(DATA, link.next_out, msg);
-        link.next_out += 1;
-        link.sent += 1;
+        let bytes = self.links[agent_idx].flow.data(msg);
         self.put_to(agent_idx, bytes)
     }
 }
@@ -463,8 +498,7 @@ impl WorldLink for ZenohWorld {
         loop {
             self.drain()?;
             self.check(to)?;
-            let link = &self.links[to];
-            if link.sent - link.acked < self.options.buffer_size as u64 {
+            if self.links[to].flow.has_credit(self.options.buffer_size) {
                 return self.send_data(to, msg);
             }
             let now = Instant::now();
@@ -472,15 +506,7 @@ impl WorldLink for ZenohWorld {
                 return Err(BusError::SendTimeout { peer: Peer::Agent(to), timeout: self.options.send_timeout });
             }
             // Wait for the next event (credit, most likely).
-            match self.events.recv_timeout((deadline - now).min(Duration::from_millis(50))) {
-                Ok(event) => {
-                    if let Some(data) = self.handle(event)? {
-                        self.stash.push_back(data);
-                    }
-                }
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return Err(zenoh_error("sending", "session closed")),
-            }
+            self.wait_event((deadline - now).min(Duration::from_millis(50)), "sending")?;
         }
     }
 
@@ -490,18 +516,11 @@ impl WorldLink for ZenohWorld {
         loop {
             if let Some((agent_idx, data)) = self.stash.pop_front() {
                 buf.extend_from_slice(&data);
-                self.consumed(agent_idx)?;
+                self.consumed(agent_idx);
                 return Ok(Some(agent_idx));
             }
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.events.recv_timeout(left) {
-                Ok(event) => {
-                    if let Some(data) = self.handle(event)? {
-                        self.stash.push_back(data);
-                    }
-                }
-                Err(RecvTimeoutError::Timeout) => return Ok(None),
-                Err(RecvTimeoutError::Disconnected) => return Err(zenoh_error("receiving", "session closed")),
+            if !self.wait_event(deadline.saturating_duration_since(Instant::now()), "receiving")? {
+                return Ok(None);
             }
         }
     }
@@ -566,12 +585,7 @@ pub struct ZenohAgent {
     publisher: Publisher<'static>,
     events: Receiver<AgentEvent>,
     stash: VecDeque<Vec<u8>>,
-    next_out: u64,
-    next_in: u64,
-    sent: u64,
-    acked: u64,
-    read: u64,
-    read_acked: u64,
+    flow: Flow,
     world_gone: bool,
     /// The world's token went without a goodbye (its process or host vanished).
     vanished: bool,
@@ -640,12 +654,7 @@ impl ZenohAgent {
             publisher,
             events,
             stash: VecDeque::new(),
-            next_out: 0,
-            next_in: 0,
-            sent: 0,
-            acked: 0,
-            read: 0,
-            read_acked: 0,
+            flow: Flow::default(),
             world_gone: false,
             vanished: false,
             _subscriber: subscriber,
@@ -709,18 +718,11 @@ impl ZenohAgent {
                 let Some((kind, number, payload)) = parse(&bytes) else { return Ok(None) };
                 match kind {
                     DATA => {
-                        if number != self.next_in {
-                            return Err(BusError::SequenceGap {
-                                peer: Peer::World,
-                                expected: self.next_in,
-                                got: number,
-                            });
-                        }
-                        self.next_in += 1;
+                        self.flow.arrived(number, Peer::World)?;
                         Ok(Some(payload.to_vec()))
                     }
                     ACK => {
-                        self.acked = self.acked.max(number);
+                        self.flow.credit(number);
                         Ok(None)
                     }
                     BYE => {
@@ -736,17 +738,30 @@ impl ZenohAgent {
 
     fn drain(&mut self) -> Result<(), BusError> {
         while let Ok(event) = self.events.try_recv() {
-            if let Some(data) = self.handle(event)? {
-                self.stash.push_back(data);
-            }
+            self.take(event)?;
         }
         Ok(())
     }
 
+    /// Takes one event, stashing it if it is data.
+    fn take(&mut self, event: AgentEvent) -> Result<(), BusError> {
+        if let Some(data) = self.handle(event)? {
+            self.stash.push_back(data);
+        }
+        Ok(())
+    }
+
+    /// Waits up to `wait` for one event and takes it; false when none came.
+    fn wait_event(&mut self, wait: Duration) -> Result<bool, BusError> {
+        match self.events.recv_timeout(wait) {
+            Ok(event) => self.take(event).map(|()| true),
+            Err(RecvTimeoutError::Timeout) => Ok(false),
+            Err(RecvTimeoutError::Disconnected) => Err(BusError::WorldGone),
+        }
+    }
+
     fn send_data(&mut self, msg: &[u8]) -> Result<(), BusError> {
-        let bytes = frame(DATA, self.next_out, msg);
-        self.next_out += 1;
-        self.sent += 1;
+        let bytes = self.flow.data(msg);
         self.put(bytes)
     }
 }
@@ -764,18 +779,14 @@ impl AgentLink for ZenohAgent {
             if self.world_gone && self.stash.is_empty() {
                 return Err(self.gone_error());
             }
-            if self.sent - self.acked < self.options.buffer_size as u64 {
+            if self.flow.has_credit(self.options.buffer_size) {
                 return self.send_data(msg);
             }
             let now = Instant::now();
             if now >= deadline {
                 return Err(BusError::SendTimeout { peer: Peer::World, timeout: self.options.send_timeout });
             }
-            if let Ok(event) = self.events.recv_timeout((deadline - now).min(Duration::from_millis(50))) {
-                if let Some(data) = self.handle(event)? {
-                    self.stash.push_back(data);
-                }
-            }
+            self.wait_event((deadline - now).min(Duration::from_millis(50)))?;
         }
     }
 
@@ -785,7 +796,7 @@ impl AgentLink for ZenohAgent {
         if self.world_gone && self.stash.is_empty() {
             return Err(self.gone_error());
         }
-        if self.sent - self.acked < self.options.buffer_size as u64 {
+        if self.flow.has_credit(self.options.buffer_size) {
             self.send_data(msg)?;
             return Ok(true);
         }
@@ -798,26 +809,16 @@ impl AgentLink for ZenohAgent {
         loop {
             if let Some(data) = self.stash.pop_front() {
                 buf.extend_from_slice(&data);
-                self.read += 1;
-                let every = (self.options.buffer_size as u64 / 2).max(1);
-                if self.read - self.read_acked >= every {
-                    self.read_acked = self.read;
-                    let _ = self.put(frame(ACK, self.read, &[]));
+                if let Some(ack) = self.flow.read_one(self.options.buffer_size) {
+                    let _ = self.put(ack);
                 }
                 return Ok(Some(buf.len()));
             }
             if self.world_gone {
                 return Err(self.gone_error());
             }
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.events.recv_timeout(left) {
-                Ok(event) => {
-                    if let Some(data) = self.handle(event)? {
-                        self.stash.push_back(data);
-                    }
-                }
-                Err(RecvTimeoutError::Timeout) => return Ok(None),
-                Err(RecvTimeoutError::Disconnected) => return Err(BusError::WorldGone),
+            if !self.wait_event(deadline.saturating_duration_since(Instant::now()))? {
+                return Ok(None);
             }
         }
     }

@@ -314,9 +314,19 @@ pub struct LaunchReport {
     pub startup: Duration,
 }
 
-/// A TCP port of this machine's loopback that nothing listens on now.
-fn free_port() -> std::io::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+/// A loopback endpoint nothing listens on now, for a world started here over Zenoh.
+#[cfg(feature = "zenoh")]
+fn local_endpoint() -> Result<String, ExitError> {
+    let port = bus::zenoh::free_local_port()
+        .map_err(|e| ExitError::failed(format!("finding a free port for the world: {e}")))?;
+    Ok(format!("tcp/127.0.0.1:{port}"))
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn local_endpoint() -> Result<String, ExitError> {
+    Err(ExitError::bad_input(
+        "--transport zenoh: this hpr was built without the zenoh feature (cargo build --release --features zenoh)",
+    ))
 }
 
 /// The registered algorithm whose rounds the world process runs for `algo`: itself, or (an
@@ -358,10 +368,7 @@ pub fn launch(
     let started = Instant::now();
     let endpoint = match launch.transport {
         Transport::Iox => None,
-        Transport::Zenoh => {
-            let port = free_port().map_err(io("finding a free port for the world".into()))?;
-            Some(format!("tcp/127.0.0.1:{port}"))
-        }
+        Transport::Zenoh => Some(local_endpoint()?),
     };
     let mut world_cmd = child_command(&exe, &dir.join("world.log"))?;
     if let Some(endpoint) = &endpoint {
@@ -649,40 +656,35 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ExitError> {
     let served = matches!(args.transport, WorldTransport::Zenoh { token: Some(_), .. });
     let (control_tx, control_rx) = mpsc::channel::<String>();
     let (secrets_tx, secrets_rx) = mpsc::channel::<Vec<u64>>();
-    let signals = control_tx.clone();
     if served {
+        // No launcher, so no secrets: the receive below ends at once.
+        drop(secrets_tx);
         std::thread::spawn(move || {
             while !signalled() {
                 std::thread::sleep(Duration::from_millis(20));
             }
-            let _ = signals.send("stop".into());
+            let _ = control_tx.send("stop".into());
+        });
+    } else {
+        std::thread::spawn(move || {
+            let mut secrets_tx = Some(secrets_tx);
+            for line in std::io::stdin().lock().lines().map_while(Result::ok) {
+                if let Some(list) = line.strip_prefix("secrets ") {
+                    let parsed: Vec<u64> = list.split(',').filter_map(|h| u64::from_str_radix(h, 16).ok()).collect();
+                    if let Some(tx) = secrets_tx.take() {
+                        let _ = tx.send(parsed);
+                    }
+                    continue;
+                }
+                secrets_tx = None;
+                if control_tx.send(line).is_err() {
+                    break;
+                }
+            }
         });
     }
-    std::thread::spawn(move || {
-        if served {
-            return;
-        }
-        let mut secrets_tx = Some(secrets_tx);
-        for line in std::io::stdin().lock().lines().map_while(Result::ok) {
-            if let Some(list) = line.strip_prefix("secrets ") {
-                let parsed: Vec<u64> = list.split(',').filter_map(|h| u64::from_str_radix(h, 16).ok()).collect();
-                if let Some(tx) = secrets_tx.take() {
-                    let _ = tx.send(parsed);
-                }
-                continue;
-            }
-            secrets_tx = None;
-            if control_tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
     // A world started by hand, without secrets, runs without them.
-    let secrets = if served {
-        Err(mpsc::RecvTimeoutError::Disconnected)
-    } else {
-        secrets_rx.recv_timeout(Duration::from_secs(10))
-    };
+    let secrets = secrets_rx.recv_timeout(Duration::from_secs(10));
     let secrets = match secrets {
         Ok(secrets) if secrets.len() == n_robots && !secrets.contains(&0) => Some(secrets),
         Ok(secrets) => {

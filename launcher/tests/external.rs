@@ -286,21 +286,7 @@ fn a_program_that_fails_mid_run_fails_its_robot_there_and_the_others_finish() {
     let dir = scratch("mid-run");
     let script = dir.join("fail_later.py");
     std::fs::write(&script, common::PROXY_AGENT).unwrap();
-    let scenario = dir.join("scenario.toml");
-    let out = hpr(&[
-        "generate",
-        "--seed",
-        "8",
-        "--robots",
-        "4",
-        "--nodes",
-        "40",
-        "--edge-prob",
-        "0.1",
-        "-o",
-        scenario.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", text(&out));
+    let scenario = common::long_walk(&dir);
     let reference = dir.join("reference");
     let out = hpr(&[
         "run",

@@ -28,7 +28,7 @@ fn summary(run: &Path) -> serde_json::Value {
 
 /// A port nothing listens on now.
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    bus::zenoh::free_local_port().unwrap()
 }
 
 /// Kills what it holds when dropped, so a failing test leaves no process behind.
@@ -175,26 +175,6 @@ fn a_robot_joined_twice_or_with_a_wrong_token_is_refused() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A scenario where robot 1 walks for many steps.
-fn long_walk(dir: &Path) -> String {
-    let path = dir.join("long.toml");
-    let out = hpr(&[
-        "generate",
-        "--seed",
-        "8",
-        "--robots",
-        "4",
-        "--nodes",
-        "40",
-        "--edge-prob",
-        "0.1",
-        "-o",
-        path.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", text(&out));
-    path.display().to_string()
-}
-
 /// A joined agent's host vanishes mid-run (its process stopped: no goodbye, no closed socket,
 /// its keep-alives just stop, as when a host loses power or its network): its robot is failed
 /// within the step timeout and the others finish. The same for a host whose process is killed.
@@ -206,7 +186,7 @@ fn a_joined_agent_s_host_vanishing_fails_its_robot_and_the_others_finish() {
     }
     for how in ["stopped", "killed"] {
         let dir = scratch(&format!("vanish-{how}"));
-        let scenario = long_walk(&dir);
+        let scenario = common::long_walk(&dir).display().to_string();
         let slow = dir.join("slow.py");
         std::fs::write(&slow, common::PROXY_AGENT).unwrap();
         let endpoint = format!("tcp/127.0.0.1:{}", free_port());
@@ -258,7 +238,7 @@ fn the_world_vanishing_makes_joined_agents_exit_within_3_s() {
         return;
     }
     let dir = scratch("world-vanish");
-    let scenario = long_walk(&dir);
+    let scenario = common::long_walk(&dir).display().to_string();
     let slow = dir.join("slow.py");
     std::fs::write(&slow, common::PROXY_AGENT).unwrap();
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());

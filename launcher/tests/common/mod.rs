@@ -67,3 +67,13 @@ for line in sys.stdin:
 pub fn python3() -> bool {
     Command::new("python3").arg("--version").output().is_ok_and(|o| o.status.success())
 }
+
+/// A generated scenario (seed 8, 40 sparse nodes, 4 robots) in which robot 2 walks for seven
+/// steps: long enough to lose a robot mid-run.
+pub fn long_walk(dir: &std::path::Path) -> PathBuf {
+    let path = dir.join("long.toml");
+    let args = ["generate", "--seed", "8", "--robots", "4", "--nodes", "40", "--edge-prob", "0.1", "-o"];
+    let out = hpr(&[&args[..], &[path.to_str().unwrap()]].concat());
+    assert!(out.status.success(), "{}", text(&out));
+    path
+}
