@@ -1,6 +1,9 @@
 //! The Zenoh bus: the same two ends, [`ZenohWorld`] and [`ZenohAgent`], over a Zenoh session
 //! (TCP), so that the world and its agents can run on different hosts.
 //!
+//! (One file of about 850 lines on purpose: the two ends share the framing, the credit-based
+//! flow control and the admission handshake, and each half reads against the other.)
+//!
 //! The world's session listens (`tcp/0.0.0.0:7447`, say) in peer mode; each agent's session
 //! connects to it in client mode. Nothing is discovered: multicast scouting is off and the
 //! agents connect to the one endpoint they are given, as `rmw_zenoh` does with its static

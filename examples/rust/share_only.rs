@@ -35,6 +35,7 @@ fn main() -> std::process::ExitCode {
         name: "share-only",
         summary: "example: maps shared as in hpr, no joint plans (every robot runs Alg. 1 on the merged map)",
         teamwork: protocol::Teamwork::Groups { finished_robots_stay: false },
+        reference_rank: None,
         make: |_| Box::new(ShareOnly),
     }])
 }

@@ -86,6 +86,10 @@ pub struct AlgorithmEntry {
     pub summary: &'static str,
     /// How its robots work together: what the world must arrange for it.
     pub teamwork: Teamwork,
+    /// Sweeps compare every other algorithm against this one, in the order of the ranks
+    /// (`summary.md`'s paired comparisons): the paper's algorithm and its baseline. `None`: not
+    /// a reference.
+    pub reference_rank: Option<u8>,
     /// The policy of one robot.
     pub make: fn(&AgentSetup) -> Box<dyn Policy>,
 }
@@ -109,24 +113,28 @@ pub static BUILTIN: &[AlgorithmEntry] = &[
         name: "naive",
         summary: "no communication: every robot runs Alg. 1 alone (the paper's baseline)",
         teamwork: Teamwork::Alone,
+        reference_rank: Some(1),
         make: |_| Box::new(paper::Paper::naive()),
     },
     AlgorithmEntry {
         name: "no-c3",
         summary: "the paper's Alg. 1-3 without the coordination term C3 (alpha = 0)",
         teamwork: Teamwork::Groups { finished_robots_stay: false },
+        reference_rank: None,
         make: |_| Box::new(paper::Paper::no_c3()),
     },
     AlgorithmEntry {
         name: "eps",
         summary: "the paper's Alg. 1-3 with epsilon-greedy sub-goals (the best with probability epsilon)",
         teamwork: Teamwork::Groups { finished_robots_stay: false },
+        reference_rank: None,
         make: |setup| Box::new(paper::Paper::eps(setup.epsilon)),
     },
     AlgorithmEntry {
         name: "hpr",
         summary: "the paper's Alg. 1-3: handshake, map exchange, group plans by Alg. 2 with C1 + C2 + alpha C3",
         teamwork: Teamwork::Groups { finished_robots_stay: false },
+        reference_rank: Some(0),
         make: |_| Box::new(paper::Paper::hpr()),
     },
     AlgorithmEntry {
@@ -134,12 +142,14 @@ pub static BUILTIN: &[AlgorithmEntry] = &[
         summary:
             "this project's algorithm: hpr plus expected-cost frontiers, staying finished robots, waiting explorers",
         teamwork: Teamwork::Groups { finished_robots_stay: true },
+        reference_rank: None,
         make: |_| Box::new(plus::HprPlus),
     },
     AlgorithmEntry {
         name: "oracle",
         summary: "full knowledge: one central TCGRE solve (JSG up to 3 robots, else the better of CES and RHOC-A*)",
         teamwork: Teamwork::Central,
+        reference_rank: None,
         make: |setup| Box::new(oracle::Oracle::new(setup.script.clone())),
     },
 ];
@@ -171,6 +181,19 @@ pub fn find(name: &str) -> Option<&'static AlgorithmEntry> {
 /// The names, comma separated (for error messages).
 pub fn names() -> String {
     all().map(|e| e.name).collect::<Vec<_>>().join(", ")
+}
+
+/// The names sweeps compare against, in rank order ([`AlgorithmEntry::reference_rank`]).
+pub fn references() -> Vec<&'static str> {
+    let mut ranked: Vec<(u8, &'static str)> = all().filter_map(|e| Some((e.reference_rank?, e.name))).collect();
+    ranked.sort_unstable();
+    ranked.into_iter().map(|(_, name)| name).collect()
+}
+
+/// Whether `name` is a registered algorithm with full knowledge (a central plan: the oracle),
+/// the reference of `ratio_to_oracle`.
+pub fn is_full_knowledge(name: &str) -> bool {
+    find(name).is_some_and(|e| e.teamwork == Teamwork::Central)
 }
 
 /// The spec of a registered algorithm (panics on an unknown name: for tests and built-ins).
