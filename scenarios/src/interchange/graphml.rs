@@ -58,100 +58,134 @@ pub fn parse_graphml(text: &str, origin: &str) -> Result<GraphData, ScenarioErro
             message: format!("XML syntax error: {error}"),
         }
     })?;
-    let root = doc.root_element();
-    let lines = LineIndex::new(text);
-    let at = |node: roxmltree::Node<'_, '_>, what: String| Place { line: Some(line_of(&lines, node)), what };
-    if root.tag_name().name() != "graphml" {
-        let place = at(root, format!("<{}>", root.tag_name().name()));
-        return Err(element_error(
-            origin,
-            &place,
-            "",
-            InvalidKind::Unsupported { what: "a root element other than <graphml>".into() },
-        ));
-    }
-    let mut keys: HashMap<String, Key> = HashMap::new();
-    for key in root.children().filter(|n| n.tag_name().name() == "key") {
-        let place = at(key, "<key>".into());
-        let Some(id) = key.attribute("id") else {
-            return Err(element_error(origin, &place, "id", InvalidKind::Missing { hint: String::new() }));
-        };
-        let Some(name) = key.attribute("attr.name") else { continue };
-        let kind = match key.attribute("attr.type").unwrap_or("string") {
-            "boolean" => KeyType::Boolean,
-            "int" | "long" | "integer" => KeyType::Int,
-            "float" | "double" => KeyType::Double,
-            "string" => KeyType::Text,
-            other => {
-                return Err(element_error(
-                    origin,
-                    &Place { line: place.line, what: format!("<key id={id:?}>") },
-                    "attr.type",
-                    InvalidKind::UnknownName {
-                        found: other.to_string(),
-                        expected: "boolean, int, long, float, double, string".into(),
-                    },
-                ))
-            }
-        };
-        let default = match key.children().find(|n| n.tag_name().name() == "default") {
-            Some(default) => {
-                let text = default.text().unwrap_or("");
-                Some(convert(kind, text).map_err(|expected| {
-                    element_error(
-                        origin,
-                        &at(default, format!("<key id={id:?}>")),
-                        "default",
-                        InvalidKind::WrongType { expected, found: format!("{text:?}") },
-                    )
-                })?)
-            }
-            None => None,
-        };
-        let domain = key.attribute("for").unwrap_or("all").to_string();
-        keys.insert(id.to_string(), Key { name: name.to_string(), domain, kind, default });
-    }
-    let Some(graph) = root.children().find(|n| n.tag_name().name() == "graph") else {
-        let place = at(root, "<graphml>".into());
-        return Err(element_error(origin, &place, "", InvalidKind::Missing { hint: ": no <graph> element".into() }));
-    };
+    let mut reader = Reader { origin, lines: LineIndex::new(text), root: doc.root_element(), keys: HashMap::new() };
+    reader.check_root()?;
+    reader.read_keys()?;
+    let graph = reader.graph()?;
     let directed = graph.attribute("edgedefault") == Some("directed");
-    let read_data = |element: roxmltree::Node<'_, '_>, place: &Place, domain: &str| -> Result<Attrs, ScenarioError> {
+    let graph_attrs = reader.read_data(graph, &reader.at(graph, "<graph>".into()), "graph")?;
+    let (nodes, index_of) = reader.read_nodes(graph)?;
+    let (edges, multigraph) = reader.read_edges(graph, &index_of, directed)?;
+    Ok(GraphData { directed, multigraph, graph: graph_attrs, nodes, edges })
+}
+
+/// A GraphML document being read: where it came from, its lines, its root element and the
+/// keys declared so far.
+struct Reader<'a, 'input> {
+    origin: &'a str,
+    lines: LineIndex,
+    root: roxmltree::Node<'a, 'input>,
+    /// The `<key>`s with an `attr.name`, by id.
+    keys: HashMap<String, Key>,
+}
+
+impl<'a, 'input> Reader<'a, 'input> {
+    /// Where `node` is, named `what`.
+    fn at(&self, node: roxmltree::Node<'_, '_>, what: String) -> Place {
+        Place { line: Some(line_of(&self.lines, node)), what }
+    }
+
+    /// Refuses a root element other than `<graphml>`.
+    fn check_root(&self) -> Result<(), ScenarioError> {
+        let root = self.root;
+        if root.tag_name().name() != "graphml" {
+            let place = self.at(root, format!("<{}>", root.tag_name().name()));
+            return Err(element_error(
+                self.origin,
+                &place,
+                "",
+                InvalidKind::Unsupported { what: "a root element other than <graphml>".into() },
+            ));
+        }
+        Ok(())
+    }
+
+    /// Reads the `<key>` declarations (those without `attr.name` are skipped).
+    fn read_keys(&mut self) -> Result<(), ScenarioError> {
+        for key in self.root.children().filter(|n| n.tag_name().name() == "key") {
+            let place = self.at(key, "<key>".into());
+            let Some(id) = key.attribute("id") else {
+                return Err(element_error(self.origin, &place, "id", InvalidKind::Missing { hint: String::new() }));
+            };
+            let Some(name) = key.attribute("attr.name") else { continue };
+            let kind = self.key_type(key, id, &place)?;
+            let default = self.key_default(key, id, kind)?;
+            let domain = key.attribute("for").unwrap_or("all").to_string();
+            self.keys.insert(id.to_string(), Key { name: name.to_string(), domain, kind, default });
+        }
+        Ok(())
+    }
+
+    /// The type of key `id` (its `attr.type`, `string` when it has none).
+    fn key_type(&self, key: roxmltree::Node<'_, '_>, id: &str, place: &Place) -> Result<KeyType, ScenarioError> {
+        match key.attribute("attr.type").unwrap_or("string") {
+            "boolean" => Ok(KeyType::Boolean),
+            "int" | "long" | "integer" => Ok(KeyType::Int),
+            "float" | "double" => Ok(KeyType::Double),
+            "string" => Ok(KeyType::Text),
+            other => Err(element_error(
+                self.origin,
+                &Place { line: place.line, what: format!("<key id={id:?}>") },
+                "attr.type",
+                InvalidKind::UnknownName {
+                    found: other.to_string(),
+                    expected: "boolean, int, long, float, double, string".into(),
+                },
+            )),
+        }
+    }
+
+    /// The value of key `id`'s `<default>`, if it has one.
+    fn key_default(
+        &self,
+        key: roxmltree::Node<'_, '_>,
+        id: &str,
+        kind: KeyType,
+    ) -> Result<Option<Attr>, ScenarioError> {
+        let Some(default) = key.children().find(|n| n.tag_name().name() == "default") else {
+            return Ok(None);
+        };
+        let text = default.text().unwrap_or("");
+        let value = convert(kind, text).map_err(|expected| {
+            element_error(
+                self.origin,
+                &self.at(default, format!("<key id={id:?}>")),
+                "default",
+                InvalidKind::WrongType { expected, found: format!("{text:?}") },
+            )
+        })?;
+        Ok(Some(value))
+    }
+
+    /// The (first) `<graph>` element.
+    fn graph(&self) -> Result<roxmltree::Node<'a, 'input>, ScenarioError> {
+        let Some(graph) = self.root.children().find(|n| n.tag_name().name() == "graph") else {
+            let place = self.at(self.root, "<graphml>".into());
+            return Err(element_error(
+                self.origin,
+                &place,
+                "",
+                InvalidKind::Missing { hint: ": no <graph> element".into() },
+            ));
+        };
+        Ok(graph)
+    }
+
+    /// The attributes of `element` (at `place`, of key domain `domain`): its `<data>` in order,
+    /// then the defaults of the keys it has no `<data>` for, by key id.
+    fn read_data(&self, element: roxmltree::Node<'_, '_>, place: &Place, domain: &str) -> Result<Attrs, ScenarioError> {
         let mut attrs: Attrs = Vec::new();
         for data in element.children().filter(|n| n.tag_name().name() == "data") {
-            let data_place = Place { line: Some(line_of(&lines, data)), what: place.what.clone() };
-            let Some(key_id) = data.attribute("key") else {
-                return Err(element_error(
-                    origin,
-                    &data_place,
-                    "<data>",
-                    InvalidKind::Missing { hint: ": key".into() },
-                ));
-            };
-            let Some(key) = keys.get(key_id) else {
-                if root.children().any(|n| n.tag_name().name() == "key" && n.attribute("id") == Some(key_id)) {
-                    continue; // a key without attr.name, like yEd's graphics
-                }
-                return Err(element_error(
-                    origin,
-                    &data_place,
-                    &format!("<data key={key_id:?}>"),
-                    InvalidKind::UndeclaredKey { key: key_id.to_string() },
-                ));
-            };
-            let text: String = data.children().filter_map(|c| c.text()).collect();
-            let value = convert(key.kind, &text).map_err(|expected| {
-                element_error(
-                    origin,
-                    &data_place,
-                    &key.name,
-                    InvalidKind::WrongType { expected, found: format!("{text:?}") },
-                )
-            })?;
-            attrs.push((key.name.clone(), value));
+            let data_place = Place { line: Some(line_of(&self.lines, data)), what: place.what.clone() };
+            if let Some(value) = self.data_value(data, &data_place)? {
+                attrs.push(value);
+            }
         }
-        let mut defaults: Vec<(&String, &Key)> =
-            keys.iter().filter(|(_, k)| k.default.is_some() && (k.domain == domain || k.domain == "all")).collect();
+        let mut defaults: Vec<(&String, &Key)> = self
+            .keys
+            .iter()
+            .filter(|(_, k)| k.default.is_some() && (k.domain == domain || k.domain == "all"))
+            .collect();
         defaults.sort_by(|a, b| a.0.cmp(b.0));
         for (_, key) in defaults {
             if !attrs.iter().any(|(name, _)| name == &key.name) {
@@ -159,70 +193,137 @@ pub fn parse_graphml(text: &str, origin: &str) -> Result<GraphData, ScenarioErro
             }
         }
         Ok(attrs)
-    };
-    let graph_attrs = read_data(graph, &at(graph, "<graph>".into()), "graph")?;
-    let mut nodes = Vec::new();
-    let mut index_of: HashMap<String, usize> = HashMap::new();
-    for element in graph.children().filter(|n| n.is_element()) {
-        match element.tag_name().name() {
-            "node" => {
-                let Some(id) = element.attribute("id") else {
-                    let place = at(element, "<node>".into());
-                    return Err(element_error(origin, &place, "id", InvalidKind::Missing { hint: String::new() }));
-                };
-                let place = at(element, format!("node {id:?}"));
-                if element.children().any(|n| n.tag_name().name() == "graph") {
+    }
+
+    /// One `<data>` as a named value; `None` for the data of a key without `attr.name`.
+    fn data_value(
+        &self,
+        data: roxmltree::Node<'_, '_>,
+        place: &Place,
+    ) -> Result<Option<(String, Attr)>, ScenarioError> {
+        let origin = self.origin;
+        let Some(key_id) = data.attribute("key") else {
+            return Err(element_error(origin, place, "<data>", InvalidKind::Missing { hint: ": key".into() }));
+        };
+        let Some(key) = self.keys.get(key_id) else {
+            if self.root.children().any(|n| n.tag_name().name() == "key" && n.attribute("id") == Some(key_id)) {
+                return Ok(None); // a key without attr.name, like yEd's graphics
+            }
+            return Err(element_error(
+                origin,
+                place,
+                &format!("<data key={key_id:?}>"),
+                InvalidKind::UndeclaredKey { key: key_id.to_string() },
+            ));
+        };
+        let text: String = data.children().filter_map(|c| c.text()).collect();
+        let value = convert(key.kind, &text).map_err(|expected| {
+            element_error(origin, place, &key.name, InvalidKind::WrongType { expected, found: format!("{text:?}") })
+        })?;
+        Ok(Some((key.name.clone(), value)))
+    }
+
+    /// The `<node>`s of `graph` in order, and each one's index by id; refuses hyperedges.
+    fn read_nodes(
+        &self,
+        graph: roxmltree::Node<'_, '_>,
+    ) -> Result<(Vec<NodeData>, HashMap<String, usize>), ScenarioError> {
+        let mut nodes = Vec::new();
+        let mut index_of: HashMap<String, usize> = HashMap::new();
+        for element in graph.children().filter(|n| n.is_element()) {
+            match element.tag_name().name() {
+                "node" => {
+                    let node = self.read_node(element, &nodes, &index_of)?;
+                    index_of.insert(node.id.clone(), nodes.len());
+                    nodes.push(node);
+                }
+                "hyperedge" => {
+                    let place = self.at(element, "<hyperedge>".into());
                     return Err(element_error(
-                        origin,
+                        self.origin,
                         &place,
                         "",
-                        InvalidKind::Unsupported { what: "a nested graph".into() },
+                        InvalidKind::Unsupported { what: "a hyperedge".into() },
                     ));
                 }
-                if let Some(&first) = index_of.get(id) {
-                    let first_line = nodes.get(first).and_then(|n: &NodeData| n.place.line).unwrap_or(0);
-                    return Err(element_error(
-                        origin,
-                        &place,
-                        "id",
-                        InvalidKind::DuplicateNodeId { id: id.to_string(), first: format!("line {first_line}") },
-                    ));
-                }
-                let attrs = read_data(element, &place, "node")?;
-                index_of.insert(id.to_string(), nodes.len());
-                nodes.push(NodeData { id: id.to_string(), attrs, place });
+                _ => {}
             }
-            "hyperedge" => {
-                let place = at(element, "<hyperedge>".into());
-                return Err(element_error(origin, &place, "", InvalidKind::Unsupported { what: "a hyperedge".into() }));
-            }
-            _ => {}
         }
+        Ok((nodes, index_of))
     }
-    let mut edges = Vec::new();
-    let mut multigraph = false;
-    let mut seen_pairs: HashMap<(usize, usize), usize> = HashMap::new();
-    for element in graph.children().filter(|n| n.tag_name().name() == "edge") {
+
+    /// One `<node>`: it has an id not used before (`nodes`, `index_of`) and no nested graph.
+    fn read_node(
+        &self,
+        element: roxmltree::Node<'_, '_>,
+        nodes: &[NodeData],
+        index_of: &HashMap<String, usize>,
+    ) -> Result<NodeData, ScenarioError> {
+        let origin = self.origin;
+        let Some(id) = element.attribute("id") else {
+            let place = self.at(element, "<node>".into());
+            return Err(element_error(origin, &place, "id", InvalidKind::Missing { hint: String::new() }));
+        };
+        let place = self.at(element, format!("node {id:?}"));
+        if element.children().any(|n| n.tag_name().name() == "graph") {
+            return Err(element_error(origin, &place, "", InvalidKind::Unsupported { what: "a nested graph".into() }));
+        }
+        if let Some(&first) = index_of.get(id) {
+            let first_line = nodes.get(first).and_then(|n: &NodeData| n.place.line).unwrap_or(0);
+            return Err(element_error(
+                origin,
+                &place,
+                "id",
+                InvalidKind::DuplicateNodeId { id: id.to_string(), first: format!("line {first_line}") },
+            ));
+        }
+        let attrs = self.read_data(element, &place, "node")?;
+        Ok(NodeData { id: id.to_string(), attrs, place })
+    }
+
+    /// The `<edge>`s of `graph` in order, and whether it is a multigraph (a node pair with more
+    /// edges than one, or than two when `directed`).
+    fn read_edges(
+        &self,
+        graph: roxmltree::Node<'_, '_>,
+        index_of: &HashMap<String, usize>,
+        directed: bool,
+    ) -> Result<(Vec<EdgeData>, bool), ScenarioError> {
+        let mut edges = Vec::new();
+        let mut multigraph = false;
+        let mut seen_pairs: HashMap<(usize, usize), usize> = HashMap::new();
+        for element in graph.children().filter(|n| n.tag_name().name() == "edge") {
+            let edge = self.read_edge(element, index_of)?;
+            let pair = (edge.source.min(edge.target), edge.source.max(edge.target));
+            *seen_pairs.entry(pair).or_default() += 1;
+            multigraph |= seen_pairs[&pair] > 1 + usize::from(directed);
+            edges.push(edge);
+        }
+        Ok((edges, multigraph))
+    }
+
+    /// One `<edge>`: its ends are known nodes; its `id` is a multigraph's key.
+    fn read_edge(
+        &self,
+        element: roxmltree::Node<'_, '_>,
+        index_of: &HashMap<String, usize>,
+    ) -> Result<EdgeData, ScenarioError> {
         let (source, target) = (element.attribute("source"), element.attribute("target"));
         let what = format!("edge {}-{}", source.unwrap_or("?"), target.unwrap_or("?"));
-        let place = at(element, what);
+        let place = self.at(element, what);
         let mut ends = [0usize; 2];
         for (slot, (name, id)) in [("source", source), ("target", target)].into_iter().enumerate() {
             let Some(id) = id else {
-                return Err(element_error(origin, &place, name, InvalidKind::Missing { hint: String::new() }));
+                return Err(element_error(self.origin, &place, name, InvalidKind::Missing { hint: String::new() }));
             };
             ends[slot] = *index_of.get(id).ok_or_else(|| {
-                element_error(origin, &place, name, InvalidKind::UnknownNodeId { id: id.to_string() })
+                element_error(self.origin, &place, name, InvalidKind::UnknownNodeId { id: id.to_string() })
             })?;
         }
         let key = element.attribute("id").map(str::to_string);
-        let attrs = read_data(element, &place, "edge")?;
-        let pair = (ends[0].min(ends[1]), ends[0].max(ends[1]));
-        *seen_pairs.entry(pair).or_default() += 1;
-        multigraph |= seen_pairs[&pair] > 1 + usize::from(directed);
-        edges.push(EdgeData { source: ends[0], target: ends[1], key, attrs, place });
+        let attrs = self.read_data(element, &place, "edge")?;
+        Ok(EdgeData { source: ends[0], target: ends[1], key, attrs, place })
     }
-    Ok(GraphData { directed, multigraph, graph: graph_attrs, nodes, edges })
 }
 
 fn escape(text: &str) -> String {
