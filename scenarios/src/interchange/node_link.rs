@@ -8,7 +8,7 @@
 
 use std::collections::HashMap;
 
-use serde_json::Value;
+use serde_json::{Map, Value};
 
 use super::{element_error, Attr, Attrs, EdgeData, GraphData, NodeData, Place};
 use crate::error::{InvalidKind, ScenarioError};
@@ -56,6 +56,20 @@ fn top_error(origin: &str, field: &str, kind: InvalidKind) -> ScenarioError {
 
 /// Reads node-link JSON.
 pub fn parse_node_link(text: &str, origin: &str) -> Result<GraphData, ScenarioError> {
+    let root = parse_root(text, origin)?;
+    let directed = flag(&root, "directed", origin)?;
+    let multigraph = flag(&root, "multigraph", origin)?;
+    let graph: Attrs = match root.get("graph") {
+        Some(Value::Object(map)) => map.iter().map(|(k, v)| (k.clone(), to_attr(v))).collect(),
+        _ => Vec::new(),
+    };
+    let (nodes, index_of) = read_nodes(&root, origin)?;
+    let edges = read_edges(&root, &index_of, origin)?;
+    Ok(GraphData { directed, multigraph, graph, nodes, edges })
+}
+
+/// The JSON text as an object; refuses anything else, and a TCGRE instance, by name.
+fn parse_root(text: &str, origin: &str) -> Result<Map<String, Value>, ScenarioError> {
     let root: Value = serde_json::from_str(text).map_err(|error| {
         let message = error.to_string();
         let suffix = format!(" at line {} column {}", error.line(), error.column());
@@ -75,23 +89,28 @@ pub fn parse_node_link(text: &str, origin: &str) -> Result<GraphData, ScenarioEr
             "a TCGRE instance (num_nodes), not a node-link graph: run or solve it directly".to_string(),
         ));
     }
-    let flag = |key: &str| -> Result<bool, ScenarioError> {
-        match root.get(key) {
-            None => Ok(false),
-            Some(Value::Bool(b)) => Ok(*b),
-            Some(other) => Err(top_error(
-                origin,
-                key,
-                InvalidKind::WrongType { expected: "true or false", found: to_attr(other).describe() },
-            )),
-        }
-    };
-    let directed = flag("directed")?;
-    let multigraph = flag("multigraph")?;
-    let graph: Attrs = match root.get("graph") {
-        Some(Value::Object(map)) => map.iter().map(|(k, v)| (k.clone(), to_attr(v))).collect(),
-        _ => Vec::new(),
-    };
+    Ok(root)
+}
+
+/// The boolean `key` of the root (`directed`, `multigraph`); false when it is absent.
+fn flag(root: &Map<String, Value>, key: &str, origin: &str) -> Result<bool, ScenarioError> {
+    match root.get(key) {
+        None => Ok(false),
+        Some(Value::Bool(b)) => Ok(*b),
+        Some(other) => Err(top_error(
+            origin,
+            key,
+            InvalidKind::WrongType { expected: "true or false", found: to_attr(other).describe() },
+        )),
+    }
+}
+
+/// The `nodes` list in order (a node without `id` gets its index), and each node's index by
+/// id; ids are unique.
+fn read_nodes(
+    root: &Map<String, Value>,
+    origin: &str,
+) -> Result<(Vec<NodeData>, HashMap<String, usize>), ScenarioError> {
     let nodes_value = root.get("nodes").ok_or_else(|| {
         top_error(origin, "nodes", InvalidKind::Missing { hint: " (a node-link graph lists its nodes)".into() })
     })?;
@@ -126,6 +145,15 @@ pub fn parse_node_link(text: &str, origin: &str) -> Result<GraphData, ScenarioEr
         let attrs = map.iter().filter(|(k, _)| k.as_str() != "id").map(|(k, v)| (k.clone(), to_attr(v))).collect();
         nodes.push(NodeData { id, attrs, place });
     }
+    Ok((nodes, index_of))
+}
+
+/// The edge list, `edges` or else `links`, in order.
+fn read_edges(
+    root: &Map<String, Value>,
+    index_of: &HashMap<String, usize>,
+    origin: &str,
+) -> Result<Vec<EdgeData>, ScenarioError> {
     let (edges_key, edge_values) = match (root.get("edges"), root.get("links")) {
         (Some(edges), _) => ("edges", edges),
         (None, Some(links)) => ("links", links),
@@ -146,36 +174,47 @@ pub fn parse_node_link(text: &str, origin: &str) -> Result<GraphData, ScenarioEr
     };
     let mut edges = Vec::with_capacity(edge_values.len());
     for (i, value) in edge_values.iter().enumerate() {
-        let Value::Object(map) = value else {
-            return Err(top_error(
-                origin,
-                &format!("{edges_key}[{i}]"),
-                InvalidKind::WrongType { expected: "an object", found: to_attr(value).describe() },
-            ));
-        };
-        let end = |key: &str| map.get(key).map(id_text);
-        let (source, target) = (end("source"), end("target"));
-        let what =
-            format!("{edges_key}[{i}] ({}-{})", source.as_deref().unwrap_or("?"), target.as_deref().unwrap_or("?"));
-        let place = Place { line: None, what };
-        let mut ends = [0usize; 2];
-        for (slot, (key, id)) in [("source", source), ("target", target)].into_iter().enumerate() {
-            let Some(id) = id else {
-                return Err(element_error(origin, &place, key, InvalidKind::Missing { hint: String::new() }));
-            };
-            ends[slot] = *index_of
-                .get(&id)
-                .ok_or_else(|| element_error(origin, &place, key, InvalidKind::UnknownNodeId { id: id.clone() }))?;
-        }
-        let key = map.get("key").map(id_text);
-        let attrs = map
-            .iter()
-            .filter(|(k, _)| !matches!(k.as_str(), "source" | "target" | "key"))
-            .map(|(k, v)| (k.clone(), to_attr(v)))
-            .collect();
-        edges.push(EdgeData { source: ends[0], target: ends[1], key, attrs, place });
+        edges.push(read_edge(edges_key, i, value, index_of, origin)?);
     }
-    Ok(GraphData { directed, multigraph, graph, nodes, edges })
+    Ok(edges)
+}
+
+/// Edge `i` of the list `edges_key`: an object whose `source` and `target` are known node ids
+/// (`key` is a multigraph's key; every other member an attribute).
+fn read_edge(
+    edges_key: &str,
+    i: usize,
+    value: &Value,
+    index_of: &HashMap<String, usize>,
+    origin: &str,
+) -> Result<EdgeData, ScenarioError> {
+    let Value::Object(map) = value else {
+        return Err(top_error(
+            origin,
+            &format!("{edges_key}[{i}]"),
+            InvalidKind::WrongType { expected: "an object", found: to_attr(value).describe() },
+        ));
+    };
+    let end = |key: &str| map.get(key).map(id_text);
+    let (source, target) = (end("source"), end("target"));
+    let what = format!("{edges_key}[{i}] ({}-{})", source.as_deref().unwrap_or("?"), target.as_deref().unwrap_or("?"));
+    let place = Place { line: None, what };
+    let mut ends = [0usize; 2];
+    for (slot, (key, id)) in [("source", source), ("target", target)].into_iter().enumerate() {
+        let Some(id) = id else {
+            return Err(element_error(origin, &place, key, InvalidKind::Missing { hint: String::new() }));
+        };
+        ends[slot] = *index_of
+            .get(&id)
+            .ok_or_else(|| element_error(origin, &place, key, InvalidKind::UnknownNodeId { id: id.clone() }))?;
+    }
+    let key = map.get("key").map(id_text);
+    let attrs = map
+        .iter()
+        .filter(|(k, _)| !matches!(k.as_str(), "source" | "target" | "key"))
+        .map(|(k, v)| (k.clone(), to_attr(v)))
+        .collect();
+    Ok(EdgeData { source: ends[0], target: ends[1], key, attrs, place })
 }
 
 /// Writes node-link JSON with the edge list under both `edges` and `links` (see the module
