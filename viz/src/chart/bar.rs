@@ -29,25 +29,40 @@ enum GroupLabels {
     Rotated(Vec<String>),
 }
 
-/// The SVG text of a bar chart.
-pub fn bar_chart_svg(chart: &BarChart) -> String {
-    let series_count = chart.series.len().max(chart.groups.iter().map(|g| g.values.len()).max().unwrap_or(0));
-    let names: Vec<String> = (0..series_count)
-        .map(|i| chart.series.get(i).cloned().unwrap_or_else(|| format!("series {}", i + 1)))
-        .collect();
-    let values: Vec<Vec<Option<BarValue>>> = chart
-        .groups
-        .iter()
-        .map(|g| (0..series_count).map(|s| bar_value(g.values.get(s).copied().flatten())).collect())
-        .collect();
-    let all: Vec<BarValue> = values.iter().flatten().flatten().copied().collect();
-    let n = chart.groups.len();
+/// A bar chart's data made drawable: one value per series in every group.
+struct Bars {
+    series_count: usize,
+    /// The legend's names (`series N` for a series without one).
+    names: Vec<String>,
+    /// Per group, per series; `None`: no bar.
+    values: Vec<Vec<Option<BarValue>>>,
+    /// Every value that has a bar.
+    all: Vec<BarValue>,
+}
 
-    // The value axis: always holds 0 (the bars' base); when no mean is negative it starts at 0
-    // and whiskers are clamped there.
+impl Bars {
+    /// The series are as many as the longest of the names and the groups' values.
+    fn new(chart: &BarChart) -> Bars {
+        let series_count = chart.series.len().max(chart.groups.iter().map(|g| g.values.len()).max().unwrap_or(0));
+        let names: Vec<String> = (0..series_count)
+            .map(|i| chart.series.get(i).cloned().unwrap_or_else(|| format!("series {}", i + 1)))
+            .collect();
+        let values: Vec<Vec<Option<BarValue>>> = chart
+            .groups
+            .iter()
+            .map(|g| (0..series_count).map(|s| bar_value(g.values.get(s).copied().flatten())).collect())
+            .collect();
+        let all: Vec<BarValue> = values.iter().flatten().flatten().copied().collect();
+        Bars { series_count, names, values, all }
+    }
+}
+
+/// The value axis, and whether no mean is negative: the axis always holds 0 (the bars' base);
+/// when no mean is negative it starts at 0 and whiskers are clamped there.
+fn value_axis(all: &[BarValue]) -> (NiceAxis, bool) {
     let non_negative = all.iter().all(|v| v.mean >= 0.0);
     let (mut lo, mut hi) = (0.0f64, 0.0f64);
-    for v in &all {
+    for v in all {
         let sd = v.sd.unwrap_or(0.0);
         hi = hi.max(v.mean).max(v.mean + sd);
         lo = lo.min(v.mean);
@@ -58,107 +73,134 @@ pub fn bar_chart_svg(chart: &BarChart) -> String {
     if hi - lo <= 1e-300 {
         hi = lo + 1.0;
     }
-    let y_axis = NiceAxis::expanded(lo, hi, 5);
-    let y_tick_labels: Vec<String> = y_axis.ticks.iter().map(|&t| y_axis.label(t)).collect();
-    let y_tick_width = y_tick_labels.iter().map(|l| text_width(l, TICK_SIZE)).fold(0.0, f64::max);
+    (NiceAxis::expanded(lo, hi, 5), non_negative)
+}
 
-    // Horizontal layout of the groups and their labels.
-    let slot_min = 12.0;
-    let group_min = (series_count.max(1) as f64 * slot_min / 0.8).max(40.0);
-    let labels: Vec<String> = chart.groups.iter().map(|g| shorten(&g.label)).collect();
-    let (group_labels, group_width) = layout_group_labels(&labels, group_min);
+/// Where everything of a bar chart goes.
+struct BarLayout {
+    y_axis: NiceAxis,
+    y_tick_labels: Vec<String>,
+    group_labels: GroupLabels,
+    legend_items: Vec<LegendItem>,
+    legend: Legend,
+    left: f64,
+    plot_width: f64,
+    bands: Bands,
+    width: f64,
+    height: f64,
+    /// The width of one group in the plot.
+    group_width: f64,
+}
 
-    let y_label_band = if chart.y_label.trim().is_empty() { 10.0 } else { 32.0 };
-    let mut left = y_label_band + y_tick_width + 12.0;
-    let group_label_height = match &group_labels {
+impl BarLayout {
+    /// The groups as wide as their bars and labels need, the margins as wide as the tick
+    /// labels, group labels and legend need, the figure at least [`MIN_WIDTH`] wide.
+    fn new(chart: &BarChart, bars: &Bars, y_axis: NiceAxis) -> BarLayout {
+        let (y_tick_labels, y_tick_width) = tick_labels(&y_axis);
+        let slot_min = 12.0;
+        let group_min = (bars.series_count.max(1) as f64 * slot_min / 0.8).max(40.0);
+        let labels: Vec<String> = chart.groups.iter().map(|g| shorten(&g.label)).collect();
+        let (group_labels, group_width) = layout_group_labels(&labels, group_min);
+        let left = left_margin(&chart.y_label, y_tick_width);
+        let (group_label_height, left) = group_label_band(&group_labels, group_width, left);
+        let legend_items: Vec<LegendItem> = bars
+            .names
+            .iter()
+            .enumerate()
+            .map(|(i, name)| LegendItem { name: shorten(name), color: series_color(i), marker: None })
+            .collect();
+        let n = chart.groups.len();
+        let content_width = n as f64 * group_width;
+        let (legend, plot_width) = place_legend(&legend_items, left, content_width);
+        let bands = Bands::new(&chart.title, &legend);
+        let width = figure_width(left + plot_width + legend.right_band() + RIGHT_PAD, &chart.title);
+        let height = (bands.bottom + group_label_height + 8.0).ceil();
+        let group_width = if n > 0 { plot_width / n as f64 } else { plot_width };
+        BarLayout {
+            y_axis,
+            y_tick_labels,
+            group_labels,
+            legend_items,
+            legend,
+            left,
+            plot_width,
+            bands,
+            width,
+            height,
+            group_width,
+        }
+    }
+}
+
+/// The height of the group labels' band under the plot, and the left margin widened where
+/// rotated labels reach left of their group.
+fn group_label_band(group_labels: &GroupLabels, group_width: f64, left: f64) -> (f64, f64) {
+    match group_labels {
         GroupLabels::Flat(lines) => {
             let rows = lines.iter().map(Vec::len).max().unwrap_or(0) as f64;
-            rows * (TICK_SIZE + 3.0) + 14.0
+            (rows * (TICK_SIZE + 3.0) + 14.0, left)
         }
         GroupLabels::Rotated(lines) => {
             // Rotated labels reach left of their group: the first ones may need a wider margin.
+            let mut left = left;
             for (i, l) in lines.iter().enumerate() {
                 let reach = text_width(l, TICK_SIZE) * FRAC_1_SQRT_2 - (i as f64 + 0.5) * group_width + 8.0;
                 left = left.max(reach);
             }
             let longest = lines.iter().map(|l| text_width(l, TICK_SIZE)).fold(0.0, f64::max);
-            (longest + TICK_SIZE) * FRAC_1_SQRT_2 + 18.0
+            ((longest + TICK_SIZE) * FRAC_1_SQRT_2 + 18.0, left)
         }
-    };
+    }
+}
 
-    let legend_items: Vec<LegendItem> = names
-        .iter()
-        .enumerate()
-        .map(|(i, name)| LegendItem { name: shorten(name), color: series_color(i), marker: None })
-        .collect();
-    let content_width = n as f64 * group_width;
-    let (legend, plot_width) = place_legend(&legend_items, left, content_width);
-
-    let title_band = if chart.title.trim().is_empty() { 14.0 } else { 40.0 };
-    let top = title_band + legend.top_band();
-    let plot_height = PLOT_HEIGHT.max(legend.right_height() - 8.0);
-    let bottom = top + plot_height;
-    let width = figure_width(left + plot_width + legend.right_band() + RIGHT_PAD, &chart.title);
-    let height = (bottom + group_label_height + 8.0).ceil();
-    let group_width = if n > 0 { plot_width / n as f64 } else { plot_width };
-
-    let y = Scale { d0: y_axis.lo, d1: y_axis.hi, r0: bottom, r1: top };
-    let mut svg = Svg::new(width, height, &chart.title);
-    svg.title(&chart.title, left, plot_width, width);
-    svg.y_grid_and_ticks(&y_axis, &y_tick_labels, y, left, plot_width);
+/// The SVG text of a bar chart.
+pub fn bar_chart_svg(chart: &BarChart) -> String {
+    let bars = Bars::new(chart);
+    let (y_axis, non_negative) = value_axis(&bars.all);
+    let layout = BarLayout::new(chart, &bars, y_axis);
+    let (left, plot_width) = (layout.left, layout.plot_width);
+    let Bands { title_band, top, plot_height, bottom } = layout.bands;
+    let y = Scale { d0: layout.y_axis.lo, d1: layout.y_axis.hi, r0: bottom, r1: top };
+    let mut svg = Svg::new(layout.width, layout.height, &chart.title);
+    svg.title(&chart.title, left, plot_width, layout.width);
+    svg.y_grid_and_ticks(&layout.y_axis, &layout.y_tick_labels, y, left, plot_width);
     if !chart.y_label.trim().is_empty() {
         svg.y_label(&chart.y_label, 8.0 + LABEL_SIZE * 0.8, top + plot_height / 2.0);
     }
+    draw_bars(&mut svg, chart, &bars, &layout, y, non_negative);
 
-    // Bars, then whiskers on top of them.
+    // Axes: the left spine, the bottom line and, when the axis holds negative values, zero.
+    svg.line(left, top, left, bottom, AXIS_COLOR, 1.0, "axis");
+    svg.line(left, bottom, left + plot_width, bottom, AXIS_COLOR, 1.0, "axis");
+    if layout.y_axis.lo < 0.0 {
+        let zero = y.map(0.0);
+        svg.line(left, zero, left + plot_width, zero, AXIS_COLOR, 1.0, "axis");
+    }
+    if bars.all.is_empty() {
+        svg.no_data(left + plot_width / 2.0, top + plot_height / 2.0);
+    }
+    draw_group_labels(&mut svg, &layout.group_labels, left, layout.group_width, bottom);
+    svg.legend(&layout.legend, &layout.legend_items, left, plot_width, title_band, top);
+    svg.finish()
+}
+
+/// The bars, group by group and series by series, each with its tooltip, then all their
+/// error bars (on top of every bar).
+fn draw_bars(svg: &mut Svg, chart: &BarChart, bars: &Bars, layout: &BarLayout, y: Scale, non_negative: bool) {
+    let (series_count, group_width) = (bars.series_count, layout.group_width);
     let slot = ((group_width * 0.8) / series_count.max(1) as f64).min(44.0);
     let bar_width = slot * 0.88;
-    let zero = y.map(0.0);
-    let floor = y_axis.lo;
+    let floor = non_negative.then_some(layout.y_axis.lo);
     let mut whiskers = String::new();
-    for (g, group) in values.iter().enumerate() {
-        let start = left + g as f64 * group_width + (group_width - slot * series_count as f64) / 2.0;
+    for (g, group) in bars.values.iter().enumerate() {
+        let start = layout.left + g as f64 * group_width + (group_width - slot * series_count as f64) / 2.0;
         for (s, value) in group.iter().enumerate() {
             let Some(v) = value else { continue };
             let x = start + s as f64 * slot + (slot - bar_width) / 2.0;
-            let top_y = y.map(v.mean.max(0.0));
-            let bar_height = (y.map(v.mean.min(0.0)) - top_y).abs();
-            let _ = write!(
-                svg.out,
-                "<rect class=\"bar\" x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"{}\">",
-                num(x),
-                num(top_y),
-                num(bar_width),
-                num(bar_height),
-                series_color(s)
-            );
-            let sd_text = v.sd.map(|sd| format!(" \u{b1} {}", value_text(sd))).unwrap_or_default();
-            let _ = writeln!(
-                svg.out,
-                "<title>{}, {}: {}{}</title></rect>",
-                escape(&names[s]),
-                escape(&chart.groups[g].label),
-                value_text(v.mean),
-                escape(&sd_text)
-            );
+            draw_bar(svg, x, bar_width, y, v, s, (&bars.names[s], &chart.groups[g].label));
             if let Some(sd) = v.sd {
-                let cx = x + bar_width / 2.0;
-                let cap = (bar_width * 0.5).min(10.0) / 2.0;
-                let low = v.mean - sd;
-                let clamped = non_negative && low < floor;
-                let (y_low, y_high) = (y.map(if clamped { floor } else { low }), y.map(v.mean + sd));
-                let mut d = format!(
-                    "M{} {}V{}M{} {}H{}",
-                    num(cx),
-                    num(y_low),
-                    num(y_high),
-                    num(cx - cap),
-                    num(y_high),
-                    num(cx + cap)
-                );
-                if !clamped {
-                    let _ = write!(d, "M{} {}H{}", num(cx - cap), num(y_low), num(cx + cap));
-                }
+                let (cx, cap) = (x + bar_width / 2.0, (bar_width * 0.5).min(10.0) / 2.0);
+                let d = whisker_path(cx, cap, v.mean, sd, y, floor);
                 let _ = writeln!(
                     whiskers,
                     "<path class=\"errorbar\" d=\"{d}\" fill=\"none\" stroke=\"{WHISKER_COLOR}\" stroke-width=\"1.2\"/>"
@@ -167,20 +209,51 @@ pub fn bar_chart_svg(chart: &BarChart) -> String {
         }
     }
     svg.out.push_str(&whiskers);
+}
 
-    // Axes: the left spine, the bottom line and, when the axis holds negative values, zero.
-    svg.line(left, top, left, bottom, AXIS_COLOR, 1.0, "axis");
-    svg.line(left, bottom, left + plot_width, bottom, AXIS_COLOR, 1.0, "axis");
-    if y_axis.lo < 0.0 {
-        svg.line(left, zero, left + plot_width, zero, AXIS_COLOR, 1.0, "axis");
-    }
-    if all.is_empty() {
-        svg.no_data(left + plot_width / 2.0, top + plot_height / 2.0);
-    }
+/// The bar of series `s` at `x`, `width` wide, from 0 to the mean, with the tooltip
+/// `series, group: mean ± sd` (`label` is the series name and the group label).
+fn draw_bar(svg: &mut Svg, x: f64, width: f64, y: Scale, v: &BarValue, s: usize, label: (&str, &str)) {
+    let top_y = y.map(v.mean.max(0.0));
+    let bar_height = (y.map(v.mean.min(0.0)) - top_y).abs();
+    let _ = write!(
+        svg.out,
+        "<rect class=\"bar\" x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"{}\">",
+        num(x),
+        num(top_y),
+        num(width),
+        num(bar_height),
+        series_color(s)
+    );
+    let sd_text = v.sd.map(|sd| format!(" \u{b1} {}", value_text(sd))).unwrap_or_default();
+    let _ = writeln!(
+        svg.out,
+        "<title>{}, {}: {}{}</title></rect>",
+        escape(label.0),
+        escape(label.1),
+        value_text(v.mean),
+        escape(&sd_text)
+    );
+}
 
-    // Group labels.
+/// The path of an error bar at `cx` from `mean - sd` to `mean + sd` with caps `cap` to each
+/// side; when it reaches below `floor` it stops there, without the lower cap.
+fn whisker_path(cx: f64, cap: f64, mean: f64, sd: f64, y: Scale, floor: Option<f64>) -> String {
+    let low = mean - sd;
+    let clamped_at = floor.filter(|&floor| low < floor);
+    let (y_low, y_high) = (y.map(clamped_at.unwrap_or(low)), y.map(mean + sd));
+    let mut d =
+        format!("M{} {}V{}M{} {}H{}", num(cx), num(y_low), num(y_high), num(cx - cap), num(y_high), num(cx + cap));
+    if clamped_at.is_none() {
+        let _ = write!(d, "M{} {}H{}", num(cx - cap), num(y_low), num(cx + cap));
+    }
+    d
+}
+
+/// The group labels under the plot (whose bottom is at `bottom`), centred on their groups.
+fn draw_group_labels(svg: &mut Svg, group_labels: &GroupLabels, left: f64, group_width: f64, bottom: f64) {
     let label_top = bottom + 6.0;
-    match &group_labels {
+    match group_labels {
         GroupLabels::Flat(lines) => {
             for (g, group_lines) in lines.iter().enumerate() {
                 let cx = left + (g as f64 + 0.5) * group_width;
@@ -199,9 +272,6 @@ pub fn bar_chart_svg(chart: &BarChart) -> String {
             }
         }
     }
-
-    svg.legend(&legend, &legend_items, left, plot_width, title_band, top);
-    svg.finish()
 }
 
 /// Chooses how to write the group labels and the width of a group: one horizontal line when

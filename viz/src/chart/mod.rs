@@ -431,6 +431,39 @@ impl Svg {
     }
 }
 
+/// The tick labels of `axis`, and the width of the widest.
+fn tick_labels(axis: &NiceAxis) -> (Vec<String>, f64) {
+    let labels: Vec<String> = axis.ticks.iter().map(|&t| axis.label(t)).collect();
+    let width = labels.iter().map(|l| text_width(l, TICK_SIZE)).fold(0.0, f64::max);
+    (labels, width)
+}
+
+/// The plot's left edge: the band of the y label (narrow without one), the tick labels
+/// (`tick_width`) and a gap.
+fn left_margin(y_label: &str, tick_width: f64) -> f64 {
+    let y_label_band = if y_label.trim().is_empty() { 10.0 } else { 32.0 };
+    y_label_band + tick_width + 12.0
+}
+
+/// The bands of a chart from the top: the title's, a legend above the plot, the plot (taller
+/// than [`PLOT_HEIGHT`] when a legend on its right needs it).
+#[derive(Clone, Copy)]
+struct Bands {
+    title_band: f64,
+    top: f64,
+    plot_height: f64,
+    bottom: f64,
+}
+
+impl Bands {
+    fn new(title: &str, legend: &Legend) -> Bands {
+        let title_band = if title.trim().is_empty() { 14.0 } else { 40.0 };
+        let top = title_band + legend.top_band();
+        let plot_height = PLOT_HEIGHT.max(legend.right_height() - 8.0);
+        Bands { title_band, top, plot_height, bottom: top + plot_height }
+    }
+}
+
 /// The figure width: `needed`, at least [`MIN_WIDTH`] and wide enough for the title, rounded up
 /// to a whole number of pixels.
 fn figure_width(needed: f64, title: &str) -> f64 {
