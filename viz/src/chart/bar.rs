@@ -3,7 +3,11 @@
 
 use std::fmt::Write as _;
 
-use super::*;
+use super::{
+    clamp, escape, figure_width, left_margin, num, place_legend, series_color, shorten, text_width, tick_labels,
+    value_text, Bands, BarChart, Legend, LegendItem, NiceAxis, Scale, Stat, Svg, AXIS_COLOR, FRAC_1_SQRT_2, LABEL_SIZE,
+    RIGHT_PAD, TEXT_COLOR, TICK_SIZE, WHISKER_COLOR,
+};
 
 /// A bar's value: the mean and, when it has one, the standard deviation (positive).
 #[derive(Clone, Copy)]
@@ -94,7 +98,7 @@ struct BarLayout {
 
 impl BarLayout {
     /// The groups as wide as their bars and labels need, the margins as wide as the tick
-    /// labels, group labels and legend need, the figure at least [`MIN_WIDTH`] wide.
+    /// labels, group labels and legend need, the figure at least [`MIN_WIDTH`](super::MIN_WIDTH) wide.
     fn new(chart: &BarChart, bars: &Bars, y_axis: NiceAxis) -> BarLayout {
         let (y_tick_labels, y_tick_width) = tick_labels(&y_axis);
         let slot_min = 12.0;

@@ -14,6 +14,11 @@
 //! Elements carry a `class` so the pictures can be checked or styled: `bar`, `errorbar`,
 //! `line`, `marker`, `grid`, `axis`, `tick-label`, `group-label`, `legend-swatch`,
 //! `legend-label`, `title`, `x-label`, `y-label`.
+//!
+//! Each chart is drawn in its own file, [`bar_chart_svg`] in `bar.rs` and [`line_chart_svg`] in
+//! `line.rs`; this file holds their data types and what they share (the bands of the layout,
+//! the axes, the legend, the SVG writer, text widths and number formats); the tests are in
+//! `tests.rs`.
 
 mod bar;
 mod line;
