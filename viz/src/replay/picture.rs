@@ -3,9 +3,11 @@
 use std::collections::BTreeSet;
 use std::fmt::Write;
 
+use world::report::{StepEvent, SupportEvent};
+
 use super::geometry::{
-    convex_hull, escape, layout, num, robot_points, type_colour, EDGE_COLOUR, GROUP_COLOUR, LINK_COLOUR, RISKY_COLOUR,
-    ROBOT_RADIUS, SHARE_OFFSET, SUPPORT_COLOUR,
+    convex_hull, escape, layout, num, robot_points, type_colour, Layout, EDGE_COLOUR, GROUP_COLOUR, LINK_COLOUR,
+    RISKY_COLOUR, ROBOT_RADIUS, SHARE_OFFSET, SUPPORT_COLOUR,
 };
 use super::RunRecord;
 
@@ -15,68 +17,119 @@ const LEGEND_WIDTH: f64 = 220.0;
 const FOOTER_LINE: f64 = 18.0;
 
 /// `step` is in `0..=T` and the record has been checked.
+///
+/// The picture is drawn bottom layer first: the caption, then (below it) groups, the edges
+/// of supported moves, edges, radio links, supporters' lines, nodes, goals, moves, robots and
+/// the supports in words, then the legend on the right.
 pub fn step_svg(run: &RunRecord, step: usize) -> String {
-    let scenario = &run.scenario;
-    let points = scenario.coordinates.as_deref().unwrap_or(&[]);
-    let lay = layout(points, scenario.side);
-    let nodes = &lay.nodes;
-    let positions = run.positions_at(step);
-    let robots = robot_points(&lay, &positions);
-    let event = run.events.get(step);
-    let n_steps = run.events.len();
-
-    let supports = event.map(|e| e.supports.as_slice()).unwrap_or(&[]);
-    let footer_height = if supports.is_empty() { 0.0 } else { 10.0 + FOOTER_LINE * supports.len() as f64 };
-    let legend_height = 40.0 + 22.0 * (scenario.types.len() as f64 + 8.0);
-    let width = lay.width + LEGEND_WIDTH;
-    let height = (CAPTION_HEIGHT + lay.height + footer_height).max(CAPTION_HEIGHT + legend_height);
-
+    let view = StepView::new(run, step);
     let mut s = String::new();
-    let _ = write!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="{FONT}">"#,
-        w = num(width),
-        h = num(height)
-    );
-    s.push('\n');
-    let _ = writeln!(s, r##"<rect x="0" y="0" width="{}" height="{}" fill="#ffffff"/>"##, num(width), num(height));
-
-    // Caption.
-    let cost_before = run.cost_before(step);
-    let _ = writeln!(
-        s,
-        r##"<text x="16" y="22" font-size="15" font-weight="bold" fill="#222">{} — {} · step {step} / {n_steps} · cost so far {:.3}</text>"##,
-        escape(&scenario.name),
-        escape(&run.summary.algo),
-        cost_before
-    );
-    let detail = match event {
-        Some(e) => format!(
-            "this step: cost +{:.3} (then {:.3}), {} moving, {} links, {} groups, {} support{}",
-            e.step_cost,
-            e.cost_so_far,
-            e.positions.iter().zip(&e.next_positions).filter(|(a, b)| a != b).count(),
-            e.links.len(),
-            e.groups.len(),
-            e.supports.len(),
-            if e.supports.len() == 1 { "" } else { "s" }
-        ),
-        None => format!(
-            "final positions: {}, total cost {:.3}, {}/{} robots home",
-            end_reason(run),
-            run.summary.total_cost,
-            run.summary.robots_at_goal,
-            run.summary.n_robots
-        ),
-    };
-    let _ = writeln!(s, r##"<text x="16" y="41" font-size="12" fill="#555">{}</text>"##, escape(&detail));
-
+    view.open(&mut s);
+    view.caption(&mut s, step);
     let _ = writeln!(s, r#"<g transform="translate(0,{})">"#, num(CAPTION_HEIGHT));
+    view.groups(&mut s);
+    view.supported_edges(&mut s);
+    view.edges(&mut s);
+    view.links(&mut s);
+    view.supporter_lines(&mut s);
+    view.support_nodes(&mut s);
+    view.nodes(&mut s);
+    view.support_rings(&mut s);
+    view.node_ids(&mut s);
+    view.goals(&mut s);
+    view.moves(&mut s);
+    view.robots(&mut s);
+    view.supports_in_words(&mut s);
+    s.push_str("</g>\n");
 
-    // Communication groups: a padded hull around each group of two or more robots.
-    if let Some(e) = event {
+    legend(&mut s, run, view.lay.width + 8.0, CAPTION_HEIGHT + 8.0);
+    s.push_str("</svg>\n");
+    s
+}
+
+/// One step of a run as it is drawn: the layout, where the robots are, what the step did
+/// (`None` past the last step: the final positions).
+struct StepView<'a> {
+    run: &'a RunRecord,
+    lay: Layout,
+    /// Each robot's node.
+    positions: Vec<u32>,
+    /// Each robot's place in the picture.
+    robots: Vec<(f64, f64)>,
+    event: Option<&'a StepEvent>,
+    supports: &'a [SupportEvent],
+}
+
+impl<'a> StepView<'a> {
+    fn new(run: &'a RunRecord, step: usize) -> StepView<'a> {
+        let scenario = &run.scenario;
+        let points = scenario.coordinates.as_deref().unwrap_or(&[]);
+        let lay = layout(points, scenario.side);
+        let positions = run.positions_at(step);
+        let robots = robot_points(&lay, &positions);
+        let event = run.events.get(step);
+        let supports = event.map(|e| e.supports.as_slice()).unwrap_or(&[]);
+        StepView { run, lay, positions, robots, event, supports }
+    }
+
+    /// The `<svg>` element and its white background, tall enough for the graph with the
+    /// supports in words under it, and for the legend.
+    fn open(&self, s: &mut String) {
+        let supports = self.supports;
+        let footer_height = if supports.is_empty() { 0.0 } else { 10.0 + FOOTER_LINE * supports.len() as f64 };
+        let legend_height = 40.0 + 22.0 * (self.run.scenario.types.len() as f64 + 8.0);
+        let width = self.lay.width + LEGEND_WIDTH;
+        let height = (CAPTION_HEIGHT + self.lay.height + footer_height).max(CAPTION_HEIGHT + legend_height);
+        let _ = write!(
+            s,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="{FONT}">"#,
+            w = num(width),
+            h = num(height)
+        );
+        s.push('\n');
+        let _ = writeln!(s, r##"<rect x="0" y="0" width="{}" height="{}" fill="#ffffff"/>"##, num(width), num(height));
+    }
+
+    /// Two lines: the scenario, algorithm, step and cost so far; then what this step does,
+    /// or after the last step how the run ended.
+    fn caption(&self, s: &mut String, step: usize) {
+        let run = self.run;
+        let n_steps = run.events.len();
+        let cost_before = run.cost_before(step);
+        let _ = writeln!(
+            s,
+            r##"<text x="16" y="22" font-size="15" font-weight="bold" fill="#222">{} — {} · step {step} / {n_steps} · cost so far {:.3}</text>"##,
+            escape(&run.scenario.name),
+            escape(&run.summary.algo),
+            cost_before
+        );
+        let detail = match self.event {
+            Some(e) => format!(
+                "this step: cost +{:.3} (then {:.3}), {} moving, {} links, {} groups, {} support{}",
+                e.step_cost,
+                e.cost_so_far,
+                e.positions.iter().zip(&e.next_positions).filter(|(a, b)| a != b).count(),
+                e.links.len(),
+                e.groups.len(),
+                e.supports.len(),
+                if e.supports.len() == 1 { "" } else { "s" }
+            ),
+            None => format!(
+                "final positions: {}, total cost {:.3}, {}/{} robots home",
+                end_reason(run),
+                run.summary.total_cost,
+                run.summary.robots_at_goal,
+                run.summary.n_robots
+            ),
+        };
+        let _ = writeln!(s, r##"<text x="16" y="41" font-size="12" fill="#555">{}</text>"##, escape(&detail));
+    }
+
+    /// Communication groups: a padded hull around each group of two or more robots.
+    fn groups(&self, s: &mut String) {
+        let Some(e) = self.event else { return };
         for group in e.groups.iter().filter(|g| g.len() > 1) {
-            let members: Vec<(f64, f64)> = group.iter().filter_map(|&r| robots.get(r as usize).copied()).collect();
+            let members: Vec<(f64, f64)> = group.iter().filter_map(|&r| self.robots.get(r as usize).copied()).collect();
             let hull = convex_hull(&members);
             if hull.is_empty() {
                 continue;
@@ -94,37 +147,50 @@ pub fn step_svg(run: &RunRecord, step: usize) -> String {
         }
     }
 
-    // Receivers' edges under everything else.
-    for support in supports {
-        let (a, b) = (nodes[support.edge.0 as usize], nodes[support.edge.1 as usize]);
-        let _ = writeln!(
-            s,
-            r#"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="{SUPPORT_COLOUR}" stroke-width="10" stroke-linecap="round" opacity="0.45"/>"#,
-            num(a.0),
-            num(a.1),
-            num(b.0),
-            num(b.1)
-        );
+    /// The edges the receivers of support cross, broad and pale, under everything else.
+    fn supported_edges(&self, s: &mut String) {
+        let nodes = &self.lay.nodes;
+        for support in self.supports {
+            let (a, b) = (nodes[support.edge.0 as usize], nodes[support.edge.1 as usize]);
+            let _ = writeln!(
+                s,
+                r#"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="{SUPPORT_COLOUR}" stroke-width="10" stroke-linecap="round" opacity="0.45"/>"#,
+                num(a.0),
+                num(a.1),
+                num(b.0),
+                num(b.1)
+            );
+        }
     }
 
-    // Edges.
-    s.push_str("<g fill=\"none\">\n");
-    for edge in &scenario.edges {
-        let (a, b) = (nodes[edge.u], nodes[edge.v]);
-        let style = if edge.is_risky() {
-            format!(r#"stroke="{RISKY_COLOUR}" stroke-width="2.4" stroke-dasharray="7 4""#)
-        } else {
-            format!(r#"stroke="{EDGE_COLOUR}" stroke-width="1.5""#)
-        };
-        let _ =
-            writeln!(s, r#"<line x1="{}" y1="{}" x2="{}" y2="{}" {style}/>"#, num(a.0), num(a.1), num(b.0), num(b.1));
+    /// The graph's edges, risky ones dashed.
+    fn edges(&self, s: &mut String) {
+        let nodes = &self.lay.nodes;
+        s.push_str("<g fill=\"none\">\n");
+        for edge in &self.run.scenario.edges {
+            let (a, b) = (nodes[edge.u], nodes[edge.v]);
+            let style = if edge.is_risky() {
+                format!(r#"stroke="{RISKY_COLOUR}" stroke-width="2.4" stroke-dasharray="7 4""#)
+            } else {
+                format!(r#"stroke="{EDGE_COLOUR}" stroke-width="1.5""#)
+            };
+            let _ = writeln!(
+                s,
+                r#"<line x1="{}" y1="{}" x2="{}" y2="{}" {style}/>"#,
+                num(a.0),
+                num(a.1),
+                num(b.0),
+                num(b.1)
+            );
+        }
+        s.push_str("</g>\n");
     }
-    s.push_str("</g>\n");
 
-    // Links between robots in range.
-    if let Some(e) = event {
+    /// Radio links between robots in range.
+    fn links(&self, s: &mut String) {
+        let Some(e) = self.event else { return };
         for &(a, b) in &e.links {
-            let (p, q) = (robots[a as usize], robots[b as usize]);
+            let (p, q) = (self.robots[a as usize], self.robots[b as usize]);
             let _ = writeln!(
                 s,
                 r#"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="{LINK_COLOUR}" stroke-width="1.6" opacity="0.75"/>"#,
@@ -136,103 +202,122 @@ pub fn step_svg(run: &RunRecord, step: usize) -> String {
         }
     }
 
-    // Supporter to support node.
-    for support in supports {
-        let p = robots[support.supporter as usize];
-        let q = nodes[support.support_node as usize];
-        let _ = writeln!(
-            s,
-            r#"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="{SUPPORT_COLOUR}" stroke-width="2.2" stroke-dasharray="3 3"/>"#,
-            num(p.0),
-            num(p.1),
-            num(q.0),
-            num(q.1)
-        );
-    }
-
-    // Nodes, support nodes, ids.
-    let support_nodes: BTreeSet<usize> = scenario.edges.iter().flat_map(|e| e.support.iter().copied()).collect();
-    for &n in &support_nodes {
-        let (x, y) = nodes[n];
-        let _ = writeln!(
-            s,
-            r##"<path d="{}" fill="#fff3e6" stroke="{RISKY_COLOUR}" stroke-width="1.6"/>"##,
-            diamond(x, y, 9.0)
-        );
-    }
-    s.push_str("<g fill=\"#ffffff\" stroke=\"#666666\" stroke-width=\"1.2\">\n");
-    for &(x, y) in nodes {
-        let _ = writeln!(s, r#"<circle cx="{}" cy="{}" r="4.5"/>"#, num(x), num(y));
-    }
-    s.push_str("</g>\n");
-    for support in supports {
-        let (x, y) = nodes[support.support_node as usize];
-        // Around the robots on the node when they share it.
-        let on_node = positions.iter().filter(|&&n| n == support.support_node).count();
-        let radius = if on_node >= 2 { SHARE_OFFSET + ROBOT_RADIUS + 4.0 } else { 14.0 };
-        let _ = writeln!(
-            s,
-            r#"<circle cx="{}" cy="{}" r="{}" fill="none" stroke="{SUPPORT_COLOUR}" stroke-width="2.5"/>"#,
-            num(x),
-            num(y),
-            num(radius)
-        );
-    }
-    s.push_str("<g font-size=\"10\" fill=\"#8a8a8a\">\n");
-    for (i, &(x, y)) in nodes.iter().enumerate() {
-        let _ = writeln!(s, r#"<text x="{}" y="{}">{i}</text>"#, num(x + 6.0), num(y + 14.0));
-    }
-    s.push_str("</g>\n");
-
-    // Goals: a flag in the robot's colour.
-    for (r, robot) in scenario.robots.iter().enumerate() {
-        let (x, y) = nodes[robot.goal];
-        s.push_str(&flag(x, y, type_colour(robot.robot_type), &r.to_string()));
-    }
-
-    // Moves about to be made.
-    if let Some(e) = event {
-        let next = robot_points(&lay, &e.next_positions);
-        for (r, (from, to)) in robots.iter().zip(&next).enumerate() {
-            if e.positions[r] == e.next_positions[r] {
-                continue;
-            }
-            s.push_str(&arrow(*from, *to, type_colour(scenario.robots[r].robot_type)));
+    /// A dashed line from each supporter to its support node.
+    fn supporter_lines(&self, s: &mut String) {
+        for support in self.supports {
+            let p = self.robots[support.supporter as usize];
+            let q = self.lay.nodes[support.support_node as usize];
+            let _ = writeln!(
+                s,
+                r#"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="{SUPPORT_COLOUR}" stroke-width="2.2" stroke-dasharray="3 3"/>"#,
+                num(p.0),
+                num(p.1),
+                num(q.0),
+                num(q.1)
+            );
         }
     }
 
-    // Robots.
-    for (r, &(x, y)) in robots.iter().enumerate() {
-        let colour = type_colour(scenario.robots[r].robot_type);
-        let _ = writeln!(
-            s,
-            r##"<circle cx="{}" cy="{}" r="{}" fill="{colour}" stroke="#ffffff" stroke-width="2"/>"##,
-            num(x),
-            num(y),
-            num(ROBOT_RADIUS)
-        );
-        let _ = writeln!(
-            s,
-            r##"<text x="{}" y="{}" font-size="11" font-weight="bold" fill="#ffffff" text-anchor="middle">{r}</text>"##,
-            num(x),
-            num(y + 4.0)
-        );
+    /// A diamond under every node that supports some risky edge.
+    fn support_nodes(&self, s: &mut String) {
+        let edges = &self.run.scenario.edges;
+        let support_nodes: BTreeSet<usize> = edges.iter().flat_map(|e| e.support.iter().copied()).collect();
+        for &n in &support_nodes {
+            let (x, y) = self.lay.nodes[n];
+            let _ = writeln!(
+                s,
+                r##"<path d="{}" fill="#fff3e6" stroke="{RISKY_COLOUR}" stroke-width="1.6"/>"##,
+                diamond(x, y, 9.0)
+            );
+        }
     }
 
-    // Supports in words, under the graph.
-    for (i, support) in supports.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            r#"<text x="16" y="{}" font-size="12" fill="{SUPPORT_COLOUR}">{}</text>"#,
-            num(lay.height + 4.0 + FOOTER_LINE * (i as f64 + 0.5)),
-            escape(&support_text(support))
-        );
+    /// A small circle at every node.
+    fn nodes(&self, s: &mut String) {
+        s.push_str("<g fill=\"#ffffff\" stroke=\"#666666\" stroke-width=\"1.2\">\n");
+        for &(x, y) in &self.lay.nodes {
+            let _ = writeln!(s, r#"<circle cx="{}" cy="{}" r="4.5"/>"#, num(x), num(y));
+        }
+        s.push_str("</g>\n");
     }
-    s.push_str("</g>\n");
 
-    legend(&mut s, run, lay.width + 8.0, CAPTION_HEIGHT + 8.0);
-    s.push_str("</svg>\n");
-    s
+    /// A ring around each support node in use this step (around the robots on it when they
+    /// share it).
+    fn support_rings(&self, s: &mut String) {
+        for support in self.supports {
+            let (x, y) = self.lay.nodes[support.support_node as usize];
+            let on_node = self.positions.iter().filter(|&&n| n == support.support_node).count();
+            let radius = if on_node >= 2 { SHARE_OFFSET + ROBOT_RADIUS + 4.0 } else { 14.0 };
+            let _ = writeln!(
+                s,
+                r#"<circle cx="{}" cy="{}" r="{}" fill="none" stroke="{SUPPORT_COLOUR}" stroke-width="2.5"/>"#,
+                num(x),
+                num(y),
+                num(radius)
+            );
+        }
+    }
+
+    /// Every node's id, below and right of it.
+    fn node_ids(&self, s: &mut String) {
+        s.push_str("<g font-size=\"10\" fill=\"#8a8a8a\">\n");
+        for (i, &(x, y)) in self.lay.nodes.iter().enumerate() {
+            let _ = writeln!(s, r#"<text x="{}" y="{}">{i}</text>"#, num(x + 6.0), num(y + 14.0));
+        }
+        s.push_str("</g>\n");
+    }
+
+    /// Goals: a flag in the robot's colour.
+    fn goals(&self, s: &mut String) {
+        for (r, robot) in self.run.scenario.robots.iter().enumerate() {
+            let (x, y) = self.lay.nodes[robot.goal];
+            s.push_str(&flag(x, y, type_colour(robot.robot_type), &r.to_string()));
+        }
+    }
+
+    /// An arrow for each move about to be made.
+    fn moves(&self, s: &mut String) {
+        let Some(e) = self.event else { return };
+        let next = robot_points(&self.lay, &e.next_positions);
+        for (r, (from, to)) in self.robots.iter().zip(&next).enumerate() {
+            if e.positions[r] == e.next_positions[r] {
+                continue;
+            }
+            s.push_str(&arrow(*from, *to, type_colour(self.run.scenario.robots[r].robot_type)));
+        }
+    }
+
+    /// The robots: a disc in their type's colour with their id.
+    fn robots(&self, s: &mut String) {
+        for (r, &(x, y)) in self.robots.iter().enumerate() {
+            let colour = type_colour(self.run.scenario.robots[r].robot_type);
+            let _ = writeln!(
+                s,
+                r##"<circle cx="{}" cy="{}" r="{}" fill="{colour}" stroke="#ffffff" stroke-width="2"/>"##,
+                num(x),
+                num(y),
+                num(ROBOT_RADIUS)
+            );
+            let _ = writeln!(
+                s,
+                r##"<text x="{}" y="{}" font-size="11" font-weight="bold" fill="#ffffff" text-anchor="middle">{r}</text>"##,
+                num(x),
+                num(y + 4.0)
+            );
+        }
+    }
+
+    /// The step's supports in words, one line each under the graph.
+    fn supports_in_words(&self, s: &mut String) {
+        for (i, support) in self.supports.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                r#"<text x="16" y="{}" font-size="12" fill="{SUPPORT_COLOUR}">{}</text>"#,
+                num(self.lay.height + 4.0 + FOOTER_LINE * (i as f64 + 0.5)),
+                escape(&support_text(support))
+            );
+        }
+    }
 }
 
 /// "robot 2 supports robot 5 on edge (3,7) from node 4".
