@@ -20,6 +20,14 @@ pub(super) struct Component {
     pub(super) node_ids: Vec<String>,
 }
 
+/// Step 6's result: what the scenario keeps of where its nodes came from.
+pub(super) struct NodeOrigins {
+    /// Each kept node's id in the file; `None` when every id is the node's index.
+    pub(super) file_ids: Option<Vec<String>>,
+    /// Each kept node's longitude and latitude, when every one has them.
+    pub(super) lonlat: Option<Vec<Point>>,
+}
+
 impl Component {
     /// The file nodes that are kept, in order.
     fn kept(&self) -> impl Iterator<Item = usize> + '_ {
@@ -85,7 +93,7 @@ impl Import<'_> {
         &mut self,
         positions: &Positions,
         component: &Component,
-    ) -> Result<(Option<Vec<String>>, Option<Vec<Point>>), ScenarioError> {
+    ) -> Result<NodeOrigins, ScenarioError> {
         let node_ids = &component.node_ids;
         let file_ids = node_ids.iter().enumerate().any(|(node, id)| *id != node.to_string()).then(|| node_ids.clone());
         let lonlat_points: Option<Vec<Point>> = if positions.lonlat {
@@ -101,7 +109,7 @@ impl Import<'_> {
             };
             self.notes.push(format!("kept {what} (hpr export writes them back as node attributes)"));
         }
-        Ok((file_ids, lonlat_points))
+        Ok(NodeOrigins { file_ids, lonlat: lonlat_points })
     }
 
     /// The kept nodes' `lon` and `lat` attributes, if every kept node has both (read up to the

@@ -149,7 +149,7 @@ pub fn import_graph(data: &GraphData, options: &ImportOptions, origin: &str) -> 
     let positions = import.positions()?; // 1
     let pairs = import.one_edge_per_pair(&positions.planar)?; // 2
     let component = import.largest_component(&pairs.order); // 3
-    let (file_ids, lonlat) = import.node_origins(&positions, &component)?; // 6
+    let origins = import.node_origins(&positions, &component)?; // 6
     let frame = import.frame(&component.kept_positions(&positions.planar), positions.lonlat)?; // 4
     let (mut edges, sources) = import.edge_specs(&pairs, &component.new_index, &frame)?; // 5
     let n_nodes = frame.coordinates.len();
@@ -162,8 +162,8 @@ pub fn import_graph(data: &GraphData, options: &ImportOptions, origin: &str) -> 
         side: frame.side,
         n_nodes,
         coordinates: Some(frame.coordinates),
-        file_ids,
-        lonlat,
+        file_ids: origins.file_ids,
+        lonlat: origins.lonlat,
         edges,
         types: default_types(options.n_types),
         robots,
