@@ -19,8 +19,9 @@
 //! the nodes the kept crossings use.
 
 use crate::dist::{DistanceCache, DistanceTable, TableId, UNREACHABLE};
-use crate::model::{Cost, Node, Problem};
-use std::collections::BTreeMap;
+use crate::model::{Cost, Node, Problem, Robot};
+use std::collections::{BTreeMap, HashMap};
+use std::hash::{BuildHasherDefault, Hash, Hasher};
 
 /// One usable coordination for a fixed ordered (receiver, supporter) pair.
 #[derive(Clone, Copy, Debug)]
@@ -180,6 +181,122 @@ pub(crate) struct Views<'c, 'a> {
     lists: Vec<Vec<Vec<(Cost, &'c Entry<'a>)>>>,
 }
 
+/// What a pair's value and a pair search depend on besides the graph (and, for a search, its
+/// options): the robot's type, goal and whether it is frozen. Robots are told apart by nothing
+/// else: two robots with equal keys at the same nodes are interchangeable.
+pub(crate) fn robot_key(robot: &Robot) -> u64 {
+    (u64::from(robot.goal) << 32) | ((robot.robot_type as u64) << 1) | u64::from(robot.frozen)
+}
+
+/// Two robots' keys ([`robot_key`]) and their nodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct PairKey([u64; 3]);
+
+impl PairKey {
+    pub fn new(key_a: u64, key_b: u64, at_a: Node, at_b: Node) -> PairKey {
+        PairKey([key_a, key_b, (u64::from(at_a) << 32) | u64::from(at_b)])
+    }
+
+    /// The same key for `(a, b)` and `(b, a)`, for what is symmetric in the pair.
+    pub fn unordered(key_a: u64, key_b: u64, at_a: Node, at_b: Node) -> PairKey {
+        if (key_a, at_a) <= (key_b, at_b) {
+            PairKey::new(key_a, key_b, at_a, at_b)
+        } else {
+            PairKey::new(key_b, key_a, at_b, at_a)
+        }
+    }
+}
+
+impl Hash for PairKey {
+    fn hash<H: Hasher>(&self, state: &mut H) {
+        for word in self.0 {
+            state.write_u64(word);
+        }
+    }
+}
+
+/// A multiply-rotate hasher for [`PairKey`]s (maps using it are only probed, never iterated).
+#[derive(Default)]
+pub(crate) struct MixHasher(u64);
+
+impl Hasher for MixHasher {
+    fn finish(&self) -> u64 {
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &byte in bytes {
+            self.write_u64(u64::from(byte));
+        }
+    }
+
+    fn write_u64(&mut self, value: u64) {
+        self.0 = (self.0.rotate_left(23) ^ value).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+}
+
+/// Entries a [`PairMemo`] map holds before it starts over (about 40 bytes each).
+const MEMO_CAPACITY: usize = 1 << 20;
+
+/// Pair values and pair-search outcomes kept across the solves that share a
+/// [`DistanceCache`] (Alg. 2 solves every sub-goal combination of a group on one graph, and most
+/// pairs keep their goals from one combination to the next). Every entry is a pure function of
+/// the graph and its key, so a hit returns exactly what computing again would; the cache drops
+/// the memo with its tables when it is bound to another graph, and a map that reaches
+/// `MEMO_CAPACITY` entries starts over (which changes only the time taken).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct PairMemo {
+    /// [`PairCandidates::pair_value`], keyed [`PairKey::unordered`].
+    values: HashMap<PairKey, Cost, BuildHasherDefault<MixHasher>>,
+    /// A pair search's first joint step (choices as the search numbers them), keyed in the
+    /// search's robot order, for the options in `search_options`.
+    searches: HashMap<PairKey, Option<(u32, u32)>, BuildHasherDefault<MixHasher>>,
+    search_options: (usize, usize),
+}
+
+impl PairMemo {
+    pub fn value(&self, key: &PairKey) -> Option<Cost> {
+        self.values.get(key).copied()
+    }
+
+    pub fn set_value(&mut self, key: PairKey, value: Cost) {
+        if self.values.len() >= MEMO_CAPACITY {
+            self.values.clear();
+        }
+        self.values.insert(key, value);
+    }
+
+    /// The outcome of a search with these options (horizon, expansion budget).
+    pub fn search(&self, key: &PairKey, options: (usize, usize)) -> Option<Option<(u32, u32)>> {
+        if self.search_options != options {
+            return None;
+        }
+        self.searches.get(key).copied()
+    }
+
+    /// Keeps a search's outcome; outcomes of searches with other options are dropped.
+    pub fn set_search(&mut self, key: PairKey, options: (usize, usize), first: Option<(u32, u32)>) {
+        if self.search_options != options || self.searches.len() >= MEMO_CAPACITY {
+            self.searches.clear();
+            self.search_options = options;
+        }
+        self.searches.insert(key, first);
+    }
+
+    pub fn clear(&mut self) {
+        *self = PairMemo::default();
+    }
+
+    /// Entries held.
+    #[cfg(test)]
+    pub fn len(&self) -> usize {
+        self.values.len() + self.searches.len()
+    }
+}
+
 /// Usable coordinations for every ordered robot pair, evaluated from the receivers' crossings.
 pub(crate) struct PairCandidates<'a> {
     problem: &'a Problem,
@@ -309,12 +426,21 @@ impl<'a> PairCandidates<'a> {
     /// supporter's detour is never negative. [`PairCandidates::best_pair_in`] over these views
     /// equals [`PairCandidates::best_pair`] and costs only what can pay.
     pub fn views(&self, positions: &[Node]) -> Views<'_, 'a> {
+        self.views_for(positions, |_| true)
+    }
+
+    /// [`PairCandidates::views`] for the robots `wanted` says; the others' views are empty (and
+    /// must not be used).
+    pub fn views_for(&self, positions: &[Node], wanted: impl Fn(usize) -> bool) -> Views<'_, 'a> {
         let n_types = self.problem.graph.n_types;
         let lists = self
             .entries
             .iter()
             .enumerate()
             .map(|(robot, entries)| {
+                if !wanted(robot) {
+                    return Vec::new();
+                }
                 let at = positions[robot];
                 let alone = self.goal[robot].cost_or_unreachable(at);
                 (0..n_types)
@@ -390,7 +516,7 @@ impl<'a> PairCandidates<'a> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::common::goal_tables;
     use crate::dist::{TableKey, Weights};
@@ -399,7 +525,7 @@ mod tests {
 
     /// A random connected graph with risky edges (support nodes anywhere, some unusable
     /// `c_hat`), several types, and robots of which some may be frozen at their goals.
-    fn instance(seed: u64) -> Problem {
+    pub(crate) fn instance(seed: u64) -> Problem {
         let mut state = seed;
         let mut next = move |bound: u64| {
             state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);

@@ -215,6 +215,8 @@ pub struct DistanceCache {
     tables: Vec<DistanceTable>,
     /// Edge weights per (robot type, weighting), shared by the tables that use them.
     weights: BTreeMap<(usize, Weights), Vec<Cost>>,
+    /// RHOC-A*'s pair values and pair-search outcomes on this graph (`coord::PairMemo`).
+    pub(crate) memo: crate::coord::PairMemo,
 }
 
 impl DistanceCache {
@@ -245,6 +247,7 @@ impl DistanceCache {
         self.index.clear();
         self.tables.clear();
         self.weights.clear();
+        self.memo.clear();
     }
 
     /// Number of tables held.

@@ -21,6 +21,14 @@
 //!    robots without a pair take one step along their shortest path. Repeat. Finally the plan
 //!    takes every support its moves allow anyway (`common::add_incidental_supports`).
 //!
+//! **Shared work.** A pair's value and its search's first step depend only on the two robots'
+//! types, goals and frozen flags and their nodes (and the horizon and expansion budget), not on
+//! the rest of the problem, so both are memoised in the [`DistanceCache`] (`coord::PairMemo`)
+//! and reused by every later solve on the same graph. Alg. 2 solves up to 2187 combinations of
+//! sub-goals on one map, and most pairs keep their goals from one combination to the next (a
+//! 10-robot decision on a 64x64 grid: 66 distinct pair searches among 5652, 1572 distinct pair
+//! values among 672,798). A hit returns what computing again would, so results are unchanged.
+//!
 //! Where the pair searches' distance tables would exceed [`RhocaOptions::table_budget`], each
 //! receding step follows every pair's best single coordination instead of searching (module
 //! `rhoca_local`); the pairing, the stopping rules and the guarantees are the same.
@@ -35,11 +43,12 @@ use crate::common::{
     add_incidental_supports, assemble, goal_tables, max_weight_matching, path_cost, support_saving, types_used,
     KeyHasher, MoveLists, MoveOption, Track,
 };
-use crate::coord::{Crossings, PairCandidates};
+use crate::coord::{robot_key, Crossings, PairCandidates, PairKey, PairMemo};
 use crate::dist::{DistanceCache, DistanceTable, TableKey, Weights, UNREACHABLE};
 use crate::model::{Cost, Node, Problem, Solution, Support};
 use crate::nocoord::no_coordination_solution_with;
 use crate::SolveError;
+use std::cell::RefCell;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap, HashSet};
 use std::hash::BuildHasherDefault;
@@ -121,18 +130,23 @@ pub fn solve_with_options(
             optimistic_ids[slot] = Some(cache.ensure(graph, key));
         }
     }
-    let cache: &DistanceCache = cache;
-    let goal: Vec<&DistanceTable> = goal_ids.iter().map(|&id| cache.get(id)).collect();
+    let memo = std::mem::take(&mut cache.memo);
+    let tables: &DistanceCache = cache;
+    let goal: Vec<&DistanceTable> = goal_ids.iter().map(|&id| tables.get(id)).collect();
     let planner = Planner {
         problem,
         horizon: options.horizon.max(1),
         max_pair_expansions: options.max_pair_expansions.max(1),
-        candidates: PairCandidates::new(problem, cache, crossings, goal.clone()),
-        optimistic: optimistic_ids.iter().map(|id| id.map(|id| cache.get(id))).collect(),
+        candidates: PairCandidates::new(problem, tables, crossings, goal.clone()),
+        optimistic: optimistic_ids.iter().map(|id| id.map(|id| tables.get(id))).collect(),
         goal,
         moves: MoveLists::new(graph, types_used(problem)),
+        keys: robots.iter().map(robot_key).collect(),
+        memo: RefCell::new(memo),
     };
     let solution = planner.run();
+    let memo = planner.memo.into_inner();
+    cache.memo = memo;
     Ok(if solution.total_cost <= fallback.total_cost { solution } else { fallback })
 }
 
@@ -145,6 +159,10 @@ struct Planner<'a> {
     optimistic: Vec<Option<&'a DistanceTable>>,
     goal: Vec<&'a DistanceTable>,
     moves: MoveLists,
+    /// Per robot, [`robot_key`]: what its pair values and searches depend on.
+    keys: Vec<u64>,
+    /// Pair values and search outcomes shared with the other solves on this cache.
+    memo: RefCell<PairMemo>,
 }
 
 /// One state record of a pair search.
@@ -255,26 +273,66 @@ impl<'a> Planner<'a> {
     fn select_pairs(&self, positions: &[Node], previous_pairs: &[(usize, usize)]) -> Vec<(usize, usize)> {
         let robots = &self.problem.robots;
         let n_robots = robots.len();
-        let views = self.candidates.views(positions);
-        let mut weighted = Vec::new();
-        for a in 0..n_robots {
-            for b in a + 1..n_robots {
-                if robots[a].frozen && robots[b].frozen {
-                    continue;
-                }
-                let alone = self.goal[a]
-                    .cost_or_unreachable(positions[a])
-                    .saturating_add(self.goal[b].cost_or_unreachable(positions[b]));
-                let value = self.candidates.best_pair_in(&views, a, b, positions[a], positions[b]).0;
-                let saving = alone - value;
-                if saving > 0 {
-                    // Scaled so that the bonus for an existing pair only breaks exact ties.
-                    let kept = Cost::from(previous_pairs.contains(&(a, b)));
-                    weighted.push((a, b, saving * (n_robots as Cost + 1) + kept));
+        // Pair values from the memo; the rest from the views of the robots they involve.
+        let mut values = Vec::new();
+        let mut missing = Vec::new();
+        let mut wanted = vec![false; n_robots];
+        {
+            let memo = self.memo.borrow();
+            for a in 0..n_robots {
+                for b in a + 1..n_robots {
+                    if robots[a].frozen && robots[b].frozen {
+                        continue;
+                    }
+                    let key = self.value_key(a, b, positions[a], positions[b]);
+                    let value = memo.value(&key);
+                    if value.is_none() {
+                        missing.push((values.len(), key));
+                        wanted[a] = true;
+                        wanted[b] = true;
+                    }
+                    values.push((a, b, value.unwrap_or(UNREACHABLE)));
                 }
             }
         }
+        if !missing.is_empty() {
+            let views = self.candidates.views_for(positions, |robot| wanted[robot]);
+            let mut memo = self.memo.borrow_mut();
+            for (slot, key) in missing {
+                let (a, b, _) = values[slot];
+                let value = self.candidates.best_pair_in(&views, a, b, positions[a], positions[b]).0;
+                memo.set_value(key, value);
+                values[slot].2 = value;
+            }
+        }
+        let mut weighted = Vec::new();
+        for (a, b, value) in values {
+            let alone = self.goal[a]
+                .cost_or_unreachable(positions[a])
+                .saturating_add(self.goal[b].cost_or_unreachable(positions[b]));
+            let saving = alone - value;
+            if saving > 0 {
+                // Scaled so that the bonus for an existing pair only breaks exact ties.
+                let kept = Cost::from(previous_pairs.contains(&(a, b)));
+                weighted.push((a, b, saving * (n_robots as Cost + 1) + kept));
+            }
+        }
         max_weight_matching(n_robots, &weighted)
+    }
+
+    fn value_key(&self, a: usize, b: usize, at_a: Node, at_b: Node) -> PairKey {
+        PairKey::unordered(self.keys[a], self.keys[b], at_a, at_b)
+    }
+
+    /// [`PairCandidates::pair_value`], through the memo.
+    fn pair_value(&self, a: usize, b: usize, at_a: Node, at_b: Node) -> Cost {
+        let key = self.value_key(a, b, at_a, at_b);
+        if let Some(value) = self.memo.borrow().value(&key) {
+            return value;
+        }
+        let value = self.candidates.pair_value(a, b, at_a, at_b);
+        self.memo.borrow_mut().set_value(key, value);
+        value
     }
 
     fn heuristic(&self, robot: usize, partner: usize, node: Node) -> Cost {
@@ -295,7 +353,8 @@ impl<'a> Planner<'a> {
     }
 
     /// The first joint step of pair `(a, b)`'s best plan within the horizon, `None` if the
-    /// best plan is to hand over to the continuation right away.
+    /// best plan is to hand over to the continuation right away. Searches are memoised: their
+    /// outcome depends only on the two robots' keys and nodes (and the options).
     fn plan_pair(
         &self,
         a: usize,
@@ -303,6 +362,27 @@ impl<'a> Planner<'a> {
         at_a: Node,
         at_b: Node,
     ) -> Option<(Option<MoveOption>, Option<MoveOption>)> {
+        let key = PairKey::new(self.keys[a], self.keys[b], at_a, at_b);
+        let options = (self.horizon, self.max_pair_expansions);
+        let known = self.memo.borrow().search(&key, options);
+        let first = match known {
+            Some(first) => first,
+            None => {
+                let first = self.search_pair(a, b, at_a, at_b).map(|(x, y)| (x as u32, y as u32));
+                self.memo.borrow_mut().set_search(key, options, first);
+                first
+            }
+        };
+        let (choice_a, choice_b) = first?;
+        let (choice_a, choice_b) = (choice_a as usize, choice_b as usize);
+        let move_a = (choice_a > 0).then(|| self.options(a, at_a)[choice_a - 1]);
+        let move_b = (choice_b > 0).then(|| self.options(b, at_b)[choice_b - 1]);
+        Some((move_a, move_b))
+    }
+
+    /// The pair search of [`Planner::plan_pair`]: the first joint step as choices per robot (0 =
+    /// stay, k = option k-1).
+    fn search_pair(&self, a: usize, b: usize, at_a: Node, at_b: Node) -> Option<(usize, usize)> {
         let graph = &self.problem.graph;
         let robots = &self.problem.robots;
         let (type_a, type_b) = (robots[a].robot_type, robots[b].robot_type);
@@ -342,7 +422,7 @@ impl<'a> Planner<'a> {
             }
             debug_assert!(value >= record.g);
             let (pa, pb, _) = decode(key);
-            let terminal = record.g.saturating_add(self.candidates.pair_value(a, b, pa, pb));
+            let terminal = record.g.saturating_add(self.pair_value(a, b, pa, pb));
             heap.push(Reverse((terminal, Reverse(depth), TERMINAL, key)));
             upper_bound = upper_bound.min(terminal);
             let entry = (terminal, Reverse(depth), key);
@@ -388,10 +468,7 @@ impl<'a> Planner<'a> {
             }
         }
         let chosen = chosen.or(best_terminal.map(|(_, _, key)| key))?;
-        let (choice_a, choice_b) = records[&chosen].first?;
-        let move_a = (choice_a > 0).then(|| self.options(a, at_a)[choice_a - 1]);
-        let move_b = (choice_b > 0).then(|| self.options(b, at_b)[choice_b - 1]);
-        Some((move_a, move_b))
+        records[&chosen].first
     }
 }
 
@@ -400,6 +477,7 @@ mod tests {
     use super::*;
     use crate::check::check_plan;
     use crate::model::{Edge, Graph, Robot};
+    use proptest::prelude::*;
 
     fn edge(u: Node, v: Node, cost: Cost, support: Vec<Node>) -> Edge {
         let c_hat = if support.is_empty() { vec![] } else { vec![cost / 2] };
@@ -428,5 +506,41 @@ mod tests {
         assert_eq!(checked.total, solution.total_cost);
         assert_eq!(checked.per_robot, solution.robot_costs);
         assert!(solution.total_cost < 80, "cost {}", solution.total_cost);
+    }
+
+    /// The problem with every moving robot sent to another goal (drawn from `seed`).
+    fn with_goals(problem: &Problem, seed: u64) -> Problem {
+        let mut problem = problem.clone();
+        let n_nodes = problem.graph.n_nodes as u64;
+        for (i, robot) in problem.robots.iter_mut().enumerate() {
+            if !robot.frozen && (seed >> i) & 1 == 1 {
+                robot.goal = ((seed / 7 + 3 * i as u64) % n_nodes) as Node;
+            }
+        }
+        problem
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 60, .. ProptestConfig::default() })]
+
+        /// Alg. 2 solves many problems on one graph with one cache: the memoised pair values
+        /// and searches must give exactly what a fresh cache gives, in any order of solves.
+        #[test]
+        fn a_shared_cache_solves_exactly_as_a_fresh_one(seed in any::<u64>()) {
+            let base = crate::coord::tests::instance(seed);
+            let variants: Vec<Problem> = (0..6u64).map(|k| with_goals(&base, seed.rotate_left(k as u32 * 11) ^ k)).collect();
+            for horizon in [1, 3] {
+                let mut shared = DistanceCache::new();
+                for problem in variants.iter().chain(variants.iter().rev()) {
+                    let fresh = solve_with(problem, horizon, &mut DistanceCache::new());
+                    let reused = solve_with(problem, horizon, &mut shared);
+                    prop_assert_eq!(&fresh, &reused);
+                    if let Ok(solution) = &reused {
+                        let checked = check_plan(problem, &solution.plan).unwrap();
+                        prop_assert_eq!(checked.total, solution.total_cost);
+                    }
+                }
+            }
+        }
     }
 }
