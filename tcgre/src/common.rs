@@ -155,6 +155,7 @@ pub(crate) struct MoveOption {
 
 /// For every robot type and node, the moves out of the node in adjacency order (lowest
 /// neighbour, then lowest edge index). Self-loops are left out: a plan cannot use them.
+#[derive(Clone, Debug)]
 pub(crate) struct MoveLists {
     n_nodes: usize,
     lists: Vec<Vec<MoveOption>>,

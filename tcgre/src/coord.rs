@@ -16,12 +16,30 @@
 //! support node in the edge's order; whatever is left out never wins, and ties among the kept
 //! fall as among all of them. So the lists grow with the robots and the crossings that could
 //! pay, not with robot pairs times risky edges, and distance tables are computed only toward
-//! the nodes the kept crossings use.
+//! the nodes the kept crossings use (CES, [`PairCandidates`]).
+//!
+//! **Reaches, for RHOC-A*.** A coordination costs `alone + d_r + d_s - gain`, with the
+//! receiver's and the supporter's detours `d_r, d_s >= 0` and the crossing's gain at most the
+//! graph's largest support saving ([`slack`]), so it beats walking alone only if the crossing's
+//! `from` and its support node lie within that slack of the two robots' shortest paths home.
+//! [`Pairing`] reads the distances from each robot's [`Reach`] (an [`Ellipse`]: an A* from
+//! where it stands, guided by its goal table, that stops at the slack; a few percent of a
+//! road-like map) instead of tables toward every crossing's ends, and indexes supporters by
+//! the nodes they can stand on, so a receding step's pairing costs what can pay, not robot
+//! pairs times crossings ([`Pairing::paying_pairs`]). Values and ties are those of the
+//! tables (property tests compare them with [`PairCandidates`] and with a brute force).
+//!
+//! **Shared across solves.** A robot's crossings depend on its type and goal only, its reach
+//! on its type, goal and node, a pair's value and search on both robots' and their nodes:
+//! [`CoordMemo`], kept in the [`DistanceCache`], holds them for every later solve on the graph
+//! (Alg. 2's combinations of sub-goals, most of whose robots keep their goals).
 
-use crate::dist::{DistanceCache, DistanceTable, TableId, UNREACHABLE};
+use crate::common::MoveLists;
+use crate::dist::{DistanceCache, DistanceTable, Ellipse, TableId, UNREACHABLE};
 use crate::model::{Cost, Node, Problem, Robot};
 use std::collections::{BTreeMap, HashMap};
 use std::hash::{BuildHasherDefault, Hash, Hasher};
+use std::sync::Arc;
 
 /// One usable coordination for a fixed ordered (receiver, supporter) pair.
 #[derive(Clone, Copy, Debug)]
@@ -54,60 +72,117 @@ struct Crossing {
 
 /// The crossings worth considering for every receiver, with the tables they need.
 pub(crate) struct Crossings {
-    per_robot: Vec<Vec<Crossing>>,
+    per_robot: Vec<Arc<RobotCrossings>>,
+}
+
+/// One robot's crossings: a function of its type and goal (and the graph) only.
+#[derive(Debug, Default)]
+pub(crate) struct RobotCrossings {
+    list: Vec<Crossing>,
+    /// `(from, index in list)`, sorted.
+    by_from: Vec<(Node, u32)>,
+    /// Bit sets over the nodes: the crossings' `from` nodes, and per supporter type the support
+    /// nodes of the crossings that can pay with that type ([`Crossings::table_count`]).
+    from_nodes: Vec<u64>,
+    support_nodes: Vec<Vec<u64>>,
+}
+
+impl RobotCrossings {
+    /// The crossings of a robot of `robot_type` whose table toward its goal is `to_goal`.
+    fn find(problem: &Problem, robot_type: usize, to_goal: &DistanceTable) -> RobotCrossings {
+        let graph = &problem.graph;
+        let n_types = graph.n_types;
+        let mut list = Vec::new();
+        for (edge_idx, edge) in graph.edges.iter().enumerate() {
+            if !edge.is_risky() || edge.u == edge.v {
+                continue;
+            }
+            let alone = edge.cost[robot_type];
+            for (from, to) in [(edge.u, edge.v), (edge.v, edge.u)] {
+                let (before, after) = (to_goal.cost_or_unreachable(from), to_goal.cost_or_unreachable(to));
+                let mut receiver_part = vec![UNREACHABLE; n_types];
+                let mut c_hats = vec![UNREACHABLE; n_types];
+                for supporter_type in 0..n_types {
+                    let Some(c_hat) = edge.supported_cost(n_types, robot_type, supporter_type) else {
+                        continue;
+                    };
+                    c_hats[supporter_type] = c_hat;
+                    let part = c_hat.saturating_add(after);
+                    if c_hat < alone && part < before {
+                        receiver_part[supporter_type] = part;
+                    }
+                }
+                if receiver_part.iter().all(|&p| p == UNREACHABLE) {
+                    continue;
+                }
+                for &support_node in &edge.support {
+                    list.push(Crossing {
+                        edge: edge_idx as u32,
+                        from,
+                        to,
+                        support_node,
+                        receiver_part: receiver_part.clone(),
+                        c_hat: c_hats.clone(),
+                    });
+                }
+            }
+        }
+        let mut by_from: Vec<(Node, u32)> = list.iter().enumerate().map(|(i, c)| (c.from, i as u32)).collect();
+        by_from.sort_unstable();
+        let words = graph.n_nodes.div_ceil(64);
+        let mut from_nodes = vec![0u64; words];
+        let mut support_nodes = vec![vec![0u64; words]; n_types];
+        for crossing in &list {
+            from_nodes[crossing.from as usize / 64] |= 1 << (crossing.from % 64);
+            if (crossing.support_node as usize) < graph.n_nodes {
+                for (t, nodes) in support_nodes.iter_mut().enumerate() {
+                    if crossing.receiver_part[t] != UNREACHABLE {
+                        nodes[crossing.support_node as usize / 64] |= 1 << (crossing.support_node % 64);
+                    }
+                }
+            }
+        }
+        RobotCrossings { list, by_from, from_nodes, support_nodes }
+    }
 }
 
 impl Crossings {
     /// Finds every robot's crossings from its table toward its goal (`goal`).
     pub fn find(problem: &Problem, cache: &DistanceCache, goal: &[TableId]) -> Crossings {
-        let graph = &problem.graph;
-        let n_types = graph.n_types;
-        let mut supporter_types = vec![false; n_types];
-        for robot in problem.robots.iter().filter(|r| !r.frozen) {
-            supporter_types[robot.robot_type] = true;
-        }
-        let mut per_robot = Vec::with_capacity(problem.robots.len());
-        for (robot_idx, robot) in problem.robots.iter().enumerate() {
-            let mut list = Vec::new();
-            if !robot.frozen {
-                let to_goal = cache.get(goal[robot_idx]);
-                for (edge_idx, edge) in graph.edges.iter().enumerate() {
-                    if !edge.is_risky() || edge.u == edge.v {
-                        continue;
-                    }
-                    let alone = edge.cost[robot.robot_type];
-                    for (from, to) in [(edge.u, edge.v), (edge.v, edge.u)] {
-                        let (before, after) = (to_goal.cost_or_unreachable(from), to_goal.cost_or_unreachable(to));
-                        let mut receiver_part = vec![UNREACHABLE; n_types];
-                        let mut c_hats = vec![UNREACHABLE; n_types];
-                        for supporter_type in 0..n_types {
-                            let Some(c_hat) = edge.supported_cost(n_types, robot.robot_type, supporter_type) else {
-                                continue;
-                            };
-                            c_hats[supporter_type] = c_hat;
-                            let part = c_hat.saturating_add(after);
-                            if c_hat < alone && part < before {
-                                receiver_part[supporter_type] = part;
-                            }
-                        }
-                        if receiver_part.iter().all(|&p| p == UNREACHABLE) {
-                            continue;
-                        }
-                        for &support_node in &edge.support {
-                            list.push(Crossing {
-                                edge: edge_idx as u32,
-                                from,
-                                to,
-                                support_node,
-                                receiver_part: receiver_part.clone(),
-                                c_hat: c_hats.clone(),
-                            });
-                        }
-                    }
+        let per_robot = problem
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(robot_idx, robot)| {
+                if robot.frozen {
+                    return Arc::default();
                 }
-            }
-            per_robot.push(list);
-        }
+                Arc::new(RobotCrossings::find(problem, robot.robot_type, cache.get(goal[robot_idx])))
+            })
+            .collect();
+        Crossings { per_robot }
+    }
+
+    /// [`Crossings::find`], each robot's list taken from `memo` when a solve on this graph
+    /// already found it for the same type and goal.
+    pub fn find_shared(problem: &Problem, cache: &DistanceCache, goal: &[TableId], memo: &mut CoordMemo) -> Crossings {
+        let per_robot = problem
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(robot_idx, robot)| {
+                if robot.frozen {
+                    return Arc::default();
+                }
+                let key = MemoKey([robot_key(&Robot { frozen: false, ..robot.clone() }), 0]);
+                memo.crossings
+                    .entry(key)
+                    .or_insert_with(|| {
+                        Arc::new(RobotCrossings::find(problem, robot.robot_type, cache.get(goal[robot_idx])))
+                    })
+                    .clone()
+            })
+            .collect();
         Crossings { per_robot }
     }
 
@@ -121,9 +196,9 @@ impl Crossings {
             supporter_types[robot.robot_type] = true;
         }
         let mut tables = std::collections::BTreeSet::new();
-        for (robot_idx, list) in self.per_robot.iter().enumerate() {
+        for (robot_idx, crossings) in self.per_robot.iter().enumerate() {
             let robot_type = problem.robots[robot_idx].robot_type;
-            for crossing in list {
+            for crossing in &crossings.list {
                 tables.insert((robot_type, crossing.from));
                 for (supporter_type, _) in supporter_types.iter().enumerate().filter(|(_, &present)| present) {
                     if crossing.receiver_part[supporter_type] != UNREACHABLE
@@ -137,24 +212,36 @@ impl Crossings {
         tables.into_iter().collect()
     }
 
-    /// The crossings of `robot` that can pay with a supporter of `supporter_type`, in order, with
-    /// `c_hat + G_r(to)` and `c_hat`.
-    pub fn of(&self, robot: usize, supporter_type: usize) -> impl Iterator<Item = LocalCrossing> + '_ {
-        self.per_robot[robot].iter().filter_map(move |c| {
-            let part = c.receiver_part[supporter_type];
-            (part != UNREACHABLE).then_some(LocalCrossing {
-                edge: c.edge,
-                from: c.from,
-                to: c.to,
-                support_node: c.support_node,
-                receiver_part: part,
-                c_hat: c.c_hat[supporter_type],
-            })
-        })
+    /// How many tables [`Crossings::tables`] lists.
+    pub fn table_count(&self, problem: &Problem) -> usize {
+        let graph = &problem.graph;
+        let words = graph.n_nodes.div_ceil(64);
+        let mut supporter_types = vec![false; graph.n_types];
+        for robot in problem.robots.iter().filter(|r| !r.frozen) {
+            supporter_types[robot.robot_type] = true;
+        }
+        let mut listed = vec![vec![0u64; words]; graph.n_types];
+        for (robot_idx, crossings) in self.per_robot.iter().enumerate() {
+            if crossings.list.is_empty() {
+                continue;
+            }
+            let own = &mut listed[problem.robots[robot_idx].robot_type];
+            for (word, bits) in own.iter_mut().zip(&crossings.from_nodes) {
+                *word |= bits;
+            }
+            for (t, nodes) in crossings.support_nodes.iter().enumerate() {
+                if supporter_types[t] {
+                    for (word, bits) in listed[t].iter_mut().zip(nodes) {
+                        *word |= bits;
+                    }
+                }
+            }
+        }
+        listed.iter().flatten().map(|word| word.count_ones() as usize).sum()
     }
 }
 
-/// One crossing for a given supporter type ([`Crossings::of`]).
+/// One crossing for a given supporter type ([`Pairing::crossing`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct LocalCrossing {
     pub edge: u32,
@@ -188,13 +275,24 @@ pub(crate) fn robot_key(robot: &Robot) -> u64 {
     (u64::from(robot.goal) << 32) | ((robot.robot_type as u64) << 1) | u64::from(robot.frozen)
 }
 
-/// Two robots' keys ([`robot_key`]) and their nodes.
+/// The words of a memo key, hashed one by one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct PairKey([u64; 3]);
+pub(crate) struct MemoKey<const N: usize>(pub [u64; N]);
 
-impl PairKey {
+impl<const N: usize> Hash for MemoKey<N> {
+    fn hash<H: Hasher>(&self, state: &mut H) {
+        for word in self.0 {
+            state.write_u64(word);
+        }
+    }
+}
+
+/// Two robots' keys ([`robot_key`]) and their nodes.
+pub(crate) type PairKey = MemoKey<3>;
+
+impl MemoKey<3> {
     pub fn new(key_a: u64, key_b: u64, at_a: Node, at_b: Node) -> PairKey {
-        PairKey([key_a, key_b, (u64::from(at_a) << 32) | u64::from(at_b)])
+        MemoKey([key_a, key_b, (u64::from(at_a) << 32) | u64::from(at_b)])
     }
 
     /// The same key for `(a, b)` and `(b, a)`, for what is symmetric in the pair.
@@ -207,15 +305,7 @@ impl PairKey {
     }
 }
 
-impl Hash for PairKey {
-    fn hash<H: Hasher>(&self, state: &mut H) {
-        for word in self.0 {
-            state.write_u64(word);
-        }
-    }
-}
-
-/// A multiply-rotate hasher for [`PairKey`]s (maps using it are only probed, never iterated).
+/// A multiply-rotate hasher for [`MemoKey`]s (maps using it are only probed, never iterated).
 #[derive(Default)]
 pub(crate) struct MixHasher(u64);
 
@@ -238,26 +328,57 @@ impl Hasher for MixHasher {
     }
 }
 
-/// Entries a [`PairMemo`] map holds before it starts over (about 40 bytes each).
-const MEMO_CAPACITY: usize = 1 << 20;
+type MemoMap<K, V> = HashMap<K, V, BuildHasherDefault<MixHasher>>;
 
-/// Pair values and pair-search outcomes kept across the solves that share a
-/// [`DistanceCache`] (Alg. 2 solves every sub-goal combination of a group on one graph, and most
-/// pairs keep their goals from one combination to the next). Every entry is a pure function of
-/// the graph and its key, so a hit returns exactly what computing again would; the cache drops
-/// the memo with its tables when it is bound to another graph, and a map that reaches
-/// `MEMO_CAPACITY` entries starts over (which changes only the time taken).
+/// Entries a map of [`CoordMemo`] holds before it starts over (values and searches: about 40
+/// bytes each).
+const MEMO_CAPACITY: usize = 1 << 18;
+
+/// Nodes and crossings the reaches of a [`CoordMemo`] hold before they start over (about 16
+/// bytes each).
+const REACH_CAPACITY: usize = 1 << 21;
+
+/// What solves on one graph share ([`DistanceCache`] keeps it with its tables): RHOC-A*'s pair
+/// values and pair-search outcomes, every robot's crossings by type and goal, and every robot's
+/// [`Reach`] by type, goal and node. Alg. 2 solves every sub-goal combination of a group on one
+/// graph, and most robots keep their goals from one combination to the next. Every entry is a
+/// pure function of the graph and its key, so a hit returns exactly what computing again would;
+/// the cache drops the memo with its tables when it is bound to another graph, and a map that
+/// reaches `MEMO_CAPACITY` starts over (which changes only the time taken).
 #[derive(Clone, Debug, Default)]
-pub(crate) struct PairMemo {
-    /// [`PairCandidates::pair_value`], keyed [`PairKey::unordered`].
-    values: HashMap<PairKey, Cost, BuildHasherDefault<MixHasher>>,
+pub(crate) struct CoordMemo {
+    /// The value of a pair (`Pairing::pair_value`), keyed [`PairKey::unordered`].
+    values: MemoMap<PairKey, Cost>,
     /// A pair search's first joint step (choices as the search numbers them), keyed in the
     /// search's robot order, for the options in `search_options`.
-    searches: HashMap<PairKey, Option<(u32, u32)>, BuildHasherDefault<MixHasher>>,
+    searches: MemoMap<PairKey, Option<(u32, u32)>>,
     search_options: (usize, usize),
+    /// By `[robot_key of an unfrozen robot, 0]`.
+    crossings: MemoMap<MemoKey<2>, Arc<RobotCrossings>>,
+    /// Index into `reach_list` by `[robot_key of an unfrozen robot, node]`.
+    reaches: MemoMap<MemoKey<2>, u32>,
+    reach_list: Vec<Reach>,
+    reach_nodes: usize,
+    /// Every type's moves on the graph.
+    moves: Option<Arc<MoveLists>>,
+    /// Buffers of [`Pairing::paying_pairs`], kept to save their allocation.
+    scratch: PairingScratch,
 }
 
-impl PairMemo {
+#[derive(Clone, Debug, Default)]
+struct PairingScratch {
+    /// Per node, `(generation, bucket)`: the node's bucket in the call of that generation.
+    bucket_of: Vec<(u32, u32)>,
+    generation: u32,
+    /// Per bucket, where its supporters start in `standing` (one more at the end).
+    start: Vec<u32>,
+    fill: Vec<u32>,
+    standing: Vec<(u32, Cost)>,
+    best: Vec<Option<(Cost, u32)>>,
+    directed: Vec<(usize, usize, Cost, u32)>,
+}
+
+impl CoordMemo {
     pub fn value(&self, key: &PairKey) -> Option<Cost> {
         self.values.get(key).copied()
     }
@@ -286,14 +407,361 @@ impl PairMemo {
         self.searches.insert(key, first);
     }
 
+    /// Called before a solve starts (reaches are referred to by index during one): starts the
+    /// crossings and reaches over if they have grown past their capacity.
+    pub fn begin_solve(&mut self) {
+        if self.reach_nodes >= REACH_CAPACITY {
+            self.reaches.clear();
+            self.reach_list.clear();
+            self.reach_nodes = 0;
+        }
+        if self.crossings.len() >= MEMO_CAPACITY / 64 {
+            self.crossings.clear();
+        }
+    }
+
+    /// Every type's moves on `graph` (the graph this memo is kept for).
+    pub fn moves(&mut self, graph: &crate::model::Graph) -> Arc<MoveLists> {
+        self.moves.get_or_insert_with(|| Arc::new(MoveLists::new(graph, u64::MAX))).clone()
+    }
+
     pub fn clear(&mut self) {
-        *self = PairMemo::default();
+        *self = CoordMemo::default();
     }
 
     /// Entries held.
     #[cfg(test)]
     pub fn len(&self) -> usize {
-        self.values.len() + self.searches.len()
+        self.values.len() + self.searches.len() + self.crossings.len() + self.reach_list.len()
+    }
+}
+
+/// What a robot standing on a node can use of coordination: the nodes it can pass on its way
+/// home at a detour below the graph's [`slack`] ([`Ellipse`]), and its crossings whose `from` is
+/// among them, with `D(node, from)`, in list order. A crossing outside cannot beat walking
+/// alone from this node, with any supporter; a support node outside the supporter's ellipse
+/// cannot either (see [`Pairing`]).
+#[derive(Clone, Debug)]
+pub(crate) struct Reach {
+    ellipse: Ellipse,
+    /// `(index in the robot's crossing list, D(node, from))`.
+    crossings: Vec<(u32, Cost)>,
+    /// `(n, D(node, n) + G(n))` for every node `n` inside: the robot's part of a coordination it
+    /// supports from `n`.
+    standing: Vec<(Node, Cost)>,
+}
+
+impl Reach {
+    pub fn ellipse(&self) -> &Ellipse {
+        &self.ellipse
+    }
+}
+
+/// The largest saving any support can bring on `graph`: `max(c - c_hat)` over risky edges and
+/// (receiver, supporter) type pairs, 0 without risky edges. A crossing's gain
+/// `G_r(from) - c_hat - G_r(to)` is never larger (`G_r(from) <= c + G_r(to)`).
+pub(crate) fn slack(graph: &crate::model::Graph) -> Cost {
+    let n_types = graph.n_types;
+    let mut slack = 0;
+    for edge in graph.edges.iter().filter(|e| e.is_risky()) {
+        for receiver in 0..n_types {
+            for supporter in 0..n_types {
+                if let Some(c_hat) = edge.supported_cost(n_types, receiver, supporter) {
+                    slack = slack.max(edge.cost[receiver].saturating_sub(c_hat));
+                }
+            }
+        }
+    }
+    slack
+}
+
+/// Pair values for RHOC-A* from [`Reach`]es, which visit only the nodes within [`slack`] of the
+/// robots' shortest paths home instead of distance tables toward every crossing's ends.
+///
+/// **Exact.** A coordination of receiver `r` at `x` and supporter `s` at `y` over a crossing
+/// with gain `gain = G_r(from) - c_hat - G_r(to)` costs `alone + d_r + d_s - gain`, with
+/// `d_r = D_r(x, from) + G_r(from) - G_r(x)` and `d_s = D_s(y, node) + G_s(node) - G_s(y)` the
+/// two detours, both non-negative: it beats both walking alone only if `d_r < gain` and
+/// `d_s < gain`, so only if `from` is in `r`'s ellipse and the support node in `s`'s, as
+/// `gain <= slack`. Everything else costs at least `alone`, which a pair's value already
+/// holds, and ties fall as among all crossings (first in list order).
+pub(crate) struct Pairing<'a> {
+    problem: &'a Problem,
+    goal: Vec<&'a DistanceTable>,
+    crossings: Crossings,
+    /// Per robot: `[robot_key of it unfrozen]`, the key of its crossings and reaches.
+    keys: Vec<u64>,
+    slack: Cost,
+}
+
+impl<'a> Pairing<'a> {
+    /// `goal` holds each robot's table toward its goal, `crossings` their crossings.
+    pub fn new(problem: &'a Problem, goal: Vec<&'a DistanceTable>, crossings: Crossings) -> Pairing<'a> {
+        let keys = problem.robots.iter().map(|r| robot_key(&Robot { frozen: false, ..r.clone() })).collect();
+        Pairing { problem, goal, crossings, keys, slack: slack(&problem.graph) }
+    }
+
+    /// The index in `memo` of the reach of `robot` (not frozen) at `at`, found if missing.
+    pub fn reach(&self, memo: &mut CoordMemo, robot: usize, at: Node) -> u32 {
+        let key = MemoKey([self.keys[robot], u64::from(at)]);
+        if let Some(&id) = memo.reaches.get(&key) {
+            return id;
+        }
+        let robot_type = self.problem.robots[robot].robot_type;
+        let ellipse = Ellipse::compute(&self.problem.graph, robot_type, self.goal[robot], at, self.slack);
+        let own = &self.crossings.per_robot[robot];
+        // Only crossings whose receiver's part can be below walking alone from here, with some
+        // supporter type: the others never beat it.
+        let alone = self.goal[robot].cost_or_unreachable(at);
+        let mut crossings = Vec::new();
+        for (node, cost) in ellipse.nodes() {
+            let first = own.by_from.partition_point(|&(from, _)| from < node);
+            for &(_, index) in own.by_from[first..].iter().take_while(|&&(from, _)| from == node) {
+                let cheapest = own.list[index as usize].receiver_part.iter().copied().min().unwrap_or(UNREACHABLE);
+                if cost.saturating_add(cheapest) < alone {
+                    crossings.push((index, cost));
+                }
+            }
+        }
+        crossings.sort_unstable();
+        let goal = self.goal[robot];
+        let standing = ellipse.nodes().map(|(n, cost)| (n, cost.saturating_add(goal.cost_or_unreachable(n)))).collect();
+        let id = memo.reach_list.len() as u32;
+        memo.reach_nodes += 2 * ellipse.len() + crossings.len();
+        memo.reach_list.push(Reach { ellipse, crossings, standing });
+        memo.reaches.insert(key, id);
+        id
+    }
+
+    /// The index of the reach of `robot` at `at` if [`Pairing::reach`] found it.
+    pub fn known_reach(&self, memo: &CoordMemo, robot: usize, at: Node) -> Option<u32> {
+        memo.reaches.get(&MemoKey([self.keys[robot], u64::from(at)])).copied()
+    }
+
+    /// The robot's reach at `at` (found by [`Pairing::reach`]).
+    pub fn reach_of<'m>(&self, memo: &'m CoordMemo, id: u32) -> &'m Reach {
+        &memo.reach_list[id as usize]
+    }
+
+    /// The cheapest coordination with `receiver` (not frozen, reach `receiver_reach` at
+    /// `receiver_at`) helped by `supporter` at `supporter_at` (its reach `supporter_reach`
+    /// unless it is frozen), among those whose receiver's part is below its cost alone: value
+    /// and index in the receiver's crossing list, the first in list order on ties. Every
+    /// coordination that beats both walking alone is among them.
+    #[allow(clippy::too_many_arguments)]
+    pub fn best_directed(
+        &self,
+        memo: &CoordMemo,
+        receiver: usize,
+        receiver_reach: u32,
+        receiver_at: Node,
+        supporter: usize,
+        supporter_reach: Option<u32>,
+    ) -> Option<(Cost, u32)> {
+        let helper = &self.problem.robots[supporter];
+        let supporter_type = helper.robot_type;
+        let alone = self.goal[receiver].cost_or_unreachable(receiver_at);
+        let list = &self.crossings.per_robot[receiver].list;
+        let supporter_ellipse = supporter_reach.map(|id| &memo.reach_list[id as usize].ellipse);
+        let mut best: Option<(Cost, u32)> = None;
+        for &(index, to_from) in &memo.reach_list[receiver_reach as usize].crossings {
+            let crossing = &list[index as usize];
+            let part = crossing.receiver_part[supporter_type];
+            if part == UNREACHABLE {
+                continue;
+            }
+            let receiver_part = to_from.saturating_add(part);
+            if receiver_part >= alone {
+                continue;
+            }
+            let supporter_part = if helper.frozen {
+                if crossing.support_node != helper.goal {
+                    continue;
+                }
+                0
+            } else {
+                let Some(to_node) = supporter_ellipse.and_then(|e| e.cost(crossing.support_node)) else { continue };
+                to_node.saturating_add(self.goal[supporter].cost_or_unreachable(crossing.support_node))
+            };
+            let value = receiver_part.saturating_add(supporter_part);
+            if value < UNREACHABLE && best.is_none_or(|(b, _)| value < b) {
+                best = Some((value, index));
+            }
+        }
+        best
+    }
+
+    /// The pair's cheapest remaining cost with at most one coordination between them (the
+    /// value of `PairCandidates::best_pair`), from `a` at `at_a` and `b` at `at_b`.
+    pub fn pair_value(&self, memo: &mut CoordMemo, a: usize, b: usize, at_a: Node, at_b: Node) -> Cost {
+        let robots = &self.problem.robots;
+        let alone = self.goal[a].cost_or_unreachable(at_a).saturating_add(self.goal[b].cost_or_unreachable(at_b));
+        let reach_a = (!robots[a].frozen).then(|| self.reach(memo, a, at_a));
+        let reach_b = (!robots[b].frozen).then(|| self.reach(memo, b, at_b));
+        let mut best = alone;
+        for (receiver, receiver_reach, receiver_at, supporter, supporter_reach) in
+            [(a, reach_a, at_a, b, reach_b), (b, reach_b, at_b, a, reach_a)]
+        {
+            let Some(receiver_reach) = receiver_reach else { continue };
+            if let Some((value, _)) =
+                self.best_directed(memo, receiver, receiver_reach, receiver_at, supporter, supporter_reach)
+            {
+                best = best.min(value);
+            }
+        }
+        best
+    }
+
+    /// Every pair whose best single coordination from `positions` beats both walking alone,
+    /// sorted by pair `(a, b)`, `a < b`: `(a, b, value, receiver, index in the receiver's
+    /// crossing list)`, exactly what [`Pairing::best_directed`] in both directions gives (ties:
+    /// `a` receiving, then the first crossing in list order). Supporters are indexed by the
+    /// nodes of their ellipses, so the work follows the crossings that can pay, not the pairs.
+    pub fn paying_pairs(&self, memo: &mut CoordMemo, positions: &[Node]) -> Vec<(usize, usize, Cost, usize, u32)> {
+        let robots = &self.problem.robots;
+        let n_robots = robots.len();
+        let reach: Vec<Option<u32>> =
+            (0..n_robots).map(|r| (!robots[r].frozen).then(|| self.reach(memo, r, positions[r]))).collect();
+        let alone: Vec<Cost> = (0..n_robots).map(|r| self.goal[r].cost_or_unreachable(positions[r])).collect();
+        // Per node, the supporters that can stand there at a detour below the slack, with
+        // `D_s(y, node) + G_s(node)` (a frozen robot only where it stands, at 0): counted, then
+        // laid out by node.
+        let n_nodes = self.problem.graph.n_nodes;
+        let mut scratch = std::mem::take(&mut memo.scratch);
+        let PairingScratch { bucket_of, generation, start, fill, standing, best, directed } = &mut scratch;
+        let standing_of = |supporter: usize| -> &[(Node, Cost)] {
+            match reach[supporter] {
+                Some(id) => &memo.reach_list[id as usize].standing,
+                None => &[],
+            }
+        };
+        // Buckets only for the nodes some supporter can stand on (no work per node of the graph).
+        if bucket_of.len() != n_nodes || *generation == u32::MAX {
+            bucket_of.clear();
+            bucket_of.resize(n_nodes, (0, 0));
+            *generation = 0;
+        }
+        *generation += 1;
+        let generation = *generation;
+        start.clear();
+        let mut count = |node: Node, start: &mut Vec<u32>| {
+            let mark = &mut bucket_of[node as usize];
+            if mark.0 != generation {
+                *mark = (generation, start.len() as u32);
+                start.push(0);
+            }
+            start[mark.1 as usize] += 1;
+        };
+        for (supporter, robot) in robots.iter().enumerate() {
+            if robot.frozen {
+                count(robot.goal, start);
+            }
+            for &(node, _) in standing_of(supporter) {
+                count(node, start);
+            }
+        }
+        let mut total = 0;
+        for slot in start.iter_mut() {
+            let n = *slot;
+            *slot = total;
+            total += n;
+        }
+        start.push(total);
+        fill.clear();
+        fill.extend_from_slice(start);
+        standing.clear();
+        standing.resize(total as usize, (0, 0));
+        for (supporter, robot) in robots.iter().enumerate() {
+            if robot.frozen {
+                let slot = &mut fill[bucket_of[robot.goal as usize].1 as usize];
+                standing[*slot as usize] = (supporter as u32, 0);
+                *slot += 1;
+            }
+            for &(node, part) in standing_of(supporter) {
+                let slot = &mut fill[bucket_of[node as usize].1 as usize];
+                standing[*slot as usize] = (supporter as u32, part);
+                *slot += 1;
+            }
+        }
+        let bucket_of = &*bucket_of;
+        // Per ordered pair (receiver, supporter): the best value and crossing.
+        directed.clear();
+        best.clear();
+        best.resize(n_robots, None);
+        let mut touched: Vec<usize> = Vec::new();
+        for receiver in 0..n_robots {
+            let Some(id) = reach[receiver] else { continue };
+            let list = &self.crossings.per_robot[receiver].list;
+            for &(index, to_from) in &memo.reach_list[id as usize].crossings {
+                let crossing = &list[index as usize];
+                let node = crossing.support_node as usize;
+                let Some(&(mark, bucket)) = bucket_of.get(node) else { continue };
+                if mark != generation {
+                    continue;
+                }
+                let bucket = bucket as usize;
+                for &(supporter, supporter_part) in &standing[start[bucket] as usize..start[bucket + 1] as usize] {
+                    let supporter = supporter as usize;
+                    if supporter == receiver {
+                        continue;
+                    }
+                    let part = crossing.receiver_part[robots[supporter].robot_type];
+                    if part == UNREACHABLE {
+                        continue;
+                    }
+                    let receiver_part = to_from.saturating_add(part);
+                    if receiver_part >= alone[receiver] {
+                        continue;
+                    }
+                    let value = receiver_part.saturating_add(supporter_part);
+                    if value >= alone[receiver].saturating_add(alone[supporter]) {
+                        continue;
+                    }
+                    match best[supporter] {
+                        Some((b, _)) if value >= b => {}
+                        previous => {
+                            if previous.is_none() {
+                                touched.push(supporter);
+                            }
+                            best[supporter] = Some((value, index));
+                        }
+                    }
+                }
+            }
+            for supporter in touched.drain(..) {
+                let (value, index) = best[supporter].take().expect("touched");
+                directed.push((receiver, supporter, value, index));
+            }
+        }
+        // Both directions of a pair next to each other, `a` receiving first.
+        directed.sort_unstable_by_key(|&(r, s, _, _)| (r.min(s), r.max(s), r > s));
+        let mut pairs: Vec<(usize, usize, Cost, usize, u32)> = Vec::new();
+        for &(receiver, supporter, value, index) in directed.iter() {
+            let (a, b) = (receiver.min(supporter), receiver.max(supporter));
+            match pairs.last_mut() {
+                Some(last) if (last.0, last.1) == (a, b) => {
+                    if value < last.2 {
+                        *last = (a, b, value, receiver, index);
+                    }
+                }
+                _ => pairs.push((a, b, value, receiver, index)),
+            }
+        }
+        memo.scratch = scratch;
+        pairs
+    }
+
+    /// Crossing `index` of `robot` for a supporter of `supporter_type`.
+    pub fn crossing(&self, robot: usize, index: u32, supporter_type: usize) -> LocalCrossing {
+        let c = &self.crossings.per_robot[robot].list[index as usize];
+        LocalCrossing {
+            edge: c.edge,
+            from: c.from,
+            to: c.to,
+            support_node: c.support_node,
+            receiver_part: c.receiver_part[supporter_type],
+            c_hat: c.c_hat[supporter_type],
+        }
     }
 }
 
@@ -320,11 +788,14 @@ impl<'a> PairCandidates<'a> {
         };
         let entries = crossings
             .per_robot
-            .into_iter()
+            .iter()
             .enumerate()
-            .map(|(robot_idx, list)| {
+            .map(|(robot_idx, crossings)| {
                 let robot_type = problem.robots[robot_idx].robot_type;
-                list.into_iter()
+                crossings
+                    .list
+                    .iter()
+                    .cloned()
                     .filter_map(|crossing| {
                         let receiver_to_from = table(robot_type, crossing.from)?;
                         let supporter_to_node = (0..graph.n_types)
@@ -350,8 +821,10 @@ impl<'a> PairCandidates<'a> {
     }
 
     /// The cheapest coordination with `receiver` helped by `supporter` from the given
-    /// positions, with its value (first in candidate order on ties). Only coordinations that can
+    /// positions, with its value (first in candidate order on ties): the reference the tests
+    /// compare [`Pairing`] with. Only coordinations that can
     /// beat both walking alone are considered (see the module docs).
+    #[cfg(test)]
     pub fn best_directed(
         &self,
         receiver: usize,
@@ -492,6 +965,7 @@ impl<'a> PairCandidates<'a> {
     /// The pair's cheapest remaining cost with at most one coordination between them:
     /// `(value, Some((receiver, candidate)))`, or `(alone, None)` when no coordination beats both
     /// walking alone. Ties: alone, then `a` receiving, then `b` receiving.
+    #[cfg(test)]
     pub fn best_pair(&self, a: usize, b: usize, a_at: Node, b_at: Node) -> (Cost, Option<(usize, Candidate<'a>)>) {
         let alone = self.goal[a].cost_or_unreachable(a_at).saturating_add(self.goal[b].cost_or_unreachable(b_at));
         let mut best = (alone, None);
@@ -506,12 +980,6 @@ impl<'a> PairCandidates<'a> {
             }
         }
         best
-    }
-
-    /// Just the value of [`PairCandidates::best_pair`].
-    #[inline]
-    pub fn pair_value(&self, a: usize, b: usize, a_at: Node, b_at: Node) -> Cost {
-        self.best_pair(a, b, a_at, b_at).0
     }
 }
 
@@ -641,9 +1109,13 @@ pub(crate) mod tests {
             for (t, node) in crossings.tables(&problem) {
                 cache.ensure_alone(&problem.graph, t, node);
             }
+            prop_assert_eq!(crossings.table_count(&problem), crossings.tables(&problem).len());
             let cache = &cache;
-            let goal = goal_ids.iter().map(|&id| cache.get(id)).collect();
-            let candidates = PairCandidates::new(&problem, cache, crossings, goal);
+            let goal: Vec<&DistanceTable> = goal_ids.iter().map(|&id| cache.get(id)).collect();
+            let candidates = PairCandidates::new(&problem, cache, crossings, goal.clone());
+            // The same from reaches (no tables toward the crossings), through one memo.
+            let mut memo = CoordMemo::default();
+            let pairing = Pairing::new(&problem, goal, Crossings::find_shared(&problem, cache, &goal_ids, &mut memo));
             let n_nodes = problem.graph.n_nodes as Node;
             let robots = &problem.robots;
             for a in 0..robots.len() {
@@ -669,6 +1141,18 @@ pub(crate) mod tests {
                             let (value, how) = candidates.best_pair_in(&views, a, b, pa, pb);
                             let how = how.map(|(r, c)| (r, c.edge, c.from, c.to, c.support_node));
                             prop_assert_eq!((value, how), expected);
+                            prop_assert_eq!(pairing.pair_value(&mut memo, a, b, pa, pb), expected.0);
+                            let paying = pairing.paying_pairs(&mut memo, &positions);
+                            let found = paying.iter().find(|p| (p.0, p.1) == (a, b)).map(|&(_, _, value, receiver, index)| {
+                                let supporter_type = robots[if receiver == a { b } else { a }].robot_type;
+                                let c = pairing.crossing(receiver, index, supporter_type);
+                                (value, Some((receiver, c.edge, c.from, c.to, c.support_node)))
+                            });
+                            prop_assert_eq!(found.unwrap_or((expected.0, None)), expected);
+                            // Every pair listed is one whose best coordination pays.
+                            for &(x, y, value, _, _) in &paying {
+                                prop_assert_eq!(value, brute_force(&problem, x, y, (positions[x], positions[y])).0);
+                            }
                         }
                     }
                 }

@@ -195,6 +195,124 @@ impl DistanceTable {
     }
 }
 
+/// The part of a robot's distances from `source` that coordination can use: every node through
+/// which it can go from `source` to its goal at a detour below `slack`, that is with
+/// `D(source, n) + G(n) < G(source) + slack` (`G` its cost to the goal crossing alone), with
+/// `D(source, n)` and the fewest edges of such a shortest path, exactly as a [`DistanceTable`]
+/// toward `source` holds them. An A* from `source` guided by `G` (consistent, so every node it
+/// settles below the bound has its final label) visits only these nodes and their neighbours,
+/// a few percent of a road-like map, where a table toward `source` visits the whole graph.
+///
+/// Every node on a shortest path from `source` to a node inside is inside too (its detour is no
+/// larger), so the shortest paths a table toward `source` gives from a node inside are read
+/// here as well ([`Ellipse::first_hop_toward`]).
+#[derive(Clone, Debug)]
+pub(crate) struct Ellipse {
+    source: Node,
+    /// `(node, D(source, node), fewest edges)`, sorted by node.
+    nodes: Vec<(Node, Cost, u32)>,
+}
+
+impl Ellipse {
+    /// The nodes within `slack` for a robot of `robot_type` at `source` whose table toward its
+    /// goal is `goal`. Empty when `source` cannot reach the goal.
+    pub(crate) fn compute(
+        graph: &Graph,
+        robot_type: usize,
+        goal: &DistanceTable,
+        source: Node,
+        slack: Cost,
+    ) -> Ellipse {
+        let home = goal.cost_or_unreachable(source);
+        if home == UNREACHABLE || source as usize >= graph.n_nodes {
+            return Ellipse { source, nodes: Vec::new() };
+        }
+        let bound = home.saturating_add(slack);
+        // Labels (cost, edges) are compared lexicographically; the heuristic (G, 0) is consistent
+        // for them, so a node's label is final when it leaves the queue.
+        let mut labels: std::collections::HashMap<Node, (Cost, u32, bool)> = std::collections::HashMap::new();
+        let mut heap = BinaryHeap::new();
+        labels.insert(source, (0, 0, false));
+        heap.push(Reverse((home, 0u32, source)));
+        let mut nodes = Vec::new();
+        while let Some(Reverse((estimate, edges, node))) = heap.pop() {
+            if estimate >= bound {
+                break;
+            }
+            let label = labels.get_mut(&node).expect("queued nodes are labelled");
+            if label.2 {
+                continue;
+            }
+            label.2 = true;
+            let (cost, _, _) = *label;
+            nodes.push((node, cost, edges));
+            for &(neighbour, edge_idx) in graph.neighbours(node) {
+                if neighbour == node {
+                    continue;
+                }
+                let to_goal = goal.cost_or_unreachable(neighbour);
+                if to_goal == UNREACHABLE {
+                    continue;
+                }
+                let candidate = (cost + graph.edges[edge_idx as usize].cost[robot_type], edges + 1);
+                let slot = labels.entry(neighbour).or_insert((UNREACHABLE, u32::MAX, false));
+                if !slot.2 && candidate < (slot.0, slot.1) {
+                    *slot = (candidate.0, candidate.1, false);
+                    heap.push(Reverse((candidate.0.saturating_add(to_goal), candidate.1, neighbour)));
+                }
+            }
+        }
+        nodes.sort_unstable();
+        Ellipse { source, nodes }
+    }
+
+    /// `D(source, node)` if `node` is inside.
+    #[inline]
+    pub(crate) fn cost(&self, node: Node) -> Option<Cost> {
+        self.label(node).map(|(cost, _)| cost)
+    }
+
+    #[inline]
+    fn label(&self, node: Node) -> Option<(Cost, u32)> {
+        self.nodes.binary_search_by_key(&node, |&(n, _, _)| n).ok().map(|i| (self.nodes[i].1, self.nodes[i].2))
+    }
+
+    /// How many nodes are inside.
+    pub(crate) fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// The nodes inside with their cost from the source, by node.
+    pub(crate) fn nodes(&self) -> impl Iterator<Item = (Node, Cost)> + '_ {
+        self.nodes.iter().map(|&(node, cost, _)| (node, cost))
+    }
+
+    /// The first step `(node, edge)` out of the source on the shortest path from the source to
+    /// `target` (inside) that a [`DistanceTable`] toward the source gives, read backwards: the
+    /// table's next hops from `target` (lowest neighbour, then lowest edge, among those on a
+    /// fewest-edge shortest path) up to the source. `None` at the source or outside.
+    pub(crate) fn first_hop_toward(&self, graph: &Graph, robot_type: usize, target: Node) -> Option<(Node, u32)> {
+        let (mut cost, mut edges) = self.label(target)?;
+        let mut node = target;
+        while node != self.source {
+            let (next, edge_idx, label) = graph.neighbours(node).iter().find_map(|&(neighbour, edge_idx)| {
+                if neighbour == node {
+                    return None;
+                }
+                let label = self.label(neighbour)?;
+                let weight = graph.edges[edge_idx as usize].cost[robot_type];
+                (label.0 + weight == cost && label.1 + 1 == edges).then_some((neighbour, edge_idx, label))
+            })?;
+            if next == self.source {
+                return Some((node, edge_idx));
+            }
+            node = next;
+            (cost, edges) = label;
+        }
+        None
+    }
+}
+
 /// Identifies a table inside a [`DistanceCache`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct TableId(usize);
@@ -215,8 +333,8 @@ pub struct DistanceCache {
     tables: Vec<DistanceTable>,
     /// Edge weights per (robot type, weighting), shared by the tables that use them.
     weights: BTreeMap<(usize, Weights), Vec<Cost>>,
-    /// RHOC-A*'s pair values and pair-search outcomes on this graph (`coord::PairMemo`).
-    pub(crate) memo: crate::coord::PairMemo,
+    /// What RHOC-A*'s solves on this graph share (`coord::CoordMemo`).
+    pub(crate) memo: crate::coord::CoordMemo,
 }
 
 impl DistanceCache {
@@ -352,6 +470,46 @@ mod tests {
         assert_eq!(alone.cost(0), Some(10));
         assert_eq!(optimistic.cost(0), Some(4));
         assert_eq!(Weights::optimistic_for([]), Weights::Alone);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 100, .. Default::default() })]
+
+        /// An ellipse holds exactly the nodes within its slack, with the labels and the shortest
+        /// paths of a table toward its source.
+        #[test]
+        fn ellipses_are_the_tables_within_their_slack(seed in proptest::prelude::any::<u64>()) {
+            let problem = crate::coord::tests::instance(seed);
+            let graph = &problem.graph;
+            for robot_type in 0..graph.n_types {
+                for goal in 0..graph.n_nodes as Node {
+                    let to_goal = DistanceTable::compute(graph, TableKey { robot_type, target: goal, weights: Weights::Alone });
+                    for source in 0..graph.n_nodes as Node {
+                        let from = DistanceTable::compute(graph, TableKey { robot_type, target: source, weights: Weights::Alone });
+                        for slack in [0, 1, 7, 25, UNREACHABLE / 4] {
+                            let ellipse = Ellipse::compute(graph, robot_type, &to_goal, source, slack);
+                            let home = to_goal.cost_or_unreachable(source);
+                            let expected: Vec<(Node, Cost)> = (0..graph.n_nodes as Node)
+                                .filter(|&n| {
+                                    home != UNREACHABLE
+                                        && to_goal.cost(n).is_some()
+                                        && from.cost_or_unreachable(n) + to_goal.cost_or_unreachable(n) < home.saturating_add(slack)
+                                })
+                                .map(|n| (n, from.cost_or_unreachable(n)))
+                                .collect();
+                            proptest::prop_assert_eq!(ellipse.nodes().collect::<Vec<_>>(), expected.clone());
+                            for (n, _) in expected {
+                                proptest::prop_assert_eq!(ellipse.label(n), Some((from.cost_or_unreachable(n), from.hops(n))));
+                                let path = from.path_from(n).unwrap();
+                                let k = path.nodes.len();
+                                let hop = (k >= 2).then(|| (path.nodes[k - 2], path.edges[k - 2]));
+                                proptest::prop_assert_eq!(ellipse.first_hop_toward(graph, robot_type, n), hop);
+                            }
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]

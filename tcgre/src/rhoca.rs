@@ -23,13 +23,17 @@
 //!
 //! **Shared work.** A pair's value and its search's first step depend only on the two robots'
 //! types, goals and frozen flags and their nodes (and the horizon and expansion budget), not on
-//! the rest of the problem, so both are memoised in the [`DistanceCache`] (`coord::PairMemo`)
+//! the rest of the problem, so both are memoised in the [`DistanceCache`] (`coord::CoordMemo`)
 //! and reused by every later solve on the same graph. Alg. 2 solves up to 2187 combinations of
 //! sub-goals on one map, and most pairs keep their goals from one combination to the next (a
 //! 10-robot decision on a 64x64 grid: 66 distinct pair searches among 5652, 1572 distinct pair
 //! values among 672,798). A hit returns what computing again would, so results are unchanged.
+//! Pair values come from the robots' reaches (`coord::Pairing`: the nodes within the largest
+//! support saving of their shortest paths home), which give the numbers tables toward every
+//! crossing's ends would, and the pairing of a step lists only the pairs that can pay.
 //!
-//! Where the pair searches' distance tables would exceed [`RhocaOptions::table_budget`], each
+//! Where the pair values' distance tables (toward every kept crossing's `from` and support
+//! node, as CES takes them) would exceed [`RhocaOptions::table_budget`], each
 //! receding step follows every pair's best single coordination instead of searching (module
 //! `rhoca_local`); the pairing, the stopping rules and the guarantees are the same.
 //!
@@ -40,10 +44,10 @@
 //! more than no coordination.
 
 use crate::common::{
-    add_incidental_supports, assemble, goal_tables, max_weight_matching, path_cost, support_saving, types_used,
-    KeyHasher, MoveLists, MoveOption, Track,
+    add_incidental_supports, assemble, goal_tables, max_weight_matching, path_cost, support_saving, KeyHasher,
+    MoveLists, MoveOption, Track,
 };
-use crate::coord::{robot_key, Crossings, PairCandidates, PairKey, PairMemo};
+use crate::coord::{robot_key, CoordMemo, Crossings, PairKey, Pairing};
 use crate::dist::{DistanceCache, DistanceTable, TableKey, Weights, UNREACHABLE};
 use crate::model::{Cost, Node, Problem, Solution, Support};
 use crate::nocoord::no_coordination_solution_with;
@@ -52,6 +56,7 @@ use std::cell::RefCell;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap, HashSet};
 use std::hash::BuildHasherDefault;
+use std::sync::Arc;
 
 /// The horizon used when a caller has no preference.
 pub const DEFAULT_HORIZON: usize = 4;
@@ -102,14 +107,15 @@ pub fn solve_with_options(
         return Ok(fallback);
     }
     let goal_ids = goal_tables(problem, cache)?;
-    let crossings = Crossings::find(problem, cache, &goal_ids);
-    let tables = crossings.tables(problem);
-    if tables.len().saturating_mul(graph.n_nodes) > options.table_budget {
-        let solution = crate::rhoca_local::run(problem, cache, &goal_ids, &crossings);
+    let mut memo = std::mem::take(&mut cache.memo);
+    memo.begin_solve();
+    let crossings = Crossings::find_shared(problem, cache, &goal_ids, &mut memo);
+    // The tables the pair values would take from distance tables toward every crossing's ends
+    // (they come from reaches now, which give the same numbers; the budget still decides).
+    if crossings.table_count(problem).saturating_mul(graph.n_nodes) > options.table_budget {
+        let solution = crate::rhoca_local::run(problem, cache, &goal_ids, crossings, &mut memo);
+        cache.memo = memo;
         return Ok(if solution.total_cost <= fallback.total_cost { solution } else { fallback });
-    }
-    for (robot_type, node) in tables {
-        cache.ensure_alone(graph, robot_type, node);
     }
     // Heuristic tables: robot r guided as if its partner (of type t) supported every risky edge.
     let mut optimistic_ids = vec![None; n_robots * graph.n_types];
@@ -130,17 +136,16 @@ pub fn solve_with_options(
             optimistic_ids[slot] = Some(cache.ensure(graph, key));
         }
     }
-    let memo = std::mem::take(&mut cache.memo);
     let tables: &DistanceCache = cache;
     let goal: Vec<&DistanceTable> = goal_ids.iter().map(|&id| tables.get(id)).collect();
     let planner = Planner {
         problem,
         horizon: options.horizon.max(1),
         max_pair_expansions: options.max_pair_expansions.max(1),
-        candidates: PairCandidates::new(problem, tables, crossings, goal.clone()),
+        pairing: Pairing::new(problem, goal.clone(), crossings),
         optimistic: optimistic_ids.iter().map(|id| id.map(|id| tables.get(id))).collect(),
         goal,
-        moves: MoveLists::new(graph, types_used(problem)),
+        moves: memo.moves(graph),
         keys: robots.iter().map(robot_key).collect(),
         memo: RefCell::new(memo),
     };
@@ -154,15 +159,16 @@ struct Planner<'a> {
     problem: &'a Problem,
     horizon: usize,
     max_pair_expansions: usize,
-    candidates: PairCandidates<'a>,
+    pairing: Pairing<'a>,
     /// `[robot * n_types + partner type]`: optimistic table toward the robot's goal.
     optimistic: Vec<Option<&'a DistanceTable>>,
     goal: Vec<&'a DistanceTable>,
-    moves: MoveLists,
+    /// Every type's moves (lists of types no robot has are never read).
+    moves: Arc<MoveLists>,
     /// Per robot, [`robot_key`]: what its pair values and searches depend on.
     keys: Vec<u64>,
-    /// Pair values and search outcomes shared with the other solves on this cache.
-    memo: RefCell<PairMemo>,
+    /// Pair values, search outcomes and reaches shared with the other solves on this cache.
+    memo: RefCell<CoordMemo>,
 }
 
 /// One state record of a pair search.
@@ -271,51 +277,16 @@ impl<'a> Planner<'a> {
     }
 
     fn select_pairs(&self, positions: &[Node], previous_pairs: &[(usize, usize)]) -> Vec<(usize, usize)> {
-        let robots = &self.problem.robots;
-        let n_robots = robots.len();
-        // Pair values from the memo; the rest from the views of the robots they involve.
-        let mut values = Vec::new();
-        let mut missing = Vec::new();
-        let mut wanted = vec![false; n_robots];
-        {
-            let memo = self.memo.borrow();
-            for a in 0..n_robots {
-                for b in a + 1..n_robots {
-                    if robots[a].frozen && robots[b].frozen {
-                        continue;
-                    }
-                    let key = self.value_key(a, b, positions[a], positions[b]);
-                    let value = memo.value(&key);
-                    if value.is_none() {
-                        missing.push((values.len(), key));
-                        wanted[a] = true;
-                        wanted[b] = true;
-                    }
-                    values.push((a, b, value.unwrap_or(UNREACHABLE)));
-                }
-            }
-        }
-        if !missing.is_empty() {
-            let views = self.candidates.views_for(positions, |robot| wanted[robot]);
-            let mut memo = self.memo.borrow_mut();
-            for (slot, key) in missing {
-                let (a, b, _) = values[slot];
-                let value = self.candidates.best_pair_in(&views, a, b, positions[a], positions[b]).0;
-                memo.set_value(key, value);
-                values[slot].2 = value;
-            }
-        }
-        let mut weighted = Vec::new();
-        for (a, b, value) in values {
+        let n_robots = self.problem.robots.len();
+        let paying = self.pairing.paying_pairs(&mut self.memo.borrow_mut(), positions);
+        let mut weighted = Vec::with_capacity(paying.len());
+        for (a, b, value, _, _) in paying {
             let alone = self.goal[a]
                 .cost_or_unreachable(positions[a])
                 .saturating_add(self.goal[b].cost_or_unreachable(positions[b]));
-            let saving = alone - value;
-            if saving > 0 {
-                // Scaled so that the bonus for an existing pair only breaks exact ties.
-                let kept = Cost::from(previous_pairs.contains(&(a, b)));
-                weighted.push((a, b, saving * (n_robots as Cost + 1) + kept));
-            }
+            // Scaled so that the bonus for an existing pair only breaks exact ties.
+            let kept = Cost::from(previous_pairs.binary_search(&(a, b)).is_ok());
+            weighted.push((a, b, (alone - value) * (n_robots as Cost + 1) + kept));
         }
         max_weight_matching(n_robots, &weighted)
     }
@@ -324,14 +295,16 @@ impl<'a> Planner<'a> {
         PairKey::unordered(self.keys[a], self.keys[b], at_a, at_b)
     }
 
-    /// [`PairCandidates::pair_value`], through the memo.
+    /// The pair's cheapest remaining cost with at most one coordination ([`Pairing::pair_value`]),
+    /// through the memo.
     fn pair_value(&self, a: usize, b: usize, at_a: Node, at_b: Node) -> Cost {
         let key = self.value_key(a, b, at_a, at_b);
-        if let Some(value) = self.memo.borrow().value(&key) {
+        let mut memo = self.memo.borrow_mut();
+        if let Some(value) = memo.value(&key) {
             return value;
         }
-        let value = self.candidates.pair_value(a, b, at_a, at_b);
-        self.memo.borrow_mut().set_value(key, value);
+        let value = self.pairing.pair_value(&mut memo, a, b, at_a, at_b);
+        memo.set_value(key, value);
         value
     }
 
@@ -529,11 +502,13 @@ mod tests {
         fn a_shared_cache_solves_exactly_as_a_fresh_one(seed in any::<u64>()) {
             let base = crate::coord::tests::instance(seed);
             let variants: Vec<Problem> = (0..6u64).map(|k| with_goals(&base, seed.rotate_left(k as u32 * 11) ^ k)).collect();
-            for horizon in [1, 3] {
+            // Below and above the table budget (the local variant).
+            for (horizon, table_budget) in [(1, DEFAULT_TABLE_BUDGET), (3, DEFAULT_TABLE_BUDGET), (3, 0)] {
+                let options = RhocaOptions { horizon, table_budget, ..RhocaOptions::default() };
                 let mut shared = DistanceCache::new();
                 for problem in variants.iter().chain(variants.iter().rev()) {
-                    let fresh = solve_with(problem, horizon, &mut DistanceCache::new());
-                    let reused = solve_with(problem, horizon, &mut shared);
+                    let fresh = solve_with_options(problem, &options, &mut DistanceCache::new());
+                    let reused = solve_with_options(problem, &options, &mut shared);
                     prop_assert_eq!(&fresh, &reused);
                     if let Ok(solution) = &reused {
                         let checked = check_plan(problem, &solution.plan).unwrap();

@@ -1,15 +1,16 @@
 //! RHOC-A* where its coordination tables do not fit ([`crate::rhoca::RhocaOptions::table_budget`]).
 //!
 //! RHOC-A*'s pair searches value a coordination from any joint state within the horizon, which
-//! takes a distance table toward every crossing's `from` node and support node: on a graph of
-//! ten thousand nodes and a thousand robots that is tens of thousands of tables of ten thousand
-//! entries. Here each receding step needs one table per robot instead, toward its current node
-//! (the graph is undirected, so it holds the robot's distance to every node and its shortest
-//! paths out):
+//! takes distances toward every crossing's `from` node and support node: on a graph of ten
+//! thousand nodes and a thousand robots that was tens of thousands of tables of ten thousand
+//! entries, and the budget on them still decides which variant runs. Here each receding step
+//! needs each robot's distances from its current node only, within the reach where a
+//! coordination can pay (`coord::Reach`: the same numbers and shortest paths as a table toward
+//! the node, for the nodes that matter):
 //!
 //! 1. **Pairing**, exactly as RHOC-A* pairs: every pair's best single coordination from where
-//!    the robots stand (the receiver's crossings that can pay from its node, see
-//!    `coord::PairCandidates::views`), matched by saving, the previous pairs kept on ties.
+//!    the robots stand (`coord::Pairing::paying_pairs`), matched by saving, the previous pairs
+//!    kept on ties.
 //! 2. **One step of the best coordination** instead of the pair's joint search: the receiver
 //!    walks toward `from` and crosses once the supporter stands on the support node; the
 //!    supporter walks toward it and waits. Robots without a pair step toward their goals.
@@ -21,10 +22,10 @@
 use crate::common::{
     add_incidental_supports, assemble, max_weight_matching, path_cost, support_saving, MoveOption, Track,
 };
-use crate::coord::{Crossings, LocalCrossing};
-use crate::dist::{DistanceCache, DistanceTable, TableId, TableKey, Weights, UNREACHABLE};
+use crate::coord::{CoordMemo, Crossings, LocalCrossing, Pairing};
+use crate::dist::{DistanceCache, DistanceTable, TableId};
 use crate::model::{Cost, Node, Problem, Solution, Support};
-use std::collections::{BTreeMap, BTreeSet, HashSet};
+use std::collections::{BTreeMap, HashSet};
 
 /// One pair's chosen coordination.
 #[derive(Clone, Copy, Debug)]
@@ -36,14 +37,14 @@ struct Chosen {
 
 pub(crate) fn run(
     problem: &Problem,
-    cache: &mut DistanceCache,
+    cache: &DistanceCache,
     goal_ids: &[TableId],
-    crossings: &Crossings,
+    crossings: Crossings,
+    memo: &mut CoordMemo,
 ) -> Solution {
     let robots = &problem.robots;
     let n_robots = robots.len();
     let graph = &problem.graph;
-    let n_types = graph.n_types;
     let mut positions: Vec<Node> = robots.iter().map(|r| r.start).collect();
     let mut tracks: Vec<Track> = robots.iter().map(|r| Track::new(r.start)).collect();
     let mut robot_costs = vec![0 as Cost; n_robots];
@@ -52,13 +53,8 @@ pub(crate) fn run(
     let mut seen: HashSet<Vec<u32>> = HashSet::new();
     let max_hops = robots.iter().zip(goal_ids).map(|(r, &t)| cache.get(t).hops(r.start) as usize).max().unwrap_or(0);
     let step_cap = 2 * (graph.n_nodes + max_hops) + 8;
-    // Every robot can support, a frozen one from its goal: its type counts too.
-    let mut supporter_types = vec![false; n_types];
-    for robot in robots {
-        supporter_types[robot.robot_type] = true;
-    }
-    // Tables toward the robots' current nodes, kept while some robot stands there.
-    let mut here: BTreeMap<(usize, Node), DistanceTable> = BTreeMap::new();
+    let goal: Vec<&DistanceTable> = goal_ids.iter().map(|&id| cache.get(id)).collect();
+    let pairing = Pairing::new(problem, goal.clone(), crossings);
 
     for step in 0..step_cap {
         if positions.iter().zip(robots).all(|(&p, r)| p == r.goal) {
@@ -69,102 +65,31 @@ pub(crate) fn run(
         if !seen.insert(state) {
             break;
         }
-        let wanted: BTreeSet<(usize, Node)> =
-            robots.iter().zip(&positions).filter(|(r, _)| !r.frozen).map(|(r, &p)| (r.robot_type, p)).collect();
-        here.retain(|key, _| wanted.contains(key));
-        for &(robot_type, node) in &wanted {
-            here.entry((robot_type, node)).or_insert_with(|| {
-                cache.compute(graph, TableKey { robot_type, target: node, weights: Weights::Alone })
-            });
-        }
-        let goal: Vec<&DistanceTable> = goal_ids.iter().map(|&id| cache.get(id)).collect();
-        let at = |robot: usize| here.get(&(robots[robot].robot_type, positions[robot]));
-        // Per robot and supporter type: the crossings that can pay from where it stands.
-        let views: Vec<Vec<Vec<(Cost, LocalCrossing)>>> = (0..n_robots)
-            .map(|robot| {
-                let Some(table) = at(robot) else { return vec![Vec::new(); n_types] };
-                let alone = goal[robot].cost_or_unreachable(positions[robot]);
-                (0..n_types)
-                    .map(|t| {
-                        if !supporter_types[t] {
-                            return Vec::new();
-                        }
-                        crossings
-                            .of(robot, t)
-                            .filter_map(|c| {
-                                let part = table.cost_or_unreachable(c.from).saturating_add(c.receiver_part);
-                                (part < alone).then_some((part, c))
-                            })
-                            .collect()
-                    })
-                    .collect()
-            })
-            .collect();
-        let best_directed = |receiver: usize, supporter: usize| -> Option<(Cost, LocalCrossing)> {
-            let helper = &robots[supporter];
-            let view = &views[receiver][helper.robot_type];
-            let mut best: Option<(Cost, LocalCrossing)> = None;
-            for &(part, crossing) in view {
-                let supporter_part = if helper.frozen {
-                    if crossing.support_node != helper.goal {
-                        continue;
-                    }
-                    0
-                } else {
-                    let Some(table) = at(supporter) else { continue };
-                    table
-                        .cost_or_unreachable(crossing.support_node)
-                        .saturating_add(goal[supporter].cost_or_unreachable(crossing.support_node))
-                };
-                let value = part.saturating_add(supporter_part);
-                if value < UNREACHABLE && best.is_none_or(|(b, _)| value < b) {
-                    best = Some((value, crossing));
-                }
-            }
-            best
-        };
         let mut weighted = Vec::new();
         let mut chosen: BTreeMap<(usize, usize), Chosen> = BTreeMap::new();
-        for a in 0..n_robots {
-            for b in a + 1..n_robots {
-                if robots[a].frozen && robots[b].frozen {
-                    continue;
-                }
-                let alone =
-                    goal[a].cost_or_unreachable(positions[a]).saturating_add(goal[b].cost_or_unreachable(positions[b]));
-                let mut best: (Cost, Option<Chosen>) = (alone, None);
-                for (receiver, supporter) in [(a, b), (b, a)] {
-                    if let Some((value, crossing)) = best_directed(receiver, supporter) {
-                        if value < best.0 {
-                            best = (value, Some(Chosen { receiver, supporter, crossing }));
-                        }
-                    }
-                }
-                if let (value, Some(how)) = best {
-                    let saving = alone - value;
-                    let kept = Cost::from(previous_pairs.contains(&(a, b)));
-                    weighted.push((a, b, saving * (n_robots as Cost + 1) + kept));
-                    chosen.insert((a, b), how);
-                }
-            }
+        for (a, b, value, receiver, index) in pairing.paying_pairs(memo, &positions) {
+            let supporter = if receiver == a { b } else { a };
+            let alone =
+                goal[a].cost_or_unreachable(positions[a]).saturating_add(goal[b].cost_or_unreachable(positions[b]));
+            let saving = alone - value;
+            let kept = Cost::from(previous_pairs.binary_search(&(a, b)).is_ok());
+            weighted.push((a, b, saving * (n_robots as Cost + 1) + kept));
+            let crossing = pairing.crossing(receiver, index, robots[supporter].robot_type);
+            chosen.insert((a, b), Chosen { receiver, supporter, crossing });
         }
         let pairs = max_weight_matching(n_robots, &weighted);
         let mut moves: Vec<Option<MoveOption>> = vec![None; n_robots];
         let mut decided = vec![false; n_robots];
+        // The first step toward `toward` on the shortest path a table toward the robot's node
+        // would give (the node is inside its reach: the coordination beats walking alone).
+        let memo: &CoordMemo = memo;
         let first_hop = |robot: usize, toward: Node| -> Option<MoveOption> {
-            let path = at(robot)?.path_from(toward)?;
-            let n = path.nodes.len();
-            if n < 2 {
-                return None;
-            }
-            let edge = path.edges[n - 2];
+            let robot_type = robots[robot].robot_type;
+            let id = pairing.known_reach(memo, robot, positions[robot])?;
+            let ellipse = pairing.reach_of(memo, id).ellipse();
+            let (to, edge) = ellipse.first_hop_toward(graph, robot_type, toward)?;
             let edge_data = &graph.edges[edge as usize];
-            Some(MoveOption {
-                edge,
-                to: path.nodes[n - 2],
-                cost: edge_data.cost[robots[robot].robot_type],
-                risky: edge_data.is_risky(),
-            })
+            Some(MoveOption { edge, to, cost: edge_data.cost[robot_type], risky: edge_data.is_risky() })
         };
         for &(a, b) in &pairs {
             let how = chosen[&(a, b)];
@@ -237,7 +162,7 @@ pub(crate) fn run(
     }
     // Whoever is not home yet (step cap or a repeated state) finishes alone.
     for robot_idx in 0..n_robots {
-        let path = cache.get(goal_ids[robot_idx]).path_from(positions[robot_idx]).expect("the goal stays reachable");
+        let path = goal[robot_idx].path_from(positions[robot_idx]).expect("the goal stays reachable");
         robot_costs[robot_idx] += path_cost(graph, robots[robot_idx].robot_type, &path);
         tracks[robot_idx].follow(&path);
     }
