@@ -359,8 +359,12 @@ pub(crate) struct CoordMemo {
     reaches: MemoMap<MemoKey<2>, u32>,
     reach_list: Vec<Reach>,
     reach_nodes: usize,
+    /// [`Pairing::first_hop`] by `[reach index, toward]`.
+    hops: MemoMap<MemoKey<2>, Option<(Node, u32)>>,
     /// Every type's moves on the graph.
     moves: Option<Arc<MoveLists>>,
+    /// The graph's support nodes, as a bit set.
+    support_nodes: Option<Arc<Vec<u64>>>,
     /// Buffers of [`Pairing::paying_pairs`], kept to save their allocation.
     scratch: PairingScratch,
 }
@@ -410,10 +414,11 @@ impl CoordMemo {
     /// Called before a solve starts (reaches are referred to by index during one): starts the
     /// crossings and reaches over if they have grown past their capacity.
     pub fn begin_solve(&mut self) {
-        if self.reach_nodes >= REACH_CAPACITY {
+        if self.reach_nodes + self.hops.len() >= REACH_CAPACITY {
             self.reaches.clear();
             self.reach_list.clear();
             self.reach_nodes = 0;
+            self.hops.clear();
         }
         if self.crossings.len() >= MEMO_CAPACITY / 64 {
             self.crossings.clear();
@@ -423,6 +428,21 @@ impl CoordMemo {
     /// Every type's moves on `graph` (the graph this memo is kept for).
     pub fn moves(&mut self, graph: &crate::model::Graph) -> Arc<MoveLists> {
         self.moves.get_or_insert_with(|| Arc::new(MoveLists::new(graph, u64::MAX))).clone()
+    }
+
+    /// The support nodes of `graph`'s risky edges (the graph this memo is kept for), a bit set.
+    fn support_nodes(&mut self, graph: &crate::model::Graph) -> Arc<Vec<u64>> {
+        self.support_nodes
+            .get_or_insert_with(|| {
+                let mut bits = vec![0u64; graph.n_nodes.div_ceil(64)];
+                for &node in graph.edges.iter().flat_map(|e| &e.support) {
+                    if (node as usize) < graph.n_nodes {
+                        bits[node as usize / 64] |= 1 << (node % 64);
+                    }
+                }
+                Arc::new(bits)
+            })
+            .clone()
     }
 
     pub fn clear(&mut self) {
@@ -446,15 +466,9 @@ pub(crate) struct Reach {
     ellipse: Ellipse,
     /// `(index in the robot's crossing list, D(node, from))`.
     crossings: Vec<(u32, Cost)>,
-    /// `(n, D(node, n) + G(n))` for every node `n` inside: the robot's part of a coordination it
-    /// supports from `n`.
+    /// `(n, D(node, n) + G(n))` for every support node `n` inside: the robot's part of a
+    /// coordination it supports from `n`.
     standing: Vec<(Node, Cost)>,
-}
-
-impl Reach {
-    pub fn ellipse(&self) -> &Ellipse {
-        &self.ellipse
-    }
 }
 
 /// The largest saving any support can bring on `graph`: `max(c - c_hat)` over risky edges and
@@ -525,7 +539,12 @@ impl<'a> Pairing<'a> {
         }
         crossings.sort_unstable();
         let goal = self.goal[robot];
-        let standing = ellipse.nodes().map(|(n, cost)| (n, cost.saturating_add(goal.cost_or_unreachable(n)))).collect();
+        let support_nodes = memo.support_nodes(&self.problem.graph);
+        let standing = ellipse
+            .nodes()
+            .filter(|&(n, _)| support_nodes[n as usize / 64] & (1 << (n % 64)) != 0)
+            .map(|(n, cost)| (n, cost.saturating_add(goal.cost_or_unreachable(n))))
+            .collect();
         let id = memo.reach_list.len() as u32;
         memo.reach_nodes += 2 * ellipse.len() + crossings.len();
         memo.reach_list.push(Reach { ellipse, crossings, standing });
@@ -533,14 +552,23 @@ impl<'a> Pairing<'a> {
         id
     }
 
-    /// The index of the reach of `robot` at `at` if [`Pairing::reach`] found it.
-    pub fn known_reach(&self, memo: &CoordMemo, robot: usize, at: Node) -> Option<u32> {
-        memo.reaches.get(&MemoKey([self.keys[robot], u64::from(at)])).copied()
-    }
-
-    /// The robot's reach at `at` (found by [`Pairing::reach`]).
-    pub fn reach_of<'m>(&self, memo: &'m CoordMemo, id: u32) -> &'m Reach {
-        &memo.reach_list[id as usize]
+    /// The first step `(node, edge)` of `robot` (not frozen) from `at` toward `toward`, on the
+    /// shortest path a table toward `at` gives ([`Ellipse::first_hop_toward`]); `None` at
+    /// `toward` or where `toward` is outside the robot's reach (no coordination that pays goes
+    /// there).
+    pub fn first_hop(&self, memo: &mut CoordMemo, robot: usize, at: Node, toward: Node) -> Option<(Node, u32)> {
+        let id = self.reach(memo, robot, at);
+        let key = MemoKey([u64::from(id), u64::from(toward)]);
+        if let Some(&hop) = memo.hops.get(&key) {
+            return hop;
+        }
+        let hop = memo.reach_list[id as usize].ellipse.first_hop_toward(
+            &self.problem.graph,
+            self.problem.robots[robot].robot_type,
+            toward,
+        );
+        memo.hops.insert(key, hop);
+        hop
     }
 
     /// The cheapest coordination with `receiver` (not frozen, reach `receiver_reach` at
@@ -689,6 +717,8 @@ impl<'a> Pairing<'a> {
         best.clear();
         best.resize(n_robots, None);
         let mut touched: Vec<usize> = Vec::new();
+        let types: Vec<usize> = robots.iter().map(|r| r.robot_type).collect();
+        let mut receiver_parts: Vec<Cost> = Vec::with_capacity(self.problem.graph.n_types);
         for receiver in 0..n_robots {
             let Some(id) = reach[receiver] else { continue };
             let list = &self.crossings.per_robot[receiver].list;
@@ -699,18 +729,21 @@ impl<'a> Pairing<'a> {
                 if mark != generation {
                     continue;
                 }
+                // The receiver's part per supporter type, where it is below walking alone.
+                receiver_parts.clear();
+                receiver_parts.extend(crossing.receiver_part.iter().map(|&part| {
+                    let receiver_part = to_from.saturating_add(part);
+                    if part == UNREACHABLE || receiver_part >= alone[receiver] {
+                        UNREACHABLE
+                    } else {
+                        receiver_part
+                    }
+                }));
                 let bucket = bucket as usize;
                 for &(supporter, supporter_part) in &standing[start[bucket] as usize..start[bucket + 1] as usize] {
                     let supporter = supporter as usize;
-                    if supporter == receiver {
-                        continue;
-                    }
-                    let part = crossing.receiver_part[robots[supporter].robot_type];
-                    if part == UNREACHABLE {
-                        continue;
-                    }
-                    let receiver_part = to_from.saturating_add(part);
-                    if receiver_part >= alone[receiver] {
+                    let receiver_part = receiver_parts[types[supporter]];
+                    if receiver_part == UNREACHABLE || supporter == receiver {
                         continue;
                     }
                     let value = receiver_part.saturating_add(supporter_part);

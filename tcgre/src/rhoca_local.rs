@@ -25,7 +25,7 @@ use crate::common::{
 use crate::coord::{CoordMemo, Crossings, LocalCrossing, Pairing};
 use crate::dist::{DistanceCache, DistanceTable, TableId};
 use crate::model::{Cost, Node, Problem, Solution, Support};
-use std::collections::{BTreeMap, HashSet};
+use std::collections::HashSet;
 
 /// One pair's chosen coordination.
 #[derive(Clone, Copy, Debug)]
@@ -65,34 +65,35 @@ pub(crate) fn run(
         if !seen.insert(state) {
             break;
         }
-        let mut weighted = Vec::new();
-        let mut chosen: BTreeMap<(usize, usize), Chosen> = BTreeMap::new();
-        for (a, b, value, receiver, index) in pairing.paying_pairs(memo, &positions) {
-            let supporter = if receiver == a { b } else { a };
+        let paying = pairing.paying_pairs(memo, &positions);
+        let mut weighted = Vec::with_capacity(paying.len());
+        for &(a, b, value, _, _) in &paying {
             let alone =
                 goal[a].cost_or_unreachable(positions[a]).saturating_add(goal[b].cost_or_unreachable(positions[b]));
             let saving = alone - value;
             let kept = Cost::from(previous_pairs.binary_search(&(a, b)).is_ok());
             weighted.push((a, b, saving * (n_robots as Cost + 1) + kept));
-            let crossing = pairing.crossing(receiver, index, robots[supporter].robot_type);
-            chosen.insert((a, b), Chosen { receiver, supporter, crossing });
         }
+        // The coordination of a matched pair (`paying` is sorted by pair).
+        let chosen = |a: usize, b: usize| -> Chosen {
+            let slot = paying.binary_search_by_key(&(a, b), |p| (p.0, p.1)).expect("matched pairs pay");
+            let (_, _, _, receiver, index) = paying[slot];
+            let supporter = if receiver == a { b } else { a };
+            Chosen { receiver, supporter, crossing: pairing.crossing(receiver, index, robots[supporter].robot_type) }
+        };
         let pairs = max_weight_matching(n_robots, &weighted);
         let mut moves: Vec<Option<MoveOption>> = vec![None; n_robots];
         let mut decided = vec![false; n_robots];
         // The first step toward `toward` on the shortest path a table toward the robot's node
         // would give (the node is inside its reach: the coordination beats walking alone).
-        let memo: &CoordMemo = memo;
-        let first_hop = |robot: usize, toward: Node| -> Option<MoveOption> {
+        let first_hop = |memo: &mut CoordMemo, robot: usize, toward: Node| -> Option<MoveOption> {
             let robot_type = robots[robot].robot_type;
-            let id = pairing.known_reach(memo, robot, positions[robot])?;
-            let ellipse = pairing.reach_of(memo, id).ellipse();
-            let (to, edge) = ellipse.first_hop_toward(graph, robot_type, toward)?;
+            let (to, edge) = pairing.first_hop(memo, robot, positions[robot], toward)?;
             let edge_data = &graph.edges[edge as usize];
             Some(MoveOption { edge, to, cost: edge_data.cost[robot_type], risky: edge_data.is_risky() })
         };
         for &(a, b) in &pairs {
-            let how = chosen[&(a, b)];
+            let how = chosen(a, b);
             let (receiver, supporter, crossing) = (how.receiver, how.supporter, how.crossing);
             decided[receiver] = true;
             decided[supporter] = true;
@@ -108,10 +109,10 @@ pub(crate) fn run(
                 });
             } else {
                 if !receiver_ready {
-                    moves[receiver] = first_hop(receiver, crossing.from);
+                    moves[receiver] = first_hop(memo, receiver, crossing.from);
                 }
                 if !supporter_ready && !robots[supporter].frozen {
-                    moves[supporter] = first_hop(supporter, crossing.support_node);
+                    moves[supporter] = first_hop(memo, supporter, crossing.support_node);
                 }
             }
         }
