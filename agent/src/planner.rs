@@ -193,7 +193,8 @@ pub struct GroupDecision {
 
 /// Alg. 2: the best sub-goal combination for a group on the merged map, and its joint plan.
 /// Members are given in robot-id order. `epsilon` is `Some` for the epsilon-greedy variant. The
-/// plan's paths and support nodes are node ids.
+/// plan's paths and support nodes are node ids. A decision simulates at most
+/// [`ALG2_WORK_BUDGET`] robot-steps (never reached on the paper's settings).
 #[allow(clippy::too_many_arguments)]
 pub fn coordinate(
     map: &PartialMap,
@@ -342,8 +343,13 @@ pub fn coordinate(
         (0..n_combinations).map(|combination| (0, combination)).collect()
     };
     let mut best: Option<Cost> = None;
+    // Robot-steps the solves have simulated so far (see ALG2_WORK_BUDGET).
+    let mut spent = 0usize;
     for (bound, combination) in order {
         if prune && best.is_some_and(|best| bound > best) {
+            break;
+        }
+        if spent >= ALG2_WORK_BUDGET && !scored.is_empty() {
             break;
         }
         decode(combination, &mut choice);
@@ -362,6 +368,7 @@ pub fn coordinate(
             }
         }
         best = Some(best.map_or(score, |b| b.min(score)));
+        spent = spent.saturating_add(members.len().saturating_mul(solution.plan.n_steps()));
         scored.push((score, combination, choice.clone(), solution));
     }
     if scored.is_empty() {
@@ -403,6 +410,17 @@ fn solve(
 
 /// The budget of joint states a solver may use inside one decision of Alg. 2.
 pub const ALG2_MAX_STATES: usize = 200_000;
+
+/// The most robot-steps one decision of Alg. 2 may simulate: the sum, over the combinations
+/// solved, of the members times the steps of the combination's plan. Once it is reached the
+/// best combination solved so far is taken (at least one is always solved). Combinations are
+/// solved by increasing lower bound (`hpr`, `no-c3`, `hpr-plus`; `eps` in their order), so the
+/// ones left out are the least promising. 2^16 is about five times what any decision of the
+/// paper and sparse presets simulates (13,608 at most, by `eps` on the sparse preset; 91 on the
+/// paper preset), so it never binds there; it binds on big groups on big maps, where one
+/// combination of a 30-robot group on a 64x64 grid simulates about 1,500 robot-steps and one
+/// of 256 robots about 20,000.
+pub const ALG2_WORK_BUDGET: usize = 1 << 16;
 
 fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
     ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt()
