@@ -326,6 +326,10 @@ impl Hasher for MixHasher {
     fn write_u64(&mut self, value: u64) {
         self.0 = (self.0.rotate_left(23) ^ value).wrapping_mul(0x9e37_79b9_7f4a_7c15);
     }
+
+    fn write_u32(&mut self, value: u32) {
+        self.write_u64(u64::from(value));
+    }
 }
 
 type MemoMap<K, V> = HashMap<K, V, BuildHasherDefault<MixHasher>>;

@@ -108,26 +108,33 @@ impl DistanceTable {
         if target >= n_nodes {
             return DistanceTable { key, cost, hops, next };
         }
-        let mut settled = vec![false; n_nodes];
+        // Queue entries `(cost, hops, node)` packed into one integer, which orders them the same
+        // way (costs are non-negative). A node leaves the queue for good with its final label:
+        // labels only decrease and each is queued once, so an entry whose label is no longer the
+        // node's is stale.
+        let pack = |cost: Cost, hops: u32, node: Node| {
+            (u128::from(cost as u64) << 64) | (u128::from(hops) << 32) | u128::from(node)
+        };
         let mut heap = BinaryHeap::new();
         cost[target] = 0;
         hops[target] = 0;
-        heap.push(Reverse((0, 0u32, key.target)));
-        while let Some(Reverse((node_cost, node_hops, node))) = heap.pop() {
-            if settled[node as usize] {
+        heap.push(Reverse(pack(0, 0, key.target)));
+        while let Some(Reverse(entry)) = heap.pop() {
+            let (node_cost, node_hops, node) = ((entry >> 64) as u64 as Cost, (entry >> 32) as u32, entry as u32);
+            if (node_cost, node_hops) != (cost[node as usize], hops[node as usize]) {
                 continue;
             }
-            settled[node as usize] = true;
             for &(neighbour, edge_idx) in graph.neighbours(node) {
                 if neighbour == node {
                     continue;
                 }
                 let candidate = (node_cost + weights[edge_idx as usize], node_hops + 1);
                 let slot = neighbour as usize;
-                if !settled[slot] && candidate < (cost[slot], hops[slot]) {
+                if candidate < (cost[slot], hops[slot]) {
+                    debug_assert!(candidate.0 >= 0, "costs are non-negative");
                     cost[slot] = candidate.0;
                     hops[slot] = candidate.1;
-                    heap.push(Reverse((candidate.0, candidate.1, neighbour)));
+                    heap.push(Reverse(pack(candidate.0, candidate.1, neighbour)));
                 }
             }
         }
@@ -230,12 +237,17 @@ impl Ellipse {
         let bound = home.saturating_add(slack);
         // Labels (cost, edges) are compared lexicographically; the heuristic (G, 0) is consistent
         // for them, so a node's label is final when it leaves the queue.
-        let mut labels: std::collections::HashMap<Node, (Cost, u32, bool)> = std::collections::HashMap::new();
+        let mut labels: std::collections::HashMap<Node, (Cost, u32, bool), NodeHasher> =
+            std::collections::HashMap::default();
+        let pack = |estimate: Cost, edges: u32, node: Node| {
+            (u128::from(estimate as u64) << 64) | (u128::from(edges) << 32) | u128::from(node)
+        };
         let mut heap = BinaryHeap::new();
         labels.insert(source, (0, 0, false));
-        heap.push(Reverse((home, 0u32, source)));
+        heap.push(Reverse(pack(home, 0, source)));
         let mut nodes = Vec::new();
-        while let Some(Reverse((estimate, edges, node))) = heap.pop() {
+        while let Some(Reverse(entry)) = heap.pop() {
+            let (estimate, edges, node) = ((entry >> 64) as u64 as Cost, (entry >> 32) as u32, entry as u32);
             if estimate >= bound {
                 break;
             }
@@ -258,7 +270,7 @@ impl Ellipse {
                 let slot = labels.entry(neighbour).or_insert((UNREACHABLE, u32::MAX, false));
                 if !slot.2 && candidate < (slot.0, slot.1) {
                     *slot = (candidate.0, candidate.1, false);
-                    heap.push(Reverse((candidate.0.saturating_add(to_goal), candidate.1, neighbour)));
+                    heap.push(Reverse(pack(candidate.0.saturating_add(to_goal), candidate.1, neighbour)));
                 }
             }
         }
@@ -312,6 +324,9 @@ impl Ellipse {
         None
     }
 }
+
+/// Hashes node ids for maps that are only probed, never iterated.
+type NodeHasher = std::hash::BuildHasherDefault<crate::coord::MixHasher>;
 
 /// Identifies a table inside a [`DistanceCache`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
