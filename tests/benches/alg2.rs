@@ -1,6 +1,10 @@
 //! One Alg. 2 re-plan for a 7-robot group: 20 nodes, the merged map of what the seven robots
 //! sense at their starts, every goal still unknown, k = 3 candidates each, so 3^7 = 2187
 //! sub-goal combinations, each solved with the chosen TCGRE solver.
+//!
+//! And one on a road-like map (issue 21): a 64x64 grid with 30% of its edges removed, 20% of
+//! the rest risky, three robot types, 256 robots; the group is robot 0 and the 15 robots
+//! nearest to it, on the merged map of what they sense at their starts (5 cells), k = 3.
 
 use agent::map::PartialMap;
 use agent::planner::{candidates, coordinate, Member, PlanCache, ShortestPaths};
@@ -59,6 +63,66 @@ fn group() -> (PartialMap, Vec<Member>) {
     panic!("no seed gives seven robots three candidates each")
 }
 
+/// The grid group: 16 robots of a 256-robot scenario on a thinned 64x64 grid.
+fn grid_group() -> (PartialMap, Vec<Member>) {
+    let mut config = GeneratorConfig {
+        seed: 0,
+        n_nodes: 64 * 64,
+        family: scenarios::generate::GraphFamily::Grid,
+        grid_rows: Some(64),
+        grid_cols: Some(64),
+        grid_removal: 0.3,
+        risky_fraction: 0.2,
+        n_robots: 256,
+        n_types: 3,
+        ..GeneratorConfig::default()
+    };
+    config.params.sensing_factor = 0.079;
+    config.params.comm_factor = 0.157;
+    let scenario = generate(&config);
+    let problem = scenario.to_problem();
+    let sensing = Sensing::new(&scenario);
+    let points = scenario.coordinates.clone().unwrap();
+    let at = |r: &scenarios::RobotSpec| (points[r.start].x, points[r.start].y);
+    let (x0, y0) = at(&scenario.robots[0]);
+    let mut near: Vec<(u64, usize)> = scenario
+        .robots
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let (x, y) = at(r);
+            (tcgre::cost_from_f64((x - x0).powi(2) + (y - y0).powi(2)) as u64, i)
+        })
+        .collect();
+    near.sort_unstable();
+    let mut group: Vec<usize> = near.iter().take(16).map(|&(_, i)| i).collect();
+    group.sort_unstable();
+    let mut map = PartialMap::new(scenario.n_types());
+    for &i in &group {
+        let robot = &scenario.robots[i];
+        map.merge(
+            &sensing
+                .observe(&points, &problem.graph, robot.robot_type, robot.start as u32)
+                .delta(&problem.graph, &points),
+        );
+    }
+    let members = group
+        .iter()
+        .map(|&i| {
+            let r = &scenario.robots[i];
+            Member {
+                robot: i as u32,
+                robot_type: r.robot_type,
+                node: NodeId(r.start as u32),
+                goal: NodeId(r.goal as u32),
+                goal_point: (points[r.goal].x, points[r.goal].y),
+                finished: false,
+            }
+        })
+        .collect();
+    (map, members)
+}
+
 fn bench(c: &mut Criterion) {
     let (map, members) = group();
     let mut g = c.benchmark_group("alg2_7_robots_2187_combinations");
@@ -85,6 +149,19 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    g.finish();
+
+    let (map, members) = grid_group();
+    let mut g = c.benchmark_group("alg2_grid64_16_of_256_robots");
+    g.sample_size(10);
+    let solver = tcgre::solvers::find("rhoca").unwrap();
+    g.bench_function("rhoca", |b| {
+        b.iter(|| {
+            let mut cache = PlanCache::default();
+            let mut rng = agent::Stream::new(1);
+            coordinate(&map, &mut cache, &members, 3, 1.0, solver, 3, None, false, &mut rng).unwrap()
+        })
+    });
     g.finish();
 }
 
