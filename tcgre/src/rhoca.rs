@@ -99,14 +99,15 @@ pub fn solve_with_options(
     options: &RhocaOptions,
     cache: &mut DistanceCache,
 ) -> Result<Solution, SolveError> {
-    let fallback = no_coordination_solution_with(problem, cache)?;
+    let goal_ids = goal_tables(problem, cache)?;
     let robots = &problem.robots;
     let n_robots = robots.len();
     let graph = &problem.graph;
     if n_robots < 2 || !graph.edges.iter().any(|e| e.is_risky()) {
-        return Ok(fallback);
+        return no_coordination_solution_with(problem, cache);
     }
-    let goal_ids = goal_tables(problem, cache)?;
+    // The no-coordination plan costs every robot's table cost alone; it is built only if it wins.
+    let fallback: Cost = robots.iter().zip(&goal_ids).map(|(r, &id)| cache.get(id).cost_or_unreachable(r.start)).sum();
     let mut memo = std::mem::take(&mut cache.memo);
     memo.begin_solve();
     let crossings = Crossings::find_shared(problem, cache, &goal_ids, &mut memo);
@@ -115,7 +116,11 @@ pub fn solve_with_options(
     if crossings.table_count(problem).saturating_mul(graph.n_nodes) > options.table_budget {
         let solution = crate::rhoca_local::run(problem, cache, &goal_ids, crossings, &mut memo);
         cache.memo = memo;
-        return Ok(if solution.total_cost <= fallback.total_cost { solution } else { fallback });
+        return if solution.total_cost <= fallback {
+            Ok(solution)
+        } else {
+            no_coordination_solution_with(problem, cache)
+        };
     }
     // Heuristic tables: robot r guided as if its partner (of type t) supported every risky edge.
     let mut optimistic_ids = vec![None; n_robots * graph.n_types];
@@ -152,7 +157,11 @@ pub fn solve_with_options(
     let solution = planner.run();
     let memo = planner.memo.into_inner();
     cache.memo = memo;
-    Ok(if solution.total_cost <= fallback.total_cost { solution } else { fallback })
+    if solution.total_cost <= fallback {
+        Ok(solution)
+    } else {
+        no_coordination_solution_with(problem, cache)
+    }
 }
 
 struct Planner<'a> {
