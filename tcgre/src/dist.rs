@@ -13,6 +13,11 @@
 //! node the lowest neighbour id, then the lowest edge index. Preferring fewer edges also keeps
 //! the next hops acyclic when some edges cost zero.
 //!
+//! An [`Ellipse`] is the part of a table toward a robot's node that coordination can use: the
+//! nodes through which the robot reaches its goal at a detour below a slack, found by an A*
+//! guided by its goal table, with the same numbers and shortest paths. The cache also keeps
+//! what RHOC-A*'s solves on its graph share (`coord::CoordMemo`), dropped with the tables.
+//!
 //! Costs are assumed non-negative (Dijkstra's precondition).
 
 use crate::model::{Cost, Edge, Graph, Node};
