@@ -75,10 +75,22 @@ pub(crate) struct Crossings {
     per_robot: Vec<Arc<RobotCrossings>>,
 }
 
+/// A crossing's edge, direction and support node.
+#[derive(Clone, Copy, Debug)]
+struct Head {
+    edge: u32,
+    from: Node,
+    to: Node,
+    support_node: Node,
+}
+
 /// One robot's crossings: a function of its type and goal (and the graph) only.
 #[derive(Debug, Default)]
 pub(crate) struct RobotCrossings {
-    list: Vec<Crossing>,
+    list: Vec<Head>,
+    /// Per crossing, `receiver_part` then `c_hat` of [`Crossing`], `n_types` each.
+    parts: Vec<Cost>,
+    n_types: usize,
     /// `(from, index in list)`, sorted.
     by_from: Vec<(Node, u32)>,
     /// Bit sets over the nodes: the crossings' `from` nodes, and per supporter type the support
@@ -93,6 +105,7 @@ impl RobotCrossings {
         let graph = &problem.graph;
         let n_types = graph.n_types;
         let mut list = Vec::new();
+        let mut parts = Vec::new();
         for (edge_idx, edge) in graph.edges.iter().enumerate() {
             if !edge.is_risky() || edge.u == edge.v {
                 continue;
@@ -116,14 +129,9 @@ impl RobotCrossings {
                     continue;
                 }
                 for &support_node in &edge.support {
-                    list.push(Crossing {
-                        edge: edge_idx as u32,
-                        from,
-                        to,
-                        support_node,
-                        receiver_part: receiver_part.clone(),
-                        c_hat: c_hats.clone(),
-                    });
+                    list.push(Head { edge: edge_idx as u32, from, to, support_node });
+                    parts.extend_from_slice(&receiver_part);
+                    parts.extend_from_slice(&c_hats);
                 }
             }
         }
@@ -132,17 +140,42 @@ impl RobotCrossings {
         let words = graph.n_nodes.div_ceil(64);
         let mut from_nodes = vec![0u64; words];
         let mut support_nodes = vec![vec![0u64; words]; n_types];
-        for crossing in &list {
+        for (i, crossing) in list.iter().enumerate() {
             from_nodes[crossing.from as usize / 64] |= 1 << (crossing.from % 64);
             if (crossing.support_node as usize) < graph.n_nodes {
                 for (t, nodes) in support_nodes.iter_mut().enumerate() {
-                    if crossing.receiver_part[t] != UNREACHABLE {
+                    if parts[i * 2 * n_types + t] != UNREACHABLE {
                         nodes[crossing.support_node as usize / 64] |= 1 << (crossing.support_node % 64);
                     }
                 }
             }
         }
-        RobotCrossings { list, by_from, from_nodes, support_nodes }
+        RobotCrossings { list, parts, n_types, by_from, from_nodes, support_nodes }
+    }
+
+    /// Crossing `i`'s `c_hat + G_r(to)` per supporter type ([`UNREACHABLE`]: cannot pay).
+    #[inline]
+    fn receiver_parts(&self, i: usize) -> &[Cost] {
+        &self.parts[i * 2 * self.n_types..(i * 2 + 1) * self.n_types]
+    }
+
+    /// Crossing `i`'s `c_hat` per supporter type.
+    #[inline]
+    fn c_hats(&self, i: usize) -> &[Cost] {
+        &self.parts[(i * 2 + 1) * self.n_types..(i * 2 + 2) * self.n_types]
+    }
+
+    /// Crossing `i` with its parts.
+    fn crossing(&self, i: usize) -> Crossing {
+        let head = self.list[i];
+        Crossing {
+            edge: head.edge,
+            from: head.from,
+            to: head.to,
+            support_node: head.support_node,
+            receiver_part: self.receiver_parts(i).to_vec(),
+            c_hat: self.c_hats(i).to_vec(),
+        }
     }
 }
 
@@ -198,10 +231,10 @@ impl Crossings {
         let mut tables = std::collections::BTreeSet::new();
         for (robot_idx, crossings) in self.per_robot.iter().enumerate() {
             let robot_type = problem.robots[robot_idx].robot_type;
-            for crossing in &crossings.list {
+            for (i, crossing) in crossings.list.iter().enumerate() {
                 tables.insert((robot_type, crossing.from));
                 for (supporter_type, _) in supporter_types.iter().enumerate().filter(|(_, &present)| present) {
-                    if crossing.receiver_part[supporter_type] != UNREACHABLE
+                    if crossings.receiver_parts(i)[supporter_type] != UNREACHABLE
                         && (crossing.support_node as usize) < graph.n_nodes
                     {
                         tables.insert((supporter_type, crossing.support_node));
@@ -535,7 +568,7 @@ impl<'a> Pairing<'a> {
         for (node, cost) in ellipse.nodes() {
             let first = own.by_from.partition_point(|&(from, _)| from < node);
             for &(_, index) in own.by_from[first..].iter().take_while(|&&(from, _)| from == node) {
-                let cheapest = own.list[index as usize].receiver_part.iter().copied().min().unwrap_or(UNREACHABLE);
+                let cheapest = own.receiver_parts(index as usize).iter().copied().min().unwrap_or(UNREACHABLE);
                 if cost.saturating_add(cheapest) < alone {
                     crossings.push((index, cost));
                 }
@@ -593,12 +626,12 @@ impl<'a> Pairing<'a> {
         let helper = &self.problem.robots[supporter];
         let supporter_type = helper.robot_type;
         let alone = self.goal[receiver].cost_or_unreachable(receiver_at);
-        let list = &self.crossings.per_robot[receiver].list;
+        let own = &self.crossings.per_robot[receiver];
         let supporter_ellipse = supporter_reach.map(|id| &memo.reach_list[id as usize].ellipse);
         let mut best: Option<(Cost, u32)> = None;
         for &(index, to_from) in &memo.reach_list[receiver_reach as usize].crossings {
-            let crossing = &list[index as usize];
-            let part = crossing.receiver_part[supporter_type];
+            let crossing = &own.list[index as usize];
+            let part = own.receiver_parts(index as usize)[supporter_type];
             if part == UNREACHABLE {
                 continue;
             }
@@ -725,9 +758,9 @@ impl<'a> Pairing<'a> {
         let mut receiver_parts: Vec<Cost> = Vec::with_capacity(self.problem.graph.n_types);
         for receiver in 0..n_robots {
             let Some(id) = reach[receiver] else { continue };
-            let list = &self.crossings.per_robot[receiver].list;
+            let own = &self.crossings.per_robot[receiver];
             for &(index, to_from) in &memo.reach_list[id as usize].crossings {
-                let crossing = &list[index as usize];
+                let crossing = &own.list[index as usize];
                 let node = crossing.support_node as usize;
                 let Some(&(mark, bucket)) = bucket_of.get(node) else { continue };
                 if mark != generation {
@@ -735,7 +768,7 @@ impl<'a> Pairing<'a> {
                 }
                 // The receiver's part per supporter type, where it is below walking alone.
                 receiver_parts.clear();
-                receiver_parts.extend(crossing.receiver_part.iter().map(|&part| {
+                receiver_parts.extend(own.receiver_parts(index as usize).iter().map(|&part| {
                     let receiver_part = to_from.saturating_add(part);
                     if part == UNREACHABLE || receiver_part >= alone[receiver] {
                         UNREACHABLE
@@ -790,14 +823,15 @@ impl<'a> Pairing<'a> {
 
     /// Crossing `index` of `robot` for a supporter of `supporter_type`.
     pub fn crossing(&self, robot: usize, index: u32, supporter_type: usize) -> LocalCrossing {
-        let c = &self.crossings.per_robot[robot].list[index as usize];
+        let own = &self.crossings.per_robot[robot];
+        let c = own.list[index as usize];
         LocalCrossing {
             edge: c.edge,
             from: c.from,
             to: c.to,
             support_node: c.support_node,
-            receiver_part: c.receiver_part[supporter_type],
-            c_hat: c.c_hat[supporter_type],
+            receiver_part: own.receiver_parts(index as usize)[supporter_type],
+            c_hat: own.c_hats(index as usize)[supporter_type],
         }
     }
 }
@@ -829,10 +863,8 @@ impl<'a> PairCandidates<'a> {
             .enumerate()
             .map(|(robot_idx, crossings)| {
                 let robot_type = problem.robots[robot_idx].robot_type;
-                crossings
-                    .list
-                    .iter()
-                    .cloned()
+                (0..crossings.list.len())
+                    .map(|i| crossings.crossing(i))
                     .filter_map(|crossing| {
                         let receiver_to_from = table(robot_type, crossing.from)?;
                         let supporter_to_node = (0..graph.n_types)
