@@ -485,12 +485,6 @@ impl CoordMemo {
     pub fn clear(&mut self) {
         *self = CoordMemo::default();
     }
-
-    /// Entries held.
-    #[cfg(test)]
-    pub fn len(&self) -> usize {
-        self.values.len() + self.searches.len() + self.crossings.len() + self.reach_list.len()
-    }
 }
 
 /// What a robot standing on a node can use of coordination: the nodes it can pass on its way
