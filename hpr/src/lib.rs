@@ -18,3 +18,4 @@ macro_rules! out {
 pub mod cli;
 pub mod commands;
 pub mod exit;
+pub mod progress;

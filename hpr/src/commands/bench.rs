@@ -35,12 +35,19 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 10)]
         repeat: usize,
     },
-    /// A ladder of generated scenarios (hpr, 3 types): wall, CPU, peak memory, radio bytes and
-    /// messages, bytes per robot per map item, in one process and as processes.
+    /// A ladder of generated scenarios (3 types) on several graph families: wall, CPU, peak
+    /// memory, radio bytes and messages, bytes per robot per map item, in one process and as
+    /// processes.
     Scale {
-        /// NODES/ROBOTS[@EDGE_PROB] cases (edge probability: ten over the nodes by default).
+        /// Cases: NODES/ROBOTS[@EDGE_PROB] (Erdős-Rényi; edge probability ten over the nodes by
+        /// default), gridSIDE/ROBOTS or gridROWSxCOLS/ROBOTS (30% of the edges removed),
+        /// geometricNODES/ROBOTS, voronoiNODES/ROBOTS (the map-like families sense 5 and hear 10
+        /// node spacings).
         #[arg(long, value_delimiter = ',', default_value = super::bench_scale::LADDER)]
         cases: Vec<super::bench_scale::Case>,
+        /// The algorithm of every run.
+        #[arg(long, default_value = "hpr")]
+        algo: String,
         /// Also as processes: always, never, or (auto) up to --max-processes robots.
         #[arg(long, value_enum, default_value_t = WhenArg::Auto)]
         processes: WhenArg,
@@ -112,14 +119,22 @@ pub fn exec(command: BenchCommand) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        BenchCommand::Scale { cases, processes, max_processes, seed, types, out, hpr, timeout_s, json } => {
+        BenchCommand::Scale { cases, algo, processes, max_processes, seed, types, out, hpr, timeout_s, json } => {
             let processes = match processes {
                 WhenArg::Auto => None,
                 WhenArg::Always => Some(true),
                 WhenArg::Never => Some(false),
             };
+            if agent::algorithms::find(&algo).is_none() {
+                return Err(ExitError::bad_input(format!(
+                    "--algo {algo:?}: no such algorithm (one of {})",
+                    agent::algorithms::names()
+                ))
+                .into());
+            }
             let ladder = super::bench_scale::Ladder {
                 cases,
+                algo,
                 seed,
                 types,
                 processes,

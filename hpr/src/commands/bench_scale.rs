@@ -14,35 +14,130 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// One rung of the ladder: nodes, robots and edge probability (about ten neighbours per node).
+/// The graph family of a rung.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Case {
-    pub nodes: usize,
-    pub robots: usize,
-    pub edge_prob: f64,
+pub enum Family {
+    /// docs/model.md section 7's graphs, with this edge probability.
+    ErdosRenyi {
+        edge_prob: f64,
+    },
+    /// A road-like grid of `rows` x `cols` cells with 30% of its edges removed.
+    Grid {
+        rows: usize,
+        cols: usize,
+    },
+    Geometric,
+    Voronoi,
 }
 
-/// The default ladder, the issue's cases.
-pub const LADDER: &str = "100/16@0.1,400/64@0.02,1000/128@0.01,10000/1000@0.001";
+/// One rung of the ladder: a family, its nodes and the robots.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Case {
+    pub family: Family,
+    pub nodes: usize,
+    pub robots: usize,
+}
+
+/// The default ladder: the Erdős-Rényi rungs, then road-like grids and geometric and Voronoi
+/// graphs.
+pub const LADDER: &str =
+    "100/16@0.1,400/64@0.02,1000/128@0.01,10000/1000@0.001,grid64/64,grid64/256,geometric1000/256,voronoi1000/256";
+
+/// The fraction of the edges a grid rung removes (never disconnecting it).
+pub const GRID_REMOVAL: f64 = 0.3;
+
+impl Case {
+    /// The case as it is written on the command line.
+    pub fn label(&self) -> String {
+        match self.family {
+            Family::ErdosRenyi { edge_prob } => format!("{}/{}@{}", self.nodes, self.robots, edge_prob),
+            Family::Grid { rows, cols } if rows == cols => format!("grid{rows}/{}", self.robots),
+            Family::Grid { rows, cols } => format!("grid{rows}x{cols}/{}", self.robots),
+            Family::Geometric => format!("geometric{}/{}", self.nodes, self.robots),
+            Family::Voronoi => format!("voronoi{}/{}", self.nodes, self.robots),
+        }
+    }
+
+    /// `hpr generate`'s arguments for the case (seed, types and output added by the caller).
+    /// The map-like families sense 5 and hear 10 node spacings (on a 64x64 grid: factors 0.079
+    /// and 0.157), the Erdős-Rényi rungs keep the model's default factors.
+    pub fn generate_args(&self) -> Vec<String> {
+        let mut args: Vec<String> = Vec::new();
+        let mut push = |a: &str, b: String| {
+            args.push(a.to_string());
+            args.push(b);
+        };
+        push("--robots", self.robots.to_string());
+        match self.family {
+            Family::ErdosRenyi { edge_prob } => {
+                push("--nodes", self.nodes.to_string());
+                push("--edge-prob", edge_prob.to_string());
+            }
+            Family::Grid { rows, cols } => {
+                push("--family", "grid".into());
+                push("--grid-rows", rows.to_string());
+                push("--grid-cols", cols.to_string());
+                push("--grid-removal", GRID_REMOVAL.to_string());
+            }
+            Family::Geometric | Family::Voronoi => {
+                let family = if self.family == Family::Geometric { "geometric" } else { "voronoi" };
+                push("--family", family.into());
+                push("--nodes", self.nodes.to_string());
+            }
+        }
+        if !matches!(self.family, Family::ErdosRenyi { .. }) {
+            // Nodes are about 1 / (sqrt(nodes) - 1) apart on the unit square.
+            let spacing = 1.0 / ((self.nodes as f64).sqrt() - 1.0).max(1.0);
+            push("--sensing-factor", format!("{:.3}", 5.0 * spacing));
+            push("--comm-factor", format!("{:.3}", 10.0 * spacing));
+        }
+        args
+    }
+}
 
 impl std::str::FromStr for Case {
     type Err = String;
 
-    /// `NODES/ROBOTS[@EDGE_PROB]`; the edge probability defaults to ten over the nodes.
+    /// `NODES/ROBOTS[@EDGE_PROB]` (Erdős-Rényi; the edge probability defaults to ten over the
+    /// nodes), `gridSIDE/ROBOTS` or `gridROWSxCOLS/ROBOTS`, `geometricNODES/ROBOTS`,
+    /// `voronoiNODES/ROBOTS`.
     fn from_str(text: &str) -> Result<Case, String> {
-        let bad = || format!("{text:?}: a case is NODES/ROBOTS or NODES/ROBOTS@EDGE_PROB, e.g. 1000/128@0.01");
+        let bad = || {
+            format!(
+                "{text:?}: a case is NODES/ROBOTS[@EDGE_PROB] (Erdős-Rényi), gridSIDE/ROBOTS, gridROWSxCOLS/ROBOTS, \
+                 geometricNODES/ROBOTS or voronoiNODES/ROBOTS, e.g. 1000/128@0.01 or grid64/256"
+            )
+        };
+        let number = |t: &str| t.trim().parse::<usize>().map_err(|_| bad());
         let (sizes, edge_prob) = match text.split_once('@') {
             Some((sizes, p)) => (sizes, Some(p.parse::<f64>().map_err(|_| bad())?)),
             None => (text, None),
         };
-        let (nodes, robots) = sizes.split_once('/').ok_or_else(bad)?;
-        let nodes: usize = nodes.trim().parse().map_err(|_| bad())?;
-        let robots: usize = robots.trim().parse().map_err(|_| bad())?;
-        let edge_prob = edge_prob.unwrap_or((10.0 / nodes as f64).min(1.0));
-        if nodes < 2 || robots == 0 || robots > nodes || !(edge_prob > 0.0 && edge_prob <= 1.0) {
+        let (graph, robots) = sizes.split_once('/').ok_or_else(bad)?;
+        let robots = number(robots)?;
+        let graph = graph.trim();
+        let (family, nodes) = if let Some(side) = graph.strip_prefix("grid") {
+            let (rows, cols) = match side.split_once('x') {
+                Some((rows, cols)) => (number(rows)?, number(cols)?),
+                None => (number(side)?, number(side)?),
+            };
+            (Family::Grid { rows, cols }, rows.saturating_mul(cols))
+        } else if let Some(nodes) = graph.strip_prefix("geometric") {
+            (Family::Geometric, number(nodes)?)
+        } else if let Some(nodes) = graph.strip_prefix("voronoi") {
+            (Family::Voronoi, number(nodes)?)
+        } else {
+            let nodes = number(graph)?;
+            (Family::ErdosRenyi { edge_prob: edge_prob.unwrap_or((10.0 / nodes.max(1) as f64).min(1.0)) }, nodes)
+        };
+        let edge_prob_ok = match family {
+            Family::ErdosRenyi { edge_prob } => edge_prob > 0.0 && edge_prob <= 1.0,
+            _ => edge_prob.is_none(),
+        };
+        if nodes < 2 || robots == 0 || robots > nodes || !edge_prob_ok {
             return Err(bad());
         }
-        Ok(Case { nodes, robots, edge_prob })
+        Ok(Case { family, nodes, robots })
     }
 }
 
@@ -57,6 +152,9 @@ pub enum Mode {
 /// One measured run.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Row {
+    /// The case as written on the command line (`1000/128@0.01`, `grid64/256`).
+    pub case: String,
+    pub algo: String,
     pub nodes: usize,
     pub edges: usize,
     pub robots: usize,
@@ -82,6 +180,8 @@ pub struct Row {
 #[derive(Clone, Debug)]
 pub struct Ladder {
     pub cases: Vec<Case>,
+    /// The algorithm every run uses (`hpr run --algo`).
+    pub algo: String,
     pub seed: u64,
     pub types: usize,
     /// Which cases also run as processes (`None`: those with at most `auto_processes` robots).
@@ -107,13 +207,14 @@ pub fn run_ladder(ladder: &Ladder, dir: &Path, mut report: impl FnMut(&Row)) -> 
     std::fs::create_dir_all(dir).map_err(io(format!("creating {}", dir.display())))?;
     let mut rows = Vec::new();
     for case in cases {
-        let file = dir.join(format!("scenario-{}-{}.toml", case.nodes, case.robots));
+        let name = case.label().replace(['/', '@'], "-");
+        let file = dir.join(format!("scenario-{name}.toml"));
         let generated = Command::new(&generator)
             .arg("generate")
-            .args(["--nodes", &case.nodes.to_string(), "--robots", &case.robots.to_string()])
-            .args(["--edge-prob", &case.edge_prob.to_string(), "--types", &types.to_string()])
-            .args(["--seed", &seed.to_string(), "-o"])
+            .args(case.generate_args())
+            .args(["--types", &types.to_string(), "--seed", &seed.to_string(), "-o"])
             .arg(&file)
+            .stdout(std::process::Stdio::null())
             .status()
             .map_err(io("running hpr generate".into()))?;
         if !generated.success() {
@@ -127,13 +228,13 @@ pub fn run_ladder(ladder: &Ladder, dir: &Path, mut report: impl FnMut(&Row)) -> 
                 continue;
             }
             let out = dir.join(format!(
-                "run-{}-{}-{}",
-                case.nodes,
-                case.robots,
+                "run-{name}-{}-{}",
+                ladder.algo,
                 if mode == Mode::InProcess { "in-process" } else { "processes" }
             ));
             let _ = std::fs::remove_dir_all(&out);
-            let row = measure(&exe, &file, &out, mode, case.nodes, edges, case.robots, ladder.timeout)?;
+            let run = Run { exe: &exe, scenario: &file, out: &out, mode, algo: &ladder.algo, timeout: ladder.timeout };
+            let row = measure(&run, case, edges)?;
             report(&row);
             rows.push(row);
         }
@@ -141,19 +242,21 @@ pub fn run_ladder(ladder: &Ladder, dir: &Path, mut report: impl FnMut(&Row)) -> 
     Ok(rows)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn measure(
-    exe: &Path,
-    scenario: &Path,
-    out: &Path,
+/// One run to measure.
+struct Run<'a> {
+    exe: &'a Path,
+    scenario: &'a Path,
+    out: &'a Path,
     mode: Mode,
-    nodes: usize,
-    edges: usize,
-    robots: usize,
+    algo: &'a str,
     timeout: Option<Duration>,
-) -> Result<Row, ExitError> {
+}
+
+fn measure(run: &Run, case: &Case, edges: usize) -> Result<Row, ExitError> {
+    let Run { exe, scenario, out, mode, algo, timeout } = *run;
+    let (nodes, robots) = (case.nodes, case.robots);
     let mut command = Command::new(exe);
-    command.arg("run").arg(scenario).arg("--out").arg(out).arg("-q");
+    command.arg("run").arg(scenario).arg("--out").arg(out).arg("-q").args(["--algo", algo]);
     if mode == Mode::InProcess {
         command.arg("--in-process");
     }
@@ -206,6 +309,8 @@ fn measure(
     let number = |path: &[&str]| get(path).and_then(serde_json::Value::as_f64).unwrap_or(0.0);
     let radio_bytes = number(&["messages", "bytes"]) as u64;
     Ok(Row {
+        case: case.label(),
+        algo: algo.to_string(),
         nodes,
         edges,
         robots,
@@ -303,7 +408,9 @@ fn shm_used_kb() -> u64 {
 /// The table `hpr bench scale` prints.
 pub fn header() -> String {
     format!(
-        "{:>6} {:>7} {:>6} {:<11} {:>9} {:>8} {:>8} {:>9} {:>12} {:>9} {:>10} {:>7} {:>6}  {}",
+        "{:<18} {:<8} {:>6} {:>7} {:>6} {:<11} {:>9} {:>8} {:>8} {:>9} {:>12} {:>9} {:>10} {:>7} {:>6}  {}",
+        "case",
+        "algo",
         "nodes",
         "edges",
         "robots",
@@ -323,7 +430,9 @@ pub fn header() -> String {
 
 pub fn line(row: &Row) -> String {
     format!(
-        "{:>6} {:>7} {:>6} {:<11} {:>9} {:>8.2} {:>8.2} {:>9.0} {:>12} {:>9} {:>10.2} {:>7} {:>6}  {}",
+        "{:<18} {:<8} {:>6} {:>7} {:>6} {:<11} {:>9} {:>8.2} {:>8.2} {:>9.0} {:>12} {:>9} {:>10.2} {:>7} {:>6}  {}",
+        row.case,
+        row.algo,
         row.nodes,
         row.edges,
         row.robots,
@@ -352,10 +461,37 @@ mod tests {
 
     #[test]
     fn cases_parse_with_and_without_an_edge_probability() {
-        assert_eq!("400/64@0.02".parse::<Case>(), Ok(Case { nodes: 400, robots: 64, edge_prob: 0.02 }));
-        assert_eq!("1000/128".parse::<Case>(), Ok(Case { nodes: 1000, robots: 128, edge_prob: 0.01 }));
+        let er = |edge_prob| Family::ErdosRenyi { edge_prob };
+        assert_eq!("400/64@0.02".parse::<Case>(), Ok(Case { family: er(0.02), nodes: 400, robots: 64 }));
+        assert_eq!("1000/128".parse::<Case>(), Ok(Case { family: er(0.01), nodes: 1000, robots: 128 }));
         assert!("10/20".parse::<Case>().is_err(), "more robots than nodes");
         assert!("100x16".parse::<Case>().is_err());
-        assert_eq!(LADDER.split(',').filter_map(|c| c.parse::<Case>().ok()).count(), 4);
+        assert!("grid64/16@0.1".parse::<Case>().is_err(), "an edge probability is Erdős-Rényi's");
+        assert_eq!(LADDER.split(',').filter_map(|c| c.parse::<Case>().ok()).count(), 8);
+    }
+
+    #[test]
+    fn family_cases_parse_and_print_as_written() {
+        let grid = "grid64/256".parse::<Case>().unwrap();
+        assert_eq!(grid, Case { family: Family::Grid { rows: 64, cols: 64 }, nodes: 4096, robots: 256 });
+        let wide = "grid32x64/16".parse::<Case>().unwrap();
+        assert_eq!(wide.family, Family::Grid { rows: 32, cols: 64 });
+        assert_eq!(wide.nodes, 2048);
+        for text in ["grid64/256", "grid32x64/16", "geometric1000/256", "voronoi1000/256", "400/64@0.02"] {
+            assert_eq!(text.parse::<Case>().unwrap().label(), text);
+        }
+        assert!("geometric/16".parse::<Case>().is_err());
+        assert!("hex64/16".parse::<Case>().is_err());
+    }
+
+    #[test]
+    fn map_like_rungs_sense_five_and_hear_ten_spacings() {
+        let args = "grid64/256".parse::<Case>().unwrap().generate_args();
+        let value = |flag: &str| args.iter().position(|a| a == flag).map(|i| args[i + 1].clone());
+        assert_eq!(value("--sensing-factor").as_deref(), Some("0.079"));
+        assert_eq!(value("--comm-factor").as_deref(), Some("0.159"));
+        assert_eq!(value("--grid-removal").as_deref(), Some("0.3"));
+        let er = "1000/128".parse::<Case>().unwrap().generate_args();
+        assert!(!er.iter().any(|a| a == "--sensing-factor"), "Erdős-Rényi rungs keep the model's factors");
     }
 }

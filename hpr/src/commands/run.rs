@@ -70,6 +70,8 @@ pub fn exec(args: RunArgs) -> anyhow::Result<()> {
         eprintln!("hpr run: {note}");
     }
     let (dir, scenario_file) = run_folder(args.out.as_deref(), args.force, &scenario, &options.algo.name)?;
+    let goals: Vec<u32> = scenario.robots.iter().map(|r| r.goal as u32).collect();
+    let mut progress = crate::progress::Progress::new(!args.quiet, goals);
     let summary = if args.in_process {
         options.log_dir = Some(dir.clone());
         let mut events = sim::output::EventWriter::create(&dir)
@@ -79,7 +81,11 @@ pub fn exec(args: RunArgs) -> anyhow::Result<()> {
             if let Err(e) = events.write(batch) {
                 write_error.get_or_insert(e);
             }
+            for event in batch {
+                progress.step(event.step, &event.next_positions, event.messages.sent);
+            }
         })?;
+        progress.finish();
         if let Some(e) = write_error {
             return Err(anyhow::Error::new(e).context(format!("writing {}/events.jsonl", dir.display())));
         }
@@ -98,7 +104,10 @@ pub fn exec(args: RunArgs) -> anyhow::Result<()> {
             },
             ..Default::default()
         };
-        procs::launch(&scenario_file, scenario.robots.len(), &options, &dir, &launch)?.summary
+        let follow = crate::progress::follow_events(&dir.join("events.jsonl"), progress);
+        let report = procs::launch(&scenario_file, scenario.robots.len(), &options, &dir, &launch);
+        drop(follow);
+        report?.summary
     };
     if !args.quiet {
         out!("{}", sim::output::describe(&summary));
