@@ -15,6 +15,7 @@ pub mod dist;
 pub mod jsg;
 pub mod model;
 pub mod nocoord;
+mod recede;
 pub mod rhoca;
 mod rhoca_local;
 pub mod solvers;

@@ -43,18 +43,15 @@
 //! returned (ties: RHOC-A*'s), so RHOC-A* always ends with every robot home and never costs
 //! more than no coordination.
 
-use crate::common::{
-    add_incidental_supports, assemble, goal_tables, max_weight_matching, path_cost, support_saving, KeyHasher,
-    MoveLists, MoveOption, Track,
-};
+use crate::common::{goal_tables, support_saving, KeyHasher, MoveLists, MoveOption};
 use crate::coord::{robot_key, CoordMemo, Crossings, PairKey, Pairing};
 use crate::dist::{DistanceCache, DistanceTable, TableKey, Weights, UNREACHABLE};
-use crate::model::{Cost, Node, Problem, Solution, Support};
+use crate::model::{Cost, Node, Problem, Solution};
 use crate::nocoord::no_coordination_solution_with;
 use crate::SolveError;
 use std::cell::RefCell;
 use std::cmp::Reverse;
-use std::collections::{BinaryHeap, HashMap, HashSet};
+use std::collections::{BinaryHeap, HashMap};
 use std::hash::BuildHasherDefault;
 use std::sync::Arc;
 
@@ -164,6 +161,23 @@ pub fn solve_with_options(
     }
 }
 
+/// RHOC-A*'s pairs are planned by a joint search within the horizon.
+impl crate::recede::PairPlanner for &Planner<'_> {
+    fn paying_pairs(&mut self, positions: &[Node]) -> Vec<crate::recede::Paying> {
+        self.pairing.paying_pairs(&mut self.memo.borrow_mut(), positions)
+    }
+
+    fn pair_moves(
+        &mut self,
+        _: &[crate::recede::Paying],
+        a: usize,
+        b: usize,
+        positions: &[Node],
+    ) -> Option<(Option<MoveOption>, Option<MoveOption>)> {
+        self.plan_pair(a, b, positions[a], positions[b])
+    }
+}
+
 struct Planner<'a> {
     problem: &'a Problem,
     horizon: usize,
@@ -196,108 +210,9 @@ const REGULAR: u8 = 1;
 impl<'a> Planner<'a> {
     fn run(&self) -> Solution {
         let robots = &self.problem.robots;
-        let n_robots = robots.len();
-        let graph = &self.problem.graph;
-        let mut positions: Vec<Node> = robots.iter().map(|r| r.start).collect();
-        let mut tracks: Vec<Track> = robots.iter().map(|r| Track::new(r.start)).collect();
-        let mut robot_costs = vec![0 as Cost; n_robots];
-        let mut supports = Vec::new();
-        let mut previous_pairs: Vec<(usize, usize)> = Vec::new();
-        let mut seen: HashSet<Vec<u32>> = HashSet::new();
         let max_hops = robots.iter().zip(&self.goal).map(|(r, t)| t.hops(r.start) as usize).max().unwrap_or(0);
-        let step_cap = 2 * (graph.n_nodes + max_hops) + 2 * self.horizon + 8;
-
-        for step in 0..step_cap {
-            if positions.iter().zip(robots).all(|(&p, r)| p == r.goal) {
-                break;
-            }
-            let mut state: Vec<u32> = positions.clone();
-            state.extend(previous_pairs.iter().flat_map(|&(a, b)| [a as u32, b as u32]));
-            if !seen.insert(state) {
-                break;
-            }
-            let pairs = self.select_pairs(&positions, &previous_pairs);
-            let mut moves: Vec<Option<MoveOption>> = vec![None; n_robots];
-            let mut decided = vec![false; n_robots];
-            let mut planned_pairs = Vec::new();
-            for &(a, b) in &pairs {
-                if let Some((move_a, move_b)) = self.plan_pair(a, b, positions[a], positions[b]) {
-                    moves[a] = move_a;
-                    moves[b] = move_b;
-                    decided[a] = true;
-                    decided[b] = true;
-                    planned_pairs.push((a, b));
-                }
-            }
-            for robot_idx in 0..n_robots {
-                if decided[robot_idx] || robots[robot_idx].frozen {
-                    continue;
-                }
-                if let Some((to, edge)) = self.goal[robot_idx].next_hop(positions[robot_idx]) {
-                    let edge_data = &graph.edges[edge as usize];
-                    let cost = edge_data.cost[robots[robot_idx].robot_type];
-                    moves[robot_idx] = Some(MoveOption { edge, to, cost, risky: edge_data.is_risky() });
-                }
-            }
-            // Supports inside pairs, exactly where the pair searches counted them.
-            for &(a, b) in &planned_pairs {
-                for (receiver, supporter) in [(a, b), (b, a)] {
-                    let (Some(crossing), None) = (moves[receiver], moves[supporter]) else { continue };
-                    let saving = support_saving(
-                        graph,
-                        crossing.edge,
-                        robots[receiver].robot_type,
-                        robots[supporter].robot_type,
-                        positions[supporter],
-                    );
-                    if saving > 0 {
-                        robot_costs[receiver] -= saving;
-                        supports.push(Support {
-                            step,
-                            receiver,
-                            supporter,
-                            edge: crossing.edge,
-                            support_node: positions[supporter],
-                        });
-                    }
-                }
-            }
-            for robot_idx in 0..n_robots {
-                match moves[robot_idx] {
-                    Some(m) => {
-                        tracks[robot_idx].cross(m.edge, m.to);
-                        robot_costs[robot_idx] += m.cost;
-                        positions[robot_idx] = m.to;
-                    }
-                    None => tracks[robot_idx].wait(1),
-                }
-            }
-            previous_pairs = planned_pairs;
-        }
-        // Whoever is not home yet (step cap or a repeated state) finishes alone.
-        for robot_idx in 0..n_robots {
-            let path = self.goal[robot_idx].path_from(positions[robot_idx]).expect("the goal stays reachable");
-            robot_costs[robot_idx] += path_cost(graph, robots[robot_idx].robot_type, &path);
-            tracks[robot_idx].follow(&path);
-        }
-        let mut plan = assemble(tracks, supports);
-        add_incidental_supports(self.problem, &mut plan, &mut robot_costs);
-        Solution { plan, total_cost: robot_costs.iter().sum(), robot_costs }
-    }
-
-    fn select_pairs(&self, positions: &[Node], previous_pairs: &[(usize, usize)]) -> Vec<(usize, usize)> {
-        let n_robots = self.problem.robots.len();
-        let paying = self.pairing.paying_pairs(&mut self.memo.borrow_mut(), positions);
-        let mut weighted = Vec::with_capacity(paying.len());
-        for (a, b, value, _, _) in paying {
-            let alone = self.goal[a]
-                .cost_or_unreachable(positions[a])
-                .saturating_add(self.goal[b].cost_or_unreachable(positions[b]));
-            // Scaled so that the bonus for an existing pair only breaks exact ties.
-            let kept = Cost::from(previous_pairs.binary_search(&(a, b)).is_ok());
-            weighted.push((a, b, (alone - value) * (n_robots as Cost + 1) + kept));
-        }
-        max_weight_matching(n_robots, &weighted)
+        let step_cap = 2 * (self.problem.graph.n_nodes + max_hops) + 2 * self.horizon + 8;
+        crate::recede::recede(self.problem, &self.goal, step_cap, &mut &*self)
     }
 
     fn value_key(&self, a: usize, b: usize, at_a: Node, at_b: Node) -> PairKey {
