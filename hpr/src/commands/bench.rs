@@ -82,49 +82,8 @@ pub enum WhenArg {
 
 pub fn exec(command: BenchCommand) -> anyhow::Result<()> {
     match command {
-        BenchCommand::Bus { agents, ticks, payload, json, transport } => {
-            if !json {
-                out!("{:<20} {:>7} {:>8} {:>12} {:>11}", "transport", "agents", "ticks", "ticks/s", "startup ms");
-            }
-            for n in agents {
-                let mut rows = Vec::new();
-                for name in &transport {
-                    rows.push(match name.as_str() {
-                        "iox" => procs::bench::bench_iox(n, ticks, payload)?,
-                        "memory" => procs::bench::bench_memory(n, ticks, payload)?,
-                        #[cfg(feature = "zenoh")]
-                        "zenoh" => procs::bench::bench_zenoh(n, ticks, payload)?,
-                        other => {
-                            return Err(
-                                ExitError::bad_input(format!("--transport {other}: iox, zenoh or memory")).into()
-                            )
-                        }
-                    });
-                }
-                for row in rows {
-                    if json {
-                        out!("{}", serde_json::to_string(&row)?);
-                    } else {
-                        let startup = row.startup_ms.map_or_else(|| "-".to_string(), |s| format!("{s:.1}"));
-                        out!(
-                            "{:<20} {:>7} {:>8} {:>12.0} {:>11}",
-                            row.transport,
-                            row.n_agents,
-                            row.ticks,
-                            row.ticks_per_second,
-                            startup
-                        );
-                    }
-                }
-            }
-            Ok(())
-        }
+        BenchCommand::Bus { agents, ticks, payload, json, transport } => bus(agents, ticks, payload, json, transport),
         BenchCommand::Scale { cases, algo, processes, max_processes, seed, types, out, hpr, timeout_s, json } => {
-            let processes = match processes {
-                WhenArg::Auto => None,
-                WhenArg::Always => Some(true),
-                WhenArg::Never => Some(false),
-            };
             if agent::algorithms::find(&algo).is_none() {
                 return Err(ExitError::bad_input(format!(
                     "--algo {algo:?}: no such algorithm (one of {})",
@@ -137,82 +96,123 @@ pub fn exec(command: BenchCommand) -> anyhow::Result<()> {
                 algo,
                 seed,
                 types,
-                processes,
+                processes: match processes {
+                    WhenArg::Auto => None,
+                    WhenArg::Always => Some(true),
+                    WhenArg::Never => Some(false),
+                },
                 auto_processes: max_processes,
                 binary: hpr,
                 timeout: timeout_s.map(std::time::Duration::from_secs),
             };
-            let dir = out.clone().unwrap_or_else(super::bench_scale::default_dir);
-            if !json {
-                out!("{}", super::bench_scale::header());
-            }
-            let result = super::bench_scale::run_ladder(&ladder, &dir, |row| {
-                if json {
-                    out!("{}", serde_json::to_string(row).unwrap_or_default());
-                } else {
-                    out!("{}", super::bench_scale::line(row));
-                }
-            });
-            if out.is_none() {
-                let _ = std::fs::remove_dir_all(&dir);
-            }
-            result?;
-            Ok(())
+            scale(&ladder, out, json)
         }
-        BenchCommand::Run { scenario, algo, repeat } => {
-            let scenario = match &scenario {
-                Some(path) => load(path)?,
-                None => scenarios::builtin_default(),
-            };
-            let options = sim::RunOptions { algo: agent::algorithms::spec(&algo), ..sim::RunOptions::default() };
-            let base = std::env::temp_dir().join(format!("hpr-bench-{}", std::process::id()));
-            std::fs::create_dir_all(&base)?;
-            let scenario_file = base.join("scenario.toml");
-            std::fs::write(&scenario_file, scenarios::to_toml(&scenario))?;
-            let (mut in_process, mut processes, mut startup) = (Vec::new(), Vec::new(), Vec::new());
-            let (mut zenoh, mut zenoh_startup): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
-            for i in 0..repeat {
-                let result = sim::run_scenario(&scenario, &options, |_| {})?;
-                in_process.push(result.summary.timing.wall_ms);
-                let dir = base.join(format!("run-{i}"));
-                std::fs::create_dir_all(&dir)?;
-                let report = procs::launch(
-                    &scenario_file,
-                    scenario.robots.len(),
-                    &options,
-                    &dir,
-                    &procs::LaunchOptions::default(),
-                )?;
-                processes.push(report.summary.timing.wall_ms);
-                startup.push(report.summary.timing.startup_ms);
+        BenchCommand::Run { scenario, algo, repeat } => run(scenario, algo, repeat),
+    }
+}
+
+/// `hpr bench bus`.
+fn bus(agents: Vec<usize>, ticks: usize, payload: usize, json: bool, transport: Vec<String>) -> anyhow::Result<()> {
+    if !json {
+        out!("{:<20} {:>7} {:>8} {:>12} {:>11}", "transport", "agents", "ticks", "ticks/s", "startup ms");
+    }
+    for n in agents {
+        let mut rows = Vec::new();
+        for name in &transport {
+            rows.push(match name.as_str() {
+                "iox" => procs::bench::bench_iox(n, ticks, payload)?,
+                "memory" => procs::bench::bench_memory(n, ticks, payload)?,
                 #[cfg(feature = "zenoh")]
-                {
-                    let dir = base.join(format!("zenoh-{i}"));
-                    std::fs::create_dir_all(&dir)?;
-                    let launch =
-                        procs::LaunchOptions { transport: procs::Transport::Zenoh, ..procs::LaunchOptions::default() };
-                    let report = procs::launch(&scenario_file, scenario.robots.len(), &options, &dir, &launch)?;
-                    zenoh.push(report.summary.timing.wall_ms);
-                    zenoh_startup.push(report.summary.timing.startup_ms);
-                }
+                "zenoh" => procs::bench::bench_zenoh(n, ticks, payload)?,
+                other => return Err(ExitError::bad_input(format!("--transport {other}: iox, zenoh or memory")).into()),
+            });
+        }
+        for row in rows {
+            if json {
+                out!("{}", serde_json::to_string(&row)?);
+            } else {
+                let startup = row.startup_ms.map_or_else(|| "-".to_string(), |s| format!("{s:.1}"));
+                out!(
+                    "{:<20} {:>7} {:>8} {:>12.0} {:>11}",
+                    row.transport,
+                    row.n_agents,
+                    row.ticks,
+                    row.ticks_per_second,
+                    startup
+                );
             }
-            let _ = std::fs::remove_dir_all(&base);
-            let (a, b) = (median(&mut in_process), median(&mut processes));
-            out!(
-                "scenario {} ({} robots), algo {}, {repeat} runs each (medians)",
-                scenario.name,
-                scenario.robots.len(),
-                options.algo.name
-            );
-            out!("in-process wall       {a:.2} ms");
-            out!("processes wall        {b:.2} ms  ({:.2}x in-process, start-up excluded)", b / a);
-            out!("processes start-up    {:.2} ms", median(&mut startup));
-            if !zenoh.is_empty() {
-                let z = median(&mut zenoh);
-                out!("zenoh processes wall  {z:.2} ms  ({:.2}x in-process, start-up excluded)", z / a);
-                out!("zenoh start-up        {:.2} ms", median(&mut zenoh_startup));
-            }
-            Ok(())
         }
     }
+    Ok(())
+}
+
+/// `hpr bench scale`: the ladder, into `out` (default: a temporary folder removed afterwards).
+fn scale(ladder: &super::bench_scale::Ladder, out: Option<PathBuf>, json: bool) -> anyhow::Result<()> {
+    let dir = out.clone().unwrap_or_else(super::bench_scale::default_dir);
+    if !json {
+        out!("{}", super::bench_scale::header());
+    }
+    let result = super::bench_scale::run_ladder(ladder, &dir, |row| {
+        if json {
+            out!("{}", serde_json::to_string(row).unwrap_or_default());
+        } else {
+            out!("{}", super::bench_scale::line(row));
+        }
+    });
+    if out.is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    result?;
+    Ok(())
+}
+
+/// `hpr bench run`.
+fn run(scenario: Option<PathBuf>, algo: String, repeat: usize) -> anyhow::Result<()> {
+    let scenario = match &scenario {
+        Some(path) => load(path)?,
+        None => scenarios::builtin_default(),
+    };
+    let options = sim::RunOptions { algo: agent::algorithms::spec(&algo), ..sim::RunOptions::default() };
+    let base = std::env::temp_dir().join(format!("hpr-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&base)?;
+    let scenario_file = base.join("scenario.toml");
+    std::fs::write(&scenario_file, scenarios::to_toml(&scenario))?;
+    let (mut in_process, mut processes, mut startup) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut zenoh, mut zenoh_startup): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
+    for i in 0..repeat {
+        let result = sim::run_scenario(&scenario, &options, |_| {})?;
+        in_process.push(result.summary.timing.wall_ms);
+        let dir = base.join(format!("run-{i}"));
+        std::fs::create_dir_all(&dir)?;
+        let report =
+            procs::launch(&scenario_file, scenario.robots.len(), &options, &dir, &procs::LaunchOptions::default())?;
+        processes.push(report.summary.timing.wall_ms);
+        startup.push(report.summary.timing.startup_ms);
+        #[cfg(feature = "zenoh")]
+        {
+            let dir = base.join(format!("zenoh-{i}"));
+            std::fs::create_dir_all(&dir)?;
+            let launch = procs::LaunchOptions { transport: procs::Transport::Zenoh, ..procs::LaunchOptions::default() };
+            let report = procs::launch(&scenario_file, scenario.robots.len(), &options, &dir, &launch)?;
+            zenoh.push(report.summary.timing.wall_ms);
+            zenoh_startup.push(report.summary.timing.startup_ms);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&base);
+    let (a, b) = (median(&mut in_process), median(&mut processes));
+    out!(
+        "scenario {} ({} robots), algo {}, {repeat} runs each (medians)",
+        scenario.name,
+        scenario.robots.len(),
+        options.algo.name
+    );
+    out!("in-process wall       {a:.2} ms");
+    out!("processes wall        {b:.2} ms  ({:.2}x in-process, start-up excluded)", b / a);
+    out!("processes start-up    {:.2} ms", median(&mut startup));
+    if !zenoh.is_empty() {
+        let z = median(&mut zenoh);
+        out!("zenoh processes wall  {z:.2} ms  ({:.2}x in-process, start-up excluded)", z / a);
+        out!("zenoh start-up        {:.2} ms", median(&mut zenoh_startup));
+    }
+    Ok(())
 }
