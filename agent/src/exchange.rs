@@ -102,7 +102,8 @@ pub struct Exchange {
     asked: BTreeMap<NodeId, RobotId>,
     children: BTreeSet<RobotId>,
     roster: Vec<MemberInfo>,
-    roster_index: BTreeMap<RobotId, usize>,
+    /// Where each member's entry is in `roster` (lookups only; [`Exchange::group`] sorts).
+    roster_index: crate::map::IdMap<RobotId, usize>,
     /// The joint step of this step's group, and the peers that have it.
     joint: Option<(RobotId, Vec<RobotId>, Vec<MemberStep>)>,
     joint_sent: BTreeSet<RobotId>,
@@ -134,7 +135,7 @@ impl Exchange {
             asked: BTreeMap::new(),
             children: BTreeSet::new(),
             roster: Vec::new(),
-            roster_index: BTreeMap::new(),
+            roster_index: crate::map::IdMap::default(),
             joint: None,
             joint_sent: BTreeSet::new(),
             queue: VecDeque::new(),
@@ -176,15 +177,18 @@ impl Exchange {
 
     /// The group as this robot sees it: every roster entry that reached it, by id.
     pub fn group(&self) -> Vec<RobotId> {
-        self.roster_index.keys().copied().collect()
+        let mut group: Vec<RobotId> = self.roster.iter().map(|m| m.robot).collect();
+        group.sort_unstable();
+        group
     }
 
     pub fn member(&self, robot: RobotId) -> Option<&MemberInfo> {
         self.roster_index.get(&robot).map(|&i| &self.roster[i])
     }
 
+    /// Every roster entry, in the order they reached this robot.
     pub fn members(&self) -> impl Iterator<Item = &MemberInfo> {
-        self.roster_index.values().map(|&i| &self.roster[i])
+        self.roster.iter()
     }
 
     pub fn joint(&self) -> Option<&(RobotId, Vec<RobotId>, Vec<MemberStep>)> {
@@ -204,10 +208,15 @@ impl Exchange {
         if self.roster_index.contains_key(&info.robot) {
             return None;
         }
+        Some(self.push_member(info))
+    }
+
+    /// Adds the entry of a robot the roster does not hold yet; returns its position.
+    fn push_member(&mut self, info: MemberInfo) -> usize {
         let position = self.roster.len();
         self.roster.push(info);
         self.roster_index.insert(info.robot, position);
-        Some(position)
+        position
     }
 
     fn valid_robot(&self, robot: RobotId) -> bool {
@@ -353,16 +362,22 @@ impl Exchange {
                     self.take_stars(map, from, &delta)
                 }
                 Radio::Roster(entries) if linked => {
+                    let mut positions = Vec::with_capacity(entries.len());
                     for entry in entries {
                         // A robot that does not exist, or an entry contradicting one this robot
                         // holds (its own included): a peer's word against what is known.
-                        let conflict = self.roster_index.get(&entry.robot).is_some_and(|&i| self.roster[i] != entry);
-                        if entry.robot.0 >= self.n_robots || conflict {
+                        let held = self.roster_index.get(&entry.robot).copied();
+                        if entry.robot.0 >= self.n_robots || held.is_some_and(|i| self.roster[i] != entry) {
                             self.bad += 1;
                             continue;
                         }
-                        let position = self.add_member(entry).unwrap_or_else(|| self.roster_index[&entry.robot]);
-                        self.peers.entry(from).or_default().roster.insert(position);
+                        positions.push(held.unwrap_or_else(|| self.push_member(entry)));
+                    }
+                    if !positions.is_empty() {
+                        let peer = self.peers.entry(from).or_default();
+                        for position in positions {
+                            peer.roster.insert(position);
+                        }
                     }
                 }
                 _ => self.bad += 1,
@@ -422,14 +437,15 @@ impl Exchange {
     fn update_place(&mut self, out: &mut Vec<RadioMessage>) {
         let mut best = (self.me, 0u32, self.me);
         for &neighbour in self.heard.keys() {
-            let (root, hops) = match self.places.get(&neighbour) {
+            let place = self.places.get(&neighbour);
+            // A neighbour that counts this robot as its parent cannot be its way to the root.
+            if place.is_some_and(|p| p.parent == Some(self.me)) {
+                continue;
+            }
+            let (root, hops) = match place {
                 Some(place) => (place.root, place.hops),
                 None => (neighbour, 0),
             };
-            // A neighbour that counts this robot as its parent cannot be its way to the root.
-            if self.places.get(&neighbour).is_some_and(|p| p.parent == Some(self.me)) {
-                continue;
-            }
             let candidate = (root, hops + 1, neighbour);
             if candidate < best {
                 best = candidate;
