@@ -1,4 +1,7 @@
 //! `hpr experiment` as a user types it: outputs, resuming, multi-process runs, bad input.
+//!
+//! (About 900 lines on purpose: one suite per command, as the other suites of the binary; its
+//! tests share the small sweep configurations and row readers at the top.)
 
 use std::path::{Path, PathBuf};
 use std::process::Output;

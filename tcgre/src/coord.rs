@@ -1,5 +1,9 @@
 //! Single coordinations, shared by CES and RHOC-A*.
 //!
+//! (About 1050 lines on purpose: the crossings, the reaches, the pairing and the pair values
+//! are one exactness argument over shared private types, and each bound below is used by the
+//! next; the tests are in `coord/tests.rs`.)
+//!
 //! A coordination is (receiver, supporter, risky edge crossed from `from` to `to`, support node):
 //! the receiver walks its shortest path to `from`, crosses while the supporter stands on the
 //! support node, then walks its shortest path from `to` to its goal; the supporter walks its
