@@ -133,7 +133,7 @@ pub struct ExperimentOptions {
     /// Keep every run's folder (scenario, summary, events) under `out/runs/`, so `hpr render`
     /// can replay it (a runner of processes always keeps theirs, with logs).
     pub keep_runs: bool,
-    /// Show a progress bar (the caller decides: a terminal, and not CI).
+    /// Show a progress bar on stderr (the caller decides: stderr a terminal, and not CI).
     pub progress: bool,
     /// The share of the plan to make ([`Shard::WHOLE`]: every run).
     pub shard: Shard,
@@ -483,7 +483,8 @@ fn write_outputs(
     Ok(files)
 }
 
-/// A progress bar on a terminal, or a line every tenth of the way otherwise.
+/// A progress bar on the terminal (stderr), or a line on stdout every tenth of the way
+/// otherwise (a sweep's log in a pipe or a cluster job's output file).
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
     total: u64,
@@ -493,7 +494,7 @@ struct Progress {
 impl Progress {
     fn new(show: bool, total: u64) -> Progress {
         let bar = show.then(|| {
-            let bar = indicatif::ProgressBar::with_draw_target(Some(total), indicatif::ProgressDrawTarget::stdout());
+            let bar = indicatif::ProgressBar::with_draw_target(Some(total), indicatif::ProgressDrawTarget::stderr());
             let style = indicatif::ProgressStyle::with_template(
                 "{bar:40.cyan/blue} {pos}/{len} runs  {elapsed_precise} elapsed, ETA {eta_precise}",
             )

@@ -95,7 +95,7 @@ pub fn exec(args: ExperimentArgs) -> anyhow::Result<()> {
             PathBuf::from("results").join(name)
         }
     };
-    let progress = std::io::stdout().is_terminal() && std::env::var_os("CI").is_none();
+    let progress = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
     procs::os::install_signal_flag();
     let options = experiment::ExperimentOptions {
         config: args.config,
