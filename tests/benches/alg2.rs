@@ -164,11 +164,21 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("alg2_grid64_16_of_256_robots");
     g.sample_size(10);
     let solver = tcgre::solvers::find("rhoca").unwrap();
+    let config = Alg2 {
+        alpha: 1.0,
+        epsilon: None,
+        candidate_cap: 3,
+        max_combinations: agent::planner::MAX_COMBINATIONS,
+        solver,
+        horizon: 3,
+        candidates: &FrontierCandidates,
+        waits: &NoWaits,
+    };
     g.bench_function("rhoca", |b| {
         b.iter(|| {
             let mut cache = PlanCache::default();
             let mut rng = agent::Stream::new(1);
-            coordinate(&map, &mut cache, &members, 3, 1.0, solver, 3, None, false, &mut rng).unwrap()
+            coordinate(&map, &mut cache, &members, &config, &mut rng).unwrap()
         })
     });
     g.finish();
