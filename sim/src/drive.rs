@@ -210,13 +210,19 @@ pub fn drive_world<L: WorldLink>(
             events.extend(batch);
         }
     }
+    Ok(RunOutput { summary: world.summary(run_timing(&world, extra_planning, started)), events })
+}
+
+/// A run's timing in one process or from the world's side: the planning time the agents
+/// reported plus `extra_planning` (spent before the run, e.g. the oracle's solve), and the
+/// wall time since `started`.
+pub(crate) fn run_timing(world: &World, extra_planning: Duration, started: Instant) -> Timing {
     let planning_us: u64 = world.agents_planning_us();
-    let timing = Timing {
+    Timing {
         planning_ms: extra_planning.as_secs_f64() * 1e3 + planning_us as f64 / 1e3,
         wall_ms: started.elapsed().as_secs_f64() * 1e3,
         startup_ms: 0.0,
-    };
-    Ok(RunOutput { summary: world.summary(timing), events })
+    }
 }
 
 /// Fails the robots `outside` reports dead (no answer is awaited from them any more); returns

@@ -4,14 +4,14 @@
 //! turns spread their agents over a pool of threads as wide as the machine. Every message is
 //! encoded and decoded exactly as between processes, so a run gives the same bytes either way.
 
-use crate::drive::{is_planning, with_driver_counts, Answerer, DriveError};
+use crate::drive::{is_planning, run_timing, with_driver_counts, Answerer, DriveError};
 pub use crate::drive::{RunOutput, Traffic};
 use crate::external::ExternalAgent;
 use agent::Agent;
 use protocol::{decode, decode_frame, encode, Frame, ToAgent, ToWorld};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
-use world::report::{StepEvent, Timing};
+use world::report::StepEvent;
 use world::{Answer, Next, World};
 
 /// Turns smaller than this many bytes run on the calling thread: spreading them costs more than
@@ -168,13 +168,7 @@ fn step_all(
             }
         }
     }
-    let planning_us: u64 = world.agents_planning_us();
-    let timing = Timing {
-        planning_ms: extra_planning.as_secs_f64() * 1e3 + planning_us as f64 / 1e3,
-        wall_ms: started.elapsed().as_secs_f64() * 1e3,
-        startup_ms: 0.0,
-    };
-    let output = RunOutput { summary: world.summary(timing), events };
+    let output = RunOutput { summary: world.summary(run_timing(&world, extra_planning, started)), events };
     // A robot a program drove has an agent that never saw a message.
     let agents = slots
         .into_iter()

@@ -186,18 +186,7 @@ impl RobotCrossings {
 impl Crossings {
     /// Finds every robot's crossings from its table toward its goal (`goal`).
     pub fn find(problem: &Problem, cache: &DistanceCache, goal: &[TableId]) -> Crossings {
-        let per_robot = problem
-            .robots
-            .iter()
-            .enumerate()
-            .map(|(robot_idx, robot)| {
-                if robot.frozen {
-                    return Arc::default();
-                }
-                Arc::new(RobotCrossings::find(problem, robot.robot_type, cache.get(goal[robot_idx])))
-            })
-            .collect();
-        Crossings { per_robot }
+        Crossings::find_shared(problem, cache, goal, &mut CoordMemo::default())
     }
 
     /// [`Crossings::find`], each robot's list taken from `memo` when a solve on this graph

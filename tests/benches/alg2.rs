@@ -39,19 +39,7 @@ fn group() -> (PartialMap, Vec<Member>) {
             seen.edges.retain(|e| !goals.contains(&e.u.0) && !goals.contains(&e.v.0));
             map.merge(&seen);
         }
-        let members: Vec<Member> = scenario
-            .robots
-            .iter()
-            .enumerate()
-            .map(|(i, r)| Member {
-                robot: i as u32,
-                robot_type: r.robot_type,
-                node: NodeId(r.start as u32),
-                goal: NodeId(r.goal as u32),
-                goal_point: (points[r.goal].x, points[r.goal].y),
-                finished: false,
-            })
-            .collect();
+        let members: Vec<Member> = (0..scenario.robots.len()).map(|i| member(&scenario, i)).collect();
         let enough = members.iter().all(|m| {
             let paths = ShortestPaths::new(&map, m.node, m.robot_type);
             candidates(&map, &paths, m.goal, m.goal_point, 3).len() == 3 && !map.knows(m.goal)
@@ -106,21 +94,36 @@ fn grid_group() -> (PartialMap, Vec<Member>) {
                 .delta(&problem.graph, &points),
         );
     }
-    let members = group
-        .iter()
-        .map(|&i| {
-            let r = &scenario.robots[i];
-            Member {
-                robot: i as u32,
-                robot_type: r.robot_type,
-                node: NodeId(r.start as u32),
-                goal: NodeId(r.goal as u32),
-                goal_point: (points[r.goal].x, points[r.goal].y),
-                finished: false,
-            }
-        })
-        .collect();
+    let members = group.iter().map(|&i| member(&scenario, i)).collect();
     (map, members)
+}
+
+/// Robot `i` of `scenario` as a group member at its start, its goal unreached.
+fn member(scenario: &scenarios::Scenario, i: usize) -> Member {
+    let r = &scenario.robots[i];
+    let goal = &scenario.coordinates.as_ref().expect("a generated scenario has coordinates")[r.goal];
+    Member {
+        robot: i as u32,
+        robot_type: r.robot_type,
+        node: NodeId(r.start as u32),
+        goal: NodeId(r.goal as u32),
+        goal_point: (goal.x, goal.y),
+        finished: false,
+    }
+}
+
+/// The paper's Alg. 2 with `solver`: alpha 1, k = 3, horizon 3, frontier candidates, no waits.
+fn paper_config(solver: &tcgre::solvers::SolverEntry) -> Alg2<'_> {
+    Alg2 {
+        alpha: 1.0,
+        epsilon: None,
+        candidate_cap: 3,
+        max_combinations: agent::planner::MAX_COMBINATIONS,
+        solver,
+        horizon: 3,
+        candidates: &FrontierCandidates,
+        waits: &NoWaits,
+    }
 }
 
 fn bench(c: &mut Criterion) {
@@ -129,16 +132,7 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     for name in ["rhoca", "ces"] {
         let solver = tcgre::solvers::find(name).unwrap();
-        let config = Alg2 {
-            alpha: 1.0,
-            epsilon: None,
-            candidate_cap: 3,
-            max_combinations: agent::planner::MAX_COMBINATIONS,
-            solver,
-            horizon: 3,
-            candidates: &FrontierCandidates,
-            waits: &NoWaits,
-        };
+        let config = paper_config(solver);
         // A leader's first decision on this map: graph and distance tables built from scratch.
         g.bench_function(name, |b| {
             b.iter(|| {
@@ -164,16 +158,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("alg2_grid64_16_of_256_robots");
     g.sample_size(10);
     let solver = tcgre::solvers::find("rhoca").unwrap();
-    let config = Alg2 {
-        alpha: 1.0,
-        epsilon: None,
-        candidate_cap: 3,
-        max_combinations: agent::planner::MAX_COMBINATIONS,
-        solver,
-        horizon: 3,
-        candidates: &FrontierCandidates,
-        waits: &NoWaits,
-    };
+    let config = paper_config(solver);
     g.bench_function("rhoca", |b| {
         b.iter(|| {
             let mut cache = PlanCache::default();

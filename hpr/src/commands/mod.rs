@@ -106,6 +106,19 @@ pub fn prepare_out_dir(dir: &Path, force: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The end of `hpr run` and `hpr serve`: the summary and the folder on the terminal (unless
+/// `quiet`), and exit 3 with the first reasons when every robot failed.
+pub fn conclude(summary: &world::report::Summary, dir: &Path, quiet: bool) -> anyhow::Result<()> {
+    if !quiet {
+        out!("{}", sim::output::describe(summary));
+        out!("wrote {}", dir.display());
+    }
+    match sim::output::all_failed(summary) {
+        Some(message) => Err(ExitError::failed(message).into()),
+        None => Ok(()),
+    }
+}
+
 pub fn load(path: &Path) -> Result<Scenario, ExitError> {
     sim::limits::check_file_fits(path)?;
     scenarios::load(path).map_err(|e| ExitError::bad_input(e.to_string()))

@@ -1,6 +1,6 @@
 //! `hpr run`: a scenario simulated in one process or as processes, into a run folder.
 
-use super::{load, run_folder, RunSelect, TransportArg};
+use super::{conclude, load, run_folder, RunSelect, TransportArg};
 use crate::exit::ExitError;
 use anyhow::Context;
 use std::path::PathBuf;
@@ -109,12 +109,5 @@ pub fn exec(args: RunArgs) -> anyhow::Result<()> {
         drop(follow);
         report?.summary
     };
-    if !args.quiet {
-        out!("{}", sim::output::describe(&summary));
-        out!("wrote {}", dir.display());
-    }
-    match sim::output::all_failed(&summary) {
-        Some(message) => Err(ExitError::failed(message).into()),
-        None => Ok(()),
-    }
+    conclude(&summary, &dir, args.quiet)
 }

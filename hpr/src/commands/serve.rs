@@ -1,6 +1,6 @@
 //! `hpr serve`: the world of a run whose robots join over the network (Zenoh).
 
-use super::{load, run_folder, token_from, RunSelect, JOIN_TOKEN_ENV};
+use super::{conclude, load, run_folder, token_from, RunSelect, JOIN_TOKEN_ENV};
 use crate::exit::ExitError;
 use anyhow::Context;
 use std::path::PathBuf;
@@ -76,12 +76,5 @@ pub fn exec(args: ServeArgs) -> anyhow::Result<()> {
     result?;
     let summary: world::report::Summary =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).context("reading summary.json")?)?;
-    if !args.quiet {
-        out!("{}", sim::output::describe(&summary));
-        out!("wrote {}", dir.display());
-    }
-    match sim::output::all_failed(&summary) {
-        Some(message) => Err(ExitError::failed(message).into()),
-        None => Ok(()),
-    }
+    conclude(&summary, &dir, args.quiet)
 }
