@@ -242,6 +242,12 @@ pub trait WorldLink {
     where
         Self: Sized;
 
+    /// Appends to `into` the agents whose heartbeat came out of band (not as a message, see
+    /// [`AgentLink::heartbeats`]) since the last call. The default: none ever does.
+    fn take_heartbeats(&mut self, into: &mut Vec<AgentIdx>) {
+        let _ = into;
+    }
+
     /// Sends the message to every agent not known to be gone. Tries all of them and returns
     /// the first error, if any.
     fn broadcast(&mut self, msg: &[u8]) -> Result<(), BusError> {
@@ -280,6 +286,27 @@ pub trait AgentLink {
         let mut buf = Vec::new();
         Ok(self.recv_into(&mut buf, timeout)?.map(|_| buf))
     }
+
+    /// Heartbeats that another thread can send while this link's thread computes an answer,
+    /// out of band (the world learns them from [`WorldLink::take_heartbeats`]): then an agent's
+    /// driver answers every message on the link's own thread. `None` (the default): heartbeats
+    /// are messages, sent with [`AgentLink::try_send`] from the link's thread, so the answer
+    /// must be computed on another.
+    fn heartbeats(&self) -> Option<Box<dyn HeartbeatSource>> {
+        None
+    }
+}
+
+/// Opens heartbeat ports for the thread that calls it ([`AgentLink::heartbeats`]).
+pub trait HeartbeatSource: Send {
+    /// The calling thread's heartbeat port; it stays on that thread.
+    fn open(&self) -> Result<Box<dyn Heartbeat>, BusError>;
+}
+
+/// One thread's heartbeat port.
+pub trait Heartbeat {
+    /// Tells the world that the agent is alive. Never blocks.
+    fn beat(&mut self) -> Result<(), BusError>;
 }
 
 /// Checks the message length against the options; shared by both implementations.

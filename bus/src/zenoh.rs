@@ -49,6 +49,9 @@ const START: u8 = 3;
 const REFUSED: u8 = 4;
 const BYE: u8 = 5;
 const BYE_ACK: u8 = 6;
+/// Agent to world, from the agent's heartbeat thread: alive, still computing. Outside the
+/// sequence numbers and the credit; never blocks.
+const BEAT: u8 = 7;
 const HEADER: usize = 9;
 
 /// The environment variable naming a Zenoh configuration file (JSON5) to start from, for what
@@ -222,6 +225,9 @@ pub struct ZenohWorld {
     stash: VecDeque<(AgentIdx, Vec<u8>)>,
     ready: bool,
     refused: usize,
+    /// Agents whose heartbeat came and was not taken yet, each once.
+    beats: Vec<AgentIdx>,
+    beat_pending: Vec<bool>,
     _subscriber: Subscriber<()>,
     _alive: Subscriber<()>,
     _token: LivelinessToken,
@@ -278,6 +284,8 @@ impl ZenohWorld {
             stash: VecDeque::new(),
             ready: false,
             refused: 0,
+            beats: Vec::new(),
+            beat_pending: vec![false; n_agents],
             _subscriber: subscriber,
             _alive: alive,
             _token: token,
@@ -422,6 +430,12 @@ impl ZenohWorld {
                         link.bye_acked = true;
                         Ok(None)
                     }
+                    BEAT => {
+                        if !std::mem::replace(&mut self.beat_pending[agent_idx], true) {
+                            self.beats.push(agent_idx);
+                        }
+                        Ok(None)
+                    }
                     _ => Ok(None),
                 }
             }
@@ -535,6 +549,13 @@ impl WorldLink for ZenohWorld {
 
     fn is_gone(&self, agent_idx: AgentIdx) -> bool {
         self.links.get(agent_idx).is_some_and(|l| l.gone)
+    }
+
+    fn take_heartbeats(&mut self, into: &mut Vec<AgentIdx>) {
+        for &agent_idx in &self.beats {
+            self.beat_pending[agent_idx] = false;
+        }
+        into.append(&mut self.beats);
     }
 
     fn shutdown(mut self, timeout: Duration) -> Result<(), BusError> {
@@ -824,6 +845,42 @@ impl AgentLink for ZenohAgent {
                 return Ok(None);
             }
         }
+    }
+
+    fn heartbeats(&self) -> Option<Box<dyn crate::HeartbeatSource>> {
+        let zid = self.session.zid().to_string();
+        Some(Box::new(ZenohHeartbeats {
+            session: self.session.clone(),
+            key: format!("{ROOT}/up/{}/{zid}", self.agent_idx),
+        }))
+    }
+}
+
+/// Heartbeats from another thread: a publisher of its own on the agent's uplink key.
+struct ZenohHeartbeats {
+    session: Session,
+    key: String,
+}
+
+impl crate::HeartbeatSource for ZenohHeartbeats {
+    fn open(&self) -> Result<Box<dyn crate::Heartbeat>, BusError> {
+        let publisher = self
+            .session
+            .declare_publisher(self.key.clone())
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+            .map_err(|e| zenoh_error("declaring the heartbeat publisher", e))?;
+        Ok(Box::new(ZenohHeartbeat { publisher }))
+    }
+}
+
+struct ZenohHeartbeat {
+    publisher: Publisher<'static>,
+}
+
+impl crate::Heartbeat for ZenohHeartbeat {
+    fn beat(&mut self) -> Result<(), BusError> {
+        self.publisher.put(frame(BEAT, 0, &[])).wait().map_err(|e| zenoh_error("sending a heartbeat", e))
     }
 }
 

@@ -381,6 +381,61 @@ fn world_gone_is_seen_by_agents<H: Harness>(harness: &H) {
     );
 }
 
+/// Heartbeats sent from another thread than the link's ([`AgentLink::heartbeats`]) reach the
+/// world out of band, each agent's under its own index; a bus without them says so.
+fn heartbeats_from_another_thread<H: Harness>(harness: &H) {
+    const N: usize = 3;
+    harness.run(
+        N,
+        BusOptions::default(),
+        |world| {
+            let mut with_beats = Vec::new();
+            for _ in 0..N {
+                let (from, msg) = world_recv(world);
+                if decode(&msg).1 == 1 {
+                    with_beats.push(from);
+                }
+            }
+            let mut beats = Vec::new();
+            let deadline = std::time::Instant::now() + WATCHDOG;
+            loop {
+                world.take_heartbeats(&mut beats);
+                let mut heard: Vec<usize> = beats.clone();
+                heard.sort_unstable();
+                heard.dedup();
+                with_beats.sort_unstable();
+                if heard == with_beats {
+                    break;
+                }
+                assert!(heard.iter().all(|i| with_beats.contains(i)), "heartbeats of agents that sent none: {heard:?}");
+                assert!(std::time::Instant::now() < deadline, "heartbeats heard from {heard:?} of {with_beats:?}");
+                let _ = world.recv(Duration::from_millis(20)).unwrap();
+            }
+        },
+        |agent| {
+            let me = agent.agent_idx() as u32;
+            // Agent 1 sends none: the world must not hear any from it.
+            let source = agent.heartbeats().filter(|_| me != 1);
+            let sent = source.is_some();
+            if let Some(source) = source {
+                std::thread::scope(|scope| {
+                    scope
+                        .spawn(move || {
+                            let mut port = source.open().expect("opening a heartbeat port");
+                            for _ in 0..3 {
+                                port.beat().expect("a heartbeat");
+                            }
+                        })
+                        .join()
+                        .unwrap();
+                });
+            }
+            agent.send(&encode(me, sent as u32)).unwrap();
+            Then::AwaitShutdown
+        },
+    );
+}
+
 macro_rules! conformance {
     ($module:ident, $harness:expr) => {
         mod $module {
@@ -429,6 +484,10 @@ macro_rules! conformance {
             #[test]
             fn world_gone_is_seen_by_agents() {
                 super::world_gone_is_seen_by_agents(&$harness);
+            }
+            #[test]
+            fn heartbeats_from_another_thread() {
+                super::heartbeats_from_another_thread(&$harness);
             }
         }
     };

@@ -563,9 +563,10 @@ fn the_groups_panel_at_300_robots_in_headless_chromium() {
     // A click on a row opens it: its robots as tags.
     let (x, y) = centre_of(&mut chromium, "#groups-list details:nth-child(2) summary .gsize");
     chromium.click(x, y);
-    let tags = chromium.eval(
+    let tags = chromium.eval_until(
         "Array.prototype.map.call(document.querySelectorAll('#groups-list details:nth-child(2) .rtag'), \
          function (t) { return Number(t.textContent); })",
+        |tags| tags.as_array().is_some_and(|t| !t.is_empty()),
     );
     assert_eq!(tags, json!(groups[1]), "the opened row does not list its robots");
     // A click on a tag chooses that robot; the row stays open, marked as the robot's group.

@@ -63,11 +63,15 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ProcsError> {
         open_timeout: args.open_timeout.unwrap_or(Duration::from_secs(600)),
         ..BusOptions::default()
     };
+    // The world's liveness through a descriptor (a pidfd), which needs no file system later;
+    // over iceoryx2 every wait of the link also ends when it becomes readable.
+    let world = args.world_pid.map(WorldWatch::new);
     match &args.transport {
         AgentTransport::Iox => {
-            let link = IoxAgent::open(&args.prefix, args.id, options)
+            let watch = world.as_ref().and_then(WorldWatch::fd);
+            let link = IoxAgent::open_watching(&args.prefix, args.id, options, watch)
                 .map_err(|e| ProcsError::failed(format!("agent {}: opening the bus: {e}", args.id)))?;
-            run_agent(link, &args)
+            run_agent(link, &args, world.as_ref())
         }
         #[cfg(feature = "zenoh")]
         AgentTransport::Zenoh { endpoint } => {
@@ -79,7 +83,7 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ProcsError> {
                 let driver = args.agent_cmd.as_deref().map_or("the built-in agent".to_string(), |c| format!("`{c}`"));
                 println!("joined {endpoint} as robot {}, driven by {driver}", args.id);
             }
-            run_agent(link, &args)
+            run_agent(link, &args, world.as_ref())
         }
         #[cfg(not(feature = "zenoh"))]
         AgentTransport::Zenoh { .. } => Err(ProcsError::refused(
@@ -89,10 +93,12 @@ pub fn agent_process(args: AgentProcessArgs) -> Result<(), ProcsError> {
 }
 
 /// An agent process's part once its bus is open, over any bus.
-fn run_agent<L: bus::AgentLink>(mut link: L, args: &AgentProcessArgs) -> Result<(), ProcsError> {
+fn run_agent<L: bus::AgentLink>(
+    mut link: L,
+    args: &AgentProcessArgs,
+    world: Option<&WorldWatch>,
+) -> Result<(), ProcsError> {
     tracing::info!(robot = args.id, "attached to the world");
-    // The world's liveness through a descriptor (a pidfd), which needs no file system later.
-    let world = args.world_pid.map(WorldWatch::new);
     // An external agent's program starts before the file system is closed: it needs its
     // interpreter and its files, and is not confined (ARCHITECTURE.md).
     let external = match &args.agent_cmd {
@@ -143,7 +149,7 @@ fn run_agent<L: bus::AgentLink>(mut link: L, args: &AgentProcessArgs) -> Result<
         &mut link,
         &options,
         handler,
-        || world.as_ref().is_none_or(WorldWatch::alive),
+        || world.is_none_or(WorldWatch::alive),
         |note| match note {
             AgentNote::Received(ToAgent::Observe { step, node, view: sensed }) => {
                 tracing::info!(step, robot, node = node.0, sensed_nodes = sensed.sensed.len(), "observe")

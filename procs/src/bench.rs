@@ -154,3 +154,122 @@ pub fn bench_memory(n_agents: usize, ticks: usize, payload: usize) -> Result<Bus
     .map_err(|e| ProcsError::failed(format!("bench over memory: {e}")))?;
     Ok(BusRow { transport: "memory threads", n_agents, ticks, ticks_per_second: rate, startup_ms: None })
 }
+
+/// One row of the idle-agents benchmark: what `n_agents` agent processes cost while they wait.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct IdleRow {
+    pub n_agents: usize,
+    /// `before-start`: every agent opened its bus and said HELLO, the world has not answered;
+    /// `in-run`: after START, no message comes (as while a leader plans).
+    pub phase: &'static str,
+    pub seconds: f64,
+    /// CPU time of all agent processes (every thread), per second of waiting.
+    pub cpu_ms_per_s: f64,
+    /// Context switches of all agent processes per second of waiting.
+    pub switches_per_s: f64,
+}
+
+/// CPU nanoseconds and context switches of every thread of `pid`, from `/proc`.
+fn process_cpu(pid: u32) -> (u64, u64) {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else { return (0, 0) };
+    let mut cpu_ns = 0;
+    let mut switches = 0;
+    for task in tasks.flatten() {
+        if let Ok(stat) = std::fs::read_to_string(task.path().join("schedstat")) {
+            cpu_ns += stat.split_whitespace().next().and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
+        }
+        if let Ok(status) = std::fs::read_to_string(task.path().join("status")) {
+            for line in status.lines() {
+                if let Some(v) = line
+                    .strip_prefix("voluntary_ctxt_switches:")
+                    .or_else(|| line.strip_prefix("nonvoluntary_ctxt_switches:"))
+                {
+                    switches += v.trim().parse::<u64>().unwrap_or(0);
+                }
+            }
+        }
+    }
+    (cpu_ns, switches)
+}
+
+fn measure_idle(children: &[std::process::Child], n_agents: usize, phase: &'static str, seconds: f64) -> IdleRow {
+    let total = |children: &[std::process::Child]| {
+        children.iter().map(|c| process_cpu(c.id())).fold((0, 0), |(a, b), (c, d)| (a + c, b + d))
+    };
+    let (cpu0, sw0) = total(children);
+    let t0 = Instant::now();
+    std::thread::sleep(Duration::from_secs_f64(seconds));
+    let (cpu1, sw1) = total(children);
+    let elapsed = t0.elapsed().as_secs_f64();
+    IdleRow {
+        n_agents,
+        phase,
+        seconds: elapsed,
+        cpu_ms_per_s: (cpu1.saturating_sub(cpu0)) as f64 / 1e6 / elapsed,
+        switches_per_s: (sw1.saturating_sub(sw0)) as f64 / elapsed,
+    }
+}
+
+/// `hpr bench idle`: `n_agents` real agent processes (`hpr agent`, of `agent_exe`: this binary
+/// or another build, for before and after) that wait, first for START (the world holds back
+/// its answer to their HELLOs), then, for agents of this build, after START with no message
+/// coming. Measures their CPU and context switches per second of waiting; an agent that truly
+/// blocks costs about nothing.
+pub fn bench_idle(
+    n_agents: usize,
+    seconds: f64,
+    agent_exe: Option<&std::path::Path>,
+) -> Result<Vec<IdleRow>, ProcsError> {
+    use sim::external::AGENT_SECRET_ENV;
+    let own = std::env::current_exe().map_err(|e| ProcsError::failed(e.to_string()))?;
+    let exe = agent_exe.unwrap_or(&own);
+    let prefix = bus::unique_prefix(PREFIX_TAG);
+    let logs = std::env::temp_dir().join(format!("hpr-bench-idle-{}", std::process::id()));
+    std::fs::create_dir_all(&logs).map_err(|e| ProcsError::failed(format!("{}: {e}", logs.display())))?;
+    let fail = |e: BusError| ProcsError::failed(format!("bench idle: {e}"));
+    let secrets: Vec<u64> = (0..n_agents).map(|_| bus::iox::random_u64() | 1).collect();
+    let mut link =
+        IoxWorld::create_with_secrets(&prefix, n_agents, BusOptions::default(), Some(secrets.clone())).map_err(fail)?;
+    let mut children = Vec::new();
+    let mut result = (|| {
+        for (id, secret) in secrets.iter().enumerate() {
+            let mut command = child_command_plain(exe);
+            command
+                .arg("agent")
+                .arg("--prefix")
+                .arg(&prefix)
+                .arg("--id")
+                .arg(id.to_string())
+                .arg("--world-pid")
+                .arg(std::process::id().to_string())
+                .arg("--log")
+                .arg(logs.join(format!("agent-{id}.log")))
+                .env(AGENT_SECRET_ENV, format!("{secret:016x}"))
+                .stderr(std::process::Stdio::null());
+            children.push(command.spawn().map_err(|e| ProcsError::failed(format!("spawning agent {id}: {e}")))?);
+        }
+        // Every agent has said HELLO once its log says so; waiting a while is simpler and enough.
+        std::thread::sleep(Duration::from_millis(500 + 5 * n_agents as u64));
+        let mut rows = vec![measure_idle(&children, n_agents, "before-start", seconds)];
+        if agent_exe.is_none() {
+            link.wait_for_agents(Duration::from_secs(60)).map_err(fail)?;
+            std::thread::sleep(Duration::from_millis(200));
+            rows.push(measure_idle(&children, n_agents, "in-run", seconds));
+        }
+        Ok(rows)
+    })();
+    if agent_exe.is_none() && result.is_ok() {
+        if let Err(e) = link.shutdown(Duration::from_secs(10)) {
+            result = Err(fail(e));
+        }
+    } else {
+        drop(link);
+    }
+    for child in &mut children {
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    let _ = bus::remove_prefix_leftovers(&prefix);
+    let _ = std::fs::remove_dir_all(&logs);
+    result
+}

@@ -294,6 +294,17 @@ fn supervise(
     let mut stop_sent = false;
     let mut finishing = false;
     let mut reported_dead = vec![false; agents.len()];
+    // Exits as events (O(1) per exit); where the kernel cannot, every child is polled.
+    const WORLD_KEY: u64 = u64::MAX;
+    let mut watch = crate::os::ExitWatch::new().filter(|_| !failed_to_start);
+    if let Some(w) = watch.as_mut() {
+        let all_watched = w.add(world.child.id(), WORLD_KEY)
+            && agents.iter().enumerate().all(|(i, slot)| slot.as_ref().is_none_or(|c| w.add(c.id(), i as u64)));
+        if !all_watched {
+            watch = None;
+        }
+    }
+    let mut exited = Vec::new();
     let status = loop {
         if failed_to_start {
             let _ = world.child.kill();
@@ -313,11 +324,23 @@ fn supervise(
             tracing::warn!("signal received: stopping the run");
             world.tell("stop");
         }
-        if let Ok(Some(status)) = world.child.try_wait() {
-            break status;
+        exited.clear();
+        match watch.as_mut() {
+            Some(w) => w.wait(Duration::from_millis(5), &mut exited),
+            None => {
+                std::thread::sleep(Duration::from_millis(5));
+                exited.push(WORLD_KEY);
+                exited.extend(0..agents.len() as u64);
+            }
         }
-        for (agent_idx, slot) in agents.iter_mut().enumerate() {
-            let Some(child) = slot else { continue };
+        if exited.contains(&WORLD_KEY) {
+            if let Ok(Some(status)) = world.child.try_wait() {
+                break status;
+            }
+        }
+        for &key in exited.iter().filter(|&&k| k != WORLD_KEY) {
+            let agent_idx = key as usize;
+            let Some(child) = agents.get_mut(agent_idx).and_then(Option::as_mut) else { continue };
             if let Ok(Some(status)) = child.try_wait() {
                 if finishing {
                     tracing::debug!(robot = agent_idx, %status, "agent exited after the goodbye");
@@ -326,10 +349,9 @@ fn supervise(
                     tracing::warn!(robot = agent_idx, %status, "agent exited during the run");
                     world.tell(&format!("dead {agent_idx}"));
                 }
-                *slot = None;
+                agents[agent_idx] = None;
             }
         }
-        std::thread::sleep(Duration::from_millis(5));
     };
     world.stdin = None;
     tracing::info!(%status, "world exited");

@@ -120,6 +120,11 @@ impl WorldWatch {
         WorldWatch { pid, pidfd: (fd >= 0).then_some(fd as i32) }
     }
 
+    /// The pidfd, readable once the world has exited (none where the kernel has no pidfds).
+    pub fn fd(&self) -> Option<i32> {
+        self.pidfd
+    }
+
     pub fn alive(&self) -> bool {
         match self.pidfd {
             Some(fd) => {
@@ -129,6 +134,87 @@ impl WorldWatch {
                 !(ready > 0 && poll.revents & libc::POLLIN != 0)
             }
             None => process_alive(self.pid),
+        }
+    }
+}
+
+impl Drop for WorldWatch {
+    fn drop(&mut self) {
+        if let Some(fd) = self.pidfd {
+            // SAFETY: the descriptor is this watch's own and is not used after this.
+            unsafe { libc::close(fd) };
+        }
+    }
+}
+
+/// Exits of child processes as events: one pidfd per child in one epoll set, so a look costs
+/// one system call whatever the number of children (polling each child with `waitpid` costs
+/// one per child). Each child is named by a key of the caller's; a child's exit is reported
+/// once. Does not reap: the caller's `Child::try_wait` does.
+pub struct ExitWatch {
+    epoll: i32,
+    /// Each watched child's pidfd by key.
+    pidfds: std::collections::BTreeMap<u64, i32>,
+    events: Vec<libc::epoll_event>,
+}
+
+impl ExitWatch {
+    /// An empty watch, or `None` where the kernel has no epoll (the caller then polls each
+    /// child).
+    pub fn new() -> Option<ExitWatch> {
+        // SAFETY: epoll_create1 takes flags and returns a new descriptor or -1.
+        let epoll = unsafe { libc::epoll_create1(libc::EPOLL_CLOEXEC) };
+        (epoll >= 0).then(|| ExitWatch { epoll, pidfds: Default::default(), events: Vec::new() })
+    }
+
+    /// Watches child `pid` under `key` (a key not in use); false if it cannot (no pidfd).
+    pub fn add(&mut self, pid: u32, key: u64) -> bool {
+        // SAFETY: pidfd_open takes a pid and flags and returns a new descriptor or -1.
+        let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, libc::O_CLOEXEC) };
+        if fd < 0 {
+            return false;
+        }
+        let fd = fd as i32;
+        let mut event = libc::epoll_event { events: libc::EPOLLIN as u32, u64: key };
+        // SAFETY: both descriptors are valid; the event is read during the call.
+        if unsafe { libc::epoll_ctl(self.epoll, libc::EPOLL_CTL_ADD, fd, &mut event) } != 0 {
+            // SAFETY: our own descriptor, not used after this.
+            unsafe { libc::close(fd) };
+            return false;
+        }
+        self.pidfds.insert(key, fd);
+        self.events.push(libc::epoll_event { events: 0, u64: 0 });
+        true
+    }
+
+    /// Waits at most `timeout` for watched children to exit and appends their keys to
+    /// `exited`; each child is reported once (it leaves the watch).
+    pub fn wait(&mut self, timeout: std::time::Duration, exited: &mut Vec<u64>) {
+        if self.pidfds.is_empty() {
+            std::thread::sleep(timeout);
+            return;
+        }
+        let ms = timeout.as_millis().min(i32::MAX as u128) as i32;
+        // SAFETY: `events` has room for as many entries as the length passed (one per child
+        // ever added, at least the number watched).
+        let n = unsafe { libc::epoll_wait(self.epoll, self.events.as_mut_ptr(), self.events.len() as i32, ms) };
+        for i in 0..n.max(0) as usize {
+            let key = self.events[i].u64;
+            // Level-triggered: an exited child's pidfd stays readable, so it leaves the set.
+            if let Some(fd) = self.pidfds.remove(&key) {
+                // SAFETY: our own descriptor; closing it also takes it out of the epoll set.
+                unsafe { libc::close(fd) };
+                exited.push(key);
+            }
+        }
+    }
+}
+
+impl Drop for ExitWatch {
+    fn drop(&mut self) {
+        for &fd in self.pidfds.values().chain(std::iter::once(&self.epoll)) {
+            // SAFETY: descriptors owned by this watch, not used after this.
+            unsafe { libc::close(fd) };
         }
     }
 }

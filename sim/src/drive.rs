@@ -80,6 +80,8 @@ pub enum DriveError {
     VersionMismatch { robot: usize, theirs: u32, ours: u32 },
     #[error("the world speaks protocol version {world}, this agent speaks {agent}: refusing it")]
     WorldVersionMismatch { world: u32, agent: u32 },
+    #[error("the agent panicked: {0}")]
+    Panicked(String),
 }
 
 /// Runs `world` over `link` until the run is over. `extra_planning` is planning time spent
@@ -100,6 +102,7 @@ pub fn drive_world<L: WorldLink>(
     let mut stopping = false;
     let mut buffer = Vec::new();
     let mut outgoing = Vec::new();
+    let mut beats = Vec::new();
     while let Next::Turn(turn) = next {
         let mut expected: BTreeSet<usize> = BTreeSet::new();
         for (robot_idx, frames) in &turn.messages {
@@ -148,7 +151,19 @@ pub fn drive_world<L: WorldLink>(
                 stopping = true;
                 break;
             }
-            if let Some(idx) = link.recv_into(&mut buffer, options.poll)? {
+            let received = link.recv_into(&mut buffer, options.poll)?;
+            // Heartbeats that came out of band (over iceoryx2: a notification, no frame).
+            link.take_heartbeats(&mut beats);
+            if !beats.is_empty() {
+                let now = Instant::now();
+                for idx in beats.drain(..) {
+                    if expected.contains(&idx) {
+                        heard_from[idx] = now;
+                        last_progress = now;
+                    }
+                }
+            }
+            if let Some(idx) = received {
                 if expected.contains(&idx) {
                     let now = Instant::now();
                     heard_from[idx] = now;
@@ -238,7 +253,8 @@ fn apply_control(outside: Control, world: &mut World, expected: &mut BTreeSet<us
 /// Knobs of an agent's driver.
 #[derive(Clone, Debug)]
 pub struct AgentDriveOptions {
-    /// How long one wait on the bus lasts before `world_alive` is asked.
+    /// How long one wait on the bus lasts before `world_alive` is asked (over iceoryx2 the wait
+    /// also ends when the world's process exits, so this is only a safety net).
     pub poll: Duration,
     /// Heartbeat period while a planning answer is being computed.
     pub heartbeat: Duration,
@@ -249,7 +265,7 @@ pub struct AgentDriveOptions {
 impl Default for AgentDriveOptions {
     fn default() -> Self {
         AgentDriveOptions {
-            poll: Duration::from_millis(100),
+            poll: Duration::from_secs(2),
             heartbeat: Duration::from_millis(250),
             protocol_version: protocol::PROTOCOL_VERSION,
         }
@@ -315,11 +331,218 @@ pub fn with_driver_counts(mut reply: ToWorld, planning: Duration, bad_frames: u3
     reply
 }
 
-/// Runs one agent over `link` until the world says goodbye or is gone. Every round and `Act`
-/// (where a leader runs Alg. 2, and where a big group's exchange may take a while) is answered
-/// on a worker thread while this one sends heartbeats. The time spent on the plan phase's first
-/// round and on `Act` is the agent's planning time.
+/// Runs one agent over `link` until the world says goodbye or is gone. Over a link with
+/// out-of-band heartbeats ([`AgentLink::heartbeats`], iceoryx2) every message is answered on
+/// this thread while a heartbeat thread beats for answers that take long; otherwise rounds and
+/// `Act` (where a leader runs Alg. 2, and where a big group's exchange may take a while) are
+/// answered on a worker thread while this one sends heartbeats as messages. The time spent on
+/// the plan phase's first round and on `Act` is the agent's planning time.
 pub fn drive_agent<L: AgentLink>(
+    link: &mut L,
+    options: &AgentDriveOptions,
+    handler: Answerer,
+    world_alive: impl Fn() -> bool,
+    note: impl FnMut(AgentNote<'_>),
+) -> Result<AgentExit, DriveError> {
+    match link.heartbeats() {
+        Some(source) => drive_inline(link, options, handler, source, world_alive, note),
+        None => drive_with_worker(link, options, handler, world_alive, note),
+    }
+}
+
+/// What the driver does with the next frame from the world.
+enum Incoming {
+    Message(ToAgent),
+    /// Nothing to answer (a wait that timed out, a frame that did not decode).
+    Nothing,
+    Exit(AgentExit),
+}
+
+/// Receives and decodes the world's next message, waiting at most `options.poll`; checks the
+/// protocol version of a `Setup`.
+fn next_message<L: AgentLink>(
+    link: &mut L,
+    options: &AgentDriveOptions,
+    buffer: &mut Vec<u8>,
+    bad_frames: &mut u32,
+    world_alive: &impl Fn() -> bool,
+    note: &mut impl FnMut(AgentNote<'_>),
+) -> Result<Incoming, DriveError> {
+    match link.recv_into(buffer, options.poll) {
+        Ok(Some(_)) => {}
+        Ok(None) => return Ok(if world_alive() { Incoming::Nothing } else { Incoming::Exit(AgentExit::WorldLost) }),
+        Err(BusError::WorldGone) => return Ok(Incoming::Exit(AgentExit::Finished)),
+        Err(other) => return Err(other.into()),
+    }
+    let message: ToAgent = match decode(buffer) {
+        Ok(message) => message,
+        Err(error) => {
+            *bad_frames += 1;
+            note(AgentNote::BadMessage(error.to_string()));
+            return Ok(Incoming::Nothing);
+        }
+    };
+    note(AgentNote::Received(&message));
+    if let ToAgent::Setup(setup) = &message {
+        if setup.version != options.protocol_version {
+            let ready = ToWorld::Ready { version: options.protocol_version, robot: setup.robot };
+            let _ = link.send(&encode(&ready)?);
+            return Err(DriveError::WorldVersionMismatch { world: setup.version, agent: options.protocol_version });
+        }
+    }
+    Ok(Incoming::Message(message))
+}
+
+/// Sends an answer with the driver's counts; `Some` if the run is over for this agent.
+fn send_answer<L: AgentLink>(
+    link: &mut L,
+    reply: ToWorld,
+    planning: Duration,
+    bad_frames: u32,
+    note: &mut impl FnMut(AgentNote<'_>),
+) -> Result<Option<AgentExit>, DriveError> {
+    let reply = with_driver_counts(reply, planning, bad_frames);
+    note(AgentNote::Answered(&reply));
+    match link.send(&encode(&reply)?) {
+        Ok(()) => Ok(None),
+        Err(BusError::WorldGone) => Ok(Some(AgentExit::WorldLost)),
+        Err(other) => Err(other.into()),
+    }
+}
+
+/// How long a heartbeat thread that saw its agent idle this many periods in a row sleeps
+/// without a timeout (until the agent is busy again): an idle agent costs no wake-ups.
+const IDLE_PERIODS_BEFORE_PARKING: u32 = 4;
+
+/// What the answering thread tells its heartbeat thread.
+struct BusyFlag {
+    /// 0 while idle; else 1 + the microseconds from `base` at which the current answer began.
+    since_us: std::sync::atomic::AtomicU64,
+    /// The heartbeat thread sleeps without a timeout: unpark it when work starts.
+    parked: std::sync::atomic::AtomicBool,
+    stop: std::sync::atomic::AtomicBool,
+    base: Instant,
+}
+
+impl BusyFlag {
+    fn busy_for(&self) -> Option<Duration> {
+        let since = self.since_us.load(std::sync::atomic::Ordering::SeqCst);
+        (since != 0).then(|| self.base.elapsed().saturating_sub(Duration::from_micros(since - 1)))
+    }
+}
+
+/// The heartbeat thread: every `period` while an answer is being computed for longer than a
+/// period, one heartbeat; parked while the agent is idle.
+fn beat_while_busy(port: &mut dyn bus::Heartbeat, busy: &BusyFlag, period: Duration) {
+    use std::sync::atomic::Ordering::SeqCst;
+    let mut idle_periods = 0;
+    while !busy.stop.load(SeqCst) {
+        match busy.busy_for() {
+            None => {
+                idle_periods += 1;
+                if idle_periods >= IDLE_PERIODS_BEFORE_PARKING {
+                    idle_periods = 0;
+                    busy.parked.store(true, SeqCst);
+                    // Looked at again after saying so: work that began in between unparks us.
+                    if busy.busy_for().is_none() && !busy.stop.load(SeqCst) {
+                        std::thread::park();
+                    }
+                    busy.parked.store(false, SeqCst);
+                    continue;
+                }
+            }
+            Some(elapsed) => {
+                idle_periods = 0;
+                if elapsed >= period {
+                    // A lost heartbeat is noticed by the answering thread's next send.
+                    let _ = port.beat();
+                }
+            }
+        }
+        std::thread::park_timeout(period);
+    }
+}
+
+/// [`drive_agent`] over a link with out-of-band heartbeats: no message crosses threads.
+fn drive_inline<L: AgentLink>(
+    link: &mut L,
+    options: &AgentDriveOptions,
+    mut handler: Answerer,
+    source: Box<dyn bus::HeartbeatSource>,
+    world_alive: impl Fn() -> bool,
+    mut note: impl FnMut(AgentNote<'_>),
+) -> Result<AgentExit, DriveError> {
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::SeqCst};
+    let busy = BusyFlag {
+        since_us: AtomicU64::new(0),
+        parked: AtomicBool::new(false),
+        stop: AtomicBool::new(false),
+        base: Instant::now(),
+    };
+    std::thread::scope(|scope| {
+        let (opened_tx, opened) = mpsc::channel::<Result<(), BusError>>();
+        let busy = &busy;
+        let beats = scope.spawn(move || match source.open() {
+            Ok(mut port) => {
+                let _ = opened_tx.send(Ok(()));
+                beat_while_busy(port.as_mut(), busy, options.heartbeat);
+            }
+            Err(error) => {
+                let _ = opened_tx.send(Err(error));
+            }
+        });
+        let stop_beats = || {
+            busy.stop.store(true, SeqCst);
+            beats.thread().unpark();
+        };
+        let result = (|| {
+            opened.recv().unwrap_or(Err(BusError::NotReady("the heartbeat thread ended before it started")))?;
+            let mut planning = Duration::ZERO;
+            let mut bad_frames = 0u32;
+            let mut buffer = Vec::new();
+            loop {
+                let message = match next_message(link, options, &mut buffer, &mut bad_frames, &world_alive, &mut note)?
+                {
+                    Incoming::Message(message) => message,
+                    Incoming::Nothing => continue,
+                    Incoming::Exit(exit) => return Ok(exit),
+                };
+                let planning_message = is_planning(&message);
+                let t0 = Instant::now();
+                busy.since_us.store(1 + busy.base.elapsed().as_micros() as u64, SeqCst);
+                if busy.parked.load(SeqCst) {
+                    beats.thread().unpark();
+                }
+                let reply = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| handler.handle(message)));
+                busy.since_us.store(0, SeqCst);
+                let reply = reply.map_err(|panic| DriveError::Panicked(panic_text(&panic)))?;
+                if planning_message {
+                    planning += t0.elapsed();
+                }
+                if let Some(reply) = reply {
+                    if let Some(exit) = send_answer(link, reply, planning, bad_frames, &mut note)? {
+                        return Ok(exit);
+                    }
+                }
+            }
+        })();
+        stop_beats();
+        result
+    })
+}
+
+/// The message of a caught panic.
+fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".to_string())
+}
+
+/// [`drive_agent`] over a link whose heartbeats are messages: answers that may take long are
+/// computed on a worker thread while this one sends heartbeats.
+fn drive_with_worker<L: AgentLink>(
     link: &mut L,
     options: &AgentDriveOptions,
     handler: Answerer,
@@ -348,36 +571,11 @@ pub fn drive_agent<L: AgentLink>(
         let mut bad_frames = 0u32;
         let mut buffer = Vec::new();
         loop {
-            match link.recv_into(&mut buffer, options.poll) {
-                Ok(Some(_)) => {}
-                Ok(None) => {
-                    if !world_alive() {
-                        return Ok(AgentExit::WorldLost);
-                    }
-                    continue;
-                }
-                Err(BusError::WorldGone) => return Ok(AgentExit::Finished),
-                Err(other) => return Err(other.into()),
-            }
-            let message: ToAgent = match decode(&buffer) {
-                Ok(message) => message,
-                Err(error) => {
-                    bad_frames += 1;
-                    note(AgentNote::BadMessage(error.to_string()));
-                    continue;
-                }
+            let message = match next_message(link, options, &mut buffer, &mut bad_frames, &world_alive, &mut note)? {
+                Incoming::Message(message) => message,
+                Incoming::Nothing => continue,
+                Incoming::Exit(exit) => return Ok(exit),
             };
-            note(AgentNote::Received(&message));
-            if let ToAgent::Setup(setup) = &message {
-                if setup.version != options.protocol_version {
-                    let ready = ToWorld::Ready { version: options.protocol_version, robot: setup.robot };
-                    let _ = link.send(&encode(&ready)?);
-                    return Err(DriveError::WorldVersionMismatch {
-                        world: setup.version,
-                        agent: options.protocol_version,
-                    });
-                }
-            }
             let step = match &message {
                 ToAgent::Act { step } | ToAgent::Round { step, .. } | ToAgent::Observe { step, .. } => *step,
                 _ => 0,
@@ -412,12 +610,8 @@ pub fn drive_agent<L: AgentLink>(
                 planning += spent;
             }
             if let Some(reply) = reply {
-                let reply = with_driver_counts(reply, planning, bad_frames);
-                note(AgentNote::Answered(&reply));
-                match link.send(&encode(&reply)?) {
-                    Ok(()) => {}
-                    Err(BusError::WorldGone) => return Ok(AgentExit::WorldLost),
-                    Err(other) => return Err(other.into()),
+                if let Some(exit) = send_answer(link, reply, planning, bad_frames, &mut note)? {
+                    return Ok(exit);
                 }
             }
         }
@@ -450,6 +644,66 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Counts its heartbeats.
+    struct CountingPort(std::sync::Arc<std::sync::atomic::AtomicUsize>);
+
+    impl bus::Heartbeat for CountingPort {
+        fn beat(&mut self) -> Result<(), BusError> {
+            self.0.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            Ok(())
+        }
+    }
+
+    /// The heartbeat thread says nothing while its agent is idle (and then sleeps without a
+    /// timeout), beats while an answer takes longer than a period, and wakes for the next
+    /// long answer after it parked.
+    #[test]
+    fn the_heartbeat_thread_beats_only_while_an_answer_takes_long() {
+        use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering::SeqCst};
+        let period = Duration::from_millis(5);
+        let beats = std::sync::Arc::new(AtomicUsize::new(0));
+        let busy = BusyFlag {
+            since_us: AtomicU64::new(0),
+            parked: AtomicBool::new(false),
+            stop: AtomicBool::new(false),
+            base: Instant::now(),
+        };
+        let start_work = |thread: &std::thread::Thread| {
+            busy.since_us.store(1 + busy.base.elapsed().as_micros() as u64, SeqCst);
+            if busy.parked.load(SeqCst) {
+                thread.unpark();
+            }
+        };
+        let wait_for = |what: &str, done: &dyn Fn() -> bool| {
+            let deadline = Instant::now() + Duration::from_secs(60);
+            while !done() {
+                assert!(Instant::now() < deadline, "{what}");
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        };
+        std::thread::scope(|scope| {
+            let mut port = CountingPort(beats.clone());
+            let shared = &busy;
+            let beater = scope.spawn(move || beat_while_busy(&mut port, shared, period));
+            // Idle: it parks after a few periods, without a heartbeat.
+            wait_for("the idle heartbeat thread never parked", &|| busy.parked.load(SeqCst));
+            assert_eq!(beats.load(SeqCst), 0, "heartbeats while idle");
+            for _ in 0..2 {
+                // A long answer: heartbeats come; after it, they stop.
+                let before = beats.load(SeqCst);
+                start_work(beater.thread());
+                wait_for("no heartbeat during a long answer", &|| beats.load(SeqCst) >= before + 3);
+                busy.since_us.store(0, SeqCst);
+                wait_for("the heartbeat thread did not park again", &|| busy.parked.load(SeqCst));
+                let after = beats.load(SeqCst);
+                std::thread::sleep(period * 4);
+                assert_eq!(beats.load(SeqCst), after, "heartbeats after the answer");
+            }
+            busy.stop.store(true, SeqCst);
+            beater.thread().unpark();
+        });
     }
 
     #[test]

@@ -6,11 +6,14 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::EventOpenError;
 
 use super::{
-    config_for, create_node, create_publisher, down_data, down_wake, poll_for_wake, receive_frame, send_frame,
-    service_name, up_data, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent, WakeListener,
-    WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, SPARE_NOTIFIERS, UP_WAKE, WAIT_SLICE,
+    agents_of_up_wake, config_for, create_node, create_publisher, down_data, down_wake, poll_for_wake, receive_frame,
+    send_frame, service_name, up_data, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent,
+    WakeListener, WakeNotifier, Woke, AGENT_SAFETY_SLICE, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START,
+    UP_WAKE,
 };
-use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Peer};
+use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Heartbeat, HeartbeatSource, Peer};
+use std::os::fd::RawFd;
+use std::sync::Arc;
 
 /// How often an agent looks again for a world that is not there yet.
 const OPEN_RETRY: Duration = Duration::from_millis(10);
@@ -27,8 +30,8 @@ pub struct IoxAgent {
     next_seq_in: u64,
     /// Set by the world's BYE: nothing more comes, nothing more may be sent.
     world_closed: bool,
-    /// See `poll_for_wake`.
-    wake_armed: bool,
+    /// The world process's pidfd, waited on with the downlink ([`IoxAgent::open_watching`]).
+    watch: Option<RawFd>,
     /// Service names, for error messages.
     down_data_name: String,
     down_wake_name: String,
@@ -42,7 +45,8 @@ pub struct IoxAgent {
     down_data: DataService,
     _down_wake: EventService,
     _up_data: DataService,
-    _up_wake: EventService,
+    /// Shared with the heartbeat thread, which opens its own notifier on it.
+    up_wake: Arc<EventService>,
     // Declared last so that it is dropped after every port and service it owns.
     _node: Node<ipc::Service>,
 }
@@ -62,6 +66,19 @@ impl IoxAgent {
     /// ports, says HELLO and waits for the world's START, which comes once every agent said
     /// HELLO. Returns a link on which nothing is lost in either direction.
     pub fn open(prefix: &str, agent_idx: AgentIdx, options: BusOptions) -> Result<Self, BusError> {
+        Self::open_watching(prefix, agent_idx, options, None)
+    }
+
+    /// As [`IoxAgent::open`], also waking whenever `watch` becomes readable: give it the world
+    /// process's pidfd, and every wait of this link (for START, in `recv`) ends as soon as the
+    /// world exits (a `recv` then returns `None` early). Such an agent never wakes while idle.
+    /// The descriptor must stay open as long as the link.
+    pub fn open_watching(
+        prefix: &str,
+        agent_idx: AgentIdx,
+        options: BusOptions,
+        watch: Option<RawFd>,
+    ) -> Result<Self, BusError> {
         let mut config = config_for(prefix)?;
         // The world removes dead nodes (at creation and in `dead_agents`); N agents each
         // scanning all N nodes on creation, on every service open and on exit costs O(N^2).
@@ -86,7 +103,7 @@ impl IoxAgent {
                 Err(e) => return Err(BusError::iceoryx(format!("opening service {UP_WAKE}"), e)),
             }
         };
-        let n_agents = up_wake.static_config().max_notifiers().saturating_sub(SPARE_NOTIFIERS);
+        let n_agents = agents_of_up_wake(up_wake.static_config().max_notifiers());
         if agent_idx >= n_agents {
             return Err(BusError::AgentOutOfRange { agent_idx, n_agents });
         }
@@ -123,7 +140,7 @@ impl IoxAgent {
             next_seq_out: 0,
             next_seq_in: 0,
             world_closed: false,
-            wake_armed: false,
+            watch,
             down_data_name,
             down_wake_name,
             up_data_name,
@@ -135,7 +152,7 @@ impl IoxAgent {
             down_data,
             _down_wake: down_wake,
             _up_data: up_data,
-            _up_wake: up_wake,
+            up_wake: Arc::new(up_wake),
             _node: node,
         };
         agent.send_frame(KIND_HELLO, &hello.encode())?;
@@ -168,7 +185,9 @@ impl IoxAgent {
             if now >= deadline {
                 return Err(no_world());
             }
-            self.wait_slice(deadline - now)?;
+            if self.wait_slice(deadline - now)? == Woke::Watched {
+                return Err(BusError::WorldGone);
+            }
         }
     }
 
@@ -208,9 +227,11 @@ impl IoxAgent {
         self.down_data.dynamic_config().number_of_publishers() == 0
     }
 
-    fn wait_slice(&mut self, remaining: Duration) -> Result<(), BusError> {
-        poll_for_wake(&self.down_listener, remaining.min(WAIT_SLICE), &self.down_wake_name, &mut self.wake_armed)
-            .map(|_| ())
+    /// Waits for the world's next notification, at most `remaining`; without a watched world
+    /// process, at most [`AGENT_SAFETY_SLICE`], so that a world that left is noticed.
+    fn wait_slice(&mut self, remaining: Duration) -> Result<Woke, BusError> {
+        let slice = if self.watch.is_some() { remaining } else { remaining.min(AGENT_SAFETY_SLICE) };
+        poll_for_wake(&self.down_listener, slice, self.watch, &self.down_wake_name, |_, _| {})
     }
 }
 
@@ -291,7 +312,42 @@ impl AgentLink for IoxAgent {
             if now >= deadline {
                 return Ok(None);
             }
-            self.wait_slice(deadline - now)?;
+            if self.wait_slice(deadline - now)? == Woke::Watched {
+                // The world process exited: the caller's liveness check says so.
+                return Ok(None);
+            }
         }
+    }
+
+    fn heartbeats(&self) -> Option<Box<dyn HeartbeatSource>> {
+        Some(Box::new(IoxHeartbeats { up_wake: self.up_wake.clone(), event_id: self.n_agents + self.agent_idx }))
+    }
+}
+
+/// Opens heartbeat notifiers on the uplink wake-up, with event id `N + i` for agent `i`.
+struct IoxHeartbeats {
+    up_wake: Arc<EventService>,
+    event_id: usize,
+}
+
+impl HeartbeatSource for IoxHeartbeats {
+    fn open(&self) -> Result<Box<dyn Heartbeat>, BusError> {
+        let notifier = self
+            .up_wake
+            .notifier_builder()
+            .default_event_id(EventId::new(self.event_id))
+            .create()
+            .map_err(|e| BusError::iceoryx(format!("creating the heartbeat notifier of {UP_WAKE}"), e))?;
+        Ok(Box::new(IoxHeartbeat { notifier }))
+    }
+}
+
+struct IoxHeartbeat {
+    notifier: WakeNotifier,
+}
+
+impl Heartbeat for IoxHeartbeat {
+    fn beat(&mut self) -> Result<(), BusError> {
+        self.notifier.notify().map(|_| ()).map_err(|e| BusError::iceoryx(format!("a heartbeat on {UP_WAKE}"), e))
     }
 }

@@ -39,20 +39,26 @@
 //!   An agent should likewise not exit right after sending a message longer than any before;
 //!   in this project agents exit after the world's BYE.
 //! - Wake-ups: a subscriber cannot be waited on, so each data service has an event service, and
-//!   a sender notifies after publishing. Receivers always drain the subscriber before waiting and
-//!   wait in slices of [`WAIT_SLICE`]: a lost wake-up then costs one slice, never a hang.
+//!   a sender notifies after publishing. Receivers always drain the subscriber before waiting,
+//!   and look for notifications before they block, so no wake-up is lost (see
+//!   `poll_for_wake`). An agent also watches the world's pidfd: an idle agent blocks without
+//!   waking until a message comes or the world dies. The world looks at every uplink about
+//!   four times a second whatever the notifications say, for a frame whose notify failed.
+//! - Heartbeats without the link's thread: an agent computing a long answer must tell the world
+//!   it is alive, and its ports are `!Send`. Its heartbeat thread opens its own notifier on
+//!   `hpr/up/wake` with event id `N + i` ([`IoxAgent`]'s `heartbeats`): a heartbeat is one
+//!   notification, no frame, and the thread that answers never hands a message to another.
 //! - One uplink per agent, one wake-up for all: an iceoryx2 subscriber looks at every one of its
 //!   publishers' connections on each `receive`, so a single uplink with N publishers made each
 //!   lockstep tick cost O(N^2). Each agent has its own uplink service instead and notifies the
 //!   one `hpr/up/wake` listener with its index as the event id; the world receives only from
 //!   the uplinks that were notified, as many frames as notifications, round robin, so a frame
-//!   costs O(1) whatever N. Since a notification can in principle be missed like any wake-up,
-//!   the world also looks at every uplink after a wait that timed out and about once per
-//!   [`WAIT_SLICE`].
+//!   costs O(1) whatever N.
 //! - Cheap waits: a listener visits every event id its service allows on each wait (iceoryx2's
-//!   default is 256), so a downlink wake-up allows only id 0 and the uplink wake-up ids below N.
-//!   Agents, which wait once per message, block in `ppoll` on the listener's socket instead of
-//!   in iceoryx2's `timed_wait`, which costs five more system calls (see `poll_for_wake`).
+//!   default is 256), so a downlink wake-up allows only id 0 and the uplink wake-up ids below
+//!   2N (data, then heartbeats). Both ends block in `ppoll` on the listener's socket instead of
+//!   in iceoryx2's `timed_wait`, which costs more system calls and
+//!   can wait on nothing else (see `poll_for_wake`).
 //! - Signals: nodes are built with [`SignalHandlingMode::Disabled`]; signals are the launcher's.
 //! - Ports are `!Send`: an [`IoxWorld`] or [`IoxAgent`] lives on the thread that built it.
 //! - Configuration comes from [`Config::default`] plus the prefix and [`ROOT_DIR`], never from
@@ -91,13 +97,14 @@ use crate::{BusError, BusOptions};
 /// to /dev/shm itself. Like the prefix, the world and its agents must agree on it.
 pub const ROOT_DIR: &str = "/dev/shm/hpr_iceoryx2/";
 
-/// The longest a receiver blocks on an event before it looks at its subscriber again. Bounds
-/// the cost of a lost wake-up (see the module docs).
+/// The longest the world blocks on its uplink event before it looks at its subscribers again.
+/// Bounds the cost of a lost wake-up (see the module docs).
 pub const WAIT_SLICE: Duration = Duration::from_millis(20);
 
-/// The longest an agent blocks without first looking for event ids (see `poll_for_wake`): in a
-/// lockstep the next message comes well within it, and an idle agent pays one extra look.
-const ARMED_SLICE: Duration = Duration::from_millis(5);
+/// The longest an agent that watches no world process blocks before it looks whether the
+/// world's publisher left (a bench agent, a test). An agent that watches the world's pidfd
+/// blocks as long as its caller asks: wake-ups are not lost (see `poll_for_wake`).
+pub const AGENT_SAFETY_SLICE: Duration = Duration::from_secs(1);
 
 /// Filters iceoryx2's own log messages: `IOX2_LOG_LEVEL` if set, else warnings and errors. With
 /// the `tracing` feature they reach the process's tracing subscriber.
@@ -106,7 +113,7 @@ pub fn init_iceoryx_logging() {
 }
 
 /// The version of the frame layout and the HELLO/START handshake.
-const BUS_VERSION: u32 = 3;
+const BUS_VERSION: u32 = 4;
 /// First bytes of a HELLO payload.
 const HELLO_MAGIC: [u8; 4] = *b"HPRB";
 
@@ -140,9 +147,19 @@ type WakeListener = Listener<ipc::Service>;
 
 const UP_WAKE: &str = "hpr/up/wake";
 
-/// Notifier slots of the uplink wake-up beyond one per agent: a stray process that opens it
-/// cannot take the last agent's slot. Agents read the number of agents as the slots less these.
+/// Notifier slots of the uplink wake-up beyond two per agent (its data notifier and its
+/// heartbeat notifier): a stray process that opens it cannot take the last agent's slot.
+/// Agents read the number of agents as half the slots less these.
 const SPARE_NOTIFIERS: usize = 2;
+
+/// The uplink wake-up's notifier slots for `n_agents`, and back.
+fn up_wake_notifiers(n_agents: usize) -> usize {
+    2 * n_agents.max(1) + SPARE_NOTIFIERS
+}
+
+fn agents_of_up_wake(notifiers: usize) -> usize {
+    notifiers.saturating_sub(SPARE_NOTIFIERS) / 2
+}
 
 /// The per-agent services' names. With a secret (not 0) the name holds a tag made from it, so
 /// only the agent that was given the secret (and the world) can name its link: a process
@@ -294,77 +311,76 @@ fn receive_frame(
     }))
 }
 
-/// Blocks until a notification or `slice`, whichever comes first, and hands every event id
-/// that fired to `on_event`, with the number of notifications it got.
-fn wait_for_wake(
-    listener: &WakeListener,
-    slice: Duration,
-    what: &str,
-    on_event: impl FnMut(EventId, u64),
-) -> Result<(), BusError> {
-    use iceoryx2::port::listener::ListenerWaitError;
-    let mut on_event = on_event;
-    match listener.timed_wait(|activation| on_event(activation.id, activation.count), slice) {
-        Ok(_) => Ok(()),
-        // A signal for another part of the process (the launcher's handler): just look again.
-        Err(ListenerWaitError::InterruptSignal) => Ok(()),
-        Err(e) => Err(BusError::iceoryx(format!("waiting on {what}"), e)),
-    }
+/// What ended a wait ([`poll_for_wake`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Woke {
+    /// A wake-up came, or a notification was already there: look at the subscriber.
+    Maybe,
+    /// Nothing came within the slice.
+    TimedOut,
+    /// The watched descriptor (the world's pidfd) became readable: the world exited.
+    Watched,
 }
 
-/// A cheaper [`wait_for_wake`] for a listener with a single notifier (an agent's downlink),
-/// which waits once per message. iceoryx2's `timed_wait` costs seven system calls per wake-up:
-/// it switches the socket to blocking mode and back (four `fcntl`), sets a receive timeout and
-/// receives twice. This blocks in `ppoll` on the listener's socket instead and collects the
-/// event ids with the non-blocking `try_wait` once a datagram came: two system calls per
-/// wake-up in a lockstep, four otherwise.
+/// Blocks until a notification, `watch` (the world process's pidfd, for an agent) becomes
+/// readable or `slice` passed, and hands every event id that fired to `on_event` with the
+/// number of notifications it got. iceoryx2's `timed_wait` costs seven system calls per
+/// wake-up (four `fcntl`, a receive timeout, two receives) and can wait on nothing else; this
+/// blocks in `ppoll` on the listener's socket and `watch`, and collects the event ids with the
+/// non-blocking `try_wait`: an agent can block for as long as it likes, and learns of the
+/// world's death at once, not by looking every few milliseconds.
 ///
-/// The catch is iceoryx2's "already notified" flag, which `timed_wait` looks at before it
-/// blocks and `ppoll` cannot see. A notifier raises it after sending its datagram; if our
-/// `try_wait` consumed that datagram in between, the flag stays up with the socket empty, and
-/// later notifiers skip their datagram. `try_wait` lowers the flag, so before blocking this
-/// calls it again, unless the `try_wait` after the last wake-up saw exactly one notification,
-/// the one that woke us, so that no other notifier can have raced with it; `armed` carries
-/// that between calls (start with `false`), and such a trusting wait lasts at most
-/// [`ARMED_SLICE`]. Two interleavings still defeat this, both needing notifications within a
-/// microsecond of our looks (none showed in 300k rounds of bursts): a notification whose event
-/// id an earlier look took before its datagram came, and a notifier that stalls between
-/// marking its id and raising the flag across two of our looks. Either costs the receiver at
-/// most one slice, never a message.
-///
-/// Returns whether something may have arrived (a datagram or an event id), `false` after a
-/// plain timeout.
-fn poll_for_wake(listener: &WakeListener, slice: Duration, what: &str, armed: &mut bool) -> Result<bool, BusError> {
-    let slice = if std::mem::take(armed) {
-        // Trusting the previous look: if that trust was misplaced, lose at most this much.
-        slice.min(ARMED_SLICE)
-    } else {
-        if take_wakes(listener, what, |_, _| {})? > 0 {
-            // Something came since the last look: let the caller look at its subscriber first.
-            return Ok(true);
-        }
-        slice
-    };
+/// Why no wake-up is lost: iceoryx2's notifier skips its datagram while the listener's
+/// "already notified" flag is up, a flag `ppoll` cannot see; `try_wait` lowers it. So this
+/// always calls `try_wait` before it blocks, and blocks only if that found nothing. A message
+/// is published before its notification marks its event id; if the mark came before our
+/// `try_wait` drained the ids, we do not block. Otherwise the notification began after our
+/// `try_wait` had left the flag down. Only a notification that found the flag down sends a
+/// datagram, and only a notification that sent one raises it; we are the only reader of the
+/// socket, and every datagram we took came with an event id we drained after it. So when the
+/// flag is up at our block, the datagram of whoever raised it is still in the socket, and
+/// `ppoll` wakes. This holds for one notifier (a downlink) and for many (the uplink wake-up).
+/// A spurious wake-up is possible (a datagram whose event id an earlier look took) and costs
+/// one more look.
+fn poll_for_wake(
+    listener: &WakeListener,
+    slice: Duration,
+    watch: Option<std::os::fd::RawFd>,
+    what: &str,
+    mut on_event: impl FnMut(EventId, u64),
+) -> Result<Woke, BusError> {
+    if take_wakes(listener, what, &mut on_event)? > 0 {
+        // Something came since the last look: let the caller look at its subscriber first.
+        return Ok(Woke::Maybe);
+    }
     // SAFETY: the descriptor belongs to the listener, which outlives this call; ppoll only
     // reads its readiness.
     let fd = unsafe { listener.file_descriptor().native_handle() };
-    let mut pollfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+    let mut pollfds = [
+        libc::pollfd { fd, events: libc::POLLIN, revents: 0 },
+        // A negative descriptor is ignored by ppoll.
+        libc::pollfd { fd: watch.unwrap_or(-1), events: libc::POLLIN, revents: 0 },
+    ];
     let timeout = libc::timespec { tv_sec: slice.as_secs() as libc::time_t, tv_nsec: slice.subsec_nanos() as _ };
-    // SAFETY: one valid pollfd, a valid timespec and no signal mask.
-    let ready = unsafe { libc::ppoll(&mut pollfd, 1, &timeout, std::ptr::null()) };
+    // SAFETY: two valid pollfds, a valid timespec and no signal mask.
+    let ready = unsafe { libc::ppoll(pollfds.as_mut_ptr(), 2, &timeout, std::ptr::null()) };
     if ready < 0 {
         let error = std::io::Error::last_os_error();
         if error.kind() == std::io::ErrorKind::Interrupted {
             // A signal for another part of the process (the launcher's handler): look again.
-            return Ok(true);
+            return Ok(Woke::Maybe);
         }
         return Err(BusError::iceoryx(format!("waiting on {what}"), error));
     }
     if ready == 0 {
-        return Ok(false);
+        return Ok(Woke::TimedOut);
     }
-    *armed = take_wakes(listener, what, |_, _| {})? == 1;
-    Ok(true)
+    if pollfds[1].revents != 0 {
+        return Ok(Woke::Watched);
+    }
+    // Take the datagram now, so the next wait's first look finds the socket empty.
+    take_wakes(listener, what, on_event)?;
+    Ok(Woke::Maybe)
 }
 
 /// Hands every event id that fired since the last look to `on_event`, with the number of

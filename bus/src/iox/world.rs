@@ -7,9 +7,9 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
 use super::{
-    config_for, create_node, create_publisher, down_data, down_wake, receive_frame, send_frame, service_name,
-    take_wakes, up_data, wait_for_wake, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent,
-    WakeListener, WakeNotifier, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, SPARE_NOTIFIERS, UP_WAKE,
+    config_for, create_node, create_publisher, down_data, down_wake, poll_for_wake, receive_frame, send_frame,
+    service_name, take_wakes, up_data, up_wake_notifiers, DataPublisher, DataService, DataSubscriber, FrameHeader,
+    Hello, Sent, WakeListener, WakeNotifier, Woke, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE,
     WAIT_SLICE,
 };
 use crate::memory::gone_indices;
@@ -22,6 +22,11 @@ const SPARE_NODES: usize = 2;
 /// sweep ([`IoxWorld::sweep`]); each look takes a microsecond or two, so a sweep that is due
 /// comes at most about a hundred microseconds late.
 const POLLS_PER_CLOCK_READ: u32 = 64;
+
+/// How often every uplink is looked at whatever the notifications said ([`IoxWorld::sweep`]):
+/// wake-ups are not lost (see `poll_for_wake`), so this only bounds what a failed notify
+/// costs; a sweep looks at all N uplinks.
+const SWEEP_PERIOD: Duration = Duration::from_millis(250);
 
 /// How often a shutdown that waits for acknowledgements looks for agents that died.
 const SHUTDOWN_LIVENESS_PERIOD: Duration = Duration::from_millis(100);
@@ -163,12 +168,12 @@ impl IoxWorld {
         let up_wake = node
             .service_builder(&service_name(UP_WAKE)?)
             .event()
-            // N and the spares: the agents read the number of agents from here.
-            .max_notifiers(n_agents.max(1) + SPARE_NOTIFIERS)
+            // Two per agent and the spares: the agents read the number of agents from here.
+            .max_notifiers(up_wake_notifiers(n_agents))
             .max_listeners(1)
             .max_nodes(n_agents + 1 + SPARE_NODES)
-            // Each agent notifies with its index, and no other id is needed.
-            .event_id_max_value(n_agents.saturating_sub(1))
+            // Agent i notifies a frame with id i and a heartbeat with id N + i.
+            .event_id_max_value((2 * n_agents).saturating_sub(1))
             .create()
             .map_err(|e| BusError::iceoryx(format!("creating service {UP_WAKE}"), e))?;
         let up_listener = up_wake
@@ -338,8 +343,8 @@ impl IoxWorld {
         Ok(missing)
     }
 
-    /// Marks every uplink ready: the safety net for a missed notification, which then costs at
-    /// most about one [`WAIT_SLICE`] of latency.
+    /// Marks every uplink ready: the safety net for a frame whose notification failed, which
+    /// then costs at most about one [`SWEEP_PERIOD`] of latency.
     fn sweep(&mut self) {
         self.ready_uplinks.sweep();
         self.last_sweep = Instant::now();
@@ -353,7 +358,7 @@ impl IoxWorld {
         self.polls_since_clock += 1;
         if self.polls_since_clock >= POLLS_PER_CLOCK_READ {
             self.polls_since_clock = 0;
-            if self.last_sweep.elapsed() >= WAIT_SLICE {
+            if self.last_sweep.elapsed() >= SWEEP_PERIOD {
                 self.sweep();
             }
         }
@@ -390,18 +395,13 @@ impl IoxWorld {
     }
 
     /// Blocks until an agent notifies or `remaining` (at most one [`WAIT_SLICE`]) has passed.
-    /// After a wait that saw no notification, every uplink is looked at again.
+    /// Every uplink is looked at again about once per [`SWEEP_PERIOD`].
     fn wait_uplinks(&mut self, remaining: Duration) -> Result<(), BusError> {
-        let mut woken = false;
         let ready = &mut self.ready_uplinks;
-        // A plain timed wait, not `poll_for_wake`: with N concurrent notifiers, the rare wake-up
-        // that `ppoll` can miss (see there) would cost the whole run a slice, and the world waits
-        // far less often than the agents do.
-        wait_for_wake(&self.up_listener, remaining.min(WAIT_SLICE), UP_WAKE, |id, count| {
-            woken = true;
+        let woke = poll_for_wake(&self.up_listener, remaining.min(WAIT_SLICE), None, UP_WAKE, |id, count| {
             ready.notified(id.as_value(), count);
         })?;
-        if !woken {
+        if woke == Woke::TimedOut && self.last_sweep.elapsed() >= SWEEP_PERIOD {
             self.sweep();
         }
         Ok(())
@@ -553,6 +553,10 @@ impl WorldLink for IoxWorld {
         self.agents.get(agent_idx).is_some_and(|agent| agent.gone)
     }
 
+    fn take_heartbeats(&mut self, into: &mut Vec<AgentIdx>) {
+        self.ready_uplinks.take_beats(into);
+    }
+
     fn shutdown(mut self, timeout: Duration) -> Result<(), BusError> {
         if !self.ready {
             // Before START no application message was sent: nothing to lose.
@@ -619,6 +623,9 @@ impl WorldLink for IoxWorld {
 struct ReadyUplinks {
     order: VecDeque<AgentIdx>,
     uplinks: Vec<ReadyUplink>,
+    /// Agents whose heartbeat came and was not taken yet, each once.
+    beats: Vec<AgentIdx>,
+    beat_pending: Vec<bool>,
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -633,7 +640,12 @@ struct ReadyUplink {
 
 impl ReadyUplinks {
     fn new(n_agents: usize) -> Self {
-        ReadyUplinks { order: VecDeque::with_capacity(n_agents), uplinks: vec![ReadyUplink::default(); n_agents] }
+        ReadyUplinks {
+            order: VecDeque::with_capacity(n_agents),
+            uplinks: vec![ReadyUplink::default(); n_agents],
+            beats: Vec::new(),
+            beat_pending: vec![false; n_agents],
+        }
     }
 
     fn enqueue(&mut self, agent_idx: AgentIdx) {
@@ -644,12 +656,25 @@ impl ReadyUplinks {
         }
     }
 
-    /// The agent notified `count` times. An index the bus does not know is ignored.
-    fn notified(&mut self, agent_idx: AgentIdx, count: u64) {
-        if let Some(uplink) = self.uplinks.get_mut(agent_idx) {
+    /// Event id `id` fired `count` times: agent `id` sent frames, or (`N + i`) agent `i` sent
+    /// a heartbeat. An id the bus does not know is ignored.
+    fn notified(&mut self, id: usize, count: u64) {
+        let n_agents = self.uplinks.len();
+        if let Some(uplink) = self.uplinks.get_mut(id) {
             uplink.notified = uplink.notified.saturating_add(count);
-            self.enqueue(agent_idx);
+            self.enqueue(id);
+        } else if id < 2 * n_agents && !self.beat_pending[id - n_agents] {
+            self.beat_pending[id - n_agents] = true;
+            self.beats.push(id - n_agents);
         }
+    }
+
+    /// Moves the heartbeats that came since the last call to `into`.
+    fn take_beats(&mut self, into: &mut Vec<AgentIdx>) {
+        for &agent_idx in &self.beats {
+            self.beat_pending[agent_idx] = false;
+        }
+        into.append(&mut self.beats);
     }
 
     /// Every uplink may hold frames.

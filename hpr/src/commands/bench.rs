@@ -27,6 +27,23 @@ pub enum BenchCommand {
         #[arg(long, value_delimiter = ',', default_value = "iox,memory")]
         transport: Vec<String>,
     },
+    /// Agent processes that wait (for START, then with nothing to do): their CPU and context
+    /// switches per second, which should be about zero.
+    Idle {
+        /// Numbers of agents.
+        #[arg(long, value_delimiter = ',', default_value = "64,256")]
+        agents: Vec<usize>,
+        /// Seconds each phase is measured.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// The agents of another hpr binary (before/after; only the wait for START, since
+        /// builds with another bus version do not start together).
+        #[arg(long)]
+        hpr: Option<PathBuf>,
+        /// Print JSON lines instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// A scenario in one process and in processes: wall time without start-up.
     Run {
         scenario: Option<PathBuf>,
@@ -108,7 +125,44 @@ pub fn exec(command: BenchCommand) -> anyhow::Result<()> {
             scale(&ladder, out, json)
         }
         BenchCommand::Run { scenario, algo, repeat } => run(scenario, algo, repeat),
+        BenchCommand::Idle { agents, seconds, hpr, json } => idle(agents, seconds, hpr, json),
     }
+}
+
+/// `hpr bench idle`.
+fn idle(agents: Vec<usize>, seconds: f64, hpr: Option<PathBuf>, json: bool) -> anyhow::Result<()> {
+    if !(seconds > 0.0 && seconds.is_finite()) {
+        return Err(ExitError::bad_input(format!("--seconds {seconds}: a positive number")).into());
+    }
+    if !json {
+        out!(
+            "{:>7} {:<13} {:>8} {:>14} {:>18} {:>12}",
+            "agents",
+            "phase",
+            "seconds",
+            "CPU ms/s",
+            "CPU us/s/agent",
+            "switches/s"
+        );
+    }
+    for n in agents {
+        for row in procs::bench::bench_idle(n, seconds, hpr.as_deref())? {
+            if json {
+                out!("{}", serde_json::to_string(&row)?);
+            } else {
+                out!(
+                    "{:>7} {:<13} {:>8.1} {:>14.2} {:>18.1} {:>12.0}",
+                    row.n_agents,
+                    row.phase,
+                    row.seconds,
+                    row.cpu_ms_per_s,
+                    row.cpu_ms_per_s * 1e3 / row.n_agents.max(1) as f64,
+                    row.switches_per_s
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 /// `hpr bench bus`.

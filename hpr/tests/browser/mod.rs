@@ -379,6 +379,20 @@ impl Chromium {
         result["result"]["value"].clone()
     }
 
+    /// Evaluates `expression` until `done` holds of its value or ten seconds passed, and returns
+    /// the last value: what input changes, the page may draw in a task of its own (a
+    /// `<details>` element's `toggle` event comes after the click), later on a loaded machine.
+    pub fn eval_until(&mut self, expression: &str, done: impl Fn(&Value) -> bool) -> Value {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            let value = self.eval(expression);
+            if done(&value) || Instant::now() >= deadline {
+                return value;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
     /// Uncaught exceptions and console errors of the page so far, as text.
     pub fn page_errors(&mut self) -> Vec<String> {
         let mut errors: Vec<String> = self
