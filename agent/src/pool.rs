@@ -8,16 +8,67 @@
 //! compared or ordered: they are only ever read through.
 
 use std::collections::HashMap;
+use std::hash::{Hash as _, Hasher as _};
 use std::sync::{Arc, RwLock, RwLockReadGuard};
 
 /// A handle: where a description starts in the pool.
 pub type Handle = u32;
 
+/// The index holds a hash of each description, not its bytes (those are in the arena once):
+/// twelve bytes an entry instead of a boxed copy. Two descriptions with the same hash (never
+/// seen; 64 bits) both work: the second goes to `collided`, keyed by its bytes.
 #[derive(Debug, Default)]
 struct Inner {
     /// Descriptions, each as a varint length and its bytes.
     arena: Vec<u8>,
-    index: HashMap<Box<[u8]>, Handle>,
+    index: HashMap<u64, Handle>,
+    collided: HashMap<Box<[u8]>, Handle>,
+}
+
+/// The index's hash of a description: SipHash with fixed keys, the same in every process.
+fn digest(bytes: &[u8]) -> u64 {
+    let mut hasher = std::collections::hash_map::DefaultHasher::new();
+    bytes.hash(&mut hasher);
+    hasher.finish()
+}
+
+impl Inner {
+    fn bytes_at(&self, handle: Handle) -> &[u8] {
+        let mut at = handle as usize;
+        let len = crate::map::get(&self.arena, &mut at) as usize;
+        &self.arena[at..at + len]
+    }
+
+    fn find(&self, key: u64, bytes: &[u8]) -> Option<Handle> {
+        match self.index.get(&key) {
+            Some(&handle) if self.bytes_at(handle) == bytes => Some(handle),
+            Some(_) => self.collided.get(bytes).copied(),
+            None => None,
+        }
+    }
+
+    fn intern(&mut self, bytes: &[u8]) -> Handle {
+        self.intern_under(digest(bytes), bytes)
+    }
+
+    /// [`Inner::intern`] with the hash given (tests make collisions with it).
+    fn intern_under(&mut self, key: u64, bytes: &[u8]) -> Handle {
+        if let Some(handle) = self.find(key, bytes) {
+            return handle;
+        }
+        let handle = Handle::try_from(self.arena.len()).expect("an edge pool below 4 GB");
+        crate::map::put(&mut self.arena, bytes.len() as u64);
+        self.arena.extend_from_slice(bytes);
+        match self.index.entry(key) {
+            std::collections::hash_map::Entry::Vacant(slot) => {
+                slot.insert(handle);
+            }
+            std::collections::hash_map::Entry::Occupied(_) => {
+                self.collided.insert(bytes.into(), handle);
+            }
+        }
+        handle
+    }
 }
 
 /// The pool. Cheap to share: `Arc<EdgePool>`.
@@ -34,18 +85,7 @@ impl EdgePool {
     /// Puts descriptions in (one lock for all of them) and returns their handles.
     pub fn intern_all<'a>(&self, descriptions: impl Iterator<Item = &'a [u8]>) -> Vec<Handle> {
         let mut inner = self.inner.write().unwrap_or_else(|p| p.into_inner());
-        descriptions
-            .map(|bytes| {
-                if let Some(&handle) = inner.index.get(bytes) {
-                    return handle;
-                }
-                let handle = Handle::try_from(inner.arena.len()).expect("an edge pool below 4 GB");
-                crate::map::put(&mut inner.arena, bytes.len() as u64);
-                inner.arena.extend_from_slice(bytes);
-                inner.index.insert(bytes.into(), handle);
-                handle
-            })
-            .collect()
+        descriptions.map(|bytes| inner.intern(bytes)).collect()
     }
 
     /// Read access for a batch of look-ups.
@@ -56,7 +96,9 @@ impl EdgePool {
     /// Bytes held (descriptions and their index).
     pub fn heap_bytes(&self) -> usize {
         let inner = self.inner.read().unwrap_or_else(|p| p.into_inner());
-        inner.arena.capacity() + inner.index.keys().map(|k| k.len() + 16 + 8).sum::<usize>()
+        inner.arena.capacity()
+            + inner.index.capacity() * 12
+            + inner.collided.keys().map(|k| k.len() + 16 + 8).sum::<usize>()
     }
 }
 
@@ -68,9 +110,7 @@ pub struct PoolReader<'p> {
 impl PoolReader<'_> {
     /// The bytes of a description.
     pub fn get(&self, handle: Handle) -> &[u8] {
-        let mut at = handle as usize;
-        let len = crate::map::get(&self.inner.arena, &mut at) as usize;
-        &self.inner.arena[at..at + len]
+        self.inner.bytes_at(handle)
     }
 }
 
@@ -90,5 +130,19 @@ mod tests {
         assert_eq!(again[0], first[1]);
         let reader = pool.read();
         assert_eq!((reader.get(first[0]), reader.get(first[1])), (a, b));
+    }
+
+    /// Two descriptions whose hashes collide still get two handles, each its own bytes back,
+    /// and each the same handle when it comes again.
+    #[test]
+    fn a_hash_collision_keeps_both_descriptions() {
+        let mut inner = Inner::default();
+        let (a, b): (&[u8], &[u8]) = (&[1, 2, 3], &[9, 9]);
+        let handle_a = inner.intern_under(7, a);
+        let handle_b = inner.intern_under(7, b);
+        assert_ne!(handle_a, handle_b);
+        assert_eq!((inner.intern_under(7, a), inner.intern_under(7, b)), (handle_a, handle_b));
+        assert_eq!((inner.bytes_at(handle_a), inner.bytes_at(handle_b)), (a, b));
+        assert_eq!(inner.collided.len(), 1);
     }
 }

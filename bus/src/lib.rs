@@ -62,8 +62,12 @@
 //! - Never wait without a timeout: `recv(timeout)` returns `None` when nothing came. When an
 //!   agent is late, [`WorldLink::dead_agents`] says whether it is gone (a dead process is found
 //!   through iceoryx2's node monitoring, and its resources are removed on the way); the launcher
-//!   may also learn it from `waitpid`. A world whose process was killed is not detected by its
-//!   agents (their receives keep timing out): the launcher must kill them.
+//!   may also learn it from `waitpid`. A world whose process was killed is detected by an agent
+//!   opened with [`IoxAgent::open_watching`] and the world's pidfd (its receive returns `None`
+//!   at once); other agents' receives keep timing out, and the launcher must kill them.
+//! - Heartbeats: an agent that computes for long tells the world from another thread, through
+//!   [`AgentLink::heartbeats`] (over iceoryx2 a notification with event id `N + i`, no frame),
+//!   and the world collects them with [`WorldLink::take_heartbeats`].
 //! - One end per thread: iceoryx2 ports are `!Send`, so an [`IoxWorld`] or [`IoxAgent`] stays on
 //!   the thread that built it. Signals are left alone (the launcher owns them).
 

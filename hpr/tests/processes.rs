@@ -431,6 +431,25 @@ fn a_stopped_agent_is_declared_failed_after_the_step_timeout() {
     assert_clean(&scratch, &run_dir);
 }
 
+/// Agent processes that wait for a message do not wake, before START and during a run while
+/// nothing comes: each wait ends on a message, the world's death or a safety timeout of
+/// seconds (agents used to wake every 20 ms). Counts wake-ups (context switches), not time.
+#[test]
+fn idle_agents_do_not_wake() {
+    let _scratch = Scratch::new("idle");
+    let (status, out, err) = run_hpr(&["bench", "idle", "--agents", "4", "--seconds", "3", "--json"]);
+    assert!(status.success(), "{err}");
+    let rows: Vec<serde_json::Value> = out.lines().map(|line| serde_json::from_str(line).unwrap()).collect();
+    let phases: Vec<&str> = rows.iter().map(|r| r["phase"].as_str().unwrap()).collect();
+    assert_eq!(phases, ["before-start", "in-run"], "{out}");
+    for row in &rows {
+        let per_agent = row["switches_per_s"].as_f64().unwrap() / 4.0;
+        // In a run: the heartbeat thread's four looks before it parks, and the 2 s safety wait.
+        let most = if row["phase"] == "before-start" { 0.5 } else { 3.0 };
+        assert!(per_agent <= most, "{} context switches per agent per second: {row}", per_agent);
+    }
+}
+
 #[test]
 fn agents_exit_when_the_world_dies() {
     let scratch = Scratch::new("world");

@@ -138,6 +138,8 @@ fn run_agent<L: bus::AgentLink>(
     let options = AgentDriveOptions {
         protocol_version: args.protocol_version,
         heartbeat: args.heartbeat,
+        // One robot per process: its memory is what it holds, not its largest message.
+        release_after: Some(1 << 20),
         ..AgentDriveOptions::default()
     };
     let robot = args.id;

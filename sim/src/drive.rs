@@ -260,6 +260,11 @@ pub struct AgentDriveOptions {
     pub heartbeat: Duration,
     /// The protocol version this agent speaks (tests pretend to be another build with it).
     pub protocol_version: u32,
+    /// After answering a message of at least this many bytes, drop the receive buffer and give
+    /// the memory freed back to the operating system (glibc's `malloc_trim`), so that an agent
+    /// process's resident memory follows what it holds, not its largest message. `None`: keep
+    /// it (in one process with many robots the allocator's cache is shared).
+    pub release_after: Option<usize>,
 }
 
 impl Default for AgentDriveOptions {
@@ -268,6 +273,7 @@ impl Default for AgentDriveOptions {
             poll: Duration::from_secs(2),
             heartbeat: Duration::from_millis(250),
             protocol_version: protocol::PROTOCOL_VERSION,
+            release_after: None,
         }
     }
 }
@@ -524,6 +530,7 @@ fn drive_inline<L: AgentLink>(
                         return Ok(exit);
                     }
                 }
+                release_if_big(options, &mut buffer);
             }
         })();
         stop_beats();
@@ -614,8 +621,21 @@ fn drive_with_worker<L: AgentLink>(
                     return Ok(exit);
                 }
             }
+            release_if_big(options, &mut buffer);
         }
     })
+}
+
+/// See [`AgentDriveOptions::release_after`].
+fn release_if_big(options: &AgentDriveOptions, buffer: &mut Vec<u8>) {
+    if options.release_after.is_some_and(|big| buffer.len() >= big) {
+        *buffer = Vec::new();
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        // SAFETY: malloc_trim only returns free heap memory to the system.
+        unsafe {
+            libc::malloc_trim(0);
+        }
+    }
 }
 
 #[cfg(test)]
