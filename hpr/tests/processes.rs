@@ -677,6 +677,9 @@ fn thirty_two_agents_on_a_sixty_node_graph_complete() {
     assert_eq!(s["n_robots"], 32);
     assert_eq!(s["robots_at_goal"], 32, "{}", s["end_reason"]);
     assert!(s["robots"].as_array().unwrap().iter().all(|r| r["failed"] == false));
+    // The launcher learnt the 33 exits from pidfds, not by polling each child.
+    let launcher = std::fs::read_to_string(run_dir.join("launcher.log")).unwrap();
+    assert!(!launcher.contains("no pidfd"), "{launcher}");
     assert_clean(&scratch, &run_dir);
 }
 

@@ -301,6 +301,7 @@ fn supervise(
         let all_watched = w.add(world.child.id(), WORLD_KEY)
             && agents.iter().enumerate().all(|(i, slot)| slot.as_ref().is_none_or(|c| w.add(c.id(), i as u64)));
         if !all_watched {
+            tracing::warn!("no pidfd for every child: polling each one every 5 ms");
             watch = None;
         }
     }

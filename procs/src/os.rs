@@ -169,8 +169,9 @@ impl ExitWatch {
 
     /// Watches child `pid` under `key` (a key not in use); false if it cannot (no pidfd).
     pub fn add(&mut self, pid: u32, key: u64) -> bool {
-        // SAFETY: pidfd_open takes a pid and flags and returns a new descriptor or -1.
-        let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, libc::O_CLOEXEC) };
+        // SAFETY: pidfd_open takes a pid and flags and returns a new descriptor or -1. A pidfd
+        // is close-on-exec without asking (the only flag is PIDFD_NONBLOCK).
+        let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, 0) };
         if fd < 0 {
             return false;
         }
@@ -216,5 +217,38 @@ impl Drop for ExitWatch {
             // SAFETY: descriptors owned by this watch, not used after this.
             unsafe { libc::close(fd) };
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Exits come as events, each once, under the caller's keys; a child still running is not
+    /// reported.
+    #[test]
+    fn exit_watch_reports_each_exit_once() {
+        let mut watch = ExitWatch::new().expect("epoll");
+        let mut quick = Command::new("true").spawn().unwrap();
+        let mut slow = Command::new("sleep").arg("30").spawn().unwrap();
+        assert!(watch.add(quick.id(), 7), "no pidfd for a child");
+        assert!(watch.add(slow.id(), 9));
+        let mut exited = Vec::new();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+        while exited.is_empty() {
+            assert!(std::time::Instant::now() < deadline, "the quick child's exit never came");
+            watch.wait(std::time::Duration::from_millis(50), &mut exited);
+        }
+        assert_eq!(exited, [7]);
+        quick.wait().unwrap();
+        exited.clear();
+        watch.wait(std::time::Duration::from_millis(50), &mut exited);
+        assert!(exited.is_empty(), "{exited:?}: reported twice, or the running child");
+        slow.kill().unwrap();
+        while exited.is_empty() {
+            watch.wait(std::time::Duration::from_millis(50), &mut exited);
+        }
+        assert_eq!(exited, [9]);
+        slow.wait().unwrap();
     }
 }

@@ -7,8 +7,9 @@
 //! node, the edge descriptions once per process), the world's record of every map (two bits per
 //! node and one per edge per robot), a leader's distance tables (at most
 //! `RhocaOptions::table_budget` entries, plus one table per robot), a fixed cost per agent, and
-//! for processes a fixed cost per process and its shared-memory buffers. At 1000 robots on
-//! 10,000 nodes it says 3.2 GB in one process; the run's peak was 3.0 GB.
+//! for processes each agent's own edge descriptions and their index, and a fixed cost per
+//! process and its shared-memory buffers. At 1000 robots on 10,000 nodes it says 3.2 GB in one
+//! process; the run's peak was 3.0 GB.
 
 use scenarios::Scenario;
 
@@ -20,8 +21,13 @@ pub struct TooBig(pub String);
 
 /// Bytes per robot that do not depend on the map (agent, exchange, world state, frames).
 const PER_ROBOT: u64 = 24 << 10;
-/// Bytes of one agent process besides its map (binary pages it does not share, heap, bus).
-const PER_PROCESS: u64 = 12 << 20;
+/// Bytes of one agent process besides its map and edge descriptions: binary pages it does not
+/// share, thread stacks, its bus segments. Measured at 10,000 nodes (64 agents): 8.7 MB in
+/// all for a robot that knew the map, of which 4.7 MB heap (map and descriptions), 1.6 MB of
+/// bus segments, 1.2 MB of stacks and 0.9 MB of the binary.
+const PER_PROCESS: u64 = 6 << 20;
+/// Bytes per edge of an agent process's description index (a hash and a handle per entry).
+const PER_EDGE_INDEX: u64 = 16;
 /// Bytes per distance-table entry.
 const PER_TABLE_ENTRY: u64 = 24;
 /// Room left to everything the model does not count (allocator slack, transient messages).
@@ -36,7 +42,11 @@ pub fn estimate_bytes(scenario: &Scenario, processes: bool) -> u64 {
     let descriptions = (6 + 9 * scenario.n_types() as u64) * edges;
     let record = robots * (2 * nodes + edges) / 8;
     let tables = (tcgre::rhoca::DEFAULT_TABLE_BUDGET as u64 + robots * nodes * 2) * PER_TABLE_ENTRY;
-    let base = if processes { robots * (map + descriptions + PER_PROCESS) } else { robots * map + descriptions };
+    let base = if processes {
+        robots * (map + descriptions + PER_EDGE_INDEX * edges + PER_PROCESS)
+    } else {
+        robots * map + descriptions
+    };
     ((base + record + tables + robots * PER_ROBOT) as f64 * SLACK) as u64
 }
 
