@@ -303,6 +303,34 @@ fn an_out_folder_holding_a_run_is_refused_unless_forced() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--force` removes a run's files and nothing else: a folder that holds a run's file and
+/// files of the user's is refused, naming them, and keeps every one of them; the current
+/// folder likewise.
+#[test]
+fn force_never_removes_files_a_run_did_not_write() {
+    let dir = scratch("force-mixed");
+    let out = dir.join("project");
+    std::fs::create_dir_all(out.join("data")).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    std::fs::write(out.join("data").join("important.csv"), "1,2").unwrap();
+    std::fs::write(out.join("summary.json"), "{}").unwrap();
+    let refused = hpr(&["run", "--in-process", "-q", "--force", "--out", out.to_str().unwrap()]);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    let said = stderr(&refused);
+    assert!(said.contains("data/") && said.contains("notes.txt") && !said.contains("summary.json"), "{said}");
+    assert!(out.join("notes.txt").exists() && out.join("data").join("important.csv").exists());
+    assert!(out.join("summary.json").exists(), "a refused --force removed the run's file too");
+    // `--out .` in that folder: refused the same way, nothing removed.
+    let here = std::process::Command::new(env!("CARGO_BIN_EXE_hpr"))
+        .args(["run", "--in-process", "-q", "--force", "--out", "."])
+        .current_dir(&out)
+        .output()
+        .unwrap();
+    assert_eq!(here.status.code(), Some(2), "{}", stderr(&here));
+    assert!(out.join("notes.txt").exists() && out.join("data").join("important.csv").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_step_timeout_too_short_for_heartbeats_is_refused() {
     let dir = scratch("short-timeout");

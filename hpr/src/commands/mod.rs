@@ -69,12 +69,23 @@ pub enum TransportArg {
     Zenoh,
 }
 
-/// The files a run writes: a folder holding any of them is a run folder.
-const RUN_FILES: [&str; 5] = ["summary.json", "events.jsonl", "scenario.toml", "launcher.log", "world.log"];
+/// The files a run writes (and `hpr render`'s page beside them): a folder holding any of them is
+/// a run folder, and `--force` removes these and nothing else.
+const RUN_FILES: [&str; 6] = ["summary.json", "events.jsonl", "scenario.toml", "launcher.log", "world.log", "replay.html"];
+
+fn is_run_file(entry: &std::fs::DirEntry) -> bool {
+    let name = entry.file_name().to_string_lossy().into_owned();
+    let file = entry.file_type().is_ok_and(|t| t.is_file());
+    file && (RUN_FILES.contains(&name.as_str()) || (name.starts_with("agent-") && name.ends_with(".log")))
+}
+
+/// The most names an error lists of a folder's other files.
+const NAMES_LISTED: usize = 5;
 
 /// An `--out` folder for a run: created if missing; an empty one is used as it is; a run folder
 /// is refused (two runs' files would mix, and `hpr logs` would merge them) unless `force`, which
-/// clears it; anything else is refused, `force` or not.
+/// removes the run's files, and only if the folder holds nothing else (anything else is named
+/// and the run refused: `--force` never removes what a run did not write).
 pub fn prepare_out_dir(dir: &Path, force: bool) -> anyhow::Result<()> {
     let entries: Vec<std::fs::DirEntry> = match std::fs::read_dir(dir) {
         Ok(entries) => entries.collect::<Result<_, _>>().with_context(|| format!("reading {}", dir.display()))?,
@@ -82,11 +93,7 @@ pub fn prepare_out_dir(dir: &Path, force: bool) -> anyhow::Result<()> {
         Err(e) => return Err(anyhow::Error::new(e).context(format!("reading {}", dir.display()))),
     };
     if !entries.is_empty() {
-        let is_run = |e: &std::fs::DirEntry| {
-            let name = e.file_name().to_string_lossy().into_owned();
-            RUN_FILES.contains(&name.as_str()) || (name.starts_with("agent-") && name.ends_with(".log"))
-        };
-        if !entries.iter().any(is_run) {
+        if !entries.iter().any(is_run_file) {
             return Err(ExitError::bad_input(format!(
                 "--out {}: the folder is not empty and holds no run; choose an empty or new folder",
                 dir.display()
@@ -100,7 +107,34 @@ pub fn prepare_out_dir(dir: &Path, force: bool) -> anyhow::Result<()> {
             ))
             .into());
         }
-        std::fs::remove_dir_all(dir).with_context(|| format!("clearing {}", dir.display()))?;
+        let mut others: Vec<String> = entries
+            .iter()
+            .filter(|e| !is_run_file(e))
+            .map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if e.file_type().is_ok_and(|t| t.is_dir()) {
+                    format!("{name}/")
+                } else {
+                    name
+                }
+            })
+            .collect();
+        if !others.is_empty() {
+            others.sort();
+            let more = others.len().saturating_sub(NAMES_LISTED);
+            others.truncate(NAMES_LISTED);
+            let more = if more > 0 { format!(" and {more} more") } else { String::new() };
+            return Err(ExitError::bad_input(format!(
+                "--out {}: the folder holds an earlier run and files that are not a run's ({}{more}); \
+                 --force removes only a run's files: move those, or choose another folder",
+                dir.display(),
+                others.join(", ")
+            ))
+            .into());
+        }
+        for entry in entries {
+            std::fs::remove_file(entry.path()).with_context(|| format!("removing {}", entry.path().display()))?;
+        }
     }
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     Ok(())
