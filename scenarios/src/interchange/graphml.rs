@@ -46,8 +46,79 @@ fn convert(kind: KeyType, text: &str) -> Result<Attr, &'static str> {
     }
 }
 
+/// The deepest element nesting a GraphML file may have. GraphML itself needs five levels
+/// (`graphml`, `graph`, `node`, `data`, and what a `data` holds); the XML parser recurses per
+/// level, and twenty thousand levels overflowed the stack.
+pub const MAX_DEPTH: usize = 256;
+
+/// The byte offset of the first element deeper than `limit`, if any: a scan of the tags that
+/// skips comments, processing instructions, CDATA, the DTD and quoted attribute values. It only
+/// counts; the parser checks the syntax.
+fn too_deep(text: &str, limit: usize) -> Option<usize> {
+    let bytes = text.as_bytes();
+    let find = |from: usize, needle: &[u8]| {
+        bytes[from.min(bytes.len())..].windows(needle.len()).position(|w| w == needle).map(|p| from + p + needle.len())
+    };
+    let mut depth = 0usize;
+    let mut at = 0;
+    while let Some(offset) = bytes[at..].iter().position(|&b| b == b'<') {
+        let start = at + offset;
+        let rest = &bytes[start..];
+        at = if rest.starts_with(b"<!--") {
+            find(start, b"-->")?
+        } else if rest.starts_with(b"<![CDATA[") {
+            find(start, b"]]>")?
+        } else if rest.starts_with(b"<?") {
+            find(start, b"?>")?
+        } else if rest.starts_with(b"<!") {
+            // A DTD: its internal subset, if any, ends with "]>".
+            let close = find(start, b">")?;
+            if bytes[start..close].contains(&b'[') {
+                find(start, b"]>").unwrap_or(close)
+            } else {
+                close
+            }
+        } else {
+            // A tag: its end is the first '>' outside quotes.
+            let mut i = start + 1;
+            let mut quote = None;
+            while i < bytes.len() {
+                match (quote, bytes[i]) {
+                    (None, b'"' | b'\'') => quote = Some(bytes[i]),
+                    (Some(q), b) if b == q => quote = None,
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                i += 1;
+            }
+            if rest.starts_with(b"</") {
+                depth = depth.saturating_sub(1);
+            } else if bytes.get(i.saturating_sub(1)) != Some(&b'/') {
+                depth += 1;
+                if depth > limit {
+                    return Some(start);
+                }
+            }
+            i + 1
+        };
+        if at >= bytes.len() {
+            break;
+        }
+    }
+    None
+}
+
 /// Reads GraphML.
 pub fn parse_graphml(text: &str, origin: &str) -> Result<GraphData, ScenarioError> {
+    if let Some(offset) = too_deep(text, MAX_DEPTH) {
+        let line = LineIndex::new(text).line(offset);
+        return Err(ScenarioError::Syntax {
+            origin: origin.to_string(),
+            line: Some(line),
+            column: None,
+            message: format!("elements nested more than {MAX_DEPTH} deep; GraphML needs a handful of levels"),
+        });
+    }
     let options = roxmltree::ParsingOptions { allow_dtd: true, ..Default::default() };
     let doc = roxmltree::Document::parse_with_options(text, options).map_err(|error| {
         let position = error.pos();
@@ -424,4 +495,28 @@ pub fn write_graphml(data: &GraphData) -> String {
     let _ = writeln!(out, "  </graph>");
     let _ = writeln!(out, "</graphml>");
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nesting_is_counted_past_comments_quotes_and_the_dtd() {
+        let ordinary = r#"<?xml version="1.0"?><!DOCTYPE g [ <!ENTITY a "<b><c>"> ]><!-- <x><y><z> -->
+            <graphml a="<q>" b='>'><graph><node id="1"><data key="d"><![CDATA[<p><p><p>]]></data></node><node id="2"/></graph></graphml>"#;
+        assert_eq!(too_deep(ordinary, 4), None);
+        assert!(too_deep(ordinary, 3).is_some(), "four levels counted as fewer");
+        let deep = format!("<graphml>{}{}</graphml>", "<a>".repeat(300), "</a>".repeat(300));
+        assert_eq!(too_deep(&deep, MAX_DEPTH), Some("<graphml>".len() + 3 * (MAX_DEPTH - 1)));
+    }
+
+    /// Twenty thousand nested elements used to overflow the parser's stack (an abort).
+    #[test]
+    fn a_deeply_nested_file_is_a_syntax_error_naming_the_line() {
+        let text = format!("<graphml>\n<graph>\n{}{}</graph></graphml>", "<a>".repeat(20_000), "</a>".repeat(20_000));
+        let error = parse_graphml(&text, "deep.graphml").unwrap_err();
+        assert!(matches!(error, ScenarioError::Syntax { line: Some(3), .. }), "{error}");
+        assert!(error.to_string().contains("nested more than 256 deep"), "{error}");
+    }
 }
