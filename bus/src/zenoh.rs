@@ -382,6 +382,14 @@ impl ZenohWorld {
             WorldEvent::Frame { agent_idx, zid, bytes } => {
                 let Some((kind, number, payload)) = parse(&bytes) else { return Ok(None) };
                 if agent_idx >= self.n_agents {
+                    if kind == HELLO {
+                        let why = format!(
+                            "the run has {} robots (0 to {}); there is no robot {agent_idx}",
+                            self.n_agents,
+                            self.n_agents.saturating_sub(1)
+                        );
+                        self.refuse(agent_idx, &zid, &why);
+                    }
                     return Ok(None);
                 }
                 let holder = self.links[agent_idx].zid.clone();

@@ -134,7 +134,7 @@ fn serve_and_join_give_the_in_process_bytes() {
 }
 
 /// A second `hpr join` for a robot that is taken is refused (exit 2, saying so), a join with
-/// the wrong token too, and the run goes on with the rightful agents; a robot nobody joins in
+/// the wrong token too, and one for a robot the run does not have, and the run goes on with the rightful agents; a robot nobody joins in
 /// time is failed and the others run.
 #[test]
 fn a_robot_joined_twice_or_with_a_wrong_token_is_refused() {
@@ -154,6 +154,10 @@ fn a_robot_joined_twice_or_with_a_wrong_token_is_refused() {
     let (code, said) = wait_output(join("1", "ffffffffffffffff"));
     assert_eq!(code, Some(2), "{said}");
     assert!(said.contains("wrong secret or token"), "{said}");
+    // A robot the run does not have is refused at once, not waited out.
+    let (code, said) = wait_output(join("99", TOKEN));
+    assert_eq!(code, Some(2), "{said}");
+    assert!(said.contains("the run has 3 robots (0 to 2); there is no robot 99"), "{said}");
     procs.0.push(join("1", TOKEN));
     // Robot 2 never joins: after the join timeout the run starts without it.
     let (code, said) = wait_output(server);
