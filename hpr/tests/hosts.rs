@@ -170,6 +170,29 @@ fn a_robot_joined_twice_or_with_a_wrong_token_is_refused() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Ctrl-C on `hpr serve` while it waits for joins stops at once and says so: the summary is
+/// an interrupted run of no steps, and no robot is failed for not having joined.
+#[test]
+fn ctrl_c_during_the_join_wait_says_so() {
+    let dir = scratch("join-wait-stop");
+    let scenario = generated(&dir, "3", "3", "20");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let served = dir.join("served");
+    let server = serve(&scenario, &endpoint, &served, &["--join-timeout-s", "120"]);
+    let joined = spawn(&["join", &endpoint, "--robot", "0", "--token", TOKEN], &[]);
+    std::thread::sleep(Duration::from_millis(2500));
+    unsafe { libc::kill(server.id() as i32, libc::SIGINT) };
+    let (_, said) = wait_output(server);
+    assert!(said.contains("stopped while waiting for robots to join: 1 of 3 had joined"), "{said}");
+    assert!(!said.contains("did not join within"), "{said}");
+    let s = summary(&served);
+    assert_eq!(s["end_reason"], "interrupted", "{s}");
+    assert_eq!(s["steps"], 0, "{s}");
+    assert!(s["robots"].as_array().unwrap().iter().all(|r| r["failed"] == false), "{s}");
+    let _ = wait_output(joined);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A joined agent's host vanishes mid-run (its process stopped: no goodbye, no closed socket,
 /// its keep-alives just stop, as when a host loses power or its network): its robot is failed
 /// within the step timeout and the others finish. The same for a host whose process is killed.

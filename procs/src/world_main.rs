@@ -144,7 +144,9 @@ pub fn world_process(args: WorldProcessArgs) -> Result<(), ProcsError> {
                     }
                 })
                 .map_err(fail("waiting for the agents"))?;
-            if served && !missing.is_empty() {
+            if served && stop_early {
+                println!("stopped while waiting for robots to join: {} of {n_robots} had joined", link.joined());
+            } else if served && !missing.is_empty() {
                 println!(
                     "starting without robots {missing:?}: they did not join within {} s",
                     args.startup_timeout.as_secs()
@@ -182,13 +184,25 @@ fn run_world<L: WorldLink>(
         tracing::warn!(missing = %json(&missing), "agents that did not say hello are failed; the others run");
     }
     let mut prepared = prepare(scenario, &args.options)?;
-    if !stop_early {
-        for &idx in &missing {
-            prepared.world.mark_failed_because(
-                idx,
-                format!("agent failed before its hello (died, or silent for {:?})", args.startup_timeout),
-            );
-        }
+    if stop_early {
+        // Stopped (a signal) before the run began: nothing ran and no robot failed; the
+        // summary says so (`end_reason: interrupted`, no steps).
+        let mut world = prepared.world;
+        let _ = world.interrupt();
+        let summary = world.summary(world::report::Timing::default());
+        EventWriter::create(&args.out).map_err(|e| ProcsError::failed(format!("creating events.jsonl: {e}")))?;
+        write_summary(&args.out, &summary).map_err(|e| ProcsError::failed(format!("writing summary.json: {e}")))?;
+        tracing::warn!("stopped before the run began");
+        to_launcher("finishing");
+        let _ = link.shutdown(Duration::from_millis(500));
+        to_launcher("done");
+        return Ok(());
+    }
+    for &idx in &missing {
+        prepared.world.mark_failed_because(
+            idx,
+            format!("agent failed before its hello (died, or silent for {:?})", args.startup_timeout),
+        );
     }
     let mut held = held.into_iter();
     let mut events =

@@ -71,7 +71,8 @@ pub enum TransportArg {
 
 /// The files a run writes (and `hpr render`'s page beside them): a folder holding any of them is
 /// a run folder, and `--force` removes these and nothing else.
-const RUN_FILES: [&str; 6] = ["summary.json", "events.jsonl", "scenario.toml", "launcher.log", "world.log", "replay.html"];
+const RUN_FILES: [&str; 6] =
+    ["summary.json", "events.jsonl", "scenario.toml", "launcher.log", "world.log", "replay.html"];
 
 fn is_run_file(entry: &std::fs::DirEntry) -> bool {
     let name = entry.file_name().to_string_lossy().into_owned();
