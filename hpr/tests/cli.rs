@@ -397,6 +397,25 @@ fn hpr_in_an_agent_command_is_the_running_binary() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A robot's program never sees the run's join token (nor the agent's secret), whatever the
+/// environment of `hpr` holds.
+#[test]
+fn an_agent_program_does_not_get_the_join_token() {
+    let dir = scratch("no-token");
+    let out = dir.join("run");
+    let program = "sh -c 'echo token=${HPR_JOIN_TOKEN-unset} >&2; exec hpr agent-json'";
+    let output = Command::new(HPR)
+        .args(["run", "--in-process", "-q", "--agent-cmd", program, "--out", out.to_str().unwrap()])
+        .env("HPR_JOIN_TOKEN", "0123456789abcdef")
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", stderr(&output));
+    let log = std::fs::read_to_string(out.join("agent-0.log")).unwrap();
+    assert!(log.contains("token=unset"), "{log}");
+    assert!(!log.contains("0123456789abcdef"), "{log}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn generate_to_a_file_says_what_it_wrote() {
     let dir = scratch("generate-says");

@@ -29,6 +29,10 @@ use protocol::{ToAgent, ToWorld, PROTOCOL_VERSION};
 /// for a robot never gets it.
 pub const AGENT_SECRET_ENV: &str = "HPR_AGENT_SECRET";
 
+/// The environment variable `hpr serve` and `hpr join` read the run's token from; a program
+/// started for a robot never gets it either.
+pub const JOIN_TOKEN_ENV: &str = "HPR_JOIN_TOKEN";
+
 /// How long a program may take to answer `Setup` (at least; the step timeout if longer): an
 /// interpreter starting beside a hundred others on a busy machine takes seconds.
 pub const SETUP_TIMEOUT: Duration = Duration::from_secs(60);
@@ -149,6 +153,7 @@ impl ExternalAgent {
             .env("HPR_ROBOT", robot.to_string())
             .env("PATH", path_with_this_hpr())
             .env_remove(AGENT_SECRET_ENV)
+            .env_remove(JOIN_TOKEN_ENV)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());

@@ -213,5 +213,6 @@ pub fn token_from(flag: Option<&str>) -> Result<Option<u64>, ExitError> {
     }
 }
 
-/// The environment variable `hpr serve` and `hpr join` take the run's token from.
-pub const JOIN_TOKEN_ENV: &str = "HPR_JOIN_TOKEN";
+/// The environment variable `hpr serve` and `hpr join` take the run's token from (never passed
+/// on to a robot's program).
+pub use sim::external::JOIN_TOKEN_ENV;

@@ -54,6 +54,10 @@ pub fn exec(args: ServeArgs) -> anyhow::Result<()> {
     procs::logs::init_file_log(&dir.join("world.log")).context("opening world.log")?;
     procs::os::install_signal_flag();
     out!("serving {} ({} robots) on {}", scenario.name, scenario.robots.len(), args.listen);
+    if let Some(warning) = all_interfaces_warning(&args.listen) {
+        eprintln!("{warning}");
+        tracing::warn!(listen = args.listen.as_str(), "listening on every interface");
+    }
     out!("token {token:016x}");
     if !args.quiet {
         out!(
@@ -77,4 +81,41 @@ pub fn exec(args: ServeArgs) -> anyhow::Result<()> {
     let summary: world::report::Summary =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).context("reading summary.json")?)?;
     conclude(&summary, &dir, args.quiet)
+}
+
+/// What `hpr serve` says when it listens on every interface (the default): who can connect,
+/// and that the traffic is not encrypted.
+fn all_interfaces_warning(listen: &str) -> Option<String> {
+    let host = listen.split_once('/').map_or(listen, |(_, rest)| rest);
+    let host = host.rsplit_once(':').map_or(host, |(host, _)| host);
+    let everywhere = matches!(host, "0.0.0.0" | "[::]" | "::");
+    let encrypted = listen.starts_with("tls/") || listen.starts_with("quic/");
+    everywhere.then(|| {
+        let clear = if encrypted {
+            ""
+        } else {
+            ", and its frames are not encrypted (a host on the path can read them, the token too)"
+        };
+        format!(
+            "warning: listening on every interface ({listen}): any host that reaches this port can connect{clear}; \
+             on one machine use --listen tcp/127.0.0.1:PORT, across hosts a trusted network or a tls/ endpoint \
+             (docs/hosts.md)"
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_interface_is_warned_about_and_one_is_not() {
+        for listen in ["tcp/0.0.0.0:7447", "tcp/[::]:7447", "udp/0.0.0.0:9"] {
+            let warning = super::all_interfaces_warning(listen).unwrap_or_default();
+            assert!(warning.contains(listen) && warning.contains("not encrypted"), "{listen}: {warning}");
+        }
+        let tls = super::all_interfaces_warning("tls/0.0.0.0:7447").unwrap_or_default();
+        assert!(tls.contains("any host") && !tls.contains("not encrypted"), "{tls}");
+        for listen in ["tcp/127.0.0.1:7447", "tcp/192.168.1.5:7447", "tls/robots.example.org:7447"] {
+            assert!(super::all_interfaces_warning(listen).is_none(), "{listen}");
+        }
+    }
 }
