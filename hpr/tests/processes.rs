@@ -507,6 +507,34 @@ fn sigint_to_the_launcher_stops_everything_and_keeps_what_was_computed() {
     assert_clean(&scratch, &run_dir);
 }
 
+/// A robot's program that answers `Ready` and then says `Working` for ever cannot keep a
+/// stopped run going: SIGINT ends it, as processes and in one process, with an interrupted
+/// summary (it used to run on for good, as processes, and leave no summary in one process).
+#[test]
+fn a_stop_ends_the_run_whatever_a_program_says() {
+    let scratch = Scratch::new("stop-working");
+    let program = r#"1=sh -c 'read line; echo "{\"Ready\":{\"version\":5,\"robot\":1}}"; while :; do echo "{\"Working\":{\"step\":0}}"; sleep 0.2; done' working-marker"#;
+    for in_process in [false, true] {
+        let run_dir = scratch.path(if in_process { "one" } else { "procs" });
+        let mut args = vec!["run", "--out", run_dir.to_str().unwrap(), "-q", "--agent-cmd", program];
+        if in_process {
+            args.push("--in-process");
+        }
+        let mut child = hpr(&args).spawn().unwrap();
+        // By then the program has answered Ready and works on step 0 for ever (a stop that came
+        // earlier, during the start-up, must end the run the same way).
+        std::thread::sleep(Duration::from_secs(2));
+        unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+        let stopped = Instant::now();
+        let status = wait_with_watchdog(&mut child, "a stopped run with a program that works for ever");
+        eprintln!("in process: {in_process}: ended {:?} after the signal", stopped.elapsed());
+        let s = summary(&run_dir);
+        assert_eq!(s["end_reason"], "interrupted", "in process: {in_process}: {s}");
+        assert!(status.code().is_some(), "{status}");
+    }
+    assert_clean(&scratch, &scratch.path("procs"));
+}
+
 #[test]
 fn sigterm_to_the_launcher_stops_everything_too() {
     let scratch = Scratch::new("sigterm");

@@ -359,9 +359,11 @@ fn supervise(
     (status, startup.unwrap_or_default())
 }
 
-/// Agents leave after the world's goodbye; a hung or stopped one is killed.
+/// Agents leave after the world's goodbye; a hung or stopped one is killed (after half a
+/// second once a signal stopped the run, which must end within seconds).
 fn reap(agents: &mut [Option<Child>]) {
-    let deadline = Instant::now() + Duration::from_secs(3);
+    let patience = if signalled() { Duration::from_millis(500) } else { Duration::from_secs(3) };
+    let deadline = Instant::now() + patience;
     for (agent_idx, slot) in agents.iter_mut().enumerate() {
         let Some(child) = slot else { continue };
         loop {

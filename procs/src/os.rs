@@ -28,6 +28,12 @@ pub fn signalled() -> bool {
     SIGNALLED.load(Ordering::SeqCst)
 }
 
+/// The flag [`install_signal_flag`]'s handler sets, for a loop that looks at it itself (a run
+/// in one process: `sim::RunOptions::stop`).
+pub fn signal_flag() -> &'static AtomicBool {
+    &SIGNALLED
+}
+
 /// Whether a process exists and is not a zombie.
 pub fn process_alive(pid: u32) -> bool {
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {

@@ -271,7 +271,8 @@ fn run_world<L: WorldLink>(
     // The results are written: an agent that does not acknowledge the goodbye (a failed one
     // that is stopped, say) is the launcher's to kill, not a failure of the run.
     let any_failed = output.summary.robots.iter().any(|r| r.failed);
-    let patience = if any_failed { Duration::from_millis(500) } else { Duration::from_secs(3) };
+    let stopped = output.summary.end_reason == world::report::EndReason::Interrupted;
+    let patience = if any_failed || stopped { Duration::from_millis(500) } else { Duration::from_secs(3) };
     // From here on agents leave because they were told to.
     to_launcher("finishing");
     if let Err(e) = link.shutdown(patience) {

@@ -37,6 +37,10 @@ pub struct Control {
     pub stop: bool,
 }
 
+/// How long a stopped run waits for its agents' `Done` (their counters for the summary);
+/// agents that did not answer by then are left out of those counters.
+pub const STOPPED_FINISH_WAIT: Duration = Duration::from_secs(1);
+
 /// Timing knobs of the world's driver (none of them reaches a result unless an agent fails).
 #[derive(Clone, Debug)]
 pub struct WorldDriveOptions {
@@ -146,6 +150,11 @@ pub fn drive_world<L: WorldLink>(
             stopping = true;
         }
         while !stop_first && !expected.is_empty() {
+            // A stopped run's `Finish` is waited for a bounded time, heartbeats or not: a stop
+            // ends the run within seconds whatever its agents do.
+            if stopping && finishing && started_turn.elapsed() >= STOPPED_FINISH_WAIT {
+                break;
+            }
             // Outside control is cheap to ask (a channel); ask it every time round.
             if apply_control(control(), &mut world, &mut expected) && !stopping && !finishing {
                 stopping = true;

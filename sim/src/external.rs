@@ -142,6 +142,8 @@ pub struct ExternalAgent {
     pending: Option<(&'static str, String, bool)>,
     /// A failure met while sending, reported by the next `receive`.
     pending_fault: Option<String>,
+    /// Once set (the run was stopped), `Working` lines no longer put an answer off.
+    stop: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 impl ExternalAgent {
@@ -192,7 +194,18 @@ impl ExternalAgent {
             faulted: false,
             pending: None,
             pending_fault: None,
+            stop: None,
         })
+    }
+
+    /// From when `stop` is set (the run was stopped), the program's `Working` lines no longer
+    /// put its answer off: a stopped run ends within the reply timeout whatever it says.
+    pub fn stop_on(&mut self, stop: &'static std::sync::atomic::AtomicBool) {
+        self.stop = Some(stop);
+    }
+
+    fn stopped(&self) -> bool {
+        self.stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
     }
 
     /// Hands the program one message and returns its answer when the message wants one; every
@@ -262,7 +275,7 @@ impl ExternalAgent {
             .map_err(|e| format!("the program stopped reading its stdin ({e}){}", self.exit_status_text()))
     }
 
-    /// Reads lines until an answer (`Working` lines restart the wait).
+    /// Reads lines until an answer (`Working` lines restart the wait, but for `Done`).
     fn answer(&mut self, wanted: &str, about: String) -> Result<ToWorld, String> {
         let timeout = if wanted == "Ready" { self.timeout.max(SETUP_TIMEOUT) } else { self.timeout };
         let mut deadline = Instant::now() + timeout;
@@ -293,7 +306,12 @@ impl ExternalAgent {
                         continue;
                     }
                     match serde_json::from_str::<ToWorld>(&text) {
-                        Ok(ToWorld::Working { .. }) => deadline = Instant::now() + timeout,
+                        // `Done` ends the run: a program cannot put the end off (a stopped run
+                        // must end within a timeout, whatever its programs say).
+                        Ok(ToWorld::Working { .. }) if wanted != "Done" && !self.stopped() => {
+                            deadline = Instant::now() + timeout
+                        }
+                        Ok(ToWorld::Working { .. }) => {}
                         Ok(answer) => return Ok(answer),
                         Err(e) => {
                             return Err(format!(

@@ -27,20 +27,22 @@ pub fn run_in_process(
     on_events: impl FnMut(&[StepEvent]),
     keep_events: bool,
 ) -> Result<RunOutput, DriveError> {
-    step_all(world, extra_planning, on_events, |_, _| {}, keep_events, Vec::new()).map(|(output, _)| output)
+    step_all(world, extra_planning, on_events, |_, _| {}, keep_events, Vec::new(), None).map(|(output, _)| output)
 }
 
 /// As [`run_in_process`], with some robots driven by programs (`externals[robot]`; a shorter
 /// list leaves the rest built in). Each turn the programs get their messages first and work
-/// while the built-in agents do; their answers are then read in robot order.
+/// while the built-in agents do; their answers are then read in robot order. Once `stop` is
+/// set (a signal), the run ends at the last completed step, as a stopped multi-process run.
 pub fn run_in_process_with(
     world: World,
     extra_planning: Duration,
     on_events: impl FnMut(&[StepEvent]),
     keep_events: bool,
     externals: Vec<Option<ExternalAgent>>,
+    stop: Option<&std::sync::atomic::AtomicBool>,
 ) -> Result<RunOutput, DriveError> {
-    step_all(world, extra_planning, on_events, |_, _| {}, keep_events, externals).map(|(output, _)| output)
+    step_all(world, extra_planning, on_events, |_, _| {}, keep_events, externals, stop).map(|(output, _)| output)
 }
 
 /// One robot's answerer and what the harness measures of it.
@@ -70,7 +72,7 @@ pub fn run_tapped(
     on_events: impl FnMut(&[StepEvent]),
     tap: impl FnMut(usize, Traffic<'_>),
 ) -> Result<(RunOutput, Vec<Agent>), DriveError> {
-    step_all(world, extra_planning, on_events, tap, true, Vec::new())
+    step_all(world, extra_planning, on_events, tap, true, Vec::new(), None)
 }
 
 fn step_all(
@@ -80,8 +82,10 @@ fn step_all(
     mut tap: impl FnMut(usize, Traffic<'_>),
     keep_events: bool,
     externals: Vec<Option<ExternalAgent>>,
+    stop: Option<&std::sync::atomic::AtomicBool>,
 ) -> Result<(RunOutput, Vec<Agent>), DriveError> {
     let started = Instant::now();
+    let mut stopping = false;
     let n_robots = world.n_robots();
     // The agents of this process keep one copy of each edge description between them.
     let pool = agent::pool::EdgePool::new();
@@ -100,6 +104,12 @@ fn step_all(
     let mut events = Vec::new();
     let mut next = Next::Turn(world.start());
     while let Next::Turn(turn) = next {
+        if !stopping && !turn.finishing && stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst)) {
+            // The turn is not played: the world ends at the last completed step.
+            stopping = true;
+            next = world.interrupt();
+            continue;
+        }
         let mut work: Vec<Option<Vec<Frame>>> = vec![None; n_robots];
         let mut bytes = 0;
         for (robot_idx, frames) in turn.messages {

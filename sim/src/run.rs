@@ -26,6 +26,9 @@ pub struct RunOptions {
     pub seed: Option<u64>,
     /// Whether the events record every robot's map.
     pub maps: MapRecording,
+    /// In one process: once set (a signal handler's flag), the run ends at the last completed
+    /// step and its summary says `interrupted`.
+    pub stop: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 impl Default for RunOptions {
@@ -38,6 +41,7 @@ impl Default for RunOptions {
             log_dir: None,
             seed: None,
             maps: MapRecording::Auto,
+            stop: None,
         }
     }
 }
@@ -147,7 +151,7 @@ fn run_prepared(
 ) -> Result<RunOutput, SimError> {
     let prepared = prepare(scenario, options)?;
     let externals = spawn_externals(scenario.robots.len(), options)?;
-    Ok(run_in_process_with(prepared.world, prepared.planning, on_events, keep_events, externals)?)
+    Ok(run_in_process_with(prepared.world, prepared.planning, on_events, keep_events, externals, options.stop)?)
 }
 
 /// Starts the program of every robot that has one (their stderr to `agent-<i>.log` in the run
@@ -164,7 +168,14 @@ pub fn spawn_externals(n_robots: usize, options: &RunOptions) -> Result<Vec<Opti
                 Some(dir) => StderrSink::File(dir.join(format!("agent-{robot}.log"))),
                 None => StderrSink::Discard,
             };
-            ExternalAgent::spawn(robot, command, options.reply_timeout, sink).map(Some).map_err(SimError::AgentProgram)
+            ExternalAgent::spawn(robot, command, options.reply_timeout, sink)
+                .map(|mut program| {
+                    if let Some(stop) = options.stop {
+                        program.stop_on(stop);
+                    }
+                    Some(program)
+                })
+                .map_err(SimError::AgentProgram)
         })
         .collect()
 }

@@ -74,6 +74,9 @@ pub fn exec(args: RunArgs) -> anyhow::Result<()> {
     let mut progress = crate::progress::Progress::new(!args.quiet, goals);
     let summary = if args.in_process {
         options.log_dir = Some(dir.clone());
+        // Ctrl-C and SIGTERM end the run at the last completed step, with its summary.
+        procs::os::install_signal_flag();
+        options.stop = Some(procs::os::signal_flag());
         let mut events = sim::output::EventWriter::create(&dir)
             .with_context(|| format!("creating {}/events.jsonl", dir.display()))?;
         let mut write_error = None;
