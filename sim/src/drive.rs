@@ -265,7 +265,8 @@ pub struct AgentDriveOptions {
     /// How long one wait on the bus lasts before `world_alive` is asked (over iceoryx2 the wait
     /// also ends when the world's process exits, so this is only a safety net).
     pub poll: Duration,
-    /// Heartbeat period while a planning answer is being computed.
+    /// Heartbeat period while an answer takes long (a heartbeat goes out once one has taken a
+    /// period).
     pub heartbeat: Duration,
     /// The protocol version this agent speaks (tests pretend to be another build with it).
     pub protocol_version: u32,
