@@ -225,6 +225,7 @@ pub struct ZenohWorld {
     stash: VecDeque<(AgentIdx, Vec<u8>)>,
     ready: bool,
     refused: usize,
+    refusal_log: RefusalLog,
     /// Agents whose heartbeat came and was not taken yet, each once.
     beats: Vec<AgentIdx>,
     beat_pending: Vec<bool>,
@@ -284,6 +285,7 @@ impl ZenohWorld {
             stash: VecDeque::new(),
             ready: false,
             refused: 0,
+            refusal_log: RefusalLog::default(),
             beats: Vec::new(),
             beat_pending: vec![false; n_agents],
             _subscriber: subscriber,
@@ -355,9 +357,13 @@ impl ZenohWorld {
         }
     }
 
-    fn refuse(&mut self, agent_idx: AgentIdx, zid: &str, why: &str) {
+    /// Answers a HELLO with REFUSED and `why`; logs it unless a refusal of the same `cause` was
+    /// logged within the second (a flood of HELLOs costs a line a second, with a count).
+    fn refuse(&mut self, agent_idx: AgentIdx, zid: &str, cause: &'static str, why: &str) {
         self.refused += 1;
-        tracing::warn!(agent_idx, zid, why, "refused a HELLO");
+        if let Some(not_logged) = self.refusal_log.admit(cause, Instant::now()) {
+            tracing::warn!(agent_idx, zid, why, not_logged, "refused a HELLO");
+        }
         let key = format!("{ROOT}/down/{agent_idx}/{zid}");
         let _ = self
             .session
@@ -388,7 +394,7 @@ impl ZenohWorld {
                             self.n_agents,
                             self.n_agents.saturating_sub(1)
                         );
-                        self.refuse(agent_idx, &zid, &why);
+                        self.refuse(agent_idx, &zid, "no such robot", &why);
                     }
                     return Ok(None);
                 }
@@ -397,13 +403,15 @@ impl ZenohWorld {
                     match holder {
                         Some(z) if z == zid => {} // a repeat
                         Some(_) => {
-                            self.refuse(agent_idx, &zid, &format!("robot {agent_idx} is taken by another session"))
+                            let why = format!("robot {agent_idx} is taken by another session");
+                            self.refuse(agent_idx, &zid, "taken", &why)
                         }
                         None if self.ready || self.links[agent_idx].gone => {
-                            self.refuse(agent_idx, &zid, &format!("the run started without robot {agent_idx}"))
+                            let why = format!("the run started without robot {agent_idx}");
+                            self.refuse(agent_idx, &zid, "too late", &why)
                         }
                         None if !self.admission.admits(agent_idx, number) => {
-                            self.refuse(agent_idx, &zid, "wrong secret or token")
+                            self.refuse(agent_idx, &zid, "wrong token", "wrong secret or token")
                         }
                         None => {
                             let key = format!("{ROOT}/down/{agent_idx}/{zid}");
@@ -903,9 +911,52 @@ pub fn free_local_port() -> std::io::Result<u16> {
     Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
 }
 
+/// When refusals were last logged, per cause, and how many were not logged since.
+#[derive(Debug, Default)]
+struct RefusalLog {
+    causes: Vec<(&'static str, Instant, u64)>,
+}
+
+impl RefusalLog {
+    /// How often a line per cause.
+    const PERIOD: Duration = Duration::from_secs(1);
+
+    /// Whether to log a refusal of `cause` at `now`: with the number of refusals of that cause
+    /// not logged since its last line, or `None` (not this one).
+    fn admit(&mut self, cause: &'static str, now: Instant) -> Option<u64> {
+        match self.causes.iter_mut().find(|(c, ..)| *c == cause) {
+            Some((_, last, held)) if now.saturating_duration_since(*last) < Self::PERIOD => {
+                *held += 1;
+                None
+            }
+            Some((_, last, held)) => {
+                *last = now;
+                Some(std::mem::take(held))
+            }
+            None => {
+                self.causes.push((cause, now, 0));
+                Some(0)
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn refusals_are_logged_once_a_second_per_cause_with_a_count() {
+        let mut log = RefusalLog::default();
+        let t0 = Instant::now();
+        assert_eq!(log.admit("wrong token", t0), Some(0));
+        for _ in 0..1000 {
+            assert_eq!(log.admit("wrong token", t0 + Duration::from_millis(500)), None);
+        }
+        assert_eq!(log.admit("taken", t0 + Duration::from_millis(600)), Some(0), "another cause has its own line");
+        assert_eq!(log.admit("wrong token", t0 + Duration::from_millis(1000)), Some(1000));
+        assert_eq!(log.admit("wrong token", t0 + Duration::from_millis(1100)), None);
+    }
 
     #[test]
     fn keys_name_the_agent_and_the_session() {
