@@ -340,9 +340,14 @@ struct Provenance {
 fn write_atomically(out: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf, ExperimentError> {
     let path = out.join(name);
     let tmp = out.join(format!(".{name}.tmp"));
-    std::fs::write(&tmp, bytes).map_err(io_error(&tmp))?;
-    std::fs::rename(&tmp, &path).map_err(io_error(&path))?;
-    Ok(path)
+    let written = std::fs::write(&tmp, bytes)
+        .map_err(io_error(&tmp))
+        .and_then(|()| std::fs::rename(&tmp, &path).map_err(io_error(&path)));
+    if written.is_err() {
+        // A full disk leaves nothing half-written behind.
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written.map(|()| path)
 }
 
 /// Why a finished run does not count: a robot whose agent died or hung (its robot stood

@@ -147,7 +147,10 @@ pub fn main_with(extra: Vec<agent::algorithms::AlgorithmEntry>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("hpr: {error:#}");
+            // Not eprintln!: a stderr that cannot be written (a full disk under the log it
+            // goes to) must not turn an error into a panic.
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stderr(), "hpr: {error:#}");
             ExitCode::from(exit::code_of(&error) as u8)
         }
     }

@@ -535,6 +535,35 @@ fn a_stop_ends_the_run_whatever_a_program_says() {
     assert_clean(&scratch, &scratch.path("procs"));
 }
 
+/// A full disk under the run folder (a small tmpfs in a private mount namespace, where this
+/// machine allows one): exit 3 naming the file, no panic, no half-written summary.json.
+#[test]
+fn a_full_disk_is_exit_3_naming_the_file_and_leaves_no_half_summary() {
+    let scratch = Scratch::new("full-disk");
+    let mount = scratch.path("disk");
+    std::fs::create_dir_all(&mount).unwrap();
+    let probe = Command::new("unshare")
+        .args(["-m", "sh", "-c", "mount -t tmpfs -o size=64k tmpfs \"$0\"", mount.to_str().unwrap()])
+        .output();
+    if !probe.as_ref().is_ok_and(|o| o.status.success()) {
+        eprintln!("SKIPPED a_full_disk_is_exit_3_naming_the_file_and_leaves_no_half_summary: no private mount namespace here (unshare -m needs root)");
+        return;
+    }
+    // 600 KB with 570 KB taken: the run's folder and logs fit, its events and summary do not.
+    let script =
+        "mount -t tmpfs -o size=600k tmpfs \"$1\" && dd if=/dev/zero of=\"$1/fill\" bs=1k count=570 2>/dev/null \
+        && \"$0\" run -q --out \"$1/run\"; code=$?; ls -a \"$1/run\"; \
+        [ -f \"$1/run/summary.json\" ] && wc -c < \"$1/run/summary.json\"; exit $code";
+    let output =
+        Command::new("unshare").args(["-m", "sh", "-c", script, HPR, mount.to_str().unwrap()]).output().unwrap();
+    let said = format!("{}{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr));
+    assert_eq!(output.status.code(), Some(3), "{said}");
+    assert!(!said.contains("panicked"), "{said}");
+    assert!(said.contains("No space left on device") && said.contains("/run/"), "the file is not named: {said}");
+    assert!(!said.lines().any(|l| l.trim() == "0"), "a zero-byte summary.json was left: {said}");
+    assert!(!said.contains(".tmp"), "a temporary file was left: {said}");
+}
+
 #[test]
 fn sigterm_to_the_launcher_stops_everything_too() {
     let scratch = Scratch::new("sigterm");

@@ -446,6 +446,6 @@ fn summary_from_events(scenario_path: &Path, options: &RunOptions, dir: &Path, w
         text.lines().map_while(|line| serde_json::from_str(line).ok()).collect();
     let seed = options.seed.unwrap_or(scenario.params.seed);
     let summary = Summary::from_events(&scenario, &options.algo.name, &options.solver, seed, &events, why.to_string());
-    write_summary(dir, &summary).map_err(|e| format!("writing summary.json: {e}"))?;
+    write_summary(dir, &summary).map_err(|e| format!("writing {}: {e}", dir.join("summary.json").display()))?;
     Ok(events.len())
 }

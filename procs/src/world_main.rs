@@ -191,7 +191,7 @@ fn run_world<L: WorldLink>(
         let _ = world.interrupt();
         let summary = world.summary(world::report::Timing::default());
         EventWriter::create(&args.out).map_err(|e| ProcsError::failed(format!("creating events.jsonl: {e}")))?;
-        write_summary(&args.out, &summary).map_err(|e| ProcsError::failed(format!("writing summary.json: {e}")))?;
+        write_summary(&args.out, &summary).map_err(|e| written_error(&args.out, "summary.json", e))?;
         tracing::warn!("stopped before the run began");
         to_launcher("finishing");
         let _ = link.shutdown(Duration::from_millis(500));
@@ -260,9 +260,9 @@ fn run_world<L: WorldLink>(
         }
     };
     if let Some(e) = write_error {
-        return Err(ProcsError::failed(format!("writing events.jsonl: {e}")));
+        return Err(written_error(&args.out, "events.jsonl", e));
     }
-    write_summary(&args.out, &output.summary).map_err(|e| ProcsError::failed(format!("writing summary.json: {e}")))?;
+    write_summary(&args.out, &output.summary).map_err(|e| written_error(&args.out, "summary.json", e))?;
     for robot in output.summary.robots.iter().filter(|r| r.failed) {
         tracing::warn!(robot = robot.id, "robot failed during the run");
     }
@@ -280,6 +280,11 @@ fn run_world<L: WorldLink>(
     }
     to_launcher("done");
     Ok(())
+}
+
+/// A file of the run that could not be written, by its path.
+fn written_error(dir: &std::path::Path, file: &str, error: std::io::Error) -> ProcsError {
+    ProcsError::failed(format!("writing {}: {error}", dir.join(file).display()))
 }
 
 /// A value as JSON text, for log fields that are lists.

@@ -39,11 +39,25 @@ impl EventWriter {
     }
 }
 
-/// Writes `summary.json`.
+/// Writes `summary.json`, whole or not at all: into a temporary file renamed over it, so a
+/// reader (or a full disk) never sees half a summary.
 pub fn write_summary(dir: &Path, summary: &Summary) -> std::io::Result<()> {
     let mut text = serde_json::to_string_pretty(summary)?;
     text.push('\n');
-    fs::write(dir.join("summary.json"), text)
+    write_atomically(&dir.join("summary.json"), text.as_bytes())
+}
+
+/// Writes `path` through `path.tmp` and a rename; on an error the temporary file is removed and
+/// `path` is as it was.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let written = fs::write(&tmp, bytes).and_then(|()| fs::rename(&tmp, path));
+    if written.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// How many violations the terminal account of a run quotes (all are in summary.json).

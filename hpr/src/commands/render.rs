@@ -48,13 +48,14 @@ pub fn render(request: &RenderRequest) -> anyhow::Result<Vec<PathBuf>> {
     }
 }
 
-/// Writing fails as a run failure (exit 3), naming the file.
+/// Writing fails as a run failure (exit 3), naming the file; the file is written whole or not
+/// at all (a full disk leaves no truncated page).
 fn write(path: &Path, bytes: &[u8]) -> Result<(), ExitError> {
     let failed = |what: &Path, e: std::io::Error| ExitError::failed(format!("{}: {e}", what.display()));
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| failed(parent, e))?;
     }
-    std::fs::write(path, bytes).map_err(|e| failed(path, e))
+    sim::output::write_atomically(path, bytes).map_err(|e| failed(path, e))
 }
 
 #[derive(clap::Args)]
