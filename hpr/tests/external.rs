@@ -438,3 +438,34 @@ fn the_help_lists_the_registries() {
     }
     assert!(experiment.contains("agent_cmd"), "{experiment}");
 }
+
+/// A program that floods its stderr, with one endless line and with a great many lines, costs
+/// its robot's log at most a bounded size and works on: the long line is cut with a note, the
+/// flood is dropped past the cap with one note, and every robot gets home, in one process and
+/// as processes.
+#[test]
+fn a_program_flooding_its_stderr_fills_a_bounded_log() {
+    let dir = scratch("stderr-flood");
+    let scenario = scenario(&dir);
+    // 20 MB without a newline, then 20 MB of short lines, then the built-in agent's answers.
+    let program = "1=sh -c 'head -c 20000000 /dev/zero | tr \"\\000\" x >&2; echo >&2; \
+                   yes flood | head -c 20000000 >&2; exec hpr agent-json' flood-marker";
+    for in_process in [true, false] {
+        let run = dir.join(if in_process { "one" } else { "procs" });
+        let mut args = vec!["run", scenario.as_str(), "-q", "--agent-cmd", program, "--out", run.to_str().unwrap()];
+        if in_process {
+            args.push("--in-process");
+        }
+        args.extend(["--step-timeout-ms", "30000"]);
+        let out = hpr(&args);
+        assert!(out.status.success(), "{}", text(&out));
+        let s = summary(&run);
+        assert_eq!(s["robots_at_goal"], s["n_robots"], "in process: {in_process}: {s}");
+        let log = std::fs::read_to_string(run.join("agent-1.log")).unwrap();
+        assert!(log.len() < 10 << 20, "in process: {in_process}: agent-1.log has {} bytes", log.len());
+        assert!(log.contains("more bytes of this line cut"), "the long line was not cut");
+        assert!(log.contains("dropped from here on"), "the flood was not capped");
+    }
+    assert!(processes_with("flood-marker").is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -482,18 +482,38 @@ fn read_lines(stdout: impl Read, tx: mpsc::Sender<Line>) {
     }
 }
 
+/// The longest stderr line a robot's log keeps; the rest of a longer line is cut, with a note.
+pub const MAX_STDERR_LINE: usize = 4096;
+/// The most bytes of log a robot's stderr may fill; what comes after is read and dropped, with
+/// one note, so a program that floods its stderr costs neither memory nor the disk.
+pub const MAX_STDERR_LOG_BYTES: usize = 8 << 20;
+
+/// Copies a program's stderr into the robot's log, a line at a time, each line at most
+/// [`MAX_STDERR_LINE`] bytes and in all at most [`MAX_STDERR_LOG_BYTES`] of log.
 fn forward_stderr(robot: usize, err: impl Read, sink: StderrSink, step: std::sync::Arc<std::sync::atomic::AtomicU32>) {
-    let reader = BufReader::new(err);
+    use std::io::BufRead as _;
+    let mut reader = BufReader::with_capacity(64 << 10, err);
     let mut file = match &sink {
         StderrSink::File(path) => {
             std::fs::OpenOptions::new().create(true).append(true).open(path).ok().map(std::io::BufWriter::new)
         }
         _ => None,
     };
-    for line in reader.split(b'\n') {
-        let Ok(line) = line else { return };
-        let text = String::from_utf8_lossy(&line).trim_end_matches('\r').to_string();
+    let mut logged = 0usize;
+    let full = std::cell::Cell::new(false);
+    let mut emit = |line: &[u8], cut: usize| {
+        if full.get() {
+            return;
+        }
         let at = step.load(std::sync::atomic::Ordering::Relaxed);
+        let mut text = String::from_utf8_lossy(line).trim_end_matches('\r').to_string();
+        if cut > 0 {
+            text += &format!(" [{cut} more bytes of this line cut]");
+        }
+        if logged + text.len() > MAX_STDERR_LOG_BYTES {
+            full.set(true);
+            text = format!("[stderr beyond {} MiB of log dropped from here on]", MAX_STDERR_LOG_BYTES >> 20);
+        }
         match &sink {
             StderrSink::Tracing => tracing::info!(step = at, robot, line = text.as_str(), "stderr"),
             StderrSink::File(_) => {
@@ -505,6 +525,36 @@ fn forward_stderr(robot: usize, err: impl Read, sink: StderrSink, step: std::syn
             }
             StderrSink::Discard => {}
         }
+        // The JSON around a line: at most about two hundred bytes (tracing's, with its
+        // timestamp and target, is the longer).
+        logged += text.len() + 200;
+    };
+    let mut line = Vec::new();
+    let mut cut = 0usize;
+    loop {
+        let buf = match reader.fill_buf() {
+            Ok([]) | Err(_) => break,
+            Ok(buf) => buf,
+        };
+        let (chunk, ends) = match buf.iter().position(|&b| b == b'\n') {
+            Some(i) => (&buf[..i], true),
+            None => (buf, false),
+        };
+        if !full.get() {
+            let take = chunk.len().min(MAX_STDERR_LINE.saturating_sub(line.len()));
+            line.extend_from_slice(&chunk[..take]);
+            cut += chunk.len() - take;
+        }
+        let consumed = chunk.len() + usize::from(ends);
+        reader.consume(consumed);
+        if ends {
+            emit(&line, cut);
+            line.clear();
+            cut = 0;
+        }
+    }
+    if !line.is_empty() || cut > 0 {
+        emit(&line, cut);
     }
 }
 
