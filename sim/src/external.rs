@@ -171,7 +171,9 @@ impl ExternalAgent {
         let stdin = child.stdin.take().map(std::io::BufWriter::new);
         let stdout = child.stdout.take().expect("piped");
         let err = child.stderr.take().expect("piped");
-        let (tx, lines) = mpsc::channel();
+        // Bounded: a program that floods its stdout (a stream of `Working` lines) waits for the
+        // bridge to read, instead of filling this process's memory.
+        let (tx, lines) = mpsc::sync_channel(STDOUT_LINES_BUFFERED);
         std::thread::Builder::new()
             .name(format!("agent-{robot}-stdout"))
             .spawn(move || read_lines(stdout, tx))
@@ -454,7 +456,7 @@ fn excerpt(text: &str) -> String {
     }
 }
 
-fn read_lines(stdout: impl Read, tx: mpsc::Sender<Line>) {
+fn read_lines(stdout: impl Read, tx: mpsc::SyncSender<Line>) {
     let mut reader = BufReader::with_capacity(1 << 16, stdout);
     loop {
         let mut buf = Vec::new();
@@ -481,6 +483,9 @@ fn read_lines(stdout: impl Read, tx: mpsc::Sender<Line>) {
         }
     }
 }
+
+/// Lines of a program's stdout read ahead of the bridge at most.
+const STDOUT_LINES_BUFFERED: usize = 256;
 
 /// The longest stderr line a robot's log keeps; the rest of a longer line is cut, with a note.
 pub const MAX_STDERR_LINE: usize = 4096;
