@@ -58,6 +58,14 @@ const HEADER: usize = 9;
 /// hpr does not set itself: TLS certificates for `tls/` endpoints, interfaces, buffer sizes.
 pub const CONFIG_ENV: &str = "HPR_ZENOH_CONFIG";
 
+/// How long a connection to a world may take to finish Zenoh's handshake (Zenoh's default is
+/// ten seconds; a joiner on loopback takes milliseconds, across a continent a fraction of a
+/// second).
+pub const ACCEPT_TIMEOUT: Duration = Duration::from_millis(1000);
+
+/// How many connections to a world may be in their handshake at once (Zenoh's default: 100).
+pub const ACCEPT_PENDING: usize = 1000;
+
 /// How long a session may be silent before its peer counts it as gone (Zenoh's link lease;
 /// keep-alives go out four times per lease).
 pub const LEASE: Duration = Duration::from_millis(1000);
@@ -114,6 +122,13 @@ fn config(mode: &str, listen: &[String], connect: &[String]) -> Result<Config, B
     set(&mut config, "connect/endpoints", list(connect))?;
     set(&mut config, "transport/link/tx/lease", LEASE.as_millis().to_string())?;
     set(&mut config, "timestamping/enabled", "false".into())?;
+    if !listen.is_empty() {
+        // Admission: a connection that has not finished Zenoh's handshake within a second is
+        // dropped, and a thousand may be pending, so idle or slow connections to the port (a
+        // stranger's, hundreds of them) cannot keep the robots' joins out.
+        set(&mut config, "transport/unicast/accept_timeout", ACCEPT_TIMEOUT.as_millis().to_string())?;
+        set(&mut config, "transport/unicast/accept_pending", ACCEPT_PENDING.to_string())?;
+    }
     Ok(config)
 }
 

@@ -170,6 +170,46 @@ fn a_robot_joined_twice_or_with_a_wrong_token_is_refused() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Three hundred idle TCP connections to the served port, opened before the joins and kept
+/// open, do not keep the robots out: every robot joins within a join timeout of 8 s (Zenoh's
+/// default handshake timeout held the idle connections' slots for 10 s, and the robots waited
+/// behind them), and gets home.
+#[test]
+fn idle_connections_to_the_port_do_not_keep_robots_out() {
+    let dir = scratch("idle-connections");
+    let scenario = generated(&dir, "3", "3", "20");
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let served = dir.join("served");
+    let server = serve(&scenario, &endpoint, &served, &["--join-timeout-s", "8"]);
+    // Wait until the world listens, then take up the port with connections that say nothing.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut idle = Vec::new();
+    while idle.is_empty() {
+        match std::net::TcpStream::connect(("127.0.0.1", port)) {
+            Ok(stream) => idle.push(stream),
+            Err(_) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(50)),
+            Err(e) => panic!("the world never listened: {e}"),
+        }
+    }
+    for _ in 1..300 {
+        if let Ok(stream) = std::net::TcpStream::connect(("127.0.0.1", port)) {
+            idle.push(stream);
+        }
+    }
+    let mut procs = Procs(Vec::new());
+    for robot in ["0", "1", "2"] {
+        procs.0.push(spawn(&["join", &endpoint, "--robot", robot, "--token", TOKEN], &[]));
+    }
+    let (code, said) = wait_output(server);
+    assert_eq!(code, Some(0), "{said}");
+    assert!(!said.contains("starting without robots"), "{said}");
+    let s = summary(&served);
+    assert_eq!(s["robots_at_goal"], 3, "{s}");
+    drop(idle);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// Ctrl-C on `hpr serve` while it waits for joins stops at once and says so: the summary is
 /// an interrupted run of no steps, and no robot is failed for not having joined.
 #[test]
