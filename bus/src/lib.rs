@@ -313,6 +313,39 @@ pub trait Heartbeat {
     fn beat(&mut self) -> Result<(), BusError>;
 }
 
+/// The out-of-band heartbeats a world's end collected and `take_heartbeats` has not handed out
+/// yet, each agent once (shared by the iceoryx2 and Zenoh ends).
+#[derive(Debug, Default)]
+#[cfg_attr(not(any(feature = "iox", feature = "zenoh")), allow(dead_code))]
+pub(crate) struct Heartbeats {
+    pending: Vec<AgentIdx>,
+    is_pending: Vec<bool>,
+}
+
+#[cfg_attr(not(any(feature = "iox", feature = "zenoh")), allow(dead_code))]
+impl Heartbeats {
+    pub(crate) fn new(n_agents: usize) -> Self {
+        Heartbeats { pending: Vec::new(), is_pending: vec![false; n_agents] }
+    }
+
+    /// Agent `agent_idx` beat (an index the bus does not know is ignored).
+    pub(crate) fn beat(&mut self, agent_idx: AgentIdx) {
+        if let Some(flag) = self.is_pending.get_mut(agent_idx) {
+            if !std::mem::replace(flag, true) {
+                self.pending.push(agent_idx);
+            }
+        }
+    }
+
+    /// Moves the heartbeats collected since the last call to `into`.
+    pub(crate) fn take(&mut self, into: &mut Vec<AgentIdx>) {
+        for &agent_idx in &self.pending {
+            self.is_pending[agent_idx] = false;
+        }
+        into.append(&mut self.pending);
+    }
+}
+
 /// Checks the message length against the options; shared by both implementations.
 pub(crate) fn check_len(msg: &[u8], options: &BusOptions) -> Result<(), BusError> {
     if msg.len() > options.max_message_len {

@@ -241,9 +241,7 @@ pub struct ZenohWorld {
     ready: bool,
     refused: usize,
     refusal_log: RefusalLog,
-    /// Agents whose heartbeat came and was not taken yet, each once.
-    beats: Vec<AgentIdx>,
-    beat_pending: Vec<bool>,
+    beats: crate::Heartbeats,
     _subscriber: Subscriber<()>,
     _alive: Subscriber<()>,
     _token: LivelinessToken,
@@ -301,8 +299,7 @@ impl ZenohWorld {
             ready: false,
             refused: 0,
             refusal_log: RefusalLog::default(),
-            beats: Vec::new(),
-            beat_pending: vec![false; n_agents],
+            beats: crate::Heartbeats::new(n_agents),
             _subscriber: subscriber,
             _alive: alive,
             _token: token,
@@ -462,9 +459,7 @@ impl ZenohWorld {
                         Ok(None)
                     }
                     BEAT => {
-                        if !std::mem::replace(&mut self.beat_pending[agent_idx], true) {
-                            self.beats.push(agent_idx);
-                        }
+                        self.beats.beat(agent_idx);
                         Ok(None)
                     }
                     _ => Ok(None),
@@ -583,10 +578,7 @@ impl WorldLink for ZenohWorld {
     }
 
     fn take_heartbeats(&mut self, into: &mut Vec<AgentIdx>) {
-        for &agent_idx in &self.beats {
-            self.beat_pending[agent_idx] = false;
-        }
-        into.append(&mut self.beats);
+        self.beats.take(into);
     }
 
     fn shutdown(mut self, timeout: Duration) -> Result<(), BusError> {

@@ -336,18 +336,11 @@ struct Provenance {
     partial: String,
 }
 
-/// Writes `out/name` through a temporary file, so a reader never sees half of it.
+/// Writes `out/name` whole or not at all (`sim::output::write_atomically`).
 fn write_atomically(out: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf, ExperimentError> {
     let path = out.join(name);
-    let tmp = out.join(format!(".{name}.tmp"));
-    let written = std::fs::write(&tmp, bytes)
-        .map_err(io_error(&tmp))
-        .and_then(|()| std::fs::rename(&tmp, &path).map_err(io_error(&path)));
-    if written.is_err() {
-        // A full disk leaves nothing half-written behind.
-        let _ = std::fs::remove_file(&tmp);
-    }
-    written.map(|()| path)
+    sim::output::write_atomically(&path, bytes).map_err(io_error(&path))?;
+    Ok(path)
 }
 
 /// Why a finished run does not count: a robot whose agent died or hung (its robot stood

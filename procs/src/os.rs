@@ -112,6 +112,14 @@ pub fn process_start_unix_s(pid: u32) -> Option<f64> {
     (hz > 0).then(|| boot + ticks / hz as f64)
 }
 
+/// A pidfd of process `pid` (readable once it has exited), or `None` where the kernel has none.
+/// A pidfd is close-on-exec without asking (the only flag is PIDFD_NONBLOCK).
+fn pidfd_open(pid: u32) -> Option<i32> {
+    // SAFETY: pidfd_open takes a pid and flags and returns a new descriptor or -1.
+    let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, 0) };
+    (fd >= 0).then_some(fd as i32)
+}
+
 /// Whether the world process still lives: a pidfd (readable once the process has exited), or,
 /// where the kernel has none, its `/proc` entry.
 pub struct WorldWatch {
@@ -121,9 +129,7 @@ pub struct WorldWatch {
 
 impl WorldWatch {
     pub fn new(pid: u32) -> WorldWatch {
-        // SAFETY: pidfd_open takes a pid and flags and returns a new descriptor or -1.
-        let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, 0) };
-        WorldWatch { pid, pidfd: (fd >= 0).then_some(fd as i32) }
+        WorldWatch { pid, pidfd: pidfd_open(pid) }
     }
 
     /// The pidfd, readable once the world has exited (none where the kernel has no pidfds).
@@ -175,13 +181,7 @@ impl ExitWatch {
 
     /// Watches child `pid` under `key` (a key not in use); false if it cannot (no pidfd).
     pub fn add(&mut self, pid: u32, key: u64) -> bool {
-        // SAFETY: pidfd_open takes a pid and flags and returns a new descriptor or -1. A pidfd
-        // is close-on-exec without asking (the only flag is PIDFD_NONBLOCK).
-        let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, 0) };
-        if fd < 0 {
-            return false;
-        }
-        let fd = fd as i32;
+        let Some(fd) = pidfd_open(pid) else { return false };
         let mut event = libc::epoll_event { events: libc::EPOLLIN as u32, u64: key };
         // SAFETY: both descriptors are valid; the event is read during the call.
         if unsafe { libc::epoll_ctl(self.epoll, libc::EPOLL_CTL_ADD, fd, &mut event) } != 0 {

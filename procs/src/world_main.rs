@@ -191,12 +191,8 @@ fn run_world<L: WorldLink>(
         let _ = world.interrupt();
         let summary = world.summary(world::report::Timing::default());
         EventWriter::create(&args.out).map_err(|e| ProcsError::failed(format!("creating events.jsonl: {e}")))?;
-        write_summary(&args.out, &summary).map_err(|e| written_error(&args.out, "summary.json", e))?;
         tracing::warn!("stopped before the run began");
-        to_launcher("finishing");
-        let _ = link.shutdown(Duration::from_millis(500));
-        to_launcher("done");
-        return Ok(());
+        return conclude(link, &summary, &args.out, &to_launcher);
     }
     for &idx in &missing {
         prepared.world.mark_failed_because(
@@ -262,16 +258,26 @@ fn run_world<L: WorldLink>(
     if let Some(e) = write_error {
         return Err(written_error(&args.out, "events.jsonl", e));
     }
-    write_summary(&args.out, &output.summary).map_err(|e| written_error(&args.out, "summary.json", e))?;
-    for robot in output.summary.robots.iter().filter(|r| r.failed) {
+    conclude(link, &output.summary, &args.out, &to_launcher)
+}
+
+/// The end of a run that has its summary: writes it, then says goodbye to the agents.
+fn conclude<L: WorldLink>(
+    link: L,
+    summary: &world::report::Summary,
+    out: &std::path::Path,
+    to_launcher: &dyn Fn(&str),
+) -> Result<(), ProcsError> {
+    write_summary(out, summary).map_err(|e| written_error(out, "summary.json", e))?;
+    for robot in summary.robots.iter().filter(|r| r.failed) {
         tracing::warn!(robot = robot.id, "robot failed during the run");
     }
-    tracing::info!(total_cost = output.summary.total_cost, steps = output.summary.steps, "run complete");
+    tracing::info!(total_cost = summary.total_cost, steps = summary.steps, "run complete");
     crate::logs::flush();
     // The results are written: an agent that does not acknowledge the goodbye (a failed one
     // that is stopped, say) is the launcher's to kill, not a failure of the run.
-    let any_failed = output.summary.robots.iter().any(|r| r.failed);
-    let stopped = output.summary.end_reason == world::report::EndReason::Interrupted;
+    let any_failed = summary.robots.iter().any(|r| r.failed);
+    let stopped = summary.end_reason == world::report::EndReason::Interrupted;
     let patience = if any_failed || stopped { Duration::from_millis(500) } else { Duration::from_secs(3) };
     // From here on agents leave because they were told to.
     to_launcher("finishing");

@@ -441,6 +441,36 @@ struct BusyFlag {
 }
 
 impl BusyFlag {
+    fn new() -> BusyFlag {
+        use std::sync::atomic::{AtomicBool, AtomicU64};
+        BusyFlag {
+            since_us: AtomicU64::new(0),
+            parked: AtomicBool::new(false),
+            stop: AtomicBool::new(false),
+            base: Instant::now(),
+        }
+    }
+
+    /// An answer begins: wakes the heartbeat thread if it sleeps without a timeout.
+    fn start(&self, beater: &std::thread::Thread) {
+        use std::sync::atomic::Ordering::SeqCst;
+        self.since_us.store(1 + self.base.elapsed().as_micros() as u64, SeqCst);
+        if self.parked.load(SeqCst) {
+            beater.unpark();
+        }
+    }
+
+    /// The answer is done.
+    fn finish(&self) {
+        self.since_us.store(0, std::sync::atomic::Ordering::SeqCst);
+    }
+
+    /// The heartbeat thread ends.
+    fn stop(&self, beater: &std::thread::Thread) {
+        self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        beater.unpark();
+    }
+
     fn busy_for(&self) -> Option<Duration> {
         let since = self.since_us.load(std::sync::atomic::Ordering::SeqCst);
         (since != 0).then(|| self.base.elapsed().saturating_sub(Duration::from_micros(since - 1)))
@@ -488,13 +518,7 @@ fn drive_inline<L: AgentLink>(
     world_alive: impl Fn() -> bool,
     mut note: impl FnMut(AgentNote<'_>),
 ) -> Result<AgentExit, DriveError> {
-    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::SeqCst};
-    let busy = BusyFlag {
-        since_us: AtomicU64::new(0),
-        parked: AtomicBool::new(false),
-        stop: AtomicBool::new(false),
-        base: Instant::now(),
-    };
+    let busy = BusyFlag::new();
     std::thread::scope(|scope| {
         let (opened_tx, opened) = mpsc::channel::<Result<(), BusError>>();
         let busy = &busy;
@@ -507,10 +531,6 @@ fn drive_inline<L: AgentLink>(
                 let _ = opened_tx.send(Err(error));
             }
         });
-        let stop_beats = || {
-            busy.stop.store(true, SeqCst);
-            beats.thread().unpark();
-        };
         let result = (|| {
             opened.recv().unwrap_or(Err(BusError::NotReady("the heartbeat thread ended before it started")))?;
             let mut planning = Duration::ZERO;
@@ -525,12 +545,9 @@ fn drive_inline<L: AgentLink>(
                 };
                 let planning_message = is_planning(&message);
                 let t0 = Instant::now();
-                busy.since_us.store(1 + busy.base.elapsed().as_micros() as u64, SeqCst);
-                if busy.parked.load(SeqCst) {
-                    beats.thread().unpark();
-                }
+                busy.start(beats.thread());
                 let reply = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| handler.handle(message)));
-                busy.since_us.store(0, SeqCst);
+                busy.finish();
                 let reply = reply.map_err(|panic| DriveError::Panicked(panic_text(&panic)))?;
                 if planning_message {
                     planning += t0.elapsed();
@@ -543,7 +560,7 @@ fn drive_inline<L: AgentLink>(
                 release_if_big(options, &mut buffer);
             }
         })();
-        stop_beats();
+        busy.stop(beats.thread());
         result
     })
 }
@@ -691,21 +708,10 @@ mod tests {
     /// long answer after it parked.
     #[test]
     fn the_heartbeat_thread_beats_only_while_an_answer_takes_long() {
-        use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering::SeqCst};
+        use std::sync::atomic::{AtomicUsize, Ordering::SeqCst};
         let period = Duration::from_millis(5);
         let beats = std::sync::Arc::new(AtomicUsize::new(0));
-        let busy = BusyFlag {
-            since_us: AtomicU64::new(0),
-            parked: AtomicBool::new(false),
-            stop: AtomicBool::new(false),
-            base: Instant::now(),
-        };
-        let start_work = |thread: &std::thread::Thread| {
-            busy.since_us.store(1 + busy.base.elapsed().as_micros() as u64, SeqCst);
-            if busy.parked.load(SeqCst) {
-                thread.unpark();
-            }
-        };
+        let busy = BusyFlag::new();
         let wait_for = |what: &str, done: &dyn Fn() -> bool| {
             let deadline = Instant::now() + Duration::from_secs(60);
             while !done() {
@@ -723,16 +729,15 @@ mod tests {
             for _ in 0..2 {
                 // A long answer: heartbeats come; after it, they stop.
                 let before = beats.load(SeqCst);
-                start_work(beater.thread());
+                busy.start(beater.thread());
                 wait_for("no heartbeat during a long answer", &|| beats.load(SeqCst) >= before + 3);
-                busy.since_us.store(0, SeqCst);
+                busy.finish();
                 wait_for("the heartbeat thread did not park again", &|| busy.parked.load(SeqCst));
                 let after = beats.load(SeqCst);
                 std::thread::sleep(period * 4);
                 assert_eq!(beats.load(SeqCst), after, "heartbeats after the answer");
             }
-            busy.stop.store(true, SeqCst);
-            beater.thread().unpark();
+            busy.stop(beater.thread());
         });
     }
 

@@ -47,12 +47,11 @@ pub fn write_summary(dir: &Path, summary: &Summary) -> std::io::Result<()> {
     write_atomically(&dir.join("summary.json"), text.as_bytes())
 }
 
-/// Writes `path` through `path.tmp` and a rename; on an error the temporary file is removed and
-/// `path` is as it was.
+/// Writes `path` through a hidden `.NAME.tmp` beside it and a rename; on an error the temporary
+/// file is removed and `path` is as it was.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
     let written = fs::write(&tmp, bytes).and_then(|()| fs::rename(&tmp, path));
     if written.is_err() {
         let _ = fs::remove_file(&tmp);

@@ -554,7 +554,7 @@ impl WorldLink for IoxWorld {
     }
 
     fn take_heartbeats(&mut self, into: &mut Vec<AgentIdx>) {
-        self.ready_uplinks.take_beats(into);
+        self.ready_uplinks.beats.take(into);
     }
 
     fn shutdown(mut self, timeout: Duration) -> Result<(), BusError> {
@@ -623,9 +623,7 @@ impl WorldLink for IoxWorld {
 struct ReadyUplinks {
     order: VecDeque<AgentIdx>,
     uplinks: Vec<ReadyUplink>,
-    /// Agents whose heartbeat came and was not taken yet, each once.
-    beats: Vec<AgentIdx>,
-    beat_pending: Vec<bool>,
+    beats: crate::Heartbeats,
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -643,8 +641,7 @@ impl ReadyUplinks {
         ReadyUplinks {
             order: VecDeque::with_capacity(n_agents),
             uplinks: vec![ReadyUplink::default(); n_agents],
-            beats: Vec::new(),
-            beat_pending: vec![false; n_agents],
+            beats: crate::Heartbeats::new(n_agents),
         }
     }
 
@@ -663,18 +660,9 @@ impl ReadyUplinks {
         if let Some(uplink) = self.uplinks.get_mut(id) {
             uplink.notified = uplink.notified.saturating_add(count);
             self.enqueue(id);
-        } else if id < 2 * n_agents && !self.beat_pending[id - n_agents] {
-            self.beat_pending[id - n_agents] = true;
-            self.beats.push(id - n_agents);
+        } else if let Some(agent_idx) = id.checked_sub(n_agents) {
+            self.beats.beat(agent_idx);
         }
-    }
-
-    /// Moves the heartbeats that came since the last call to `into`.
-    fn take_beats(&mut self, into: &mut Vec<AgentIdx>) {
-        for &agent_idx in &self.beats {
-            self.beat_pending[agent_idx] = false;
-        }
-        into.append(&mut self.beats);
     }
 
     /// Every uplink may hold frames.
