@@ -182,6 +182,17 @@ impl Exchange {
         group
     }
 
+    /// The robots heard from this step (their `Hello` or any other message reached this robot),
+    /// by id.
+    pub fn heard(&self) -> impl Iterator<Item = RobotId> + '_ {
+        self.heard.keys().copied()
+    }
+
+    /// The robots this one has a link with this step (the handshake completed both ways), by id.
+    pub fn links(&self) -> impl Iterator<Item = RobotId> + '_ {
+        self.links.iter().copied()
+    }
+
     pub fn member(&self, robot: RobotId) -> Option<&MemberInfo> {
         self.roster_index.get(&robot).map(|&i| &self.roster[i])
     }

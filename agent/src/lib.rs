@@ -81,6 +81,21 @@ struct Robot {
     stats: AgentStats,
 }
 
+/// What a robot knows at this moment, read only: its setup, where it is, its map and this
+/// step's exchange (who was heard, the links, the group's roster and joint step). For a program
+/// that chooses a robot's moves while the agent keeps its map and speaks for it (`sim::env`).
+pub struct Knowledge<'a> {
+    pub setup: &'a AgentSetup,
+    /// The robot's node as the world last told it.
+    pub node: NodeId,
+    /// The step of the latest `Observe`.
+    pub step: u32,
+    /// Whether the robot is at its goal.
+    pub finished: bool,
+    pub map: &'a PartialMap,
+    pub exchange: &'a Exchange,
+}
+
 impl Agent {
     pub fn new() -> Agent {
         Agent::default()
@@ -99,6 +114,18 @@ impl Agent {
     /// The partial map (for tests and reports); empty before `Setup`.
     pub fn map(&self) -> Option<&PartialMap> {
         self.robot.as_ref().map(|r| &r.map)
+    }
+
+    /// What the robot knows (`None` before `Setup`).
+    pub fn knowledge(&self) -> Option<Knowledge<'_>> {
+        self.robot.as_ref().map(|r| Knowledge {
+            setup: &r.setup,
+            node: r.node,
+            step: r.step,
+            finished: r.finished,
+            map: &r.map,
+            exchange: &r.exchange,
+        })
     }
 
     pub fn stats(&self) -> AgentStats {

@@ -196,6 +196,16 @@ impl PartialMap {
         &self.sensed_log
     }
 
+    /// Number of edges; edge indices are `0..n_edges()`, in the order they became known.
+    pub fn n_edges(&self) -> usize {
+        self.ends.len()
+    }
+
+    /// The local indices of an edge's ends, the lower node id first.
+    pub fn ends(&self, edge: u32) -> [u32; 2] {
+        self.ends[edge as usize]
+    }
+
     /// The edges at a local node: `(edge index, other end)`, the latest first.
     pub fn edges_at(&self, local: u32) -> EdgesAt<'_> {
         EdgesAt { map: self, at: local, edge: self.head[local as usize] }
@@ -381,6 +391,44 @@ impl MapReader<'_> {
             cost = get_signed(bytes, &mut at);
         }
         cost
+    }
+
+    /// Edge `edge` as a robot of `robot_type` sees it, without allocating: appends its support
+    /// nodes' ids to `support` and, when it has any, the supported costs with this type as the
+    /// receiver (one per supporter type) to `c_hat`; returns its cost crossing alone and the
+    /// number of support nodes.
+    pub fn edge_for_type(
+        &self,
+        edge: u32,
+        robot_type: usize,
+        support: &mut Vec<u32>,
+        c_hat: &mut Vec<i64>,
+    ) -> (Cost, usize) {
+        let n_types = self.map.n_types;
+        let bytes = self.pool.get(self.map.data[edge as usize]);
+        let mut at = 0;
+        let mut cost = 0;
+        for t in 0..n_types {
+            let c = get_signed(bytes, &mut at);
+            if t == robot_type {
+                cost = c;
+            }
+        }
+        let n_support = get(bytes, &mut at) as usize;
+        for _ in 0..n_support {
+            support.push(get(bytes, &mut at) as u32);
+        }
+        if n_support > 0 {
+            for receiver in 0..n_types {
+                for _ in 0..n_types {
+                    let c = get_signed(bytes, &mut at);
+                    if receiver == robot_type {
+                        c_hat.push(c);
+                    }
+                }
+            }
+        }
+        (cost, n_support)
     }
 
     /// Edge `edge` as it goes on the wire.

@@ -10,6 +10,7 @@
 //! (`experiment`) and the command line (`hpr`) build on it; it never depends on them.
 
 pub mod drive;
+pub mod env;
 pub mod external;
 pub mod harness;
 pub mod limits;

@@ -77,6 +77,10 @@ fn every_crate_depends_only_on_what_it_needs() {
     broken.extend(never(&graph, "experiment", &["procs", "hpr", "clap", "anyhow"], "a sweep is a library"));
     broken.extend(never(&graph, "procs", &["experiment", "viz", "hpr", "clap", "resvg"], "processes only"));
     broken.extend(never(&graph, "viz", &["sim", "procs", "experiment", "hpr", "bus"], "pictures of outputs"));
+    // The Python wheel: the run core and PyO3, nothing of the transports or the shell.
+    broken.extend(never(&graph, "hpr-sim-py", &transports, "the wheel is the simulation core (no transport)"));
+    broken.extend(never(&graph, "hpr-sim-py", &shell, "the wheel has no command line or renderer"));
+    broken.extend(never(&graph, "hpr-sim-py", &["procs", "experiment", "viz", "hpr"], "the wheel is built on sim"));
     // Only the binary holds the command line, and only it turns errors into untyped ones
     // (Zenoh itself uses anyhow inside the bus's closure: only direct dependencies count).
     for library in ["bus", "viz"] {

@@ -317,6 +317,11 @@ impl World {
     }
 
     /// Step events completed since the last call, in order.
+    /// The violations recorded so far, in the order they happened.
+    pub fn violations(&self) -> &[Violation] {
+        &self.violations
+    }
+
     pub fn take_events(&mut self) -> Vec<StepEvent> {
         std::mem::take(&mut self.events)
     }

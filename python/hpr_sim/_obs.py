@@ -1,0 +1,133 @@
+"""Observations: the space of one robot's observation and the reader of what the core sends.
+
+The core (``hpr_sim._core``) sends each observation as a dict of scalars and little-endian
+``bytes``; :func:`read` turns it into numpy arrays of fixed dtypes, keeping a robot's map arrays
+from its previous observation while its map has not grown (``map_version``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+# The map's arrays: sent only when the robot's map grew since the caller's copy.
+MAP_KEYS = (
+    "map_nodes",
+    "map_xy",
+    "map_sensed",
+    "edge_ends",
+    "edge_cost",
+    "edge_risky",
+    "edge_c_hat",
+    "support",
+)
+
+_I64 = np.dtype("<i8")
+_F64 = np.dtype("<f8")
+_I8 = np.dtype("i1")
+
+
+def observation_space(n_nodes: int, n_edges: int, n_robots: int, n_types: int, max_degree: int) -> spaces.Dict:
+    """The space of one robot's observation (docs/python.md lists every field)."""
+    big = np.iinfo(np.int64).max
+
+    def seq(space):
+        return spaces.Sequence(space, stack=True)
+
+    flag = spaces.Box(0, 1, shape=(), dtype=np.int8)
+    return spaces.Dict(
+        {
+            "node": spaces.Discrete(n_nodes),
+            "goal": spaces.Discrete(n_nodes),
+            "type": spaces.Discrete(n_types),
+            "step": spaces.Box(0, big, shape=(), dtype=np.int64),
+            "position": spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64),
+            "goal_position": spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64),
+            "finished": spaces.Discrete(2),
+            "options": spaces.Box(-1, n_nodes - 1, shape=(max_degree,), dtype=np.int64),
+            "action_mask": spaces.Box(0, 1, shape=(max_degree + 1,), dtype=np.int8),
+            "advice": spaces.Discrete(max_degree + 1),
+            "map_version": spaces.Box(0, big, shape=(), dtype=np.int64),
+            "map_nodes": seq(spaces.Discrete(n_nodes)),
+            "map_xy": seq(spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64)),
+            "map_sensed": seq(flag),
+            "edge_ends": seq(spaces.Box(0, n_nodes - 1, shape=(2,), dtype=np.int64)),
+            "edge_cost": seq(spaces.Box(0, np.inf, shape=(), dtype=np.float64)),
+            "edge_risky": seq(flag),
+            "edge_c_hat": seq(spaces.Box(0, np.inf, shape=(n_types,), dtype=np.float64)),
+            "support": seq(spaces.Box(0, max(n_nodes, n_edges) - 1, shape=(2,), dtype=np.int64)),
+            "heard": seq(spaces.Discrete(n_robots)),
+            "links": seq(spaces.Discrete(n_robots)),
+            "group": seq(spaces.Discrete(n_robots)),
+            "group_type": seq(spaces.Discrete(n_types)),
+            "group_node": seq(spaces.Discrete(n_nodes)),
+            "group_goal": seq(spaces.Discrete(n_nodes)),
+            "group_finished": seq(flag),
+        }
+    )
+
+
+def _ids(raw: bytes) -> np.ndarray:
+    return np.frombuffer(raw, dtype=_I64)
+
+
+def read_map(raw: dict, n_types: int) -> dict:
+    """The map's arrays of a raw observation that carries them."""
+    return {
+        "map_nodes": _ids(raw["map_nodes"]),
+        "map_xy": np.frombuffer(raw["map_xy"], dtype=_F64).reshape(-1, 2),
+        "map_sensed": np.frombuffer(raw["map_sensed"], dtype=_I8),
+        "edge_ends": _ids(raw["edge_ends"]).reshape(-1, 2),
+        "edge_cost": np.frombuffer(raw["edge_cost"], dtype=_F64),
+        "edge_risky": np.frombuffer(raw["edge_risky"], dtype=_I8),
+        "edge_c_hat": np.frombuffer(raw["edge_c_hat"], dtype=_F64).reshape(-1, n_types),
+        "support": _ids(raw["support"]).reshape(-1, 2),
+    }
+
+
+def read(raw: dict, held_map: dict | None, max_degree: int) -> tuple[dict, dict]:
+    """One observation from the core's dict, and the map arrays it holds (``held_map`` when the
+    core left them out because they were current). Arrays freshly sent are read-only views of
+    the core's bytes; those of a map that did not grow are copies."""
+    if "map_nodes" in raw:
+        the_map = read_map(raw, raw["n_types"])
+        arrays = the_map
+    else:
+        if held_map is None:
+            raise RuntimeError("the core left a map out that the environment does not hold")
+        the_map = held_map
+        # Every observation holds arrays of its own (a caller may keep or change them): a copy
+        # costs far less than building the map again.
+        arrays = {key: value.copy() for key, value in held_map.items()}
+    options = _ids(raw["options"])
+    if len(options) > max_degree:
+        raise ValueError(
+            f"robot {raw['robot']} at node {raw['node']} has {len(options)} neighbours, more than the "
+            f"action space's max_degree={max_degree}: make the environment with a larger max_degree"
+        )
+    padded = np.full(max_degree, -1, dtype=np.int64)
+    padded[: len(options)] = options
+    mask = np.zeros(max_degree + 1, dtype=np.int8)
+    mask[: len(options) + 1] = 1
+    obs = {
+        "node": np.int64(raw["node"]),
+        "goal": np.int64(raw["goal"]),
+        "type": np.int64(raw["type"]),
+        "step": np.asarray(raw["step"], dtype=np.int64),
+        "position": np.asarray(raw["position"], dtype=np.float64),
+        "goal_position": np.asarray(raw["goal_position"], dtype=np.float64),
+        "finished": np.int64(1 if raw["finished"] else 0),
+        "options": padded,
+        "action_mask": mask,
+        "advice": np.int64(raw["advice"]),
+        "map_version": np.asarray(raw["map_version"], dtype=np.int64),
+        **arrays,
+        "heard": _ids(raw["heard"]),
+        "links": _ids(raw["links"]),
+        "group": _ids(raw["group"]),
+        "group_type": _ids(raw["group_type"]),
+        "group_node": _ids(raw["group_node"]),
+        "group_goal": _ids(raw["group_goal"]),
+        "group_finished": np.frombuffer(raw["group_finished"], dtype=_I8),
+    }
+    return obs, the_map

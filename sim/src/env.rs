@@ -1,0 +1,470 @@
+//! A run stepped from outside, one step at a time: some robots' moves come from the caller (a
+//! policy in Python, a training loop), the others are built-in agents. This is what the Python
+//! package (`python/`, `hpr_sim`) is built on.
+//!
+//! Every robot has a built-in [`Agent`], and every one of them takes part in the run as in
+//! `hpr run --in-process`: it merges its observations, shakes hands, exchanges maps, rosters
+//! and joint steps with the robots in range (the built-in exchange of the run's algorithm), and
+//! a group's leader runs that algorithm's Alg. 2 for its group, whoever drives the members. For
+//! a *driven* robot the caller only chooses the move of each step: [`Env::asked`] lists the
+//! driven robots that must act, with their options (the known neighbours of their node) and
+//! the move the built-in agent would make (`advice`), [`Env::knowledge`] and
+//! [`Env::observation`] give what such a robot knows and nothing else, and [`Env::act`] plays
+//! the step. A driven robot that stays where its advice stays gives the support its advice
+//! gives (its group's joint step); a driven robot whose move is its advice's move sends exactly
+//! the advice, so a caller that always takes the advice makes the built-in run, byte for byte.
+//!
+//! Costs are the world's, from the executed step; nothing of the ground truth reaches the
+//! caller through an observation. Deterministic: the same scenario, options and moves give the
+//! same steps.
+
+use crate::drive::{is_planning, run_timing, with_driver_counts};
+use crate::{prepare, RunOptions, SimError};
+use agent::{Agent, Knowledge};
+use protocol::{decode_frame, Action, Frame, NodeId, ToAgent, ToWorld};
+use rayon::prelude::*;
+use scenarios::Scenario;
+use std::time::{Duration, Instant};
+use world::report::{StepEvent, Summary, Violation};
+use world::{Answer, Next, World};
+
+/// Turns smaller than this many bytes run on the calling thread (as in the harness).
+const PARALLEL_BYTES: usize = 64 << 10;
+
+/// A driven robot that must act in the current step.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Asked {
+    pub robot: usize,
+    pub step: u32,
+    /// Its node.
+    pub node: NodeId,
+    /// Where it may move: the neighbours of its node in its map, by id. A move is one of them.
+    pub options: Vec<NodeId>,
+    /// What its built-in agent would do (its group's joint step, or Alg. 1 alone).
+    pub advice: Action,
+}
+
+/// Why a step could not be played. Nothing was played: the step can be asked again.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum EnvError {
+    /// The run is over.
+    #[error("the run is over")]
+    Over,
+    /// A move for a robot that is not asked to act this step.
+    #[error("robot {robot} is not asked to act in step {step}")]
+    NotAsked { robot: usize, step: u32 },
+    /// A move to a node that is not a neighbour of the robot's node in its map.
+    #[error("robot {robot} at node {at} cannot move to node {to}: its options are {options:?}")]
+    NotAnOption { robot: usize, at: u32, to: u32, options: Vec<u32> },
+    /// Two moves for one robot.
+    #[error("two moves for robot {robot}")]
+    Twice { robot: usize },
+}
+
+/// What one step did.
+#[derive(Clone, Debug)]
+pub struct Stepped {
+    /// The world's account of the steps played (positions, actions, the cost charged to every
+    /// robot, supports, groups): the step the moves were for, and any steps after it that no
+    /// driven robot took part in (once every driven robot is home, the rest of the run).
+    pub events: Vec<StepEvent>,
+    /// Violations recorded while playing them.
+    pub violations: Vec<Violation>,
+}
+
+/// One robot's agent and what is measured of it.
+struct Slot {
+    agent: Agent,
+    driven: bool,
+    planning: Duration,
+    failed: bool,
+}
+
+/// A run whose driven robots' moves come from the caller.
+pub struct Env {
+    world: World,
+    slots: Vec<Slot>,
+    extra_planning: Duration,
+    started: Instant,
+    /// The built-in robots' answers to the turn in progress (an `Act` some driven robots must
+    /// answer), kept until the caller's moves come.
+    held: Vec<(usize, Answer)>,
+    asked: Vec<Asked>,
+    over: bool,
+    /// Events and violations of turns played since the last `act` returned.
+    events: Vec<StepEvent>,
+    violations_seen: usize,
+}
+
+impl Env {
+    /// A run of `scenario` with `options` (programs as agents are not for this: `agents` must
+    /// be empty) in which the robots `driven[r]` are moved by the caller. Plays up to the first
+    /// step a driven robot must act in.
+    pub fn new(scenario: &Scenario, options: &RunOptions, driven: &[bool]) -> Result<Env, SimError> {
+        if !options.agents.is_empty() {
+            return Err(SimError::BadOptions(
+                "an environment's robots are built-in agents or driven by its caller".into(),
+            ));
+        }
+        let n_robots = scenario.robots.len();
+        if driven.len() != n_robots {
+            return Err(SimError::BadOptions(format!(
+                "{} driven flags for a scenario of {n_robots} robots",
+                driven.len()
+            )));
+        }
+        let prepared = prepare(scenario, options)?;
+        let pool = agent::pool::EdgePool::new();
+        let slots = driven
+            .iter()
+            .map(|&driven| Slot {
+                agent: Agent::with_pool(pool.clone()),
+                driven,
+                planning: Duration::ZERO,
+                failed: false,
+            })
+            .collect();
+        let mut env = Env {
+            world: prepared.world,
+            slots,
+            extra_planning: prepared.planning,
+            started: Instant::now(),
+            held: Vec::new(),
+            asked: Vec::new(),
+            over: false,
+            events: Vec::new(),
+            violations_seen: 0,
+        };
+        let first = env.world.start();
+        env.play(Next::Turn(first));
+        env.events.clear();
+        env.violations_seen = env.world.violations().len();
+        Ok(env)
+    }
+
+    pub fn n_robots(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// The step being played (the next one once the run is over).
+    pub fn step(&self) -> u32 {
+        self.world.step()
+    }
+
+    /// Whether the run is over (every robot home, failed, stalled or at the step limit).
+    pub fn is_over(&self) -> bool {
+        self.over
+    }
+
+    /// The driven robots that must act in this step, by robot id (empty once the run is over).
+    pub fn asked(&self) -> &[Asked] {
+        &self.asked
+    }
+
+    /// Whether a robot is failed (its agent panicked, say): it stays where it is.
+    pub fn is_failed(&self, robot: usize) -> bool {
+        self.world.is_failed(robot)
+    }
+
+    /// What robot `robot` knows now: its map, this step's exchange.
+    pub fn knowledge(&self, robot: usize) -> Option<Knowledge<'_>> {
+        self.slots.get(robot)?.agent.knowledge()
+    }
+
+    /// What robot `robot` knows now, as flat arrays ([`Observation`]).
+    pub fn observation(&self, robot: usize) -> Option<Observation> {
+        let knowledge = self.knowledge(robot)?;
+        let asked = self.asked.iter().find(|a| a.robot == robot);
+        Some(Observation::of(&knowledge, asked))
+    }
+
+    /// The observations of `robots` (`None` for a robot that is not one), built across the
+    /// machine's cores.
+    pub fn observations(&self, robots: &[usize]) -> Vec<Option<Observation>> {
+        let inputs: Vec<Option<(Knowledge<'_>, Option<&Asked>)>> = robots
+            .iter()
+            .map(|&robot| Some((self.knowledge(robot)?, self.asked.iter().find(|a| a.robot == robot))))
+            .collect();
+        inputs.into_par_iter().map(|input| input.map(|(knowledge, asked)| Observation::of(&knowledge, asked))).collect()
+    }
+
+    /// The summary of the run so far (its end once [`Env::is_over`]).
+    pub fn summary(&self) -> Summary {
+        self.world.summary(run_timing(&self.world, self.extra_planning, self.started))
+    }
+
+    /// Plays the step with these moves of the asked robots (`None`: stay). An asked robot
+    /// without a move does what its built-in agent would (a driven robot at its goal that its
+    /// team keeps as a supporter, say). Returns what was played: this step, and the steps after it up to
+    /// the next one a driven robot must act in.
+    pub fn act(&mut self, moves: &[(usize, Option<NodeId>)]) -> Result<Stepped, EnvError> {
+        if self.over {
+            return Err(EnvError::Over);
+        }
+        let step = self.world.step();
+        let mut chosen: Vec<Option<Option<NodeId>>> = vec![None; self.asked.len()];
+        for &(robot, to) in moves {
+            let Some(i) = self.asked.iter().position(|a| a.robot == robot) else {
+                return Err(EnvError::NotAsked { robot, step });
+            };
+            if chosen[i].is_some() {
+                return Err(EnvError::Twice { robot });
+            }
+            let asked = &self.asked[i];
+            if let Some(to) = to {
+                if !asked.options.contains(&to) {
+                    return Err(EnvError::NotAnOption {
+                        robot,
+                        at: asked.node.0,
+                        to: to.0,
+                        options: asked.options.iter().map(|n| n.0).collect(),
+                    });
+                }
+            }
+            chosen[i] = Some(to);
+        }
+        let mut replies = std::mem::take(&mut self.held);
+        for (asked, to) in std::mem::take(&mut self.asked).into_iter().zip(chosen) {
+            let action = match to {
+                None => asked.advice,
+                Some(to) if to == asked.advice.move_to => asked.advice,
+                Some(to) => Action { move_to: to, supports: None },
+            };
+            replies.push((asked.robot, Answer::Message(ToWorld::Action { step: asked.step, action })));
+        }
+        replies.sort_by_key(|(r, _)| *r);
+        let next = self.world.on_replies(replies);
+        self.events.extend(self.world.take_events());
+        self.play(next);
+        let violations = self.world.violations()[self.violations_seen..].to_vec();
+        self.violations_seen = self.world.violations().len();
+        Ok(Stepped { events: std::mem::take(&mut self.events), violations })
+    }
+
+    /// Plays turns from `next` until driven robots must act or the run is over.
+    fn play(&mut self, mut next: Next) {
+        loop {
+            let Next::Turn(turn) = next else {
+                self.over = true;
+                return;
+            };
+            let mut work: Vec<Option<Vec<Frame>>> = vec![None; self.slots.len()];
+            let mut bytes = 0;
+            for (robot, frames) in turn.messages {
+                if self.world.is_failed(robot) {
+                    continue;
+                }
+                bytes += frames.iter().map(Frame::len).sum::<usize>();
+                work[robot] = Some(frames);
+            }
+            let handle = |(slot, frames): (&mut Slot, Option<Vec<Frame>>)| frames.map(|frames| slot.handle(frames));
+            let outcomes: Vec<Option<Outcome>> = if bytes >= PARALLEL_BYTES && self.slots.len() > 1 {
+                self.slots.par_iter_mut().zip(work.into_par_iter()).map(handle).collect()
+            } else {
+                self.slots.iter_mut().zip(work).map(handle).collect()
+            };
+            let mut replies = Vec::new();
+            for (robot, outcome) in outcomes.into_iter().enumerate() {
+                match outcome {
+                    None | Some(Outcome::Silent) => {}
+                    Some(Outcome::Reply(message)) => replies.push((robot, Answer::Message(message))),
+                    Some(Outcome::Failed(why)) => {
+                        tracing::error!(robot, why, "agent failed");
+                        self.world.mark_failed_because(robot, why);
+                    }
+                    Some(Outcome::Asked { step, advice }) => {
+                        let knowledge =
+                            self.slots[robot].agent.knowledge().expect("an agent asked to act has its setup");
+                        let options = neighbours(&knowledge);
+                        self.asked.push(Asked { robot, step, node: knowledge.node, options, advice });
+                    }
+                }
+            }
+            if !self.asked.is_empty() {
+                self.held = replies;
+                return;
+            }
+            next = self.world.on_replies(replies);
+            self.events.extend(self.world.take_events());
+        }
+    }
+}
+
+/// What an agent made of its frames of one turn.
+enum Outcome {
+    /// Nothing to say (frames that want no answer).
+    Silent,
+    Reply(ToWorld),
+    /// A driven robot's `Act`: its built-in agent's action, held as advice.
+    Asked {
+        step: u32,
+        advice: Action,
+    },
+    Failed(String),
+}
+
+impl Slot {
+    fn handle(&mut self, frames: Vec<Frame>) -> Outcome {
+        if self.failed {
+            return Outcome::Silent;
+        }
+        let mut outcome = Outcome::Silent;
+        for frame in frames {
+            let message: ToAgent = match decode_frame(&frame) {
+                Ok(message) => message,
+                Err(error) => {
+                    self.failed = true;
+                    return Outcome::Failed(format!("a message from the world did not decode: {error}"));
+                }
+            };
+            let planning = is_planning(&message);
+            let t0 = Instant::now();
+            let agent = &mut self.agent;
+            let handled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| agent.handle(message)));
+            if planning {
+                self.planning += t0.elapsed();
+            }
+            outcome = match handled {
+                Err(_) => {
+                    self.failed = true;
+                    return Outcome::Failed("the agent panicked".into());
+                }
+                Ok(None) => Outcome::Silent,
+                Ok(Some(ToWorld::Action { step, action })) if self.driven => Outcome::Asked { step, advice: action },
+                Ok(Some(reply)) => Outcome::Reply(with_driver_counts(reply, self.planning, 0)),
+            };
+        }
+        outcome
+    }
+}
+
+/// The neighbours of the robot's node in its map, by id.
+fn neighbours(knowledge: &Knowledge<'_>) -> Vec<NodeId> {
+    let map = knowledge.map;
+    let Some(local) = map.local(knowledge.node) else { return Vec::new() };
+    let mut options: Vec<NodeId> = map.edges_at(local).map(|(_, other)| map.id(other)).collect();
+    options.sort_unstable();
+    options.dedup();
+    options
+}
+
+/// What one robot knows, as flat arrays (the Python environment's observation; docs/python.md
+/// lists every field). Costs are fixed point (10^-6 cost units), as the robot's map holds them.
+/// The map is in the map's own order, the order in which nodes and edges became known: it only
+/// grows, at the end.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Observation {
+    pub robot: u32,
+    pub robot_type: u32,
+    pub n_types: u32,
+    pub step: u32,
+    pub node: u32,
+    pub goal: u32,
+    pub position: [f64; 2],
+    pub goal_position: [f64; 2],
+    /// At its goal.
+    pub finished: bool,
+    /// Where it may move (action `i + 1` moves to `options[i]`; action 0 stays), by id.
+    pub options: Vec<u32>,
+    /// The action its built-in agent would take (an index as above); 0 when not asked.
+    pub advice: u32,
+    /// Changes exactly when the map grows.
+    pub map_version: u64,
+    /// Known nodes: id, coordinates (x, y interleaved), sensed (1) or only seen (0).
+    pub node_ids: Vec<u32>,
+    pub node_xy: Vec<f64>,
+    pub node_sensed: Vec<u8>,
+    /// Known edges: both ends as positions in `node_ids` (interleaved), the cost for this
+    /// robot's type crossing alone, whether it is risky, and (risky edges) the supported cost
+    /// for this robot's type per supporter type (`n_types` per edge, interleaved; the cost
+    /// alone for an edge that is not risky).
+    pub edge_ends: Vec<u32>,
+    pub edge_cost: Vec<i64>,
+    pub edge_risky: Vec<u8>,
+    pub edge_c_hat: Vec<i64>,
+    /// Support nodes of the risky edges: (edge position, node id) pairs, interleaved.
+    pub support: Vec<u32>,
+    /// This step's communication: robots heard from, robots linked with (the handshake done).
+    pub heard: Vec<u32>,
+    pub links: Vec<u32>,
+    /// The group's merged roster as it reached this robot (itself included), by id: robot,
+    /// type, node, goal, at its goal.
+    pub group: Vec<u32>,
+    pub group_type: Vec<u32>,
+    pub group_node: Vec<u32>,
+    pub group_goal: Vec<u32>,
+    pub group_finished: Vec<u8>,
+}
+
+impl Observation {
+    fn of(knowledge: &Knowledge<'_>, asked: Option<&Asked>) -> Observation {
+        let setup = knowledge.setup;
+        let map = knowledge.map;
+        let robot_type = setup.robot_type as usize;
+        let n_types = setup.n_types as usize;
+        let position = map.point(knowledge.node).unwrap_or((setup.start.x, setup.start.y));
+        let options = neighbours(knowledge);
+        let advice = asked
+            .and_then(|a| a.advice.move_to)
+            .and_then(|to| options.iter().position(|&o| o == to))
+            .map_or(0, |i| i as u32 + 1);
+        let n_nodes = map.n_nodes();
+        let mut obs = Observation {
+            robot: setup.robot.0,
+            robot_type: setup.robot_type,
+            n_types: setup.n_types,
+            step: knowledge.step,
+            node: knowledge.node.0,
+            goal: setup.goal.id.0,
+            position: [position.0, position.1],
+            goal_position: [setup.goal.x, setup.goal.y],
+            finished: knowledge.finished,
+            options: options.iter().map(|n| n.0).collect(),
+            advice,
+            map_version: map.version(),
+            node_ids: Vec::with_capacity(n_nodes),
+            node_xy: Vec::with_capacity(2 * n_nodes),
+            node_sensed: Vec::with_capacity(n_nodes),
+            ..Observation::default()
+        };
+        for local in 0..n_nodes as u32 {
+            obs.node_ids.push(map.id(local).0);
+            let (x, y) = map.point_of(local);
+            obs.node_xy.extend([x, y]);
+            obs.node_sensed.push(u8::from(map.sensed_local(local)));
+        }
+        let n_edges = map.n_edges();
+        obs.edge_ends.reserve(2 * n_edges);
+        obs.edge_cost.reserve(n_edges);
+        obs.edge_risky.reserve(n_edges);
+        obs.edge_c_hat.reserve(n_types * n_edges);
+        let reader = map.reader();
+        let mut support = Vec::new();
+        for edge in 0..n_edges as u32 {
+            obs.edge_ends.extend(map.ends(edge));
+            support.clear();
+            let (cost, n_support) = reader.edge_for_type(edge, robot_type, &mut support, &mut obs.edge_c_hat);
+            obs.edge_cost.push(cost);
+            obs.edge_risky.push(u8::from(n_support > 0));
+            if n_support == 0 {
+                obs.edge_c_hat.extend(std::iter::repeat_n(cost, n_types));
+            }
+            for &node in &support {
+                obs.support.extend([edge, node]);
+            }
+        }
+        drop(reader);
+        let exchange = knowledge.exchange;
+        obs.heard = exchange.heard().map(|r| r.0).collect();
+        obs.links = exchange.links().map(|r| r.0).collect();
+        for robot in exchange.group() {
+            let Some(member) = exchange.member(robot) else { continue };
+            obs.group.push(member.robot.0);
+            obs.group_type.push(member.robot_type);
+            obs.group_node.push(member.node.0);
+            obs.group_goal.push(member.goal.id.0);
+            obs.group_finished.push(u8::from(member.finished));
+        }
+        obs
+    }
+}

@@ -1,0 +1,202 @@
+//! A run stepped from outside (`sim::env`, what the Python package is built on): a caller that
+//! takes every driven robot's advice makes the built-in run byte for byte; moves of its own are
+//! checked and charged by the world; what a driven robot observes is its agent's map.
+
+use protocol::NodeId;
+use scenarios::generate::{generate, GeneratorConfig, GraphFamily};
+use scenarios::Scenario;
+use sim::env::{Env, EnvError};
+use sim::harness::RunOutput;
+use sim::run::{run_scenario, RunOptions};
+
+fn options(algo: &str) -> RunOptions {
+    RunOptions { algo: agent::algorithms::spec(algo), ..RunOptions::default() }
+}
+
+/// The deterministic part of a summary (everything but `timing`).
+fn summary_json(summary: &world::report::Summary) -> String {
+    let mut value = serde_json::to_value(summary).unwrap();
+    value.as_object_mut().unwrap().remove("timing");
+    serde_json::to_string_pretty(&value).unwrap()
+}
+
+fn events_json(events: &[world::report::StepEvent]) -> String {
+    events.iter().map(|e| serde_json::to_string(e).unwrap()).collect::<Vec<_>>().join("\n")
+}
+
+fn scenarios() -> Vec<Scenario> {
+    let mut list = vec![scenarios::builtin_default()];
+    for seed in 1..4 {
+        list.push(generate(&GeneratorConfig { n_nodes: 30, edge_prob: 0.15, seed, ..GeneratorConfig::default() }));
+    }
+    list.push(generate(&GeneratorConfig {
+        n_nodes: 64,
+        family: GraphFamily::Grid,
+        n_robots: 8,
+        seed: 5,
+        ..GeneratorConfig::default()
+    }));
+    list
+}
+
+/// Plays a run taking `choose(asked)` for every asked robot, to the end.
+fn play(env: &mut Env, mut choose: impl FnMut(&sim::env::Asked) -> Option<NodeId>) -> Vec<world::report::StepEvent> {
+    let mut events = Vec::new();
+    let mut guard = 0;
+    while !env.is_over() {
+        let moves: Vec<(usize, Option<NodeId>)> = env.asked().iter().map(|a| (a.robot, choose(a))).collect();
+        let stepped = env.act(&moves).unwrap_or_else(|e| panic!("step {}: {e}", env.step()));
+        events.extend(stepped.events);
+        guard += 1;
+        assert!(guard < 100_000, "the run did not end");
+    }
+    events
+}
+
+#[test]
+fn taking_the_advice_is_the_built_in_run_byte_for_byte() {
+    for (i, scenario) in scenarios().iter().enumerate() {
+        for algo in ["naive", "hpr", "hpr-plus", "eps"] {
+            let reference: RunOutput = run_scenario(scenario, &options(algo), |_| {}).unwrap();
+            for driven in [vec![true; scenario.robots.len()], (0..scenario.robots.len()).map(|r| r % 2 == 1).collect()]
+            {
+                let mut env = Env::new(scenario, &options(algo), &driven).unwrap();
+                let events = play(&mut env, |asked| asked.advice.move_to);
+                assert_eq!(
+                    summary_json(&env.summary()),
+                    summary_json(&reference.summary),
+                    "scenario {i}, {algo}, driven {driven:?}: summaries differ"
+                );
+                assert_eq!(events_json(&events), events_json(&reference.events), "scenario {i}, {algo}: events differ");
+            }
+        }
+    }
+}
+
+#[test]
+fn moves_of_the_callers_own_are_charged_and_every_robot_gets_home() {
+    let scenario = &scenarios()[1];
+    let n = scenario.robots.len();
+    // Robot 0 walks to its lowest-id option every other step and stays otherwise, the rest
+    // follow their advice; the world charges what was done and the run still ends.
+    let mut env = Env::new(scenario, &options("hpr"), &vec![true; n]).unwrap();
+    let events = play(&mut env, |asked| {
+        if asked.robot == 0 && asked.step < 6 {
+            (asked.step % 2 == 0).then(|| asked.options[0])
+        } else {
+            asked.advice.move_to
+        }
+    });
+    let first = &events[0];
+    assert_eq!(first.actions[0].move_to, Some(env_first_option(scenario).0));
+    assert_eq!(first.next_positions[0], env_first_option(scenario).0);
+    let summed: f64 = events.iter().map(|e| e.step_cost).sum();
+    assert!((summed - env.summary().total_cost).abs() < 1e-6);
+    assert_eq!(env.summary().end_reason, world::report::EndReason::AllHome);
+}
+
+/// Robot 0's lowest-id neighbour at its start (its first observation senses its node).
+fn env_first_option(scenario: &Scenario) -> NodeId {
+    let start = scenario.robots[0].start;
+    let lowest = scenario
+        .edges
+        .iter()
+        .filter_map(|e| {
+            if e.u == start {
+                Some(e.v)
+            } else if e.v == start {
+                Some(e.u)
+            } else {
+                None
+            }
+        })
+        .min()
+        .unwrap();
+    NodeId(lowest as u32)
+}
+
+#[test]
+fn bad_moves_are_refused_and_nothing_is_played() {
+    let scenario = scenarios::builtin_default();
+    let n = scenario.robots.len();
+    let mut env = Env::new(&scenario, &options("hpr"), &vec![true; n]).unwrap();
+    let asked = env.asked().to_vec();
+    assert_eq!(asked.len(), n);
+    let step = env.step();
+    let not_a_neighbour = (0..scenario.n_nodes as u32).find(|v| !asked[0].options.contains(&NodeId(*v))).unwrap();
+    let error = env.act(&[(0, Some(NodeId(not_a_neighbour)))]).unwrap_err();
+    assert!(matches!(error, EnvError::NotAnOption { robot: 0, .. }), "{error}");
+    assert_eq!(env.act(&[(0, None), (0, None)]).unwrap_err(), EnvError::Twice { robot: 0 });
+    assert_eq!(env.act(&[(n + 3, None)]).unwrap_err(), EnvError::NotAsked { robot: n + 3, step });
+    // Nothing was played: the same robots are asked the same step.
+    assert_eq!(env.step(), step);
+    assert_eq!(env.asked(), &asked[..]);
+    let events = play(&mut env, |a| a.advice.move_to);
+    assert!(env.is_over());
+    assert!(!events.is_empty());
+    assert_eq!(env.act(&[]).unwrap_err(), EnvError::Over);
+}
+
+/// An edge read back from an observation: ends by id, cost, risky, supported costs, supports.
+type EdgeRow = (u32, u32, i64, bool, Vec<i64>, Vec<u32>);
+
+#[test]
+fn an_observation_is_the_robots_own_map() {
+    let scenario = &scenarios()[2];
+    let n = scenario.robots.len();
+    let mut env = Env::new(scenario, &options("hpr"), &vec![true; n]).unwrap();
+    for _ in 0..3 {
+        for robot in 0..n {
+            let Some(obs) = env.observation(robot) else { continue };
+            let knowledge = env.knowledge(robot).unwrap();
+            let delta = knowledge.map.to_delta();
+            let mut ids = obs.node_ids.clone();
+            ids.sort_unstable();
+            assert_eq!(ids, delta.nodes.iter().map(|n| n.id.0).collect::<Vec<_>>());
+            assert_eq!(obs.edge_cost.len(), delta.edges.len());
+            let sensed: Vec<u32> =
+                obs.node_ids.iter().zip(&obs.node_sensed).filter(|(_, s)| **s == 1).map(|(id, _)| *id).collect();
+            let mut sensed = sensed;
+            sensed.sort_unstable();
+            assert_eq!(sensed, delta.sensed.iter().map(|n| n.0).collect::<Vec<_>>());
+            // Every edge, read back from the arrays, is the map's, with this robot's cost.
+            let robot_type = scenario.robots[robot].robot_type;
+            let n_types = scenario.types.len();
+            let mut edges: Vec<EdgeRow> = (0..obs.edge_cost.len())
+                .map(|e| {
+                    let (a, b) = (obs.edge_ends[2 * e] as usize, obs.edge_ends[2 * e + 1] as usize);
+                    let support: Vec<u32> =
+                        obs.support.chunks(2).filter(|p| p[0] as usize == e).map(|p| p[1]).collect();
+                    let c_hat = obs.edge_c_hat[e * n_types..(e + 1) * n_types].to_vec();
+                    (obs.node_ids[a], obs.node_ids[b], obs.edge_cost[e], obs.edge_risky[e] == 1, c_hat, support)
+                })
+                .collect();
+            edges.sort_by_key(|e| (e.0, e.1));
+            for (mine, theirs) in edges.iter().zip(&delta.edges) {
+                assert_eq!((mine.0, mine.1), (theirs.u.0, theirs.v.0));
+                assert_eq!(mine.2, theirs.cost[robot_type]);
+                assert_eq!(mine.3, !theirs.support.is_empty());
+                assert_eq!(mine.5, theirs.support.iter().map(|s| s.0).collect::<Vec<_>>());
+                if mine.3 {
+                    assert_eq!(mine.4, theirs.c_hat[robot_type * n_types..(robot_type + 1) * n_types].to_vec());
+                } else {
+                    assert_eq!(mine.4, vec![mine.2; n_types]);
+                }
+            }
+            // The group is this step's roster and includes the robot; options are its neighbours.
+            assert!(obs.group.contains(&(robot as u32)));
+            assert_eq!(obs.node, knowledge.node.0);
+            let mut true_neighbours: Vec<u32> = scenario
+                .edges
+                .iter()
+                .filter_map(|e| {
+                    (e.u as u32 == obs.node).then_some(e.v as u32).or((e.v as u32 == obs.node).then_some(e.u as u32))
+                })
+                .collect();
+            true_neighbours.sort_unstable();
+            assert_eq!(obs.options, true_neighbours, "its node is sensed, so its options are all its edges");
+        }
+        let moves: Vec<_> = env.asked().iter().map(|a| (a.robot, a.advice.move_to)).collect();
+        env.act(&moves).unwrap();
+    }
+}
