@@ -44,7 +44,12 @@ def parallel_env(**kwargs) -> HprParallelEnv:
         exchange every robot speaks (default ``hpr``);
     policy_robots: the robot ids the policy drives (default: all);
     solver, seed, max_cycles, max_degree (the action space's neighbours; default the
-        scenario's largest degree).
+        scenario's largest degree);
+    advice: whether observations carry ``advice``, the action the robot's built-in agent would
+        take (default True; computing it is most of a step's work);
+    map_view: ``"full"`` (default: each observation holds the robot's whole map) or ``"delta"``
+        (only what the map gained since the robot's previous observation, for a policy that
+        keeps its own map: a step then costs what is new, not the map's size).
     """
     return HprParallelEnv(**kwargs)
 

@@ -27,48 +27,72 @@ _F64 = np.dtype("<f8")
 _I8 = np.dtype("i1")
 
 
-def observation_space(n_nodes: int, n_edges: int, n_robots: int, n_types: int, max_degree: int) -> spaces.Dict:
-    """The space of one robot's observation (docs/python.md lists every field)."""
+def observation_space(
+    n_nodes: int, n_edges: int, n_robots: int, n_types: int, max_degree: int, advice: bool, delta: bool = False
+) -> spaces.Dict:
+    """The space of one robot's observation (docs/python.md lists every field); ``advice``
+    only with ``advice``, ``map_sensed_new`` only with ``delta``."""
     big = np.iinfo(np.int64).max
 
     def seq(space):
         return spaces.Sequence(space, stack=True)
 
     flag = spaces.Box(0, 1, shape=(), dtype=np.int8)
-    return spaces.Dict(
-        {
-            "node": spaces.Discrete(n_nodes),
-            "goal": spaces.Discrete(n_nodes),
-            "type": spaces.Discrete(n_types),
-            "step": spaces.Box(0, big, shape=(), dtype=np.int64),
-            "position": spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64),
-            "goal_position": spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64),
-            "finished": spaces.Discrete(2),
-            "options": spaces.Box(-1, n_nodes - 1, shape=(max_degree,), dtype=np.int64),
-            "action_mask": spaces.Box(0, 1, shape=(max_degree + 1,), dtype=np.int8),
-            "advice": spaces.Discrete(max_degree + 1),
-            "map_version": spaces.Box(0, big, shape=(), dtype=np.int64),
-            "map_nodes": seq(spaces.Discrete(n_nodes)),
-            "map_xy": seq(spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64)),
-            "map_sensed": seq(flag),
-            "edge_ends": seq(spaces.Box(0, n_nodes - 1, shape=(2,), dtype=np.int64)),
-            "edge_cost": seq(spaces.Box(0, np.inf, shape=(), dtype=np.float64)),
-            "edge_risky": seq(flag),
-            "edge_c_hat": seq(spaces.Box(0, np.inf, shape=(n_types,), dtype=np.float64)),
-            "support": seq(spaces.Box(0, max(n_nodes, n_edges) - 1, shape=(2,), dtype=np.int64)),
-            "heard": seq(spaces.Discrete(n_robots)),
-            "links": seq(spaces.Discrete(n_robots)),
-            "group": seq(spaces.Discrete(n_robots)),
-            "group_type": seq(spaces.Discrete(n_types)),
-            "group_node": seq(spaces.Discrete(n_nodes)),
-            "group_goal": seq(spaces.Discrete(n_nodes)),
-            "group_finished": seq(flag),
-        }
-    )
+    fields = {
+        "node": spaces.Discrete(n_nodes),
+        "goal": spaces.Discrete(n_nodes),
+        "type": spaces.Discrete(n_types),
+        "step": spaces.Box(0, big, shape=(), dtype=np.int64),
+        "position": spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64),
+        "goal_position": spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64),
+        "finished": spaces.Discrete(2),
+        "options": spaces.Box(-1, n_nodes - 1, shape=(max_degree,), dtype=np.int64),
+        "action_mask": spaces.Box(0, 1, shape=(max_degree + 1,), dtype=np.int8),
+        "advice": spaces.Discrete(max_degree + 1),
+        "map_version": spaces.Box(0, big, shape=(), dtype=np.int64),
+        "map_nodes": seq(spaces.Discrete(n_nodes)),
+        "map_xy": seq(spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64)),
+        "map_sensed": seq(flag),
+        "edge_ends": seq(spaces.Box(0, n_nodes - 1, shape=(2,), dtype=np.int64)),
+        "edge_cost": seq(spaces.Box(0, np.inf, shape=(), dtype=np.float64)),
+        "edge_risky": seq(flag),
+        "edge_c_hat": seq(spaces.Box(0, np.inf, shape=(n_types,), dtype=np.float64)),
+        "support": seq(spaces.Box(0, max(n_nodes, n_edges) - 1, shape=(2,), dtype=np.int64)),
+        "heard": seq(spaces.Discrete(n_robots)),
+        "links": seq(spaces.Discrete(n_robots)),
+        "group": seq(spaces.Discrete(n_robots)),
+        "group_type": seq(spaces.Discrete(n_types)),
+        "group_node": seq(spaces.Discrete(n_nodes)),
+        "group_goal": seq(spaces.Discrete(n_nodes)),
+        "group_finished": seq(flag),
+    }
+    if not advice:
+        del fields["advice"]
+    if delta:
+        fields["map_sensed_new"] = seq(spaces.Discrete(n_nodes))
+    return spaces.Dict(fields)
 
 
 def _ids(raw: bytes) -> np.ndarray:
     return np.frombuffer(raw, dtype=_I64)
+
+
+def _empty_map(n_types: int) -> dict:
+    return {
+        "map_nodes": np.zeros(0, dtype=_I64),
+        "map_xy": np.zeros((0, 2), dtype=_F64),
+        "map_sensed": np.zeros(0, dtype=_I8),
+        "edge_ends": np.zeros((0, 2), dtype=_I64),
+        "edge_cost": np.zeros(0, dtype=_F64),
+        "edge_risky": np.zeros(0, dtype=_I8),
+        "edge_c_hat": np.zeros((0, n_types), dtype=_F64),
+        "support": np.zeros((0, 2), dtype=_I64),
+    }
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
 
 
 def read_map(raw: dict, n_types: int) -> dict:
@@ -85,20 +109,44 @@ def read_map(raw: dict, n_types: int) -> dict:
     }
 
 
-def read(raw: dict, held_map: dict | None, max_degree: int) -> tuple[dict, dict]:
-    """One observation from the core's dict, and the map arrays it holds (``held_map`` when the
-    core left them out because they were current). Arrays freshly sent are read-only views of
-    the core's bytes; those of a map that did not grow are copies."""
-    if "map_nodes" in raw:
-        the_map = read_map(raw, raw["n_types"])
-        arrays = the_map
-    else:
+def read(
+    raw: dict, held_map: dict | None, max_degree: int, advice: bool, delta: bool = False
+) -> tuple[dict, dict | None]:
+    """One observation from the core's dict, and the map arrays it holds. The core sends only
+    what the map gained since ``held_map`` (``map_from``), nothing when it did not grow: the
+    arrays are ``held_map``'s with that appended. ``advice`` when the environment gives it.
+    Every observation holds arrays of its own, which a caller may keep; the map's are read-only
+    (the environment builds the next ones from them: ``np.array(a)`` is a copy to change).
+
+    With ``delta`` the map's arrays hold only what it gained since the previous observation
+    (``map_sensed_new``: the positions of the nodes sensed since, old ones among them), and
+    nothing is held."""
+    base = raw["map_from"]
+    if delta:
+        if base is None:
+            arrays = _empty_map(raw["n_types"])
+            sensed_new = np.zeros(0, dtype=np.int64)
+        else:
+            arrays = read_map(raw, raw["n_types"])
+            sensed_new = _ids(raw["sensed_new"])
+        the_map = None
+        arrays = {**arrays, "map_sensed_new": sensed_new}
+    elif base is None:
         if held_map is None:
             raise RuntimeError("the core left a map out that the environment does not hold")
         the_map = held_map
-        # Every observation holds arrays of its own (a caller may keep or change them): a copy
-        # costs far less than building the map again.
-        arrays = {key: value.copy() for key, value in held_map.items()}
+        arrays = {key: _frozen(value.copy()) for key, value in held_map.items()}
+    elif tuple(base) == (0, 0, 0):
+        the_map = arrays = read_map(raw, raw["n_types"])
+    else:
+        if held_map is None:
+            raise RuntimeError("the core sent part of a map that the environment does not hold")
+        gained = read_map(raw, raw["n_types"])
+        the_map = {key: np.concatenate([held_map[key], gained[key]]) for key in MAP_KEYS}
+        the_map["map_sensed"][_ids(raw["sensed_new"])] = 1
+        for value in the_map.values():
+            _frozen(value)
+        arrays = the_map
     options = _ids(raw["options"])
     if len(options) > max_degree:
         raise ValueError(
@@ -119,7 +167,6 @@ def read(raw: dict, held_map: dict | None, max_degree: int) -> tuple[dict, dict]
         "finished": np.int64(1 if raw["finished"] else 0),
         "options": padded,
         "action_mask": mask,
-        "advice": np.int64(raw["advice"]),
         "map_version": np.asarray(raw["map_version"], dtype=np.int64),
         **arrays,
         "heard": _ids(raw["heard"]),
@@ -130,4 +177,7 @@ def read(raw: dict, held_map: dict | None, max_degree: int) -> tuple[dict, dict]
         "group_goal": _ids(raw["group_goal"]),
         "group_finished": np.frombuffer(raw["group_finished"], dtype=_I8),
     }
+    if advice:
+        # A robot not asked to act (home, or the run over) is advised to stay.
+        obs["advice"] = np.int64(raw.get("advice", 0))
     return obs, the_map

@@ -79,8 +79,14 @@ class _Run:
         seed: int | None,
         max_degree: int | None,
         max_cycles: int | None,
+        advice: bool = True,
+        map_view: str = "full",
     ):
         self.batch, self.k, self.source = batch, k, source
+        self.advice = bool(advice)
+        if map_view not in ("full", "delta"):
+            raise ValueError(f'map_view must be "full" or "delta", not {map_view!r}')
+        self.delta = map_view == "delta"
         self.first_seed = seed
         first, _ = source.make(seed)
         self.shape = (first.n_nodes, first.n_robots, first.n_types)
@@ -96,7 +102,7 @@ class _Run:
         self.possible_agents = [agent_name(r) for r in self.policy]
         self.robot_of = {agent_name(r): r for r in self.policy}
         self.observation_space = _obs.observation_space(
-            n_nodes, source.edge_bound(first), n_robots, n_types, self.max_degree
+            n_nodes, source.edge_bound(first), n_robots, n_types, self.max_degree, self.advice, self.delta
         )
         self.action_space = spaces.Discrete(self.max_degree + 1)
         self.agents: list[str] = []
@@ -104,7 +110,7 @@ class _Run:
         self.seed = None
         self.cycles = 0
         self.maps: dict[int, dict] = {}
-        self.versions: dict[int, int] = {}
+        self.held: dict[int, tuple] = {}
         self.options: dict[int, np.ndarray] = {}
         self.history: list[dict] = []
         self.invalid: set[str] = set()
@@ -139,7 +145,7 @@ class _Run:
         self.goals = [goal for (_, _, goal) in self.scenario.robots()]
         self.cycles = 0
         self.maps.clear()
-        self.versions.clear()
+        self.held.clear()
         self.history = []
         asked = {robot for (robot, *_rest) in self.batch.asked(self.k)}
         self.agents = [agent_name(r) for r in self.policy if r in asked]
@@ -236,12 +242,12 @@ class _Run:
 
     def observe(self, agents: list[str]) -> dict[str, dict]:
         robots = [self.robot_of[a] for a in agents]
-        raws = self.batch.observations(self.k, robots, [self.versions.get(r) for r in robots])
+        raws = self.batch.observations(self.k, robots, [self.held.get(r) for r in robots], self.advice)
         out = {}
         for agent, robot, raw in zip(agents, robots, raws):
-            obs, the_map = _obs.read(raw, self.maps.get(robot), self.max_degree)
+            obs, the_map = _obs.read(raw, self.maps.get(robot), self.max_degree, self.advice, self.delta)
             self.maps[robot] = the_map
-            self.versions[robot] = raw["map_version"]
+            self.held[robot] = tuple(raw["map_size"])
             out[agent] = obs
         return out
 
@@ -254,8 +260,8 @@ class HprParallelEnv(ParallelEnv):
 
     Agents are ``robot_<id>`` for the robots the policy drives. An action is ``0`` (stay) or
     ``i`` (move to ``obs["options"][i - 1]``, a neighbour of the robot's node in its map);
-    ``obs["action_mask"]`` marks the valid ones, ``obs["advice"]`` is the action the built-in
-    agent would take; a masked-out action stays (``info["invalid_action"]``). The reward is minus the cost the world charged the robot for the step. An
+    ``obs["action_mask"]`` marks the valid ones, ``obs["advice"]`` (with ``advice=True``) is
+    the action the built-in agent would take; a masked-out action stays (``info["invalid_action"]``). The reward is minus the cost the world charged the robot for the step. An
     agent terminates when its robot is home (or failed) and is truncated when the run ends
     otherwise (stalled, the step limit, ``max_cycles``).
     """
@@ -272,13 +278,17 @@ class HprParallelEnv(ParallelEnv):
         seed: int | None = None,
         max_cycles: int | None = None,
         max_degree: int | None = None,
+        advice: bool = True,
+        map_view: str = "full",
         render_mode: str | None = None,
     ):
         if render_mode is not None:
             raise ValueError("hpr_sim renders no frames: render_mode must be None (hpr render draws a run)")
         self.render_mode = None
         self._batch = _core.Batch(1, algo_for_others, solver)
-        self._run = _Run(self._batch, 0, _Source(scenario, generate), policy_robots, seed, max_degree, max_cycles)
+        self._run = _Run(
+            self._batch, 0, _Source(scenario, generate), policy_robots, seed, max_degree, max_cycles, advice, map_view
+        )
         self.algo_for_others = algo_for_others
         self.possible_agents = list(self._run.possible_agents)
         self.agents = []
@@ -339,19 +349,19 @@ class HprParallelEnv(ParallelEnv):
         return list(self._run.history)
 
     def finish(self, policy=None) -> dict:
-        """Plays the run to its end, the policy's robots taking their advice (or
-        ``policy(observations) -> actions``), and returns the summary."""
-        observations = self._run.observe(self.agents)
-        while self.agents:
-            if policy is None:
-                actions = {a: int(o["advice"]) for a, o in observations.items() if a in self.agents}
-            else:
-                actions = policy({a: o for a, o in observations.items() if a in self.agents})
-            observations, *_ = self.step(actions)
+        """Plays the run to its end and returns its summary: the policy's robots still on their
+        way follow ``policy(observations) -> actions``, or without one their built-in agents
+        (``algo_for_others``)."""
+        if policy is not None:
+            observations = self._run.observe(self.agents)
+            while self.agents:
+                observations, *_ = self.step(policy({a: observations[a] for a in self.agents}))
         while not self.is_over:
-            # No policy robot is left: what remains is the built-in robots', which each step of
-            # the core plays to the end.
+            # Robots given no move follow their built-in agents (robots home and kept as
+            # supporters too), to the end of the run.
             self._batch.step([(0, [])])
+        self.agents = []
+        self._run.agents = []
         return self.summary()
 
     def close(self):

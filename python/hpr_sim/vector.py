@@ -31,6 +31,8 @@ class HprVecEnv:
         seed: int | None = None,
         max_cycles: int | None = None,
         max_degree: int | None = None,
+        advice: bool = True,
+        map_view: str = "full",
         autoreset: bool = True,
     ):
         if num_envs < 1:
@@ -48,6 +50,8 @@ class HprVecEnv:
                 None if seed is None else seed + k,
                 max_degree,
                 max_cycles,
+                advice,
+                map_view,
             )
             for k in range(num_envs)
         ]

@@ -17,7 +17,7 @@ use pyo3::types::{PyBytes, PyDict};
 use rayon::prelude::*;
 use scenarios::generate::{try_generate, GeneratorConfig};
 use scenarios::Scenario;
-use sim::env::{Env, Observation, Stepped};
+use sim::env::{Env, MapCursor, Observation, Stepped};
 use sim::RunOptions;
 use std::sync::{Arc, Mutex, MutexGuard};
 
@@ -60,11 +60,29 @@ impl PyScenario {
     }
 
     /// A generated scenario: `config` is the generator's settings as JSON (the fields of
-    /// `hpr generate`: `n_nodes`, `family`, `edge_prob`, `n_robots`, `n_types`, `seed`, ...).
+    /// `hpr generate`: `n_nodes`, `family`, `edge_prob`, `n_robots`, `n_types`, `seed`, ...,
+    /// and `params`, the run parameters it changes: `{"sensing_factor": 0.1}`).
     #[staticmethod]
     fn generate(config: &str) -> PyResult<PyScenario> {
-        let config: GeneratorConfig =
-            serde_json::from_str(config).map_err(|e| PyValueError::new_err(format!("generate: {e}")))?;
+        let invalid = |e: serde_json::Error| PyValueError::new_err(format!("generate: {e}"));
+        let mut value: serde_json::Value = serde_json::from_str(config).map_err(invalid)?;
+        // `params` names only the run parameters it changes; the others keep their defaults.
+        if let Some(params) = value.get_mut("params").and_then(|p| p.as_object_mut()) {
+            let defaults = serde_json::to_value(scenarios::RunParams::default()).map_err(invalid)?;
+            let serde_json::Value::Object(mut merged) = defaults else { unreachable!("a struct is an object") };
+            for (key, given) in std::mem::take(params) {
+                if !merged.contains_key(&key) {
+                    let known: Vec<&str> = merged.keys().map(String::as_str).collect();
+                    return Err(PyValueError::new_err(format!(
+                        "generate: unknown run parameter {key:?} in params (there are {})",
+                        known.join(", ")
+                    )));
+                }
+                merged.insert(key, given);
+            }
+            *params = merged;
+        }
+        let config: GeneratorConfig = serde_json::from_value(value).map_err(invalid)?;
         let scenario = try_generate(&config).map_err(|e| PyValueError::new_err(format!("generate: {e}")))?;
         Ok(PyScenario { inner: Arc::new(scenario) })
     }
@@ -284,7 +302,8 @@ impl Batch {
             .map(|a| {
                 let options: Vec<u32> = a.options.iter().map(|n| n.0).collect();
                 let advice =
-                    a.advice.move_to.and_then(|to| a.options.iter().position(|&o| o == to)).map_or(0, |i| i + 1);
+                    a.advice.and_then(|advice| advice.move_to).and_then(|to| a.options.iter().position(|&o| o == to));
+                let advice = advice.map_or(0, |i| i + 1);
                 (a.robot, a.node.0, options, advice as u32)
             })
             .collect())
@@ -308,31 +327,43 @@ impl Batch {
     }
 
     /// Observations of `robots` in run k (built without the GIL, across the cores): one dict
-    /// each, arrays as bytes (`python/hpr_sim/_obs.py` reads them). `map_since[i]`: the
-    /// robot's map version the caller holds; the map's arrays are left out when it is current.
+    /// each, arrays as bytes (`python/hpr_sim/_obs.py` reads them). `held[i]`: the robot's map
+    /// as the caller holds it, `(version, nodes, edges, sensed)` (`map_size` of its last
+    /// observation); the map's arrays then hold only what it gained since (`map_from`), nothing
+    /// when it did not grow. With `advice`, the built-in agents of the asked ones are asked for
+    /// theirs first.
     fn observations<'py>(
         &self,
         py: Python<'py>,
         k: usize,
         robots: Vec<usize>,
-        map_since: Vec<Option<u64>>,
+        held: Vec<Option<(u64, usize, usize, usize)>>,
+        advice: bool,
     ) -> PyResult<Vec<Bound<'py, PyDict>>> {
         let mut guard = self.env(k)?;
         // A `&mut` (which is `Send`) crosses into the GIL-free section; the run is not `Sync`.
         let env: &mut Env = &mut guard;
-        if robots.len() != map_since.len() {
-            return Err(PyValueError::new_err("robots and map_since differ in length"));
+        if robots.len() != held.len() {
+            return Err(PyValueError::new_err("robots and held differ in length"));
         }
+        let since: Vec<Option<MapCursor>> = held
+            .iter()
+            .map(|h| h.map(|(version, nodes, edges, sensed)| MapCursor { version, nodes, edges, sensed }))
+            .collect();
         if let Some(&robot) = robots.iter().find(|&&r| r >= env.n_robots()) {
             return Err(PyIndexError::new_err(format!("no robot {robot} (the run has {})", env.n_robots())));
         }
-        let built: Vec<Option<Observation>> = py.detach(move || env.observations(&robots));
+        let built: Vec<Option<Observation>> = py.detach(move || {
+            if advice {
+                env.advise(&robots);
+            }
+            env.observations(&robots, &since)
+        });
         built
             .into_iter()
-            .zip(map_since)
-            .map(|(obs, since)| {
+            .map(|obs| {
                 let obs = obs.ok_or_else(|| PyRuntimeError::new_err("a robot without its setup"))?;
-                observation_dict(py, &obs, since == Some(obs.map_version))
+                observation_dict(py, &obs)
             })
             .collect()
     }
@@ -414,7 +445,7 @@ fn ids<'py>(py: Python<'py>, values: &[u32]) -> Bound<'py, PyBytes> {
 }
 
 /// An observation as the package's reader expects it (`_obs.py`).
-fn observation_dict<'py>(py: Python<'py>, obs: &Observation, map_current: bool) -> PyResult<Bound<'py, PyDict>> {
+fn observation_dict<'py>(py: Python<'py>, obs: &Observation) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("robot", obs.robot)?;
     d.set_item("type", obs.robot_type)?;
@@ -426,8 +457,13 @@ fn observation_dict<'py>(py: Python<'py>, obs: &Observation, map_current: bool) 
     d.set_item("goal_position", obs.goal_position.to_vec())?;
     d.set_item("finished", obs.finished)?;
     d.set_item("options", ids(py, &obs.options))?;
-    d.set_item("advice", obs.advice)?;
+    if obs.advised {
+        d.set_item("advice", obs.advice)?;
+    }
     d.set_item("map_version", obs.map_version)?;
+    let size = obs.map_size;
+    d.set_item("map_size", (size.version, size.nodes, size.edges, size.sensed))?;
+    d.set_item("map_from", obs.map_from.map(|f| (f.nodes, f.edges, f.sensed)))?;
     d.set_item("heard", ids(py, &obs.heard))?;
     d.set_item("links", ids(py, &obs.links))?;
     d.set_item("group", ids(py, &obs.group))?;
@@ -435,7 +471,8 @@ fn observation_dict<'py>(py: Python<'py>, obs: &Observation, map_current: bool) 
     d.set_item("group_node", ids(py, &obs.group_node))?;
     d.set_item("group_goal", ids(py, &obs.group_goal))?;
     d.set_item("group_finished", PyBytes::new(py, &obs.group_finished))?;
-    if !map_current {
+    if obs.map_from.is_some() {
+        d.set_item("sensed_new", ids(py, &obs.sensed_new))?;
         d.set_item("map_nodes", ids(py, &obs.node_ids))?;
         d.set_item("map_xy", PyBytes::new(py, &le_bytes(&obs.node_xy, f64::to_le_bytes)))?;
         d.set_item("map_sensed", PyBytes::new(py, &obs.node_sensed))?;

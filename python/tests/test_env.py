@@ -27,6 +27,9 @@ SCENARIOS = {
     "default": dict(scenario=None),
     "sparse": dict(generate={"n_nodes": 30, "edge_prob": 0.15, "n_robots": 7, "seed": 3}),
     "grid": dict(generate={"n_nodes": 64, "family": "grid", "n_robots": 8, "seed": 5}),
+    "grid-short-sight": dict(
+        generate={"n_nodes": 100, "family": "grid", "n_robots": 6, "seed": 9, "params": {"sensing_factor": 0.12}}
+    ),
     "geometric": dict(generate={"n_nodes": 60, "family": "geometric", "n_robots": 6, "n_types": 3, "seed": 2}),
 }
 
@@ -259,6 +262,8 @@ def test_bad_input_is_a_clear_error():
         hpr_sim.parallel_env(scenario="nowhere.toml")
     with pytest.raises(ValueError, match="n_nodez"):
         hpr_sim.parallel_env(generate={"n_nodez": 10})
+    with pytest.raises(ValueError, match="sensing_factr"):
+        hpr_sim.parallel_env(generate={"n_nodes": 20, "params": {"sensing_factr": 0.1}})
     with pytest.raises(ValueError, match="unknown algorithm"):
         hpr_sim.parallel_env(algo_for_others="best")
     with pytest.raises(ValueError, match="no robot 9"):
@@ -272,3 +277,30 @@ def test_a_bad_scenario_file_names_its_line(tmp_path):
     path.write_text(text.replace("side = 1.0", "side = -1.0"))
     with pytest.raises(ValueError, match=r"broken\.toml.*side"):
         hpr_sim.parallel_env(scenario=str(path))
+
+
+def test_delta_observations_add_up_to_the_full_ones():
+    spec = dict(generate={"n_nodes": 100, "family": "grid", "n_robots": 5, "seed": 4}, algo_for_others="hpr")
+    full = hpr_sim.parallel_env(**spec)
+    delta = hpr_sim.parallel_env(**spec, map_view="delta")
+    f_obs, _ = full.reset(seed=3)
+    d_obs, _ = delta.reset(seed=3)
+    built = {a: {k: o[k] for k in ("map_nodes", "map_xy", "map_sensed", "edge_ends", "edge_cost")} for a, o in d_obs.items()}
+    for agent in built:
+        assert delta.observation_space(agent).contains(d_obs[agent])
+    while full.agents:
+        for agent, obs in f_obs.items():
+            mine = built[agent]
+            for key in mine:
+                assert np.array_equal(mine[key], obs[key]), (agent, key)
+        actions = advice(f_obs)
+        f_obs, f_rewards, *_ = full.step(actions)
+        d_obs, d_rewards, *_ = delta.step(actions)
+        assert f_rewards == d_rewards
+        for agent, obs in d_obs.items():
+            mine = built[agent]
+            for key in mine:
+                mine[key] = np.concatenate([mine[key], obs[key]])
+            mine["map_sensed"] = np.array(mine["map_sensed"])
+            mine["map_sensed"][obs["map_sensed_new"]] = 1
+    assert delta.finish()["total_cost_micro"] == full.finish()["total_cost_micro"]

@@ -7,12 +7,15 @@
 //! and joint steps with the robots in range (the built-in exchange of the run's algorithm), and
 //! a group's leader runs that algorithm's Alg. 2 for its group, whoever drives the members. For
 //! a *driven* robot the caller only chooses the move of each step: [`Env::asked`] lists the
-//! driven robots that must act, with their options (the known neighbours of their node) and
-//! the move the built-in agent would make (`advice`), [`Env::knowledge`] and
-//! [`Env::observation`] give what such a robot knows and nothing else, and [`Env::act`] plays
-//! the step. A driven robot that stays where its advice stays gives the support its advice
-//! gives (its group's joint step); a driven robot whose move is its advice's move sends exactly
-//! the advice, so a caller that always takes the advice makes the built-in run, byte for byte.
+//! driven robots that must act, with their options (the known neighbours of their node),
+//! [`Env::advise`] asks their built-in agents what they would do (the *advice*: the group's
+//! joint step, or Alg. 1 alone; computed only when asked for, since it is most of a step's
+//! work), [`Env::knowledge`] and [`Env::observation`] give what such a robot knows and nothing
+//! else, and [`Env::act`] plays the step. A driven robot whose move is its advice's move sends
+//! exactly the advice (a stay with the support its joint step gives, say), so a caller that
+//! always takes the advice makes the built-in run, byte for byte; a robot given no move follows
+//! its advice. A robot whose advice was not asked for never hands its agent that step's `Act`:
+//! its agent keeps no sub-goal for it.
 //!
 //! Costs are the world's, from the executed step; nothing of the ground truth reaches the
 //! caller through an observation. Deterministic: the same scenario, options and moves give the
@@ -28,8 +31,10 @@ use std::time::{Duration, Instant};
 use world::report::{StepEvent, Summary, Violation};
 use world::{Answer, Next, World};
 
-/// Turns smaller than this many bytes run on the calling thread (as in the harness).
+/// Turns smaller than this many bytes and robots run on the calling thread: spreading them
+/// costs more than it saves.
 const PARALLEL_BYTES: usize = 64 << 10;
+const PARALLEL_ROBOTS: usize = 16;
 
 /// A driven robot that must act in the current step.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -40,8 +45,9 @@ pub struct Asked {
     pub node: NodeId,
     /// Where it may move: the neighbours of its node in its map, by id. A move is one of them.
     pub options: Vec<NodeId>,
-    /// What its built-in agent would do (its group's joint step, or Alg. 1 alone).
-    pub advice: Action,
+    /// What its built-in agent would do (its group's joint step, or Alg. 1 alone), once
+    /// [`Env::advise`] asked for it.
+    pub advice: Option<Action>,
 }
 
 /// Why a step could not be played. Nothing was played: the step can be asked again.
@@ -76,6 +82,8 @@ pub struct Stepped {
 struct Slot {
     agent: Agent,
     driven: bool,
+    /// A driven robot's `Act` of this step, until its advice is asked for.
+    pending: Option<ToAgent>,
     planning: Duration,
     failed: bool,
 }
@@ -120,6 +128,7 @@ impl Env {
             .map(|&driven| Slot {
                 agent: Agent::with_pool(pool.clone()),
                 driven,
+                pending: None,
                 planning: Duration::ZERO,
                 failed: false,
             })
@@ -175,17 +184,26 @@ impl Env {
     pub fn observation(&self, robot: usize) -> Option<Observation> {
         let knowledge = self.knowledge(robot)?;
         let asked = self.asked.iter().find(|a| a.robot == robot);
-        Some(Observation::of(&knowledge, asked))
+        Some(Observation::of(&knowledge, asked, None))
     }
 
     /// The observations of `robots` (`None` for a robot that is not one), built across the
-    /// machine's cores.
-    pub fn observations(&self, robots: &[usize]) -> Vec<Option<Observation>> {
-        let inputs: Vec<Option<(Knowledge<'_>, Option<&Asked>)>> = robots
+    /// machine's cores. `since[i]`, when given, is the map robot `robots[i]` had at the
+    /// caller's last look: its observation then carries only what the map gained since
+    /// ([`Observation::map_from`]), nothing when it did not grow.
+    pub fn observations(&self, robots: &[usize], since: &[Option<MapCursor>]) -> Vec<Option<Observation>> {
+        let inputs: Vec<Option<(Knowledge<'_>, Option<&Asked>, Option<MapCursor>)>> = robots
             .iter()
-            .map(|&robot| Some((self.knowledge(robot)?, self.asked.iter().find(|a| a.robot == robot))))
+            .enumerate()
+            .map(|(i, &robot)| {
+                let asked = self.asked.iter().find(|a| a.robot == robot);
+                Some((self.knowledge(robot)?, asked, since.get(i).copied().flatten()))
+            })
             .collect();
-        inputs.into_par_iter().map(|input| input.map(|(knowledge, asked)| Observation::of(&knowledge, asked))).collect()
+        inputs
+            .into_par_iter()
+            .map(|input| input.map(|(knowledge, asked, since)| Observation::of(&knowledge, asked, since)))
+            .collect()
     }
 
     /// The summary of the run so far (its end once [`Env::is_over`]).
@@ -198,16 +216,74 @@ impl Env {
     /// team keeps as a supporter, say). Returns what was played: this step, and the steps after it up to
     /// the next one a driven robot must act in.
     pub fn act(&mut self, moves: &[(usize, Option<NodeId>)]) -> Result<Stepped, EnvError> {
+        self.check_moves(moves)?;
+        let unmoved: Vec<usize> =
+            self.asked.iter().map(|a| a.robot).filter(|r| !moves.iter().any(|(m, _)| m == r)).collect();
+        self.advise(&unmoved);
+        let mut replies = std::mem::take(&mut self.held);
+        for asked in std::mem::take(&mut self.asked) {
+            let to = moves.iter().find(|(r, _)| *r == asked.robot).map(|(_, to)| *to);
+            self.slots[asked.robot].pending = None;
+            let action = match (to, asked.advice) {
+                (None, advice) => advice.unwrap_or(Action::STAY),
+                (Some(to), Some(advice)) if to == advice.move_to => advice,
+                (Some(to), _) => Action { move_to: to, supports: None },
+            };
+            replies.push((asked.robot, Answer::Message(ToWorld::Action { step: asked.step, action })));
+        }
+        replies.sort_by_key(|(r, _)| *r);
+        let next = self.world.on_replies(replies);
+        self.events.extend(self.world.take_events());
+        self.play(next);
+        let violations = self.world.violations()[self.violations_seen..].to_vec();
+        self.violations_seen = self.world.violations().len();
+        Ok(Stepped { events: std::mem::take(&mut self.events), violations })
+    }
+
+    /// Asks the built-in agents of these asked robots for their advice (those that have it
+    /// already are left as they are), across the machine's cores.
+    pub fn advise(&mut self, robots: &[usize]) {
+        let mut wanted = vec![false; self.slots.len()];
+        for asked in &self.asked {
+            if asked.advice.is_none() && robots.contains(&asked.robot) {
+                wanted[asked.robot] = true;
+            }
+        }
+        let count = wanted.iter().filter(|w| **w).count();
+        if count == 0 {
+            return;
+        }
+        let take = |(slot, wanted): (&mut Slot, bool)| if wanted { slot.advice() } else { None };
+        let advice: Vec<Option<Result<Action, String>>> = if count >= 2 {
+            self.slots.par_iter_mut().zip(wanted.into_par_iter()).map(take).collect()
+        } else {
+            self.slots.iter_mut().zip(wanted).map(take).collect()
+        };
+        for (robot, advice) in advice.into_iter().enumerate() {
+            let Some(advice) = advice else { continue };
+            let action = advice.unwrap_or_else(|why| {
+                tracing::error!(robot, why, "agent failed");
+                self.world.mark_failed_because(robot, why);
+                Action::STAY
+            });
+            if let Some(asked) = self.asked.iter_mut().find(|a| a.robot == robot) {
+                asked.advice = Some(action);
+            }
+        }
+    }
+
+    /// The moves are of asked robots, each once, to options.
+    fn check_moves(&self, moves: &[(usize, Option<NodeId>)]) -> Result<(), EnvError> {
         if self.over {
             return Err(EnvError::Over);
         }
         let step = self.world.step();
-        let mut chosen: Vec<Option<Option<NodeId>>> = vec![None; self.asked.len()];
+        let mut seen = vec![false; self.asked.len()];
         for &(robot, to) in moves {
             let Some(i) = self.asked.iter().position(|a| a.robot == robot) else {
                 return Err(EnvError::NotAsked { robot, step });
             };
-            if chosen[i].is_some() {
+            if std::mem::replace(&mut seen[i], true) {
                 return Err(EnvError::Twice { robot });
             }
             let asked = &self.asked[i];
@@ -221,24 +297,8 @@ impl Env {
                     });
                 }
             }
-            chosen[i] = Some(to);
         }
-        let mut replies = std::mem::take(&mut self.held);
-        for (asked, to) in std::mem::take(&mut self.asked).into_iter().zip(chosen) {
-            let action = match to {
-                None => asked.advice,
-                Some(to) if to == asked.advice.move_to => asked.advice,
-                Some(to) => Action { move_to: to, supports: None },
-            };
-            replies.push((asked.robot, Answer::Message(ToWorld::Action { step: asked.step, action })));
-        }
-        replies.sort_by_key(|(r, _)| *r);
-        let next = self.world.on_replies(replies);
-        self.events.extend(self.world.take_events());
-        self.play(next);
-        let violations = self.world.violations()[self.violations_seen..].to_vec();
-        self.violations_seen = self.world.violations().len();
-        Ok(Stepped { events: std::mem::take(&mut self.events), violations })
+        Ok(())
     }
 
     /// Plays turns from `next` until driven robots must act or the run is over.
@@ -258,7 +318,8 @@ impl Env {
                 work[robot] = Some(frames);
             }
             let handle = |(slot, frames): (&mut Slot, Option<Vec<Frame>>)| frames.map(|frames| slot.handle(frames));
-            let outcomes: Vec<Option<Outcome>> = if bytes >= PARALLEL_BYTES && self.slots.len() > 1 {
+            let busy = work.iter().filter(|w| w.is_some()).count();
+            let outcomes: Vec<Option<Outcome>> = if busy > 1 && (bytes >= PARALLEL_BYTES || busy >= PARALLEL_ROBOTS) {
                 self.slots.par_iter_mut().zip(work.into_par_iter()).map(handle).collect()
             } else {
                 self.slots.iter_mut().zip(work).map(handle).collect()
@@ -272,11 +333,11 @@ impl Env {
                         tracing::error!(robot, why, "agent failed");
                         self.world.mark_failed_because(robot, why);
                     }
-                    Some(Outcome::Asked { step, advice }) => {
+                    Some(Outcome::Asked { step }) => {
                         let knowledge =
                             self.slots[robot].agent.knowledge().expect("an agent asked to act has its setup");
                         let options = neighbours(&knowledge);
-                        self.asked.push(Asked { robot, step, node: knowledge.node, options, advice });
+                        self.asked.push(Asked { robot, step, node: knowledge.node, options, advice: None });
                     }
                 }
             }
@@ -295,10 +356,9 @@ enum Outcome {
     /// Nothing to say (frames that want no answer).
     Silent,
     Reply(ToWorld),
-    /// A driven robot's `Act`: its built-in agent's action, held as advice.
+    /// A driven robot's `Act`, held for the caller (and the advice, if asked for).
     Asked {
         step: u32,
-        advice: Action,
     },
     Failed(String),
 }
@@ -317,6 +377,13 @@ impl Slot {
                     return Outcome::Failed(format!("a message from the world did not decode: {error}"));
                 }
             };
+            if self.driven {
+                if let ToAgent::Act { step } = message {
+                    self.pending = Some(message);
+                    outcome = Outcome::Asked { step };
+                    continue;
+                }
+            }
             let planning = is_planning(&message);
             let t0 = Instant::now();
             let agent = &mut self.agent;
@@ -330,11 +397,32 @@ impl Slot {
                     return Outcome::Failed("the agent panicked".into());
                 }
                 Ok(None) => Outcome::Silent,
-                Ok(Some(ToWorld::Action { step, action })) if self.driven => Outcome::Asked { step, advice: action },
                 Ok(Some(reply)) => Outcome::Reply(with_driver_counts(reply, self.planning, 0)),
             };
         }
         outcome
+    }
+}
+
+impl Slot {
+    /// The built-in agent's action for the held `Act` (`None`: none held), or why it failed.
+    fn advice(&mut self) -> Option<Result<Action, String>> {
+        let act = self.pending.take()?;
+        if self.failed {
+            return Some(Ok(Action::STAY));
+        }
+        let t0 = Instant::now();
+        let agent = &mut self.agent;
+        let handled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| agent.handle(act)));
+        self.planning += t0.elapsed();
+        Some(match handled {
+            Ok(Some(ToWorld::Action { action, .. })) => Ok(action),
+            Ok(_) => Ok(Action::STAY),
+            Err(_) => {
+                self.failed = true;
+                Err("the agent panicked".into())
+            }
+        })
     }
 }
 
@@ -346,6 +434,16 @@ fn neighbours(knowledge: &Knowledge<'_>) -> Vec<NodeId> {
     options.sort_unstable();
     options.dedup();
     options
+}
+
+/// How much of a robot's map a caller holds: its version and the numbers of nodes, edges and
+/// sensed nodes it had then (the map only grows, at the end of each list).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MapCursor {
+    pub version: u64,
+    pub nodes: usize,
+    pub edges: usize,
+    pub sensed: usize,
 }
 
 /// What one robot knows, as flat arrays (the Python environment's observation; docs/python.md
@@ -366,10 +464,21 @@ pub struct Observation {
     pub finished: bool,
     /// Where it may move (action `i + 1` moves to `options[i]`; action 0 stays), by id.
     pub options: Vec<u32>,
-    /// The action its built-in agent would take (an index as above); 0 when not asked.
+    /// The action its built-in agent would take (an index as above), once [`Env::advise`]
+    /// asked for it; 0 otherwise.
     pub advice: u32,
+    pub advised: bool,
     /// Changes exactly when the map grows.
     pub map_version: u64,
+    /// The map's size now ([`MapCursor`]: what a caller holds after reading this).
+    pub map_size: MapCursor,
+    /// Where the map's lists below begin: the caller's cursor when it gave one that fits this
+    /// map (they hold what came since), else all zero (they hold the whole map). `None`: the
+    /// map did not grow since the caller's cursor and the lists are empty.
+    pub map_from: Option<MapCursor>,
+    /// Map positions of the nodes sensed since `map_from` (old nodes among them), in the order
+    /// they were sensed.
+    pub sensed_new: Vec<u32>,
     /// Known nodes: id, coordinates (x, y interleaved), sensed (1) or only seen (0).
     pub node_ids: Vec<u32>,
     pub node_xy: Vec<f64>,
@@ -397,7 +506,7 @@ pub struct Observation {
 }
 
 impl Observation {
-    fn of(knowledge: &Knowledge<'_>, asked: Option<&Asked>) -> Observation {
+    fn of(knowledge: &Knowledge<'_>, asked: Option<&Asked>, since: Option<MapCursor>) -> Observation {
         let setup = knowledge.setup;
         let map = knowledge.map;
         let robot_type = setup.robot_type as usize;
@@ -405,10 +514,23 @@ impl Observation {
         let position = map.point(knowledge.node).unwrap_or((setup.start.x, setup.start.y));
         let options = neighbours(knowledge);
         let advice = asked
-            .and_then(|a| a.advice.move_to)
+            .and_then(|a| a.advice?.move_to)
             .and_then(|to| options.iter().position(|&o| o == to))
             .map_or(0, |i| i as u32 + 1);
-        let n_nodes = map.n_nodes();
+        let size = MapCursor {
+            version: map.version(),
+            nodes: map.n_nodes(),
+            edges: map.n_edges(),
+            sensed: map.sensed_log().len(),
+        };
+        let from = match since {
+            Some(since) if since.version == size.version => None,
+            Some(since) if since.nodes <= size.nodes && since.edges <= size.edges && since.sensed <= size.sensed => {
+                Some(since)
+            }
+            _ => Some(MapCursor::default()),
+        };
+        let n_nodes = from.map_or(0, |f| size.nodes - f.nodes);
         let mut obs = Observation {
             robot: setup.robot.0,
             robot_type: setup.robot_type,
@@ -421,26 +543,33 @@ impl Observation {
             finished: knowledge.finished,
             options: options.iter().map(|n| n.0).collect(),
             advice,
+            advised: asked.is_some_and(|a| a.advice.is_some()),
             map_version: map.version(),
+            map_size: size,
+            map_from: from,
             node_ids: Vec::with_capacity(n_nodes),
             node_xy: Vec::with_capacity(2 * n_nodes),
             node_sensed: Vec::with_capacity(n_nodes),
             ..Observation::default()
         };
-        for local in 0..n_nodes as u32 {
+        let Some(from) = from else {
+            return obs.with_exchange(knowledge);
+        };
+        obs.sensed_new = map.sensed_log()[from.sensed..].to_vec();
+        for local in from.nodes as u32..size.nodes as u32 {
             obs.node_ids.push(map.id(local).0);
             let (x, y) = map.point_of(local);
             obs.node_xy.extend([x, y]);
             obs.node_sensed.push(u8::from(map.sensed_local(local)));
         }
-        let n_edges = map.n_edges();
+        let n_edges = size.edges - from.edges;
         obs.edge_ends.reserve(2 * n_edges);
         obs.edge_cost.reserve(n_edges);
         obs.edge_risky.reserve(n_edges);
         obs.edge_c_hat.reserve(n_types * n_edges);
         let reader = map.reader();
         let mut support = Vec::new();
-        for edge in 0..n_edges as u32 {
+        for edge in from.edges as u32..size.edges as u32 {
             obs.edge_ends.extend(map.ends(edge));
             support.clear();
             let (cost, n_support) = reader.edge_for_type(edge, robot_type, &mut support, &mut obs.edge_c_hat);
@@ -454,6 +583,12 @@ impl Observation {
             }
         }
         drop(reader);
+        obs.with_exchange(knowledge)
+    }
+
+    /// Adds this step's communication.
+    fn with_exchange(mut self, knowledge: &Knowledge<'_>) -> Observation {
+        let obs = &mut self;
         let exchange = knowledge.exchange;
         obs.heard = exchange.heard().map(|r| r.0).collect();
         obs.links = exchange.links().map(|r| r.0).collect();
@@ -465,6 +600,6 @@ impl Observation {
             obs.group_goal.push(member.goal.id.0);
             obs.group_finished.push(u8::from(member.finished));
         }
-        obs
+        self
     }
 }

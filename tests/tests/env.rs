@@ -44,6 +44,8 @@ fn play(env: &mut Env, mut choose: impl FnMut(&sim::env::Asked) -> Option<NodeId
     let mut events = Vec::new();
     let mut guard = 0;
     while !env.is_over() {
+        let robots: Vec<usize> = env.asked().iter().map(|a| a.robot).collect();
+        env.advise(&robots);
         let moves: Vec<(usize, Option<NodeId>)> = env.asked().iter().map(|a| (a.robot, choose(a))).collect();
         let stepped = env.act(&moves).unwrap_or_else(|e| panic!("step {}: {e}", env.step()));
         events.extend(stepped.events);
@@ -61,7 +63,7 @@ fn taking_the_advice_is_the_built_in_run_byte_for_byte() {
             for driven in [vec![true; scenario.robots.len()], (0..scenario.robots.len()).map(|r| r % 2 == 1).collect()]
             {
                 let mut env = Env::new(scenario, &options(algo), &driven).unwrap();
-                let events = play(&mut env, |asked| asked.advice.move_to);
+                let events = play(&mut env, |asked| asked.advice.unwrap().move_to);
                 assert_eq!(
                     summary_json(&env.summary()),
                     summary_json(&reference.summary),
@@ -84,7 +86,7 @@ fn moves_of_the_callers_own_are_charged_and_every_robot_gets_home() {
         if asked.robot == 0 && asked.step < 6 {
             (asked.step % 2 == 0).then(|| asked.options[0])
         } else {
-            asked.advice.move_to
+            asked.advice.unwrap().move_to
         }
     });
     let first = &events[0];
@@ -116,6 +118,23 @@ fn env_first_option(scenario: &Scenario) -> NodeId {
 }
 
 #[test]
+fn robots_given_no_move_follow_their_built_in_agents() {
+    // Nobody asks for advice and nobody gives a move: every driven robot follows its agent, as
+    // in the built-in run.
+    for algo in ["naive", "hpr", "hpr-plus"] {
+        let scenario = &scenarios()[3];
+        let reference = run_scenario(scenario, &options(algo), |_| {}).unwrap();
+        let mut env = Env::new(scenario, &options(algo), &vec![true; scenario.robots.len()]).unwrap();
+        let mut events = Vec::new();
+        while !env.is_over() {
+            events.extend(env.act(&[]).unwrap().events);
+        }
+        assert_eq!(summary_json(&env.summary()), summary_json(&reference.summary), "{algo}");
+        assert_eq!(events_json(&events), events_json(&reference.events), "{algo}");
+    }
+}
+
+#[test]
 fn bad_moves_are_refused_and_nothing_is_played() {
     let scenario = scenarios::builtin_default();
     let n = scenario.robots.len();
@@ -131,7 +150,7 @@ fn bad_moves_are_refused_and_nothing_is_played() {
     // Nothing was played: the same robots are asked the same step.
     assert_eq!(env.step(), step);
     assert_eq!(env.asked(), &asked[..]);
-    let events = play(&mut env, |a| a.advice.move_to);
+    let events = play(&mut env, |a| a.advice.unwrap().move_to);
     assert!(env.is_over());
     assert!(!events.is_empty());
     assert_eq!(env.act(&[]).unwrap_err(), EnvError::Over);
@@ -196,7 +215,7 @@ fn an_observation_is_the_robots_own_map() {
             true_neighbours.sort_unstable();
             assert_eq!(obs.options, true_neighbours, "its node is sensed, so its options are all its edges");
         }
-        let moves: Vec<_> = env.asked().iter().map(|a| (a.robot, a.advice.move_to)).collect();
-        env.act(&moves).unwrap();
+        // No advice asked for: robots given no move follow their built-in agents.
+        env.act(&[]).unwrap();
     }
 }

@@ -1,0 +1,132 @@
+#!/usr/bin/env python3
+"""Environment steps per second: hpr_sim against POGEMA on comparable grids.
+
+One environment step moves every agent once. Both simulators run random valid actions on a
+64x64 4-neighbour grid without obstacles (hpr: `generate={"family": "grid", "n_nodes": 4096}`;
+POGEMA: `GridConfig(size=64, density=0.0)`), with 64 and 256 agents, and robots that see about
+as far: POGEMA's `obs_radius=5` is a window 5 cells each way, hpr's sensing radius is
+`sensing_factor x sigma x side` (a ground robot's sigma is 1, an aerial's 1.5), so
+`--sensing 0.08` is 5 cells for a ground robot (the default scenario's 0.25 senses 16 cells
+around a ground robot, 24 around an aerial one: a quarter of the grid). hpr's figures are given
+for its configurations: robots alone (`naive`: sensing, maps and the referee), robots that
+talk (`hpr`: the radio, the handshake, the map exchange and Alg. 2 for the groups), with and
+without the built-in agent's advice in every observation, and K runs stepped in one call.
+
+    python bench_env.py --sim hpr [--robots 64,256] [--steps 100]
+    python bench_env.py --sim pogema [--robots 64,256] [--steps 100]
+
+scripts/python-bench.sh runs both, each in its own virtual environment (POGEMA pins versions
+of gymnasium and numpy that hpr_sim's tests do not use). A benchmark, not a test: the figures
+depend on the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # numpy's BLAS threads would only spin here
+
+import numpy as np  # noqa: E402
+
+
+def random_actions(rng, observations, agents):
+    actions = {}
+    for agent in agents:
+        valid = np.flatnonzero(observations[agent]["action_mask"])
+        moves = valid[valid != 0]
+        actions[agent] = int(rng.choice(moves)) if len(moves) else 0
+    return actions
+
+
+def bench_hpr(
+    robots: int, steps: int, algo: str, advice: bool, envs: int, sensing: float, view: str
+) -> tuple[float, int]:
+    import hpr_sim
+
+    generate = {"n_nodes": 4096, "family": "grid", "n_robots": robots, "seed": 1, "params": {"sensing_factor": sensing}}
+    rng = np.random.default_rng(0)
+    if envs == 1:
+        env = hpr_sim.parallel_env(
+            generate=generate, algo_for_others=algo, advice=advice, map_view=view, max_cycles=10 * steps
+        )
+        observations, _ = env.reset(seed=1)
+        done, elapsed = 0, 0.0
+        while done < steps:
+            if not env.agents:
+                observations, _ = env.reset()
+            actions = random_actions(rng, observations, env.agents)
+            t0 = time.perf_counter()
+            observations, *_ = env.step(actions)
+            elapsed += time.perf_counter() - t0
+            done += 1
+        return done / elapsed, done
+    vec = hpr_sim.HprVecEnv(envs, generate=generate, algo_for_others=algo, advice=advice, map_view=view, seed=1)
+    observations, _ = vec.reset(seed=1)
+    done, elapsed = 0, 0.0
+    while done < steps * envs:
+        actions = [random_actions(rng, o, a) for o, a in zip(observations, vec.agents)]
+        t0 = time.perf_counter()
+        observations, *_ = vec.step(actions)
+        elapsed += time.perf_counter() - t0
+        done += envs
+    return done / elapsed, done
+
+
+def bench_pogema(robots: int, steps: int) -> tuple[float, int]:
+    from pogema import GridConfig, pogema_v0
+
+    config = GridConfig(num_agents=robots, size=64, density=0.0, seed=1, max_episode_steps=10 * steps, obs_radius=5)
+    env = pogema_v0(grid_config=config)
+    env.reset()
+    rng = np.random.default_rng(0)
+    done, elapsed = 0, 0.0
+    while done < steps:
+        actions = rng.integers(0, 5, size=robots).tolist()
+        t0 = time.perf_counter()
+        _, _, terminated, truncated, _ = env.step(actions)
+        elapsed += time.perf_counter() - t0
+        done += 1
+        if all(terminated) or all(truncated):
+            env.reset()
+    return done / elapsed, done
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sim", choices=["hpr", "pogema"], required=True)
+    parser.add_argument("--robots", default="64,256")
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--sensing", default="0.08,0.25", help="hpr sensing factors to measure")
+    args = parser.parse_args()
+    print(f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
+    for robots in [int(r) for r in args.robots.split(",")]:
+        if args.sim == "pogema":
+            import pogema
+
+            rate, n = bench_pogema(robots, args.steps)
+            print(f"pogema {pogema.__version__} grid 64x64, {robots} agents, obs_radius 5: {rate:9.1f} env steps/s ({n} steps)")
+            continue
+        cases = [
+            ("naive", False, 1, "full"),
+            ("naive", False, 1, "delta"),
+            ("naive", True, 1, "full"),
+            ("naive", False, 4, "delta"),
+            ("hpr", False, 1, "full"),
+            ("hpr", True, 1, "full"),
+        ]
+        for sensing in [float(s) for s in args.sensing.split(",")]:
+            for algo, advice, envs, view in cases:
+                steps = args.steps if algo == "naive" else max(10, args.steps // 5)
+                rate, n = bench_hpr(robots, steps, algo, advice, envs, sensing, view)
+                label = (
+                    f"sensing {sensing}, algo_for_others={algo}, advice={'on' if advice else 'off'}, "
+                    f"map_view={view}, {envs} env{'s' if envs > 1 else ''}"
+                )
+                print(f"hpr_sim grid 64x64, {robots} robots, {label}: {rate:9.1f} env steps/s ({n} steps)")
+
+
+if __name__ == "__main__":
+    main()
