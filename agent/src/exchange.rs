@@ -611,6 +611,7 @@ impl Exchange {
                 continue;
             }
             if piece.bytes >= MAX_PIECE_BYTES {
+                sent_nodes.extend(piece.nodes.iter().copied());
                 deltas.push(piece.finish());
             }
             piece.add_node(map, star, &lacking);
@@ -625,8 +626,10 @@ impl Exchange {
                 piece.bytes += encoded_len(&info).unwrap_or(64);
                 piece.delta.edges.push(info);
             }
-            sent_nodes.extend(piece.nodes.iter().copied());
         }
+        // The nodes of every piece (each piece's once: adding them after every star made this
+        // quadratic in a piece's stars).
+        sent_nodes.extend(piece.nodes.iter().copied());
         if !piece.delta.is_empty() {
             deltas.push(piece.finish());
         }

@@ -55,6 +55,8 @@ struct GroupPlan {
 #[derive(Default)]
 pub struct Agent {
     robot: Option<Box<Robot>>,
+    /// The robot never runs Alg. 2 for a group it leads ([`Agent::set_leads`]).
+    never_leads: bool,
     /// Where its map keeps edge descriptions (shared with the other agents of the process).
     pool: std::sync::Arc<pool::EdgePool>,
 }
@@ -66,6 +68,8 @@ struct Robot {
     policy: Box<dyn Policy>,
     /// Whether the algorithm talks (it leads groups).
     exchanges: bool,
+    /// Set by [`Agent::set_leads`]: no Alg. 2 for its groups.
+    never_leads: bool,
     solver: &'static SolverEntry,
     map: PartialMap,
     node: NodeId,
@@ -104,7 +108,17 @@ impl Agent {
     /// An agent whose map shares `pool` with other agents' maps in this process (memory only:
     /// what each agent knows is its own).
     pub fn with_pool(pool: std::sync::Arc<pool::EdgePool>) -> Agent {
-        Agent { robot: None, pool }
+        Agent { robot: None, never_leads: false, pool }
+    }
+
+    /// Whether this robot, when it is its group's lowest id, runs Alg. 2 for the group (by
+    /// default it does). A program that drives every robot itself and asks nobody's built-in
+    /// decision (`sim::env`) turns it off: the plans would go unused. Set before `Setup`.
+    pub fn set_leads(&mut self, leads: bool) {
+        self.never_leads = !leads;
+        if let Some(robot) = &mut self.robot {
+            robot.never_leads = !leads;
+        }
     }
 
     pub fn robot(&self) -> Option<RobotId> {
@@ -138,7 +152,8 @@ impl Agent {
             ToAgent::Setup(setup) => {
                 let robot = setup.robot;
                 match Robot::new(setup, self.pool.clone()) {
-                    Ok(built) => {
+                    Ok(mut built) => {
+                        built.never_leads = self.never_leads;
                         self.robot = Some(Box::new(built));
                         Some(ToWorld::Ready { version: PROTOCOL_VERSION, robot })
                     }
@@ -196,6 +211,7 @@ impl Robot {
         Ok(Robot {
             policy: (entry.make)(&setup),
             exchanges: entry.spec().exchanges(),
+            never_leads: false,
             solver,
             node: setup.start.id,
             rng: Stream::new(setup.seed),
@@ -261,7 +277,7 @@ impl Robot {
     fn lead(&mut self) {
         let me = self.setup.robot;
         let group = self.group();
-        if group.len() < 2 || group[0] != me || !self.exchanges {
+        if group.len() < 2 || group[0] != me || !self.exchanges || self.never_leads {
             return;
         }
         let moving = self.exchange.members().filter(|m| !m.finished).count();

@@ -139,7 +139,10 @@ class _Run:
         driven = [False] * scenario.n_robots
         for r in self.policy:
             driven[r] = True
-        return (self.k, scenario, driven, run_seed)
+        # A group's joint step serves a built-in robot or an advice; with neither, no leader
+        # plans (the exchange still runs).
+        group_plans = self.advice or not all(driven)
+        return (self.k, scenario, driven, run_seed, group_plans)
 
     def finish_reset(self):
         self.goals = [goal for (_, _, goal) in self.scenario.robots()]

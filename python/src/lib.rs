@@ -265,11 +265,12 @@ impl Batch {
         self.envs.len()
     }
 
-    /// Starts runs anew: `runs[i] = (k, scenario, driven, seed)`, `driven[r]` whether robot r's
-    /// moves come from Python, `seed` the run's seed (`None`: the scenario's). Built on the
-    /// machine's cores, without the GIL.
-    fn reset(&mut self, py: Python<'_>, runs: Vec<(usize, PyScenario, Vec<bool>, Option<u64>)>) -> PyResult<()> {
-        for (k, _, _, _) in &runs {
+    /// Starts runs anew: `runs[i] = (k, scenario, driven, seed, group_plans)`, `driven[r]`
+    /// whether robot r's moves come from Python, `seed` the run's seed (`None`: the
+    /// scenario's), `group_plans` whether leaders run Alg. 2 (`sim::env::Env::with_plans`).
+    /// Built on the machine's cores, without the GIL.
+    fn reset(&mut self, py: Python<'_>, runs: Vec<(usize, PyScenario, Vec<bool>, Option<u64>, bool)>) -> PyResult<()> {
+        for (k, ..) in &runs {
             if *k >= self.envs.len() {
                 return Err(PyIndexError::new_err(format!("no run {k} in a batch of {}", self.envs.len())));
             }
@@ -277,10 +278,10 @@ impl Batch {
         let (algo, solver) = (self.algo.clone(), self.solver.clone());
         let built: Vec<(usize, Result<Env, String>)> = py.detach(|| {
             runs.into_par_iter()
-                .map(|(k, scenario, driven, seed)| {
-                    let made = run_options(&algo, &solver, seed)
-                        .map_err(|e| e.to_string())
-                        .and_then(|options| Env::new(&scenario.inner, &options, &driven).map_err(|e| e.to_string()));
+                .map(|(k, scenario, driven, seed, plans)| {
+                    let made = run_options(&algo, &solver, seed).map_err(|e| e.to_string()).and_then(|options| {
+                        Env::with_plans(&scenario.inner, &options, &driven, plans).map_err(|e| e.to_string())
+                    });
                     (k, made)
                 })
                 .collect()

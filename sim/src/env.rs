@@ -109,6 +109,18 @@ impl Env {
     /// be empty) in which the robots `driven[r]` are moved by the caller. Plays up to the first
     /// step a driven robot must act in.
     pub fn new(scenario: &Scenario, options: &RunOptions, driven: &[bool]) -> Result<Env, SimError> {
+        Env::with_plans(scenario, options, driven, true)
+    }
+
+    /// As [`Env::new`]; without `group_plans` no leader runs Alg. 2 for its group. For a caller
+    /// that drives every robot and never asks for advice, whom no joint step would serve: the
+    /// exchange still runs (maps, rosters), the plan phase carries nothing.
+    pub fn with_plans(
+        scenario: &Scenario,
+        options: &RunOptions,
+        driven: &[bool],
+        group_plans: bool,
+    ) -> Result<Env, SimError> {
         if !options.agents.is_empty() {
             return Err(SimError::BadOptions(
                 "an environment's robots are built-in agents or driven by its caller".into(),
@@ -126,7 +138,11 @@ impl Env {
         let slots = driven
             .iter()
             .map(|&driven| Slot {
-                agent: Agent::with_pool(pool.clone()),
+                agent: {
+                    let mut agent = Agent::with_pool(pool.clone());
+                    agent.set_leads(group_plans);
+                    agent
+                },
                 driven,
                 pending: None,
                 planning: Duration::ZERO,
@@ -192,7 +208,7 @@ impl Env {
     /// caller's last look: its observation then carries only what the map gained since
     /// ([`Observation::map_from`]), nothing when it did not grow.
     pub fn observations(&self, robots: &[usize], since: &[Option<MapCursor>]) -> Vec<Option<Observation>> {
-        let inputs: Vec<Option<(Knowledge<'_>, Option<&Asked>, Option<MapCursor>)>> = robots
+        let inputs: Vec<Option<ObservationInput<'_>>> = robots
             .iter()
             .enumerate()
             .map(|(i, &robot)| {
@@ -435,6 +451,9 @@ fn neighbours(knowledge: &Knowledge<'_>) -> Vec<NodeId> {
     options.dedup();
     options
 }
+
+/// What an observation is made from: the robot's knowledge, its turn to act, the caller's cursor.
+type ObservationInput<'a> = (Knowledge<'a>, Option<&'a Asked>, Option<MapCursor>);
 
 /// How much of a robot's map a caller holds: its version and the numbers of nodes, edges and
 /// sensed nodes it had then (the map only grows, at the end of each list).

@@ -219,3 +219,98 @@ fn an_observation_is_the_robots_own_map() {
         env.act(&[]).unwrap();
     }
 }
+
+#[test]
+fn observations_since_a_cursor_add_up_to_the_whole_map() {
+    use sim::env::{MapCursor, Observation};
+    let scenario = &scenarios()[4];
+    let n = scenario.robots.len();
+    let mut env = Env::new(scenario, &options("hpr"), &vec![true; n]).unwrap();
+    let robots: Vec<usize> = (0..n).collect();
+    let mut held: Vec<Option<Observation>> = vec![None; n];
+    let mut unchanged = 0;
+    while !env.is_over() {
+        let cursors: Vec<Option<MapCursor>> = held.iter().map(|h| h.as_ref().map(|o| o.map_size)).collect();
+        let parts = env.observations(&robots, &cursors);
+        for robot in 0..n {
+            let part = parts[robot].clone().unwrap();
+            let whole = env.observation(robot).unwrap();
+            let mut mine = match (held[robot].take(), part.map_from) {
+                (Some(old), None) => {
+                    unchanged += 1;
+                    old
+                }
+                (Some(mut old), Some(from)) => {
+                    assert_eq!(from, old.map_size, "the part starts where the caller's map ends");
+                    old.node_ids.extend(&part.node_ids);
+                    old.node_xy.extend(&part.node_xy);
+                    old.node_sensed.extend(&part.node_sensed);
+                    for &local in &part.sensed_new {
+                        old.node_sensed[local as usize] = 1;
+                    }
+                    old.edge_ends.extend(&part.edge_ends);
+                    old.edge_cost.extend(&part.edge_cost);
+                    old.edge_risky.extend(&part.edge_risky);
+                    old.edge_c_hat.extend(&part.edge_c_hat);
+                    old.support.extend(&part.support);
+                    old
+                }
+                (None, from) => {
+                    assert_eq!(from, Some(MapCursor::default()), "a first look gets the whole map");
+                    part.clone()
+                }
+            };
+            mine.map_size = part.map_size;
+            mine.map_from = whole.map_from;
+            // Everything but the map is the observation's own.
+            let map_of = |o: &Observation| {
+                (
+                    o.node_ids.clone(),
+                    o.node_xy.clone(),
+                    o.node_sensed.clone(),
+                    o.edge_ends.clone(),
+                    o.edge_cost.clone(),
+                    o.edge_risky.clone(),
+                    o.edge_c_hat.clone(),
+                    o.support.clone(),
+                )
+            };
+            assert_eq!(map_of(&mine), map_of(&whole), "robot {robot} at step {}", env.step());
+            assert_eq!(part.group, whole.group);
+            held[robot] = Some(mine);
+        }
+        env.act(&[]).unwrap();
+    }
+    assert!(unchanged > 0, "some maps did not grow in some step");
+}
+
+#[test]
+fn without_group_plans_the_exchange_runs_and_nobody_plans() {
+    // Every robot driven, nobody asks for advice: leaders skip Alg. 2, maps are still shared.
+    let scenario = &scenarios()[1];
+    let n = scenario.robots.len();
+    let mut planned = Env::new(scenario, &options("hpr"), &vec![true; n]).unwrap();
+    let mut unplanned = Env::with_plans(scenario, &options("hpr"), &vec![true; n], false).unwrap();
+    for _ in 0..3 {
+        let moves: Vec<(usize, Option<NodeId>)> =
+            planned.asked().iter().map(|a| (a.robot, a.options.first().copied())).collect();
+        let a = planned.act(&moves).unwrap();
+        let b = unplanned.act(&moves).unwrap();
+        assert_eq!(a.events[0].next_positions, b.events[0].next_positions);
+        assert_eq!(a.events[0].costs, b.events[0].costs);
+        for robot in 0..n {
+            let (x, y) = (planned.observation(robot).unwrap(), unplanned.observation(robot).unwrap());
+            assert_eq!(x.node_ids, y.node_ids, "the same maps");
+            assert_eq!(x.group, y.group, "the same groups");
+        }
+    }
+    // To the end (robots given no move follow their agents), for the agents' counters.
+    for env in [&mut planned, &mut unplanned] {
+        while !env.is_over() {
+            env.act(&[]).unwrap();
+        }
+    }
+    let replans = |env: &Env| env.summary().robots.iter().map(|r| r.replans_group).sum::<u32>();
+    assert!(replans(&planned) > 0);
+    assert_eq!(replans(&unplanned), 0);
+}
