@@ -17,8 +17,8 @@ for its configurations: robots alone (`naive`: sensing, maps and the referee), r
 talk (`hpr`: the radio, the handshake, the map exchange and Alg. 2 for the groups), with and
 without the built-in agent's advice in every observation, and K runs stepped in one call.
 
-    python bench_env.py --sim hpr [--robots 64,256] [--steps 100]
-    python bench_env.py --sim pogema [--robots 64,256] [--steps 100]
+    python bench_env.py --sim hpr [--robots 64,256] [--steps 100] [--repeat 3]
+    python bench_env.py --sim pogema [--robots 64,256] [--steps 100] [--repeat 3]
 
 scripts/python-bench.sh runs both, each in its own virtual environment (POGEMA pins versions
 of gymnasium and numpy that hpr_sim's tests do not use). A benchmark, not a test: the figures
@@ -123,6 +123,7 @@ def main():
     parser.add_argument("--sim", choices=["hpr", "pogema"], required=True)
     parser.add_argument("--robots", default="64,256")
     parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--repeat", type=int, default=3, help="repetitions of each case: the median is printed")
     parser.add_argument("--sensing", type=float, default=0.08, help="hpr's sensing factor (0.08: 5 cells)")
     parser.add_argument("--comm", type=float, default=0.16, help="hpr's communication factor (0.16: 10 cells)")
     args = parser.parse_args()
@@ -132,9 +133,10 @@ def main():
             import pogema
 
             for policy in ["random", "astar"]:
-                rate, n = bench_pogema(robots, args.steps if policy == "random" else max(10, args.steps // 4), policy)
+                steps = args.steps if policy == "random" else max(10, args.steps // 4)
+                rate, n = median_of(args.repeat, lambda: bench_pogema(robots, steps, policy))
                 label = f"pogema {pogema.__version__} grid 64x64, {robots} agents, obs_radius 5, policy {policy}"
-                print(f"{label}: {rate:9.1f} env steps/s ({n} steps)")
+                print(f"{label}: {rate:9.1f} env steps/s ({n} steps, median of {args.repeat})")
             continue
         cases = [
             ("naive", "random", 1, "full"),
@@ -146,12 +148,19 @@ def main():
         ]
         for algo, policy, envs, view in cases:
             steps = args.steps if algo == "naive" else max(10, args.steps // 5)
-            rate, n = bench_hpr(robots, steps, algo, policy, envs, args.sensing, args.comm, view)
+            rate, n = median_of(
+                args.repeat, lambda: bench_hpr(robots, steps, algo, policy, envs, args.sensing, args.comm, view)
+            )
             label = (
                 f"hpr_sim grid 64x64, {robots} robots, sensing {args.sensing}, comm {args.comm}, "
                 f"algo_for_others={algo}, policy {policy}, map_view={view}, {envs} env{'s' if envs > 1 else ''}"
             )
-            print(f"{label}: {rate:9.1f} env steps/s ({n} steps)")
+            print(f"{label}: {rate:9.1f} env steps/s ({n} steps, median of {args.repeat})")
+
+
+def median_of(repeat: int, case) -> tuple[float, int]:
+    results = sorted(case() for _ in range(max(1, repeat)))
+    return results[len(results) // 2]
 
 
 if __name__ == "__main__":
