@@ -42,12 +42,13 @@ def advice_actions(observations, agents):
 
 
 def random_actions(rng, observations, agents):
-    actions = {}
-    for agent in agents:
-        valid = np.flatnonzero(observations[agent]["action_mask"])
-        moves = valid[valid != 0]
-        actions[agent] = int(rng.choice(moves)) if len(moves) else 0
-    return actions
+    """A random valid move for every agent, in one batch (stays only where there is no move)."""
+    if not agents:
+        return {}
+    masks = np.stack([observations[a]["action_mask"] for a in agents]).astype(bool)
+    masks[:, 0] &= ~masks[:, 1:].any(axis=1)
+    scores = np.where(masks, rng.random(masks.shape), -1.0)
+    return dict(zip(agents, scores.argmax(axis=1).tolist()))
 
 
 def bench_hpr(robots, steps, algo, policy, envs, sensing, comm, view) -> tuple[float, int]:
