@@ -49,7 +49,10 @@ def parallel_env(**kwargs) -> HprParallelEnv:
         take (default True; computing it is most of a step's work);
     map_view: ``"full"`` (default: each observation holds the robot's whole map) or ``"delta"``
         (only what the map gained since the robot's previous observation, for a policy that
-        keeps its own map: a step then costs what is new, not the map's size).
+        keeps its own map: a step then costs what is new, not the map's size);
+    supports: ``"advice"`` (default: a driven robot supports when its action is its advice's)
+        or ``"auto"`` (a driven robot that stays also supports, where it can, a teammate of its
+        group crossing a risky edge from one of whose support nodes it stands).
     """
     return HprParallelEnv(**kwargs)
 

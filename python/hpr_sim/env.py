@@ -81,9 +81,13 @@ class _Run:
         max_cycles: int | None,
         advice: bool = True,
         map_view: str = "full",
+        supports: str = "advice",
     ):
         self.batch, self.k, self.source = batch, k, source
         self.advice = bool(advice)
+        if supports not in ("advice", "auto"):
+            raise ValueError(f'supports must be "advice" or "auto", not {supports!r}')
+        self.auto_supports = supports == "auto"
         if map_view not in ("full", "delta"):
             raise ValueError(f'map_view must be "full" or "delta", not {map_view!r}')
         self.delta = map_view == "delta"
@@ -142,7 +146,7 @@ class _Run:
         # A group's joint step serves a built-in robot or an advice; with neither, no leader
         # plans (the exchange still runs).
         group_plans = self.advice or not all(driven)
-        return (self.k, scenario, driven, run_seed, group_plans)
+        return (self.k, scenario, driven, run_seed, group_plans, self.auto_supports)
 
     def finish_reset(self):
         self.goals = [goal for (_, _, goal) in self.scenario.robots()]
@@ -283,14 +287,16 @@ class HprParallelEnv(ParallelEnv):
         max_degree: int | None = None,
         advice: bool = True,
         map_view: str = "full",
+        supports: str = "advice",
         render_mode: str | None = None,
     ):
         if render_mode is not None:
             raise ValueError("hpr_sim renders no frames: render_mode must be None (hpr render draws a run)")
         self.render_mode = None
         self._batch = _core.Batch(1, algo_for_others, solver)
+        source = _Source(scenario, generate)
         self._run = _Run(
-            self._batch, 0, _Source(scenario, generate), policy_robots, seed, max_degree, max_cycles, advice, map_view
+            self._batch, 0, source, policy_robots, seed, max_degree, max_cycles, advice, map_view, supports
         )
         self.algo_for_others = algo_for_others
         self.possible_agents = list(self._run.possible_agents)

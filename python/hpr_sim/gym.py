@@ -34,13 +34,14 @@ class HprSingleAgentEnv(gymnasium.Env):
         max_degree: int | None = None,
         advice: bool = True,
         map_view: str = "full",
+        supports: str = "advice",
         render_mode: str | None = None,
     ):
         if render_mode is not None:
             raise ValueError("hpr_sim renders no frames: render_mode must be None")
         self._batch = _core.Batch(1, algo_for_others, solver)
         self._run = _Run(
-            self._batch, 0, _Source(scenario, generate), [robot], seed, max_degree, max_episode_steps, advice, map_view
+            self._batch, 0, _Source(scenario, generate), [robot], seed, max_degree, max_episode_steps, advice, map_view, supports
         )
         self.agent = agent_name(robot)
         self.observation_space = self._run.observation_space

@@ -33,6 +33,7 @@ class HprVecEnv:
         max_degree: int | None = None,
         advice: bool = True,
         map_view: str = "full",
+        supports: str = "advice",
         autoreset: bool = True,
     ):
         if num_envs < 1:
@@ -52,6 +53,7 @@ class HprVecEnv:
                 max_cycles,
                 advice,
                 map_view,
+                supports,
             )
             for k in range(num_envs)
         ]

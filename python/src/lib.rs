@@ -17,7 +17,7 @@ use pyo3::types::{PyBytes, PyDict};
 use rayon::prelude::*;
 use scenarios::generate::{try_generate, GeneratorConfig};
 use scenarios::Scenario;
-use sim::env::{Env, MapCursor, Observation, Stepped};
+use sim::env::{Env, EnvOptions, MapCursor, Observation, Stepped};
 use sim::RunOptions;
 use std::sync::{Arc, Mutex, MutexGuard};
 
@@ -170,6 +170,9 @@ fn run_options(algo: &str, solver: &str, seed: Option<u64>) -> PyResult<RunOptio
     })
 }
 
+/// A run to start: `(k, scenario, driven, seed, group_plans, auto_supports)`.
+type ResetRow = (usize, PyScenario, Vec<bool>, Option<u64>, bool, bool);
+
 /// An asked robot as Python sees it: `(robot, node, options, advice)`.
 type AskedRow = (usize, u32, Vec<u32>, u32);
 
@@ -265,11 +268,11 @@ impl Batch {
         self.envs.len()
     }
 
-    /// Starts runs anew: `runs[i] = (k, scenario, driven, seed, group_plans)`, `driven[r]`
-    /// whether robot r's moves come from Python, `seed` the run's seed (`None`: the
-    /// scenario's), `group_plans` whether leaders run Alg. 2 (`sim::env::Env::with_plans`).
-    /// Built on the machine's cores, without the GIL.
-    fn reset(&mut self, py: Python<'_>, runs: Vec<(usize, PyScenario, Vec<bool>, Option<u64>, bool)>) -> PyResult<()> {
+    /// Starts runs anew: `runs[i] = (k, scenario, driven, seed, group_plans, auto_supports)`,
+    /// `driven[r]` whether robot r's moves come from Python, `seed` the run's seed (`None`: the
+    /// scenario's), the two flags `sim::env::EnvOptions`'s. Built on the machine's cores,
+    /// without the GIL.
+    fn reset(&mut self, py: Python<'_>, runs: Vec<ResetRow>) -> PyResult<()> {
         for (k, ..) in &runs {
             if *k >= self.envs.len() {
                 return Err(PyIndexError::new_err(format!("no run {k} in a batch of {}", self.envs.len())));
@@ -278,9 +281,10 @@ impl Batch {
         let (algo, solver) = (self.algo.clone(), self.solver.clone());
         let built: Vec<(usize, Result<Env, String>)> = py.detach(|| {
             runs.into_par_iter()
-                .map(|(k, scenario, driven, seed, plans)| {
+                .map(|(k, scenario, driven, seed, group_plans, auto_supports)| {
+                    let env_options = EnvOptions { group_plans, auto_supports };
                     let made = run_options(&algo, &solver, seed).map_err(|e| e.to_string()).and_then(|options| {
-                        Env::with_plans(&scenario.inner, &options, &driven, plans).map_err(|e| e.to_string())
+                        Env::with_options(&scenario.inner, &options, &driven, env_options).map_err(|e| e.to_string())
                     });
                     (k, made)
                 })

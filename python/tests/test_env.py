@@ -304,3 +304,22 @@ def test_delta_observations_add_up_to_the_full_ones():
             mine["map_sensed"] = np.array(mine["map_sensed"])
             mine["map_sensed"][obs["map_sensed_new"]] = 1
     assert delta.finish()["total_cost_micro"] == full.finish()["total_cost_micro"]
+
+
+def test_auto_supports_make_a_stay_on_a_support_node_a_support():
+    # support-pays: robot 0 walks 0 -> 1 -> 2 across the risky edge 1-2, robot 1 walks 5 -> 6
+    # (the support node) and stays there.
+    def crossing(supports):
+        env = hpr_sim.parallel_env(scenario=hpr_sim.Scenario.builtin("support-pays"), supports=supports, advice=False)
+        observations, _ = env.reset()
+        assert observations["robot_0"]["options"][0] == 1 and observations["robot_1"]["options"][0] == 6
+        observations, *_ = env.step({"robot_0": 1, "robot_1": 1})
+        to_2 = int(np.flatnonzero(observations["robot_0"]["options"] == 2)[0]) + 1
+        _, rewards, _, _, infos = env.step({"robot_0": to_2, "robot_1": 0})
+        return rewards, infos
+
+    alone, alone_infos = crossing("advice")
+    supported, infos = crossing("auto")
+    assert alone_infos["robot_1"]["supports_given"] == 0
+    assert infos["robot_1"]["supports_given"] == 1 and infos["robot_0"]["supports_received"] == 1
+    assert supported["robot_0"] > alone["robot_0"], "a supported crossing costs less"

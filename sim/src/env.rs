@@ -88,8 +88,28 @@ struct Slot {
     failed: bool,
 }
 
+/// How an [`Env`] differs from a run of built-in agents.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EnvOptions {
+    /// Leaders run Alg. 2 for their groups (default). Off for a caller that drives every robot
+    /// and never asks for advice, whom no joint step would serve: the exchange still runs (maps,
+    /// rosters), the plan phase carries nothing.
+    pub group_plans: bool,
+    /// A driven robot whose move the caller chose (not its advice) and that stays supports,
+    /// when it can, a robot of its group crossing a risky edge from one of whose support nodes
+    /// it stands ([`world::World::auto_supports`]); off (default), such a robot supports nobody.
+    pub auto_supports: bool,
+}
+
+impl Default for EnvOptions {
+    fn default() -> Self {
+        EnvOptions { group_plans: true, auto_supports: false }
+    }
+}
+
 /// A run whose driven robots' moves come from the caller.
 pub struct Env {
+    auto_supports: bool,
     world: World,
     slots: Vec<Slot>,
     extra_planning: Duration,
@@ -109,18 +129,17 @@ impl Env {
     /// be empty) in which the robots `driven[r]` are moved by the caller. Plays up to the first
     /// step a driven robot must act in.
     pub fn new(scenario: &Scenario, options: &RunOptions, driven: &[bool]) -> Result<Env, SimError> {
-        Env::with_plans(scenario, options, driven, true)
+        Env::with_options(scenario, options, driven, EnvOptions::default())
     }
 
-    /// As [`Env::new`]; without `group_plans` no leader runs Alg. 2 for its group. For a caller
-    /// that drives every robot and never asks for advice, whom no joint step would serve: the
-    /// exchange still runs (maps, rosters), the plan phase carries nothing.
-    pub fn with_plans(
+    /// As [`Env::new`], with [`EnvOptions`].
+    pub fn with_options(
         scenario: &Scenario,
         options: &RunOptions,
         driven: &[bool],
-        group_plans: bool,
+        env_options: EnvOptions,
     ) -> Result<Env, SimError> {
+        let group_plans = env_options.group_plans;
         if !options.agents.is_empty() {
             return Err(SimError::BadOptions(
                 "an environment's robots are built-in agents or driven by its caller".into(),
@@ -150,6 +169,7 @@ impl Env {
             })
             .collect();
         let mut env = Env {
+            auto_supports: env_options.auto_supports,
             world: prepared.world,
             slots,
             extra_planning: prepared.planning,
@@ -237,15 +257,33 @@ impl Env {
             self.asked.iter().map(|a| a.robot).filter(|r| !moves.iter().any(|(m, _)| m == r)).collect();
         self.advise(&unmoved);
         let mut replies = std::mem::take(&mut self.held);
+        let mut chosen = vec![false; self.slots.len()];
+        let mut actions = vec![Action::STAY; self.slots.len()];
+        let mut steps = Vec::new();
         for asked in std::mem::take(&mut self.asked) {
             let to = moves.iter().find(|(r, _)| *r == asked.robot).map(|(_, to)| *to);
             self.slots[asked.robot].pending = None;
             let action = match (to, asked.advice) {
                 (None, advice) => advice.unwrap_or(Action::STAY),
                 (Some(to), Some(advice)) if to == advice.move_to => advice,
-                (Some(to), _) => Action { move_to: to, supports: None },
+                (Some(to), _) => {
+                    chosen[asked.robot] = true;
+                    Action { move_to: to, supports: None }
+                }
             };
-            replies.push((asked.robot, Answer::Message(ToWorld::Action { step: asked.step, action })));
+            actions[asked.robot] = action;
+            steps.push((asked.robot, asked.step));
+        }
+        if self.auto_supports && chosen.iter().any(|c| *c) {
+            for (robot, reply) in &replies {
+                if let Answer::Message(ToWorld::Action { action, .. }) = reply {
+                    actions[*robot] = *action;
+                }
+            }
+            self.world.auto_supports(&mut actions, &chosen);
+        }
+        for (robot, step) in steps {
+            replies.push((robot, Answer::Message(ToWorld::Action { step, action: actions[robot] })));
         }
         replies.sort_by_key(|(r, _)| *r);
         let next = self.world.on_replies(replies);

@@ -5,7 +5,7 @@
 use protocol::NodeId;
 use scenarios::generate::{generate, GeneratorConfig, GraphFamily};
 use scenarios::Scenario;
-use sim::env::{Env, EnvError};
+use sim::env::{Env, EnvError, EnvOptions};
 use sim::harness::RunOutput;
 use sim::run::{run_scenario, RunOptions};
 
@@ -290,7 +290,8 @@ fn without_group_plans_the_exchange_runs_and_nobody_plans() {
     let scenario = &scenarios()[1];
     let n = scenario.robots.len();
     let mut planned = Env::new(scenario, &options("hpr"), &vec![true; n]).unwrap();
-    let mut unplanned = Env::with_plans(scenario, &options("hpr"), &vec![true; n], false).unwrap();
+    let no_plans = EnvOptions { group_plans: false, ..EnvOptions::default() };
+    let mut unplanned = Env::with_options(scenario, &options("hpr"), &vec![true; n], no_plans).unwrap();
     for _ in 0..3 {
         let moves: Vec<(usize, Option<NodeId>)> =
             planned.asked().iter().map(|a| (a.robot, a.options.first().copied())).collect();
@@ -313,4 +314,30 @@ fn without_group_plans_the_exchange_runs_and_nobody_plans() {
     let replans = |env: &Env| env.summary().robots.iter().map(|r| r.replans_group).sum::<u32>();
     assert!(replans(&planned) > 0);
     assert_eq!(replans(&unplanned), 0);
+}
+
+#[test]
+fn a_robot_that_stays_on_a_support_node_supports_with_auto_supports() {
+    // support-pays: robot 0 walks 0 -> 1 -> 2 (1-2 is risky, supported from node 6), robot 1
+    // walks 5 -> 6 and stays there while robot 0 crosses.
+    let scenario = scenarios::builtin("support-pays").unwrap();
+    let moves = [vec![(0, Some(NodeId(1))), (1, Some(NodeId(6)))], vec![(0, Some(NodeId(2))), (1, None)]];
+    let crossing = |auto: bool| {
+        let env_options = EnvOptions { auto_supports: auto, ..EnvOptions::default() };
+        let mut env = Env::with_options(&scenario, &options("hpr"), &[true, true], env_options).unwrap();
+        let mut events = Vec::new();
+        for step in &moves {
+            events.extend(env.act(step).unwrap().events);
+        }
+        events.pop().unwrap()
+    };
+    let alone = crossing(false);
+    let supported = crossing(true);
+    assert_eq!(alone.next_positions, vec![2, 6]);
+    assert_eq!(supported.next_positions, vec![2, 6]);
+    assert!(alone.supports.is_empty());
+    assert_eq!(supported.supports.len(), 1);
+    assert_eq!((supported.supports[0].supporter, supported.supports[0].receiver), (1, 0));
+    assert!(supported.costs[0] < alone.costs[0], "{} against {}", supported.costs[0], alone.costs[0]);
+    assert_eq!(supported.actions[1].supports, Some(0));
 }

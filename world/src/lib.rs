@@ -317,6 +317,72 @@ impl World {
     }
 
     /// Step events completed since the last call, in order.
+    /// Fills in, for every robot `eligible` that stays and supports nobody in `actions` (this
+    /// step's action of every robot, by id), the support the referee would accept: a robot of
+    /// its group that crosses a risky edge with one of its support nodes where this robot
+    /// stands, for less than alone, and that nobody supports yet; the lowest such id, supporters
+    /// taken in id order. Moves that the referee would refuse count as stays. Costs O(robots +
+    /// the support nodes of the edges being crossed).
+    pub fn auto_supports(&self, actions: &mut [Action], eligible: &[bool]) {
+        let n_robots = self.robots.len().min(actions.len());
+        let graph = &self.problem.graph;
+        let robot_types: Vec<usize> = self.scenario.robots.iter().map(|r| r.robot_type).collect();
+        let mut busy = vec![false; n_robots];
+        for (r, action) in actions.iter().enumerate().take(n_robots) {
+            if let Some(RobotId(receiver)) = action.supports {
+                busy[r] = true;
+                if (receiver as usize) < n_robots {
+                    busy[receiver as usize] = true;
+                }
+            }
+        }
+        // Risky crossings by the support nodes they can be supported from.
+        let mut wanted: std::collections::BTreeMap<u32, Vec<(usize, u32)>> = std::collections::BTreeMap::new();
+        for (r, action) in actions.iter().enumerate().take(n_robots) {
+            let robot = &self.robots[r];
+            if busy[r] || robot.failed || robot.finished || !self.is_participant[r] {
+                continue;
+            }
+            let Some(NodeId(target)) = action.move_to else { continue };
+            if target as usize >= self.scenario.n_nodes {
+                continue;
+            }
+            let Some(edge) = graph.edge_between(robot.node, target, robot_types[r]) else { continue };
+            for &node in &graph.edges[edge as usize].support {
+                wanted.entry(node).or_default().push((r, edge));
+            }
+        }
+        for supporter in 0..n_robots {
+            let robot = &self.robots[supporter];
+            let action = actions[supporter];
+            if !eligible.get(supporter).copied().unwrap_or(false)
+                || busy[supporter]
+                || action.move_to.is_some()
+                || robot.failed
+                || !self.is_participant[supporter]
+            {
+                continue;
+            }
+            let Some(crossings) = wanted.get(&robot.node) else { continue };
+            let found = crossings.iter().find(|&&(receiver, edge)| {
+                let e = &graph.edges[edge as usize];
+                let pays = e
+                    .supported_cost(graph.n_types, robot_types[receiver], robot_types[supporter])
+                    .is_some_and(|supported| supported < e.cost[robot_types[receiver]]);
+                receiver != supporter
+                    && !busy[receiver]
+                    && self.group_of[receiver].is_some()
+                    && self.group_of[receiver] == self.group_of[supporter]
+                    && pays
+            });
+            if let Some(&(receiver, _)) = found {
+                actions[supporter].supports = Some(RobotId(receiver as u32));
+                busy[supporter] = true;
+                busy[receiver] = true;
+            }
+        }
+    }
+
     /// The violations recorded so far, in the order they happened.
     pub fn violations(&self) -> &[Violation] {
         &self.violations
