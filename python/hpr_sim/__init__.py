@@ -52,7 +52,9 @@ def parallel_env(**kwargs) -> HprParallelEnv:
         keeps its own map: a step then costs what is new, not the map's size);
     supports: ``"advice"`` (default: a driven robot supports when its action is its advice's)
         or ``"auto"`` (a driven robot that stays also supports, where it can, a teammate of its
-        group crossing a risky edge from one of whose support nodes it stands).
+        group crossing a risky edge from one of whose support nodes it stands);
+    record: keep every step's events, so that ``env.save(folder)`` writes a run folder that
+        ``hpr render`` replays (default False).
     """
     return HprParallelEnv(**kwargs)
 

@@ -82,8 +82,10 @@ class _Run:
         advice: bool = True,
         map_view: str = "full",
         supports: str = "advice",
+        record: bool = False,
     ):
         self.batch, self.k, self.source = batch, k, source
+        self.record = bool(record)
         self.advice = bool(advice)
         if supports not in ("advice", "auto"):
             raise ValueError(f'supports must be "advice" or "auto", not {supports!r}')
@@ -146,7 +148,7 @@ class _Run:
         # A group's joint step serves a built-in robot or an advice; with neither, no leader
         # plans (the exchange still runs).
         group_plans = self.advice or not all(driven)
-        return (self.k, scenario, driven, run_seed, group_plans, self.auto_supports)
+        return (self.k, scenario, driven, run_seed, group_plans, self.auto_supports, self.record)
 
     def finish_reset(self):
         self.goals = [goal for (_, _, goal) in self.scenario.robots()]
@@ -261,6 +263,11 @@ class _Run:
     def summary(self) -> dict:
         return json.loads(self.batch.summary_json(self.k))
 
+    def save(self, folder) -> None:
+        if not self.record:
+            raise ValueError("this environment does not record its runs: make it with record=True")
+        self.batch.write_run(self.k, os.fspath(folder))
+
 
 class HprParallelEnv(ParallelEnv):
     """One hpr run as a PettingZoo ``ParallelEnv``; make it with :func:`hpr_sim.parallel_env`.
@@ -288,6 +295,7 @@ class HprParallelEnv(ParallelEnv):
         advice: bool = True,
         map_view: str = "full",
         supports: str = "advice",
+        record: bool = False,
         render_mode: str | None = None,
     ):
         if render_mode is not None:
@@ -296,7 +304,7 @@ class HprParallelEnv(ParallelEnv):
         self._batch = _core.Batch(1, algo_for_others, solver)
         source = _Source(scenario, generate)
         self._run = _Run(
-            self._batch, 0, source, policy_robots, seed, max_degree, max_cycles, advice, map_view, supports
+            self._batch, 0, source, policy_robots, seed, max_degree, max_cycles, advice, map_view, supports, record
         )
         self.algo_for_others = algo_for_others
         self.possible_agents = list(self._run.possible_agents)
@@ -351,6 +359,12 @@ class HprParallelEnv(ParallelEnv):
     def summary(self) -> dict:
         """The run's summary so far, as ``hpr run`` writes it in ``summary.json``."""
         return self._run.summary()
+
+    def save(self, folder) -> None:
+        """Writes the run so far as a run folder (``scenario.toml``, ``summary.json``,
+        ``events.jsonl``, the robots' maps included) that ``hpr render FOLDER`` replays. Needs
+        ``record=True``; a folder that holds a run is refused."""
+        self._run.save(folder)
 
     def history(self) -> list[dict]:
         """One row per step and agent (step, agent, robot, action, node after, cost, supports,

@@ -35,13 +35,14 @@ class HprSingleAgentEnv(gymnasium.Env):
         advice: bool = True,
         map_view: str = "full",
         supports: str = "advice",
+        record: bool = False,
         render_mode: str | None = None,
     ):
         if render_mode is not None:
             raise ValueError("hpr_sim renders no frames: render_mode must be None")
         self._batch = _core.Batch(1, algo_for_others, solver)
         self._run = _Run(
-            self._batch, 0, _Source(scenario, generate), [robot], seed, max_degree, max_episode_steps, advice, map_view, supports
+            self._batch, 0, _Source(scenario, generate), [robot], seed, max_degree, max_episode_steps, advice, map_view, supports, record
         )
         self.agent = agent_name(robot)
         self.observation_space = self._run.observation_space
@@ -68,6 +69,10 @@ class HprSingleAgentEnv(gymnasium.Env):
     def summary(self) -> dict:
         """The run's summary so far (``summary.json`` of ``hpr run``)."""
         return self._run.summary()
+
+    def save(self, folder) -> None:
+        """The run so far as a run folder for ``hpr render`` (needs ``record=True``)."""
+        self._run.save(folder)
 
     def history(self) -> list[dict]:
         return list(self._run.history)

@@ -34,6 +34,7 @@ class HprVecEnv:
         advice: bool = True,
         map_view: str = "full",
         supports: str = "advice",
+        record: bool = False,
         autoreset: bool = True,
     ):
         if num_envs < 1:
@@ -54,6 +55,7 @@ class HprVecEnv:
                 advice,
                 map_view,
                 supports,
+                record,
             )
             for k in range(num_envs)
         ]
@@ -102,3 +104,7 @@ class HprVecEnv:
 
     def summary(self, k: int) -> dict:
         return self._runs[k].summary()
+
+    def save(self, k: int, folder) -> None:
+        """Run k so far as a run folder for ``hpr render`` (needs ``record=True``)."""
+        self._runs[k].save(folder)

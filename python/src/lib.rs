@@ -151,7 +151,7 @@ impl PyScenario {
     }
 }
 
-fn run_options(algo: &str, solver: &str, seed: Option<u64>) -> PyResult<RunOptions> {
+fn run_options(algo: &str, solver: &str, seed: Option<u64>, maps: sim::MapRecording) -> PyResult<RunOptions> {
     let entry = agent::algorithms::find(algo).ok_or_else(|| {
         PyValueError::new_err(format!("unknown algorithm {algo:?} (there are {})", agent::algorithms::names()))
     })?;
@@ -161,17 +161,11 @@ fn run_options(algo: &str, solver: &str, seed: Option<u64>) -> PyResult<RunOptio
             tcgre::solvers::names()
         )));
     }
-    Ok(RunOptions {
-        algo: entry.spec(),
-        solver: solver.to_string(),
-        seed,
-        maps: sim::MapRecording::None,
-        ..RunOptions::default()
-    })
+    Ok(RunOptions { algo: entry.spec(), solver: solver.to_string(), seed, maps, ..RunOptions::default() })
 }
 
-/// A run to start: `(k, scenario, driven, seed, group_plans, auto_supports)`.
-type ResetRow = (usize, PyScenario, Vec<bool>, Option<u64>, bool, bool);
+/// A run to start: `(k, scenario, driven, seed, group_plans, auto_supports, record)`.
+type ResetRow = (usize, PyScenario, Vec<bool>, Option<u64>, bool, bool, bool);
 
 /// An asked robot as Python sees it: `(robot, node, options, advice)`.
 type AskedRow = (usize, u32, Vec<u32>, u32);
@@ -260,7 +254,7 @@ impl Batch {
     /// `n` runs of the built-in algorithm `algo` (with TCGRE solver `solver` inside Alg. 2).
     #[new]
     fn new(n: usize, algo: &str, solver: &str) -> PyResult<Batch> {
-        run_options(algo, solver, None)?;
+        run_options(algo, solver, None, sim::MapRecording::None)?;
         Ok(Batch { envs: (0..n).map(|_| Mutex::new(None)).collect(), algo: algo.into(), solver: solver.into() })
     }
 
@@ -268,10 +262,11 @@ impl Batch {
         self.envs.len()
     }
 
-    /// Starts runs anew: `runs[i] = (k, scenario, driven, seed, group_plans, auto_supports)`,
-    /// `driven[r]` whether robot r's moves come from Python, `seed` the run's seed (`None`: the
-    /// scenario's), the two flags `sim::env::EnvOptions`'s. Built on the machine's cores,
-    /// without the GIL.
+    /// Starts runs anew: `runs[i] = (k, scenario, driven, seed, group_plans, auto_supports,
+    /// record)`, `driven[r]` whether robot r's moves come from Python, `seed` the run's seed
+    /// (`None`: the scenario's), the flags `sim::env::EnvOptions`'s (a recorded run records
+    /// the robots' maps for the replay as `hpr run --maps auto` does). Built on the machine's
+    /// cores, without the GIL.
     fn reset(&mut self, py: Python<'_>, runs: Vec<ResetRow>) -> PyResult<()> {
         for (k, ..) in &runs {
             if *k >= self.envs.len() {
@@ -281,9 +276,10 @@ impl Batch {
         let (algo, solver) = (self.algo.clone(), self.solver.clone());
         let built: Vec<(usize, Result<Env, String>)> = py.detach(|| {
             runs.into_par_iter()
-                .map(|(k, scenario, driven, seed, group_plans, auto_supports)| {
-                    let env_options = EnvOptions { group_plans, auto_supports };
-                    let made = run_options(&algo, &solver, seed).map_err(|e| e.to_string()).and_then(|options| {
+                .map(|(k, scenario, driven, seed, group_plans, auto_supports, record)| {
+                    let env_options = EnvOptions { group_plans, auto_supports, record };
+                    let maps = if record { sim::MapRecording::Auto } else { sim::MapRecording::None };
+                    let made = run_options(&algo, &solver, seed, maps).map_err(|e| e.to_string()).and_then(|options| {
                         Env::with_options(&scenario.inner, &options, &driven, env_options).map_err(|e| e.to_string())
                     });
                     (k, made)
@@ -431,6 +427,14 @@ impl Batch {
         Ok(out)
     }
 
+    /// Writes run k so far as a run folder (`scenario.toml`, `summary.json`, `events.jsonl`)
+    /// for `hpr render`; the run must have been reset with `record`.
+    fn write_run(&self, py: Python<'_>, k: usize, dir: std::path::PathBuf) -> PyResult<()> {
+        let mut guard = self.env(k)?;
+        let env: &mut Env = &mut guard;
+        py.detach(move || env.write_run(&dir)).map_err(bad)
+    }
+
     /// Run k's summary so far as JSON (`summary.json` of `hpr run`).
     fn summary_json(&self, k: usize) -> PyResult<String> {
         serde_json::to_string(&self.env(k)?.summary()).map_err(|e| PyRuntimeError::new_err(e.to_string()))
@@ -497,7 +501,7 @@ fn observation_dict<'py>(py: Python<'py>, obs: &Observation) -> PyResult<Bound<'
 #[pyfunction]
 #[pyo3(signature = (scenario, algo = "hpr", solver = "rhoca", seed = None))]
 fn run(py: Python<'_>, scenario: PyScenario, algo: &str, solver: &str, seed: Option<u64>) -> PyResult<String> {
-    let options = run_options(algo, solver, seed)?;
+    let options = run_options(algo, solver, seed, sim::MapRecording::None)?;
     let output = py.detach(|| sim::run_scenario(&scenario.inner, &options, |_| {})).map_err(bad)?;
     serde_json::to_string(&output.summary).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }

@@ -323,3 +323,29 @@ def test_auto_supports_make_a_stay_on_a_support_node_a_support():
     assert alone_infos["robot_1"]["supports_given"] == 0
     assert infos["robot_1"]["supports_given"] == 1 and infos["robot_0"]["supports_received"] == 1
     assert supported["robot_0"] > alone["robot_0"], "a supported crossing costs less"
+
+
+def test_a_recorded_run_is_a_run_folder_hpr_renders(tmp_path):
+    env = hpr_sim.parallel_env(**SCENARIOS["sparse"], policy_robots=[0, 2], record=True)
+    env.reset()
+    policy = Greedy()
+    observations = env._run.observe(env.agents)
+    while env.agents:
+        observations, *_ = env.step(policy({a: observations[a] for a in env.agents}))
+    summary = env.finish()
+    folder = tmp_path / "run"
+    env.save(folder)
+    saved = json.loads((folder / "summary.json").read_text())
+    assert saved["total_cost_micro"] == summary["total_cost_micro"]
+    events = (folder / "events.jsonl").read_text().splitlines()
+    assert len(events) == summary["steps"]
+    assert sum(json.loads(line)["step_cost_micro"] for line in events) == summary["total_cost_micro"]
+    with pytest.raises(ValueError, match="holds a run"):
+        env.save(folder)
+    with pytest.raises(ValueError, match="record=True"):
+        hpr_sim.parallel_env().save(tmp_path / "other")
+    binary = os.environ.get("HPR_BIN")
+    if binary:
+        done = subprocess.run([binary, "render", str(folder)], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        assert (folder / "replay.html").stat().st_size > 0

@@ -99,17 +99,21 @@ pub struct EnvOptions {
     /// when it can, a robot of its group crossing a risky edge from one of whose support nodes
     /// it stands ([`world::World::auto_supports`]); off (default), such a robot supports nobody.
     pub auto_supports: bool,
+    /// Keeps every step's events, for [`Env::write_run`] (a run folder `hpr render` replays).
+    pub record: bool,
 }
 
 impl Default for EnvOptions {
     fn default() -> Self {
-        EnvOptions { group_plans: true, auto_supports: false }
+        EnvOptions { group_plans: true, auto_supports: false, record: false }
     }
 }
 
 /// A run whose driven robots' moves come from the caller.
 pub struct Env {
     auto_supports: bool,
+    /// With [`EnvOptions::record`]: the scenario and every step's events so far.
+    record: Option<(Scenario, Vec<StepEvent>)>,
     world: World,
     slots: Vec<Slot>,
     extra_planning: Duration,
@@ -170,6 +174,7 @@ impl Env {
             .collect();
         let mut env = Env {
             auto_supports: env_options.auto_supports,
+            record: env_options.record.then(|| (scenario.clone(), Vec::new())),
             world: prepared.world,
             slots,
             extra_planning: prepared.planning,
@@ -242,6 +247,28 @@ impl Env {
             .collect()
     }
 
+    /// Writes the run so far as a run folder, as `hpr run` does (`scenario.toml`,
+    /// `summary.json`, `events.jsonl`), for `hpr render` and `hpr logs`' readers. Needs
+    /// [`EnvOptions::record`]. `dir` is created; one that holds a run already is refused.
+    pub fn write_run(&self, dir: &std::path::Path) -> Result<(), SimError> {
+        let Some((scenario, events)) = &self.record else {
+            return Err(SimError::BadOptions("the run was not recorded (EnvOptions::record)".into()));
+        };
+        let shown = dir.display().to_string();
+        if dir.join("summary.json").exists() || dir.join("events.jsonl").exists() {
+            return Err(SimError::BadOptions(format!("{shown} holds a run already")));
+        }
+        std::fs::create_dir_all(dir).map_err(SimError::io(format!("creating {shown}")))?;
+        let scenario_path = dir.join("scenario.toml");
+        crate::output::write_atomically(&scenario_path, scenarios::to_toml(scenario).as_bytes())
+            .map_err(SimError::io(format!("writing {}", scenario_path.display())))?;
+        crate::output::EventWriter::create(dir)
+            .and_then(|mut writer| writer.write(events))
+            .map_err(SimError::io(format!("writing {}", dir.join("events.jsonl").display())))?;
+        crate::output::write_summary(dir, &self.summary())
+            .map_err(SimError::io(format!("writing {}", dir.join("summary.json").display())))
+    }
+
     /// The summary of the run so far (its end once [`Env::is_over`]).
     pub fn summary(&self) -> Summary {
         self.world.summary(run_timing(&self.world, self.extra_planning, self.started))
@@ -291,6 +318,9 @@ impl Env {
         self.play(next);
         let violations = self.world.violations()[self.violations_seen..].to_vec();
         self.violations_seen = self.world.violations().len();
+        if let Some((_, recorded)) = &mut self.record {
+            recorded.extend(self.events.iter().cloned());
+        }
         Ok(Stepped { events: std::mem::take(&mut self.events), violations })
     }
 
