@@ -77,6 +77,13 @@ def _ids(raw: bytes) -> np.ndarray:
     return np.frombuffer(raw, dtype=_I64)
 
 
+def _flags(raw: bytes) -> np.ndarray:
+    # CPython keeps one object for each 1-byte `bytes`: an array over it would be shared by
+    # every observation that holds that byte.
+    array = np.frombuffer(raw, dtype=_I8)
+    return array.copy() if len(raw) == 1 else array
+
+
 def _empty_map(n_types: int) -> dict:
     return {
         "map_nodes": np.zeros(0, dtype=_I64),
@@ -100,10 +107,10 @@ def read_map(raw: dict, n_types: int) -> dict:
     return {
         "map_nodes": _ids(raw["map_nodes"]),
         "map_xy": np.frombuffer(raw["map_xy"], dtype=_F64).reshape(-1, 2),
-        "map_sensed": np.frombuffer(raw["map_sensed"], dtype=_I8),
+        "map_sensed": _flags(raw["map_sensed"]),
         "edge_ends": _ids(raw["edge_ends"]).reshape(-1, 2),
         "edge_cost": np.frombuffer(raw["edge_cost"], dtype=_F64),
-        "edge_risky": np.frombuffer(raw["edge_risky"], dtype=_I8),
+        "edge_risky": _flags(raw["edge_risky"]),
         "edge_c_hat": np.frombuffer(raw["edge_c_hat"], dtype=_F64).reshape(-1, n_types),
         "support": _ids(raw["support"]).reshape(-1, 2),
     }
@@ -137,7 +144,7 @@ def read(
         the_map = held_map
         arrays = {key: _frozen(value.copy()) for key, value in held_map.items()}
     elif tuple(base) == (0, 0, 0):
-        the_map = arrays = read_map(raw, raw["n_types"])
+        the_map = arrays = {key: _frozen(value) for key, value in read_map(raw, raw["n_types"]).items()}
     else:
         if held_map is None:
             raise RuntimeError("the core sent part of a map that the environment does not hold")
@@ -175,7 +182,7 @@ def read(
         "group_type": _ids(raw["group_type"]),
         "group_node": _ids(raw["group_node"]),
         "group_goal": _ids(raw["group_goal"]),
-        "group_finished": np.frombuffer(raw["group_finished"], dtype=_I8),
+        "group_finished": _flags(raw["group_finished"]),
     }
     if advice:
         # A robot not asked to act (home, or the run over) is advised to stay.

@@ -8,8 +8,8 @@ costs. A policy only chooses each step's move of the robots it drives.
 
 from __future__ import annotations
 
-import functools
 import json
+import operator
 import os
 from typing import Any
 
@@ -20,6 +20,17 @@ from pettingzoo import ParallelEnv
 from . import _core, _obs
 
 STAY = 0
+
+
+def checked_seed(seed) -> int:
+    """A seed as the core takes it: an integer from 0 to 2**64 - 1."""
+    try:
+        value = operator.index(seed)
+    except TypeError:
+        raise ValueError(f"a seed is an integer, not {seed!r}") from None
+    if not 0 <= value < 2**64:
+        raise ValueError(f"a seed is from 0 to 2**64 - 1, not {value}")
+    return value
 
 
 def agent_name(robot: int) -> str:
@@ -93,7 +104,8 @@ class _Run:
         if map_view not in ("full", "delta"):
             raise ValueError(f'map_view must be "full" or "delta", not {map_view!r}')
         self.delta = map_view == "delta"
-        self.first_seed = seed
+        self.first_seed = None if seed is None else checked_seed(seed)
+        self.stride = 1
         first, _ = source.make(seed)
         self.shape = (first.n_nodes, first.n_robots, first.n_types)
         n_nodes, n_robots, n_types = self.shape
@@ -123,25 +135,30 @@ class _Run:
 
     # Reset -------------------------------------------------------------------------------------
 
-    def next_seed(self, seed: int | None) -> int | None:
+    def next_seed(self, seed) -> int | None:
         if seed is not None:
-            return int(seed)
-        if self.seed is None:
+            return checked_seed(seed)
+        if self.seed is None and self.first_seed is not None:
             return self.first_seed
-        # Unseeded resets: the same run again on a fixed scenario, the next graph when generated.
-        return self.seed + 1 if self.source.generate is not None else self.seed
+        if self.source.generate is None:
+            # A fixed scenario: the same run again (the scenario's own seed, or the last one).
+            return self.seed
+        # Generated: the next graph (run k of a batch of K takes every K-th seed from its own).
+        if self.seed is None:
+            return (checked_seed(self.source.generate.get("seed", 0)) + self.k) % 2**64
+        return (self.seed + self.stride) % 2**64
 
-    def plan_reset(self, seed: int | None):
-        """What ``Batch.reset`` needs for this run's next episode."""
-        self.seed = self.next_seed(seed)
-        scenario, run_seed = self.source.make(self.seed)
+    def plan_reset(self, seed):
+        """What ``Batch.reset`` needs for this run's next episode; ``finish_reset`` commits it."""
+        next_seed = self.next_seed(seed)
+        scenario, run_seed = self.source.make(next_seed)
         shape = (scenario.n_nodes, scenario.n_robots, scenario.n_types)
         if shape != self.shape:
             raise ValueError(
                 f"seed {self.seed} gives {shape[0]} nodes, {shape[1]} robots, {shape[2]} types; "
                 f"the environment's spaces are for {self.shape}"
             )
-        self.scenario = scenario
+        self.pending = (next_seed, scenario)
         driven = [False] * scenario.n_robots
         for r in self.policy:
             driven[r] = True
@@ -151,6 +168,7 @@ class _Run:
         return (self.k, scenario, driven, run_seed, group_plans, self.auto_supports, self.record)
 
     def finish_reset(self):
+        self.seed, self.scenario = self.pending
         self.goals = [goal for (_, _, goal) in self.scenario.robots()]
         self.cycles = 0
         self.maps.clear()
@@ -245,6 +263,11 @@ class _Run:
         for agent in acting:
             infos[agent]["action_mask"] = observations[agent]["action_mask"]
         self.agents = [a for a in acting if not (terminated[a] or truncated[a])]
+        # A robot home (or failed) goes back to its built-in agent, which keeps it supporting
+        # where its team keeps finished robots; once no agent is left, the core plays the rest.
+        done = [self.robot_of[a] for a in acting if terminated[a]]
+        if done:
+            self.batch.release(self.k, done)
         return observations, rewards, terminated, truncated, infos
 
     # Observations --------------------------------------------------------------------------------
@@ -318,11 +341,10 @@ class HprParallelEnv(ParallelEnv):
     def max_cycles(self, value):
         self._run.max_cycles = value
 
-    @functools.lru_cache(maxsize=None)
     def observation_space(self, agent):
+        # The same object every time (PettingZoo's tests check it; seeding works on it).
         return self._run.observation_space
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent):
         return self._run.action_space
 

@@ -16,8 +16,11 @@ class HprVecEnv:
     returns a list of per-run observation dicts; ``step(actions)`` takes a list of per-run
     action dicts (as ``HprParallelEnv.step``) and returns lists ``(observations, rewards,
     terminations, truncations, infos)``. With ``autoreset`` (default) a run whose policy agents
-    are all done is reset within the same call: its entries are those of the new episode's
-    start, and ``infos[i]["episode"]`` holds the finished one's summary.
+    are all done is reset within the same call: its observations are those of the new episode's
+    start, ``infos[i]["final_observation"]`` the finished one's last, and
+    ``infos[i]["episode"]`` its summary (the whole run once its robots are home; the run so
+    far, ``interrupted``, when ``max_cycles`` cut it). Runs take every ``num_envs``-th seed: run
+    ``i`` starts at ``seed + i``.
     """
 
     def __init__(
@@ -59,6 +62,11 @@ class HprVecEnv:
             )
             for k in range(num_envs)
         ]
+        for k, run in enumerate(self._runs):
+            run.stride = num_envs
+            if run.first_seed is None and source.generate is None:
+                # A fixed scenario: run 0 is the scenario's own run, run k the same with seed + k.
+                run.first_seed = (source.make(None)[0].seed + k) % 2**64
         first = self._runs[0]
         self.possible_agents = list(first.possible_agents)
         self.observation_space = first.observation_space
@@ -98,8 +106,9 @@ class HprVecEnv:
             self._batch.reset([self._runs[k].plan_reset(None) for k in to_reset])
             for k in to_reset:
                 observations, _ = self._runs[k].finish_reset()
+                final = out[0][k]
                 out[0][k] = observations
-                out[4][k] = {**out[4][k], "episode": finished[k]}
+                out[4][k] = {**out[4][k], "episode": finished[k], "final_observation": final}
         return out
 
     def summary(self, k: int) -> dict:

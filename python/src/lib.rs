@@ -324,7 +324,24 @@ impl Batch {
     }
 
     fn is_failed(&self, k: usize, robot: usize) -> PyResult<bool> {
-        Ok(self.env(k)?.is_failed(robot))
+        let env = self.env(k)?;
+        if robot >= env.n_robots() {
+            return Err(PyIndexError::new_err(format!("no robot {robot} (the run has {})", env.n_robots())));
+        }
+        Ok(env.is_failed(robot))
+    }
+
+    /// Hands robots of run k back to their built-in agents (`sim::env::Env::release`): the
+    /// robots of agents that are done. Plays on, without the GIL, when nobody driven is left
+    /// asked.
+    fn release(&self, py: Python<'_>, k: usize, robots: Vec<usize>) -> PyResult<()> {
+        let mut guard = self.env(k)?;
+        let env: &mut Env = &mut guard;
+        if let Some(&robot) = robots.iter().find(|&&r| r >= env.n_robots()) {
+            return Err(PyIndexError::new_err(format!("no robot {robot} (the run has {})", env.n_robots())));
+        }
+        py.detach(move || env.release(&robots));
+        Ok(())
     }
 
     /// Observations of `robots` in run k (built without the GIL, across the cores): one dict

@@ -91,8 +91,10 @@ def test_parallel_seed(name):
     parallel_seed_test(lambda: hpr_sim.parallel_env(**SCENARIOS[name], algo_for_others="eps"), num_cycles=200)
 
 
-def test_single_agent_env_passes_gymnasium_checker():
-    env = hpr_sim.single_agent_env(robot=2, max_episode_steps=200)
+@pytest.mark.parametrize("algo", ["hpr", "naive"])
+def test_single_agent_env_passes_gymnasium_checker(algo):
+    # naive: a robot alone, whose 1-element arrays must not be shared between observations.
+    env = hpr_sim.single_agent_env(robot=2, algo_for_others=algo, max_episode_steps=200)
     check_env(env, skip_render_check=True)
 
 
@@ -112,8 +114,11 @@ def test_observations_are_in_their_space_and_grow_only():
             known = set(obs["map_nodes"].tolist())
             assert seen.get(agent, set()) <= known, "a map only grows"
             seen[agent] = known
-            assert obs["node"] in known and obs["map_sensed"][list(obs["map_nodes"]).index(obs["node"])] == 1
-            assert obs["options"][: int(obs["action_mask"].sum()) - 1].min() >= 0
+            assert obs["node"] in known
+            if agent in env.agents:
+                # A robot still on its way has sensed its node: its options are all its edges.
+                assert obs["map_sensed"][list(obs["map_nodes"]).index(obs["node"])] == 1
+                assert obs["options"][: int(obs["action_mask"].sum()) - 1].min() >= 0
             assert int(agent.split("_")[1]) in obs["group"].tolist()
         actions = {}
         for agent in env.agents:
@@ -224,14 +229,20 @@ def test_vector_env_steps_like_separate_envs():
 
 
 def test_vector_env_resets_finished_runs():
-    vec = hpr_sim.HprVecEnv(2, algo_for_others="hpr", seed=0)
+    vec = hpr_sim.HprVecEnv(2, algo_for_others="hpr-plus", seed=0)
     observations, _ = vec.reset(seed=0)
+    reference = hpr_sim.run(algo="hpr-plus", seed=0)
     episodes = 0
     for _ in range(100):
         observations, rewards, terminated, truncated, infos = vec.step([advice(o) for o in observations])
-        episodes += sum("episode" in info for info in infos)
+        for info in infos:
+            if "episode" in info:
+                episodes += 1
+                assert info["episode"]["end_reason"] == "all_home", "the finished run was played out"
+                assert set(info["final_observation"]) <= set(vec.possible_agents)
         assert all(len(o) > 0 for o in observations), "a finished run is reset in the same call"
     assert episodes >= 2
+    assert vec.summary(0)["n_robots"] == reference["n_robots"]
 
 
 # Bad input ---------------------------------------------------------------------------------------
@@ -268,6 +279,20 @@ def test_bad_input_is_a_clear_error():
         hpr_sim.parallel_env(algo_for_others="best")
     with pytest.raises(ValueError, match="no robot 9"):
         hpr_sim.parallel_env(policy_robots=[9])
+    with pytest.raises(IndexError, match="no robot 999"):
+        env._batch.is_failed(0, 999)
+
+
+def test_an_environment_is_freed():
+    import gc
+    import weakref
+
+    env = hpr_sim.parallel_env()
+    env.observation_space("robot_0"), env.action_space("robot_0")
+    gone = weakref.ref(env)
+    del env
+    gc.collect()
+    assert gone() is None
 
 
 def test_a_bad_scenario_file_names_its_line(tmp_path):
@@ -349,3 +374,55 @@ def test_a_recorded_run_is_a_run_folder_hpr_renders(tmp_path):
         done = subprocess.run([binary, "render", str(folder)], capture_output=True, text=True)
         assert done.returncode == 0, done.stderr
         assert (folder / "replay.html").stat().st_size > 0
+
+
+def test_the_last_observation_of_a_finished_agent_is_where_it_ended():
+    env = hpr_sim.parallel_env()
+    observations, _ = env.reset(seed=0)
+    seen = {}
+    while env.agents:
+        observations, _, terminated, truncated, _ = env.step(advice(observations))
+        for agent, done in terminated.items():
+            if done:
+                seen[agent] = observations[agent]
+    summary = env.finish()
+    for robot in summary["robots"]:
+        obs = seen[f"robot_{robot['id']}"]
+        assert int(obs["node"]) == robot["goal"] == robot["path"][-1]
+        assert int(obs["finished"]) == 1
+
+
+@pytest.mark.parametrize("algo", ["hpr", "hpr-plus"])
+def test_one_robot_home_and_the_run_played_out(algo):
+    # The Gymnasium robot gets home; its teammates finish the run (hpr-plus keeps it supporting).
+    scenario = hpr_sim.Scenario.builtin("default")
+    reference = hpr_sim.run(scenario, algo=algo)
+    for robot in range(scenario.n_robots):
+        env = hpr_sim.single_agent_env(robot=robot, scenario=scenario, algo_for_others=algo)
+        obs, _ = env.reset()
+        done = False
+        while not done:
+            obs, _, terminated, truncated, _ = env.step(int(obs["advice"]))
+            done = terminated or truncated
+        summary = env.summary()
+        assert (summary["end_reason"], summary["steps"]) == (reference["end_reason"], reference["steps"])
+        assert summary["total_cost_micro"] == reference["total_cost_micro"]
+
+
+def test_seeds_unseeded_resets_and_bad_seeds():
+    gen = {"n_nodes": 30, "edge_prob": 0.2, "n_robots": 4, "seed": 5}
+    env = hpr_sim.parallel_env(generate=gen)
+    env.reset()
+    first = (env.seed, env.scenario.to_toml())
+    env.reset()
+    assert env.seed == 6 and env.scenario.to_toml() != first[1], "an unseeded reset draws the next graph"
+    vec = hpr_sim.HprVecEnv(3, generate=gen)
+    vec.reset()
+    assert [run.seed for run in vec._runs] == [5, 6, 7]
+    for bad in (-1, 2**64, 1.5, "3"):
+        with pytest.raises(ValueError, match="seed"):
+            env.reset(seed=bad)
+    # A refused seed changed nothing: the episode goes on, and an unseeded reset still works.
+    assert env.seed == 6
+    env.reset()
+    assert env.seed == 7

@@ -225,7 +225,25 @@ impl Env {
     pub fn observation(&self, robot: usize) -> Option<Observation> {
         let knowledge = self.knowledge(robot)?;
         let asked = self.asked.iter().find(|a| a.robot == robot);
-        Some(Observation::of(&knowledge, asked, None))
+        let mut obs = Observation::of(&knowledge, asked, None);
+        self.bring_up_to_date(&mut obs, robot);
+        Some(obs)
+    }
+
+    /// Hands driven robots back to their built-in agents: from now on they act as the agents
+    /// decide (a robot at its goal that its team keeps as a supporter, say, once no policy
+    /// drives it). If no robot the caller drives is left asked this step, the step is played
+    /// and the run goes on to the next step a driven robot must act in, or to its end.
+    pub fn release(&mut self, robots: &[usize]) {
+        for &robot in robots {
+            if let Some(slot) = self.slots.get_mut(robot) {
+                slot.driven = false;
+            }
+        }
+        let waiting = self.asked.iter().any(|a| self.slots[a.robot].driven);
+        if !self.over && !self.asked.is_empty() && !waiting {
+            let _ = self.act(&[]);
+        }
     }
 
     /// The observations of `robots` (`None` for a robot that is not one), built across the
@@ -241,10 +259,16 @@ impl Env {
                 Some((self.knowledge(robot)?, asked, since.get(i).copied().flatten()))
             })
             .collect();
-        inputs
+        let mut built: Vec<Option<Observation>> = inputs
             .into_par_iter()
             .map(|input| input.map(|(knowledge, asked, since)| Observation::of(&knowledge, asked, since)))
-            .collect()
+            .collect();
+        for (obs, &robot) in built.iter_mut().zip(robots) {
+            if let Some(obs) = obs {
+                self.bring_up_to_date(obs, robot);
+            }
+        }
+        built
     }
 
     /// Writes the run so far as a run folder, as `hpr run` does (`scenario.toml`,
@@ -267,6 +291,30 @@ impl Env {
             .map_err(SimError::io(format!("writing {}", dir.join("events.jsonl").display())))?;
         crate::output::write_summary(dir, &self.summary())
             .map_err(SimError::io(format!("writing {}", dir.join("summary.json").display())))
+    }
+
+    /// A robot that is not asked to act (home, failed, or the run over) hears of no later step
+    /// from the world, so its agent still stands where its last observation put it: its
+    /// observation says where the world put it (its node, position, whether at its goal, the
+    /// step), its map stays as it was.
+    fn bring_up_to_date(&self, obs: &mut Observation, robot: usize) {
+        if self.asked.iter().any(|a| a.robot == robot) {
+            return;
+        }
+        let Some(node) = self.world.position(robot) else { return };
+        obs.step = self.world.step();
+        if node == obs.node {
+            return;
+        }
+        let Some(knowledge) = self.knowledge(robot) else { return };
+        obs.node = node;
+        obs.finished = node == obs.goal;
+        if let Some((x, y)) = knowledge.map.point(NodeId(node)) {
+            obs.position = [x, y];
+        }
+        obs.options.clear();
+        obs.advice = 0;
+        obs.advised = false;
     }
 
     /// The summary of the run so far (its end once [`Env::is_over`]).

@@ -204,6 +204,11 @@ fn an_observation_is_the_robots_own_map() {
             }
             // The group is this step's roster and includes the robot; options are its neighbours.
             assert!(obs.group.contains(&(robot as u32)));
+            if !env.asked().iter().any(|a| a.robot == robot) {
+                // Home: no later step reached its agent; the observation has where it ended.
+                assert!(obs.finished && obs.options.is_empty(), "robot {robot}");
+                continue;
+            }
             assert_eq!(obs.node, knowledge.node.0);
             let mut true_neighbours: Vec<u32> = scenario
                 .edges
@@ -340,4 +345,36 @@ fn a_robot_that_stays_on_a_support_node_supports_with_auto_supports() {
     assert_eq!((supported.supports[0].supporter, supported.supports[0].receiver), (1, 0));
     assert!(supported.costs[0] < alone.costs[0], "{} against {}", supported.costs[0], alone.costs[0]);
     assert_eq!(supported.actions[1].supports, Some(0));
+}
+
+#[test]
+fn robots_released_at_home_let_the_run_play_out() {
+    // hpr-plus keeps robots at their goal as supporters, so they are asked every step: released
+    // to their agents once home, the run goes on by itself to the built-in run's end.
+    let scenario = scenarios::builtin_default();
+    let reference = run_scenario(&scenario, &options("hpr-plus"), |_| {}).unwrap();
+    let n = scenario.robots.len();
+    let mut env = Env::new(&scenario, &options("hpr-plus"), &vec![true; n]).unwrap();
+    let mut released = vec![false; n];
+    while !env.is_over() {
+        let asked: Vec<usize> = env.asked().iter().map(|a| a.robot).filter(|r| !released[*r]).collect();
+        if asked.is_empty() {
+            break;
+        }
+        env.advise(&asked);
+        let moves: Vec<_> =
+            env.asked().iter().filter(|a| !released[a.robot]).map(|a| (a.robot, a.advice.unwrap().move_to)).collect();
+        let stepped = env.act(&moves).unwrap();
+        let last = stepped.events.last().unwrap();
+        let home: Vec<usize> =
+            (0..n).filter(|&r| !released[r] && last.next_positions[r] as usize == scenario.robots[r].goal).collect();
+        for &r in &home {
+            released[r] = true;
+            // Where the world put it, though its agent heard of no later step.
+            assert_eq!(env.observation(r).map(|o| (o.node, o.finished)), Some((last.next_positions[r], true)));
+        }
+        env.release(&home);
+    }
+    assert!(env.is_over(), "the released robots' agents played the run to its end");
+    assert_eq!(summary_json(&env.summary()), summary_json(&reference.summary));
 }

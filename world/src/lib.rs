@@ -305,7 +305,7 @@ impl World {
     }
 
     pub fn is_failed(&self, robot_idx: usize) -> bool {
-        self.robots[robot_idx].failed
+        self.robots.get(robot_idx).is_some_and(|r| r.failed)
     }
 
     /// Ends the run early (a signal): the next turn is the `Finish` round.
@@ -381,6 +381,11 @@ impl World {
                 busy[receiver] = true;
             }
         }
+    }
+
+    /// The node robot `robot_idx` stands on now (the end of the last step charged).
+    pub fn position(&self, robot_idx: usize) -> Option<u32> {
+        self.robots.get(robot_idx).map(|r| r.node)
     }
 
     /// The violations recorded so far, in the order they happened.
