@@ -13,7 +13,6 @@ import operator
 import os
 from typing import Any
 
-import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
@@ -56,14 +55,14 @@ class _Source:
         else:
             raise TypeError(f"scenario must be a path or an hpr_sim.Scenario, not {type(scenario).__name__}")
 
-    def make(self, seed: int | None) -> tuple[_core.Scenario, int | None]:
-        """The scenario and the run seed for an episode seeded with ``seed``."""
+    def make(self, seed: int | None) -> _core.Scenario:
+        """The scenario of an episode seeded with ``seed`` (also the run's seed)."""
         if self.generate is None:
-            return self._fixed, seed
+            return self._fixed
         config = dict(self.generate)
         if seed is not None:
             config["seed"] = int(seed)
-        return _core.Scenario.generate(json.dumps(config)), seed
+        return _core.Scenario.generate(json.dumps(config))
 
     def default_max_degree(self, first: _core.Scenario) -> int:
         if self.generate is None:
@@ -106,7 +105,7 @@ class _Run:
         self.delta = map_view == "delta"
         self.first_seed = None if seed is None else checked_seed(seed)
         self.stride = 1
-        first, _ = source.make(seed)
+        first = source.make(seed)
         self.shape = (first.n_nodes, first.n_robots, first.n_types)
         n_nodes, n_robots, n_types = self.shape
         if policy_robots is None:
@@ -129,7 +128,6 @@ class _Run:
         self.cycles = 0
         self.maps: dict[int, dict] = {}
         self.held: dict[int, tuple] = {}
-        self.options: dict[int, np.ndarray] = {}
         self.history: list[dict] = []
         self.invalid: set[str] = set()
 
@@ -151,7 +149,7 @@ class _Run:
     def plan_reset(self, seed):
         """What ``Batch.reset`` needs for this run's next episode; ``finish_reset`` commits it."""
         next_seed = self.next_seed(seed)
-        scenario, run_seed = self.source.make(next_seed)
+        scenario = self.source.make(next_seed)
         shape = (scenario.n_nodes, scenario.n_robots, scenario.n_types)
         if shape != self.shape:
             raise ValueError(
@@ -165,7 +163,7 @@ class _Run:
         # A group's joint step serves a built-in robot or an advice; with neither, no leader
         # plans (the exchange still runs).
         group_plans = self.advice or not all(driven)
-        return (self.k, scenario, driven, run_seed, group_plans, self.auto_supports, self.record)
+        return (self.k, scenario, driven, next_seed, group_plans, self.auto_supports, self.record)
 
     def finish_reset(self):
         self.seed, self.scenario = self.pending

@@ -66,7 +66,7 @@ class HprVecEnv:
             run.stride = num_envs
             if run.first_seed is None and source.generate is None:
                 # A fixed scenario: run 0 is the scenario's own run, run k the same with seed + k.
-                run.first_seed = (source.make(None)[0].seed + k) % 2**64
+                run.first_seed = (source.make(None).seed + k) % 2**64
         first = self._runs[0]
         self.possible_agents = list(first.possible_agents)
         self.observation_space = first.observation_space

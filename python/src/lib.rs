@@ -302,10 +302,7 @@ impl Batch {
             .iter()
             .map(|a| {
                 let options: Vec<u32> = a.options.iter().map(|n| n.0).collect();
-                let advice =
-                    a.advice.and_then(|advice| advice.move_to).and_then(|to| a.options.iter().position(|&o| o == to));
-                let advice = advice.map_or(0, |i| i + 1);
-                (a.robot, a.node.0, options, advice as u32)
+                (a.robot, a.node.0, options, a.advice_index().unwrap_or(0))
             })
             .collect())
     }
@@ -325,9 +322,7 @@ impl Batch {
 
     fn is_failed(&self, k: usize, robot: usize) -> PyResult<bool> {
         let env = self.env(k)?;
-        if robot >= env.n_robots() {
-            return Err(PyIndexError::new_err(format!("no robot {robot} (the run has {})", env.n_robots())));
-        }
+        check_robots(&env, &[robot])?;
         Ok(env.is_failed(robot))
     }
 
@@ -337,9 +332,7 @@ impl Batch {
     fn release(&self, py: Python<'_>, k: usize, robots: Vec<usize>) -> PyResult<()> {
         let mut guard = self.env(k)?;
         let env: &mut Env = &mut guard;
-        if let Some(&robot) = robots.iter().find(|&&r| r >= env.n_robots()) {
-            return Err(PyIndexError::new_err(format!("no robot {robot} (the run has {})", env.n_robots())));
-        }
+        check_robots(env, &robots)?;
         py.detach(move || env.release(&robots));
         Ok(())
     }
@@ -368,9 +361,7 @@ impl Batch {
             .iter()
             .map(|h| h.map(|(version, nodes, edges, sensed)| MapCursor { version, nodes, edges, sensed }))
             .collect();
-        if let Some(&robot) = robots.iter().find(|&&r| r >= env.n_robots()) {
-            return Err(PyIndexError::new_err(format!("no robot {robot} (the run has {})", env.n_robots())));
-        }
+        check_robots(env, &robots)?;
         let built: Vec<Option<Observation>> = py.detach(move || {
             if advice {
                 env.advise(&robots);
@@ -458,6 +449,14 @@ impl Batch {
     }
 }
 
+/// Robot indices of a run, or an `IndexError` naming the first that is not one.
+fn check_robots(env: &Env, robots: &[usize]) -> PyResult<()> {
+    match robots.iter().find(|&&r| r >= env.n_robots()) {
+        Some(robot) => Err(PyIndexError::new_err(format!("no robot {robot} (the run has {})", env.n_robots()))),
+        None => Ok(()),
+    }
+}
+
 fn le_bytes<T: Copy, const N: usize>(values: &[T], to_bytes: impl Fn(T) -> [u8; N]) -> Vec<u8> {
     let mut out = Vec::with_capacity(values.len() * N);
     for &v in values {
@@ -483,11 +482,11 @@ fn observation_dict<'py>(py: Python<'py>, obs: &Observation) -> PyResult<Bound<'
     d.set_item("goal_position", obs.goal_position.to_vec())?;
     d.set_item("finished", obs.finished)?;
     d.set_item("options", ids(py, &obs.options))?;
-    if obs.advised {
-        d.set_item("advice", obs.advice)?;
+    if let Some(advice) = obs.advice {
+        d.set_item("advice", advice)?;
     }
-    d.set_item("map_version", obs.map_version)?;
     let size = obs.map_size;
+    d.set_item("map_version", size.version)?;
     d.set_item("map_size", (size.version, size.nodes, size.edges, size.sensed))?;
     d.set_item("map_from", obs.map_from.map(|f| (f.nodes, f.edges, f.sensed)))?;
     d.set_item("heard", ids(py, &obs.heard))?;

@@ -50,6 +50,14 @@ pub struct Asked {
     pub advice: Option<Action>,
 }
 
+impl Asked {
+    /// The advice as an action index (0 stays, `i + 1` moves to `options[i]`), once asked for.
+    pub fn advice_index(&self) -> Option<u32> {
+        let advice = self.advice?;
+        Some(advice.move_to.and_then(|to| self.options.iter().position(|&o| o == to)).map_or(0, |i| i as u32 + 1))
+    }
+}
+
 /// Why a step could not be played. Nothing was played: the step can be asked again.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum EnvError {
@@ -122,6 +130,8 @@ pub struct Env {
     /// answer), kept until the caller's moves come.
     held: Vec<(usize, Answer)>,
     asked: Vec<Asked>,
+    /// Where each robot is in `asked`, by robot: lookups stay O(1) whatever the team's size.
+    asked_at: Vec<Option<usize>>,
     over: bool,
     /// Events and violations of turns played since the last `act` returned.
     events: Vec<StepEvent>,
@@ -181,6 +191,7 @@ impl Env {
             started: Instant::now(),
             held: Vec::new(),
             asked: Vec::new(),
+            asked_at: vec![None; n_robots],
             over: false,
             events: Vec::new(),
             violations_seen: 0,
@@ -211,6 +222,11 @@ impl Env {
         &self.asked
     }
 
+    /// Robot `robot`'s turn to act this step, if it has one.
+    fn asked_of(&self, robot: usize) -> Option<&Asked> {
+        self.asked.get((*self.asked_at.get(robot)?)?)
+    }
+
     /// Whether a robot is failed (its agent panicked, say): it stays where it is.
     pub fn is_failed(&self, robot: usize) -> bool {
         self.world.is_failed(robot)
@@ -224,8 +240,7 @@ impl Env {
     /// What robot `robot` knows now, as flat arrays ([`Observation`]).
     pub fn observation(&self, robot: usize) -> Option<Observation> {
         let knowledge = self.knowledge(robot)?;
-        let asked = self.asked.iter().find(|a| a.robot == robot);
-        let mut obs = Observation::of(&knowledge, asked, None);
+        let mut obs = Observation::of(&knowledge, self.asked_of(robot), None);
         self.bring_up_to_date(&mut obs, robot);
         Some(obs)
     }
@@ -254,10 +269,7 @@ impl Env {
         let inputs: Vec<Option<ObservationInput<'_>>> = robots
             .iter()
             .enumerate()
-            .map(|(i, &robot)| {
-                let asked = self.asked.iter().find(|a| a.robot == robot);
-                Some((self.knowledge(robot)?, asked, since.get(i).copied().flatten()))
-            })
+            .map(|(i, &robot)| Some((self.knowledge(robot)?, self.asked_of(robot), since.get(i).copied().flatten())))
             .collect();
         let mut built: Vec<Option<Observation>> = inputs
             .into_par_iter()
@@ -298,7 +310,7 @@ impl Env {
     /// observation says where the world put it (its node, position, whether at its goal, the
     /// step), its map stays as it was.
     fn bring_up_to_date(&self, obs: &mut Observation, robot: usize) {
-        if self.asked.iter().any(|a| a.robot == robot) {
+        if self.asked_of(robot).is_some() {
             return;
         }
         let Some(node) = self.world.position(robot) else { return };
@@ -313,8 +325,7 @@ impl Env {
             obs.position = [x, y];
         }
         obs.options.clear();
-        obs.advice = 0;
-        obs.advised = false;
+        obs.advice = None;
     }
 
     /// The summary of the run so far (its end once [`Env::is_over`]).
@@ -328,15 +339,20 @@ impl Env {
     /// the next one a driven robot must act in.
     pub fn act(&mut self, moves: &[(usize, Option<NodeId>)]) -> Result<Stepped, EnvError> {
         self.check_moves(moves)?;
-        let unmoved: Vec<usize> =
-            self.asked.iter().map(|a| a.robot).filter(|r| !moves.iter().any(|(m, _)| m == r)).collect();
+        // Each robot's move, by robot (checked: asked robots, once each).
+        let mut move_of: Vec<Option<Option<NodeId>>> = vec![None; self.slots.len()];
+        for &(robot, to) in moves {
+            move_of[robot] = Some(to);
+        }
+        let unmoved: Vec<usize> = self.asked.iter().map(|a| a.robot).filter(|&r| move_of[r].is_none()).collect();
         self.advise(&unmoved);
         let mut replies = std::mem::take(&mut self.held);
         let mut chosen = vec![false; self.slots.len()];
         let mut actions = vec![Action::STAY; self.slots.len()];
         let mut steps = Vec::new();
+        self.asked_at.fill(None);
         for asked in std::mem::take(&mut self.asked) {
-            let to = moves.iter().find(|(r, _)| *r == asked.robot).map(|(_, to)| *to);
+            let to = move_of[asked.robot];
             self.slots[asked.robot].pending = None;
             let action = match (to, asked.advice) {
                 (None, advice) => advice.unwrap_or(Action::STAY),
@@ -376,9 +392,9 @@ impl Env {
     /// already are left as they are), across the machine's cores.
     pub fn advise(&mut self, robots: &[usize]) {
         let mut wanted = vec![false; self.slots.len()];
-        for asked in &self.asked {
-            if asked.advice.is_none() && robots.contains(&asked.robot) {
-                wanted[asked.robot] = true;
+        for &robot in robots {
+            if self.asked_of(robot).is_some_and(|a| a.advice.is_none()) {
+                wanted[robot] = true;
             }
         }
         let count = wanted.iter().filter(|w| **w).count();
@@ -398,8 +414,8 @@ impl Env {
                 self.world.mark_failed_because(robot, why);
                 Action::STAY
             });
-            if let Some(asked) = self.asked.iter_mut().find(|a| a.robot == robot) {
-                asked.advice = Some(action);
+            if let Some(i) = self.asked_at[robot] {
+                self.asked[i].advice = Some(action);
             }
         }
     }
@@ -410,15 +426,14 @@ impl Env {
             return Err(EnvError::Over);
         }
         let step = self.world.step();
-        let mut seen = vec![false; self.asked.len()];
+        let mut seen = vec![false; self.slots.len()];
         for &(robot, to) in moves {
-            let Some(i) = self.asked.iter().position(|a| a.robot == robot) else {
+            let Some(asked) = self.asked_of(robot) else {
                 return Err(EnvError::NotAsked { robot, step });
             };
-            if std::mem::replace(&mut seen[i], true) {
+            if std::mem::replace(&mut seen[robot], true) {
                 return Err(EnvError::Twice { robot });
             }
-            let asked = &self.asked[i];
             if let Some(to) = to {
                 if !asked.options.contains(&to) {
                     return Err(EnvError::NotAnOption {
@@ -469,6 +484,7 @@ impl Env {
                         let knowledge =
                             self.slots[robot].agent.knowledge().expect("an agent asked to act has its setup");
                         let options = neighbours(&knowledge);
+                        self.asked_at[robot] = Some(self.asked.len());
                         self.asked.push(Asked { robot, step, node: knowledge.node, options, advice: None });
                     }
                 }
@@ -600,12 +616,10 @@ pub struct Observation {
     /// Where it may move (action `i + 1` moves to `options[i]`; action 0 stays), by id.
     pub options: Vec<u32>,
     /// The action its built-in agent would take (an index as above), once [`Env::advise`]
-    /// asked for it; 0 otherwise.
-    pub advice: u32,
-    pub advised: bool,
-    /// Changes exactly when the map grows.
-    pub map_version: u64,
-    /// The map's size now ([`MapCursor`]: what a caller holds after reading this).
+    /// asked for it.
+    pub advice: Option<u32>,
+    /// The map's size now ([`MapCursor`]: what a caller holds after reading this; its
+    /// `version` changes exactly when the map grows).
     pub map_size: MapCursor,
     /// Where the map's lists below begin: the caller's cursor when it gave one that fits this
     /// map (they hold what came since), else all zero (they hold the whole map). `None`: the
@@ -647,11 +661,8 @@ impl Observation {
         let robot_type = setup.robot_type as usize;
         let n_types = setup.n_types as usize;
         let position = map.point(knowledge.node).unwrap_or((setup.start.x, setup.start.y));
-        let options = neighbours(knowledge);
-        let advice = asked
-            .and_then(|a| a.advice?.move_to)
-            .and_then(|to| options.iter().position(|&o| o == to))
-            .map_or(0, |i| i as u32 + 1);
+        // An asked robot's options were listed when it was asked.
+        let options = asked.map_or_else(|| neighbours(knowledge), |a| a.options.clone());
         let size = MapCursor {
             version: map.version(),
             nodes: map.n_nodes(),
@@ -677,9 +688,7 @@ impl Observation {
             goal_position: [setup.goal.x, setup.goal.y],
             finished: knowledge.finished,
             options: options.iter().map(|n| n.0).collect(),
-            advice,
-            advised: asked.is_some_and(|a| a.advice.is_some()),
-            map_version: map.version(),
+            advice: asked.and_then(Asked::advice_index),
             map_size: size,
             map_from: from,
             node_ids: Vec::with_capacity(n_nodes),
