@@ -113,7 +113,7 @@ pub static BUILTIN: &[AlgorithmEntry] = &[
         name: "naive",
         summary: "no communication: every robot runs Alg. 1 alone (the paper's baseline)",
         teamwork: Teamwork::Alone,
-        reference_rank: Some(1),
+        reference_rank: Some(2),
         make: |_| Box::new(paper::Paper::naive()),
     },
     AlgorithmEntry {
@@ -135,6 +135,13 @@ pub static BUILTIN: &[AlgorithmEntry] = &[
         summary: "the paper's Alg. 1-3: handshake, map exchange, group plans by Alg. 2 with C1 + C2 + alpha C3",
         teamwork: Teamwork::Groups { finished_robots_stay: false },
         reference_rank: Some(0),
+        make: |_| Box::new(paper::Paper::hpr()),
+    },
+    AlgorithmEntry {
+        name: "hpr-stay",
+        summary: "hpr with finished robots staying in the team (they sense, relay and support): hpr-plus's fair baseline",
+        teamwork: Teamwork::Groups { finished_robots_stay: true },
+        reference_rank: Some(1),
         make: |_| Box::new(paper::Paper::hpr()),
     },
     AlgorithmEntry {
