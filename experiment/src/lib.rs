@@ -426,9 +426,15 @@ fn make_row(
         delivered: 0,
         bytes: 0,
         ratio_to_oracle: None,
+        lower_bound: None,
+        oracle_optimal: None,
+        alone_cost: 0.0,
+        support_savings: 0.0,
+        shortest_path_cost: 0.0,
         mode: mode.to_string(),
         error: None,
     };
+    row.set_references(&scenario.to_problem(), result.as_ref().ok());
     match result {
         Ok(s) => {
             row.set_outcome(&s);

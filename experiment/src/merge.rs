@@ -196,7 +196,8 @@ fn read_rows(dir: &Path, outdated: &mut usize) -> Result<Vec<Row>, ExperimentErr
 }
 
 /// A row without what differs between two makings of one run: the wall clock, the mode,
-/// and what the outputs fill in (the setting's listing, the ratio to the oracle).
+/// and what the outputs fill in from other rows (the setting's listing, the ratio to the
+/// oracle, the scenario's best lower bound and whether the oracle is optimal).
 fn deterministic(row: &Row) -> Row {
     Row {
         setting: Vec::new(),
@@ -204,6 +205,8 @@ fn deterministic(row: &Row) -> Row {
         wall_ms: 0.0,
         mode: String::new(),
         ratio_to_oracle: None,
+        lower_bound: None,
+        oracle_optimal: None,
         ..row.clone()
     }
 }

@@ -56,6 +56,19 @@ pub struct Row {
     /// This run's cost over the oracle's on the same scenario (filled in when the results
     /// are written; `None` without an oracle run or when it failed).
     pub ratio_to_oracle: Option<f64>,
+    /// No plan of the scenario costs less: the relaxation bound (each robot's shortest path
+    /// with every risky edge at its best supported cost), raised to the oracle's bound when an
+    /// oracle ran on the scenario (filled in when the results are written).
+    pub lower_bound: Option<f64>,
+    /// Whether the oracle's cost on this scenario (`ratio_to_oracle`'s reference) is proven
+    /// optimal; `None` without an oracle run.
+    pub oracle_optimal: Option<bool>,
+    /// What the robots' walked paths would cost crossing every edge alone.
+    pub alone_cost: f64,
+    /// What supports saved: `alone_cost - total_cost`.
+    pub support_savings: f64,
+    /// The scenario's cost without coordination: every robot's shortest path alone.
+    pub shortest_path_cost: f64,
     /// `multi-process` or `in-process`.
     pub mode: String,
     /// Why the run failed (then the numbers above are zero and it is left out of statistics).
@@ -91,6 +104,34 @@ impl Row {
         self.messages = s.messages.sent;
         self.delivered = s.messages.delivered;
         self.bytes = s.messages.bytes;
+        if let Some(oracle) = &s.oracle {
+            self.lower_bound = Some(self.lower_bound.map_or(oracle.lower_bound, |b| b.max(oracle.lower_bound)));
+            self.oracle_optimal = Some(oracle.optimal);
+        }
+    }
+
+    /// Fills in the references of the scenario (`lower_bound` from the relaxation,
+    /// `shortest_path_cost`) and, from the run's summary, how its cost splits (`alone_cost`,
+    /// `support_savings`).
+    pub fn set_references(&mut self, problem: &tcgre::Problem, summary: Option<&world::report::Summary>) {
+        let mut cache = tcgre::DistanceCache::new();
+        self.lower_bound = tcgre::exact::relaxation_bound(problem, &mut cache).ok().map(tcgre::cost_to_f64);
+        self.shortest_path_cost = tcgre::nocoord::no_coordination_cost(problem).map_or(0.0, tcgre::cost_to_f64);
+        let Some(summary) = summary else { return };
+        let graph = &problem.graph;
+        let alone: tcgre::Cost = summary
+            .robots
+            .iter()
+            .filter_map(|robot| {
+                let robot_type = problem.robots.get(robot.id as usize)?.robot_type;
+                let walked = robot.path.windows(2).filter(|w| w[0] != w[1]);
+                walked
+                    .map(|w| Some(graph.edges[graph.edge_between(w[0], w[1], robot_type)? as usize].cost[robot_type]))
+                    .sum::<Option<tcgre::Cost>>()
+            })
+            .sum();
+        self.alone_cost = tcgre::cost_to_f64(alone);
+        self.support_savings = tcgre::cost_to_f64(alone - summary.total_cost_micro);
     }
 }
 
@@ -181,7 +222,7 @@ const fn column(name: &'static str, json: fn(&Row) -> Value, csv: fn(&Row) -> St
 
 /// The columns after the settings, in order: the run (seed, algorithm, how it was made, the
 /// scenario), then its measures.
-const COLUMNS: [Column; 23] = [
+const COLUMNS: [Column; 28] = [
     column("seed", |r| Value::from(r.seed), |r| r.seed.to_string()),
     column("algo", |r| Value::from(r.algo.as_str()), |r| csv_field(&r.algo)),
     column("solver", |r| Value::from(r.solver.as_str()), |r| csv_field(&r.solver)),
@@ -208,6 +249,19 @@ const COLUMNS: [Column; 23] = [
         |r| r.ratio_to_oracle.map_or(Value::Null, Value::from),
         |r| r.ratio_to_oracle.map(|x| format!("{x:.6}")).unwrap_or_default(),
     ),
+    column(
+        "lower_bound",
+        |r| r.lower_bound.map_or(Value::Null, Value::from),
+        |r| r.lower_bound.map(|x| format!("{x:.6}")).unwrap_or_default(),
+    ),
+    column(
+        "oracle_optimal",
+        |r| r.oracle_optimal.map_or(Value::Null, |o| Value::from(u8::from(o))),
+        |r| r.oracle_optimal.map(|o| u8::from(o).to_string()).unwrap_or_default(),
+    ),
+    column("alone_cost", |r| Value::from(r.alone_cost), |r| format!("{:.6}", r.alone_cost)),
+    column("support_savings", |r| Value::from(r.support_savings), |r| format!("{:.6}", r.support_savings)),
+    column("shortest_path_cost", |r| Value::from(r.shortest_path_cost), |r| format!("{:.6}", r.shortest_path_cost)),
     // Empty for a run without failure: a string column all the same (docs/experiments.md).
     column(
         "error",
@@ -273,6 +327,12 @@ struct Line {
     delivered: u64,
     bytes: u64,
     ratio_to_oracle: Option<f64>,
+    lower_bound: Option<f64>,
+    #[serde(default, with = "zero_one_option")]
+    oracle_optimal: Option<bool>,
+    alone_cost: f64,
+    support_savings: f64,
+    shortest_path_cost: f64,
     mode: String,
     error: Option<String>,
     /// The setting columns (and any column this version does not know).
@@ -321,6 +381,11 @@ impl<'de> Deserialize<'de> for Row {
             delivered: line.delivered,
             bytes: line.bytes,
             ratio_to_oracle: line.ratio_to_oracle,
+            lower_bound: line.lower_bound,
+            oracle_optimal: line.oracle_optimal,
+            alone_cost: line.alone_cost,
+            support_savings: line.support_savings,
+            shortest_path_cost: line.shortest_path_cost,
             mode: line.mode,
             error: line.error,
         })
@@ -378,12 +443,29 @@ mod zero_one {
     }
 }
 
+mod zero_one_option {
+    use serde::{Deserialize, Deserializer};
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Option<bool>, D::Error> {
+        match Option::<u8>::deserialize(deserializer)? {
+            None => Ok(None),
+            Some(0) => Ok(Some(false)),
+            Some(1) => Ok(Some(true)),
+            Some(other) => Err(serde::de::Error::custom(format!("expected 0 or 1, found {other}"))),
+        }
+    }
+}
+
+/// Columns added since the first `results.jsonl`: a row without one of them was written by an
+/// older hpr and its run is made again.
+const OUTDATED_WITHOUT: [&str; 2] = ["makespan", "alone_cost"];
+
 /// What [`read_jsonl`] found.
 #[derive(Debug, Default, PartialEq)]
 pub struct ReadRows {
     pub rows: Vec<Row>,
     /// Rows written by an older version of hpr, without the measures this one writes
-    /// (`makespan` and the rest): left out, so their runs are made again.
+    /// (`makespan`, `alone_cost` and the rest): left out, so their runs are made again.
     pub outdated: usize,
 }
 
@@ -408,8 +490,9 @@ pub fn read_jsonl(path: &Path) -> Result<ReadRows, String> {
         // The row is read from the text, not from a `Value`, whose objects sort their keys:
         // the setting keeps the file's (sweep) order.
         let parsed = serde_json::from_str::<Value>(line).and_then(|value| {
-            let outdated =
-                value.as_object().is_some_and(|o| o.contains_key("total_cost") && !o.contains_key("makespan"));
+            let outdated = value.as_object().is_some_and(|o| {
+                o.contains_key("total_cost") && OUTDATED_WITHOUT.iter().any(|column| !o.contains_key(*column))
+            });
             if outdated {
                 Ok(None)
             } else {
@@ -432,18 +515,28 @@ pub fn read_jsonl(path: &Path) -> Result<ReadRows, String> {
     Ok(read)
 }
 
-/// Fills in `ratio_to_oracle` from the oracle rows of the same scenarios.
+/// Fills in `ratio_to_oracle` and `oracle_optimal` from the oracle rows of the same scenarios,
+/// and gives every row of a scenario the best `lower_bound` any of its rows holds.
 pub fn fill_ratios(rows: &mut [Row]) {
-    let oracle: BTreeMap<String, f64> = rows
+    let oracle: BTreeMap<String, (f64, Option<bool>)> = rows
         .iter()
         .filter(|r| {
             agent::algorithms::is_full_knowledge(&r.algo) && r.ok() && r.success_rate == 1.0 && r.total_cost > 0.0
         })
-        .map(|r| (r.scenario_hash.clone(), r.total_cost))
+        .map(|r| (r.scenario_hash.clone(), (r.total_cost, r.oracle_optimal)))
         .collect();
+    let mut bounds: BTreeMap<String, f64> = BTreeMap::new();
+    for row in rows.iter().filter(|r| r.ok()) {
+        if let Some(bound) = row.lower_bound {
+            let best = bounds.entry(row.scenario_hash.clone()).or_insert(bound);
+            *best = best.max(bound);
+        }
+    }
     for row in rows {
-        row.ratio_to_oracle =
-            if row.ok() { oracle.get(&row.scenario_hash).map(|&o| round6(row.total_cost / o)) } else { None };
+        let reference = oracle.get(&row.scenario_hash);
+        row.ratio_to_oracle = if row.ok() { reference.map(|&(o, _)| round6(row.total_cost / o)) } else { None };
+        row.oracle_optimal = reference.and_then(|&(_, optimal)| optimal);
+        row.lower_bound = bounds.get(&row.scenario_hash).copied().or(row.lower_bound);
     }
 }
 

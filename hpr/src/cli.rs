@@ -80,7 +80,7 @@ fn algo_values() -> PossibleValuesParser {
 fn solver_values(with_auto: bool) -> PossibleValuesParser {
     let auto = with_auto.then(|| {
         PossibleValue::new("auto")
-            .help("JSG (optimal) where it fits (3 robots, 5 million states), else the better of CES and RHOC-A*")
+            .help("JSG (optimal) where it fits (3 robots, 5 million states), else the better of CES and RHOC-A*, improved on or proven optimal by the exact search (2 million states)")
     });
     PossibleValuesParser::new(
         auto.into_iter().chain(tcgre::solvers::SOLVERS.iter().map(|s| PossibleValue::new(s.name).help(s.summary))),

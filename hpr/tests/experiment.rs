@@ -199,10 +199,10 @@ fn quick_runs_the_paper_grid_on_fewer_graphs() {
     let output = hpr(&["experiment", "--quick", "--out", out.to_str().unwrap()]);
     assert!(output.status.success(), "{}", text(&output));
     let rows = deterministic_rows(&out);
-    // 3 types x 3 sensing x 3 communication factors x 2 graphs x 6 algorithms.
-    assert_eq!(rows.len(), 324);
+    // 3 types x 3 sensing x 3 communication factors x 2 graphs x 7 algorithms.
+    assert_eq!(rows.len(), 378);
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
-    for algo in ["naive", "no-c3", "eps", "hpr", "hpr-plus", "oracle"] {
+    for algo in ["naive", "no-c3", "eps", "hpr", "hpr-stay", "hpr-plus", "oracle"] {
         assert!(summary.contains(&format!("| {algo} | 54 |")), "{algo}: {summary}");
     }
     for chart in ["cost", "runtime", "cost_vs_comm_factor", "cost_vs_sensing_factor", "runtime_vs_n_types"] {

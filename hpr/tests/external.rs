@@ -158,7 +158,7 @@ fn the_built_in_agent_behind_the_bridge_gives_the_built_in_results() {
     assert!(out.status.success(), "{}", text(&out));
     let bridge = format!("{} agent-json", common::HPR);
     for scenario in [None, Some(generated.to_str().unwrap())] {
-        for algo in ["naive", "no-c3", "eps", "hpr", "hpr-plus", "oracle"] {
+        for algo in ["naive", "no-c3", "eps", "hpr", "hpr-stay", "hpr-plus", "oracle"] {
             let run = |name: &str, extra: &[&str]| {
                 let folder = dir.join(format!("{name}-{algo}-{}", scenario.is_some()));
                 let mut args = vec!["run"];
@@ -427,10 +427,12 @@ fn the_help_lists_the_registries() {
     for (name, line) in [
         ("naive", "no communication"),
         ("hpr", "the paper's Alg. 1-3: handshake"),
+        ("hpr-stay", "hpr with finished robots staying"),
         ("hpr-plus", "this project's algorithm"),
         ("oracle", "full knowledge"),
         ("rhoca", "receding-horizon"),
         ("jsg", "A* over the joint state graph"),
+        ("exact", "A* over serial plans"),
     ] {
         for (which, help) in [("run", &run), ("experiment", &experiment)] {
             assert!(help.lines().any(|l| l.contains(name) && l.contains(line)), "{which} --help lacks {name}: {help}");

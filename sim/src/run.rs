@@ -103,7 +103,6 @@ impl MapRecording {
 pub struct Prepared {
     pub world: World,
     pub planning: Duration,
-    pub oracle_solver: Option<&'static str>,
 }
 
 /// Builds the world of a run. The oracle's central solve happens here.
@@ -114,15 +113,16 @@ pub fn prepare(scenario: &Scenario, options: &RunOptions) -> Result<Prepared, Si
     config.solver = options.solver.clone();
     config.record_maps = options.maps.records(scenario);
     let t0 = Instant::now();
-    let (scripts, oracle_solver) = if options.algo.central() {
+    let scripts = if options.algo.central() {
         let plan = world::oracle::plan(scenario).map_err(SimError::Unsolvable)?;
-        (Some(plan.scripts), Some(plan.solver))
+        config.oracle = Some(plan.report);
+        Some(plan.scripts)
     } else {
-        (None, None)
+        None
     };
     let planning = t0.elapsed();
     let world = World::new(scenario, config, scripts).map_err(|e| SimError::BadScenario(e.to_string()))?;
-    Ok(Prepared { world, planning, oracle_solver })
+    Ok(Prepared { world, planning })
 }
 
 /// Runs a scenario in this process; the output holds the events.

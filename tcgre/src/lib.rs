@@ -1,5 +1,6 @@
 //! Full-knowledge TCGRE: the problem model ([`model`]), the cost rules and plan checker
-//! ([`check`]), and the solvers: exact joint-state-graph search ([`jsg`]), coordination
+//! ([`check`]), and the solvers: exact joint-state-graph search ([`jsg`]), exact search over
+//! serial plans for larger teams ([`exact`]), coordination
 //! exhaustive search ([`ces`]), receding-horizon optimistic cooperative A* ([`rhoca`]) and the
 //! no-coordination baseline ([`nocoord`]); [`solvers`] is the registry every caller reads.
 //!
@@ -12,6 +13,7 @@ pub mod check;
 mod common;
 mod coord;
 pub mod dist;
+pub mod exact;
 pub mod jsg;
 pub mod model;
 pub mod nocoord;

@@ -3,7 +3,7 @@
 //! their help text, the agents' Alg. 2 and the reports all read this list, so adding a solver
 //! is its own module plus one line in [`SOLVERS`].
 
-use crate::{ces, jsg, rhoca, DistanceCache, Problem, Solution, SolveError};
+use crate::{ces, exact, jsg, rhoca, DistanceCache, Problem, Solution, SolveError};
 
 /// The numbers a solver may read; each uses those it needs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -61,6 +61,12 @@ pub static SOLVERS: &[SolverEntry] = &[
         solve: |problem, params, cache| {
             jsg::solve_with(problem, &jsg::JsgOptions { max_expansions: params.max_states }, cache)
         },
+    },
+    SolverEntry {
+        name: "exact",
+        summary: "A* over serial plans (one robot moves per step, same optimum): optimal for larger teams than JSG, a budget of states",
+        optimal: true,
+        solve: |problem, params, cache| exact::solve_with(problem, params.max_states, cache),
     },
 ];
 

@@ -6,6 +6,7 @@ use proptest::prelude::*;
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 use tcgre::dist::DistanceCache;
+use tcgre::exact::{ExactOptions, Outcome};
 use tcgre::jsg::JsgOptions;
 use tcgre::{charge_step, check_plan, nocoord, Cost, Edge, Graph, Node, Problem, Robot, Solution, SupportClaim};
 
@@ -245,6 +246,33 @@ proptest! {
     }
 
     #[test]
+    fn exact_is_optimal(seed in any::<u64>(), n_nodes in 3usize..=7, n_types in 1usize..=3, n_robots in 1usize..=4) {
+        let problem = instance(seed, n_nodes, n_types, n_robots);
+        let optimum = brute_force_optimum(&problem);
+        let exact = tcgre::exact::solve_with(&problem, 1 << 22, &mut DistanceCache::new()).unwrap();
+        assert_rechecks(&problem, &exact, "exact");
+        prop_assert_eq!(exact.total_cost, optimum);
+        let relaxation = tcgre::exact::relaxation_bound(&problem, &mut DistanceCache::new()).unwrap();
+        prop_assert!(relaxation <= optimum);
+        // Told of a plan of the optimal cost, it proves that nothing is cheaper; told of a
+        // dearer one, it finds the optimum; out of budget, it bounds the optimum from below.
+        let bounded = |upper_bound, max_states| {
+            let options = ExactOptions { max_states, upper_bound };
+            tcgre::exact::search(&problem, &options, &mut DistanceCache::new()).unwrap()
+        };
+        prop_assert_eq!(bounded(Some(optimum), 1 << 22), Outcome::BoundIsOptimal);
+        match bounded(Some(optimum + 1), 1 << 22) {
+            Outcome::Optimal(found) => prop_assert_eq!(found.total_cost, optimum),
+            other => prop_assert!(false, "{:?}", other),
+        }
+        match bounded(None, 2) {
+            Outcome::Unfinished { lower_bound } => prop_assert!(relaxation <= lower_bound && lower_bound <= optimum),
+            Outcome::Optimal(found) => prop_assert_eq!(found.total_cost, optimum),
+            Outcome::BoundIsOptimal => prop_assert!(false, "no bound was given"),
+        }
+    }
+
+    #[test]
     fn larger_teams_stay_valid(
         seed in any::<u64>(),
         n_nodes in 4usize..=10,
@@ -264,6 +292,15 @@ proptest! {
         let local = tcgre::rhoca::solve_with_options(&problem, &options, &mut DistanceCache::new()).unwrap();
         assert_rechecks(&problem, &local, "rhoca, over its table budget");
         prop_assert!(local.total_cost <= no_coordination);
+        let options = ExactOptions { max_states: 200_000, upper_bound: None };
+        match tcgre::exact::search(&problem, &options, &mut DistanceCache::new()).unwrap() {
+            Outcome::Optimal(exact) => {
+                assert_rechecks(&problem, &exact, "exact");
+                prop_assert!(exact.total_cost <= ces.total_cost.min(rhoca.total_cost));
+            }
+            Outcome::Unfinished { lower_bound } => prop_assert!(lower_bound <= ces.total_cost.min(rhoca.total_cost)),
+            Outcome::BoundIsOptimal => prop_assert!(false, "no bound was given"),
+        }
     }
 
     #[test]

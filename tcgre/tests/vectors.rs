@@ -98,11 +98,13 @@ fn assert_checks(vector: &Vector, solver: &str, solution: &Solution) {
 }
 
 #[test]
-fn jsg_matches_reference_optimum() {
+fn exact_solvers_match_reference_optimum() {
     for vector in all_vectors() {
-        let solution = find("jsg").unwrap().run(&vector.problem, &SolverParams::default()).unwrap();
-        assert_checks(&vector, "jsg", &solution);
-        assert_eq!(solution.total_cost, vector.optimal_cost, "{}: JSG optimum", vector.name);
+        for solver in ["jsg", "exact"] {
+            let solution = find(solver).unwrap().run(&vector.problem, &SolverParams::default()).unwrap();
+            assert_checks(&vector, solver, &solution);
+            assert_eq!(solution.total_cost, vector.optimal_cost, "{}: {solver} optimum", vector.name);
+        }
     }
 }
 

@@ -141,6 +141,7 @@ fn summary(events: &[StepEvent]) -> Summary {
         rounds_capped: 0,
         bad_messages: 0,
         maps_recorded: true,
+        oracle: None,
         timing: Timing::default(),
     }
 }

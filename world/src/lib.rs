@@ -57,11 +57,21 @@ pub struct WorldConfig {
     pub stall_steps: u32,
     /// Record what every robot's map gains each step (events' `learned`, for the replay).
     pub record_maps: bool,
+    /// The oracle's plan as a reference, reported in the summary (oracle runs).
+    pub oracle: Option<report::OracleReport>,
 }
 
 impl WorldConfig {
     pub fn new(algo: AlgoSpec, seed: u64) -> WorldConfig {
-        WorldConfig { algo, solver: "rhoca".into(), seed, round_cap: 64, stall_steps: 3, record_maps: true }
+        WorldConfig {
+            algo,
+            solver: "rhoca".into(),
+            seed,
+            round_cap: 64,
+            stall_steps: 3,
+            record_maps: true,
+            oracle: None,
+        }
     }
 }
 
@@ -837,6 +847,7 @@ impl World {
             rounds_capped: self.rounds_capped,
             bad_messages: self.bad_messages,
             maps_recorded: self.config.record_maps,
+            oracle: self.config.oracle.clone(),
             timing,
         }
     }

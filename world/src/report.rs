@@ -171,7 +171,24 @@ pub struct Summary {
     /// Whether the events record what every robot's map gained (`learned`).
     #[serde(default = "recorded")]
     pub maps_recorded: bool,
+    /// In an oracle run, what its central plan is worth as a reference. Left out of the JSON
+    /// otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub oracle: Option<OracleReport>,
     pub timing: Timing,
+}
+
+/// The oracle's central plan as a reference (`crate::oracle`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OracleReport {
+    /// The solver whose plan the robots replayed: `jsg` or `exact` (optimal), `ces` or `rhoca`.
+    pub solver: String,
+    /// Whether no plan of the scenario costs less than the oracle's plan.
+    pub optimal: bool,
+    /// No plan of the scenario costs less: the plan's cost when it is optimal, else the larger
+    /// of the relaxation bound and what the exact search proved before its budget ran out.
+    pub lower_bound: f64,
+    pub lower_bound_micro: i64,
 }
 
 #[cfg(test)]
@@ -326,6 +343,7 @@ impl Summary {
             rounds_capped: 0,
             bad_messages: 0,
             maps_recorded: false,
+            oracle: None,
             timing: Timing::default(),
         }
     }

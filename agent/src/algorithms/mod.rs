@@ -139,7 +139,8 @@ pub static BUILTIN: &[AlgorithmEntry] = &[
     },
     AlgorithmEntry {
         name: "hpr-stay",
-        summary: "hpr with finished robots staying in the team (they sense, relay and support): hpr-plus's fair baseline",
+        summary:
+            "hpr with finished robots staying in the team (they sense, relay and support): hpr-plus's fair baseline",
         teamwork: Teamwork::Groups { finished_robots_stay: true },
         reference_rank: Some(1),
         make: |_| Box::new(paper::Paper::hpr()),

@@ -40,7 +40,7 @@ fn the_sparse_preset_plans_720_runs_on_connected_sparse_graphs() {
 fn the_paper_configuration_is_the_paper_grid() {
     let config = parse_config("paper", PAPER_CONFIG, false).unwrap();
     let names: Vec<&str> = config.algos.iter().map(AlgoRun::name).collect();
-    assert_eq!(names, ["naive", "no-c3", "eps", "hpr", "hpr-plus", "oracle"]);
+    assert_eq!(names, ["naive", "no-c3", "eps", "hpr", "hpr-stay", "hpr-plus", "oracle"]);
     assert_eq!(config.seeds, (1..=10).collect::<Vec<u64>>());
     let keys: Vec<&str> = config.sweep.iter().map(|(k, _)| k.as_str()).collect();
     assert_eq!(keys, ["n_types", "sensing_factor", "comm_factor"]);
@@ -136,11 +136,11 @@ fn a_bad_value_fails_before_any_run_and_names_the_setting() {
 }
 
 #[test]
-fn the_radio_preset_sweeps_the_budget_for_naive_hpr_and_hpr_plus() {
+fn the_radio_preset_sweeps_the_budget_for_naive_hpr_hpr_stay_hpr_plus_and_the_oracle() {
     let text = include_str!("../../../experiments/radio.toml");
     let config = parse_config("experiments/radio.toml", text, false).unwrap();
     let names: Vec<&str> = config.algos.iter().map(AlgoRun::name).collect();
-    assert_eq!(names, ["naive", "hpr", "hpr-plus"]);
+    assert_eq!(names, ["naive", "hpr", "hpr-stay", "hpr-plus", "oracle"]);
     assert_eq!(config.sweep.len(), 1);
     assert_eq!(config.sweep[0].0, "radio_budget_bytes");
     assert_eq!(config.sweep[0].1[0], Value::from(0), "unlimited first");

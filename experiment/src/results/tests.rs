@@ -27,6 +27,11 @@ pub(crate) fn row(algo: &str, hash: &str, cost: f64) -> Row {
         delivered: 20,
         bytes: 300,
         ratio_to_oracle: None,
+        lower_bound: Some(cost * 0.5),
+        oracle_optimal: None,
+        alone_cost: cost * 1.25,
+        support_savings: cost * 0.25,
+        shortest_path_cost: cost * 1.5,
         mode: "in-process".into(),
         error: None,
     }
@@ -53,6 +58,28 @@ fn ratios_come_from_the_oracle_of_the_same_scenario() {
 }
 
 #[test]
+fn a_scenario_s_rows_share_its_best_lower_bound_and_the_oracle_s_proof() {
+    let mut rows = vec![row("hpr", "a", 6.0), row("oracle", "a", 4.0), row("hpr", "b", 5.0), row("naive", "a", 8.0)];
+    // The relaxation of scenario a is 2.0 in every row; the oracle's search proved 3.5.
+    for r in &mut rows[..2] {
+        r.lower_bound = Some(2.0);
+    }
+    rows[3].lower_bound = Some(2.0);
+    rows[1].lower_bound = Some(3.5);
+    rows[1].oracle_optimal = Some(false);
+    fill_ratios(&mut rows);
+    let bounds: Vec<_> = rows.iter().map(|r| (r.lower_bound, r.oracle_optimal)).collect();
+    assert_eq!(
+        bounds,
+        [(Some(3.5), Some(false)), (Some(3.5), Some(false)), (Some(2.5), None), (Some(3.5), Some(false))]
+    );
+    // Filling again changes nothing.
+    let before = rows.clone();
+    fill_ratios(&mut rows);
+    assert_eq!(rows, before);
+}
+
+#[test]
 fn csv_quotes_what_needs_quoting_and_has_one_column_per_header() {
     let mut failed = row("naive", "b", 0.0);
     failed.error = Some("the agent of robot 0, 2 failed, \"see\" its log".into());
@@ -64,8 +91,14 @@ fn csv_quotes_what_needs_quoting_and_has_one_column_per_header() {
     assert!(lines[0].contains(",total_cost,total_cost_micro,success_rate,robots_at_goal,all_home,steps,makespan,sum_of_arrival_steps,end_reason,"), "{}", lines[0]);
     assert!(lines[1].contains(",6.000000,6000000,1.0000,7,1,4,4,20,all_home,"), "{}", lines[1]);
     // The error column: empty without failure, the reason (quoted as needed) with one.
-    assert!(lines[0].ends_with(",ratio_to_oracle,error"), "{}", lines[0]);
-    assert!(lines[1].ends_with(",,"), "{}", lines[1]);
+    assert!(
+        lines[0].ends_with(
+            ",ratio_to_oracle,lower_bound,oracle_optimal,alone_cost,support_savings,shortest_path_cost,error"
+        ),
+        "{}",
+        lines[0]
+    );
+    assert!(lines[1].ends_with(",,3.000000,,7.500000,1.500000,9.000000,"), "{}", lines[1]);
     assert!(lines[2].ends_with(",\"the agent of robot 0, 2 failed, \"\"see\"\" its log\""), "{}", lines[2]);
 }
 
@@ -248,9 +281,15 @@ fn rows_of_an_older_version_are_counted_and_left_out_and_its_setting_object_or_l
         old.as_object_mut().unwrap().remove(key);
     }
     let outdated = serde_json::to_string(&old).unwrap();
-    std::fs::write(&path, format!("{outdated}\n{with_object}\n{with_list}\n")).unwrap();
+    // A row of the version before the references and the decomposition.
+    let mut before_references: Value = serde_json::to_value(&current).unwrap();
+    for key in ["lower_bound", "oracle_optimal", "alone_cost", "support_savings", "shortest_path_cost"] {
+        before_references.as_object_mut().unwrap().remove(key);
+    }
+    let before_references = serde_json::to_string(&before_references).unwrap();
+    std::fs::write(&path, format!("{outdated}\n{with_object}\n{before_references}\n{with_list}\n")).unwrap();
     let read = read_jsonl(&path).unwrap();
-    assert_eq!(read.outdated, 1);
+    assert_eq!(read.outdated, 2);
     assert_eq!(read.rows, vec![current.clone(), current.clone()]);
     // Written again in this version's format.
     assert_eq!(to_jsonl(&read.rows[..1]), to_jsonl(std::slice::from_ref(&current)));

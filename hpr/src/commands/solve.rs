@@ -7,6 +7,7 @@ use scenarios::Scenario;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
+use tcgre::auto::{AutoSolution, Limits};
 use tcgre::solvers::{SolverEntry, SolverParams};
 use tcgre::{cost_to_f64, SolveError};
 
@@ -16,12 +17,16 @@ pub struct SolveReport {
     pub solver: String,
     /// What was asked for: `auto`, or the solver itself.
     pub requested: String,
-    /// Whether the cost is proven optimal (JSG answered).
+    /// Whether the cost is proven optimal (JSG or the exact search answered, or the exact search
+    /// proved that nothing is cheaper).
     pub optimal: bool,
     /// Why JSG did not answer under `auto`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub jsg_skipped: Option<String>,
     pub cost: f64,
+    /// No plan costs less: the cost when optimal, else the best bound known (the relaxation, or
+    /// under `auto` what the exact search proved before its budget ran out).
+    pub lower_bound: f64,
     pub no_coordination_cost: f64,
     pub robots: Vec<RobotLine>,
     pub supports: Vec<SupportLine>,
@@ -47,7 +52,8 @@ pub struct SupportLine {
 /// Which solver `hpr solve` uses.
 #[derive(Clone, Copy, Debug)]
 pub enum SolveChoice {
-    /// JSG where it fits, otherwise the better of CES and RHOC-A* ([`tcgre::auto`]).
+    /// JSG where it fits, otherwise the better of CES and RHOC-A*, improved on or proven by the
+    /// exact search ([`tcgre::auto`]).
     Auto,
     /// One solver of the registry.
     Only(&'static SolverEntry),
@@ -59,7 +65,7 @@ pub fn solve_scenario(
     scenario: &Scenario,
     choice: SolveChoice,
     horizon: usize,
-    max_states: usize,
+    max_states: Option<usize>,
 ) -> Result<SolveReport, ExitError> {
     let problem = scenario.to_problem();
     let unsolvable = |e: SolveError| match e {
@@ -73,16 +79,23 @@ pub fn solve_scenario(
     let no_coordination = tcgre::nocoord::no_coordination_cost(&problem).map_err(unsolvable)?;
     let t0 = Instant::now();
     let (requested, found) = match choice {
-        SolveChoice::Auto => ("auto", tcgre::auto::solve(&problem, horizon, max_states).map_err(unsolvable)?),
+        SolveChoice::Auto => {
+            let limits = max_states.map_or_else(Limits::default, |n| Limits { jsg_states: n, exact_states: n });
+            ("auto", tcgre::auto::solve(&problem, horizon, &limits).map_err(unsolvable)?)
+        }
         SolveChoice::Only(entry) => {
+            let max_states = max_states.unwrap_or(SolverParams::default().max_states);
             let solution = entry.run(&problem, &SolverParams { horizon, max_states }).map_err(unsolvable)?;
-            (
-                entry.name,
-                tcgre::auto::AutoSolution { solution, solver: entry.name, optimal: entry.optimal, jsg_skipped: None },
-            )
+            let lower_bound = if entry.optimal {
+                solution.total_cost
+            } else {
+                tcgre::exact::relaxation_bound(&problem, &mut tcgre::DistanceCache::new()).map_err(unsolvable)?
+            };
+            let optimal = entry.optimal;
+            (entry.name, AutoSolution { solution, solver: entry.name, optimal, lower_bound, jsg_skipped: None })
         }
     };
-    let tcgre::auto::AutoSolution { solution, solver, optimal, jsg_skipped } = found;
+    let AutoSolution { solution, solver, optimal, lower_bound, jsg_skipped } = found;
     let time_ms = t0.elapsed().as_secs_f64() * 1e3;
     let checked = tcgre::check_plan(&problem, &solution.plan)
         .map_err(|e| ExitError::failed(format!("internal error: the {solver} plan does not check: {e}")))?;
@@ -100,6 +113,7 @@ pub fn solve_scenario(
         optimal,
         jsg_skipped,
         cost: cost_to_f64(checked.total),
+        lower_bound: cost_to_f64(lower_bound),
         no_coordination_cost: cost_to_f64(no_coordination),
         robots: plan
             .paths
@@ -132,13 +146,17 @@ pub fn describe(report: &SolveReport) -> String {
     } else {
         format!("{} (chosen by {})", report.solver, report.requested)
     };
-    let proof = if report.optimal { "optimal" } else { "not proven optimal" };
+    let proof = if report.optimal {
+        "optimal".to_string()
+    } else {
+        format!("not proven optimal, every plan costs at least {}", report.lower_bound)
+    };
     let mut out = format!(
         "solver {how}: cost {} ({proof}; no coordination {}), {:.3} ms\n",
         report.cost, report.no_coordination_cost, report.time_ms
     );
     if let Some(why) = &report.jsg_skipped {
-        out.push_str(&format!("JSG not used: {why}; the better of CES and RHOC-A* is shown\n"));
+        out.push_str(&format!("JSG not used: {why}; the better of CES and RHOC-A*, then the exact search\n"));
     }
     out.push_str("robot  cost        path\n");
     for robot in &report.robots {
@@ -175,8 +193,10 @@ pub struct SolveArgs {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
-    /// JSG: joint states it may expand before giving up (auto: then CES and RHOC-A*; jsg: exit
-    /// code 1). Default: 5,000,000 for auto, 20,000,000 for jsg.
+    /// JSG and the exact search: states they may expand or store before giving up (auto: then
+    /// CES and RHOC-A*, and the search stops with a lower bound; jsg, exact: exit code 1).
+    /// Default: 5,000,000 for JSG and 2,000,000 for the exact search under auto, 20,000,000
+    /// for jsg and exact.
     #[arg(long)]
     max_states: Option<usize>,
 }
@@ -184,12 +204,11 @@ pub struct SolveArgs {
 pub fn exec(args: SolveArgs) -> anyhow::Result<()> {
     let scenario = load(&args.file)?;
     let horizon = args.horizon.unwrap_or(scenario.params.horizon);
-    let (choice, default_states) = match tcgre::solvers::find(&args.solver) {
-        None => (SolveChoice::Auto, tcgre::auto::AUTO_JSG_LIMIT),
-        Some(entry) => (SolveChoice::Only(entry), tcgre::solvers::SolverParams::default().max_states),
+    let choice = match tcgre::solvers::find(&args.solver) {
+        None => SolveChoice::Auto,
+        Some(entry) => SolveChoice::Only(entry),
     };
-    let max_states = args.max_states.unwrap_or(default_states);
-    let report = solve_scenario(&scenario, choice, horizon, max_states)?;
+    let report = solve_scenario(&scenario, choice, horizon, args.max_states)?;
     if args.json {
         out!("{}", serde_json::to_string(&report)?);
     } else {
