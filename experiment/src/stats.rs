@@ -4,10 +4,20 @@
 //! of freedom has a closed form (Abramowitz and Stegun 26.7.3 and 26.7.4), and the normal tail
 //! is `erfc`, a series below 2 and a continued fraction above.
 //!
+//! The same per unit (a graph): each unit's mean difference, kept exact as a sum over a count
+//! ([`ExactMean`]), then over the units a percentile bootstrap interval ([`bootstrap_ci`], a
+//! fixed-seed generator, so the same every time) and the signed-rank test of the means
+//! ([`paired_by_unit`]); the share of a gap closed ([`gap_closed`]); and Benjamini and
+//! Hochberg's adjusted p values ([`benjamini_hochberg`]).
+//!
 //! Also the descriptive helpers every report uses ([`mean_sd`], [`median`]).
 //!
 //! Differences are fixed-point integers (10^6 units per cost unit, as costs are), so "equal"
-//! and the ties of the signed-rank test are exact.
+//! and the ties of the signed-rank test are exact, for the means of units too (compared as
+//! fractions).
+
+use std::cmp::Ordering;
+use std::collections::BTreeMap;
 
 /// Mean and sample standard deviation (0 for a single value); `None` for no values.
 pub fn mean_sd(values: &[f64]) -> Option<(f64, f64)> {
@@ -142,17 +152,61 @@ pub struct Wilcoxon {
     pub exact: bool,
 }
 
+/// A mean kept exact: the sum of fixed-point values (micro-units) over their count (at least
+/// 1), so two means are equal only when they are, and compare without rounding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ExactMean {
+    pub sum: i128,
+    pub count: u64,
+}
+
+impl ExactMean {
+    /// A single value.
+    pub fn of(value: i64) -> ExactMean {
+        ExactMean { sum: value.into(), count: 1 }
+    }
+
+    /// The mean in cost units.
+    pub fn cost(&self) -> f64 {
+        self.sum as f64 / self.count.max(1) as f64 / tcgre::COST_SCALE as f64
+    }
+
+    /// Orders the absolute values: `|a/m|` against `|b/n|` as `|a| n` against `|b| m`.
+    fn cmp_magnitude(&self, other: &ExactMean) -> Ordering {
+        let scaled = |m: &ExactMean, by: &ExactMean| m.sum.unsigned_abs() * u128::from(by.count);
+        scaled(self, other).cmp(&scaled(other, self))
+    }
+}
+
+/// The means of the values of each unit, `(unit, value)` in any order; in the order of the
+/// units.
+pub fn unit_means(values: impl IntoIterator<Item = (u64, i64)>) -> Vec<ExactMean> {
+    let mut units: BTreeMap<u64, ExactMean> = BTreeMap::new();
+    for (unit, value) in values {
+        let mean = units.entry(unit).or_insert(ExactMean { sum: 0, count: 0 });
+        mean.sum += i128::from(value);
+        mean.count += 1;
+    }
+    units.into_values().collect()
+}
+
 /// The signed-rank test of `diffs`: zeros dropped, average ranks for tied absolute values;
 /// for up to [`WILCOXON_EXACT_MAX`] non-zero differences the exact distribution of W+ under the
 /// null hypothesis (every sign equally likely, given these ranks, so it is exact with ties too),
 /// above that the normal approximation with the tie correction of the variance and a
 /// continuity correction of 1/2. `None` when every difference is zero.
 pub fn wilcoxon(diffs: &[i64]) -> Option<Wilcoxon> {
-    let mut nonzero: Vec<i64> = diffs.iter().copied().filter(|&d| d != 0).collect();
+    wilcoxon_means(&diffs.iter().map(|&d| ExactMean::of(d)).collect::<Vec<_>>())
+}
+
+/// [`wilcoxon`] of means (a unit's mean difference each): ranked and tied exactly, as
+/// fractions.
+pub fn wilcoxon_means(means: &[ExactMean]) -> Option<Wilcoxon> {
+    let mut nonzero: Vec<ExactMean> = means.iter().copied().filter(|m| m.sum != 0).collect();
     if nonzero.is_empty() {
         return None;
     }
-    nonzero.sort_by_key(|d| d.unsigned_abs());
+    nonzero.sort_by(ExactMean::cmp_magnitude);
     let n = nonzero.len();
     // Doubled ranks: a tie group at sorted positions i..=j (0-based) has average rank
     // (i + j + 2) / 2, so twice the rank is a whole number.
@@ -161,7 +215,7 @@ pub fn wilcoxon(diffs: &[i64]) -> Option<Wilcoxon> {
     let mut i = 0;
     while i < n {
         let mut j = i;
-        while j + 1 < n && nonzero[j + 1].unsigned_abs() == nonzero[i].unsigned_abs() {
+        while j + 1 < n && nonzero[j + 1].cmp_magnitude(&nonzero[i]) == Ordering::Equal {
             j += 1;
         }
         for r in &mut doubled[i..=j] {
@@ -171,7 +225,7 @@ pub fn wilcoxon(diffs: &[i64]) -> Option<Wilcoxon> {
         tie_term += t * t * t - t;
         i = j + 1;
     }
-    let w2: u64 = nonzero.iter().zip(&doubled).filter(|(d, _)| **d > 0).map(|(_, r)| r).sum();
+    let w2: u64 = nonzero.iter().zip(&doubled).filter(|(d, _)| d.sum > 0).map(|(_, r)| r).sum();
     let w_plus = w2 as f64 / 2.0;
     let nf = n as f64;
     if n <= WILCOXON_EXACT_MAX {
@@ -230,15 +284,173 @@ pub fn paired(diffs: &[i64]) -> Option<Paired> {
         let half = t_critical(0.95, n as u64 - 1) * sd / (n as f64).sqrt();
         (mean - half, mean + half)
     });
-    Some(Paired {
-        pairs: n,
-        mean,
-        ci,
-        better: diffs.iter().filter(|&&d| d < 0).count(),
-        equal: diffs.iter().filter(|&&d| d == 0).count(),
-        worse: diffs.iter().filter(|&&d| d > 0).count(),
-        wilcoxon: wilcoxon(diffs),
+    let [better, equal, worse] = signs(diffs.iter().map(|&d| i128::from(d)));
+    Some(Paired { pairs: n, mean, ci, better, equal, worse, wilcoxon: wilcoxon(diffs) })
+}
+
+/// How many of `values` are negative, zero and positive.
+fn signs(values: impl Iterator<Item = i128>) -> [usize; 3] {
+    let mut counts = [0; 3];
+    for v in values {
+        counts[(v.signum() + 1) as usize] += 1;
+    }
+    counts
+}
+
+/// A paired comparison per unit (a graph): over the units' mean differences `algo - reference`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ByUnit {
+    pub units: usize,
+    /// The pairs of all units.
+    pub pairs: u64,
+    /// The mean over the units of their mean differences, in cost units.
+    pub mean: f64,
+    /// The 95% bootstrap interval of `mean` over the units ([`bootstrap_ci`]); `None` for a
+    /// single unit.
+    pub ci: Option<(f64, f64)>,
+    /// Units whose mean difference is negative, exactly zero, positive.
+    pub better: usize,
+    pub equal: usize,
+    pub worse: usize,
+    /// The signed-rank test of the units' means ([`wilcoxon_means`]); `None` when every mean
+    /// is zero.
+    pub wilcoxon: Option<Wilcoxon>,
+}
+
+/// The paired comparison of the units' mean differences `means`; `None` for no units.
+pub fn paired_by_unit(means: &[ExactMean]) -> Option<ByUnit> {
+    if means.is_empty() {
+        return None;
+    }
+    let values: Vec<f64> = means.iter().map(ExactMean::cost).collect();
+    let mean_of = |units: &[usize]| units.iter().map(|&u| values[u]).sum::<f64>() / units.len() as f64;
+    let all: Vec<usize> = (0..values.len()).collect();
+    let [better, equal, worse] = signs(means.iter().map(|m| m.sum));
+    Some(ByUnit {
+        units: means.len(),
+        pairs: means.iter().map(|m| m.count).sum(),
+        mean: mean_of(&all),
+        ci: bootstrap_ci(values.len(), |units| Some(mean_of(units))),
+        better,
+        equal,
+        worse,
+        wilcoxon: wilcoxon_means(means),
     })
+}
+
+/// Resamples of a bootstrap.
+pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
+
+/// The seed of every bootstrap: the same resamples, so the same interval, every time.
+const BOOTSTRAP_SEED: u64 = 0x6870_722d_7374_6174;
+
+/// SplitMix64 (Steele, Lea and Flood 2014): a small generator whose sequence is fixed by its
+/// seed.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// A number in `0..n` (`n` at least 1): the high word of a 128-bit product (Lemire's
+    /// method; its bias is below `n / 2^64`).
+    fn below(&mut self, n: usize) -> usize {
+        ((u128::from(self.next()) * n as u128) >> 64) as usize
+    }
+}
+
+/// The 95% percentile bootstrap interval of `statistic` over `units` units:
+/// [`BOOTSTRAP_RESAMPLES`] resamples of the units with replacement, each handed to `statistic`
+/// as the indices of its units, drawn from [`SplitMix64`] with a fixed seed; the interval runs
+/// from the 251st smallest to the 251st largest of the resamples' values (2.5% of them below
+/// it, 2.5% above). `None` for fewer than 2 units, or when `statistic` has no value for a
+/// resample.
+pub fn bootstrap_ci(units: usize, statistic: impl Fn(&[usize]) -> Option<f64>) -> Option<(f64, f64)> {
+    if units < 2 {
+        return None;
+    }
+    let mut rng = SplitMix64(BOOTSTRAP_SEED);
+    let mut resample = vec![0; units];
+    let mut values = Vec::with_capacity(BOOTSTRAP_RESAMPLES);
+    for _ in 0..BOOTSTRAP_RESAMPLES {
+        for unit in &mut resample {
+            *unit = rng.below(units);
+        }
+        values.push(statistic(&resample)?);
+    }
+    values.sort_by(f64::total_cmp);
+    let tail = BOOTSTRAP_RESAMPLES / 40;
+    Some((values[tail], values[BOOTSTRAP_RESAMPLES - 1 - tail]))
+}
+
+/// The share of the gap between a reference and the oracle that an algorithm closes,
+/// `(reference - algorithm) / (reference - oracle)` on mean cost: 1 at the oracle's cost, 0 at
+/// the reference's, negative above it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GapClosed {
+    pub units: usize,
+    pub runs: usize,
+    /// The mean gap `reference - oracle` over the runs, in cost units.
+    pub gap: f64,
+    /// The share on the means over the runs; `None` when the gap is not positive.
+    pub pooled: Option<f64>,
+    /// The share on the means over the units of the units' means; `None` when that gap is not
+    /// positive.
+    pub per_unit: Option<f64>,
+    /// The 95% bootstrap interval of `per_unit` over the units ([`bootstrap_ci`], each
+    /// resample's share of its own means); `None` without `per_unit`, for a single unit, or
+    /// when the gap of a resample is not positive.
+    pub ci: Option<(f64, f64)>,
+}
+
+/// The gap closed over `runs`: `(unit, reference - algorithm, reference - oracle)` of runs
+/// (micro-units) of the same setting and graph; `None` for no runs.
+pub fn gap_closed(runs: &[(u64, i64, i64)]) -> Option<GapClosed> {
+    if runs.is_empty() {
+        return None;
+    }
+    let sum = |part: fn(&(u64, i64, i64)) -> i64| runs.iter().map(|r| i128::from(part(r))).sum::<i128>();
+    let (closed_sum, gap_sum) = (sum(|r| r.1), sum(|r| r.2));
+    let costs = |means: Vec<ExactMean>| means.iter().map(ExactMean::cost).collect::<Vec<f64>>();
+    let closed = costs(unit_means(runs.iter().map(|&(u, c, _)| (u, c))));
+    let gap = costs(unit_means(runs.iter().map(|&(u, _, g)| (u, g))));
+    let share = |units: &[usize]| {
+        let total: f64 = units.iter().map(|&u| gap[u]).sum();
+        (total > 0.0).then(|| units.iter().map(|&u| closed[u]).sum::<f64>() / total)
+    };
+    let per_unit = share(&(0..gap.len()).collect::<Vec<_>>());
+    Some(GapClosed {
+        units: gap.len(),
+        runs: runs.len(),
+        gap: gap_sum as f64 / runs.len() as f64 / tcgre::COST_SCALE as f64,
+        pooled: (gap_sum > 0).then(|| closed_sum as f64 / gap_sum as f64),
+        per_unit,
+        ci: per_unit.and_then(|_| bootstrap_ci(gap.len(), share)),
+    })
+}
+
+/// Benjamini and Hochberg's adjusted p values (q) of a family of tests, in the order of `p`:
+/// with the `m` p values sorted increasingly, `q` of the `i`-th (from 1) is the least over
+/// `j >= i` of `m p_(j) / j`, at most 1. So q never decreases with p, tied p values share
+/// their q, and the tests with `q < alpha` are the ones the step-up procedure rejects at a
+/// false discovery rate of `alpha` (for independent or positively dependent tests).
+pub fn benjamini_hochberg(p: &[f64]) -> Vec<f64> {
+    let m = p.len() as f64;
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    order.sort_by(|&a, &b| p[a].total_cmp(&p[b]));
+    let mut q = vec![1.0; p.len()];
+    let mut least = 1.0f64;
+    for (rank, &i) in order.iter().enumerate().rev() {
+        // m / rank is at least 1 when rounded too, so q is never below p.
+        least = least.min(p[i] * (m / (rank + 1) as f64));
+        q[i] = least;
+    }
+    q
 }
 
 #[cfg(test)]
@@ -378,5 +590,139 @@ mod tests {
         assert_eq!(paired(&[]), None);
         let same = paired(&[0, 0]).unwrap();
         assert_eq!((same.equal, same.ci, same.wilcoxon), (2, Some((0.0, 0.0)), None));
+    }
+
+    fn mean(sum: i128, count: u64) -> ExactMean {
+        ExactMean { sum, count }
+    }
+
+    #[test]
+    fn unit_means_sum_each_unit_in_the_order_of_the_units() {
+        let means = unit_means([(3, 5), (1, 2), (3, -1), (1, 2), (2, 0), (1, -7)]);
+        assert_eq!(means, vec![mean(-3, 3), mean(0, 1), mean(4, 2)]);
+        assert!(close(means[2].cost(), 2e-6, 1e-12));
+        assert!(unit_means([]).is_empty());
+    }
+
+    #[test]
+    fn wilcoxon_of_fractional_means_ties_and_ranks_them_exactly() {
+        // Means 1/3, -2/6, 5/2, 7/3, 4, 9/4 and 0 (dropped): 1/3 and 2/6 tie (ranks 1.5), then
+        // 9/4 < 7/3 < 5/2 < 4 (ranks 3 to 6). W+ = 1.5 + 5 + 4 + 6 + 3 = 19.5; of the 64 sign
+        // patterns 3 have W+ >= 19.5, so p = 2 * 3/64 (counted with fractions in Python).
+        let means = [mean(1, 3), mean(-2, 6), mean(5, 2), mean(7, 3), mean(4, 1), mean(9, 4), mean(0, 2)];
+        let w = wilcoxon_means(&means).unwrap();
+        assert_eq!((w.n, w.w_plus, w.exact), (6, 19.5, true));
+        assert!(close(w.p, 3.0 / 32.0, 1e-12), "{}", w.p);
+        // Without 9/4 and with -7/3: W+ = 1.5 + 4 + 5 = 10.5, p = 2 * 8/32.
+        let w = wilcoxon_means(&[mean(1, 3), mean(-2, 6), mean(5, 2), mean(-7, 3), mean(4, 1)]).unwrap();
+        assert_eq!(w.w_plus, 10.5);
+        assert!(close(w.p, 0.5, 1e-12), "{}", w.p);
+        // Means that floating point cannot tell apart (2^53 + 1 and 2^53) are not tied.
+        let big = 1i128 << 53;
+        assert_eq!((big as f64 + 1.0), big as f64);
+        assert_eq!(wilcoxon_means(&[mean(big + 1, 1), mean(-big, 1)]).unwrap().w_plus, 2.0);
+        assert_eq!(wilcoxon_means(&[mean(0, 3), mean(0, 1)]), None);
+    }
+
+    #[test]
+    fn splitmix64_gives_its_reference_sequence() {
+        // The published first outputs for seed 0.
+        let mut rng = SplitMix64(0);
+        assert_eq!([rng.next(), rng.next(), rng.next()], [0xe220a8397b1dcdaf, 0x6e789e6aa1b965f4, 0x06c45d188009454f]);
+        let mut rng = SplitMix64(7);
+        assert!((0..1000).all(|_| rng.below(3) < 3));
+    }
+
+    #[test]
+    fn the_bootstrap_is_the_same_every_time_and_brackets_the_mean() {
+        let means: Vec<ExactMean> = [1, 2, 3, 4, 10].iter().map(|&c| mean(c * 1_000_000, 1)).collect();
+        let first = paired_by_unit(&means).unwrap();
+        assert_eq!(first, paired_by_unit(&means).unwrap());
+        let (lo, hi) = first.ci.unwrap();
+        assert!(close(first.mean, 4.0, 1e-12));
+        assert!(1.0 < lo && lo < 4.0 && 4.0 < hi && hi < 10.0, "{lo} {hi}");
+        // 0..=99: the mean's bootstrap standard error is sd * sqrt(99/100) / 10 = 2.872, so the
+        // interval is about 49.5 -+ 1.96 * 2.872 = [43.87, 55.13].
+        let (lo, hi) = bootstrap_ci(100, |units| Some(units.iter().sum::<usize>() as f64 / 100.0)).unwrap();
+        assert!((lo - 43.87).abs() < 0.6 && (hi - 55.13).abs() < 0.6, "{lo} {hi}");
+        // Two units: a resample is both of one unit (a quarter each) or one of each, so the
+        // interval runs from the smaller mean to the larger.
+        let two = paired_by_unit(&[mean(1_000_000, 2), mean(-3_000_000, 1)]).unwrap();
+        assert_eq!(two.ci, Some((-3.0, 0.5)));
+        assert!(close(two.mean, -1.25, 1e-12));
+        assert_eq!((two.units, two.pairs, two.better, two.equal, two.worse), (2, 3, 1, 0, 1));
+        // One unit: no interval; a statistic without a value: none.
+        assert_eq!(paired_by_unit(&[mean(5, 1)]).unwrap().ci, None);
+        assert_eq!(bootstrap_ci(3, |units| (units[0] != 2).then_some(1.0)), None);
+        assert_eq!(paired_by_unit(&[]), None);
+        let same = paired_by_unit(&[mean(0, 1), mean(0, 4)]).unwrap();
+        assert_eq!((same.ci, same.equal, same.wilcoxon), (Some((0.0, 0.0)), 2, None));
+    }
+
+    #[test]
+    fn gap_closed_on_a_hand_made_set() {
+        // Graph 1: closed 1 and 0 of gaps 2 and 2; graph 2: closed 3 of 4. Pooled 4/8; per
+        // graph (0.5 + 3) / (2 + 4); resamples of one graph give 0.25 and 0.75.
+        let m = 1_000_000;
+        let g = gap_closed(&[(1, m, 2 * m), (1, 0, 2 * m), (2, 3 * m, 4 * m)]).unwrap();
+        assert_eq!((g.units, g.runs), (2, 3));
+        assert!(close(g.gap, 8.0 / 3.0, 1e-12));
+        assert_eq!(g.pooled, Some(0.5));
+        assert!(close(g.per_unit.unwrap(), 3.5 / 6.0, 1e-12));
+        let (lo, hi) = g.ci.unwrap();
+        assert!(close(lo, 0.25, 1e-12) && close(hi, 0.75, 1e-12), "{lo} {hi}");
+        // No gap, a negative one: no share.
+        let none = gap_closed(&[(1, m, 0), (2, -m, 0)]).unwrap();
+        assert_eq!((none.pooled, none.per_unit, none.ci, none.gap), (None, None, None, 0.0));
+        assert_eq!(gap_closed(&[(1, 0, -m)]).unwrap().pooled, None);
+        // A positive gap, but not in every resample (graph 2 alone): no interval.
+        let mixed = gap_closed(&[(1, 0, 3 * m), (2, 0, -m)]).unwrap();
+        assert_eq!((mixed.pooled, mixed.per_unit, mixed.ci), (Some(0.0), Some(0.0), None));
+        assert_eq!(gap_closed(&[]), None);
+    }
+
+    #[test]
+    fn benjamini_hochberg_against_hand_computed_q() {
+        let check = |p: &[f64], q: &[f64]| {
+            let got = benjamini_hochberg(p);
+            assert_eq!(got.len(), q.len());
+            assert!(got.iter().zip(q).all(|(g, q)| close(*g, *q, 1e-12)), "{p:?}: {got:?} against {q:?}");
+        };
+        // Sorted 0.005, 0.01, 0.03, 0.04, 0.5: 5p/rank = 0.025, 0.025, 0.05, 0.05, 0.5.
+        check(&[0.01, 0.04, 0.03, 0.005, 0.5], &[0.025, 0.05, 0.05, 0.025, 0.5]);
+        // Monotone: 3 * 0.04 / 2 = 0.06 is lowered to the next one's 0.045.
+        check(&[0.04, 0.045, 0.001], &[0.045, 0.045, 0.003]);
+        // Ties share the q of the last of them: 4 * 0.02 / 3.
+        check(&[0.02, 0.9, 0.02, 0.02], &[0.08 / 3.0, 0.9, 0.08 / 3.0, 0.08 / 3.0]);
+        let tied = benjamini_hochberg(&[0.02, 0.02, 0.02, 0.9]);
+        assert!(tied[0] == tied[1] && tied[1] == tied[2]);
+        // At most 1; one test is its own p; none.
+        check(&[0.6, 0.9], &[0.9, 0.9]);
+        check(&[1.0, 1.0, 1.0], &[1.0, 1.0, 1.0]);
+        check(&[0.3], &[0.3]);
+        assert!(benjamini_hochberg(&[]).is_empty());
+    }
+
+    proptest::proptest! {
+        /// q is the definition's: the least over the p values at least as large of
+        /// m p / (how many p values are at most it), at most 1; so q >= p and q follows p's order.
+        #[test]
+        fn benjamini_hochberg_is_its_definition(p in proptest::collection::vec(0u32..=20, 0..12)) {
+            let p: Vec<f64> = p.iter().map(|&x| f64::from(x) / 20.0).collect();
+            let m = p.len() as f64;
+            let q = benjamini_hochberg(&p);
+            for (i, &pi) in p.iter().enumerate() {
+                let expected = p
+                    .iter()
+                    .filter(|&&pj| pj >= pi)
+                    .map(|&pj| m * pj / p.iter().filter(|&&pk| pk <= pj).count() as f64)
+                    .fold(1.0f64, f64::min);
+                proptest::prop_assert!(close(q[i], expected, 1e-12) || q[i] == expected, "{p:?} {q:?}");
+                proptest::prop_assert!(q[i] >= pi && q[i] <= 1.0);
+                for (j, &pj) in p.iter().enumerate() {
+                    proptest::prop_assert!(pi > pj || q[i] <= q[j]);
+                }
+            }
+        }
     }
 }
