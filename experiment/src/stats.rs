@@ -366,7 +366,7 @@ impl SplitMix64 {
 
 /// The 95% percentile bootstrap interval of `statistic` over `units` units:
 /// [`BOOTSTRAP_RESAMPLES`] resamples of the units with replacement, each handed to `statistic`
-/// as the indices of its units, drawn from [`SplitMix64`] with a fixed seed; the interval runs
+/// as the indices of its units, drawn from `SplitMix64` with a fixed seed; the interval runs
 /// from the 251st smallest to the 251st largest of the resamples' values (2.5% of them below
 /// it, 2.5% above). `None` for fewer than 2 units, or when `statistic` has no value for a
 /// resample.
