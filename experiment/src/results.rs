@@ -1,8 +1,9 @@
 //! One row per run, the files they are written to (`results.jsonl`, `results.csv`), and the
-//! statistics of `summary.md` (the paired tests are in [`super::stats`]).
+//! statistics of `summary.md` (its paired tables are in `results/paired.rs`, their statistics in
+//! [`super::stats`]).
 
 use super::config::{describe, value_text, Style, GENERATOR_KEYS, PARAM_KEYS};
-use super::stats::{self, mean_sd};
+use super::stats::mean_sd;
 use serde::ser::SerializeMap;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -10,6 +11,10 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::BufRead;
 use std::path::Path;
+
+mod paired;
+
+pub use paired::{paired_differences, Pairs};
 
 /// What one run gave. Everything but `planning_ms` and `wall_ms` is the same every time the
 /// same run is made. Written as a line of `results.jsonl` and of `results.csv`, with the same
@@ -555,102 +560,6 @@ fn percent(value: Option<f64>) -> String {
     }
 }
 
-/// Differences `algo - reference` of total cost (micro-units) over the runs of `rows` paired
-/// by (setting, graph seed), both runs successful; in the order of `algo`'s rows. Also how
-/// many pairs have a run that did not bring every robot home.
-pub fn paired_differences(rows: &[&Row], algo: &str, reference: &str) -> (Vec<i64>, usize) {
-    let key = |r: &Row| (describe(&r.setting, Style::Label), r.seed);
-    let references: BTreeMap<(String, u64), &Row> =
-        rows.iter().filter(|r| r.algo == reference && r.ok()).map(|r| (key(r), *r)).collect();
-    let mut diffs = Vec::new();
-    let mut not_home = 0;
-    for row in rows.iter().filter(|r| r.algo == algo && r.ok()) {
-        if let Some(base) = references.get(&key(row)) {
-            diffs.push(row.total_cost_micro - base.total_cost_micro);
-            if !(row.all_home && base.all_home) {
-                not_home += 1;
-            }
-        }
-    }
-    (diffs, not_home)
-}
-
-fn signed(x: f64) -> String {
-    // No "-0.000": a mean that rounds to zero is written as zero.
-    let text = format!("{x:+.3}");
-    if text == "-0.000" || text == "+0.000" {
-        "0.000".into()
-    } else {
-        text
-    }
-}
-
-fn p_value(p: f64) -> String {
-    if p >= 0.001 {
-        format!("{p:.3}")
-    } else {
-        format!("{p:.1e}")
-    }
-}
-
-fn paired_header(out: &mut String, first: &str) {
-    let _ = writeln!(
-        out,
-        "| {first} | pairs | mean difference | 95% CI | better | equal | worse | Wilcoxon p | pairs not all home |"
-    );
-    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
-}
-
-fn paired_row(out: &mut String, first: &str, diffs: &[i64], not_home: usize) {
-    let Some(p) = stats::paired(diffs) else {
-        let _ = writeln!(out, "| {first} | 0 | - | - | - | - | - | - | - |");
-        return;
-    };
-    let ci = p.ci.map(|(lo, hi)| format!("[{}, {}]", signed(lo), signed(hi))).unwrap_or_else(|| "-".into());
-    let wilcoxon = p.wilcoxon.as_ref().map(|w| p_value(w.p)).unwrap_or_else(|| "-".into());
-    let _ = writeln!(
-        out,
-        "| {first} | {} | {} | {ci} | {} | {} | {} | {wilcoxon} | {not_home} |",
-        p.pairs,
-        signed(p.mean),
-        p.better,
-        p.equal,
-        p.worse
-    );
-}
-
-/// The comparisons of `rows`: every algorithm against every reference present, one table per
-/// reference (`pooled`) or one table for all (a setting's section).
-fn paired_tables(out: &mut String, rows: &[&Row], algos: &[String], heading: Option<&str>) {
-    let references: Vec<&String> =
-        agent::algorithms::references().into_iter().filter_map(|r| algos.iter().find(|a| *a == r)).collect();
-    if references.is_empty() || algos.len() < 2 {
-        return;
-    }
-    match heading {
-        Some(heading) => {
-            for reference in references {
-                let _ = writeln!(out, "\n### {heading} against `{reference}`\n");
-                paired_header(out, &format!("algo − {reference}"));
-                for algo in algos.iter().filter(|a| *a != reference) {
-                    let (diffs, not_home) = paired_differences(rows, algo, reference);
-                    paired_row(out, algo, &diffs, not_home);
-                }
-            }
-        }
-        None => {
-            out.push('\n');
-            paired_header(out, "paired: algo − reference");
-            for reference in references {
-                for algo in algos.iter().filter(|a| *a != reference) {
-                    let (diffs, not_home) = paired_differences(rows, algo, reference);
-                    paired_row(out, &format!("{algo} − {reference}"), &diffs, not_home);
-                }
-            }
-        }
-    }
-}
-
 fn table_header(out: &mut String, first: &str) {
     let _ = writeln!(
         out,
@@ -724,38 +633,17 @@ pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
          Flowtime: the sum over robots of the step each arrived at (the run's steps for a robot that did not). \
          cost / oracle: mean over runs of the run's cost over the oracle's (full knowledge, central plan) on the same graph. \
          Planning ms: the robots' planning time added up (wall-clock, machine-dependent). \
-         Means ± sample standard deviation over the runs in the cell.\n"
+         Means ± sample standard deviation over the runs in the cell, descriptive: the runs of one graph \
+         in different settings are not independent.\n"
     );
     let _ = writeln!(out, "## All settings pooled\n");
     table_header(&mut out, "algo");
     for algo in ctx.algos {
         table_row(&mut out, algo, &cell(rows.iter().filter(|r| &r.algo == algo)));
     }
-    let references = agent::algorithms::references();
-    if references.iter().any(|r| ctx.algos.iter().any(|a| a == r)) && ctx.algos.len() > 1 {
-        let against: Vec<String> = references.iter().map(|r| format!("against `{r}`")).collect();
-        let _ = writeln!(out, "\n## Paired comparisons\n");
-        let _ = writeln!(
-            out,
-            "Each algorithm {} (where they ran), on the same graphs: \
-             a pair is the two runs of one setting and graph seed, both without failure. \
-             Mean difference: the algorithm's total cost minus the reference's (negative: the algorithm is cheaper), \
-             with its 95% confidence interval from Student's t distribution (pairs - 1 degrees of freedom). \
-             Better / equal / worse: pairs in which the algorithm cost strictly less, exactly the same \
-             (costs are fixed-point, 10^-6 units, as `total_cost_micro`; the same as equal in `results.csv`'s six decimals), or more. \
-             Wilcoxon p: the two-sided signed-rank test of the differences, zero differences dropped, tied magnitudes given their average rank; \
-             exact for up to {} non-zero differences (the exact distribution of the rank sum given the ranks), above that the normal approximation \
-             with the variance corrected for ties and a continuity correction; - when every difference is zero. \
-             Pairs not all home: pairs in which at least one of the runs ended with a robot away from its goal \
-             (its cost is what it spent until it ended, so it can look cheap). \
-             Pooled pairs are not independent: a graph seed gives the same graph, starts and goals in every setting \
-             that keeps the generator's numbers (the number of types changes only the robots' types, the factors only the radii), \
-             so the pooled pairs come from far fewer graphs than pairs; read the pooled p-values as descriptive.",
-            against.join(" and "),
-            stats::WILCOXON_EXACT_MAX
-        );
-        paired_tables(&mut out, &rows.iter().collect::<Vec<_>>(), ctx.algos, Some("All settings pooled,"));
-    }
+    let setting_tests = (ctx.settings.len() > 1).then(|| paired::SettingTests::new(rows, ctx.settings, ctx.algos));
+    paired::section(&mut out, rows, ctx.algos, setting_tests.as_ref());
+    paired::gap_section(&mut out, rows, ctx.algos);
     for (key, values) in ctx.sweep {
         if values.len() < 2 {
             continue;
@@ -771,16 +659,15 @@ pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
             }
         }
     }
-    if ctx.settings.len() > 1 {
+    if let Some(setting_tests) = &setting_tests {
         let _ = writeln!(out, "\n## Every setting\n");
-        for setting in ctx.settings {
+        for (s, setting) in ctx.settings.iter().enumerate() {
             let _ = writeln!(out, "### {}\n", describe(setting, Style::Heading));
             table_header(&mut out, "algo");
             for algo in ctx.algos {
                 table_row(&mut out, algo, &cell(rows.iter().filter(|r| &r.algo == algo && &r.setting == setting)));
             }
-            let in_setting: Vec<&Row> = rows.iter().filter(|r| &r.setting == setting).collect();
-            paired_tables(&mut out, &in_setting, ctx.algos, None);
+            setting_tests.table(&mut out, s);
             out.push('\n');
         }
     }

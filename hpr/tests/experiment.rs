@@ -133,10 +133,15 @@ fn an_experiment_writes_every_output_and_a_second_invocation_reuses_it() {
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("24 of 24 planned runs (4 settings x 2 graphs x 3 algorithms)"), "{summary}");
     assert!(summary.contains("## By comm_factor") && summary.contains("### n_types = 2, comm_factor = 0.6"));
-    // Paired against both references, pooled and per setting; ties shown, never folded in.
-    assert!(summary.contains("### All settings pooled, against `hpr`"), "{summary}");
-    assert!(summary.contains("### All settings pooled, against `naive`"), "{summary}");
-    assert!(summary.contains("| naive − hpr | 2 |") && summary.contains("| oracle − naive | 2 |"), "{summary}");
+    // Paired against both references, pooled (per graph, and per run as a description) and per
+    // setting (per graph, with q); ties shown, never folded in.
+    for reference in ["hpr", "naive"] {
+        for table in ["per graph", "per run (descriptive)"] {
+            assert!(summary.contains(&format!("### All settings pooled, {table}, against `{reference}`")), "{summary}");
+        }
+    }
+    assert!(summary.contains("| naive − hpr | 2 (2) |") && summary.contains("| oracle − naive | 2 (2) |"), "{summary}");
+    assert!(summary.contains("### Per-setting tests after Benjamini-Hochberg"), "{summary}");
     assert!(!summary.contains("<="), "{summary}");
 
     // Again: nothing to run, the same results.

@@ -289,33 +289,18 @@ fn percentages_are_never_rounded_up_to_all() {
     assert_eq!(percent(None), "-");
 }
 
-#[test]
-fn pairs_are_matched_by_setting_and_seed_and_ties_are_counted() {
-    let make = |algo: &str, seed: u64, comm: f64, cost: f64| {
-        let mut r = row(algo, "h", cost);
-        r.seed = seed;
-        r.setting = vec![("comm_factor".into(), Value::from(comm))];
-        r
-    };
-    let mut rows = vec![
-        make("hpr", 1, 0.3, 5.0),
-        make("naive", 1, 0.3, 6.0),
-        make("hpr", 2, 0.3, 5.0),
-        make("naive", 2, 0.3, 5.0),
-        make("hpr", 1, 0.6, 4.0),
-        make("naive", 1, 0.6, 3.5),
-        make("naive", 3, 0.6, 3.5), // no hpr run: no pair
-        make("hpr", 2, 0.6, 4.0),
-        make("naive", 2, 0.6, 9.0), // failed: no pair
-    ];
-    rows[8].error = Some("boom".into());
-    rows[5].all_home = false;
-    let refs: Vec<&Row> = rows.iter().collect();
-    let (diffs, not_home) = paired_differences(&refs, "naive", "hpr");
-    assert_eq!(diffs, vec![1_000_000, 0, -500_000]);
-    assert_eq!(not_home, 1);
-    let algos = vec!["naive".to_string(), "hpr".to_string()];
-    let sweep = vec![("comm_factor".to_string(), vec![Value::from(0.3), Value::from(0.6)])];
+/// A run of `algo` on graph `seed` at `comm_factor` = `comm`, costing `cost`.
+fn run(algo: &str, seed: u64, comm: f64, cost: f64) -> Row {
+    let mut r = row(algo, "h", cost);
+    r.seed = seed;
+    r.setting = vec![("comm_factor".into(), Value::from(comm))];
+    r
+}
+
+/// `summary.md` of `rows` of `algos`, a sweep of `comm_factor` over `comms`.
+fn summary_of(rows: &[Row], algos: &[&str], comms: &[f64]) -> String {
+    let algos: Vec<String> = algos.iter().map(|a| a.to_string()).collect();
+    let sweep = vec![("comm_factor".to_string(), comms.iter().map(|&c| Value::from(c)).collect::<Vec<_>>())];
     let settings: Vec<Vec<(String, Value)>> =
         sweep[0].1.iter().map(|v| vec![("comm_factor".to_string(), v.clone())]).collect();
     let ctx = SummaryContext {
@@ -323,27 +308,155 @@ fn pairs_are_matched_by_setting_and_seed_and_ties_are_counted() {
         algos: &algos,
         sweep: &sweep,
         settings: &settings,
-        planned: 9,
+        planned: rows.len(),
         made: "in-process runs, 1 jobs",
         note: "",
         partial: "",
     };
-    let md = summary_markdown(&rows, &ctx);
-    // Pooled against hpr: differences 1, 0, -0.5: mean 1/6, sd sqrt(7/12), t(0.975, 2) =
-    // 4.302653, half-width 4.302653 * sqrt(7/36) = 1.897; one better, one equal, one worse.
+    summary_markdown(rows, &ctx)
+}
+
+#[test]
+fn pairs_are_matched_by_setting_and_seed_and_ties_are_counted() {
+    let mut rows = vec![
+        run("hpr", 1, 0.3, 5.0),
+        run("naive", 1, 0.3, 6.0),
+        run("hpr", 2, 0.3, 5.0),
+        run("naive", 2, 0.3, 5.0),
+        run("hpr", 1, 0.6, 4.0),
+        run("naive", 1, 0.6, 3.5),
+        run("naive", 3, 0.6, 3.5), // no hpr run: no pair
+        run("hpr", 2, 0.6, 4.0),
+        run("naive", 2, 0.6, 9.0), // failed: no pair
+    ];
+    rows[8].error = Some("boom".into());
+    rows[5].all_home = false;
+    let refs: Vec<&Row> = rows.iter().collect();
+    let pairs = paired_differences(&refs, "naive", "hpr");
+    assert_eq!(pairs.diffs, vec![(1, 1_000_000), (2, 0), (1, -500_000)]);
+    assert_eq!(pairs.not_home, 1);
+    let md = summary_of(&rows, &["naive", "hpr"], &[0.3, 0.6]);
+    // Pooled per run against hpr: differences 1, 0, -0.5: mean 1/6, sd sqrt(7/12), t(0.975, 2)
+    // = 4.302653, half-width 4.302653 * sqrt(7/36) = 1.897; one better, one equal, one worse.
     // Signed ranks of (1, -0.5): W+ = 2 of {0, 1, 2, 3}, two-sided p = 2 * 2/4 = 1.
-    assert!(md.contains("### All settings pooled, against `hpr`"), "{md}");
+    assert!(md.contains("### All settings pooled, per run (descriptive), against `hpr`"), "{md}");
     assert!(md.contains("| naive | 3 | +0.167 | [-1.731, +2.064] | 1 | 1 | 1 | 1.000 | 1 |"), "{md}");
     assert!(md.contains("| hpr | 3 | -0.167 | [-2.064, +1.731] | 1 | 1 | 1 | 1.000 | 1 |"), "{md}");
-    // Per setting, both directions in one table: at 0.3 differences 1 and 0, t(0.975, 1) =
-    // 12.706, half-width 12.706 * 0.5; at 0.6 one pair, no interval.
-    assert!(md.contains("| naive − hpr | 2 | +0.500 | [-5.853, +6.853] | 0 | 1 | 1 | 1.000 | 0 |"), "{md}");
-    assert!(md.contains("| hpr − naive | 1 | +0.500 | - | 0 | 0 | 1 | 1.000 | 1 |"), "{md}");
+    // Per graph: graph 1 has 1 and -0.5 (mean 0.25), graph 2 has 0; the bootstrap interval of
+    // two graphs runs from one's mean to the other's.
+    assert!(md.contains("### All settings pooled, per graph, against `hpr`"), "{md}");
+    assert!(md.contains("| naive | 2 (3) | +0.125 | [0.000, +0.250] | 0 | 1 | 1 | 1.000 | 1 |"), "{md}");
+    // Per setting, per graph (one pair each), both directions in one table: at 0.3 differences
+    // 1 and 0, at 0.6 one pair, no interval; q of p = 1 and 1 is 1.
+    assert!(md.contains("| naive − hpr | 2 (2) | +0.500 | [0.000, +1.000] | 0 | 1 | 1 | 1.000 | 1.000 | 0 |"), "{md}");
+    assert!(md.contains("| hpr − naive | 1 (1) | +0.500 | - | 0 | 0 | 1 | 1.000 | 1.000 | 1 |"), "{md}");
     assert!(!md.contains("<="), "{md}");
     // Without either reference there are no paired tables.
-    let other = vec!["eps".to_string(), "oracle".to_string()];
-    let ctx = SummaryContext { algos: &other, ..ctx };
-    assert!(!summary_markdown(&rows, &ctx).contains("Paired"));
+    assert!(!summary_of(&rows, &["eps", "oracle"], &[0.3, 0.6]).contains("Paired"));
+}
+
+#[test]
+fn paired_tests_take_the_graph_as_the_unit() {
+    // Two settings x 3 graphs: naive - hpr is 1 and 0.5 on graph 1 (mean 0.75), 0 and -1 on
+    // graph 2 (-0.5), 2 and 1 on graph 3 (1.5): 3 units of 2 pairs, mean 7/12. Ranks of
+    // |-0.5| < 0.75 < 1.5: W+ = 5, which 2 of the 8 sign patterns reach: p = 2 * 2/8.
+    let costs = [(1, 1.0, 0.5), (2, 0.0, -1.0), (3, 2.0, 1.0)];
+    let mut rows = Vec::new();
+    for (seed, at_low, at_high) in costs {
+        for (comm, diff) in [(0.3, at_low), (0.6, at_high)] {
+            rows.push(run("hpr", seed, comm, 5.0));
+            rows.push(run("naive", seed, comm, 5.0 + diff));
+        }
+    }
+    let refs: Vec<&Row> = rows.iter().collect();
+    let means = paired_differences(&refs, "naive", "hpr").graph_means();
+    let expected = [(1_500_000, 2), (-1_000_000, 2), (3_000_000, 2)];
+    assert_eq!(means, expected.map(|(sum, count)| crate::stats::ExactMean { sum, count }));
+    let md = summary_of(&rows, &["naive", "hpr"], &[0.3, 0.6]);
+    let line = md.lines().find(|l| l.starts_with("| naive | 3 (6) |")).unwrap_or_else(|| panic!("{md}"));
+    assert!(line.starts_with("| naive | 3 (6) | +0.583 | ["), "{line}");
+    assert!(line.ends_with("| 1 | 0 | 2 | 0.500 | 0 |"), "{line}");
+    let ci: Vec<f64> =
+        line.split(" | ").nth(3).unwrap().trim_matches(['[', ']']).split(", ").map(|x| x.parse().unwrap()).collect();
+    assert!(ci[0] >= -0.5 && ci[0] < 0.583 && ci[1] > 0.583 && ci[1] <= 1.5, "{line}");
+    // The descriptive per-run table still counts the 6 pairs.
+    assert!(md.contains("| naive | 6 | +0.583 |"), "{md}");
+}
+
+#[test]
+fn per_setting_tests_get_benjamini_hochberg_q_within_their_comparison() {
+    // naive - hpr: 10 graphs all dearer at 0.1 (exact p = 2/1024), 5 at 0.3 (2/32), +1 and -1
+    // at 0.6 (p = 1). q: 3 * 0.00195 / 1 = 0.006, 3 * 0.0625 / 2 = 0.094, 1.
+    let mut rows = Vec::new();
+    for (comm, diffs) in [(0.1, vec![1, 2, 3, 4, 5, 6, 7, 8, 9, 10]), (0.3, vec![1, 2, 3, 4, 5]), (0.6, vec![1, -1])] {
+        for (seed, diff) in (1..).zip(diffs) {
+            rows.push(run("hpr", seed, comm, 20.0));
+            rows.push(run("naive", seed, comm, 20.0 + f64::from(diff)));
+        }
+    }
+    let md = summary_of(&rows, &["naive", "hpr"], &[0.1, 0.3, 0.6]);
+    assert!(md.contains("| paired per graph: algo − reference | graphs (pairs) |"), "{md}");
+    assert!(md.contains("| naive − hpr | 10 (10) | +5.500 | ["), "{md}");
+    assert!(md.contains("| 0 | 0 | 10 | 0.002 | 0.006 | 0 |"), "{md}");
+    assert!(md.contains("| 0 | 0 | 5 | 0.062 | 0.094 | 0 |"), "{md}");
+    assert!(md.contains("| naive − hpr | 2 (2) | 0.000 | [-1.000, +1.000] | 1 | 0 | 1 | 1.000 | 1.000 | 0 |"), "{md}");
+    assert!(md.contains("### Per-setting tests after Benjamini-Hochberg"), "{md}");
+    assert!(md.contains("| naive − hpr | 3 | 1 | 1 | 0 | 1 |"), "{md}");
+    assert!(md.contains("| hpr − naive | 3 | 1 | 1 | 1 | 0 |"), "{md}");
+    assert!(md.contains("counting a comparison and its reverse once, 1 of 3 per-setting tests have q < 0.05."), "{md}");
+    // One setting: no family, no q.
+    let one: Vec<Row> = rows.iter().filter(|r| r.setting[0].1 == 0.1).cloned().collect();
+    let md = summary_of(&one, &["naive", "hpr"], &[0.1]);
+    assert!(!md.contains("Benjamini-Hochberg\n") && !md.contains("| q |"), "{md}");
+    assert!(md.contains("| naive | 10 (10) | +5.500 |"), "{md}");
+}
+
+#[test]
+fn the_gap_to_the_oracle_closed_against_hpr_stay_and_hpr() {
+    // Graph 1: oracle 4, hpr-stay 6, hpr 7, hpr-plus 5; graph 2: 5, 5, 6, 5.
+    let mut rows = Vec::new();
+    for (seed, costs) in [(1, [4.0, 6.0, 7.0, 5.0]), (2, [5.0, 5.0, 6.0, 5.0])] {
+        for (algo, cost) in ["oracle", "hpr-stay", "hpr", "hpr-plus"].into_iter().zip(costs) {
+            rows.push(run(algo, seed, 0.3, cost));
+        }
+    }
+    let algos = ["hpr", "hpr-stay", "hpr-plus", "oracle"];
+    let md = summary_of(&rows, &algos, &[0.3]);
+    assert!(md.contains("## Gap to the oracle closed"), "{md}");
+    // Against hpr-stay: gaps 2 and 0; graph 2 alone has no gap, so no interval. hpr closes
+    // -1 and -1, hpr-plus 1 and 0.
+    assert!(md.contains("| hpr | `hpr-stay` (the fair baseline) | 2 (2) | 1.000 | -100.0% | -100.0% | - |"), "{md}");
+    assert!(md.contains("| hpr-plus | `hpr-stay` (the fair baseline) | 2 (2) | 1.000 | 50.0% | 50.0% | - |"), "{md}");
+    // Against hpr: gaps 3 and 1. hpr-stay closes 1 and 1 (2/4; a graph alone 1/3 or 1/1),
+    // hpr-plus 2 and 1 (3/4; 2/3 or 1/1).
+    assert!(
+        md.contains("| hpr-stay | `hpr` (the paper's) | 2 (2) | 2.000 | 50.0% | 50.0% | [33.3%, 100.0%] |"),
+        "{md}"
+    );
+    assert!(
+        md.contains("| hpr-plus | `hpr` (the paper's) | 2 (2) | 2.000 | 75.0% | 75.0% | [66.7%, 100.0%] |"),
+        "{md}"
+    );
+    assert!(!md.contains("| oracle | `"), "{md}");
+    // The oracle no cheaper than hpr: no gap to close; one graph: no interval.
+    let mut even: Vec<Row> = rows.iter().filter(|r| r.seed == 2 && r.algo != "hpr-stay").cloned().collect();
+    even.iter_mut().filter(|r| r.algo == "oracle").for_each(|r| r.total_cost_micro = 6_000_000);
+    let md = summary_of(&even, &["hpr", "hpr-plus", "oracle"], &[0.3]);
+    assert!(md.contains("| hpr-plus | `hpr` (the paper's) | 1 (1) | 0.000 | no gap | no gap | - |"), "{md}");
+    // Without the oracle, or without hpr and hpr-stay, no section.
+    assert!(!summary_of(&rows, &["hpr", "hpr-stay", "hpr-plus"], &[0.3]).contains("## Gap"));
+    assert!(!summary_of(&rows, &["hpr-plus", "oracle"], &[0.3]).contains("## Gap"));
+}
+
+#[test]
+fn the_summary_of_nothing_or_of_equal_runs_does_not_fail() {
+    let md = summary_of(&[], &["naive", "hpr", "hpr-stay", "oracle"], &[0.3, 0.6]);
+    assert!(md.contains("| naive | 0 | - | - |"), "{md}");
+    assert!(md.contains("| naive − hpr | 0 | - | - | - | - | - | - | - | - |"), "{md}");
+    assert!(md.contains("| naive | `hpr-stay` (the fair baseline) | 0 | - | - | - | - |"), "{md}");
+    let same = [run("hpr", 1, 0.3, 5.0), run("naive", 1, 0.3, 5.0), run("hpr", 2, 0.3, 5.0), run("naive", 2, 0.3, 5.0)];
+    let md = summary_of(&same, &["naive", "hpr"], &[0.3]);
+    assert!(md.contains("| naive | 2 (2) | 0.000 | [0.000, 0.000] | 0 | 2 | 0 | - | 0 |"), "{md}");
 }
 
 #[test]
