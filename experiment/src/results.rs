@@ -697,6 +697,24 @@ pub struct SummaryContext<'a> {
 }
 
 /// `summary.md`: pooled per algorithm, per value of every swept key, and per setting.
+/// How far the oracle can be trusted as the optimum: on how many of its runs its cost is proven
+/// optimal, and its mean cost over the scenarios' lower bounds. `None` without oracle runs.
+fn reference_line(rows: &[Row]) -> Option<String> {
+    let oracle: Vec<&Row> = rows.iter().filter(|r| agent::algorithms::is_full_knowledge(&r.algo) && r.ok()).collect();
+    if oracle.is_empty() {
+        return None;
+    }
+    let proven = oracle.iter().filter(|r| r.oracle_optimal == Some(true)).count();
+    let ratios: Vec<f64> =
+        oracle.iter().filter_map(|r| r.lower_bound.filter(|&b| b > 0.0).map(|b| r.total_cost / b)).collect();
+    let ratio = mean_sd(&ratios).map_or("-".to_string(), |(m, _)| format!("{m:.3}"));
+    Some(format!(
+        "The oracle's cost is proven optimal on {proven} of its {} runs (JSG or the exact search over serial \
+         plans finished); its mean cost over the scenario's lower bound (`lower_bound`) is {ratio}.",
+        oracle.len()
+    ))
+}
+
 pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "# Experiment `{}`\n", ctx.name);
@@ -717,6 +735,9 @@ pub fn summary_markdown(rows: &[Row], ctx: &SummaryContext<'_>) -> String {
     }
     if done < ctx.planned {
         let _ = writeln!(out, "\n**Partial:** {}", ctx.partial);
+    }
+    if let Some(line) = reference_line(rows) {
+        let _ = writeln!(out, "\n{line}");
     }
     let _ = writeln!(
         out,

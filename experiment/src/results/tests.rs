@@ -501,6 +501,7 @@ fn the_summary_of_nothing_or_of_equal_runs_does_not_fail() {
 #[test]
 fn the_summary_has_a_row_per_algorithm_and_marks_partial_sweeps() {
     let mut rows = vec![row("hpr", "a", 6.0), row("oracle", "a", 4.0), row("hpr", "b", 5.0)];
+    rows[1].oracle_optimal = Some(true);
     fill_ratios(&mut rows);
     let algos = vec!["hpr".to_string(), "oracle".to_string()];
     let sweep = vec![("comm_factor".to_string(), vec![Value::from(0.3)])];
@@ -520,6 +521,11 @@ fn the_summary_has_a_row_per_algorithm_and_marks_partial_sweeps() {
     assert!(md.contains("| oracle | 1 | 4.000 ± 0.000 | 1.000 |"), "{md}");
     assert!(md.contains("failed; in-process runs, 2 jobs.\n\n**Shard 1 of 3** (`--shard 1/3`): ...\n"), "{md}");
     assert!(md.contains("\n**Partial:** run it again.\n"), "{md}");
+    // Scenario a's best lower bound is hpr's 3.0 (the helper's half of the cost): 4.0 / 3.0.
+    assert!(
+        md.contains("proven optimal on 1 of its 1 runs") && md.contains("lower bound (`lower_bound`) is 1.333."),
+        "{md}"
+    );
     let whole = SummaryContext { planned: 3, note: "", ..ctx };
     let md = summary_markdown(&rows, &whole);
     assert!(!md.contains("**Partial:**") && !md.contains("Shard"), "{md}");
