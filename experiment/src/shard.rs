@@ -221,11 +221,12 @@ mod tests {
     fn the_paper_preset_deals_every_shard_the_same_runs_of_every_algorithm() {
         let config = parse_config("paper", crate::config::PAPER_CONFIG, false).unwrap();
         let plan = config.plan().unwrap();
+        assert_eq!(plan.runs.len(), 1890, "27 settings x 10 graphs x 7 algorithms");
         for n in [3, 10] {
             for shard in 0..n {
                 let mine: Vec<&PlannedRun> = plan.runs.iter().filter(|run| owner(&plan, run, n) == shard).collect();
-                assert_eq!(mine.len(), 1620 / n);
-                for algo in 0..6 {
+                assert_eq!(mine.len(), 1890 / n);
+                for algo in 0..7 {
                     assert_eq!(mine.iter().filter(|r| r.algo == algo).count(), 270 / n, "{n} shards");
                 }
             }

@@ -6,14 +6,14 @@ fn parse(text: &str) -> Result<ExperimentConfig, String> {
 }
 
 #[test]
-fn the_sparse_preset_plans_720_runs_on_connected_sparse_graphs() {
+fn the_sparse_preset_plans_840_runs_on_connected_sparse_graphs() {
     let text = include_str!("../../../experiments/sparse.toml");
     let config = parse_config("experiments/sparse.toml", text, false).unwrap();
     assert_eq!(config.seeds, (1..=30).collect::<Vec<u64>>());
     let keys: Vec<&str> = config.sweep.iter().map(|(k, _)| k.as_str()).collect();
     assert_eq!(keys, ["sensing_factor", "comm_factor"]);
     let plan = config.plan().unwrap();
-    assert_eq!(plan.runs.len(), 4 * 30 * 6);
+    assert_eq!(plan.runs.len(), 4 * 30 * 7);
     for scenario in plan.scenarios.iter().flatten() {
         assert_eq!((scenario.n_nodes, scenario.robots.len(), scenario.n_types()), (50, 7, 2));
         // Connected (the generator redraws until it is), and sparse: far fewer edges than
