@@ -167,18 +167,26 @@ fn solve_defaults_to_auto_which_answers_the_project_s_own_scenarios_and_says_how
         assert_eq!(report["requested"], "auto");
         let n_robots = report["robots"].as_array().unwrap().len();
         let solver = report["solver"].as_str().unwrap();
+        let (cost, lower_bound) = (report["cost"].as_f64().unwrap(), report["lower_bound"].as_f64().unwrap());
         if n_robots > 3 {
-            assert!(solver == "ces" || solver == "rhoca", "{file}: {solver}");
-            assert_eq!(report["optimal"], false);
+            assert!(["ces", "rhoca", "exact"].contains(&solver), "{file}: {solver}");
             assert!(report["jsg_skipped"].as_str().unwrap().contains("at most 3 robots"));
-            // The better of the two.
-            for other in ["ces", "rhoca"] {
+            // At least as good as the better of the two, and optimal where the exact search says so.
+            for other in ["ces", "rhoca", "exact"] {
                 let alone = hpr(&["solve", path.to_str().unwrap(), "--solver", other, "--json"]);
                 let alone: serde_json::Value = serde_json::from_slice(&alone.stdout).unwrap();
-                assert!(report["cost"].as_f64() <= alone["cost"].as_f64(), "{file}: auto worse than {other}");
+                assert!(cost <= alone["cost"].as_f64().unwrap(), "{file}: auto worse than {other}");
+                if other == "exact" {
+                    assert_eq!(report["optimal"], true, "{file}: the exact search finishes on these");
+                    assert_eq!(report["cost"], alone["cost"], "{file}");
+                }
             }
         } else {
             assert_eq!((solver, report["optimal"].as_bool()), ("jsg", Some(true)), "{file}");
+        }
+        assert!(lower_bound <= cost, "{file}: bound {lower_bound} above the cost {cost}");
+        if report["optimal"] == true {
+            assert_eq!(lower_bound, cost, "{file}");
         }
         let text = hpr(&["solve", path.to_str().unwrap()]);
         let text = String::from_utf8_lossy(&text.stdout);
