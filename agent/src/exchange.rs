@@ -107,6 +107,13 @@ pub struct Exchange {
     /// The joint step of this step's group, and the peers that have it.
     joint: Option<(RobotId, Vec<RobotId>, Vec<MemberStep>)>,
     joint_sent: BTreeSet<RobotId>,
+    /// Two-phase crossings: the supporters that confirmed their support of this robot, whether
+    /// this robot confirmed its own, the confirmations (supporter, receiver) it has seen, and
+    /// those it has to pass on, with the neighbour each came from.
+    supporters: BTreeSet<RobotId>,
+    supporting_sent: bool,
+    confirmations: BTreeSet<(RobotId, RobotId)>,
+    relay: Vec<(RobotId, RobotId, RobotId)>,
     /// Messages that did not fit a round's airtime, in order.
     queue: VecDeque<(usize, RadioMessage)>,
     /// Messages that made no sense (counted into the agent's `bad_messages`).
@@ -138,6 +145,10 @@ impl Exchange {
             roster_index: crate::map::IdMap::default(),
             joint: None,
             joint_sent: BTreeSet::new(),
+            supporters: BTreeSet::new(),
+            supporting_sent: false,
+            confirmations: BTreeSet::new(),
+            relay: Vec::new(),
             queue: VecDeque::new(),
             bad: 0,
             stale: 0,
@@ -204,6 +215,19 @@ impl Exchange {
 
     pub fn joint(&self) -> Option<&(RobotId, Vec<RobotId>, Vec<MemberStep>)> {
         self.joint.as_ref()
+    }
+
+    /// The joint step for the group as this robot sees it (the leader is the group's lowest id
+    /// and the members are its roster), if it has one: the one it follows.
+    pub fn group_joint(&self) -> Option<&[MemberStep]> {
+        let (leader, members, steps) = self.joint.as_ref()?;
+        let group = self.group();
+        (group.len() > 1 && *leader == group[0] && *members == group).then_some(steps.as_slice())
+    }
+
+    /// Whether `robot` confirmed this step that it supports this robot in the joint step.
+    pub fn confirmed_by(&self, robot: RobotId) -> bool {
+        self.supporters.contains(&robot)
     }
 
     /// The leader stores its decision for flooding.
@@ -286,25 +310,61 @@ impl Exchange {
                     }
                     self.joint_sent.insert(from);
                 }
+                // A confirmation for this robot, or one to pass on toward its receiver.
+                Radio::Supporting { supporter, receiver } if self.links.contains(&from) => {
+                    if receiver == self.me {
+                        self.supporters.insert(supporter);
+                    } else if receiver.0 < self.n_robots && self.confirmations.insert((supporter, receiver)) {
+                        self.relay.push((supporter, receiver, from));
+                    }
+                }
                 _ => self.bad += 1,
             }
         }
     }
 
-    pub fn plan_forward(&mut self) -> Vec<RadioMessage> {
+    /// Passes the joint step on to the children. With `confirm` (the radio holds messages back)
+    /// a robot that supports another in the joint step it follows also confirms it, once
+    /// (`Supporting`): to the receiver when linked with it, otherwise to its tree neighbours,
+    /// who pass confirmations on the same way.
+    pub fn plan_forward(&mut self, confirm: bool) -> Vec<RadioMessage> {
         // Whatever the exchange left unsent is stale now.
         self.queue.clear();
-        let Some((leader, members, steps)) = &self.joint else { return Vec::new() };
-        let to: Vec<RobotId> =
-            self.children.iter().copied().filter(|c| self.links.contains(c) && !self.joint_sent.contains(c)).collect();
-        if to.is_empty() {
-            return Vec::new();
+        let mut out = Vec::new();
+        if let Some((leader, members, steps)) = &self.joint {
+            let to: Vec<RobotId> = self
+                .children
+                .iter()
+                .copied()
+                .filter(|c| self.links.contains(c) && !self.joint_sent.contains(c))
+                .collect();
+            if !to.is_empty() {
+                self.joint_sent.extend(to.iter().copied());
+                out.push(RadioMessage {
+                    to,
+                    body: Radio::JointStep { leader: *leader, members: members.clone(), steps: steps.clone() },
+                });
+            }
         }
-        self.joint_sent.extend(to.iter().copied());
-        vec![RadioMessage {
-            to,
-            body: Radio::JointStep { leader: *leader, members: members.clone(), steps: steps.clone() },
-        }]
+        if confirm && !self.supporting_sent {
+            let me = self.me;
+            if let Some(receiver) = self.group_joint().and_then(|s| s.iter().find(|s| s.robot == me)?.supports) {
+                self.supporting_sent = true;
+                self.confirmations.insert((me, receiver));
+                self.relay.push((me, receiver, me));
+            }
+        }
+        for (supporter, receiver, came_from) in std::mem::take(&mut self.relay) {
+            let to: Vec<RobotId> = if self.links.contains(&receiver) {
+                vec![receiver]
+            } else {
+                self.tree_neighbours().filter(|&q| q != came_from && self.links.contains(&q)).collect()
+            };
+            if !to.is_empty() {
+                out.push(RadioMessage { to, body: Radio::Supporting { supporter, receiver } });
+            }
+        }
+        out
     }
 
     fn receive(&mut self, map: &mut PartialMap, inbox: Vec<Heard>) -> (Vec<RobotId>, Vec<RobotId>) {

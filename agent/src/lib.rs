@@ -11,6 +11,12 @@
 //! phase. A member that does not receive it (loss) or that sees another group falls back to
 //! Alg. 1.
 //!
+//! Two-phase risky crossings: where the radio holds messages back (a byte budget, a delay:
+//! `AgentSetup::radio_holds_back`), a member may get the joint step a step late, after its part
+//! in it was due. A supporter then confirms its part to its receiver (`Supporting`, relayed
+//! along the tree), and a receiver counts on a support only once it is confirmed; otherwise it
+//! decides as if alone, once per crossing ([`Robot::act`]). Elsewhere nothing of this runs.
+//!
 //! **Invariant:** an agent knows only its own setup, what the world showed it and what peers
 //! told it; it does no I/O, reads no clock and draws randomness only from its own seeded
 //! stream.
@@ -82,6 +88,9 @@ struct Robot {
     group_plan: Option<GroupPlan>,
     plan_cache: PlanCache,
     exchange: Exchange,
+    /// The crossings (from, to) it declined for want of a confirmed support: each only once,
+    /// so that declining never keeps it from its goal (two-phase crossings, [`Robot::act`]).
+    declined: std::collections::BTreeSet<(NodeId, NodeId)>,
     stats: AgentStats,
 }
 
@@ -223,6 +232,7 @@ impl Robot {
             commitment: None,
             group_plan: None,
             plan_cache: PlanCache::default(),
+            declined: Default::default(),
             stats: AgentStats::default(),
             setup,
         })
@@ -260,7 +270,7 @@ impl Robot {
                 if round == 0 {
                     self.lead();
                 }
-                self.exchange.plan_forward()
+                self.exchange.plan_forward(self.setup.radio_holds_back)
             }
         };
         self.stats.bad_messages += self.exchange.take_bad();
@@ -362,25 +372,43 @@ impl Robot {
     }
 
     /// This step's action: the oracle's script, the group's joint step, or Alg. 1.
+    ///
+    /// Where the radio holds messages back, a joint step that moves this robot over a risky edge
+    /// with a member's support is followed only once that member confirmed it (`Supporting`):
+    /// the supporter may not have the joint step at all. Unconfirmed, the robot decides as if
+    /// alone, Alg. 1, and waits instead where Alg. 1 would make the same crossing unsupported
+    /// (the support may be confirmed next step). It declines each crossing once: the next time
+    /// it crosses as the joint step says, as everywhere else.
     fn act(&mut self) -> Action {
         if let Some(action) = self.policy.scripted(self.step) {
             return action;
         }
         let me = self.setup.robot;
         let group = self.group();
+        // A move of the joint step that counts on a support nobody confirmed, declined.
+        let mut unconfirmed = None;
         if group.len() > 1 {
-            if let Some((leader, members, steps)) = self.exchange.joint() {
-                if *leader == group[0] && *members == group {
-                    if let Some(step) = steps.iter().find(|s| s.robot == me) {
-                        if self.finished {
-                            return Action { move_to: None, supports: step.supports };
-                        }
+            if let Some(steps) = self.exchange.group_joint() {
+                if let Some(step) = steps.iter().find(|s| s.robot == me) {
+                    if self.finished {
+                        return Action { move_to: None, supports: step.supports };
+                    }
+                    let supporter = steps.iter().find(|s| s.supports == Some(me)).map(|s| s.robot);
+                    let crossing = step.move_to.map(|to| (self.node, to));
+                    if self.setup.radio_holds_back
+                        && supporter.is_some_and(|s| !self.exchange.confirmed_by(s))
+                        && crossing.is_some_and(|c| self.declined.insert(c))
+                    {
+                        unconfirmed = step.move_to;
+                    } else {
                         self.commitment = Some(Commitment { subgoal: step.subgoal, map_version: self.map.version() });
                         return Action { move_to: step.move_to, supports: step.supports };
                     }
                 }
             }
-            if self.exchange.members().any(|m| !m.finished && m.robot != me) && !self.finished {
+            if unconfirmed.is_some()
+                || (self.exchange.members().any(|m| !m.finished && m.robot != me) && !self.finished)
+            {
                 self.stats.fallbacks += 1;
             }
         }
@@ -392,7 +420,13 @@ impl Robot {
             }
             return Action::STAY;
         }
-        Action { move_to: self.individual(), supports: None }
+        let next = self.individual();
+        // Alone it would make the same crossing unsupported: waiting for the confirmation is
+        // cheaper.
+        if unconfirmed.is_some() && next == unconfirmed {
+            return Action::STAY;
+        }
+        Action { move_to: next, supports: None }
     }
 
     /// Alg. 1: keep heading to the committed sub-goal while the map is unchanged; otherwise

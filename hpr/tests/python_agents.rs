@@ -471,7 +471,7 @@ fn the_talking_agent_counts_what_makes_no_sense_and_goes_on() {
     }
     let scratch = Scratch::new("senseless");
     let setup = serde_json::json!({"Setup": {
-        "version": 5, "robot": 1, "robot_type": 0, "n_types": 1, "n_robots": 3,
+        "version": 6, "robot": 1, "robot_type": 0, "n_types": 1, "n_robots": 3,
         "start": {"id": 0, "x": 0.0, "y": 0.0}, "goal": {"id": 2, "x": 1.0, "y": 0.0},
         "algo": "hpr", "solver": "rhoca", "alpha": 1.0, "candidate_cap": 3, "epsilon": 0.8,
         "horizon": 3, "seed": 5, "finished_robots_support": false, "script": []}});

@@ -225,6 +225,7 @@ fn radio_kind(body: &protocol::Radio) -> &'static str {
         protocol::Radio::Tree { .. } => "tree",
         protocol::Radio::Sensed { .. } => "sensed",
         protocol::Radio::Want(_) => "want",
+        protocol::Radio::Supporting { .. } => "supporting",
     }
 }
 

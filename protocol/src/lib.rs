@@ -34,6 +34,10 @@
 //!            Roster                           group members a tree neighbour lacks
 //!  plan      JointStep                        the root (the group's lowest id, its leader)
 //!                                            decides; it flows down the tree
+//!            Supporting{supporter, receiver}  only where the radio holds messages back: a
+//!                                            supporter confirms its part, to the receiver or
+//!                                            along the tree; a crossing counts on a support
+//!                                            only once it is confirmed
 //! ```
 //!
 //! A partial map is exactly the closure of its sensed set (a sensed node brings every edge at
@@ -57,7 +61,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Version of every message in this crate.
-pub const PROTOCOL_VERSION: u32 = 5;
+pub const PROTOCOL_VERSION: u32 = 6;
 
 /// A robot, as it is named on the wire.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, JsonSchema)]
@@ -220,6 +224,11 @@ pub enum Radio {
     Sensed { relative: bool, ids: Vec<NodeId> },
     /// A parent asks a child for the stars of these sensed nodes.
     Want(Vec<NodeId>),
+    /// `supporter` holds this step's joint step and will support `receiver` in it: the second
+    /// phase of a risky crossing, sent only where the radio holds messages back
+    /// (`AgentSetup::radio_holds_back`). To the receiver when linked with it, otherwise along
+    /// the group's tree.
+    Supporting { supporter: RobotId, receiver: RobotId },
 }
 
 /// A radio transmission as a robot hands it to the world: whom it is for (`to` empty: every
@@ -327,6 +336,11 @@ pub struct AgentSetup {
     /// Seed of this robot's own random stream (epsilon choices).
     pub seed: u64,
     pub finished_robots_support: bool,
+    /// The radio may deliver a message in a later step than it was sent (a byte budget per step
+    /// or a delay, docs/model.md section 4). It is the robot's own radio; its risky crossings
+    /// then take two phases (`Radio::Supporting`). Absent in JSON: false.
+    #[serde(default)]
+    pub radio_holds_back: bool,
     /// `oracle` only: the robot's actions computed centrally with full knowledge, one per step.
     pub script: Vec<Action>,
 }

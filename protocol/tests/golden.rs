@@ -41,6 +41,7 @@ fn radio_name(radio: &Radio) -> &'static str {
         Radio::Tree { .. } => "Radio::Tree",
         Radio::Sensed { .. } => "Radio::Sensed",
         Radio::Want(_) => "Radio::Want",
+        Radio::Supporting { .. } => "Radio::Supporting",
     }
 }
 
@@ -83,6 +84,7 @@ fn radios() -> Vec<Radio> {
         Radio::Tree { root: RobotId(0), hops: 2, parent: Some(RobotId(1)) },
         Radio::Sensed { relative: true, ids: vec![NodeId(1), NodeId(70_000)] },
         Radio::Want(vec![NodeId(4)]),
+        Radio::Supporting { supporter: RobotId(2), receiver: RobotId(4) },
     ]
 }
 
@@ -104,6 +106,7 @@ fn pinned() -> Vec<(&'static str, Vec<u8>)> {
         horizon: 4,
         seed: 42,
         finished_robots_support: true,
+        radio_holds_back: true,
         script: vec![Action { move_to: Some(NodeId(3)), supports: Some(RobotId(2)) }, Action::STAY],
     };
     let mut out = Vec::new();

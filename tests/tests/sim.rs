@@ -515,6 +515,81 @@ fn radio_options_still_bring_everyone_home() {
     }
 }
 
+/// The radio preset's graph 15 (`experiments/radio.toml`) at 500 bytes per robot and step. There
+/// hpr-plus's robot 0, at 8, led a joint step in which robot 4, at its goal 22, supported its
+/// crossing of the risky edge 8-28; robot 4 never got that joint step (it waited in robot 0's
+/// backlog), and robot 0 paid the crossing alone. With two-phase crossings a robot whose radio
+/// holds messages back counts on a support only once its supporter said so (`Supporting`) in that
+/// step; without a budget nobody says it.
+#[test]
+fn a_crossing_planned_as_supported_is_not_paid_alone_for_a_joint_step_that_did_not_arrive() {
+    let generated = |budget| {
+        let params = scenarios::RunParams { seed: 15, radio_budget_bytes: budget, ..scenarios::RunParams::default() };
+        let config = GeneratorConfig {
+            n_nodes: 30,
+            edge_prob: 0.15,
+            risky_fraction: 0.2,
+            n_robots: 7,
+            n_types: 2,
+            seed: 15,
+            params,
+            ..GeneratorConfig::default()
+        };
+        generate(&config)
+    };
+    let risky = |scenario: &Scenario, a: u32, b: u32| {
+        let (a, b) = (a.min(b) as usize, a.max(b) as usize);
+        scenario.edges.iter().any(|e| (e.u.min(e.v), e.u.max(e.v)) == (a, b) && !e.support.is_empty())
+    };
+    for budget in [500, 0] {
+        let scenario = generated(budget);
+        assert_eq!((scenario.robots[0].start, scenario.robots[0].goal), (22, 28));
+        assert!(risky(&scenario, 8, 28));
+        let options = RunOptions { algo: spec("hpr-plus"), ..RunOptions::default() };
+        let prepared = prepare(&scenario, &options).unwrap();
+        // Per (step, receiver): where the joint step moved a receiver some member supports.
+        let mut planned = BTreeMap::new();
+        let mut confirmations = 0;
+        let (output, _) = run_tapped(
+            prepared.world,
+            prepared.planning,
+            |_| {},
+            |_, traffic| {
+                let Traffic::ToWorld(protocol::ToWorld::Outbox { step, radio, .. }) = traffic else { return };
+                for message in radio {
+                    match &message.body {
+                        Radio::JointStep { steps, .. } => {
+                            for receiver in steps.iter().filter_map(|s| s.supports) {
+                                let to = steps.iter().find(|s| s.robot == receiver).and_then(|s| s.move_to);
+                                if let Some(to) = to {
+                                    planned.insert((*step, receiver.0 as usize), to.0);
+                                }
+                            }
+                        }
+                        Radio::Supporting { .. } => confirmations += 1,
+                        _ => {}
+                    }
+                }
+            },
+        )
+        .unwrap();
+        let mut paid_alone = Vec::new();
+        for event in &output.events {
+            for (&(step, receiver), &to) in planned.range((event.step, 0)..(event.step + 1, 0)) {
+                let (from, reached) = (event.positions[receiver], event.next_positions[receiver]);
+                let supported = event.supports.iter().any(|s| s.receiver as usize == receiver);
+                if reached == to && from != to && risky(&scenario, from, to) && !supported {
+                    paid_alone.push((step, receiver, from, to));
+                }
+            }
+        }
+        assert!(paid_alone.is_empty(), "budget {budget}: (step, robot, from, to) paid alone: {paid_alone:?}");
+        if budget == 0 {
+            assert_eq!(confirmations, 0, "nothing beyond the paper's exchange without a budget");
+        }
+    }
+}
+
 #[test]
 fn lossy_radio_still_brings_everyone_home() {
     for seed in 0..4u64 {

@@ -278,6 +278,7 @@ impl World {
             n_robots: self.robots.len() as u32,
             seed: rng::stream_seed(self.config.seed, rng::STREAM_ROBOT, robot_idx as u64),
             finished_robots_support: self.finished_robots_support(),
+            radio_holds_back: params.radio_budget_bytes > 0 || params.radio_delay_steps > 0,
             script: self.scripts.as_ref().map(|s| s[robot_idx].clone()).unwrap_or_default(),
         }
     }

@@ -112,3 +112,71 @@ fn late_stars_are_merged_and_late_control_messages_ignored_as_stale() {
     exchange.receive(&mut map, vec![Heard { from: RobotId(2), sent_step: 6, body: Radio::Reply }]);
     assert_eq!((exchange.take_stale(), exchange.take_bad()), (0, 1));
 }
+
+#[test]
+fn a_supporter_confirms_its_support_once_and_only_where_the_radio_holds_messages_back() {
+    // Robot 1 supports robot 2 in the joint step its parent, the leader 0, passes on.
+    let mut exchange = middle_robot();
+    let mut map = PartialMap::new(1);
+    let steps = vec![
+        MemberStep { robot: RobotId(0), move_to: None, supports: None, subgoal: NodeId(0) },
+        MemberStep { robot: RobotId(1), move_to: None, supports: Some(RobotId(2)), subgoal: NodeId(1) },
+        MemberStep { robot: RobotId(2), move_to: Some(NodeId(5)), supports: None, subgoal: NodeId(5) },
+    ];
+    let members = vec![RobotId(0), RobotId(1), RobotId(2)];
+    let body = Radio::JointStep { leader: RobotId(0), members, steps };
+    exchange.plan_receive(&mut map, vec![Heard { from: RobotId(0), sent_step: 0, body }]);
+    assert!(exchange.group_joint().is_some());
+    // Where the radio delivers everything in time nothing is added to the paper's exchange.
+    assert!(exchange.plan_forward(false).is_empty());
+    let confirm =
+        RadioMessage { to: vec![RobotId(2)], body: Radio::Supporting { supporter: RobotId(1), receiver: RobotId(2) } };
+    assert_eq!(exchange.plan_forward(true), vec![confirm]);
+    assert!(exchange.plan_forward(true).is_empty(), "once");
+}
+
+#[test]
+fn a_receiver_counts_only_this_steps_confirmations() {
+    // Robot 1 in step 5: robot 0 confirms in time, robot 2's confirmation of step 4 is late.
+    let map = PartialMap::new(1);
+    let mut exchange = Exchange::begin(info(1, 1), 3, &map, 5);
+    let mut map = PartialMap::new(1);
+    let heard = |from: u32, sent_step: u32| Heard {
+        from: RobotId(from),
+        sent_step,
+        body: Radio::Supporting { supporter: RobotId(from), receiver: RobotId(1) },
+    };
+    exchange.links.extend([RobotId(0), RobotId(2)]);
+    exchange.plan_receive(&mut map, vec![heard(0, 5), heard(2, 4)]);
+    assert!(exchange.confirmed_by(RobotId(0)) && !exchange.confirmed_by(RobotId(2)));
+    assert_eq!((exchange.take_stale(), exchange.take_bad()), (1, 0));
+}
+
+#[test]
+fn confirmations_travel_along_the_tree_to_a_receiver_out_of_reach() {
+    // Robot 1 of five: its parent is 0, its child 2, and it is linked with both.
+    let map = PartialMap::new(1);
+    let mut exchange = Exchange::begin(info(1, 1), 5, &map, 0);
+    exchange.links.extend([RobotId(0), RobotId(2)]);
+    exchange.place = Place { root: RobotId(0), hops: 1, parent: Some(RobotId(0)) };
+    exchange.children.insert(RobotId(2));
+    let mut map = PartialMap::new(1);
+    let supporting = |supporter: u32, receiver: u32| Radio::Supporting {
+        supporter: RobotId(supporter),
+        receiver: RobotId(receiver),
+    };
+    let from_parent = |body: Radio| vec![Heard { from: RobotId(0), sent_step: 0, body }];
+    // For a linked receiver: to it alone. For another: on to the tree neighbours but the one it
+    // came from, once.
+    exchange.plan_receive(&mut map, from_parent(supporting(0, 2)));
+    exchange.plan_receive(&mut map, from_parent(supporting(4, 3)));
+    exchange.plan_receive(&mut map, from_parent(supporting(4, 3)));
+    let passed = exchange.plan_forward(true);
+    let to = |robot: u32, body: Radio| RadioMessage { to: vec![RobotId(robot)], body };
+    assert_eq!(passed, vec![to(2, supporting(0, 2)), to(2, supporting(4, 3))]);
+    assert!(exchange.plan_forward(true).is_empty());
+    // From a robot that is not linked, it is not believed.
+    exchange.plan_receive(&mut map, vec![Heard { from: RobotId(3), sent_step: 0, body: supporting(3, 1) }]);
+    assert!(!exchange.confirmed_by(RobotId(3)));
+    assert_eq!(exchange.take_bad(), 1);
+}

@@ -15,10 +15,14 @@ the top of protocol/src/lib.rs):
   announced with `Tree` when it changes;
 - `Sensed` lists to its tree neighbours, `Want`s to its children, stars (`MapDelta`) up to its
   parent and down to its children, `Roster` entries both ways;
-- in the plan phase, the leader's `JointStep` from its parent, passed on to its children.
+- in the plan phase, the leader's `JointStep` from its parent, passed on to its children; and
+  where the radio holds messages back (Setup's `radio_holds_back`), `Supporting` for the robot
+  it supports in the joint step, to that robot or along the tree, passing on others' too.
 
 At `Act` it follows the joint step when it has one for its group; otherwise it runs Alg. 1
-(naive_agent.py, imported from this folder).
+(naive_agent.py, imported from this folder). Where the radio holds messages back, a crossing
+the joint step supports is made only once the supporter confirmed it; otherwise, once per
+crossing, it decides alone (Alg. 1, or a wait where Alg. 1 makes the same crossing).
 
 When it is the lowest id of its group it leads, but not with Alg. 2 (sub-goal combinations and
 a TCGRE solver are beyond an example): its joint step is a *simple leader's* (`simple_lead`):
@@ -54,6 +58,7 @@ MAX_PIECE_BYTES = 256 << 10
 #   ("MapDelta", (nodes, sensed, edges))              ("Roster", [member])
 #   ("JointStep", leader, members, steps)             ("Tree", root, hops, parent)
 #   ("Sensed", relative, ids)                         ("Want", ids)
+#   ("Supporting", supporter, receiver)
 # member = (robot, robot_type, node, (goal id, x, y), finished)
 # step   = (robot, move_to, supports, subgoal)
 
@@ -101,6 +106,9 @@ def read_radio(message):
         return ("Sensed", as_bool(body["relative"]), [as_uint(i) for i in as_list(body["ids"])])
     if name == "Want":
         return ("Want", [as_uint(i) for i in as_list(body)])
+    if name == "Supporting":
+        body = as_dict(body)
+        return ("Supporting", as_uint(body["supporter"]), as_uint(body["receiver"]))
     raise BadMessage(f"unknown radio message {name!r}")
 
 
@@ -130,6 +138,8 @@ def radio_json(body):
         return {"Sensed": {"relative": body[1], "ids": list(body[2])}}
     if name == "Want":
         return {"Want": list(body[1])}
+    if name == "Supporting":
+        return {"Supporting": {"supporter": body[1], "receiver": body[2]}}
     raise ValueError(name)
 
 
@@ -138,7 +148,7 @@ def radio_json(body):
 # agent cuts map deltas into pieces and spreads a round's messages by these sizes.
 
 VARIANT = {"Hello": 0, "Reply": 1, "Confirm": 2, "MapDelta": 3, "Roster": 4, "JointStep": 5, "Tree": 6,
-           "Sensed": 7, "Want": 8}
+           "Sensed": 7, "Want": 8, "Supporting": 9}
 
 
 def vlen(value):
@@ -196,6 +206,8 @@ def body_len(body):
         return n + 1 + ids_len(body[2])
     if name == "Want":
         return n + ids_len(body[1])
+    if name == "Supporting":
+        return n + vlen(body[1]) + vlen(body[2])
     return n
 
 
@@ -291,6 +303,13 @@ class Exchange:
         self.roster_index = {}  # robot -> position in `roster`
         self.joint = None  # (leader, members, steps) of this step's group
         self.joint_sent = set()
+        # Two-phase crossings: the supporters that confirmed their support of this robot, whether
+        # it confirmed its own, the confirmations (supporter, receiver) seen, and those to pass
+        # on, with the neighbour each came from.
+        self.supporters = set()
+        self.supporting_sent = False
+        self.confirmations = set()
+        self.relay = []
         self.queue = deque()  # messages that did not fit a round's airtime: (bytes, (to, body))
         self.bad = 0
         self.stale = 0
@@ -662,20 +681,55 @@ class Exchange:
                 if self.joint is None:
                     self.joint = (leader, members, steps)
                 self.joint_sent.add(sender)
+            elif body[0] == "Supporting" and sender in self.links:
+                # A confirmation for this robot, or one to pass on toward its receiver.
+                _, supporter, receiver = body
+                if receiver == self.me:
+                    self.supporters.add(supporter)
+                elif receiver < self.n_robots and (supporter, receiver) not in self.confirmations:
+                    self.confirmations.add((supporter, receiver))
+                    self.relay.append((supporter, receiver, sender))
             else:
                 self.bad += 1
 
-    def plan_forward(self):
-        """Passes the joint step on to the children that lack it."""
+    def group_joint(self):
+        """The member steps of the joint step when it is for this robot's group as it sees it
+        (the one it follows), else None."""
+        group = self.group()
+        joint = self.joint
+        if len(group) > 1 and joint is not None and joint[0] == group[0] and joint[1] == group:
+            return joint[2]
+        return None
+
+    def plan_forward(self, confirm):
+        """Passes the joint step on to the children that lack it. With `confirm` (the radio
+        holds messages back) a robot that supports another in the joint step it follows confirms
+        it, once: to the receiver when linked with it, otherwise to its tree neighbours, who pass
+        confirmations on the same way."""
         self.queue.clear()  # whatever the exchange left unsent is stale now
-        if self.joint is None:
-            return []
-        to = [c for c in self.children if c in self.links and c not in self.joint_sent]
-        if not to:
-            return []
-        self.joint_sent.update(to)
-        leader, members, steps = self.joint
-        return [(to, ("JointStep", leader, members, steps))]
+        out = []
+        if self.joint is not None:
+            to = [c for c in self.children if c in self.links and c not in self.joint_sent]
+            if to:
+                self.joint_sent.update(to)
+                leader, members, steps = self.joint
+                out.append((to, ("JointStep", leader, members, steps)))
+        steps = self.group_joint()
+        if confirm and not self.supporting_sent and steps is not None:
+            mine = next((s for s in steps if s[0] == self.me), None)
+            if mine is not None and mine[2] is not None:
+                self.supporting_sent = True
+                self.confirmations.add((self.me, mine[2]))
+                self.relay.append((self.me, mine[2], self.me))
+        relay, self.relay = self.relay, []
+        for supporter, receiver, came_from in relay:
+            if receiver in self.links:
+                to = [receiver]
+            else:
+                to = [q for q in self.tree_neighbours() if q != came_from and q in self.links]
+            if to:
+                out.append((to, ("Supporting", supporter, receiver)))
+        return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -688,6 +742,9 @@ class TalkingRobot(na.NaiveRobot):
         self.version = as_uint(setup["version"])
         self.leads = "--no-lead" not in sys.argv[1:]
         self.exchange = Exchange(self.me_info(), self.n_robots, self.map, 0, self.version)
+        # The radio may deliver messages late: risky crossings take two phases.
+        self.holds_back = bool(setup.get("radio_holds_back", False))
+        self.declined = set()  # crossings (from, to) declined for want of a confirmed support
 
     def me_info(self):
         return (self.me, self.robot_type, self.node, self.goal, self.finished)
@@ -704,7 +761,7 @@ class TalkingRobot(na.NaiveRobot):
             exchange.plan_receive(self.map, inbox)
             if round_no == 0 and self.leads:
                 self.simple_lead()
-            sent = exchange.plan_forward()
+            sent = exchange.plan_forward(self.holds_back)
         self.stats["bad_messages"] += exchange.bad
         self.stats["stale_messages"] += exchange.stale
         exchange.bad = exchange.stale = 0
@@ -767,22 +824,35 @@ class TalkingRobot(na.NaiveRobot):
         """The group's joint step when one came for this robot's group; otherwise Alg. 1 (a
         fallback, counted, when the group has other moving members)."""
         group = self.exchange.group()
+        unconfirmed = None  # a crossing of the joint step whose support nobody confirmed, declined
         if len(group) > 1:
-            joint = self.exchange.joint
-            if joint is not None and joint[0] == group[0] and joint[1] == group:
-                mine = next((s for s in joint[2] if s[0] == self.me), None)
-                if mine is not None:
-                    _, move_to, supports, subgoal = mine
-                    if self.finished:
-                        return {"move_to": None, "supports": supports}
+            steps = self.exchange.group_joint()
+            mine = None if steps is None else next((s for s in steps if s[0] == self.me), None)
+            if mine is not None:
+                _, move_to, supports, subgoal = mine
+                if self.finished:
+                    return {"move_to": None, "supports": supports}
+                # Two-phase crossings: the supporter may not hold this joint step. Unconfirmed,
+                # decide as if alone, once per crossing.
+                supporter = next((s[0] for s in steps if s[2] == self.me), None)
+                crossing = (self.node, move_to)
+                if (self.holds_back and supporter is not None and supporter not in self.exchange.supporters
+                        and move_to is not None and crossing not in self.declined):
+                    self.declined.add(crossing)
+                    unconfirmed = move_to
+                else:
                     # Afterwards Alg. 1 keeps heading to the leader's sub-goal while the map
                     # does not change.
                     self.commitment = (subgoal, self.map.version)
                     return {"move_to": move_to, "supports": supports}
             others_moving = any(not m[4] and m[0] != self.me for m in self.exchange.roster)
-            if others_moving and not self.finished:
+            if unconfirmed is not None or (others_moving and not self.finished):
                 self.stats["fallbacks"] += 1
-        return super().act()
+        action = super().act()
+        if unconfirmed is not None and action["move_to"] == unconfirmed:
+            # Alone it would make the same crossing unsupported: wait for the confirmation.
+            return {"move_to": None, "supports": None}
+        return action
 
 
 if __name__ == "__main__":
