@@ -232,3 +232,29 @@ fn settings_reach_the_generated_scenarios() {
     assert_eq!(scenario.params.comm_factor, 0.2);
     assert_eq!(scenario.params.seed, 6);
 }
+
+#[test]
+fn the_gap_families_plan_320_runs_each_with_the_oracle() {
+    let files = [
+        ("dense20", include_str!("../../../experiments/gap/dense20.toml"), 20),
+        ("dense50", include_str!("../../../experiments/gap/dense50.toml"), 50),
+        ("sparse20", include_str!("../../../experiments/gap/sparse20.toml"), 20),
+        ("sparse50", include_str!("../../../experiments/gap/sparse50.toml"), 50),
+        ("geometric50", include_str!("../../../experiments/gap/geometric50.toml"), 50),
+    ];
+    let mut mean_edges = Vec::new();
+    for (name, text, n_nodes) in files {
+        let config = parse_config(&format!("experiments/gap/{name}.toml"), text, false).unwrap();
+        let names: Vec<&str> = config.algos.iter().map(AlgoRun::name).collect();
+        assert_eq!(names, ["hpr", "hpr-stay", "hpr-plus", "oracle"], "{name}");
+        assert_eq!(config.seeds, (1..=20).collect::<Vec<u64>>(), "{name}");
+        let plan = config.plan().unwrap();
+        assert_eq!(plan.runs.len(), 4 * 20 * 4, "{name}");
+        let scenarios: Vec<_> = plan.scenarios.iter().flatten().collect();
+        assert!(scenarios.iter().all(|s| (s.n_nodes, s.robots.len(), s.n_types()) == (n_nodes, 7, 2)), "{name}");
+        let edges: usize = scenarios.iter().map(|s| s.edges.len()).sum();
+        mean_edges.push(edges as f64 / scenarios.len() as f64);
+    }
+    // Dense graphs have several times the edges of the sparse ones of the same size.
+    assert!(mean_edges[0] > 1.5 * mean_edges[2] && mean_edges[1] > 3.0 * mean_edges[3], "{mean_edges:?}");
+}
