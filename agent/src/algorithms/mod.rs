@@ -155,7 +155,8 @@ pub static BUILTIN: &[AlgorithmEntry] = &[
     },
     AlgorithmEntry {
         name: "oracle",
-        summary: "full knowledge: one central TCGRE solve, optimal where the exact searches finish within their budgets",
+        summary:
+            "full knowledge: one central TCGRE solve, optimal where the exact searches finish within their budgets",
         teamwork: Teamwork::Central,
         reference_rank: None,
         make: |setup| Box::new(oracle::Oracle::new(setup.script.clone())),
