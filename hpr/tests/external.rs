@@ -97,8 +97,11 @@ fn a_program_that_is_not_there_fails_its_robot() {
 
 #[test]
 fn a_program_that_hangs_fails_its_robot_after_the_step_timeout() {
-    let program = r#"sh -c 'read line; echo "{\"Ready\":{\"version\":5,\"robot\":1}}"; sleep 1000.25' hang-marker"#;
-    robot_1_fails("hangs", program, "no answer to Act (step 0) within 600 ms", true, "hang-marker");
+    let version = protocol::PROTOCOL_VERSION;
+    let program = format!(
+        r#"sh -c 'read line; echo "{{\"Ready\":{{\"version\":{version},\"robot\":1}}}}"; sleep 1000.25' hang-marker"#
+    );
+    robot_1_fails("hangs", &program, "no answer to Act (step 0) within 600 ms", true, "hang-marker");
 }
 
 #[test]

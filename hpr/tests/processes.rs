@@ -513,10 +513,13 @@ fn sigint_to_the_launcher_stops_everything_and_keeps_what_was_computed() {
 #[test]
 fn a_stop_ends_the_run_whatever_a_program_says() {
     let scratch = Scratch::new("stop-working");
-    let program = r#"1=sh -c 'read line; echo "{\"Ready\":{\"version\":5,\"robot\":1}}"; while :; do echo "{\"Working\":{\"step\":0}}"; sleep 0.2; done' working-marker"#;
+    let version = protocol::PROTOCOL_VERSION;
+    let program = format!(
+        r#"1=sh -c 'read line; echo "{{\"Ready\":{{\"version\":{version},\"robot\":1}}}}"; while :; do echo "{{\"Working\":{{\"step\":0}}}}"; sleep 0.2; done' working-marker"#
+    );
     for in_process in [false, true] {
         let run_dir = scratch.path(if in_process { "one" } else { "procs" });
-        let mut args = vec!["run", "--out", run_dir.to_str().unwrap(), "-q", "--agent-cmd", program];
+        let mut args = vec!["run", "--out", run_dir.to_str().unwrap(), "-q", "--agent-cmd", &program];
         if in_process {
             args.push("--in-process");
         }
