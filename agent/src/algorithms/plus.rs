@@ -7,7 +7,7 @@
 //!    route however long it is. An `hpr-plus` robot also keeps a frontier node `f` when going
 //!    there is expected to be cheaper: `C1(f) + E(f) < C1(goal)`, with `E(f)` the expected cost
 //!    from `f` to the goal after one look. Each pair `(f, x)` whose edge nobody has observed
-//!    (neither end sensed) holds an edge with the map's edge density `p`; with the options
+//!    (neither end sensed) holds an edge with the map's edge density `p` (change 2); with the options
 //!    `v_1 <= v_2 <= ... < K(f, g)`, `v_i = w * |f x_i| + K(x_i, g)` (`K`: known-map cost),
 //!    `E(f) = sum_i p (1 - p)^(i - 1) v_i + (1 - p)^m K(f, g)`. The options are the goal and
 //!    the [`OPTIONS`] unsensed nodes nearest the goal in the map.
@@ -17,6 +17,10 @@
 //!    sizes `a` and `b` drawn from `N` nodes share about `ab / N` nodes (capture-recapture), which
 //!    gives `N`, and `p` is the mean degree of sensed nodes over `N`. `w`, the cost per unit of
 //!    length of an edge not seen, is the robot type's cost over the length of the known edges.
+//!    Where the sensed nodes' edges are much shorter than node pairs are apart (a spatial graph:
+//!    geometric, k-nearest, Delaunay, a grid), `p` depends on the pair's distance
+//!    ([`LengthProfile`], [`Unknowns::density_at`]): a pair within the edges' [`NEAR_QUANTILE`]
+//!    length is that many times likelier to be joined, a farther pair that much less.
 //! 3. **Explorers take turns.** Staying costs nothing and a group shares its map, so in Alg. 2 a
 //!    member whose goal is not known may also wait, scored at [`WAIT_SHARE`] of its best move,
 //!    as long as at least one member explores: the others learn from its sensing for free.
@@ -94,6 +98,66 @@ pub struct Unknowns {
     pub density: f64,
     /// Per robot type: expected cost of an edge per unit of its length.
     pub cost_per_length: Vec<f64>,
+    /// How that probability depends on the pair's distance, where the map tells.
+    pub by_length: Option<LengthProfile>,
+}
+
+/// Edges by length: pairs at most `split` apart are joined with `near` times [`Unknowns`]'s
+/// density, farther ones with `far` times it. From the map: `split` is the [`NEAR_QUANTILE`]
+/// of the lengths of the sensed nodes' edges, and the multipliers are the share of those edges
+/// on each side over the share of node pairs on that side (among a sample of the known nodes).
+/// On an Erdős-Rényi graph both multipliers are about 1; on a geometric one pairs beyond the
+/// radius are almost never joined and pairs within it far more often than the mean.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LengthProfile {
+    pub split: f64,
+    pub near: f64,
+    pub far: f64,
+}
+
+/// The quantile of the sensed nodes' edge lengths that splits near pairs from far ones.
+pub const NEAR_QUANTILE: f64 = 0.9;
+
+/// At least this many edges at sensed nodes and known nodes in the sample before the map's
+/// lengths are believed; known nodes sampled for the share of pairs within `split`.
+const PROFILE_MIN_EDGES: usize = 12;
+const PROFILE_MIN_NODES: usize = 8;
+const PROFILE_SAMPLE: usize = 64;
+/// Below this `near` the lengths say nothing the uniform density does not (Erdős-Rényi maps).
+const PROFILE_MIN_NEAR: f64 = 2.0;
+
+impl LengthProfile {
+    /// Costs O(edges + PROFILE_SAMPLE^2).
+    fn of(map: &PartialMap, mut lengths: Vec<f64>) -> Option<LengthProfile> {
+        if lengths.len() < PROFILE_MIN_EDGES || map.n_nodes() < PROFILE_MIN_NODES {
+            return None;
+        }
+        let k = ((lengths.len() - 1) as f64 * NEAR_QUANTILE).round() as usize;
+        let (_, &mut split, _) = lengths.select_nth_unstable_by(k, f64::total_cmp);
+        let near_edges = lengths.iter().filter(|&&l| l <= split).count() as f64 / lengths.len() as f64;
+        // Every n-th known node, by local index: deterministic and cheap.
+        let stride = map.n_nodes().div_ceil(PROFILE_SAMPLE);
+        let sample: Vec<(f64, f64)> = (0..map.n_nodes() as u32).step_by(stride).map(|l| map.point_of(l)).collect();
+        let (mut near_pairs, mut pairs) = (0usize, 0usize);
+        for (i, a) in sample.iter().enumerate() {
+            for b in &sample[i + 1..] {
+                pairs += 1;
+                if ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt() <= split {
+                    near_pairs += 1;
+                }
+            }
+        }
+        let near_share = near_pairs as f64 / pairs.max(1) as f64;
+        if !(near_share > 0.0 && near_share < 1.0) {
+            return None;
+        }
+        let near = near_edges / near_share;
+        if near < PROFILE_MIN_NEAR {
+            // Edges about as long as node pairs are far apart: the uniform estimate holds.
+            return None;
+        }
+        Some(LengthProfile { split, near, far: (1.0 - near_edges) / (1.0 - near_share) })
+    }
 }
 
 impl Unknowns {
@@ -106,6 +170,7 @@ impl Unknowns {
         // Neighbour sets of the sensed nodes: their sizes, and how many nodes each pair shares.
         let (mut degrees, mut degree_squares, mut shared) = (0f64, 0f64, 0f64);
         let mut sensed = 0usize;
+        let mut sensed_lengths = Vec::new();
         for local in 0..map.n_nodes() as u32 {
             let here = map.point_of(local);
             let mut sensed_neighbours = 0f64;
@@ -120,6 +185,9 @@ impl Unknowns {
                 }
                 let there = map.point_of(next);
                 let len = ((here.0 - there.0).powi(2) + (here.1 - there.1).powi(2)).sqrt();
+                if map.sensed_local(local) || map.sensed_local(next) {
+                    sensed_lengths.push(len);
+                }
                 if len > 0.0 {
                     length += len;
                     for (t, c) in cost.iter_mut().enumerate() {
@@ -143,7 +211,17 @@ impl Unknowns {
             0.0
         };
         let cost_per_length = cost.iter().map(|&c| if length > 0.0 { (c / length).max(1.0) } else { 1.0 }).collect();
-        Unknowns { density, cost_per_length }
+        Unknowns { density, cost_per_length, by_length: LengthProfile::of(map, sensed_lengths) }
+    }
+
+    /// The estimated probability that two nodes `distance` apart are joined.
+    pub fn density_at(&self, distance: f64) -> f64 {
+        let factor = match self.by_length {
+            Some(l) if distance <= l.split => l.near,
+            Some(l) => l.far,
+            None => 1.0,
+        };
+        (self.density * factor).clamp(0.0, 1.0)
     }
 }
 
@@ -164,7 +242,6 @@ pub fn candidates(
         return crate::planner::candidates(map, paths, goal, goal_point, cap);
     };
     let w = unknowns.cost_per_length.get(robot_type).copied().unwrap_or(1.0);
-    let p = unknowns.density.clamp(0.0, 1.0);
     let from_goal = ShortestPaths::new(map, goal, robot_type);
     // The unsensed nodes nearest the goal in the map (the goal first if it is unsensed).
     let mut near: Vec<(Cost, NodeId)> = (0..map.n_nodes() as u32)
@@ -181,7 +258,7 @@ pub fn candidates(
     }
     near.sort_unstable();
     let mut list = vec![Candidate { node: goal, c1: c1_goal, c2: 0 }];
-    let mut values: Vec<f64> = Vec::with_capacity(near.len());
+    let mut values: Vec<(f64, f64)> = Vec::with_capacity(near.len());
     for f in map.frontier() {
         if f == goal {
             continue;
@@ -198,15 +275,16 @@ pub fn candidates(
                 continue;
             }
             let Some(xp) = map.point(x) else { continue };
-            let v = w * ((fp.0 - xp.0).powi(2) + (fp.1 - xp.1).powi(2)).sqrt() + tcgre::cost_to_f64(kx);
+            let distance = ((fp.0 - xp.0).powi(2) + (fp.1 - xp.1).powi(2)).sqrt();
+            let v = w * distance + tcgre::cost_to_f64(kx);
             if v < known {
-                values.push(v);
+                values.push((v, unknowns.density_at(distance)));
             }
         }
-        values.sort_by(f64::total_cmp);
+        values.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut expected = 0.0;
         let mut none_yet = 1.0;
-        for &v in &values {
+        for &(v, p) in &values {
             expected += none_yet * p * v;
             none_yet *= 1.0 - p;
         }
@@ -293,6 +371,42 @@ mod tests {
         assert_eq!(Unknowns::of(&blind).density, 0.0);
     }
 
+    #[test]
+    fn short_edges_make_near_pairs_likely_and_far_ones_unlikely_where_the_map_says_so() {
+        // A 10 x 10 lattice, 0.1 apart, every node sensed, each joined to its right and upper
+        // neighbour: every edge is 0.1 long, while few pairs are that close.
+        let points: Vec<(f64, f64)> = (0..100).map(|i| ((i % 10) as f64 * 0.1, (i / 10) as f64 * 0.1)).collect();
+        let mut edges = Vec::new();
+        for i in 0..100u32 {
+            if i % 10 < 9 {
+                edges.push(edge(i, i + 1, 0.1));
+            }
+            if i / 10 < 9 {
+                edges.push(edge(i, i + 10, 0.1));
+            }
+        }
+        let all: Vec<u32> = (0..100).collect();
+        let unknowns = Unknowns::of(&map_of(&points, edges, &all));
+        let profile = unknowns.by_length.expect("a profile");
+        assert!((profile.split - 0.1).abs() < 1e-9, "{profile:?}");
+        assert!(profile.near > 10.0 && profile.far == 0.0, "{profile:?}");
+        assert_eq!(unknowns.density_at(0.5), 0.0);
+        assert!(unknowns.density_at(0.1) > 10.0 * unknowns.density.min(0.09), "{unknowns:?}");
+        // Every pair joined (edges as long as pairs are apart): no profile, the uniform density.
+        let points: Vec<(f64, f64)> =
+            (0..12).map(|i| ((i * 7 % 12) as f64 / 12.0, (i * 5 % 12) as f64 / 12.0)).collect();
+        let mut edges = Vec::new();
+        for u in 0..12u32 {
+            for v in u + 1..12 {
+                edges.push(edge(u, v, 1.0));
+            }
+        }
+        let all: Vec<u32> = (0..12).collect();
+        let unknowns = Unknowns::of(&map_of(&points, edges, &all));
+        assert_eq!(unknowns.by_length, None);
+        assert_eq!(unknowns.density_at(0.01), unknowns.density_at(2.0));
+    }
+
     /// Robot at 0, goal 3 at (2, 0). Known route 0 - 1 - 2 - 3 around a detour (cost 10); node
     /// 4 at (1.5, 0) is a frontier reached for 1.5, whose edge to the goal (0.5 long) nobody has
     /// seen.
@@ -307,7 +421,7 @@ mod tests {
         let map = detour_map();
         let paths = ShortestPaths::new(&map, NodeId(0), 0);
         let goal = NodeId(3);
-        let hopeful = Unknowns { density: 0.5, cost_per_length: vec![1.0] };
+        let hopeful = Unknowns { density: 0.5, cost_per_length: vec![1.0], by_length: None };
         let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &hopeful, 0);
         // From 4: the goal at 0.5 with p = 0.5, else back through 0 (1.5 + 10).
         let expected = 0.5 * 0.5 + 0.5 * 11.5;
@@ -316,9 +430,17 @@ mod tests {
         assert_eq!(list[0].c2, tcgre::cost_from_f64(expected));
         assert_eq!(list[1], Candidate { node: goal, c1: tcgre::cost_from_f64(10.0), c2: 0 });
         // On a graph believed sparse the known route wins, as in the paper.
-        let sparse = Unknowns { density: 0.05, cost_per_length: vec![1.0] };
+        let sparse = Unknowns { density: 0.05, cost_per_length: vec![1.0], by_length: None };
         let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &sparse, 0);
         assert_eq!(list.iter().map(|c| c.node).collect::<Vec<_>>(), vec![goal]);
+        // Where the map's edges are all short, a gap of 0.5 is hopeless beyond them and likely
+        // within them.
+        let short =
+            |split| Unknowns { by_length: Some(LengthProfile { split, near: 2.0, far: 0.0 }), ..hopeful.clone() };
+        let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &short(0.4), 0);
+        assert_eq!(list.iter().map(|c| c.node).collect::<Vec<_>>(), vec![goal]);
+        let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &short(0.6), 0);
+        assert_eq!((list[0].node, list[0].c2), (NodeId(4), tcgre::cost_from_f64(0.5)));
         // An unknown goal: the paper's frontier list.
         let far = candidates(&map, &paths, 0, NodeId(9), (5.0, 0.0), &hopeful, 0);
         assert_eq!(far, crate::planner::candidates(&map, &paths, NodeId(9), (5.0, 0.0), 0));
