@@ -241,6 +241,9 @@ fn the_gap_families_plan_320_runs_each_with_the_oracle() {
         ("sparse20", include_str!("../../../experiments/gap/sparse20.toml"), 20),
         ("sparse50", include_str!("../../../experiments/gap/sparse50.toml"), 50),
         ("geometric50", include_str!("../../../experiments/gap/geometric50.toml"), 50),
+        ("knn50", include_str!("../../../experiments/gap/knn50.toml"), 50),
+        ("delaunay50", include_str!("../../../experiments/gap/delaunay50.toml"), 50),
+        ("grid49", include_str!("../../../experiments/gap/grid49.toml"), 49),
     ];
     let mut mean_edges = Vec::new();
     for (name, text, n_nodes) in files {
