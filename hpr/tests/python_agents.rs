@@ -471,7 +471,7 @@ fn the_talking_agent_counts_what_makes_no_sense_and_goes_on() {
     }
     let scratch = Scratch::new("senseless");
     let setup = serde_json::json!({"Setup": {
-        "version": 6, "robot": 1, "robot_type": 0, "n_types": 1, "n_robots": 3,
+        "version": protocol::PROTOCOL_VERSION, "robot": 1, "robot_type": 0, "n_types": 1, "n_robots": 3,
         "start": {"id": 0, "x": 0.0, "y": 0.0}, "goal": {"id": 2, "x": 1.0, "y": 0.0},
         "algo": "hpr", "solver": "rhoca", "alpha": 1.0, "candidate_cap": 3, "epsilon": 0.8,
         "horizon": 3, "seed": 5, "finished_robots_support": false, "script": []}});
@@ -497,7 +497,7 @@ fn the_talking_agent_counts_what_makes_no_sense_and_goes_on() {
             0,
             serde_json::json!({"MapDelta": {"nodes": [{"id": 1, "x": "a", "y": 0}], "sensed": [], "edges": []}}),
         ),
-        heard(0, 0, hello(5)), // fine: a lower id, answered
+        heard(0, 0, hello(protocol::PROTOCOL_VERSION)), // fine: a lower id, answered
     ];
     let round = serde_json::json!({"Round": {"step": 0, "phase": "Exchange", "round": 0, "inbox": inbox}});
     // Three senseless lines: not JSON, a round without its fields (answered all the same), a list.
