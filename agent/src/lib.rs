@@ -54,6 +54,8 @@ struct GroupPlan {
     solution: tcgre::Solution,
     /// Index of the next step of `solution.plan` to execute.
     next: usize,
+    /// The step it was made in.
+    made: u32,
 }
 
 /// One robot's agent. Before `Setup` it knows nothing and answers every message with the
@@ -302,6 +304,24 @@ impl Robot {
                 && plan.next < plan.solution.plan.n_steps()
                 && positions.iter().enumerate().all(|(i, p)| plan.solution.plan.paths[i][plan.next] == p.0)
         });
+        // Finished robots that stay can lead a group into a cycle: a plan counts on a support
+        // that needs the two robots linked when it is given, the receiver goes out of range,
+        // decides alone to come back, and the same plan is made again on the same map (the gap
+        // family dense50, graph 15: 246 steps between two nodes). A group back where its plan
+        // started, on the same map, a step or more after it last followed it, has seen that plan
+        // not play out: this step its members decide alone, and the plan is forgotten.
+        let cycled = !reuse
+            && self.setup.finished_robots_support
+            && self.group_plan.as_ref().is_some_and(|plan| {
+                plan.members == group
+                    && plan.map_version == self.map.version()
+                    && self.step >= plan.made + 2
+                    && positions.iter().enumerate().all(|(i, p)| plan.solution.plan.paths[i][0] == p.0)
+            });
+        if cycled {
+            self.group_plan = None;
+            return;
+        }
         if !reuse {
             self.plan_group(&group);
         }
@@ -367,6 +387,7 @@ impl Robot {
                 subgoals: decision.subgoals,
                 solution: decision.solution,
                 next: 0,
+                made: self.step,
             });
         }
     }

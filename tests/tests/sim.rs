@@ -515,6 +515,34 @@ fn radio_options_still_bring_everyone_home() {
     }
 }
 
+/// `experiments/gap/dense50.toml`'s graph 15 at sensing 0.15 and communication 0.3. There the
+/// finished robot 4, staying at its goal 18, led robot 5 from 20 to 25 to cross 25-45 with its
+/// support; at 25 robot 5 was out of range, decided alone to go back to 20, and there the same
+/// plan was made again: 246 steps between 20 and 25, until the step limit, for hpr-stay and
+/// hpr-plus alike. A group back where its plan started on the same map now decides alone once.
+#[test]
+fn finished_robots_that_stay_do_not_lead_a_teammate_around_in_a_cycle() {
+    let params = scenarios::RunParams { seed: 15, sensing_factor: 0.15, comm_factor: 0.3, ..Default::default() };
+    let config = GeneratorConfig {
+        n_nodes: 50,
+        edge_prob: 0.5,
+        risky_fraction: 0.2,
+        n_robots: 7,
+        n_types: 2,
+        seed: 15,
+        params,
+        ..GeneratorConfig::default()
+    };
+    let scenario = generate(&config);
+    assert_eq!((scenario.robots[5].start, scenario.robots[5].goal), (25, 45));
+    for algo in ["hpr-stay", "hpr-plus"] {
+        let output = run(&scenario, algo);
+        let summary = &output.summary;
+        assert_eq!(summary.robots_at_goal, summary.n_robots, "{algo}: {} steps", summary.steps);
+        assert!(summary.steps < 20, "{algo}: {} steps", summary.steps);
+    }
+}
+
 /// The radio preset's graph 15 (`experiments/radio.toml`) at 500 bytes per robot and step. There
 /// hpr-plus's robot 0, at 8, led a joint step in which robot 4, at its goal 22, supported its
 /// crossing of the risky edge 8-28; robot 4 never got that joint step (it waited in robot 0's
