@@ -18,6 +18,7 @@
 
 use std::cmp::Ordering;
 use std::collections::BTreeMap;
+use tcgre::splitmix::SplitMix64;
 
 /// Mean and sample standard deviation (0 for a single value); `None` for no values.
 pub fn mean_sd(values: &[f64]) -> Option<(f64, f64)> {
@@ -344,26 +345,6 @@ pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
 /// The seed of every bootstrap: the same resamples, so the same interval, every time.
 const BOOTSTRAP_SEED: u64 = 0x6870_722d_7374_6174;
 
-/// SplitMix64 (Steele, Lea and Flood 2014): a small generator whose sequence is fixed by its
-/// seed.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// A number in `0..n` (`n` at least 1): the high word of a 128-bit product (Lemire's
-    /// method; its bias is below `n / 2^64`).
-    fn below(&mut self, n: usize) -> usize {
-        ((u128::from(self.next()) * n as u128) >> 64) as usize
-    }
-}
-
 /// The 95% percentile bootstrap interval of `statistic` over `units` units:
 /// [`BOOTSTRAP_RESAMPLES`] resamples of the units with replacement, each handed to `statistic`
 /// as the indices of its units, drawn from `SplitMix64` with a fixed seed; the interval runs
@@ -622,15 +603,6 @@ mod tests {
         assert_eq!((big as f64 + 1.0), big as f64);
         assert_eq!(wilcoxon_means(&[mean(big + 1, 1), mean(-big, 1)]).unwrap().w_plus, 2.0);
         assert_eq!(wilcoxon_means(&[mean(0, 3), mean(0, 1)]), None);
-    }
-
-    #[test]
-    fn splitmix64_gives_its_reference_sequence() {
-        // The published first outputs for seed 0.
-        let mut rng = SplitMix64(0);
-        assert_eq!([rng.next(), rng.next(), rng.next()], [0xe220a8397b1dcdaf, 0x6e789e6aa1b965f4, 0x06c45d188009454f]);
-        let mut rng = SplitMix64(7);
-        assert!((0..1000).all(|_| rng.below(3) < 3));
     }
 
     #[test]

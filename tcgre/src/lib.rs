@@ -21,6 +21,7 @@ mod recede;
 pub mod rhoca;
 mod rhoca_local;
 pub mod solvers;
+pub mod splitmix;
 
 pub use check::{charge_step, check_plan, CheckedCost, PlanError, StepCharge, SupportClaim};
 pub use dist::DistanceCache;

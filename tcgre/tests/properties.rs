@@ -11,19 +11,15 @@ use tcgre::jsg::JsgOptions;
 use tcgre::{charge_step, check_plan, nocoord, Cost, Edge, Graph, Node, Problem, Robot, Solution, SupportClaim};
 
 /// splitmix64: a tiny deterministic generator so an instance is a pure function of its seed.
-struct SplitMix(u64);
+struct SplitMix(tcgre::splitmix::SplitMix64);
 
 impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+    fn new(seed: u64) -> SplitMix {
+        SplitMix(tcgre::splitmix::SplitMix64(seed))
     }
 
     fn below(&mut self, bound: u64) -> u64 {
-        self.next() % bound
+        self.0.next_u64() % bound
     }
 
     fn chance(&mut self, percent: u64) -> bool {
@@ -36,7 +32,7 @@ impl SplitMix {
 /// with some zero, `c_hat` per type pair with some at or above the cost, and sometimes a frozen
 /// robot at its goal.
 fn instance(seed: u64, n_nodes: usize, n_types: usize, n_robots: usize) -> Problem {
-    let mut rng = SplitMix(seed);
+    let mut rng = SplitMix::new(seed);
     let mut pairs: Vec<(Node, Node)> = Vec::new();
     for node in 1..n_nodes as u64 {
         pairs.push((rng.below(node) as Node, node as Node));
@@ -325,7 +321,7 @@ proptest! {
         // The Alg. 2 pattern: one cache, one graph, many goal combinations.
         let mut problem = instance(seed, n_nodes, 2, n_robots);
         let mut cache = DistanceCache::new();
-        let mut rng = SplitMix(seed ^ 0x5555);
+        let mut rng = SplitMix::new(seed ^ 0x5555);
         for _ in 0..4 {
             for robot in problem.robots.iter_mut().filter(|r| !r.frozen) {
                 robot.goal = rng.below(n_nodes as u64) as Node;

@@ -17,15 +17,11 @@ use tcgre::{cost_from_f64, Edge, Graph, Node, Problem, Robot};
 const INSTANCES: u64 = 8;
 const HORIZON: usize = tcgre::rhoca::DEFAULT_HORIZON;
 
-struct SplitMix(u64);
+struct SplitMix(tcgre::splitmix::SplitMix64);
 
 impl SplitMix {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     fn unit(&mut self) -> f64 {
@@ -74,7 +70,7 @@ fn connected(n_nodes: usize, pairs: &[(usize, usize)]) -> bool {
 }
 
 fn paper_instance(seed: u64, n_nodes: usize, n_robots: usize) -> Problem {
-    let mut rng = SplitMix(seed);
+    let mut rng = SplitMix(tcgre::splitmix::SplitMix64(seed));
     let n_types = KAPPA.len();
     let (points, pairs) = loop {
         let points: Vec<(f64, f64)> = (0..n_nodes).map(|_| (rng.unit(), rng.unit())).collect();

@@ -515,6 +515,23 @@ fn radio_options_still_bring_everyone_home() {
     }
 }
 
+/// A preset's graph `params.seed` as `hpr experiment` makes it: Erdős-Rényi with `n_nodes` and
+/// `edge_prob`, 20% risky edges, 7 robots of 2 types.
+fn preset_graph(n_nodes: usize, edge_prob: f64, params: scenarios::RunParams) -> Scenario {
+    let seed = params.seed;
+    let config = GeneratorConfig {
+        n_nodes,
+        edge_prob,
+        risky_fraction: 0.2,
+        n_robots: 7,
+        n_types: 2,
+        seed,
+        params,
+        ..Default::default()
+    };
+    generate(&config)
+}
+
 /// `experiments/gap/dense50.toml`'s graph 15 at sensing 0.15 and communication 0.3. There the
 /// finished robot 4, staying at its goal 18, led robot 5 from 20 to 25 to cross 25-45 with its
 /// support; at 25 robot 5 was out of range, decided alone to go back to 20, and there the same
@@ -523,17 +540,7 @@ fn radio_options_still_bring_everyone_home() {
 #[test]
 fn finished_robots_that_stay_do_not_lead_a_teammate_around_in_a_cycle() {
     let params = scenarios::RunParams { seed: 15, sensing_factor: 0.15, comm_factor: 0.3, ..Default::default() };
-    let config = GeneratorConfig {
-        n_nodes: 50,
-        edge_prob: 0.5,
-        risky_fraction: 0.2,
-        n_robots: 7,
-        n_types: 2,
-        seed: 15,
-        params,
-        ..GeneratorConfig::default()
-    };
-    let scenario = generate(&config);
+    let scenario = preset_graph(50, 0.5, params);
     assert_eq!((scenario.robots[5].start, scenario.robots[5].goal), (25, 45));
     for algo in ["hpr-stay", "hpr-plus"] {
         let output = run(&scenario, algo);
@@ -553,17 +560,7 @@ fn finished_robots_that_stay_do_not_lead_a_teammate_around_in_a_cycle() {
 fn a_crossing_planned_as_supported_is_not_paid_alone_for_a_joint_step_that_did_not_arrive() {
     let generated = |budget| {
         let params = scenarios::RunParams { seed: 15, radio_budget_bytes: budget, ..scenarios::RunParams::default() };
-        let config = GeneratorConfig {
-            n_nodes: 30,
-            edge_prob: 0.15,
-            risky_fraction: 0.2,
-            n_robots: 7,
-            n_types: 2,
-            seed: 15,
-            params,
-            ..GeneratorConfig::default()
-        };
-        generate(&config)
+        preset_graph(30, 0.15, params)
     };
     let risky = |scenario: &Scenario, a: u32, b: u32| {
         let (a, b) = (a.min(b) as usize, a.max(b) as usize);
