@@ -220,9 +220,14 @@ impl Exchange {
     /// The joint step for the group as this robot sees it (the leader is the group's lowest id
     /// and the members are its roster), if it has one: the one it follows.
     pub fn group_joint(&self) -> Option<&[MemberStep]> {
+        self.joint_for(&self.group())
+    }
+
+    /// [`Exchange::group_joint`] for the group `group` (this robot's, as [`Exchange::group`]
+    /// gives it).
+    pub fn joint_for(&self, group: &[RobotId]) -> Option<&[MemberStep]> {
         let (leader, members, steps) = self.joint.as_ref()?;
-        let group = self.group();
-        (group.len() > 1 && *leader == group[0] && *members == group).then_some(steps.as_slice())
+        (group.len() > 1 && *leader == group[0] && members[..] == *group).then_some(steps.as_slice())
     }
 
     /// Whether `robot` confirmed this step that it supports this robot in the joint step.

@@ -409,15 +409,21 @@ impl Robot {
         // A move of the joint step that counts on a support nobody confirmed, declined.
         let mut unconfirmed = None;
         if group.len() > 1 {
-            if let Some(steps) = self.exchange.group_joint() {
+            if let Some(steps) = self.exchange.joint_for(&group) {
                 if let Some(step) = steps.iter().find(|s| s.robot == me) {
                     if self.finished {
                         return Action { move_to: None, supports: step.supports };
                     }
-                    let supporter = steps.iter().find(|s| s.supports == Some(me)).map(|s| s.robot);
+                    let unconfirmed_support = || {
+                        steps
+                            .iter()
+                            .find(|s| s.supports == Some(me))
+                            .is_some_and(|s| !self.exchange.confirmed_by(s.robot))
+                    };
                     let crossing = step.move_to.map(|to| (self.node, to));
                     if self.setup.radio_holds_back
-                        && supporter.is_some_and(|s| !self.exchange.confirmed_by(s))
+                        && crossing.is_some()
+                        && unconfirmed_support()
                         && crossing.is_some_and(|c| self.declined.insert(c))
                     {
                         unconfirmed = step.move_to;

@@ -533,7 +533,8 @@ pub const ALG2_MAX_STATES: usize = 200_000;
 /// of 256 robots about 20,000.
 pub const ALG2_WORK_BUDGET: usize = 1 << 16;
 
-fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
+/// The straight-line distance between two points.
+pub(crate) fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
     ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt()
 }
 

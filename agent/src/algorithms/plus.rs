@@ -33,7 +33,8 @@
 use super::{Group, Policy, Solo};
 use crate::map::PartialMap;
 use crate::planner::{
-    coordinate, shrink_to_cap, Alg2, Candidate, CandidateGenerator, GroupDecision, Member, ShortestPaths, WaitRule,
+    coordinate, dist, shrink_to_cap, Alg2, Candidate, CandidateGenerator, GroupDecision, Member, ShortestPaths,
+    WaitRule,
 };
 use protocol::NodeId;
 use tcgre::Cost;
@@ -142,7 +143,7 @@ impl LengthProfile {
         for (i, a) in sample.iter().enumerate() {
             for b in &sample[i + 1..] {
                 pairs += 1;
-                if ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt() <= split {
+                if dist(*a, *b) <= split {
                     near_pairs += 1;
                 }
             }
@@ -184,7 +185,7 @@ impl Unknowns {
                     continue;
                 }
                 let there = map.point_of(next);
-                let len = ((here.0 - there.0).powi(2) + (here.1 - there.1).powi(2)).sqrt();
+                let len = dist(here, there);
                 if map.sensed_local(local) || map.sensed_local(next) {
                     sensed_lengths.push(len);
                 }
@@ -275,7 +276,7 @@ pub fn candidates(
                 continue;
             }
             let Some(xp) = map.point(x) else { continue };
-            let distance = ((fp.0 - xp.0).powi(2) + (fp.1 - xp.1).powi(2)).sqrt();
+            let distance = dist(fp, xp);
             let v = w * distance + tcgre::cost_to_f64(kx);
             if v < known {
                 values.push((v, unknowns.density_at(distance)));
