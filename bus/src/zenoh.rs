@@ -14,10 +14,20 @@
 //! `down/i/z`, and declares the liveliness token `alive/i/z`; the world declares
 //! `alive/world`. Every frame is `[kind: u8][number: u64 LE][payload]`.
 //!
-//! - **Joining.** The agent sends `HELLO` (number: its secret) every half second until the
-//!   world answers `START` (the barrier is over) or `REFUSED` (why: a wrong secret, its robot
-//!   taken by another session, the run started without it). The first session with the right
-//!   secret gets the robot; frames of any other session for that robot are ignored.
+//! - **Joining.** The agent sends `HELLO` (a nonce) every half second; the world answers a
+//!   `CHALLENGE` the agent answers with a `PROOF` that it holds its robot's secret, never the
+//!   secret itself ([`seal`] has the handshake). The first session with a valid proof gets the
+//!   robot; `START` comes when the barrier is over, `REFUSED` (why: its robot taken by another
+//!   session, the run started without it, no such robot) when it cannot join.
+//! - **Private, authenticated links.** Every frame after the handshake, both ways, is sealed
+//!   with a key of that robot's link (ChaCha20-Poly1305): a stranger on the network reads no
+//!   Setup or Observe, and a frame that fails authentication (forged, altered, a stranger's)
+//!   or repeats one already taken (a replay) is dropped and counted, never fatal. Why not
+//!   Zenoh's own TLS with client certificates: it would encrypt the links to the world's
+//!   session but every client holding a certificate could still subscribe to every key, so it
+//!   would need an access-control list per run besides, and certificates to hand out; a key per
+//!   robot derived from the secret the joiner already has gives both privacy and integrity per
+//!   robot, with nothing to configure. TLS (`tls/` endpoints) can still be layered underneath.
 //! - **The promises of the other buses** (the conformance suite): per-sender order, checked by
 //!   sequence numbers; no loss (Zenoh's reliable, blocking publication over TCP); bounded
 //!   buffers: a sender may have at most [`BusOptions::buffer_size`] messages the receiver has
@@ -41,6 +51,11 @@ use ::zenoh::{Config, Session, Wait};
 
 use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Peer, WorldLink};
 
+pub mod hostile;
+pub mod seal;
+
+use seal::{Challenger, Keys, Secret, Transcript, MAC, NONCE};
+
 const ROOT: &str = "hpr/run";
 const DATA: u8 = 0;
 const ACK: u8 = 1;
@@ -52,6 +67,10 @@ const BYE_ACK: u8 = 6;
 /// Agent to world, from the agent's heartbeat thread: alive, still computing. Outside the
 /// sequence numbers and the credit; never blocks.
 const BEAT: u8 = 7;
+/// World to agent, in clear: the answer to a HELLO (`nw` and the world's proof).
+const CHALLENGE: u8 = 8;
+/// Agent to world, in clear: `na` and the agent's proof.
+const PROOF: u8 = 9;
 const HEADER: usize = 9;
 
 /// The environment variable naming a Zenoh configuration file (JSON5) to start from, for what
@@ -72,6 +91,12 @@ pub const LEASE: Duration = Duration::from_millis(1000);
 
 /// How often an agent repeats its HELLO until the world answers.
 const HELLO_PERIOD: Duration = Duration::from_millis(500);
+
+/// How long a joiner keeps trying after an answer that does not hold for its secret, while
+/// none does. A world that knows the secret answers every HELLO within milliseconds, so this is
+/// a wrong token; a stranger's forged answers cannot end a join early while the world answers
+/// (it can only before the world listens, which the joiner cannot tell from a wrong token).
+const WRONG_TOKEN_GRACE: Duration = Duration::from_secs(3);
 
 fn frame(kind: u8, number: u64, payload: &[u8]) -> Vec<u8> {
     let mut bytes = Vec::with_capacity(HEADER + payload.len());
@@ -158,20 +183,24 @@ impl Flow {
         self.sent - self.acked < buffer as u64
     }
 
-    /// The next data frame carrying `msg`.
-    fn data(&mut self, msg: &[u8]) -> Vec<u8> {
-        let bytes = frame(DATA, self.sent, msg);
+    /// The number of the next data frame.
+    fn next_data(&mut self) -> u64 {
         self.sent += 1;
-        bytes
+        self.sent - 1
     }
 
-    /// Checks the number of a data frame that arrived from `peer`.
-    fn arrived(&mut self, number: u64, peer: Peer) -> Result<(), BusError> {
-        if number != self.received {
+    /// Checks the number of an authenticated data frame that arrived from `peer`: `Ok(true)`
+    /// to take it, `Ok(false)` for one already taken (a replay, dropped), an error for a gap
+    /// (a frame of the peer's lost: the link is broken).
+    fn arrived(&mut self, number: u64, peer: Peer) -> Result<bool, BusError> {
+        if number < self.received {
+            return Ok(false);
+        }
+        if number > self.received {
             return Err(BusError::SequenceGap { peer, expected: self.received, got: number });
         }
         self.received += 1;
-        Ok(())
+        Ok(true)
     }
 
     /// The peer has read `count` of the frames sent.
@@ -179,14 +208,14 @@ impl Flow {
         self.acked = self.acked.max(count);
     }
 
-    /// Counts one frame the application read; returns the ACK to send once half a buffer was
-    /// read since the last one.
-    fn read_one(&mut self, buffer: usize) -> Option<Vec<u8>> {
+    /// Counts one frame the application read; returns the count to acknowledge (an `ACK`)
+    /// once half a buffer was read since the last one. The counts acknowledged rise strictly.
+    fn read_one(&mut self, buffer: usize) -> Option<u64> {
         self.read += 1;
         let every = (buffer as u64 / 2).max(1);
         (self.read - self.read_acked >= every).then(|| {
             self.read_acked = self.read;
-            frame(ACK, self.read, &[])
+            self.read
         })
     }
 }
@@ -201,29 +230,35 @@ enum WorldEvent {
 struct Link {
     /// The session that holds this robot.
     zid: Option<String>,
+    /// The keys its handshake opened.
+    keys: Option<Keys>,
     publisher: Option<Publisher<'static>>,
     gone: bool,
     flow: Flow,
     bye_acked: bool,
+    /// The highest heartbeat number taken (a replayed heartbeat is dropped).
+    beats: u64,
 }
 
-/// Who may join: the secret each agent's HELLO must carry, one for all, or anyone.
+/// Who may join: the secret each agent must prove it holds, one for all, or the open secret 0.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Admission {
-    /// Agent `i` must present `secrets[i]` (a launcher that gave each agent its own).
+    /// Agent `i` must hold `secrets[i]` (a launcher that gave each agent its own).
     PerAgent(Vec<u64>),
-    /// Every agent presents the run's token (`hpr serve`).
+    /// Every agent holds the run's token (`hpr serve`).
     Token(u64),
-    /// Anyone may take a free robot (tests).
+    /// Any agent with the secret 0 (tests, a world started by hand without secrets): the
+    /// frames are still sealed, but with keys anyone can derive.
     Open,
 }
 
 impl Admission {
-    fn admits(&self, agent_idx: AgentIdx, secret: u64) -> bool {
+    /// The secret agent `agent_idx` must hold, if it may join at all.
+    fn secret(&self, agent_idx: AgentIdx) -> Option<Secret> {
         match self {
-            Admission::PerAgent(secrets) => secrets.get(agent_idx) == Some(&secret),
-            Admission::Token(token) => *token == secret,
-            Admission::Open => true,
+            Admission::PerAgent(secrets) => secrets.get(agent_idx).map(|&s| Secret::new(s)),
+            Admission::Token(token) => Some(Secret::new(*token)),
+            Admission::Open => Some(Secret::new(0)),
         }
     }
 }
@@ -240,7 +275,10 @@ pub struct ZenohWorld {
     stash: VecDeque<(AgentIdx, Vec<u8>)>,
     ready: bool,
     refused: usize,
+    /// Frames dropped: failed authentication, a replay, no handshake behind them.
+    rejected: usize,
     refusal_log: RefusalLog,
+    challenger: Challenger,
     beats: crate::Heartbeats,
     _subscriber: Subscriber<()>,
     _alive: Subscriber<()>,
@@ -298,7 +336,9 @@ impl ZenohWorld {
             stash: VecDeque::new(),
             ready: false,
             refused: 0,
+            rejected: 0,
             refusal_log: RefusalLog::default(),
+            challenger: Challenger::new(),
             beats: crate::Heartbeats::new(n_agents),
             _subscriber: subscriber,
             _alive: alive,
@@ -306,9 +346,15 @@ impl ZenohWorld {
         })
     }
 
-    /// HELLOs refused so far (a wrong secret, a robot already taken, too late).
+    /// HELLOs and proofs refused so far (a wrong secret, a robot already taken, too late).
     pub fn refused_hellos(&self) -> usize {
         self.refused
+    }
+
+    /// Frames dropped so far: they failed authentication (forged, altered, a stranger's), or
+    /// repeated a frame already taken (a replay), or came from a session without a handshake.
+    pub fn rejected_frames(&self) -> usize {
+        self.rejected
     }
 
     /// Robots whose agent has joined (said HELLO with the right secret).
@@ -348,7 +394,7 @@ impl ZenohWorld {
         let mut missing = Vec::new();
         for agent_idx in 0..self.n_agents {
             if self.links[agent_idx].zid.is_some() && !self.links[agent_idx].gone {
-                self.put_to(agent_idx, frame(START, 0, &[]))?;
+                self.put_to(agent_idx, START, 0, &[])?;
             } else {
                 self.links[agent_idx].gone = true;
                 missing.push(agent_idx);
@@ -369,19 +415,111 @@ impl ZenohWorld {
         }
     }
 
-    /// Answers a HELLO with REFUSED and `why`; logs it unless a refusal of the same `cause` was
-    /// logged within the second (a flood of HELLOs costs a line a second, with a count).
-    fn refuse(&mut self, agent_idx: AgentIdx, zid: &str, cause: &'static str, why: &str) {
+    /// Answers a HELLO with REFUSED and `why` (with a MAC the joiner can check, where the world
+    /// knows the robot's secret); logs it unless a refusal of the same `cause` was logged
+    /// within the second (a flood of HELLOs costs a line a second, with a count).
+    fn refuse(&mut self, agent_idx: AgentIdx, zid: &str, na: &[u8], cause: &'static str, why: &str) {
         self.refused += 1;
         if let Some(not_logged) = self.refusal_log.admit(cause, Instant::now()) {
-            tracing::warn!(agent_idx, zid, why, not_logged, "refused a HELLO");
+            tracing::warn!(agent_idx, zid, why, not_logged, "refused a joiner");
+        }
+        let tag = match self.admission.secret(agent_idx) {
+            Some(secret) => secret.refusal(agent_idx, zid, na, why.as_bytes()),
+            None => [0; MAC],
+        };
+        let payload = [na, &tag, why.as_bytes()].concat();
+        self.put_clear(agent_idx, zid, frame(REFUSED, 0, &payload));
+    }
+
+    /// Puts a frame in clear on a joiner's downlink (the handshake's, before it has a link).
+    fn put_clear(&self, agent_idx: AgentIdx, zid: &str, bytes: Vec<u8>) {
+        let key = format!("{ROOT}/down/{agent_idx}/{zid}");
+        let _ = self.session.put(key, bytes).congestion_control(CongestionControl::Block).wait();
+    }
+
+    /// Counts a frame dropped for `cause`, with a log line per cause per second.
+    fn reject(&mut self, agent_idx: AgentIdx, cause: &'static str) {
+        self.rejected += 1;
+        if let Some(not_logged) = self.refusal_log.admit(cause, Instant::now()) {
+            tracing::warn!(agent_idx, cause, not_logged, "dropped a frame");
+        }
+    }
+
+    /// Whether a joiner may start a handshake for `agent_idx` now; refuses it if not.
+    fn may_join(&mut self, agent_idx: AgentIdx, zid: &str, na: &[u8]) -> bool {
+        if agent_idx >= self.n_agents {
+            let why = format!(
+                "the run has {} robots (0 to {}); there is no robot {agent_idx}",
+                self.n_agents,
+                self.n_agents.saturating_sub(1)
+            );
+            self.refuse(agent_idx, zid, na, "no such robot", &why);
+            return false;
+        }
+        match &self.links[agent_idx].zid {
+            Some(z) if z == zid => false, // a repeat from the holder
+            Some(_) => {
+                let why = format!("robot {agent_idx} is taken by another session");
+                self.refuse(agent_idx, zid, na, "taken", &why);
+                false
+            }
+            None if self.ready || self.links[agent_idx].gone => {
+                let why = format!("the run started without robot {agent_idx}");
+                self.refuse(agent_idx, zid, na, "too late", &why);
+                false
+            }
+            None => true,
+        }
+    }
+
+    /// A HELLO: answers with the challenge for this robot, session and nonce.
+    fn hello(&mut self, agent_idx: AgentIdx, zid: &str, payload: &[u8]) {
+        let Ok(na) = <[u8; NONCE]>::try_from(payload) else { return self.reject(agent_idx, "malformed hello") };
+        if !self.may_join(agent_idx, zid, &na) {
+            return;
+        }
+        let Some(secret) = self.admission.secret(agent_idx) else { return };
+        let nw = self.challenger.nonce(agent_idx, zid, &na);
+        let proof = secret.world_proof(&Transcript::new(agent_idx, zid, &na, &nw));
+        self.put_clear(agent_idx, zid, frame(CHALLENGE, 0, &[&nw[..], &proof].concat()));
+    }
+
+    /// A PROOF: the joiner holds the robot's secret; it gets the robot if it is free.
+    fn proof(&mut self, agent_idx: AgentIdx, zid: String, payload: &[u8]) -> Result<(), BusError> {
+        if payload.len() != NONCE + MAC {
+            self.reject(agent_idx, "malformed proof");
+            return Ok(());
+        }
+        let (na, tag) = payload.split_at(NONCE);
+        let na: [u8; NONCE] = na.try_into().expect("NONCE bytes");
+        if !self.may_join(agent_idx, &zid, &na) {
+            return Ok(());
+        }
+        let Some(secret) = self.admission.secret(agent_idx) else { return Ok(()) };
+        let nw = self.challenger.nonce(agent_idx, &zid, &na);
+        let transcript = Transcript::new(agent_idx, &zid, &na, &nw);
+        if !secret.is_agent_proof(&transcript, tag) {
+            // Not answered: whoever sent it does not hold the secret, and an answer the rightful
+            // joiner could check would let a stranger end its join.
+            self.refused += 1;
+            if let Some(not_logged) = self.refusal_log.admit("wrong token", Instant::now()) {
+                tracing::warn!(agent_idx, zid, not_logged, "a proof that does not hold: wrong secret or token");
+            }
+            return Ok(());
         }
         let key = format!("{ROOT}/down/{agent_idx}/{zid}");
-        let _ = self
+        let publisher = self
             .session
-            .put(key, frame(REFUSED, 0, why.as_bytes()))
+            .declare_publisher(key)
             .congestion_control(CongestionControl::Block)
-            .wait();
+            .wait()
+            .map_err(|e| zenoh_error(format!("declaring agent {agent_idx}'s downlink"), e))?;
+        let link = &mut self.links[agent_idx];
+        link.zid = Some(zid);
+        link.keys = Some(secret.keys(&transcript));
+        link.publisher = Some(publisher);
+        tracing::info!(agent_idx, "agent joined");
+        Ok(())
     }
 
     /// Takes one event into the links' state; returns a data frame to deliver, if it is one.
@@ -398,58 +536,49 @@ impl ZenohWorld {
                 Ok(None)
             }
             WorldEvent::Frame { agent_idx, zid, bytes } => {
-                let Some((kind, number, payload)) = parse(&bytes) else { return Ok(None) };
-                if agent_idx >= self.n_agents {
-                    if kind == HELLO {
-                        let why = format!(
-                            "the run has {} robots (0 to {}); there is no robot {agent_idx}",
-                            self.n_agents,
-                            self.n_agents.saturating_sub(1)
-                        );
-                        self.refuse(agent_idx, &zid, "no such robot", &why);
-                    }
+                let Some((kind, _, payload)) = parse(&bytes) else {
+                    self.reject(agent_idx, "malformed frame");
                     return Ok(None);
-                }
-                let holder = self.links[agent_idx].zid.clone();
-                if kind == HELLO {
-                    match holder {
-                        Some(z) if z == zid => {} // a repeat
-                        Some(_) => {
-                            let why = format!("robot {agent_idx} is taken by another session");
-                            self.refuse(agent_idx, &zid, "taken", &why)
-                        }
-                        None if self.ready || self.links[agent_idx].gone => {
-                            let why = format!("the run started without robot {agent_idx}");
-                            self.refuse(agent_idx, &zid, "too late", &why)
-                        }
-                        None if !self.admission.admits(agent_idx, number) => {
-                            self.refuse(agent_idx, &zid, "wrong token", "wrong secret or token")
-                        }
-                        None => {
-                            let key = format!("{ROOT}/down/{agent_idx}/{zid}");
-                            let publisher = self
-                                .session
-                                .declare_publisher(key)
-                                .congestion_control(CongestionControl::Block)
-                                .wait()
-                                .map_err(|e| zenoh_error(format!("declaring agent {agent_idx}'s downlink"), e))?;
-                            let link = &mut self.links[agent_idx];
-                            link.zid = Some(zid);
-                            link.publisher = Some(publisher);
-                            tracing::info!(agent_idx, "agent joined");
-                        }
-                    }
-                    return Ok(None);
-                }
-                if holder.as_deref() != Some(zid.as_str()) {
-                    return Ok(None);
-                }
-                let link = &mut self.links[agent_idx];
+                };
                 match kind {
-                    DATA => {
-                        link.flow.arrived(number, Peer::Agent(agent_idx))?;
-                        Ok(Some((agent_idx, payload.to_vec())))
+                    HELLO => {
+                        self.hello(agent_idx, &zid, payload);
+                        return Ok(None);
                     }
+                    PROOF => {
+                        self.proof(agent_idx, zid, payload)?;
+                        return Ok(None);
+                    }
+                    _ => {}
+                }
+                let Some(link) = self.links.get_mut(agent_idx) else {
+                    self.reject(agent_idx, "no such robot");
+                    return Ok(None);
+                };
+                if link.zid.as_deref() != Some(zid.as_str()) || link.gone {
+                    self.reject(agent_idx, "no handshake");
+                    return Ok(None);
+                }
+                let Some((kind, number, payload)) = link.keys.as_ref().and_then(|keys| keys.up.open(bytes)) else {
+                    self.reject(agent_idx, "failed authentication");
+                    return Ok(None);
+                };
+                match kind {
+                    DATA => match link.flow.arrived(number, Peer::Agent(agent_idx)) {
+                        Ok(true) => Ok(Some((agent_idx, payload))),
+                        Ok(false) => {
+                            self.reject(agent_idx, "replayed");
+                            Ok(None)
+                        }
+                        Err(gap) => {
+                            // Only the robot can seal its frames: a gap is its link broken,
+                            // the robot's failure, not the run's.
+                            tracing::error!(agent_idx, error = %gap, "agent's link broken: agent gone");
+                            link.gone = true;
+                            link.publisher = None;
+                            Ok(None)
+                        }
+                    },
                     ACK => {
                         link.flow.credit(number);
                         Ok(None)
@@ -458,8 +587,13 @@ impl ZenohWorld {
                         link.bye_acked = true;
                         Ok(None)
                     }
-                    BEAT => {
+                    BEAT if number > link.beats => {
+                        link.beats = number;
                         self.beats.beat(agent_idx);
+                        Ok(None)
+                    }
+                    BEAT => {
+                        self.reject(agent_idx, "replayed");
                         Ok(None)
                     }
                     _ => Ok(None),
@@ -468,9 +602,13 @@ impl ZenohWorld {
         }
     }
 
-    fn put_to(&mut self, agent_idx: AgentIdx, bytes: Vec<u8>) -> Result<(), BusError> {
+    /// Seals a frame with `agent_idx`'s downlink key and sends it.
+    fn put_to(&mut self, agent_idx: AgentIdx, kind: u8, number: u64, payload: &[u8]) -> Result<(), BusError> {
         let link = &self.links[agent_idx];
-        let Some(publisher) = &link.publisher else { return Err(BusError::AgentGone(agent_idx)) };
+        let (Some(publisher), Some(keys)) = (&link.publisher, &link.keys) else {
+            return Err(BusError::AgentGone(agent_idx));
+        };
+        let bytes = keys.down.seal(kind, number, payload);
         publisher.put(bytes).wait().map_err(|e| zenoh_error(format!("sending to agent {agent_idx}"), e))
     }
 
@@ -502,10 +640,10 @@ impl ZenohWorld {
     /// Counts a data frame read from `agent_idx` and returns credit every half buffer.
     fn consumed(&mut self, agent_idx: AgentIdx) {
         let link = &mut self.links[agent_idx];
-        if let Some(ack) = link.flow.read_one(self.options.buffer_size) {
+        if let Some(count) = link.flow.read_one(self.options.buffer_size) {
             // A departed agent needs no credit.
             if !link.gone {
-                let _ = self.put_to(agent_idx, ack);
+                let _ = self.put_to(agent_idx, ACK, count, &[]);
             }
         }
     }
@@ -524,8 +662,8 @@ impl ZenohWorld {
     }
 
     fn send_data(&mut self, agent_idx: AgentIdx, msg: &[u8]) -> Result<(), BusError> {
-        let bytes = self.links[agent_idx].flow.data(msg);
-        self.put_to(agent_idx, bytes)
+        let number = self.links[agent_idx].flow.next_data();
+        self.put_to(agent_idx, DATA, number, msg)
     }
 }
 
@@ -582,13 +720,18 @@ impl WorldLink for ZenohWorld {
     }
 
     fn shutdown(mut self, timeout: Duration) -> Result<(), BusError> {
+        tracing::info!(
+            refused = self.refused,
+            dropped = self.rejected,
+            "joiners refused, and frames dropped (failed authentication, replays, no handshake)"
+        );
         if !self.ready {
             return Ok(());
         }
         let deadline = Instant::now() + timeout;
         for agent_idx in 0..self.n_agents {
             if !self.links[agent_idx].gone {
-                let _ = self.put_to(agent_idx, frame(BYE, 0, &[]));
+                let _ = self.put_to(agent_idx, BYE, 0, &[]);
             }
         }
         let waiting = |links: &[Link]| -> Vec<AgentIdx> {
@@ -633,6 +776,12 @@ pub struct ZenohAgent {
     events: Receiver<AgentEvent>,
     stash: VecDeque<Vec<u8>>,
     flow: Flow,
+    /// The link's keys, shared with the heartbeat thread (which seals with the uplink key).
+    keys: std::sync::Arc<Keys>,
+    /// The last heartbeat's number (from whichever thread beats).
+    beat_number: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    /// Frames dropped: failed authentication (a stranger's), replays.
+    rejected: usize,
     world_gone: bool,
     /// The world's token went without a goodbye (its process or host vanished).
     vanished: bool,
@@ -694,7 +843,91 @@ impl ZenohAgent {
             .congestion_control(CongestionControl::Block)
             .wait()
             .map_err(|e| zenoh_error("declaring the uplink", e))?;
-        let agent = ZenohAgent {
+        let secret = Secret::new(options.secret);
+        let na = seal::random_nonce();
+        let hello = frame(HELLO, 0, &na);
+        let put = |bytes: Vec<u8>| publisher.put(bytes).wait().map_err(|e| zenoh_error("sending to the world", e));
+        let deadline = give_up;
+        let mut next_hello = Instant::now();
+        // The keys of a handshake the world proved it knows the secret for, once it answered.
+        let mut keys: Option<Keys> = None;
+        // Answers that did not hold for this secret (a wrong token, or a stranger's frames),
+        // and when the first came.
+        let mut unproven = 0usize;
+        let mut first_unproven: Option<Instant> = None;
+        let mut rejected = 0usize;
+        let started = loop {
+            let now = Instant::now();
+            if now >= next_hello {
+                put(hello.clone())?;
+                next_hello = now + HELLO_PERIOD;
+            }
+            let wrong_token = keys.is_none() && first_unproven.is_some_and(|t| now >= t + WRONG_TOKEN_GRACE);
+            if wrong_token || (now >= deadline && unproven > 0) {
+                return Err(BusError::Protocol {
+                    peer: Peer::World,
+                    detail: format!(
+                        "robot {agent_idx}: {unproven} answers of the world did not hold for this token and \
+                         none did: wrong secret or token"
+                    ),
+                });
+            }
+            if now >= deadline {
+                return Err(no_world());
+            }
+            let bytes = match events.recv_timeout((deadline - now).min(next_hello - now)) {
+                Ok(AgentEvent::Frame(bytes)) => bytes,
+                Ok(AgentEvent::WorldAlive(_)) | Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => return Err(no_world()),
+            };
+            let Some((kind, _, payload)) = parse(&bytes) else { continue };
+            match kind {
+                CHALLENGE if payload.len() == NONCE + MAC => {
+                    let (nw, tag) = payload.split_at(NONCE);
+                    let nw: [u8; NONCE] = nw.try_into().expect("NONCE bytes");
+                    let transcript = Transcript::new(agent_idx, &zid, &na, &nw);
+                    if secret.is_world_proof(&transcript, tag) {
+                        let proof = secret.agent_proof(&transcript);
+                        put(frame(PROOF, 0, &[&na[..], &proof].concat()))?;
+                        keys = Some(secret.keys(&transcript));
+                    } else {
+                        if unproven == 0 {
+                            tracing::warn!(agent_idx, "an answer of the world does not hold for this token");
+                        }
+                        unproven += 1;
+                        first_unproven.get_or_insert(Instant::now());
+                    }
+                }
+                REFUSED if payload.len() >= NONCE + MAC => {
+                    let (tag_part, why) = payload.split_at(NONCE + MAC);
+                    let (their_na, tag) = tag_part.split_at(NONCE);
+                    let why_text = String::from_utf8_lossy(why).into_owned();
+                    if their_na == na && secret.is_refusal(agent_idx, &zid, &na, why, tag) {
+                        return Err(BusError::Protocol {
+                            peer: Peer::World,
+                            detail: format!("the world refused robot {agent_idx}: {why_text}"),
+                        });
+                    }
+                    if their_na == na {
+                        if unproven == 0 {
+                            tracing::warn!(
+                                agent_idx,
+                                why = why_text.as_str(),
+                                "a refusal that does not hold for this token"
+                            );
+                        }
+                        unproven += 1;
+                        first_unproven.get_or_insert(Instant::now());
+                    }
+                }
+                START => match keys.as_ref().and_then(|keys| keys.down.open(bytes)) {
+                    Some((START, _, _)) => break keys.take().expect("keys"),
+                    _ => rejected += 1,
+                },
+                _ => rejected += 1,
+            }
+        };
+        Ok(ZenohAgent {
             session,
             agent_idx,
             options,
@@ -702,41 +935,26 @@ impl ZenohAgent {
             events,
             stash: VecDeque::new(),
             flow: Flow::default(),
+            keys: std::sync::Arc::new(started),
+            beat_number: std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0)),
+            rejected,
             world_gone: false,
             vanished: false,
             _subscriber: subscriber,
             _world: world,
             _token: token,
-        };
-        let deadline = give_up;
-        let mut next_hello = Instant::now();
-        loop {
-            let now = Instant::now();
-            if now >= next_hello {
-                agent.put(frame(HELLO, agent.options.secret, &[]))?;
-                next_hello = now + HELLO_PERIOD;
-            }
-            if now >= deadline {
-                return Err(no_world());
-            }
-            match agent.events.recv_timeout((deadline - now).min(next_hello - now)) {
-                Ok(AgentEvent::Frame(bytes)) => match parse(&bytes) {
-                    Some((START, _, _)) => return Ok(agent),
-                    Some((REFUSED, _, why)) => {
-                        return Err(BusError::Protocol {
-                            peer: Peer::World,
-                            detail: format!("the world refused robot {agent_idx}: {}", String::from_utf8_lossy(why)),
-                        })
-                    }
-                    _ => {}
-                },
-                Ok(AgentEvent::WorldAlive(_)) | Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return Err(no_world()),
-            }
-        }
+        })
     }
 
-    fn put(&self, bytes: Vec<u8>) -> Result<(), BusError> {
+    /// Frames this agent dropped: they failed authentication (a stranger's, altered), or
+    /// repeated one already taken.
+    pub fn rejected_frames(&self) -> usize {
+        self.rejected
+    }
+
+    /// Seals a frame with the uplink key and sends it.
+    fn put(&self, kind: u8, number: u64, payload: &[u8]) -> Result<(), BusError> {
+        let bytes = self.keys.up.seal(kind, number, payload);
         self.publisher.put(bytes).wait().map_err(|e| zenoh_error("sending to the world", e))
     }
 
@@ -762,18 +980,25 @@ impl ZenohAgent {
             }
             AgentEvent::WorldAlive(true) => Ok(None),
             AgentEvent::Frame(bytes) => {
-                let Some((kind, number, payload)) = parse(&bytes) else { return Ok(None) };
+                let Some((kind, number, payload)) = self.keys.down.open(bytes) else {
+                    self.rejected += 1;
+                    return Ok(None);
+                };
                 match kind {
                     DATA => {
-                        self.flow.arrived(number, Peer::World)?;
-                        Ok(Some(payload.to_vec()))
+                        if self.flow.arrived(number, Peer::World)? {
+                            Ok(Some(payload))
+                        } else {
+                            self.rejected += 1;
+                            Ok(None)
+                        }
                     }
                     ACK => {
                         self.flow.credit(number);
                         Ok(None)
                     }
-                    BYE => {
-                        let _ = self.put(frame(BYE_ACK, 0, &[]));
+                    BYE if !self.world_gone => {
+                        let _ = self.put(BYE_ACK, 0, &[]);
                         self.world_gone = true;
                         Ok(None)
                     }
@@ -808,8 +1033,8 @@ impl ZenohAgent {
     }
 
     fn send_data(&mut self, msg: &[u8]) -> Result<(), BusError> {
-        let bytes = self.flow.data(msg);
-        self.put(bytes)
+        let number = self.flow.next_data();
+        self.put(DATA, number, msg)
     }
 }
 
@@ -856,8 +1081,8 @@ impl AgentLink for ZenohAgent {
         loop {
             if let Some(data) = self.stash.pop_front() {
                 buf.extend_from_slice(&data);
-                if let Some(ack) = self.flow.read_one(self.options.buffer_size) {
-                    let _ = self.put(ack);
+                if let Some(count) = self.flow.read_one(self.options.buffer_size) {
+                    let _ = self.put(ACK, count, &[]);
                 }
                 return Ok(Some(buf.len()));
             }
@@ -875,14 +1100,19 @@ impl AgentLink for ZenohAgent {
         Some(Box::new(ZenohHeartbeats {
             session: self.session.clone(),
             key: format!("{ROOT}/up/{}/{zid}", self.agent_idx),
+            keys: self.keys.clone(),
+            number: self.beat_number.clone(),
         }))
     }
 }
 
-/// Heartbeats from another thread: a publisher of its own on the agent's uplink key.
+/// Heartbeats from another thread: a publisher of its own on the agent's uplink key, sealed
+/// with the link's uplink key and numbered (the world drops one that does not count up).
 struct ZenohHeartbeats {
     session: Session,
     key: String,
+    keys: std::sync::Arc<Keys>,
+    number: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl crate::HeartbeatSource for ZenohHeartbeats {
@@ -893,17 +1123,21 @@ impl crate::HeartbeatSource for ZenohHeartbeats {
             .congestion_control(CongestionControl::Drop)
             .wait()
             .map_err(|e| zenoh_error("declaring the heartbeat publisher", e))?;
-        Ok(Box::new(ZenohHeartbeat { publisher }))
+        Ok(Box::new(ZenohHeartbeat { publisher, keys: self.keys.clone(), number: self.number.clone() }))
     }
 }
 
 struct ZenohHeartbeat {
     publisher: Publisher<'static>,
+    keys: std::sync::Arc<Keys>,
+    number: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl crate::Heartbeat for ZenohHeartbeat {
     fn beat(&mut self) -> Result<(), BusError> {
-        self.publisher.put(frame(BEAT, 0, &[])).wait().map_err(|e| zenoh_error("sending a heartbeat", e))
+        let number = self.number.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        let bytes = self.keys.up.seal(BEAT, number, &[]);
+        self.publisher.put(bytes).wait().map_err(|e| zenoh_error("sending a heartbeat", e))
     }
 }
 
@@ -977,9 +1211,8 @@ mod tests {
 
     #[test]
     fn admission() {
-        assert!(Admission::PerAgent(vec![5, 6]).admits(1, 6));
-        assert!(!Admission::PerAgent(vec![5, 6]).admits(2, 6));
-        assert!(Admission::Token(9).admits(3, 9) && !Admission::Token(9).admits(3, 8));
-        assert!(Admission::Open.admits(0, 0));
+        assert!(Admission::PerAgent(vec![5, 6]).secret(1).is_some());
+        assert!(Admission::PerAgent(vec![5, 6]).secret(2).is_none(), "no such agent");
+        assert!(Admission::Token(9).secret(30).is_some() && Admission::Open.secret(0).is_some());
     }
 }

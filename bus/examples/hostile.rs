@@ -1,0 +1,53 @@
+//! A stranger on a served run's port: `cargo run --release -p bus --example hostile --
+//! ENDPOINT ROBOTS SECONDS` attacks the run at ENDPOINT (`hpr serve`) for SECONDS with a hostile
+//! Zenoh session (`bus::zenoh::hostile`) and says what it saw and did; with `HPR_JOIN_TOKEN`
+//! set, also how many of the frames it saw held the token.
+
+use bus::zenoh::hostile::{Hostile, HostileOptions};
+use std::time::Duration;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let (Some(endpoint), Some(Ok(n_robots)), Some(Ok(seconds))) =
+        (args.get(1), args.get(2).map(|a| a.parse::<usize>()), args.get(3).map(|a| a.parse::<f64>()))
+    else {
+        eprintln!("usage: hostile ENDPOINT ROBOTS SECONDS");
+        std::process::exit(2);
+    };
+    let options = HostileOptions { n_robots, ..HostileOptions::default() };
+    let hostile = match Hostile::attach(endpoint, options, Duration::from_secs(30)) {
+        Ok(hostile) => hostile,
+        Err(e) => {
+            eprintln!("hostile: {e}");
+            std::process::exit(1);
+        }
+    };
+    std::thread::sleep(Duration::from_secs_f64(seconds));
+    let report = hostile.finish();
+    let token = std::env::var("HPR_JOIN_TOKEN").ok();
+    let spellings: Vec<Vec<u8>> = token
+        .iter()
+        .flat_map(|t| {
+            let n = u64::from_str_radix(t, 16).unwrap_or(0);
+            [t.as_bytes().to_vec(), n.to_le_bytes().to_vec(), n.to_be_bytes().to_vec()]
+        })
+        .collect();
+    let with_token = report
+        .captured
+        .iter()
+        .filter(|(_, bytes)| spellings.iter().any(|s| bytes.windows(s.len()).any(|w| w == &s[..])))
+        .count();
+    println!(
+        "seen {} frames on {} keys, {} liveliness tokens; put {} replays, {} altered, {} forged, {} HELLOs; \
+         faked {} liveliness tokens; frames holding the token: {}",
+        report.frames_seen,
+        report.keys.len(),
+        report.liveliness.len(),
+        report.replayed,
+        report.altered,
+        report.forged,
+        report.hellos,
+        report.tokens_faked,
+        if token.is_some() { with_token.to_string() } else { "(HPR_JOIN_TOKEN not set)".into() }
+    );
+}
