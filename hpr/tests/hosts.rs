@@ -133,6 +133,81 @@ fn serve_and_join_give_the_in_process_bytes() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A stranger on the served port without the token (`bus::zenoh::hostile`: it subscribes to
+/// every key and liveliness token, replays, alters and forges frames of every kind on every
+/// key it sees, floods HELLOs for every robot and one more, fakes the robots' liveliness
+/// tokens) learns nothing and changes nothing: no frame it saw holds the token or a message
+/// in clear, every robot joins and gets home, the world drops and counts its frames, and the
+/// run's summary and events are the in-process run's bytes.
+#[test]
+fn a_hostile_session_on_the_port_learns_nothing_and_changes_nothing() {
+    use bus::zenoh::hostile::{Hostile, HostileOptions};
+    let dir = scratch("hostile");
+    let scenario = generated(&dir, "9", "5", "25");
+    let reference = dir.join("reference");
+    let out = hpr(&["run", &scenario, "--in-process", "--out", reference.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let served = dir.join("served");
+    let mut procs = Procs(Vec::new());
+    let server = serve(&scenario, &endpoint, &served, &["--join-timeout-s", "60"]);
+    let options = HostileOptions { n_robots: 5, hellos_per_period: 20, ..HostileOptions::default() };
+    let hostile = Hostile::attach(&endpoint, options, Duration::from_secs(30)).expect("the hostile session connects");
+    for robot in 0..5 {
+        let robot = robot.to_string();
+        procs.0.push(spawn(&["join", endpoint.as_str(), "--robot", robot.as_str()], &[("HPR_JOIN_TOKEN", TOKEN)]));
+    }
+    let (code, said) = wait_output(server);
+    let report = hostile.finish();
+    assert_eq!(code, Some(0), "{said}");
+    for child in procs.0.drain(..) {
+        let (code, said) = wait_output(child);
+        assert_eq!(code, Some(0), "a joined agent: {said}");
+    }
+    assert_eq!(outcome(&served), outcome(&reference), "the hostile session changed the run");
+    // It was there and busy: it saw every robot's uplink and downlink and attacked them.
+    for robot in 0..5 {
+        for part in ["up", "down"] {
+            let prefix = format!("hpr/run/{part}/{robot}/");
+            assert!(report.keys.iter().any(|k| k.starts_with(&prefix)), "never saw {prefix}: {:?}", report.keys);
+        }
+    }
+    let counts = format!(
+        "seen {}, replayed {}, altered {}, forged {}, hellos {}, tokens faked {}",
+        report.frames_seen, report.replayed, report.altered, report.forged, report.hellos, report.tokens_faked
+    );
+    assert!(report.replayed > 100 && report.altered > 100 && report.forged > 1000 && report.hellos > 100, "{counts}");
+    assert!(report.tokens_faked >= 5, "{counts}");
+    // It learnt nothing: not the token, in any spelling, and no message of the world's.
+    let token = u64::from_str_radix(TOKEN, 16).unwrap();
+    let spellings: Vec<Vec<u8>> = vec![
+        token.to_le_bytes().to_vec(),
+        token.to_be_bytes().to_vec(),
+        TOKEN.as_bytes().to_vec(),
+        token.to_string().into_bytes(),
+    ];
+    let mut world_frames = 0;
+    for (key, bytes) in &report.captured {
+        for spelling in &spellings {
+            assert!(!bytes.windows(spelling.len()).any(|w| w == &spelling[..]), "the token on {key}");
+        }
+        if key.contains("/down/") && bytes.len() > 9 {
+            world_frames += 1;
+            let decoded = protocol::codec::decode::<protocol::ToAgent>(&bytes[9..]);
+            assert!(decoded.is_err(), "a message in clear on {key}: {decoded:?}");
+        }
+    }
+    assert!(world_frames >= 5 * 10, "too few of the world's frames seen to tell: {world_frames}");
+    let log = std::fs::read_to_string(served.join("world.log")).unwrap();
+    let dropped = log
+        .lines()
+        .find(|l| l.contains("frames dropped"))
+        .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .and_then(|v| v["dropped"].as_u64());
+    assert!(dropped.is_some_and(|n| n > 100), "the world counts what it dropped: {dropped:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A second `hpr join` for a robot that is taken is refused (exit 2, saying so), a join with
 /// the wrong token too, and one for a robot the run does not have, and the run goes on with the rightful agents; a robot nobody joins in
 /// time is failed and the others run.

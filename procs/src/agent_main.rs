@@ -191,6 +191,10 @@ fn run_agent<L: bus::AgentLink>(
             tracing::info!(robot, "the world said goodbye");
             Ok(())
         }
+        Ok(AgentExit::EndedEarly) => {
+            tracing::error!(robot, "the world said goodbye before the run was over");
+            Err(ProcsError::failed(format!("agent {robot}: the world ended before the run was over")))
+        }
         Ok(AgentExit::WorldLost) => {
             tracing::error!(robot, "the world is gone: exiting");
             Err(ProcsError::failed(format!("agent {robot}: the world is gone")))

@@ -7,6 +7,14 @@
 //! `world_lost`); no process of the run is left; nothing of its prefix is left in /dev/shm.
 //! The faults are drawn from `--seed`, so a soak can be repeated; what the processes make of
 //! them depends on timing, which is the point.
+//!
+//! With network faults (`hpr soak --network-faults`) each run is served instead (`hpr serve`
+//! and one `hpr join` per robot over Zenoh on loopback) while a stranger without the token
+//! attacks the port: a hostile Zenoh session ([`bus::zenoh::hostile`]) that replays, alters
+//! and forges frames on every key it sees and floods HELLOs, and idle TCP connections opened
+//! before the joins. Such a run must end as the same scenario run in one process does: the
+//! same `events.jsonl`, byte for byte, every joiner exiting 0, and the stranger must have seen
+//! no frame holding the token.
 
 use crate::ProcsError;
 use protocol::rng::Stream;
@@ -24,6 +32,9 @@ pub struct SoakOptions {
     pub exe: PathBuf,
     /// Kill a run still going after this long (counted as a failure).
     pub run_timeout: Duration,
+    /// Serve each run under a hostile session and idle connections instead of killing and
+    /// stopping its processes.
+    pub network_faults: bool,
 }
 
 /// One run's outcome.
@@ -42,11 +53,36 @@ pub struct SoakRun {
     pub orphans: usize,
     pub leftovers: usize,
     pub timed_out: bool,
+    /// Network faults: what the hostile session did, and whether the run was unchanged.
+    pub network: Option<NetworkFaults>,
+}
+
+/// A served run's network faults and what they changed.
+#[derive(Clone, Debug, Default)]
+pub struct NetworkFaults {
+    /// Idle TCP connections opened before the joins.
+    pub idle_connections: usize,
+    /// Frames the hostile session saw, and put (replays, altered copies, forgeries, HELLOs).
+    pub frames_seen: usize,
+    pub frames_put: usize,
+    /// Frames it saw that held the token (must be none).
+    pub token_seen: usize,
+    /// Joiners that did not exit 0.
+    pub joiners_failed: usize,
+    /// Whether `events.jsonl` is the in-process run's, byte for byte.
+    pub same_events: bool,
 }
 
 impl SoakRun {
     pub fn ok(&self) -> bool {
-        self.summary && self.stranded.is_empty() && self.orphans == 0 && self.leftovers == 0 && !self.timed_out
+        let network_ok =
+            self.network.as_ref().is_none_or(|n| n.token_seen == 0 && n.joiners_failed == 0 && n.same_events);
+        self.summary
+            && self.stranded.is_empty()
+            && self.orphans == 0
+            && self.leftovers == 0
+            && !self.timed_out
+            && network_ok
     }
 }
 
@@ -73,7 +109,7 @@ pub fn soak(options: &SoakOptions, mut report: impl FnMut(&SoakRun)) -> Result<S
     std::fs::create_dir_all(&options.out).map_err(io(&options.out))?;
     let mut totals = SoakTotals::default();
     for index in 0..options.runs {
-        let run = soak_one(options, index)?;
+        let run = if options.network_faults { soak_served_one(options, index)? } else { soak_one(options, index)? };
         totals.runs += 1;
         totals.accounted += usize::from(run.ok());
         totals.agents_killed += run.killed.len();
@@ -89,8 +125,12 @@ pub fn soak(options: &SoakOptions, mut report: impl FnMut(&SoakRun)) -> Result<S
     Ok(totals)
 }
 
-fn soak_one(options: &SoakOptions, index: usize) -> Result<SoakRun, ProcsError> {
-    let mut rng = Stream::new(protocol::rng::stream_seed(options.seed, 0x50a4, index as u64));
+/// Run `index`'s scenario, written to its folder: the folder, the scenario file and the robots.
+fn soak_scenario(
+    options: &SoakOptions,
+    index: usize,
+    rng: &mut Stream,
+) -> Result<(PathBuf, PathBuf, usize), ProcsError> {
     let n_robots = 3 + rng.below(6) as usize;
     let n_nodes = 60 + rng.below(140) as usize;
     // Sparse: long paths, so a run lasts long enough to be hit mid-way.
@@ -110,6 +150,12 @@ fn soak_one(options: &SoakOptions, index: usize) -> Result<SoakRun, ProcsError> 
     let file = dir.join("scenario.toml");
     std::fs::write(&file, scenarios::to_toml(&scenario))
         .map_err(|e| ProcsError::failed(format!("{}: {e}", file.display())))?;
+    Ok((dir, file, n_robots))
+}
+
+fn soak_one(options: &SoakOptions, index: usize) -> Result<SoakRun, ProcsError> {
+    let mut rng = Stream::new(protocol::rng::stream_seed(options.seed, 0x50a4, index as u64));
+    let (dir, file, n_robots) = soak_scenario(options, index, &mut rng)?;
     let run_dir = dir.join("run");
     let mut child = Command::new(&options.exe)
         .arg("run")
@@ -223,6 +269,100 @@ fn soak_one(options: &SoakOptions, index: usize) -> Result<SoakRun, ProcsError> 
     }
     run.leftovers = prefix_of(&run_dir).map_or(0, |prefix| files_with_prefix(&prefix));
     Ok(run)
+}
+
+/// One served run under network faults (see the module's documentation).
+#[cfg(feature = "zenoh")]
+fn soak_served_one(options: &SoakOptions, index: usize) -> Result<SoakRun, ProcsError> {
+    use bus::zenoh::hostile::{Hostile, HostileOptions};
+    let mut rng = Stream::new(protocol::rng::stream_seed(options.seed, 0x50a5, index as u64));
+    let (dir, file, n_robots) = soak_scenario(options, index, &mut rng)?;
+    let fail =
+        |what: &'static str| move |e: std::io::Error| ProcsError::failed(format!("soak run {index}: {what}: {e}"));
+    let quiet = |command: &mut Command| {
+        command.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::null());
+    };
+    // The reference: the same scenario in one process.
+    let reference = dir.join("in-process");
+    let mut command = Command::new(&options.exe);
+    command.arg("run").arg(&file).arg("--in-process").arg("--out").arg(&reference).arg("-q");
+    quiet(&mut command);
+    command.status().map_err(fail("running hpr run --in-process"))?;
+    let port = bus::zenoh::free_local_port().map_err(fail("finding a free port"))?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let token = format!("{:016x}", bus::iox::random_u64() | 1);
+    let run_dir = dir.join("run");
+    let mut command = Command::new(&options.exe);
+    command.arg("serve").arg(&file).args(["--listen", &endpoint]).arg("--out").arg(&run_dir);
+    command.args(["--join-timeout-s", "30", "-q"]).env("HPR_JOIN_TOKEN", &token);
+    quiet(&mut command);
+    let mut server = command.spawn().map_err(fail("running hpr serve"))?;
+    let mut run = SoakRun { index, robots: n_robots, ..SoakRun::default() };
+    let mut network = NetworkFaults::default();
+    let hostile =
+        Hostile::attach(&endpoint, HostileOptions { n_robots, ..HostileOptions::default() }, Duration::from_secs(20))
+            .map_err(|e| ProcsError::failed(format!("soak run {index}: {e}")))?;
+    // Idle connections: opened, never a word said.
+    let idle: Vec<std::net::TcpStream> =
+        (0..20 + rng.below(100)).filter_map(|_| std::net::TcpStream::connect(("127.0.0.1", port)).ok()).collect();
+    network.idle_connections = idle.len();
+    let mut joiners = Vec::new();
+    for robot in 0..n_robots {
+        let mut command = Command::new(&options.exe);
+        command.args(["join", &endpoint, "--robot", &robot.to_string(), "--timeout-s", "30"]);
+        command.env("HPR_JOIN_TOKEN", &token);
+        quiet(&mut command);
+        joiners.push(command.spawn().map_err(fail("running hpr join"))?);
+    }
+    let started = Instant::now();
+    let wait = |child: &mut std::process::Child, timed_out: &mut bool| loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break Some(status),
+            Ok(None) if started.elapsed() > options.run_timeout => {
+                let _ = child.kill();
+                let _ = child.wait();
+                *timed_out = true;
+                break None;
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+            Err(_) => break None,
+        }
+    };
+    let status = wait(&mut server, &mut run.timed_out);
+    for joiner in &mut joiners {
+        let status = wait(joiner, &mut run.timed_out);
+        network.joiners_failed += usize::from(status.is_none_or(|s| !s.success()));
+    }
+    drop(idle);
+    let report = hostile.finish();
+    network.frames_seen = report.frames_seen;
+    network.frames_put = report.replayed + report.altered + report.forged + report.hellos;
+    let spellings = [token.as_bytes().to_vec(), u64::from_str_radix(&token, 16).unwrap_or(0).to_le_bytes().to_vec()];
+    network.token_seen = report
+        .captured
+        .iter()
+        .filter(|(_, bytes)| spellings.iter().any(|s| bytes.windows(s.len()).any(|w| w == &s[..])))
+        .count();
+    run.exit_code = status.and_then(|s| s.code());
+    let summary: Option<serde_json::Value> =
+        std::fs::read_to_string(run_dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+    run.summary = summary.is_some();
+    if let Some(summary) = &summary {
+        run.end_reason = summary["end_reason"].as_str().unwrap_or_default().to_string();
+        let robots = summary["robots"].as_array().cloned().unwrap_or_default();
+        run.stranded = (0..robots.len()).filter(|&i| robots[i]["reached"] != true).collect();
+    }
+    let events = |dir: &Path| std::fs::read(dir.join("events.jsonl")).ok();
+    network.same_events = events(&run_dir).is_some() && events(&run_dir) == events(&reference);
+    // The joiners were waited for (or killed) above; the world names the run's folder.
+    run.orphans = processes_mentioning(&run_dir).len();
+    run.network = Some(network);
+    Ok(run)
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn soak_served_one(_: &SoakOptions, _: usize) -> Result<SoakRun, ProcsError> {
+    Err(ProcsError::refused("network faults need the Zenoh transport (feature `zenoh`)"))
 }
 
 #[derive(Clone, Copy, Debug)]

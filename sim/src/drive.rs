@@ -291,8 +291,10 @@ impl Default for AgentDriveOptions {
 /// How an agent's driver ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum AgentExit {
-    /// The world said goodbye after the run.
+    /// The world said goodbye after the run (its `Finish` came first).
     Finished,
+    /// The world said goodbye before the run was over (no `Finish` came: it failed or gave up).
+    EndedEarly,
     /// The world disappeared (`world_alive` said so).
     WorldLost,
 }
@@ -381,13 +383,16 @@ fn next_message<L: AgentLink>(
     options: &AgentDriveOptions,
     buffer: &mut Vec<u8>,
     bad_frames: &mut u32,
+    finished: &mut bool,
     world_alive: &impl Fn() -> bool,
     note: &mut impl FnMut(AgentNote<'_>),
 ) -> Result<Incoming, DriveError> {
     match link.recv_into(buffer, options.poll) {
         Ok(Some(_)) => {}
         Ok(None) => return Ok(if world_alive() { Incoming::Nothing } else { Incoming::Exit(AgentExit::WorldLost) }),
-        Err(BusError::WorldGone) => return Ok(Incoming::Exit(AgentExit::Finished)),
+        Err(BusError::WorldGone) => {
+            return Ok(Incoming::Exit(if *finished { AgentExit::Finished } else { AgentExit::EndedEarly }))
+        }
         Err(other) => return Err(other.into()),
     }
     let message: ToAgent = match decode(buffer) {
@@ -399,6 +404,7 @@ fn next_message<L: AgentLink>(
         }
     };
     note(AgentNote::Received(&message));
+    *finished |= matches!(message, ToAgent::Finish);
     if let ToAgent::Setup(setup) = &message {
         if setup.version != options.protocol_version {
             let ready = ToWorld::Ready { version: options.protocol_version, robot: setup.robot };
@@ -535,10 +541,18 @@ fn drive_inline<L: AgentLink>(
             opened.recv().unwrap_or(Err(BusError::NotReady("the heartbeat thread ended before it started")))?;
             let mut planning = Duration::ZERO;
             let mut bad_frames = 0u32;
+            let mut finished = false;
             let mut buffer = Vec::new();
             loop {
-                let message = match next_message(link, options, &mut buffer, &mut bad_frames, &world_alive, &mut note)?
-                {
+                let message = match next_message(
+                    link,
+                    options,
+                    &mut buffer,
+                    &mut bad_frames,
+                    &mut finished,
+                    &world_alive,
+                    &mut note,
+                )? {
                     Incoming::Message(message) => message,
                     Incoming::Nothing => continue,
                     Incoming::Exit(exit) => return Ok(exit),
@@ -603,9 +617,18 @@ fn drive_with_worker<L: AgentLink>(
         });
         let mut planning = Duration::ZERO;
         let mut bad_frames = 0u32;
+        let mut finished = false;
         let mut buffer = Vec::new();
         loop {
-            let message = match next_message(link, options, &mut buffer, &mut bad_frames, &world_alive, &mut note)? {
+            let message = match next_message(
+                link,
+                options,
+                &mut buffer,
+                &mut bad_frames,
+                &mut finished,
+                &world_alive,
+                &mut note,
+            )? {
                 Incoming::Message(message) => message,
                 Incoming::Nothing => continue,
                 Incoming::Exit(exit) => return Ok(exit),
@@ -739,6 +762,28 @@ mod tests {
             }
             busy.stop(beater.thread());
         });
+    }
+
+    /// An agent's exit says how the run ended for it: a goodbye after `Finish` is a finished
+    /// run, one before it (a world that failed or gave up) is not (a joiner exits non-zero).
+    #[test]
+    fn a_goodbye_before_finish_is_not_a_finished_run() {
+        for finish in [true, false] {
+            let (mut world_link, mut agent_links) = bus::memory::pair(1);
+            let mut link = agent_links.remove(0);
+            let agent = std::thread::spawn(move || {
+                drive_agent(&mut link, &AgentDriveOptions::default(), Answerer::Agent(Box::default()), || true, |_| {})
+            });
+            if finish {
+                world_link.send(0, &encode(&ToAgent::Finish).unwrap()).unwrap();
+                let mut answer = Vec::new();
+                assert_eq!(world_link.recv_into(&mut answer, Duration::from_secs(30)).unwrap(), Some(0), "Done");
+            }
+            world_link.shutdown(Duration::from_secs(1)).unwrap();
+            let exit = agent.join().unwrap().unwrap();
+            let expected = if finish { AgentExit::Finished } else { AgentExit::EndedEarly };
+            assert_eq!(exit, expected, "finish sent: {finish}");
+        }
     }
 
     #[test]

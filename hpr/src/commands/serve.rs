@@ -84,22 +84,19 @@ pub fn exec(args: ServeArgs) -> anyhow::Result<()> {
 }
 
 /// What `hpr serve` says when it listens on every interface (the default): who can connect,
-/// and that the traffic is not encrypted.
+/// and what such a stranger can and cannot do.
 fn all_interfaces_warning(listen: &str) -> Option<String> {
     let host = listen.split_once('/').map_or(listen, |(_, rest)| rest);
     let host = host.rsplit_once(':').map_or(host, |(host, _)| host);
     let everywhere = matches!(host, "0.0.0.0" | "[::]" | "::");
-    let encrypted = listen.starts_with("tls/") || listen.starts_with("quic/");
+    let tls = listen.starts_with("tls/") || listen.starts_with("quic/");
     everywhere.then(|| {
-        let clear = if encrypted {
-            ""
-        } else {
-            ", and its frames are not encrypted (a host on the path can read them, the token too)"
-        };
+        let seen = if tls { "" } else { ", the robots' key names and their frames' sizes and times" };
         format!(
-            "warning: listening on every interface ({listen}): any host that reaches this port can connect{clear}; \
-             on one machine use --listen tcp/127.0.0.1:PORT, across hosts a trusted network or a tls/ endpoint \
-             (docs/hosts.md)"
+            "warning: listening on every interface ({listen}): any host that reaches this port can connect; \
+             without the token it cannot join, read or alter a robot's frames (each robot's are sealed with its own \
+             key) but it sees that a run is here{seen}; on one machine use --listen tcp/127.0.0.1:PORT, across \
+             hosts a trusted network or a tls/ endpoint (docs/hosts.md)"
         )
     })
 }
@@ -110,10 +107,10 @@ mod tests {
     fn every_interface_is_warned_about_and_one_is_not() {
         for listen in ["tcp/0.0.0.0:7447", "tcp/[::]:7447", "udp/0.0.0.0:9"] {
             let warning = super::all_interfaces_warning(listen).unwrap_or_default();
-            assert!(warning.contains(listen) && warning.contains("not encrypted"), "{listen}: {warning}");
+            assert!(warning.contains(listen) && warning.contains("frames' sizes"), "{listen}: {warning}");
         }
         let tls = super::all_interfaces_warning("tls/0.0.0.0:7447").unwrap_or_default();
-        assert!(tls.contains("any host") && !tls.contains("not encrypted"), "{tls}");
+        assert!(tls.contains("any host") && !tls.contains("frames' sizes"), "{tls}");
         for listen in ["tcp/127.0.0.1:7447", "tcp/192.168.1.5:7447", "tls/robots.example.org:7447"] {
             assert!(super::all_interfaces_warning(listen).is_none(), "{listen}");
         }

@@ -14,6 +14,12 @@ pub struct SoakArgs {
     /// Where the runs go (default: a temporary folder, removed when every run is accounted for).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Serve each run (`hpr serve` and one `hpr join` per robot, on loopback) while a stranger
+    /// without the token attacks the port (a hostile Zenoh session replaying, altering and
+    /// forging frames, flooding HELLOs; idle connections); each run must equal the in-process
+    /// run byte for byte, every joiner exit 0, and no frame the stranger saw hold the token.
+    #[arg(long)]
+    network_faults: bool,
 }
 
 pub fn exec(args: SoakArgs) -> anyhow::Result<()> {
@@ -26,7 +32,11 @@ pub fn exec(args: SoakArgs) -> anyhow::Result<()> {
         out: out.clone(),
         exe,
         run_timeout: std::time::Duration::from_secs(120),
+        network_faults: args.network_faults,
     };
+    if args.network_faults {
+        return soak_network(&options, temporary, &out);
+    }
     out!("run  robots  killed  stopped  world  exit  summary  end           stranded  orphans  leftovers");
     let totals = procs::soak::soak(&options, |run| {
         out!(
@@ -70,6 +80,54 @@ pub fn exec(args: SoakArgs) -> anyhow::Result<()> {
     }
     if temporary {
         let _ = std::fs::remove_dir_all(&out);
+    }
+    Ok(())
+}
+
+/// `hpr soak --network-faults`: served runs under a stranger's attack.
+fn soak_network(options: &procs::soak::SoakOptions, temporary: bool, out: &std::path::Path) -> anyhow::Result<()> {
+    out!("run  robots  idle  seen   put     token  joiners-failed  same-events  exit  summary  end           stranded  orphans");
+    let totals = procs::soak::soak(options, |run| {
+        let n = run.network.clone().unwrap_or_default();
+        out!(
+            "{:<4} {:<7} {:<5} {:<6} {:<7} {:<6} {:<15} {:<12} {:<5} {:<8} {:<13} {:<9} {}{}",
+            run.index,
+            run.robots,
+            n.idle_connections,
+            n.frames_seen,
+            n.frames_put,
+            n.token_seen,
+            n.joiners_failed,
+            if n.same_events { "yes" } else { "NO" },
+            run.exit_code.map_or("-".to_string(), |c| c.to_string()),
+            if run.summary { "yes" } else { "NO" },
+            run.end_reason,
+            format!("{:?}", run.stranded),
+            run.orphans,
+            if run.timed_out { "  TIMEOUT" } else { "" },
+        );
+    })?;
+    out!(
+        "{} served runs under network faults, {} accounted for (same events as in one process, every joiner 0, no \
+         token seen): {} summaries, {} robots stranded, {} orphan processes, {} timeouts",
+        totals.runs,
+        totals.accounted,
+        totals.summaries,
+        totals.stranded,
+        totals.orphans,
+        totals.timeouts
+    );
+    if totals.accounted != totals.runs {
+        return Err(ExitError::failed(format!(
+            "{} of {} runs not accounted for; their folders are in {}",
+            totals.runs - totals.accounted,
+            totals.runs,
+            out.display()
+        ))
+        .into());
+    }
+    if temporary {
+        let _ = std::fs::remove_dir_all(out);
     }
     Ok(())
 }
