@@ -112,8 +112,9 @@ pub enum EndReason {
     AllFailed,
     /// The run was interrupted (signal) before it finished.
     Interrupted,
-    /// The world process died or failed: the summary was rebuilt by the launcher from the
-    /// events written so far ([`Summary::from_events`]).
+    /// The run ended without writing its summary (the world process died or failed, or the
+    /// run's processes were killed): the summary was rebuilt from the events written so far
+    /// ([`Summary::from_events`]), by the launcher or by `hpr recover`.
     WorldLost,
     /// Every robot reached its goal or failed, some of each: nobody was left to move.
     SomeFailed,
@@ -266,9 +267,10 @@ pub struct ActionEvent {
 impl Summary {
     /// What can still be said of a run whose world process was lost (killed, crashed), rebuilt
     /// from the events it wrote, one per completed step: positions, paths, costs, supports,
-    /// arrivals and radio counts up to the last completed step, with `end_reason`
-    /// `world_lost` and `why` as a violation. What only the world knew (the agents' replanning
-    /// counts, their maps' sizes, bad messages) is zero.
+    /// arrivals, radio counts and, where the events record the maps' gains, the maps' sizes up
+    /// to the last completed step, with `end_reason` `world_lost` and `why` as a violation.
+    /// What only the world knew (the agents' replanning counts, failures, bad messages) is
+    /// zero.
     pub fn from_events(
         scenario: &scenarios::Scenario,
         algo: &str,
@@ -293,6 +295,9 @@ impl Summary {
             .collect();
         let mut messages = MessageCounts::default();
         let mut total_micro = 0i64;
+        // Each robot's cost summed in fixed point, as the world sums it, so that the rebuilt
+        // costs are the world's to the last bit (each step's cost is exact in micro-units).
+        let mut robot_micro = vec![0i64; n];
         let mut steps = 0;
         for event in events {
             steps = steps.max(event.step + 1);
@@ -307,7 +312,7 @@ impl Summary {
                         robot.arrival_step = None;
                     }
                 }
-                robot.cost += event.costs.get(idx).copied().unwrap_or(0.0);
+                robot_micro[idx] += tcgre::cost_from_f64(event.costs.get(idx).copied().unwrap_or(0.0));
             }
             for support in &event.supports {
                 if let Some(r) = robots.get_mut(support.supporter as usize) {
@@ -318,8 +323,20 @@ impl Summary {
                 }
             }
         }
-        for robot in &mut robots {
+        for (robot, &micro) in robots.iter_mut().zip(&robot_micro) {
             robot.reached = robot.arrival_step.is_some();
+            robot.cost = tcgre::cost_to_f64(micro);
+        }
+        // Events that record the maps' gains sum to each robot's map.
+        let maps_recorded = !events.is_empty() && events.iter().all(|e| e.learned.len() == n);
+        if maps_recorded {
+            for event in events {
+                for (robot, learned) in robots.iter_mut().zip(&event.learned) {
+                    robot.map_nodes += learned.nodes.len() as u32;
+                    robot.map_sensed += learned.sensed.len() as u32;
+                    robot.map_edges += learned.edges.len() as u32;
+                }
+            }
         }
         let at_goal = robots.iter().filter(|r| r.reached).count() as u32;
         Summary {
@@ -342,7 +359,7 @@ impl Summary {
             violations: vec![Violation { step: steps, robot: u32::MAX, what: why }],
             rounds_capped: 0,
             bad_messages: 0,
-            maps_recorded: false,
+            maps_recorded,
             oracle: None,
             timing: Timing::default(),
         }
