@@ -432,20 +432,12 @@ fn conclude(
 }
 
 /// Writes `summary.json` for a run whose world was lost, from the scenario and the events the
-/// world flushed after every step; returns the number of steps it covers.
+/// world flushed after every step (`sim::output::rebuild_summary`, which `hpr recover` shares);
+/// returns the number of steps it covers.
 fn summary_from_events(scenario_path: &Path, options: &RunOptions, dir: &Path, why: &str) -> Result<usize, String> {
     let scenario = scenarios::load(scenario_path).map_err(|e| e.to_string())?;
-    let events_path = dir.join("events.jsonl");
-    let text = match std::fs::read_to_string(&events_path) {
-        Ok(text) => text,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
-        Err(e) => return Err(format!("reading {}: {e}", events_path.display())),
-    };
-    // A line cut short by the crash ends what can be used.
-    let events: Vec<world::report::StepEvent> =
-        text.lines().map_while(|line| serde_json::from_str(line).ok()).collect();
-    let seed = options.seed.unwrap_or(scenario.params.seed);
-    let summary = Summary::from_events(&scenario, &options.algo.name, &options.solver, seed, &events, why.to_string());
-    write_summary(dir, &summary).map_err(|e| format!("writing {}: {e}", dir.join("summary.json").display()))?;
-    Ok(events.len())
+    let info = sim::output::RunInfo::new(&scenario, options, "processes");
+    let rebuilt =
+        sim::output::rebuild_summary(dir, &scenario, &info, |_| why.to_string()).map_err(|e| e.to_string())?;
+    Ok(rebuilt.steps)
 }
