@@ -34,6 +34,8 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
     /// A run folder as a self-contained replay page, or one step as SVG and PNG.
     Render(render::RenderArgs),
+    /// Rebuild the summary.json of a run that ended without one (killed) from its folder.
+    Recover(recover::RecoverArgs),
     /// Print a run's logs merged in step order.
     Logs(logs::LogsArgs),
     /// Many multi-process runs with random faults (agents killed or stopped, the world killed,
@@ -110,6 +112,7 @@ fn command() -> clap::Command {
         .mut_subcommand("run", select)
         .mut_subcommand("world", select)
         .mut_subcommand("serve", select)
+        .mut_subcommand("recover", select)
         .mut_subcommand("solve", |c| c.mut_arg("solver", |a| a.value_parser(solver_values(true))))
         .mut_subcommand("experiment", |c| c.after_help(registry_help()))
         .mut_subcommand("bench", |c| c.mut_subcommand("run", |r| r.mut_arg("algo", |a| a.value_parser(algo_values()))))
@@ -134,6 +137,7 @@ pub fn main_with(extra: Vec<agent::algorithms::AlgorithmEntry>) -> ExitCode {
         Command::Experiment(args) => commands::experiment::exec(args),
         Command::Render(args) => render::exec(args),
         Command::Logs(args) => logs::exec(args),
+        Command::Recover(args) => recover::exec(args),
         Command::Bench(command) => bench::exec(command),
         Command::Soak(args) => soak::exec(args),
         Command::BenchAgent { prefix, id } => processes::bench_agent(&prefix, id),

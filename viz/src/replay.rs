@@ -74,6 +74,13 @@ impl RunRecord {
         let summary_path = dir.join(SUMMARY_FILE);
         let events_path = dir.join(EVENTS_FILE);
         let scenario_text = read(&scenario_path)?;
+        if !summary_path.exists() && events_path.exists() {
+            // A run killed before it wrote its summary: its steps are there to rebuild it from.
+            return Err(LoadError::File {
+                path: summary_path,
+                message: format!("missing; `hpr recover {}` rebuilds it from events.jsonl", dir.display()),
+            });
+        }
         let summary_text = read(&summary_path)?;
         let events_text = read(&events_path)?;
 
@@ -89,16 +96,34 @@ impl RunRecord {
             .map_err(|error| LoadError::File { path: summary_path.clone(), message: json_message(&error, true) })?;
 
         let mut events = Vec::new();
+        let n_lines = events_text.lines().count();
+        let mut cut_short = None;
         for (index, line) in events_text.lines().enumerate() {
             let line_number = index + 1;
             if line.trim().is_empty() {
                 continue;
             }
-            let event: StepEvent = serde_json::from_str(line).map_err(|error| LoadError::Line {
-                path: events_path.clone(),
-                line: line_number,
-                message: json_message(&error, false),
-            })?;
+            let event: StepEvent = match serde_json::from_str(line) {
+                Ok(event) => event,
+                // A last line without its newline that is no whole step was cut short by the
+                // end of a killed run (every line is written with its newline): left out when
+                // the summary left it out too (one rebuilt from these events), below.
+                Err(error) if line_number == n_lines && !events_text.ends_with('\n') => {
+                    cut_short = Some(LoadError::Line {
+                        path: events_path.clone(),
+                        line: line_number,
+                        message: json_message(&error, false),
+                    });
+                    break;
+                }
+                Err(error) => {
+                    return Err(LoadError::Line {
+                        path: events_path.clone(),
+                        line: line_number,
+                        message: json_message(&error, false),
+                    })
+                }
+            };
             check_event(&scenario, &event, events.len()).map_err(|message| LoadError::Line {
                 path: events_path.clone(),
                 line: line_number,
@@ -107,6 +132,9 @@ impl RunRecord {
             events.push(event);
         }
 
+        if let Some(error) = cut_short.filter(|_| summary.steps as usize != events.len()) {
+            return Err(error);
+        }
         let record = RunRecord { scenario, summary, events };
         check_summary(&record).map_err(|message| LoadError::File { path: summary_path.clone(), message })?;
         // Everything else the pictures rely on (already covered above for a loaded folder).

@@ -262,7 +262,9 @@ fn a_missing_file_is_named_with_a_hint() {
         let text = error.to_string();
         assert!(matches!(error, LoadError::File { .. }), "{text}");
         assert!(text.contains(missing) && text.contains("missing"), "{text}");
-        assert!(text.contains("hpr run"), "{text}");
+        // A folder with its events but no summary is a run killed before it wrote one.
+        let hint = if missing == "summary.json" { "hpr recover" } else { "hpr run" };
+        assert!(text.contains(hint), "{text}");
     }
 }
 
@@ -301,6 +303,19 @@ fn a_truncated_last_line_is_reported_not_panicked_on() {
     let message = error.to_string();
     assert!(matches!(error, LoadError::Line { line: 3, .. }), "{message}");
     assert!(message.contains("truncated JSON"), "{message}");
+}
+
+/// A killed run's last line, cut short, is left out when its summary (rebuilt by `hpr recover`
+/// from the whole lines) covers only the steps before it.
+#[test]
+fn a_last_line_cut_short_is_left_out_when_the_summary_left_it_out() {
+    let all = events();
+    let folder = run_folder("cut-short", SCENARIO, &all[..2]);
+    let text = events_text(&all);
+    folder.write("events.jsonl", &text[..text.len() - 40]);
+    let run = RunRecord::load(folder.path()).unwrap();
+    assert_eq!(run.events, all[..2].to_vec());
+    assert_eq!(run.n_steps(), 2);
 }
 
 #[test]

@@ -11,6 +11,7 @@ pub mod import;
 pub mod join;
 pub mod logs;
 pub mod processes;
+pub mod recover;
 pub mod render;
 pub mod run;
 pub mod serve;
@@ -71,8 +72,15 @@ pub enum TransportArg {
 
 /// The files a run writes (and `hpr render`'s page beside them): a folder holding any of them is
 /// a run folder, and `--force` removes these and nothing else.
-const RUN_FILES: [&str; 6] =
-    ["summary.json", "events.jsonl", "scenario.toml", "launcher.log", "world.log", "replay.html"];
+const RUN_FILES: [&str; 7] = [
+    "summary.json",
+    "events.jsonl",
+    "scenario.toml",
+    sim::output::RUN_INFO_FILE,
+    "launcher.log",
+    "world.log",
+    "replay.html",
+];
 
 fn is_run_file(entry: &std::fs::DirEntry) -> bool {
     let name = entry.file_name().to_string_lossy().into_owned();
@@ -159,13 +167,14 @@ pub fn load(path: &Path) -> Result<Scenario, ExitError> {
     scenarios::load(path).map_err(|e| ExitError::bad_input(e.to_string()))
 }
 
-/// The folder of a run (`--out`, checked, or a new one under runs/) with the scenario written
-/// into it; returns the folder and the scenario file.
+/// The folder of a run (`--out`, checked, or a new one under runs/) with the scenario and how
+/// the run is made (`run.json`, what `hpr recover` needs besides the events) written into it
+/// before the run starts; returns the folder and the scenario file.
 pub fn run_folder(
     out: Option<&Path>,
     force: bool,
     scenario: &Scenario,
-    algo: &str,
+    info: &sim::output::RunInfo,
 ) -> anyhow::Result<(PathBuf, PathBuf)> {
     let dir = match out {
         Some(dir) => {
@@ -173,13 +182,15 @@ pub fn run_folder(
             dir.to_path_buf()
         }
         None => {
-            let name = format!("{}-{}", sanitize(&scenario.name), algo);
+            let name = format!("{}-{}", sanitize(&scenario.name), info.algo);
             sim::output::fresh_run_dir(Path::new("runs"), &name).context("creating a folder under runs/")?
         }
     };
     let scenario_file = dir.join("scenario.toml");
     std::fs::write(&scenario_file, scenarios::to_toml(scenario))
         .with_context(|| format!("writing {}", scenario_file.display()))?;
+    sim::output::write_run_info(&dir, info)
+        .with_context(|| format!("writing {}", dir.join(sim::output::RUN_INFO_FILE).display()))?;
     Ok((dir, scenario_file))
 }
 

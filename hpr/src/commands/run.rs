@@ -69,7 +69,9 @@ pub fn exec(args: RunArgs) -> anyhow::Result<()> {
     if let (Some(note), false) = (options.maps.auto_note(&scenario), args.quiet) {
         eprintln!("hpr run: {note}");
     }
-    let (dir, scenario_file) = run_folder(args.out.as_deref(), args.force, &scenario, &options.algo.name)?;
+    let mode = if args.in_process { "in-process" } else { "processes" };
+    let info = sim::output::RunInfo::new(&scenario, &options, mode);
+    let (dir, scenario_file) = run_folder(args.out.as_deref(), args.force, &scenario, &info)?;
     let goals: Vec<u32> = scenario.robots.iter().map(|r| r.goal as u32).collect();
     let mut progress = crate::progress::Progress::new(!args.quiet, goals);
     let summary = if args.in_process {

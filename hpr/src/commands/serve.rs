@@ -50,7 +50,8 @@ pub fn exec(args: ServeArgs) -> anyhow::Result<()> {
     if let (Some(note), false) = (options.maps.auto_note(&scenario), args.quiet) {
         eprintln!("hpr serve: {note}");
     }
-    let (dir, scenario_file) = run_folder(args.out.as_deref(), args.force, &scenario, &options.algo.name)?;
+    let info = sim::output::RunInfo::new(&scenario, &options, "serve");
+    let (dir, scenario_file) = run_folder(args.out.as_deref(), args.force, &scenario, &info)?;
     procs::logs::init_file_log(&dir.join("world.log")).context("opening world.log")?;
     procs::os::install_signal_flag();
     out!("serving {} ({} robots) on {}", scenario.name, scenario.robots.len(), args.listen);
