@@ -130,6 +130,9 @@ fn serve_and_join_give_the_in_process_bytes() {
     }
     assert_eq!(outcome(&served), outcome(&reference));
     assert!(served.join("world.log").exists());
+    // What `hpr recover` would need, had the server been killed.
+    let info = std::fs::read_to_string(served.join("run.json")).unwrap();
+    assert!(info.contains("\"mode\": \"serve\""), "{info}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -487,6 +487,47 @@ fn agents_exit_when_the_world_dies() {
     assert_clean(&scratch, &run_dir);
 }
 
+/// A run whose launcher, world and agents are all SIGKILLed part-way (its process group) leaves
+/// no summary; `hpr recover` rebuilds it from the folder, and the run renders.
+#[test]
+fn a_run_killed_part_way_is_recovered_and_renders() {
+    use std::os::unix::process::CommandExt;
+    let scratch = Scratch::new("recover");
+    let scenario = long_scenario(&scratch, 3);
+    let run_dir = scratch.path("run");
+    let mut child = hpr(&["run", scenario.to_str().unwrap(), "--out", run_dir.to_str().unwrap(), "-q"])
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    wait_for_steps(&run_dir, 5, &mut child);
+    let prefix = prefix_of(&run_dir).expect("the launcher logs its prefix");
+    unsafe { libc::kill(-(child.id() as i32), libc::SIGKILL) };
+    child.wait().unwrap();
+    wait_until_its_processes_are_gone(&scratch);
+    // Nobody cleans up after a killed launcher but the next one: this test does it itself.
+    let _ = bus::remove_dead_prefix(&prefix);
+    assert!(!run_dir.join("summary.json").exists(), "a killed run wrote a summary");
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("run.json")).unwrap()).unwrap();
+    assert_eq!(info["mode"], "processes");
+
+    let events = std::fs::read_to_string(run_dir.join("events.jsonl")).unwrap();
+    let whole = events.lines().count() - usize::from(!events.ends_with('\n'));
+    let (status, out, err) = run_hpr(&["recover", run_dir.to_str().unwrap()]);
+    assert!(status.success(), "{out}{err}");
+    assert!(out.contains(&format!("from the {whole} steps in events.jsonl")), "{out}");
+    let s = summary(&run_dir);
+    assert_eq!(s["end_reason"], "world_lost");
+    assert_eq!(s["steps"], whole as u64);
+    assert!(whole >= 5, "{whole} steps");
+    assert_eq!(s["robots"][0]["path"].as_array().unwrap().len(), whole + 1);
+    assert!(s["violations"][0]["what"].as_str().unwrap().contains("recovered"), "{s}");
+    let (status, out, err) = run_hpr(&["render", run_dir.to_str().unwrap()]);
+    assert!(status.success(), "{out}{err}");
+    assert!(run_dir.join("replay.html").exists());
+    assert_clean(&scratch, &run_dir);
+}
+
 #[test]
 fn sigint_to_the_launcher_stops_everything_and_keeps_what_was_computed() {
     let scratch = Scratch::new("sigint");
