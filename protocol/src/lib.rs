@@ -52,6 +52,7 @@
 
 pub mod bits;
 pub mod codec;
+pub mod limits;
 pub mod rng;
 pub mod rules;
 pub mod schema;

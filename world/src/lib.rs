@@ -29,6 +29,7 @@ pub mod sensing;
 
 use known::Known;
 use protocol::codec::ROUND_BUDGET;
+pub use protocol::limits::Bounds;
 pub use protocol::rng;
 use protocol::rules;
 use protocol::{
@@ -163,6 +164,8 @@ pub struct World {
     violations: Vec<Violation>,
     rounds_capped: u32,
     bad_messages: u32,
+    /// What an agent's answer can mean in this run (`protocol::limits`).
+    bounds: Bounds,
     /// Agents that answered `Setup` with another protocol version, and that version.
     refused: Vec<(usize, u32)>,
     events: Vec<StepEvent>,
@@ -216,6 +219,13 @@ impl World {
             n_robots,
         );
         let round_cap = config.round_cap.max(64 + 8 * n_robots.min(1 << 24) as u32);
+        let bounds = Bounds {
+            n_nodes: scenario.n_nodes,
+            n_edges,
+            n_robots,
+            n_types: scenario.n_types(),
+            support_entries: problem.graph.edges.iter().map(|e| e.support.len()).sum(),
+        };
         Ok(World {
             round_cap,
             step_limit: scenario.step_limit(),
@@ -240,6 +250,7 @@ impl World {
             violations: Vec::new(),
             rounds_capped: 0,
             bad_messages: 0,
+            bounds,
             refused: Vec::new(),
             events: Vec::new(),
             cost_so_far: 0,
@@ -397,6 +408,13 @@ impl World {
     /// The node robot `robot_idx` stands on now (the end of the last step charged).
     pub fn position(&self, robot_idx: usize) -> Option<u32> {
         self.robots.get(robot_idx).map(|r| r.node)
+    }
+
+    /// What an agent's answer can mean in this run: a driver refuses an answer longer than
+    /// [`Bounds::message_bytes`] before decoding it (as [`Answer::Garbled`]), and the world drops
+    /// each transmission beyond its bounds.
+    pub fn bounds(&self) -> &Bounds {
+        &self.bounds
     }
 
     /// The violations recorded so far, in the order they happened.
@@ -588,6 +606,7 @@ impl World {
         for (robot_idx, reply) in replies {
             match reply {
                 ToWorld::Outbox { step, round: r, radio } if step == self.step && r == round => {
+                    let radio = self.within_bounds(robot_idx, radio);
                     if !radio.is_empty() {
                         sent.push((robot_idx, radio));
                     }
@@ -630,6 +649,45 @@ impl World {
         }
         self.stage = Stage::Rounds { phase, round: next_round };
         self.round_turn(phase, next_round)
+    }
+
+    /// The transmissions of an `Outbox` that are within what they can mean: each one beyond its
+    /// bounds, and those beyond the most an `Outbox` can hold, are dropped, each a bad message
+    /// of the sender, with one violation naming the first (the run goes on).
+    fn within_bounds(&mut self, robot_idx: usize, mut radio: Vec<RadioMessage>) -> Vec<RadioMessage> {
+        let most = self.bounds.max_radio_messages();
+        if radio.len() > most {
+            let extra = radio.len() - most;
+            radio.truncate(most);
+            self.bad_messages += extra.min(u32::MAX as usize) as u32;
+            self.violation(
+                robot_idx,
+                format!(
+                    "an Outbox of {} transmissions, more than the {most} this map can mean: {extra} dropped",
+                    most + extra
+                ),
+            );
+        }
+        let bounds = self.bounds;
+        let mut refused = Vec::new();
+        radio.retain(|message| match bounds.check(message) {
+            Ok(()) => true,
+            Err(what) => {
+                refused.push(what);
+                false
+            }
+        });
+        // One violation per answer, so that a robot refused every round records a line a round.
+        if let Some(first) = refused.first() {
+            self.bad_messages += refused.len().min(u32::MAX as usize) as u32;
+            let more = match refused.len() - 1 {
+                0 => String::new(),
+                1 => " (and 1 more transmission beyond its bounds)".to_string(),
+                n => format!(" (and {n} more transmissions beyond their bounds)"),
+            };
+            self.violation(robot_idx, format!("radio message dropped: {first}{more}"));
+        }
+        radio
     }
 
     /// A round's messages: each participant's inbox from the radio, assembled from the shared

@@ -166,7 +166,8 @@ pub struct Summary {
     pub violations: Vec<Violation>,
     /// Communication phases that hit the round cap before going quiet.
     pub rounds_capped: u32,
-    /// Messages from agents that could not be decoded (dropped).
+    /// Messages from agents that could not be decoded, and transmissions beyond what they can
+    /// mean in this run (`protocol::limits`): dropped.
     pub bad_messages: u32,
     /// Whether the events record what every robot's map gained (`learned`).
     #[serde(default = "recorded")]

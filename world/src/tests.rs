@@ -51,3 +51,59 @@ fn a_run_whose_robots_all_failed_ends_all_failed() {
     assert_eq!(world.on_replies(Vec::new()), Next::Done);
     assert_eq!(world.summary(Timing::default()).end_reason, EndReason::AllFailed);
 }
+
+/// A transmission longer than what it can mean in this run (a `Sensed` listing more ids than
+/// the map has nodes) is dropped, a bad message and a violation of its sender; the rest of the
+/// sender's `Outbox` goes on the air and the run goes on.
+#[test]
+fn a_radio_message_beyond_what_it_can_mean_is_dropped_and_counted() {
+    let mut world = started(AlgoSpec::talking("hpr"));
+    let n_nodes = world.bounds().n_nodes as u32;
+    let hello = protocol::Radio::Hello { version: PROTOCOL_VERSION, robot_type: 0, base: protocol::Digest::default() };
+    let too_long = protocol::Radio::Sensed { relative: false, ids: (0..n_nodes + 1).map(NodeId).collect() };
+    let not_a_node = protocol::Radio::Want(vec![NodeId(n_nodes)]);
+    let radio =
+        [too_long, hello.clone(), not_a_node].into_iter().map(|body| RadioMessage { to: Vec::new(), body }).collect();
+    let mut replies = vec![(0, Answer::Message(ToWorld::Outbox { step: 0, round: 0, radio }))];
+    replies.extend(
+        (1..world.n_robots()).map(|r| (r, Answer::Message(ToWorld::Outbox { step: 0, round: 0, radio: Vec::new() }))),
+    );
+    let Next::Turn(turn) = world.on_replies(replies) else { panic!("the run goes on") };
+    let summary = world.summary(Timing::default());
+    assert_eq!(summary.bad_messages, 2);
+    let texts: Vec<(u32, String)> = summary.violations.into_iter().map(|v| (v.robot, v.what)).collect();
+    assert_eq!(
+        texts,
+        vec![(
+            0,
+            format!(
+                "radio message dropped: a Sensed of {} ids, more than the map's {n_nodes} nodes \
+                 (and 1 more transmission beyond its bounds)",
+                n_nodes + 1
+            )
+        )]
+    );
+    // What robot 0's neighbours hear of it is its Hello alone.
+    let mut heard = Vec::new();
+    for (_, frames) in &turn.messages {
+        for frame in frames {
+            if let ToAgent::Round { inbox, .. } = protocol::decode_frame::<ToAgent>(frame).unwrap() {
+                heard.extend(inbox.into_iter().filter(|h| h.from == RobotId(0)).map(|h| h.body));
+            }
+        }
+    }
+    assert!(!heard.is_empty() && heard.iter().all(|body| *body == hello), "{heard:?}");
+}
+
+/// An `Outbox` of more transmissions than the map can mean keeps only as many as it can.
+#[test]
+fn an_outbox_of_more_transmissions_than_the_map_can_mean_is_cut() {
+    let mut world = started(AlgoSpec::talking("hpr"));
+    let most = world.bounds().max_radio_messages();
+    let radio = vec![RadioMessage { to: Vec::new(), body: protocol::Radio::Reply }; most + 5];
+    world.on_replies(vec![(0, Answer::Message(ToWorld::Outbox { step: 0, round: 0, radio }))]);
+    let summary = world.summary(Timing::default());
+    assert_eq!(summary.bad_messages, 5);
+    assert_eq!(summary.violations.len(), 1);
+    assert!(summary.violations[0].what.contains(&format!("more than the {most} this map can mean: 5 dropped")));
+}
