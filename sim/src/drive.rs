@@ -177,7 +177,7 @@ pub fn drive_world<L: WorldLink>(
                     let now = Instant::now();
                     heard_from[idx] = now;
                     last_progress = now;
-                    match decode::<ToWorld>(&buffer) {
+                    match decode_answer(&world, &buffer) {
                         Ok(ToWorld::Working { .. }) => {}
                         Ok(reply) => {
                             tap(idx, Traffic::ToWorld(&reply));
@@ -186,7 +186,7 @@ pub fn drive_world<L: WorldLink>(
                         }
                         // The agent's answer for this turn: the world records it at once.
                         Err(error) => {
-                            replies.push((idx, Answer::Garbled(error.to_string())));
+                            replies.push((idx, Answer::Garbled(error)));
                             expected.remove(&idx);
                         }
                     }
@@ -325,6 +325,21 @@ impl Answerer {
     pub fn slow(&self) -> bool {
         matches!(self, Answerer::Program(_))
     }
+}
+
+/// An agent's answer as the world reads it, in both drivers: refused before decoding when it is
+/// longer than any answer can mean in this run ([`world::Bounds::message_bytes`]), so that no
+/// agent makes the world decode more than the map could fill; otherwise decoded. The error is
+/// the text of an [`Answer::Garbled`].
+pub fn decode_answer(world: &World, bytes: &[u8]) -> Result<ToWorld, String> {
+    let most = world.bounds().message_bytes();
+    if bytes.len() > most {
+        return Err(format!(
+            "an answer of {} bytes, longer than the {most} any answer can mean in this run",
+            bytes.len()
+        ));
+    }
+    decode::<ToWorld>(bytes).map_err(|e| e.to_string())
 }
 
 /// Whether the time spent answering `message` is the agent's planning time: the plan phase's

@@ -4,11 +4,11 @@
 //! turns spread their agents over a pool of threads as wide as the machine. Every message is
 //! encoded and decoded exactly as between processes, so a run gives the same bytes either way.
 
-use crate::drive::{is_planning, run_timing, with_driver_counts, Answerer, DriveError};
+use crate::drive::{decode_answer, is_planning, run_timing, with_driver_counts, Answerer, DriveError};
 pub use crate::drive::{RunOutput, Traffic};
 use crate::external::ExternalAgent;
 use agent::Agent;
-use protocol::{decode, decode_frame, encode, Frame, ToAgent, ToWorld};
+use protocol::{decode_frame, encode, Frame, ToAgent};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 use world::report::StepEvent;
@@ -153,12 +153,12 @@ fn step_all(
         for (robot_idx, answer) in answers.into_iter().enumerate() {
             match answer {
                 Some(Ok(bytes)) => {
-                    let answer = match decode::<ToWorld>(&bytes) {
+                    let answer = match decode_answer(&world, &bytes) {
                         Ok(message) => {
                             tap(robot_idx, Traffic::ToWorld(&message));
                             Answer::Message(message)
                         }
-                        Err(error) => Answer::Garbled(error.to_string()),
+                        Err(error) => Answer::Garbled(error),
                     };
                     replies.push((robot_idx, answer));
                 }
