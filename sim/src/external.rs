@@ -37,8 +37,18 @@ pub const JOIN_TOKEN_ENV: &str = "HPR_JOIN_TOKEN";
 /// interpreter starting beside a hundred others on a busy machine takes seconds.
 pub const SETUP_TIMEOUT: Duration = Duration::from_secs(60);
 
-/// The longest line a program may write (the bus's own limit on a message).
+/// The longest line a program may ever write (the bus's own limit on a message). A run holds
+/// its programs to less: what an answer can mean in it ([`ExternalAgent::limit_lines`]), or,
+/// where the bridge does not know the run, what the program could say of what it was told
+/// ([`TOLD_FACTOR`]).
 pub const MAX_LINE_BYTES: usize = protocol::codec::MAX_MESSAGE_BYTES;
+
+/// Where the run's bounds are not known (an agent process knows only its robot), a program's
+/// line may be this many times the bytes of every line it was sent, plus
+/// [`protocol::limits::MESSAGE_FLOOR_BYTES`]: whatever an answer can mean, the program was told
+/// (its map's nodes and edges, the robots it heard), in about as many bytes of JSON, and a
+/// built-in agent's answer holds each of them a few times at most.
+pub const TOLD_FACTOR: usize = 8;
 
 /// The programs that drive robots: one for every robot, and some for chosen robots.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -117,9 +127,15 @@ pub enum StderrSink {
     Discard,
 }
 
+#[derive(Debug, PartialEq)]
 enum Line {
     Text(String),
-    TooLong(usize),
+    /// A line longer than `most` bytes: `read` of it were read (at most a buffer more than
+    /// `most`), and reading stopped there.
+    TooLong {
+        read: usize,
+        most: usize,
+    },
     End,
     Failed(String),
 }
@@ -144,6 +160,13 @@ pub struct ExternalAgent {
     pending_fault: Option<String>,
     /// Once set (the run was stopped), `Working` lines no longer put an answer off.
     stop: Option<&'static std::sync::atomic::AtomicBool>,
+    /// The longest line the stdout reader takes, read by it at every piece of a line.
+    line_limit: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+    /// The run's limit was given ([`ExternalAgent::limit_lines`]); otherwise the limit follows
+    /// `told`.
+    limit_given: bool,
+    /// Bytes of every line sent to the program.
+    told: usize,
 }
 
 impl ExternalAgent {
@@ -174,9 +197,11 @@ impl ExternalAgent {
         // Bounded: a program that floods its stdout (a stream of `Working` lines) waits for the
         // bridge to read, instead of filling this process's memory.
         let (tx, lines) = mpsc::sync_channel(STDOUT_LINES_BUFFERED);
+        let line_limit = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(told_limit(0)));
+        let limit = line_limit.clone();
         std::thread::Builder::new()
             .name(format!("agent-{robot}-stdout"))
-            .spawn(move || read_lines(stdout, tx))
+            .spawn(move || read_lines(stdout, tx, limit))
             .map_err(|e| format!("robot {robot}: {e}"))?;
         let step = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(0));
         let at_step = step.clone();
@@ -197,7 +222,18 @@ impl ExternalAgent {
             pending: None,
             pending_fault: None,
             stop: None,
+            line_limit,
+            limit_given: false,
+            told: 0,
         })
+    }
+
+    /// Holds the program's lines to `bytes` (at most [`MAX_LINE_BYTES`]): what an answer can
+    /// mean in the run (`world::Bounds::message_bytes`). A longer line is read no further than
+    /// that and fails the robot, as a line that is not a message does.
+    pub fn limit_lines(&mut self, bytes: usize) {
+        self.limit_given = true;
+        self.line_limit.store(bytes.min(MAX_LINE_BYTES), std::sync::atomic::Ordering::Relaxed);
     }
 
     /// From when `stop` is set (the run was stopped), the program's `Working` lines no longer
@@ -271,6 +307,10 @@ impl ExternalAgent {
         let Some(stdin) = self.stdin.as_mut() else { return Err("its stdin is closed".into()) };
         let mut line = serde_json::to_string(message).map_err(|e| format!("encoding a message: {e}"))?;
         line.push('\n');
+        if !self.limit_given {
+            self.told = self.told.saturating_add(line.len());
+            self.line_limit.store(told_limit(self.told), std::sync::atomic::Ordering::Relaxed);
+        }
         stdin
             .write_all(line.as_bytes())
             .and_then(|()| stdin.flush())
@@ -324,9 +364,10 @@ impl ExternalAgent {
                         }
                     }
                 }
-                Line::TooLong(len) => {
+                Line::TooLong { read, most } => {
                     return Err(format!(
-                        "line {} of its stdout is longer than {MAX_LINE_BYTES} bytes ({len} read)",
+                        "line {} of its stdout is longer than {most} bytes, the most an answer can mean in this \
+                         run (reading stopped after {read} bytes of it)",
                         self.read + 1
                     ))
                 }
@@ -456,32 +497,66 @@ fn excerpt(text: &str) -> String {
     }
 }
 
-fn read_lines(stdout: impl Read, tx: mpsc::SyncSender<Line>) {
+/// The line limit of a program that was sent `told` bytes, where the run's is not known.
+fn told_limit(told: usize) -> usize {
+    told.saturating_mul(TOLD_FACTOR).saturating_add(protocol::limits::MESSAGE_FLOOR_BYTES).min(MAX_LINE_BYTES)
+}
+
+/// Hands the bridge each line of a program's stdout, until its end, a failure, or a line longer
+/// than the limit (read as each piece of a line comes, so a limit raised meanwhile counts).
+fn read_lines(stdout: impl Read, tx: mpsc::SyncSender<Line>, limit: std::sync::Arc<std::sync::atomic::AtomicUsize>) {
     let mut reader = BufReader::with_capacity(1 << 16, stdout);
     loop {
-        let mut buf = Vec::new();
-        let limit = (MAX_LINE_BYTES + 1) as u64;
-        match (&mut reader).take(limit).read_until(b'\n', &mut buf) {
-            Ok(0) => {
-                let _ = tx.send(Line::End);
-                return;
-            }
-            Ok(n) => {
-                if buf.last() != Some(&b'\n') && n as u64 >= limit {
-                    let _ = tx.send(Line::TooLong(n));
-                    return;
-                }
-                let text = String::from_utf8_lossy(&buf).trim_end_matches(['\n', '\r']).to_string();
-                if tx.send(Line::Text(text)).is_err() {
-                    return;
-                }
-            }
-            Err(e) => {
-                let _ = tx.send(Line::Failed(e.to_string()));
-                return;
-            }
+        let line = read_line(&mut reader, || limit.load(std::sync::atomic::Ordering::Relaxed));
+        let last = !matches!(line, Line::Text(_));
+        if tx.send(line).is_err() || last {
+            return;
         }
     }
+}
+
+/// One line of `reader`, without its end of line. Of a line longer than `limit()` bytes it holds
+/// and consumes at most the limit and one buffer of the reader: reading stops there
+/// ([`Line::TooLong`]), it never takes in the whole line.
+fn read_line(reader: &mut impl BufRead, limit: impl Fn() -> usize) -> Line {
+    let mut line: Vec<u8> = Vec::new();
+    loop {
+        let buf = match reader.fill_buf() {
+            Ok(buf) => buf,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Line::Failed(e.to_string()),
+        };
+        if buf.is_empty() {
+            // The end of its stdout; a last line without an end of line is a line still.
+            return if line.is_empty() { Line::End } else { text_of(line) };
+        }
+        let (chunk, ends) = match buf.iter().position(|&b| b == b'\n') {
+            Some(i) => (&buf[..i], true),
+            None => (buf, false),
+        };
+        let most = limit();
+        if line.len() + chunk.len() > most {
+            let read = line.len() + chunk.len();
+            let consumed = chunk.len();
+            reader.consume(consumed);
+            return Line::TooLong { read, most };
+        }
+        line.extend_from_slice(chunk);
+        let consumed = chunk.len() + usize::from(ends);
+        reader.consume(consumed);
+        if ends {
+            return text_of(line);
+        }
+    }
+}
+
+/// A line's bytes as text (not UTF-8: with replacement characters), without a trailing `\r`.
+fn text_of(line: Vec<u8>) -> Line {
+    let mut text = String::from_utf8(line).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned());
+    while text.ends_with('\r') {
+        text.pop();
+    }
+    Line::Text(text)
 }
 
 /// Lines of a program's stdout read ahead of the bridge at most.
@@ -599,6 +674,64 @@ mod tests {
         assert!(cmds.check(3).is_ok());
         let err = cmds.check(2).unwrap_err();
         assert!(err.contains("no robot 2"), "{err}");
+    }
+
+    /// A reader that counts the bytes taken from it.
+    struct Counted<R> {
+        inner: R,
+        taken: std::rc::Rc<std::cell::Cell<usize>>,
+    }
+
+    impl<R: Read> Read for Counted<R> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let n = self.inner.read(buf)?;
+            self.taken.set(self.taken.get() + n);
+            Ok(n)
+        }
+    }
+
+    /// A line longer than the limit is cut off where the limit is passed: the reader holds and
+    /// takes in at most the limit and one buffer of it, not the whole line; the lines before it
+    /// come whole.
+    #[test]
+    fn a_line_over_the_limit_is_cut_off_without_being_read_whole() {
+        let limit = 100_000;
+        let long = 20 << 20;
+        let mut input = b"{\"Working\":{\"step\":0}}\r\n".to_vec();
+        input.extend(std::iter::repeat_n(b'7', long));
+        input.extend(b"\nafter\n");
+        let taken = std::rc::Rc::new(std::cell::Cell::new(0));
+        let counted = Counted { inner: std::io::Cursor::new(input), taken: taken.clone() };
+        let mut reader = BufReader::with_capacity(1 << 16, counted);
+        assert_eq!(read_line(&mut reader, || limit), Line::Text("{\"Working\":{\"step\":0}}".into()));
+        let Line::TooLong { read, most } = read_line(&mut reader, || limit) else { panic!("the line is too long") };
+        assert_eq!(most, limit);
+        assert!(read > limit && read <= limit + (1 << 16), "{read} bytes held");
+        assert!(taken.get() <= limit + 2 * (1 << 16), "{} bytes taken in of a line of {long}", taken.get());
+        // At the limit exactly a line is whole; a limit raised meanwhile counts for the rest.
+        let mut exact = BufReader::new(std::io::Cursor::new(b"12345\n123456".to_vec()));
+        assert_eq!(read_line(&mut exact, || 5), Line::Text("12345".into()));
+        assert_eq!(read_line(&mut exact, || 5), Line::TooLong { read: 6, most: 5 });
+        let mut end = BufReader::new(std::io::Cursor::new(b"last".to_vec()));
+        assert_eq!(read_line(&mut end, || 5), Line::Text("last".into()));
+        assert_eq!(read_line(&mut end, || 5), Line::End);
+    }
+
+    /// Where the run is not known, a program's lines may be as long as a few times what it was
+    /// told; once the run's limit is given, that is the limit.
+    #[test]
+    fn the_line_limit_follows_what_the_program_was_told_until_the_run_gives_its_own() {
+        let mut program =
+            ExternalAgent::spawn(0, "cat > /dev/null", Duration::from_secs(5), StderrSink::Discard).unwrap();
+        let limit = |p: &ExternalAgent| p.line_limit.load(std::sync::atomic::Ordering::Relaxed);
+        assert_eq!(limit(&program), protocol::limits::MESSAGE_FLOOR_BYTES);
+        let round = ToAgent::Round { step: 0, phase: protocol::Phase::Exchange, round: 0, inbox: Vec::new() };
+        program.send(&round);
+        let told = serde_json::to_string(&round).unwrap().len() + 1;
+        assert_eq!(limit(&program), protocol::limits::MESSAGE_FLOOR_BYTES + TOLD_FACTOR * told);
+        program.limit_lines(12_345);
+        program.send(&round);
+        assert_eq!(limit(&program), 12_345);
     }
 
     /// A program that reads but never writes a line (as one that does not flush its stdout

@@ -150,7 +150,12 @@ fn run_prepared(
     keep_events: bool,
 ) -> Result<RunOutput, SimError> {
     let prepared = prepare(scenario, options)?;
-    let externals = spawn_externals(scenario.robots.len(), options)?;
+    let mut externals = spawn_externals(scenario.robots.len(), options)?;
+    // This process knows the run: its programs' lines are held to what an answer can mean in it.
+    let line_bytes = prepared.world.bounds().message_bytes();
+    for program in externals.iter_mut().flatten() {
+        program.limit_lines(line_bytes);
+    }
     Ok(run_in_process_with(prepared.world, prepared.planning, on_events, keep_events, externals, options.stop)?)
 }
 
