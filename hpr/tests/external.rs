@@ -125,6 +125,96 @@ fn answers_of_the_wrong_kind_are_rejected_and_the_robot_stays() {
     robot_1_fails("wrong-kind", &program, "expected Ready, got Action", false, "wrongkind-marker");
 }
 
+/// A program for robot 1 of an `hpr` run that never moves and, with `SEND` in its environment,
+/// sends in the first exchange round of every step a `Sensed` of `ids` ids, far more than the
+/// map has nodes; without it, it sends nothing. A shell script: no interpreter needed.
+fn sensed_flooder(dir: &Path, ids: u32) -> PathBuf {
+    let script = dir.join("flood.sh");
+    let version = protocol::PROTOCOL_VERSION;
+    let last = ids - 1;
+    let program = format!(
+        r#"ids=$(seq -s, 0 {last})
+while IFS= read -r line; do
+  case "$line" in
+    '{{"Setup"'*) echo '{{"Ready":{{"version":{version},"robot":1}}}}' ;;
+    '{{"Round"'*)
+      set -- $(printf '%s\n' "$line" | head -c 200 | sed -n 's/^{{"Round":{{"step":\([0-9]*\),"phase":"\([A-Za-z]*\)","round":\([0-9]*\),.*/\1 \2 \3/p')
+      if [ -n "$SEND" ] && [ "$2" = Exchange ] && [ "$3" = 0 ]; then
+        echo "{{\"Outbox\":{{\"step\":$1,\"round\":$3,\"radio\":[{{\"to\":[],\"body\":{{\"Sensed\":{{\"relative\":false,\"ids\":[$ids]}}}}}}]}}}}"
+      else
+        echo "{{\"Outbox\":{{\"step\":$1,\"round\":$3,\"radio\":[]}}}}"
+      fi ;;
+    '{{"Act"'*)
+      step=$(printf '%s\n' "$line" | sed -n 's/^{{"Act":{{"step":\([0-9]*\)}}}}.*/\1/p')
+      echo "{{\"Action\":{{\"step\":$step,\"action\":{{\"move_to\":null,\"supports\":null}}}}}}" ;;
+    '"Finish"'*) echo '{{"Done":{{}}}}'; exit 0 ;;
+  esac
+done
+"#
+    );
+    std::fs::write(&script, program).unwrap();
+    script
+}
+
+/// A `Sensed` of 300,000 ids on a map of 12 nodes is longer than anything it can mean: the
+/// world drops it, a bad message and a violation of its robot, and the run goes on. Its robot
+/// stays in the run (it never moves) and the others get home exactly as beside a robot that
+/// says nothing, in one process and as processes.
+#[test]
+fn a_sensed_list_longer_than_the_map_is_dropped_and_the_others_are_unaffected() {
+    let dir = scratch("sensed-flood");
+    let scenario = scenario(&dir);
+    let script = sensed_flooder(&dir, 300_000);
+    for in_process in [true, false] {
+        let run = |name: &str, env: &str| {
+            let run = dir.join(format!("{name}-{in_process}"));
+            let cmd = format!("1={env}sh {} sensed-flood-marker", script.display());
+            let mut args = vec!["run", &scenario, "--algo", "hpr", "--agent-cmd", &cmd, "--step-timeout-ms", "5000"];
+            args.extend(["--out", run.to_str().unwrap(), "-q"]);
+            if in_process {
+                args.push("--in-process");
+            }
+            let out = hpr(&args);
+            assert!(out.status.success(), "{name} (in-process {in_process}): {}", text(&out));
+            summary(&run)
+        };
+        let quiet = run("quiet", "");
+        let flooded = run("flooded", "env SEND=1 ");
+        let robots = flooded["robots"].as_array().unwrap();
+        assert_eq!(robots[1]["failed"], false, "in-process {in_process}: {flooded}");
+        for (i, robot) in robots.iter().enumerate().filter(|(i, _)| *i != 1) {
+            assert_eq!(robot["reached"], true, "robot {i} must get home: {flooded}");
+            for field in ["path", "cost", "supports_given", "supports_received", "bad_messages"] {
+                assert_eq!(robot[field], quiet["robots"][i][field], "robot {i}'s {field} (in-process {in_process})");
+            }
+        }
+        let violations = flooded["violations"].as_array().unwrap();
+        let says = "radio message dropped: a Sensed of 300000 ids, more than the map's 12 nodes";
+        assert!(
+            violations.iter().any(|v| v["robot"] == 1 && v["what"] == says),
+            "in-process {in_process}: no violation of robot 1 saying {says:?}: {violations:?}"
+        );
+        assert!(violations.iter().all(|v| v["robot"] == 1), "only robot 1 misbehaved: {violations:?}");
+        let dropped = flooded["bad_messages"].as_u64().unwrap();
+        assert!(dropped >= 1 && dropped as usize == violations.len(), "one a step: {flooded}");
+        assert!(quiet["violations"].as_array().unwrap().is_empty(), "{quiet}");
+        let left = processes_with("sensed-flood-marker");
+        assert!(left.is_empty(), "in-process {in_process}: left running: {left:?}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A line longer than anything an answer can mean in the run (here 60 MiB on a map of 12
+/// nodes) is read no further than the run's limit, and fails its robot alone.
+#[test]
+fn a_line_longer_than_the_run_can_mean_fails_its_robot_alone() {
+    let version = protocol::PROTOCOL_VERSION;
+    let program = format!(
+        r#"sh -c 'read line; echo "{{\"Ready\":{{\"version\":{version},\"robot\":1}}}}"; head -c 62914560 /dev/zero | tr "\0" 7; sleep 1000.125' longline-marker"#
+    );
+    robot_1_fails("long-line", &program, "the most an answer can mean in this run", true, "longline-marker");
+}
+
 #[test]
 fn agent_cmd_values_are_checked_before_anything_runs() {
     let dir = scratch("bad-flags");
