@@ -1,7 +1,8 @@
 //! A stranger on a served run's port: `cargo run --release -p bus --example hostile --
-//! ENDPOINT ROBOTS SECONDS` attacks the run at ENDPOINT (`hpr serve`) for SECONDS with a hostile
-//! Zenoh session (`bus::zenoh::hostile`) and says what it saw and did; with `HPR_JOIN_TOKEN`
-//! set, also how many of the frames it saw held the token.
+//! ENDPOINT ROBOTS SECONDS [HELLOS]` attacks the run at ENDPOINT (`hpr serve`) for SECONDS with a
+//! hostile Zenoh session (`bus::zenoh::hostile`; HELLOS per robot every 20 ms, 4 unless given)
+//! and says what it saw and did; with `HPR_JOIN_TOKEN` set, also how many of the frames it saw
+//! held the token.
 
 use bus::zenoh::hostile::{Hostile, HostileOptions};
 use std::time::Duration;
@@ -11,10 +12,11 @@ fn main() {
     let (Some(endpoint), Some(Ok(n_robots)), Some(Ok(seconds))) =
         (args.get(1), args.get(2).map(|a| a.parse::<usize>()), args.get(3).map(|a| a.parse::<f64>()))
     else {
-        eprintln!("usage: hostile ENDPOINT ROBOTS SECONDS");
+        eprintln!("usage: hostile ENDPOINT ROBOTS SECONDS [HELLOS]");
         std::process::exit(2);
     };
-    let options = HostileOptions { n_robots, ..HostileOptions::default() };
+    let hellos_per_period = args.get(4).and_then(|a| a.parse().ok()).unwrap_or(4);
+    let options = HostileOptions { n_robots, hellos_per_period, ..HostileOptions::default() };
     let hostile = match Hostile::attach(endpoint, options, Duration::from_secs(30)) {
         Ok(hostile) => hostile,
         Err(e) => {

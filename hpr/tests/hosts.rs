@@ -211,6 +211,19 @@ fn a_hostile_session_on_the_port_learns_nothing_and_changes_nothing() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `hpr soak --network-faults`: served runs under a hostile session and idle connections, each
+/// the in-process run's events, every joiner exiting 0, no frame holding the token.
+#[test]
+fn a_short_network_soak_accounts_for_every_run() {
+    let dir = scratch("soak");
+    let out = dir.join("soak");
+    let result = hpr(&["soak", "--network-faults", "--runs", "2", "--seed", "5", "--out", out.to_str().unwrap()]);
+    let said = text(&result);
+    assert!(result.status.success(), "{said}");
+    assert!(said.contains("2 served runs under network faults, 2 accounted for"), "{said}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A second `hpr join` for a robot that is taken is refused (exit 2, saying so), a join with
 /// the wrong token too, and one for a robot the run does not have, and the run goes on with the rightful agents; a robot nobody joins in
 /// time is failed and the others run.
