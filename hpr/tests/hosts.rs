@@ -95,19 +95,34 @@ fn run_over_zenoh_gives_the_in_process_bytes() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `hpr serve` and one `hpr join` per robot, each its own process (as on separate hosts), give
-/// the in-process run's bytes; the world says how many joined as they come.
-#[test]
-fn serve_and_join_give_the_in_process_bytes() {
-    let dir = scratch("serve");
+/// A 5-robot scenario run in one process (`reference`), and served on a free loopback port
+/// (`served`, 60 s for the joins) for a test's joins.
+struct Served {
+    dir: PathBuf,
+    reference: PathBuf,
+    endpoint: String,
+    served: PathBuf,
+    server: Child,
+}
+
+fn served_with_reference(name: &str) -> Served {
+    let dir = scratch(name);
     let scenario = generated(&dir, "9", "5", "25");
     let reference = dir.join("reference");
     let out = hpr(&["run", &scenario, "--in-process", "--out", reference.to_str().unwrap(), "-q"]);
     assert!(out.status.success(), "{}", text(&out));
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let served = dir.join("served");
-    let mut procs = Procs(Vec::new());
     let server = serve(&scenario, &endpoint, &served, &["--join-timeout-s", "60"]);
+    Served { dir, reference, endpoint, served, server }
+}
+
+/// `hpr serve` and one `hpr join` per robot, each its own process (as on separate hosts), give
+/// the in-process run's bytes; the world says how many joined as they come.
+#[test]
+fn serve_and_join_give_the_in_process_bytes() {
+    let Served { dir, reference, endpoint, served, server } = served_with_reference("serve");
+    let mut procs = Procs(Vec::new());
     for robot in 0..5 {
         let robot = robot.to_string();
         let mut args = vec!["join", endpoint.as_str(), "--robot", robot.as_str()];
@@ -145,15 +160,8 @@ fn serve_and_join_give_the_in_process_bytes() {
 #[test]
 fn a_hostile_session_on_the_port_learns_nothing_and_changes_nothing() {
     use bus::zenoh::hostile::{Hostile, HostileOptions};
-    let dir = scratch("hostile");
-    let scenario = generated(&dir, "9", "5", "25");
-    let reference = dir.join("reference");
-    let out = hpr(&["run", &scenario, "--in-process", "--out", reference.to_str().unwrap(), "-q"]);
-    assert!(out.status.success(), "{}", text(&out));
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let served = dir.join("served");
+    let Served { dir, reference, endpoint, served, server } = served_with_reference("hostile");
     let mut procs = Procs(Vec::new());
-    let server = serve(&scenario, &endpoint, &served, &["--join-timeout-s", "60"]);
     let options = HostileOptions { n_robots: 5, hellos_per_period: 20, ..HostileOptions::default() };
     let hostile = Hostile::attach(&endpoint, options, Duration::from_secs(30)).expect("the hostile session connects");
     for robot in 0..5 {

@@ -239,8 +239,7 @@ fn soak_one(options: &SoakOptions, index: usize) -> Result<SoakRun, ProcsError> 
         std::thread::sleep(Duration::from_millis(1));
     };
     run.exit_code = status.and_then(|s| s.code());
-    let summary: Option<serde_json::Value> =
-        std::fs::read_to_string(run_dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let summary = read_summary(&run_dir);
     run.summary = summary.is_some();
     if let Some(summary) = &summary {
         run.end_reason = summary["end_reason"].as_str().unwrap_or_default().to_string();
@@ -344,8 +343,7 @@ fn soak_served_one(options: &SoakOptions, index: usize) -> Result<SoakRun, Procs
         .filter(|(_, bytes)| spellings.iter().any(|s| bytes.windows(s.len()).any(|w| w == &s[..])))
         .count();
     run.exit_code = status.and_then(|s| s.code());
-    let summary: Option<serde_json::Value> =
-        std::fs::read_to_string(run_dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let summary = read_summary(&run_dir);
     run.summary = summary.is_some();
     if let Some(summary) = &summary {
         run.end_reason = summary["end_reason"].as_str().unwrap_or_default().to_string();
@@ -376,6 +374,11 @@ enum Fault {
     Kill(usize),
     Stop(usize),
     World,
+}
+
+/// A run folder's `summary.json`, if there is one that parses.
+fn read_summary(run_dir: &Path) -> Option<serde_json::Value> {
+    std::fs::read_to_string(run_dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok())
 }
 
 /// The pid of the launcher's child running `role` (`agent` with `--id robot`, or `world`).

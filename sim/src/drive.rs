@@ -391,35 +391,42 @@ enum Incoming {
     Exit(AgentExit),
 }
 
+/// What an agent's driver has received: the buffer of the last frame, the frames that did not
+/// decode, and whether the world's `Finish` came (a goodbye before it ends the run early).
+#[derive(Default)]
+struct Inbox {
+    buffer: Vec<u8>,
+    bad_frames: u32,
+    finished: bool,
+}
+
 /// Receives and decodes the world's next message, waiting at most `options.poll`; checks the
 /// protocol version of a `Setup`.
 fn next_message<L: AgentLink>(
     link: &mut L,
     options: &AgentDriveOptions,
-    buffer: &mut Vec<u8>,
-    bad_frames: &mut u32,
-    finished: &mut bool,
+    inbox: &mut Inbox,
     world_alive: &impl Fn() -> bool,
     note: &mut impl FnMut(AgentNote<'_>),
 ) -> Result<Incoming, DriveError> {
-    match link.recv_into(buffer, options.poll) {
+    match link.recv_into(&mut inbox.buffer, options.poll) {
         Ok(Some(_)) => {}
         Ok(None) => return Ok(if world_alive() { Incoming::Nothing } else { Incoming::Exit(AgentExit::WorldLost) }),
         Err(BusError::WorldGone) => {
-            return Ok(Incoming::Exit(if *finished { AgentExit::Finished } else { AgentExit::EndedEarly }))
+            return Ok(Incoming::Exit(if inbox.finished { AgentExit::Finished } else { AgentExit::EndedEarly }))
         }
         Err(other) => return Err(other.into()),
     }
-    let message: ToAgent = match decode(buffer) {
+    let message: ToAgent = match decode(&inbox.buffer) {
         Ok(message) => message,
         Err(error) => {
-            *bad_frames += 1;
+            inbox.bad_frames += 1;
             note(AgentNote::BadMessage(error.to_string()));
             return Ok(Incoming::Nothing);
         }
     };
     note(AgentNote::Received(&message));
-    *finished |= matches!(message, ToAgent::Finish);
+    inbox.finished |= matches!(message, ToAgent::Finish);
     if let ToAgent::Setup(setup) = &message {
         if setup.version != options.protocol_version {
             let ready = ToWorld::Ready { version: options.protocol_version, robot: setup.robot };
@@ -555,19 +562,9 @@ fn drive_inline<L: AgentLink>(
         let result = (|| {
             opened.recv().unwrap_or(Err(BusError::NotReady("the heartbeat thread ended before it started")))?;
             let mut planning = Duration::ZERO;
-            let mut bad_frames = 0u32;
-            let mut finished = false;
-            let mut buffer = Vec::new();
+            let mut inbox = Inbox::default();
             loop {
-                let message = match next_message(
-                    link,
-                    options,
-                    &mut buffer,
-                    &mut bad_frames,
-                    &mut finished,
-                    &world_alive,
-                    &mut note,
-                )? {
+                let message = match next_message(link, options, &mut inbox, &world_alive, &mut note)? {
                     Incoming::Message(message) => message,
                     Incoming::Nothing => continue,
                     Incoming::Exit(exit) => return Ok(exit),
@@ -582,11 +579,11 @@ fn drive_inline<L: AgentLink>(
                     planning += t0.elapsed();
                 }
                 if let Some(reply) = reply {
-                    if let Some(exit) = send_answer(link, reply, planning, bad_frames, &mut note)? {
+                    if let Some(exit) = send_answer(link, reply, planning, inbox.bad_frames, &mut note)? {
                         return Ok(exit);
                     }
                 }
-                release_if_big(options, &mut buffer);
+                release_if_big(options, &mut inbox.buffer);
             }
         })();
         busy.stop(beats.thread());
@@ -631,19 +628,9 @@ fn drive_with_worker<L: AgentLink>(
             }
         });
         let mut planning = Duration::ZERO;
-        let mut bad_frames = 0u32;
-        let mut finished = false;
-        let mut buffer = Vec::new();
+        let mut inbox = Inbox::default();
         loop {
-            let message = match next_message(
-                link,
-                options,
-                &mut buffer,
-                &mut bad_frames,
-                &mut finished,
-                &world_alive,
-                &mut note,
-            )? {
+            let message = match next_message(link, options, &mut inbox, &world_alive, &mut note)? {
                 Incoming::Message(message) => message,
                 Incoming::Nothing => continue,
                 Incoming::Exit(exit) => return Ok(exit),
@@ -682,11 +669,11 @@ fn drive_with_worker<L: AgentLink>(
                 planning += spent;
             }
             if let Some(reply) = reply {
-                if let Some(exit) = send_answer(link, reply, planning, bad_frames, &mut note)? {
+                if let Some(exit) = send_answer(link, reply, planning, inbox.bad_frames, &mut note)? {
                     return Ok(exit);
                 }
             }
-            release_if_big(options, &mut buffer);
+            release_if_big(options, &mut inbox.buffer);
         }
     })
 }

@@ -69,19 +69,7 @@ pub fn exec(args: SoakArgs) -> anyhow::Result<()> {
         totals.leftovers,
         totals.timeouts
     );
-    if totals.accounted != totals.runs {
-        return Err(ExitError::failed(format!(
-            "{} of {} runs not accounted for; their folders are in {}",
-            totals.runs - totals.accounted,
-            totals.runs,
-            out.display()
-        ))
-        .into());
-    }
-    if temporary {
-        let _ = std::fs::remove_dir_all(&out);
-    }
-    Ok(())
+    accounted(&totals, temporary, &out)
 }
 
 /// `hpr soak --network-faults`: served runs under a stranger's attack.
@@ -117,6 +105,11 @@ fn soak_network(options: &procs::soak::SoakOptions, temporary: bool, out: &std::
         totals.orphans,
         totals.timeouts
     );
+    accounted(&totals, temporary, out)
+}
+
+/// Exit 3 naming the folder when a run was not accounted for; else the temporary folder goes.
+fn accounted(totals: &procs::soak::SoakTotals, temporary: bool, out: &std::path::Path) -> anyhow::Result<()> {
     if totals.accounted != totals.runs {
         return Err(ExitError::failed(format!(
             "{} of {} runs not accounted for; their folders are in {}",
