@@ -1,6 +1,7 @@
 //! A stranger on a served run's port: `cargo run --release -p bus --example hostile --
-//! ENDPOINT ROBOTS SECONDS [HELLOS]` attacks the run at ENDPOINT (`hpr serve`) for SECONDS with a
-//! hostile Zenoh session (`bus::zenoh::hostile`; HELLOS per robot every 20 ms, 4 unless given)
+//! ENDPOINT ROBOTS SECONDS [HELLOS [SESSIONS]]` attacks the run at ENDPOINT (`hpr serve`) for SECONDS with a
+//! hostile Zenoh session (`bus::zenoh::hostile`; HELLOS per robot every 20 ms, 4 unless given;
+//! SESSIONS further idle sessions, none unless given)
 //! and says what it saw and did; with `HPR_JOIN_TOKEN` set, also how many of the frames it saw
 //! held the token.
 
@@ -12,11 +13,12 @@ fn main() {
     let (Some(endpoint), Some(Ok(n_robots)), Some(Ok(seconds))) =
         (args.get(1), args.get(2).map(|a| a.parse::<usize>()), args.get(3).map(|a| a.parse::<f64>()))
     else {
-        eprintln!("usage: hostile ENDPOINT ROBOTS SECONDS [HELLOS]");
+        eprintln!("usage: hostile ENDPOINT ROBOTS SECONDS [HELLOS [SESSIONS]]");
         std::process::exit(2);
     };
     let hellos_per_period = args.get(4).and_then(|a| a.parse().ok()).unwrap_or(4);
-    let options = HostileOptions { n_robots, hellos_per_period, ..HostileOptions::default() };
+    let idle_sessions = args.get(5).and_then(|a| a.parse().ok()).unwrap_or(0);
+    let options = HostileOptions { n_robots, hellos_per_period, idle_sessions, ..HostileOptions::default() };
     let hostile = match Hostile::attach(endpoint, options, Duration::from_secs(30)) {
         Ok(hostile) => hostile,
         Err(e) => {
@@ -41,7 +43,7 @@ fn main() {
         .count();
     println!(
         "seen {} frames on {} keys, {} liveliness tokens; put {} replays, {} altered, {} forged, {} HELLOs; \
-         faked {} liveliness tokens; frames holding the token: {}",
+         faked {} liveliness tokens; {} idle sessions; frames holding the token: {}",
         report.frames_seen,
         report.keys.len(),
         report.liveliness.len(),
@@ -50,6 +52,7 @@ fn main() {
         report.forged,
         report.hellos,
         report.tokens_faked,
+        report.idle_sessions,
         if token.is_some() { with_token.to_string() } else { "(HPR_JOIN_TOKEN not set)".into() }
     );
 }

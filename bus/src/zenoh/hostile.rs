@@ -30,11 +30,20 @@ pub struct HostileOptions {
     pub period: Duration,
     /// At most this many frames are kept for [`HostileReport::captured`].
     pub keep: usize,
+    /// Further Zenoh sessions it opens to the world and keeps open, saying nothing (each a
+    /// connection that finished Zenoh's handshake, as a real client's would).
+    pub idle_sessions: usize,
 }
 
 impl Default for HostileOptions {
     fn default() -> HostileOptions {
-        HostileOptions { n_robots: 0, hellos_per_period: 4, period: Duration::from_millis(20), keep: 100_000 }
+        HostileOptions {
+            n_robots: 0,
+            hellos_per_period: 4,
+            period: Duration::from_millis(20),
+            keep: 100_000,
+            idle_sessions: 0,
+        }
     }
 }
 
@@ -57,6 +66,8 @@ pub struct HostileReport {
     pub tokens_faked: usize,
     /// Puts that failed (the world went away, say).
     pub failed_puts: usize,
+    /// Idle sessions it managed to open.
+    pub idle_sessions: usize,
 }
 
 /// A hostile session running on its own thread until [`Hostile::finish`].
@@ -96,13 +107,24 @@ impl Hostile {
             })
             .wait()
             .map_err(|e| zenoh_error("a hostile session watching liveliness", e))?;
+        let mut idle = Vec::new();
+        for _ in 0..options.idle_sessions {
+            match ::zenoh::open(config("client", &[], &[endpoint.to_string()])?).wait() {
+                Ok(session) => idle.push(session),
+                Err(_) => break,
+            }
+        }
         let stop = Arc::new(AtomicBool::new(false));
         let stopping = stop.clone();
         let thread = std::thread::Builder::new()
             .name("hostile".into())
             .spawn(move || {
-                let report = attack(&session, &options, &frames, &tokens, &stopping);
+                let mut report = attack(&session, &options, &frames, &tokens, &stopping);
+                report.idle_sessions = idle.len();
                 drop((subscriber, alive));
+                for session in idle {
+                    let _ = session.close().wait();
+                }
                 let _ = session.close().wait();
                 report
             })
