@@ -199,7 +199,18 @@ fn service_name(name: &str) -> Result<ServiceName, BusError> {
     ServiceName::new(name).map_err(|e| BusError::iceoryx(format!("naming service {name}"), e))
 }
 
-/// The iceoryx2 configuration of one run: the defaults, with the run's prefix.
+/// Samples a subscriber may hold at once (a link service's `subscriber_max_borrowed_samples`).
+const BORROWED_SAMPLES: usize = 2;
+
+/// The iceoryx2 configuration of one run: the defaults, with the run's prefix and a small
+/// expired-connection buffer.
+///
+/// That buffer holds the connections of publishers that left while their samples were unread
+/// or borrowed, so they can still be read. Every subscriber builds it whole on creation:
+/// iceoryx2's default of 128 is a slot map of 129 connections, about 470 KB of heap for each
+/// subscriber, i.e. per agent in the world. A link has one publisher at a time
+/// (`max_publishers(1)`), so at most a few can ever have left with samples unread; iceoryx2
+/// warns below the borrowed samples, hence that many.
 fn config_for(prefix: &str) -> Result<Config, BusError> {
     validate_prefix(prefix)?;
     let mut config = Config::default();
@@ -209,6 +220,7 @@ fn config_for(prefix: &str) -> Result<Config, BusError> {
         prefix: prefix.to_string(),
         reason: "iceoryx2 rejects it as a file name",
     })?;
+    config.defaults.publish_subscribe.subscriber_expired_connection_buffer = BORROWED_SAMPLES;
     Ok(config)
 }
 

@@ -713,7 +713,7 @@ fn create_link_service(
         .enable_safe_overflow(false)
         .history_size(0)
         .subscriber_max_buffer_size(buffer_size)
-        .subscriber_max_borrowed_samples(2)
+        .subscriber_max_borrowed_samples(super::BORROWED_SAMPLES)
         .max_publishers(1)
         .max_subscribers(1)
         .max_nodes(2 + SPARE_NODES)
