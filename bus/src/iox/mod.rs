@@ -250,6 +250,14 @@ fn create_node(config: &Config, name: &str) -> Result<Node<ipc::Service>, BusErr
 
 /// A publisher that blocks on a full receiver buffer for at most `send_timeout`, then fails the
 /// send with `SendError::UnableToDeliver`; while `impatient` is set it fails at once instead.
+///
+/// Its data segment is static, one shared-memory object with a sample slot of
+/// [`BusOptions::max_message_len`] bytes for each sample the link can hold, never resized. A
+/// resizable segment costs each publisher, and each subscriber that maps it, a slot map of
+/// iceoryx2's 256 possible segments, about 300 KB of heap at each end (so about 600 KB per
+/// agent in the world). A static segment is a sparse file: only the pages a frame was written
+/// to are memory, as with a grown segment, and the rest is address space. Every message up to
+/// the longest `send` accepts fits, and a receiver never meets a segment it has not mapped.
 fn create_publisher(
     service: &DataService,
     options: &BusOptions,
@@ -259,8 +267,8 @@ fn create_publisher(
     let send_timeout = options.send_timeout;
     service
         .publisher_builder()
-        .initial_max_slice_len(options.initial_max_message_len.max(1))
-        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .initial_max_slice_len(options.max_message_len.max(1))
+        .allocation_strategy(AllocationStrategy::Static)
         .max_loaned_samples(2)
         .set_backpressure_handler(move |info: &BackpressureInfo| {
             if info.elapsed_time >= send_timeout || impatient.load(std::sync::atomic::Ordering::Relaxed) {
