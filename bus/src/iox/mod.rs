@@ -30,14 +30,14 @@
 //!   receives all N (which attaches the uplinks) and answers each with START; an agent returns
 //!   from [`IoxAgent::open`] only after START. The world refuses to send or receive application
 //!   messages before [`IoxWorld::wait_for_agents`] succeeded.
-//! - Lossless only while the sender lives: segments are mapped by the receiver when it first
-//!   reads from them, and a publisher's segments vanish with it. A message that the receiver
+//! - Lossless only while the sender lives: a segment is mapped by the receiver when it first
+//!   reads from it, and a publisher's segment vanishes with it. A message that the receiver
 //!   has not read when its sender drops is lost if it sits in a segment the receiver never
-//!   mapped (iceoryx2 logs "Lost chunk"): at the first message of a link, or after the sender
-//!   grew its segment for a longer message. Hence [`crate::WorldLink::shutdown`]: the world
-//!   sends BYE and waits until every agent acknowledged it, i.e. read everything before it.
-//!   An agent should likewise not exit right after sending a message longer than any before;
-//!   in this project agents exit after the world's BYE.
+//!   mapped (iceoryx2 logs "Lost chunk"): at the first message of a link. Hence
+//!   [`crate::WorldLink::shutdown`]: the world sends BYE and waits until every agent
+//!   acknowledged it, i.e. read everything before it; in this project agents exit after the
+//!   world's BYE. Segments are static, sized for [`BusOptions::max_message_len`], and never
+//!   grow (see `create_publisher`), so [`BusOptions::initial_max_message_len`] is not used.
 //! - Wake-ups: a subscriber cannot be waited on, so each data service has an event service, and
 //!   a sender notifies after publishing. Receivers always drain the subscriber before waiting,
 //!   and look for notifications before they block, so no wake-up is lost (see
@@ -477,6 +477,38 @@ mod tests {
         for bad in ["", "a/b", "a b", "ä", &"x".repeat(65)] {
             assert!(validate_prefix(bad).is_err(), "{bad:?} accepted");
         }
+    }
+
+    /// The static segments hold a message of `max_message_len` bytes each way, and refuse one
+    /// byte more before touching iceoryx2.
+    #[test]
+    fn the_longest_message_crosses_both_ways() {
+        use crate::{AgentLink, WorldLink};
+        let prefix = unique_prefix("busu");
+        let options = BusOptions { max_message_len: 3 << 20, ..BusOptions::default() };
+        let longest: Vec<u8> = (0..options.max_message_len).map(|i| (i % 251) as u8).collect();
+        let mut world = IoxWorld::create(&prefix, 1, options.clone()).unwrap();
+        std::thread::scope(|scope| {
+            let (prefix, options, expected) = (&prefix, options.clone(), &longest);
+            scope.spawn(move || {
+                let mut agent = IoxAgent::open(prefix, 0, options).unwrap();
+                let mut buf = Vec::new();
+                agent.recv_into(&mut buf, Duration::from_secs(10)).unwrap().unwrap();
+                assert!(buf == *expected, "the world's message arrived changed");
+                agent.send(&buf).unwrap();
+                let mut longer = buf.clone();
+                longer.push(0);
+                assert!(matches!(agent.send(&longer), Err(BusError::MessageTooLarge { .. })));
+                while !matches!(agent.recv_into(&mut buf, Duration::from_secs(10)), Err(BusError::WorldGone)) {}
+            });
+            world.wait_for_agents(Duration::from_secs(10)).unwrap();
+            world.send(0, &longest).unwrap();
+            let mut buf = Vec::new();
+            world.recv_into(&mut buf, Duration::from_secs(10)).unwrap().unwrap();
+            assert!(buf == longest, "the agent's message arrived changed");
+            world.shutdown(Duration::from_secs(5)).unwrap();
+        });
+        remove_prefix_leftovers(&prefix).unwrap();
     }
 
     #[test]
