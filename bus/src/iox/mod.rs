@@ -30,14 +30,14 @@
 //!   receives all N (which attaches the uplinks) and answers each with START; an agent returns
 //!   from [`IoxAgent::open`] only after START. The world refuses to send or receive application
 //!   messages before [`IoxWorld::wait_for_agents`] succeeded.
-//! - Lossless only while the sender lives: segments are mapped by the receiver when it first
-//!   reads from them, and a publisher's segments vanish with it. A message that the receiver
+//! - Lossless only while the sender lives: a segment is mapped by the receiver when it first
+//!   reads from it, and a publisher's segment vanishes with it. A message that the receiver
 //!   has not read when its sender drops is lost if it sits in a segment the receiver never
-//!   mapped (iceoryx2 logs "Lost chunk"): at the first message of a link, or after the sender
-//!   grew its segment for a longer message. Hence [`crate::WorldLink::shutdown`]: the world
-//!   sends BYE and waits until every agent acknowledged it, i.e. read everything before it.
-//!   An agent should likewise not exit right after sending a message longer than any before;
-//!   in this project agents exit after the world's BYE.
+//!   mapped (iceoryx2 logs "Lost chunk"): at the first message of a link. Hence
+//!   [`crate::WorldLink::shutdown`]: the world sends BYE and waits until every agent
+//!   acknowledged it, i.e. read everything before it; in this project agents exit after the
+//!   world's BYE. Segments are static, sized for [`BusOptions::max_message_len`], and never
+//!   grow (see `create_publisher`), so [`BusOptions::initial_max_message_len`] is not used.
 //! - Wake-ups: a subscriber cannot be waited on, so each data service has an event service, and
 //!   a sender notifies after publishing. Receivers always drain the subscriber before waiting,
 //!   and look for notifications before they block, so no wake-up is lost (see
@@ -199,7 +199,18 @@ fn service_name(name: &str) -> Result<ServiceName, BusError> {
     ServiceName::new(name).map_err(|e| BusError::iceoryx(format!("naming service {name}"), e))
 }
 
-/// The iceoryx2 configuration of one run: the defaults, with the run's prefix.
+/// Samples a subscriber may hold at once (a link service's `subscriber_max_borrowed_samples`).
+const BORROWED_SAMPLES: usize = 2;
+
+/// The iceoryx2 configuration of one run: the defaults, with the run's prefix and a small
+/// expired-connection buffer.
+///
+/// That buffer holds the connections of publishers that left while their samples were unread
+/// or borrowed, so they can still be read. Every subscriber builds it whole on creation:
+/// iceoryx2's default of 128 is a slot map of 129 connections, about 470 KB of heap for each
+/// subscriber, i.e. per agent in the world. A link has one publisher at a time
+/// (`max_publishers(1)`), so at most a few can ever have left with samples unread; iceoryx2
+/// warns below the borrowed samples, hence that many.
 fn config_for(prefix: &str) -> Result<Config, BusError> {
     validate_prefix(prefix)?;
     let mut config = Config::default();
@@ -209,6 +220,7 @@ fn config_for(prefix: &str) -> Result<Config, BusError> {
         prefix: prefix.to_string(),
         reason: "iceoryx2 rejects it as a file name",
     })?;
+    config.defaults.publish_subscribe.subscriber_expired_connection_buffer = BORROWED_SAMPLES;
     Ok(config)
 }
 
@@ -238,6 +250,14 @@ fn create_node(config: &Config, name: &str) -> Result<Node<ipc::Service>, BusErr
 
 /// A publisher that blocks on a full receiver buffer for at most `send_timeout`, then fails the
 /// send with `SendError::UnableToDeliver`; while `impatient` is set it fails at once instead.
+///
+/// Its data segment is static, one shared-memory object with a sample slot of
+/// [`BusOptions::max_message_len`] bytes for each sample the link can hold, never resized. A
+/// resizable segment costs each publisher, and each subscriber that maps it, a slot map of
+/// iceoryx2's 256 possible segments, about 300 KB of heap at each end (so about 600 KB per
+/// agent in the world). A static segment is a sparse file: only the pages a frame was written
+/// to are memory, as with a grown segment, and the rest is address space. Every message up to
+/// the longest `send` accepts fits, and a receiver never meets a segment it has not mapped.
 fn create_publisher(
     service: &DataService,
     options: &BusOptions,
@@ -247,8 +267,8 @@ fn create_publisher(
     let send_timeout = options.send_timeout;
     service
         .publisher_builder()
-        .initial_max_slice_len(options.initial_max_message_len.max(1))
-        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .initial_max_slice_len(options.max_message_len.max(1))
+        .allocation_strategy(AllocationStrategy::Static)
         .max_loaned_samples(2)
         .set_backpressure_handler(move |info: &BackpressureInfo| {
             if info.elapsed_time >= send_timeout || impatient.load(std::sync::atomic::Ordering::Relaxed) {
@@ -457,6 +477,38 @@ mod tests {
         for bad in ["", "a/b", "a b", "ä", &"x".repeat(65)] {
             assert!(validate_prefix(bad).is_err(), "{bad:?} accepted");
         }
+    }
+
+    /// The static segments hold a message of `max_message_len` bytes each way, and refuse one
+    /// byte more before touching iceoryx2.
+    #[test]
+    fn the_longest_message_crosses_both_ways() {
+        use crate::{AgentLink, WorldLink};
+        let prefix = unique_prefix("busu");
+        let options = BusOptions { max_message_len: 3 << 20, ..BusOptions::default() };
+        let longest: Vec<u8> = (0..options.max_message_len).map(|i| (i % 251) as u8).collect();
+        let mut world = IoxWorld::create(&prefix, 1, options.clone()).unwrap();
+        std::thread::scope(|scope| {
+            let (prefix, options, expected) = (&prefix, options.clone(), &longest);
+            scope.spawn(move || {
+                let mut agent = IoxAgent::open(prefix, 0, options).unwrap();
+                let mut buf = Vec::new();
+                agent.recv_into(&mut buf, Duration::from_secs(10)).unwrap().unwrap();
+                assert!(buf == *expected, "the world's message arrived changed");
+                agent.send(&buf).unwrap();
+                let mut longer = buf.clone();
+                longer.push(0);
+                assert!(matches!(agent.send(&longer), Err(BusError::MessageTooLarge { .. })));
+                while !matches!(agent.recv_into(&mut buf, Duration::from_secs(10)), Err(BusError::WorldGone)) {}
+            });
+            world.wait_for_agents(Duration::from_secs(10)).unwrap();
+            world.send(0, &longest).unwrap();
+            let mut buf = Vec::new();
+            world.recv_into(&mut buf, Duration::from_secs(10)).unwrap().unwrap();
+            assert!(buf == longest, "the agent's message arrived changed");
+            world.shutdown(Duration::from_secs(5)).unwrap();
+        });
+        remove_prefix_leftovers(&prefix).unwrap();
     }
 
     #[test]
