@@ -179,9 +179,6 @@ pub struct BusOptions {
     pub send_timeout: Duration,
     /// The longest message accepted by `send`.
     pub max_message_len: usize,
-    /// iceoryx2 only: the message length the shared-memory segments are first sized for. Longer
-    /// messages grow the sender's segment (powers of two) and work, at a one-off cost.
-    pub initial_max_message_len: usize,
     /// iceoryx2 only: how long [`iox::IoxAgent::open`] waits for the world's services to appear
     /// and then for the world's START.
     pub open_timeout: Duration,
@@ -199,7 +196,6 @@ impl Default for BusOptions {
             buffer_size: 8,
             send_timeout: Duration::from_secs(5),
             max_message_len: 16 << 20,
-            initial_max_message_len: 4 << 10,
             open_timeout: Duration::from_secs(30),
             secret: 0,
         }

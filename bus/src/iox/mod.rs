@@ -37,7 +37,7 @@
 //!   [`crate::WorldLink::shutdown`]: the world sends BYE and waits until every agent
 //!   acknowledged it, i.e. read everything before it; in this project agents exit after the
 //!   world's BYE. Segments are static, sized for [`BusOptions::max_message_len`], and never
-//!   grow (see `create_publisher`), so [`BusOptions::initial_max_message_len`] is not used.
+//!   grow (see `create_publisher`): sparse files, of which only written pages are memory.
 //! - Wake-ups: a subscriber cannot be waited on, so each data service has an event service, and
 //!   a sender notifies after publishing. Receivers always drain the subscriber before waiting,
 //!   and look for notifications before they block, so no wake-up is lost (see
