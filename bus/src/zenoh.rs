@@ -1143,6 +1143,13 @@ impl crate::Heartbeat for ZenohHeartbeat {
 
 impl Drop for ZenohAgent {
     fn drop(&mut self) {
+        if self.rejected > 0 {
+            tracing::warn!(
+                agent_idx = self.agent_idx,
+                dropped = self.rejected,
+                "frames dropped (failed authentication, replays): a stranger's, not the world's"
+            );
+        }
         let _ = self.session.close().wait();
     }
 }

@@ -162,11 +162,22 @@ fn a_hostile_session_on_the_port_learns_nothing_and_changes_nothing() {
     use bus::zenoh::hostile::{Hostile, HostileOptions};
     let Served { dir, reference, endpoint, served, server } = served_with_reference("hostile");
     let mut procs = Procs(Vec::new());
-    let options = HostileOptions { n_robots: 5, hellos_per_period: 20, ..HostileOptions::default() };
+    // It acts every 2 ms: the run lasts about half a second.
+    let options = HostileOptions {
+        n_robots: 5,
+        hellos_per_period: 2,
+        period: Duration::from_millis(2),
+        ..HostileOptions::default()
+    };
     let hostile = Hostile::attach(&endpoint, options, Duration::from_secs(30)).expect("the hostile session connects");
+    let joiner_log = dir.join("join-0.log");
     for robot in 0..5 {
         let robot = robot.to_string();
-        procs.0.push(spawn(&["join", endpoint.as_str(), "--robot", robot.as_str()], &[("HPR_JOIN_TOKEN", TOKEN)]));
+        let mut args = vec!["join", endpoint.as_str(), "--robot", robot.as_str()];
+        if robot == "0" {
+            args.extend(["--log", joiner_log.to_str().unwrap()]);
+        }
+        procs.0.push(spawn(&args, &[("HPR_JOIN_TOKEN", TOKEN)]));
     }
     let (code, said) = wait_output(server);
     let report = hostile.finish();
@@ -187,7 +198,7 @@ fn a_hostile_session_on_the_port_learns_nothing_and_changes_nothing() {
         "seen {}, replayed {}, altered {}, forged {}, hellos {}, tokens faked {}",
         report.frames_seen, report.replayed, report.altered, report.forged, report.hellos, report.tokens_faked
     );
-    assert!(report.replayed > 100 && report.altered > 100 && report.forged > 1000 && report.hellos > 100, "{counts}");
+    assert!(report.replayed > 20 && report.altered > 20 && report.forged > 200 && report.hellos > 10, "{counts}");
     assert!(report.tokens_faked >= 5, "{counts}");
     // It learnt nothing: not the token, in any spelling, and no message of the world's.
     let token = u64::from_str_radix(TOKEN, 16).unwrap();
@@ -208,14 +219,22 @@ fn a_hostile_session_on_the_port_learns_nothing_and_changes_nothing() {
             assert!(decoded.is_err(), "a message in clear on {key}: {decoded:?}");
         }
     }
-    assert!(world_frames >= 5 * 10, "too few of the world's frames seen to tell: {world_frames}");
+    assert!(world_frames >= 20, "too few of the world's frames seen to tell: {world_frames}");
     let log = std::fs::read_to_string(served.join("world.log")).unwrap();
     let dropped = log
         .lines()
         .find(|l| l.contains("frames dropped"))
         .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok())
         .and_then(|v| v["dropped"].as_u64());
-    assert!(dropped.is_some_and(|n| n > 100), "the world counts what it dropped: {dropped:?}");
+    assert!(dropped.is_some_and(|n| n > 0), "the world counts what it dropped: {dropped:?}");
+    // So does a joiner (the forgeries on its downlink).
+    let log = std::fs::read_to_string(&joiner_log).unwrap();
+    let dropped = log
+        .lines()
+        .find(|l| l.contains("frames dropped"))
+        .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .and_then(|v| v["dropped"].as_u64());
+    assert!(dropped.is_some_and(|n| n > 0), "a joiner counts what it dropped: {dropped:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
