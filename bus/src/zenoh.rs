@@ -89,6 +89,11 @@ pub const ACCEPT_PENDING: usize = 1000;
 /// keep-alives go out four times per lease).
 pub const LEASE: Duration = Duration::from_millis(1000);
 
+/// What a world tells a joiner that said HELLO as hpr did before the handshake (its secret in
+/// the clear, no nonce).
+const OLDER_JOINER: &str =
+    "this world proves the token without sending it and seals every frame; the joiner's hpr is older: update it";
+
 /// How often an agent repeats its HELLO until the world answers.
 const HELLO_PERIOD: Duration = Duration::from_millis(500);
 
@@ -474,7 +479,14 @@ impl ZenohWorld {
 
     /// A HELLO: answers with the challenge for this robot, session and nonce.
     fn hello(&mut self, agent_idx: AgentIdx, zid: &str, payload: &[u8]) {
-        let Ok(na) = <[u8; NONCE]>::try_from(payload) else { return self.reject(agent_idx, "malformed hello") };
+        let Ok(na) = <[u8; NONCE]>::try_from(payload) else {
+            // An hpr from before the handshake sends its secret in the number and nothing
+            // else: it reads a refusal's payload as the reason. A joiner of this build never
+            // sends such a HELLO and ignores such a refusal.
+            self.reject(agent_idx, "malformed hello");
+            self.put_clear(agent_idx, zid, frame(REFUSED, 0, OLDER_JOINER.as_bytes()));
+            return;
+        };
         if !self.may_join(agent_idx, zid, &na) {
             return;
         }
@@ -1214,6 +1226,38 @@ mod tests {
         assert_eq!(agent_of("hpr/run/up/x/abc", "up"), None);
         assert_eq!(parse(&frame(DATA, 7, b"hi")), Some((DATA, 7, &b"hi"[..])));
         assert_eq!(parse(&[1, 2]), None);
+    }
+
+    /// A joiner of an older hpr (its secret in a HELLO's number, no nonce) is told why it
+    /// cannot join, in words it prints, instead of being left to its timeout.
+    #[test]
+    fn a_joiner_of_an_older_hpr_is_told_to_update() {
+        let endpoint = format!("tcp/127.0.0.1:{}", free_local_port().unwrap());
+        let mut world = ZenohWorld::listen(std::slice::from_ref(&endpoint), 1, BusOptions::default(), Admission::Open)
+            .expect("a world");
+        let old = ::zenoh::open(config("client", &[], &[endpoint]).unwrap()).wait().expect("a client");
+        let zid = old.zid().to_string();
+        let (tx, rx) = mpsc::channel();
+        let _down = old
+            .declare_subscriber(format!("{ROOT}/down/0/{zid}"))
+            .callback(move |sample| {
+                let _ = tx.send(sample.payload().to_bytes().into_owned());
+            })
+            .wait()
+            .unwrap();
+        let deadline = Instant::now() + Duration::from_secs(20);
+        let refusal = loop {
+            old.put(format!("{ROOT}/up/0/{zid}"), frame(HELLO, 0x1234, &[])).wait().unwrap();
+            let _ = world.wait_event(Duration::from_millis(200), "a test");
+            if let Ok(bytes) = rx.recv_timeout(Duration::from_millis(100)) {
+                break bytes;
+            }
+            assert!(Instant::now() < deadline, "no answer to an older joiner's HELLO");
+        };
+        let (kind, _, why) = parse(&refusal).unwrap();
+        assert_eq!(kind, REFUSED);
+        assert_eq!(String::from_utf8_lossy(why), OLDER_JOINER);
+        assert_eq!(world.joined(), 0);
     }
 
     #[test]
