@@ -28,19 +28,7 @@ fn main() {
     };
     std::thread::sleep(Duration::from_secs_f64(seconds));
     let report = hostile.finish();
-    let token = std::env::var("HPR_JOIN_TOKEN").ok();
-    let spellings: Vec<Vec<u8>> = token
-        .iter()
-        .flat_map(|t| {
-            let n = u64::from_str_radix(t, 16).unwrap_or(0);
-            [t.as_bytes().to_vec(), n.to_le_bytes().to_vec(), n.to_be_bytes().to_vec()]
-        })
-        .collect();
-    let with_token = report
-        .captured
-        .iter()
-        .filter(|(_, bytes)| spellings.iter().any(|s| bytes.windows(s.len()).any(|w| w == &s[..])))
-        .count();
+    let token = std::env::var("HPR_JOIN_TOKEN").ok().and_then(|t| u64::from_str_radix(&t, 16).ok());
     println!(
         "seen {} frames on {} keys, {} liveliness tokens; put {} replays, {} altered, {} forged, {} HELLOs; \
          faked {} liveliness tokens; {} idle sessions; frames holding the token: {}",
@@ -53,6 +41,6 @@ fn main() {
         report.hellos,
         report.tokens_faked,
         report.idle_sessions,
-        if token.is_some() { with_token.to_string() } else { "(HPR_JOIN_TOKEN not set)".into() }
+        token.map_or("(HPR_JOIN_TOKEN not set)".into(), |t| report.frames_holding(t).to_string())
     );
 }

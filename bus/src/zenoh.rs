@@ -268,12 +268,31 @@ impl Admission {
     }
 }
 
+/// An [`Admission`]'s secrets as MAC keys, made once: every HELLO and proof (a flood of them
+/// too) uses one.
+struct Secrets {
+    /// Robot `i`'s.
+    robots: Vec<Option<Secret>>,
+    /// That of a robot the run does not have (to MAC its refusal), where there is one.
+    beyond: Option<Secret>,
+}
+
+impl Secrets {
+    fn new(admission: &Admission, n_agents: usize) -> Secrets {
+        Secrets { robots: (0..n_agents).map(|i| admission.secret(i)).collect(), beyond: admission.secret(n_agents) }
+    }
+
+    fn of(&self, agent_idx: AgentIdx) -> Option<&Secret> {
+        self.robots.get(agent_idx).map_or(self.beyond.as_ref(), Option::as_ref)
+    }
+}
+
 /// The world's end over Zenoh.
 pub struct ZenohWorld {
     session: Session,
     n_agents: usize,
     options: BusOptions,
-    admission: Admission,
+    secrets: Secrets,
     links: Vec<Link>,
     events: Receiver<WorldEvent>,
     /// Data frames taken off the queue while waiting for credit, in arrival order.
@@ -335,7 +354,7 @@ impl ZenohWorld {
             session,
             n_agents,
             options,
-            admission,
+            secrets: Secrets::new(&admission, n_agents),
             links: (0..n_agents).map(|_| Link::default()).collect(),
             events,
             stash: VecDeque::new(),
@@ -354,12 +373,6 @@ impl ZenohWorld {
     /// HELLOs and proofs refused so far (a wrong secret, a robot already taken, too late).
     pub fn refused_hellos(&self) -> usize {
         self.refused
-    }
-
-    /// Frames dropped so far: they failed authentication (forged, altered, a stranger's), or
-    /// repeated a frame already taken (a replay), or came from a session without a handshake.
-    pub fn rejected_frames(&self) -> usize {
-        self.rejected
     }
 
     /// Robots whose agent has joined (said HELLO with the right secret).
@@ -424,16 +437,22 @@ impl ZenohWorld {
     /// knows the robot's secret); logs it unless a refusal of the same `cause` was logged
     /// within the second (a flood of HELLOs costs a line a second, with a count).
     fn refuse(&mut self, agent_idx: AgentIdx, zid: &str, na: &[u8], cause: &'static str, why: &str) {
-        self.refused += 1;
-        if let Some(not_logged) = self.refusal_log.admit(cause, Instant::now()) {
+        if let Some(not_logged) = self.count_refusal(cause) {
             tracing::warn!(agent_idx, zid, why, not_logged, "refused a joiner");
         }
-        let tag = match self.admission.secret(agent_idx) {
+        let tag = match self.secrets.of(agent_idx) {
             Some(secret) => secret.refusal(agent_idx, zid, na, why.as_bytes()),
             None => [0; MAC],
         };
         let payload = [na, &tag, why.as_bytes()].concat();
         self.put_clear(agent_idx, zid, frame(REFUSED, 0, &payload));
+    }
+
+    /// Counts a refusal for `cause`; `Some(refusals not logged since)` when it is to be logged
+    /// (one line per cause per second).
+    fn count_refusal(&mut self, cause: &'static str) -> Option<u64> {
+        self.refused += 1;
+        self.refusal_log.admit(cause, Instant::now())
     }
 
     /// Puts a frame in clear on a joiner's downlink (the handshake's, before it has a link).
@@ -490,7 +509,7 @@ impl ZenohWorld {
         if !self.may_join(agent_idx, zid, &na) {
             return;
         }
-        let Some(secret) = self.admission.secret(agent_idx) else { return };
+        let Some(secret) = self.secrets.of(agent_idx) else { return };
         let nw = self.challenger.nonce(agent_idx, zid, &na);
         let proof = secret.world_proof(&Transcript::new(agent_idx, zid, &na, &nw));
         self.put_clear(agent_idx, zid, frame(CHALLENGE, 0, &[&nw[..], &proof].concat()));
@@ -507,14 +526,13 @@ impl ZenohWorld {
         if !self.may_join(agent_idx, &zid, &na) {
             return Ok(());
         }
-        let Some(secret) = self.admission.secret(agent_idx) else { return Ok(()) };
+        let Some(secret) = self.secrets.of(agent_idx) else { return Ok(()) };
         let nw = self.challenger.nonce(agent_idx, &zid, &na);
         let transcript = Transcript::new(agent_idx, &zid, &na, &nw);
         if !secret.is_agent_proof(&transcript, tag) {
             // Not answered: whoever sent it does not hold the secret, and an answer the rightful
             // joiner could check would let a stranger end its join.
-            self.refused += 1;
-            if let Some(not_logged) = self.refusal_log.admit("wrong token", Instant::now()) {
+            if let Some(not_logged) = self.count_refusal("wrong token") {
                 tracing::warn!(agent_idx, zid, not_logged, "a proof that does not hold: wrong secret or token");
             }
             return Ok(());
@@ -773,6 +791,25 @@ impl WorldLink for ZenohWorld {
     }
 }
 
+/// A joiner's answers that did not hold for its secret (a wrong token, or a stranger's frames),
+/// and when the first came.
+#[derive(Default)]
+struct Unproven {
+    count: usize,
+    first: Option<Instant>,
+}
+
+impl Unproven {
+    /// Counts one; the first is logged, with the world's reason if it gave one.
+    fn note(&mut self, agent_idx: AgentIdx, what: &str, why: &str) {
+        if self.count == 0 {
+            tracing::warn!(agent_idx, why, "{what}");
+        }
+        self.count += 1;
+        self.first.get_or_insert_with(Instant::now);
+    }
+}
+
 /// What the callbacks hand an agent.
 enum AgentEvent {
     Frame(Vec<u8>),
@@ -863,10 +900,7 @@ impl ZenohAgent {
         let mut next_hello = Instant::now();
         // The keys of a handshake the world proved it knows the secret for, once it answered.
         let mut keys: Option<Keys> = None;
-        // Answers that did not hold for this secret (a wrong token, or a stranger's frames),
-        // and when the first came.
-        let mut unproven = 0usize;
-        let mut first_unproven: Option<Instant> = None;
+        let mut unproven = Unproven::default();
         let mut rejected = 0usize;
         let started = loop {
             let now = Instant::now();
@@ -874,13 +908,14 @@ impl ZenohAgent {
                 put(hello.clone())?;
                 next_hello = now + HELLO_PERIOD;
             }
-            let wrong_token = keys.is_none() && first_unproven.is_some_and(|t| now >= t + WRONG_TOKEN_GRACE);
-            if wrong_token || (now >= deadline && unproven > 0) {
+            let wrong_token = keys.is_none() && unproven.first.is_some_and(|t| now >= t + WRONG_TOKEN_GRACE);
+            if wrong_token || (now >= deadline && unproven.count > 0) {
                 return Err(BusError::Protocol {
                     peer: Peer::World,
                     detail: format!(
-                        "robot {agent_idx}: {unproven} answers of the world did not hold for this token and \
-                         none did: wrong secret or token"
+                        "robot {agent_idx}: {} answers of the world did not hold for this token and none did: \
+                         wrong secret or token",
+                        unproven.count
                     ),
                 });
             }
@@ -903,11 +938,7 @@ impl ZenohAgent {
                         put(frame(PROOF, 0, &[&na[..], &proof].concat()))?;
                         keys = Some(secret.keys(&transcript));
                     } else {
-                        if unproven == 0 {
-                            tracing::warn!(agent_idx, "an answer of the world does not hold for this token");
-                        }
-                        unproven += 1;
-                        first_unproven.get_or_insert(Instant::now());
+                        unproven.note(agent_idx, "an answer of the world does not hold for this token", "");
                     }
                 }
                 REFUSED if payload.len() >= NONCE + MAC => {
@@ -921,15 +952,7 @@ impl ZenohAgent {
                         });
                     }
                     if their_na == na {
-                        if unproven == 0 {
-                            tracing::warn!(
-                                agent_idx,
-                                why = why_text.as_str(),
-                                "a refusal that does not hold for this token"
-                            );
-                        }
-                        unproven += 1;
-                        first_unproven.get_or_insert(Instant::now());
+                        unproven.note(agent_idx, "a refusal that does not hold for this token", &why_text);
                     }
                 }
                 START => match keys.as_ref().and_then(|keys| keys.down.open(bytes)) {
@@ -956,12 +979,6 @@ impl ZenohAgent {
             _world: world,
             _token: token,
         })
-    }
-
-    /// Frames this agent dropped: they failed authentication (a stranger's, altered), or
-    /// repeated one already taken.
-    pub fn rejected_frames(&self) -> usize {
-        self.rejected
     }
 
     /// Seals a frame with the uplink key and sends it.

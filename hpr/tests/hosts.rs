@@ -220,20 +220,18 @@ fn a_hostile_session_on_the_port_learns_nothing_and_changes_nothing() {
         }
     }
     assert!(world_frames >= 20, "too few of the world's frames seen to tell: {world_frames}");
-    let log = std::fs::read_to_string(served.join("world.log")).unwrap();
-    let dropped = log
-        .lines()
-        .find(|l| l.contains("frames dropped"))
-        .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-        .and_then(|v| v["dropped"].as_u64());
+    // The count of frames dropped in a log's "frames dropped" line.
+    let dropped_in = |log: &Path| {
+        let log = std::fs::read_to_string(log).unwrap();
+        log.lines()
+            .find(|l| l.contains("frames dropped"))
+            .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .and_then(|v| v["dropped"].as_u64())
+    };
+    let dropped = dropped_in(&served.join("world.log"));
     assert!(dropped.is_some_and(|n| n > 0), "the world counts what it dropped: {dropped:?}");
     // So does a joiner (the forgeries on its downlink).
-    let log = std::fs::read_to_string(&joiner_log).unwrap();
-    let dropped = log
-        .lines()
-        .find(|l| l.contains("frames dropped"))
-        .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-        .and_then(|v| v["dropped"].as_u64());
+    let dropped = dropped_in(&joiner_log);
     assert!(dropped.is_some_and(|n| n > 0), "a joiner counts what it dropped: {dropped:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -289,11 +289,12 @@ fn soak_served_one(options: &SoakOptions, index: usize) -> Result<SoakRun, Procs
     command.status().map_err(fail("running hpr run --in-process"))?;
     let port = bus::zenoh::free_local_port().map_err(fail("finding a free port"))?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let token = format!("{:016x}", bus::iox::random_u64() | 1);
+    let token = bus::iox::random_u64() | 1;
+    let token_hex = format!("{token:016x}");
     let run_dir = dir.join("run");
     let mut command = Command::new(&options.exe);
     command.arg("serve").arg(&file).args(["--listen", &endpoint]).arg("--out").arg(&run_dir);
-    command.args(["--join-timeout-s", "30", "-q"]).env("HPR_JOIN_TOKEN", &token);
+    command.args(["--join-timeout-s", "30", "-q"]).env("HPR_JOIN_TOKEN", &token_hex);
     quiet(&mut command);
     let mut server = command.spawn().map_err(fail("running hpr serve"))?;
     let mut run = SoakRun { index, robots: n_robots, ..SoakRun::default() };
@@ -309,7 +310,7 @@ fn soak_served_one(options: &SoakOptions, index: usize) -> Result<SoakRun, Procs
     for robot in 0..n_robots {
         let mut command = Command::new(&options.exe);
         command.args(["join", &endpoint, "--robot", &robot.to_string(), "--timeout-s", "30"]);
-        command.env("HPR_JOIN_TOKEN", &token);
+        command.env("HPR_JOIN_TOKEN", &token_hex);
         quiet(&mut command);
         joiners.push(command.spawn().map_err(fail("running hpr join"))?);
     }
@@ -336,12 +337,7 @@ fn soak_served_one(options: &SoakOptions, index: usize) -> Result<SoakRun, Procs
     let report = hostile.finish();
     network.frames_seen = report.frames_seen;
     network.frames_put = report.replayed + report.altered + report.forged + report.hellos;
-    let spellings = [token.as_bytes().to_vec(), u64::from_str_radix(&token, 16).unwrap_or(0).to_le_bytes().to_vec()];
-    network.token_seen = report
-        .captured
-        .iter()
-        .filter(|(_, bytes)| spellings.iter().any(|s| bytes.windows(s.len()).any(|w| w == &s[..])))
-        .count();
+    network.token_seen = report.frames_holding(token);
     run.exit_code = status.and_then(|s| s.code());
     let summary = read_summary(&run_dir);
     run.summary = summary.is_some();

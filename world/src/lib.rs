@@ -669,18 +669,19 @@ impl World {
             );
         }
         let bounds = self.bounds;
-        let mut refused = Vec::new();
+        let (mut first, mut refused) = (None, 0usize);
         radio.retain(|message| match bounds.check(message) {
             Ok(()) => true,
             Err(what) => {
-                refused.push(what);
+                first.get_or_insert(what);
+                refused += 1;
                 false
             }
         });
         // One violation per answer, so that a robot refused every round records a line a round.
-        if let Some(first) = refused.first() {
-            self.bad_messages += refused.len().min(u32::MAX as usize) as u32;
-            let more = match refused.len() - 1 {
+        if let Some(first) = first {
+            self.bad_messages += refused.min(u32::MAX as usize) as u32;
+            let more = match refused - 1 {
                 0 => String::new(),
                 1 => " (and 1 more transmission beyond its bounds)".to_string(),
                 n => format!(" (and {n} more transmissions beyond their bounds)"),

@@ -70,6 +70,23 @@ pub struct HostileReport {
     pub idle_sessions: usize,
 }
 
+impl HostileReport {
+    /// How many of the frames kept hold `token` in any spelling: its bytes either way round,
+    /// its 16 hex digits (as `hpr serve` prints it), its decimal digits.
+    pub fn frames_holding(&self, token: u64) -> usize {
+        let spellings = [
+            token.to_le_bytes().to_vec(),
+            token.to_be_bytes().to_vec(),
+            format!("{token:016x}").into_bytes(),
+            token.to_string().into_bytes(),
+        ];
+        self.captured
+            .iter()
+            .filter(|(_, bytes)| spellings.iter().any(|s| bytes.windows(s.len()).any(|w| w == &s[..])))
+            .count()
+    }
+}
+
 /// A hostile session running on its own thread until [`Hostile::finish`].
 pub struct Hostile {
     stop: Arc<AtomicBool>,

@@ -110,7 +110,7 @@ fn run_info(args: &RecoverArgs, scenario: &scenarios::Scenario) -> Result<RunInf
         None => match &args.algo {
             Some(algo) => Ok(RunInfo {
                 algo: algo.clone(),
-                solver: args.solver.clone().unwrap_or_else(|| "rhoca".into()),
+                solver: args.solver.clone().unwrap_or_else(|| sim::RunOptions::default().solver),
                 seed: args.seed.unwrap_or(scenario.params.seed),
                 mode: "unknown".into(),
                 version: String::new(),
