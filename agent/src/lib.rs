@@ -34,7 +34,7 @@ use planner::{Member, PlanCache, ShortestPaths};
 pub use protocol::rng::Stream;
 use protocol::{
     Action, AgentSetup, AgentStats, MapCounts, MapDelta, MemberInfo, MemberStep, NodeId, Phase, RadioMessage, RobotId,
-    ToAgent, ToWorld, PROTOCOL_VERSION,
+    ToAgent, ToWorld,
 };
 use tcgre::solvers::SolverEntry;
 
@@ -65,6 +65,10 @@ pub struct Agent {
     robot: Option<Box<Robot>>,
     /// The robot never runs Alg. 2 for a group it leads ([`Agent::set_leads`]).
     never_leads: bool,
+    /// The robot never gives its action in a plan round's outbox ([`Agent::set_acts_early`]).
+    never_acts_early: bool,
+    /// Its `Setup` was refused (with a `Fault`): nothing else is answered.
+    refused: bool,
     /// Where its map keeps edge descriptions (shared with the other agents of the process).
     pool: std::sync::Arc<pool::EdgePool>,
 }
@@ -78,6 +82,11 @@ struct Robot {
     exchanges: bool,
     /// Set by [`Agent::set_leads`]: no Alg. 2 for its groups.
     never_leads: bool,
+    /// Set by [`Agent::set_acts_early`]: no action in a plan round's outbox.
+    never_acts_early: bool,
+    /// The action given in this step's latest plan-round outbox, and the state to go back to
+    /// if another round follows with something new ([`Robot::act_early`]).
+    early: Option<(Action, Before)>,
     solver: &'static SolverEntry,
     map: PartialMap,
     node: NodeId,
@@ -94,6 +103,16 @@ struct Robot {
     /// so that declining never keeps it from its goal (two-phase crossings, [`Robot::act`]).
     declined: std::collections::BTreeSet<(NodeId, NodeId)>,
     stats: AgentStats,
+}
+
+/// What [`Robot::act`] changes, kept to undo an action given early that a later round of the
+/// step makes stale: so that a step ends exactly as if the action were chosen at `Act`.
+struct Before {
+    commitment: Option<Commitment>,
+    declined: std::collections::BTreeSet<(NodeId, NodeId)>,
+    replans_individual: u32,
+    fallbacks: u32,
+    rng: Stream,
 }
 
 /// What a robot knows at this moment, read only: its setup, where it is, its map and this
@@ -119,7 +138,21 @@ impl Agent {
     /// An agent whose map shares `pool` with other agents' maps in this process (memory only:
     /// what each agent knows is its own).
     pub fn with_pool(pool: std::sync::Arc<pool::EdgePool>) -> Agent {
-        Agent { robot: None, never_leads: false, pool }
+        Agent { robot: None, never_leads: false, never_acts_early: false, refused: false, pool }
+    }
+
+    /// Whether the robot, in a plan round where it sends nothing and expects nothing more,
+    /// gives in its outbox the action it would take at `Act` (by default it does; the world then
+    /// needs no `Act` turn). A program that holds a robot's `Act` to choose its move itself
+    /// (`sim::env`) turns it off for that robot, so that the decision is only made when asked.
+    pub fn set_acts_early(&mut self, early: bool) {
+        self.never_acts_early = !early;
+        if let Some(robot) = &mut self.robot {
+            robot.never_acts_early = !early;
+            if !early {
+                robot.undo_early();
+            }
+        }
     }
 
     /// Whether this robot, when it is its group's lowest id, runs Alg. 2 for the group (by
@@ -157,20 +190,26 @@ impl Agent {
         self.robot.as_ref().map(|r| r.stats).unwrap_or_default()
     }
 
-    /// Handles one message from the world; returns the answer if it wants one.
+    /// Handles one message from the world; returns the answer if it wants one. `Setup` comes
+    /// in the same turn as the first step's messages and wants no answer of its own: a robot
+    /// that cannot be built answers it with a `Fault`, and then nothing more.
     pub fn handle(&mut self, message: ToAgent) -> Option<ToWorld> {
+        if self.refused {
+            return None;
+        }
         match message {
-            ToAgent::Setup(setup) => {
-                let robot = setup.robot;
-                match Robot::new(setup, self.pool.clone()) {
-                    Ok(mut built) => {
-                        built.never_leads = self.never_leads;
-                        self.robot = Some(Box::new(built));
-                        Some(ToWorld::Ready { version: PROTOCOL_VERSION, robot })
-                    }
-                    Err(reason) => Some(ToWorld::Fault { reason }),
+            ToAgent::Setup(setup) => match Robot::new(setup, self.pool.clone()) {
+                Ok(mut built) => {
+                    built.never_leads = self.never_leads;
+                    built.never_acts_early = self.never_acts_early;
+                    self.robot = Some(Box::new(built));
+                    None
                 }
-            }
+                Err(reason) => {
+                    self.refused = true;
+                    Some(ToWorld::Fault { reason })
+                }
+            },
             ToAgent::Observe { step, node, view: sensed } => {
                 if let Some(robot) = &mut self.robot {
                     robot.observe(step, node, &sensed);
@@ -178,14 +217,21 @@ impl Agent {
                 None
             }
             ToAgent::Round { step, phase, round, inbox } => {
-                let radio = match &mut self.robot {
-                    Some(robot) => robot.round(phase, round, inbox),
-                    None => Vec::new(),
+                let (radio, action) = match &mut self.robot {
+                    Some(robot) => {
+                        let radio = robot.round(phase, round, inbox);
+                        let action = if phase == Phase::Plan && radio.is_empty() { robot.act_early() } else { None };
+                        (radio, action)
+                    }
+                    None => (Vec::new(), None),
                 };
-                Some(ToWorld::Outbox { step, round, radio })
+                Some(ToWorld::Outbox { step, round, radio, action })
             }
             ToAgent::Act { step } => {
-                let action = self.robot.as_mut().map_or(Action::STAY, |robot| robot.act());
+                let action = self.robot.as_mut().map_or(Action::STAY, |robot| match robot.early.take() {
+                    Some((action, _)) => action,
+                    None => robot.act(),
+                });
                 Some(ToWorld::Action { step, action })
             }
             ToAgent::Finish => Some(ToWorld::Done {
@@ -223,6 +269,8 @@ impl Robot {
             policy: (entry.make)(&setup),
             exchanges: entry.spec().exchanges(),
             never_leads: false,
+            never_acts_early: false,
+            early: None,
             solver,
             node: setup.start.id,
             rng: Stream::new(setup.seed),
@@ -242,6 +290,8 @@ impl Robot {
 
     fn observe(&mut self, step: u32, node: NodeId, sensed: &MapDelta) {
         if self.observed != Some(step) {
+            // An action given early in the last step was taken: it stands.
+            self.early = None;
             self.observed = Some(step);
             self.step = step;
             self.node = node;
@@ -265,6 +315,10 @@ impl Robot {
 
     /// One communication round.
     fn round(&mut self, phase: Phase, round: u32, inbox: Vec<protocol::Heard>) -> Vec<RadioMessage> {
+        // Anything heard may change the action: one given early is chosen again.
+        if !inbox.is_empty() {
+            self.undo_early();
+        }
         let out = match phase {
             Phase::Exchange => self.exchange.exchange_round(&mut self.map, round, inbox),
             Phase::Plan => {
@@ -275,9 +329,53 @@ impl Robot {
                 self.exchange.plan_forward(self.setup.radio_holds_back)
             }
         };
+        if !out.is_empty() {
+            self.undo_early();
+        }
         self.stats.bad_messages += self.exchange.take_bad();
         self.stats.stale_messages += self.exchange.take_stale();
         out
+    }
+
+    /// The action for an outbox of the plan phase that sends nothing: the one `Act` would give
+    /// now, if this robot expects nothing more this step (it is alone, or holds its group's
+    /// joint step), else `None` (it waits for `Act`). Chosen once while nothing new comes: the
+    /// rounds after it that bring nothing give the same action. If a round brings something,
+    /// the choice is undone ([`Robot::undo_early`]) and made again, so that the step ends
+    /// exactly as if the robot had chosen at `Act`: the world takes the action of the round that
+    /// ends the phase, where the robot's state is the one `Act` would find.
+    fn act_early(&mut self) -> Option<Action> {
+        if self.never_acts_early {
+            return None;
+        }
+        if let Some((action, _)) = &self.early {
+            return Some(*action);
+        }
+        let group = self.group();
+        if group.len() > 1 && self.exchange.joint_for(&group).is_none() {
+            return None;
+        }
+        let before = Before {
+            commitment: self.commitment,
+            declined: self.declined.clone(),
+            replans_individual: self.stats.replans_individual,
+            fallbacks: self.stats.fallbacks,
+            rng: self.rng.clone(),
+        };
+        let action = self.act();
+        self.early = Some((action, before));
+        Some(action)
+    }
+
+    /// Forgets an action given early, and what choosing it changed.
+    fn undo_early(&mut self) {
+        if let Some((_, before)) = self.early.take() {
+            self.commitment = before.commitment;
+            self.declined = before.declined;
+            self.stats.replans_individual = before.replans_individual;
+            self.stats.fallbacks = before.fallbacks;
+            self.rng = before.rng;
+        }
     }
 
     /// The group as this robot sees it: itself and every roster entry that reached it.

@@ -122,7 +122,13 @@ fn a_program_of_another_protocol_version_fails_its_robot() {
 fn answers_of_the_wrong_kind_are_rejected_and_the_robot_stays() {
     let action = r#"{\"Action\":{\"step\":99,\"action\":{\"move_to\":null,\"supports\":null}}}"#;
     let program = format!(r#"sh -c 'while read line; do echo "{action}"; done' wrongkind-marker"#);
-    robot_1_fails("wrong-kind", &program, "expected Ready, got Action", false, "wrongkind-marker");
+    robot_1_fails(
+        "wrong-kind",
+        &program,
+        "expected Action for step 0, got Action for step 99",
+        false,
+        "wrongkind-marker",
+    );
 }
 
 /// A program for robot 1 of an `hpr` run that never moves and, with `SEND` in its environment,

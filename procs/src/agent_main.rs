@@ -147,12 +147,14 @@ fn run_agent<L: bus::AgentLink>(
         Some(program) => sim::drive::Answerer::Program(Box::new(program)),
         None => sim::drive::Answerer::Agent(Box::default()),
     };
+    // The action last given early (in a plan round's outbox), logged once while it stands.
+    let mut given: Option<(u32, protocol::Action)> = None;
     let exit = drive_agent(
         &mut link,
         &options,
         handler,
         || world.is_none_or(WorldWatch::alive),
-        |note| match note {
+        move |note| match note {
             AgentNote::Received(ToAgent::Observe { step, node, view: sensed }) => {
                 tracing::info!(step, robot, node = node.0, sensed_nodes = sensed.sensed.len(), "observe")
             }
@@ -160,9 +162,24 @@ fn run_agent<L: bus::AgentLink>(
                 let kinds = count_kinds(inbox.iter().map(|m| radio_kind(&m.body)));
                 tracing::info!(step, robot, phase = phase_name(*phase), round, inbox = kinds, "round")
             }
-            AgentNote::Answered(ToWorld::Outbox { step, round, radio }) if !radio.is_empty() => {
+            AgentNote::Answered(ToWorld::Outbox { step, round, radio, .. }) if !radio.is_empty() => {
                 let kinds = count_kinds(radio.iter().map(|m| radio_kind(&m.body)));
                 tracing::info!(step, robot, round, sent = kinds, "sent")
+            }
+            // An action given in a plan round: the step's, if that round ends the phase.
+            AgentNote::Answered(ToWorld::Outbox { step, round, action: Some(action), .. })
+                if given != Some((*step, *action)) =>
+            {
+                given = Some((*step, *action));
+                tracing::info!(
+                    step,
+                    robot,
+                    round,
+                    move_to = action.move_to.map(|n| n.0),
+                    supports = action.supports.map(|r| r.0),
+                    "action"
+                );
+                crate::logs::flush();
             }
             AgentNote::Answered(ToWorld::Action { step, action }) => {
                 tracing::info!(

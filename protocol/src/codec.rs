@@ -323,6 +323,7 @@ mod tests {
             step: 3,
             round: 9,
             radio: vec![RadioMessage { to: vec![RobotId(1), RobotId(400)], body: Radio::MapDelta(delta()) }],
+            action: None,
         };
         let bytes = encode(&message).unwrap();
         for cut in 0..=bytes.len() {
@@ -363,7 +364,7 @@ mod tests {
     #[test]
     fn a_length_prefix_cannot_claim_more_than_its_share() {
         // An outbox claiming 2^40 radio messages in a handful of bytes.
-        let mut bytes = encode(&ToWorld::Outbox { step: 1, round: 1, radio: Vec::new() }).unwrap();
+        let mut bytes = encode(&ToWorld::Outbox { step: 1, round: 1, radio: Vec::new(), action: None }).unwrap();
         bytes.pop();
         bytes.extend_from_slice(&encode(&(1u64 << 40)).unwrap());
         bytes.extend_from_slice(&[0; 16]);
@@ -388,6 +389,7 @@ mod tests {
                     to: vec![RobotId(5)],
                     body: Radio::Sensed { relative: false, ids: vec![NodeId(1), NodeId(2), NodeId(300)] },
                 }],
+                action: None,
             };
             let bytes = encode(&message).unwrap();
             let cut = cut.min(bytes.len() - 1);

@@ -3,12 +3,16 @@
 //! Two conversations share one envelope type per direction:
 //!
 //! ```text
-//!  world ──ToAgent::Setup────────────▶ agent      (once; the agent answers ToWorld::Ready)
+//!  world ──ToAgent::Setup────────────▶ agent      (once, in one turn with step 0's messages;
+//!                                                   answered only to refuse it: Fault, or
+//!                                                   Ready naming another version)
 //!  per step t:
 //!  world ──ToAgent::Observe{t}───────▶ agent      (its node and what it senses that it lacks)
-//!  world ──ToAgent::Round{t, phase, r, inbox}──▶ agent ──ToWorld::Outbox{t, r, radio}──▶ world
-//!        (repeated until a round in which nobody sends; Exchange phase, then Plan phase)
+//!  world ──ToAgent::Round{t, phase, r, inbox}──▶ agent ──ToWorld::Outbox{t, r, radio, action}──▶ world
+//!        (repeated until a round in which nobody sends; Exchange phase, then Plan phase; in a
+//!        plan round a robot that sends nothing and expects nothing more gives its action)
 //!  world ──ToAgent::Act{t}───────────▶ agent ──ToWorld::Action{t, move, support}──▶ world
+//!        (only to robots that gave no action in the plan phase's last round)
 //!  world ──ToAgent::Finish───────────▶ agent      (the run is over; the agent answers Done)
 //! ```
 //!
@@ -62,7 +66,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Version of every message in this crate.
-pub const PROTOCOL_VERSION: u32 = 6;
+pub const PROTOCOL_VERSION: u32 = 7;
 
 /// A robot, as it is named on the wire.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, JsonSchema)]
@@ -417,6 +421,12 @@ pub enum ToWorld {
         step: u32,
         round: u32,
         radio: Vec<RadioMessage>,
+        /// In a plan round: the action the robot takes if this round ends the plan phase, given
+        /// by a robot that sends nothing and expects nothing more this step. A step whose plan
+        /// phase ends with every robot's action given this way needs no `Act`; a robot that
+        /// gave none is sent `Act`. (In JSON it may be left out: `null`.)
+        #[serde(default)]
+        action: Option<Action>,
     },
     Action {
         step: u32,

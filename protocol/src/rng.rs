@@ -27,6 +27,7 @@ pub fn stream_seed(seed: u64, tag: u64, index: u64) -> u64 {
 }
 
 /// A seeded random stream.
+#[derive(Clone)]
 pub struct Stream {
     rng: ChaCha8Rng,
 }

@@ -124,6 +124,7 @@ fn pinned() -> Vec<(&'static str, Vec<u8>)> {
             step: 1,
             round: 2,
             radio: vec![RadioMessage { to: vec![RobotId(0), RobotId(5)], body: radio }],
+            action: None,
         };
         out.push((name, encode(&sent).unwrap()));
     }
@@ -139,7 +140,13 @@ fn pinned() -> Vec<(&'static str, Vec<u8>)> {
     }
     let to_world = vec![
         ToWorld::Ready { version: PROTOCOL_VERSION, robot: RobotId(1) },
-        ToWorld::Outbox { step: 3, round: 1, radio: Vec::new() },
+        ToWorld::Outbox { step: 3, round: 1, radio: Vec::new(), action: None },
+        ToWorld::Outbox {
+            step: 3,
+            round: 2,
+            radio: Vec::new(),
+            action: Some(Action { move_to: Some(NodeId(4)), supports: None }),
+        },
         ToWorld::Action { step: 3, action: Action { move_to: None, supports: Some(RobotId(6)) } },
         ToWorld::Done {
             stats: AgentStats {

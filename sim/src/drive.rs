@@ -345,10 +345,11 @@ pub fn decode_answer(world: &World, bytes: &[u8]) -> Result<ToWorld, String> {
 }
 
 /// Whether the time spent answering `message` is the agent's planning time: the plan phase's
-/// first round (where a leader runs Alg. 2) and `Act` (Alg. 1). The one definition of what
-/// `timing.planning_ms` counts, for both drivers.
+/// rounds (where a leader runs Alg. 2 in the first, and a robot that expects nothing more
+/// chooses its action, Alg. 1 or its part of the joint step) and `Act`. The one definition of
+/// what `timing.planning_ms` counts, for both drivers.
 pub fn is_planning(message: &ToAgent) -> bool {
-    matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, round: 0, .. })
+    matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, .. })
 }
 
 /// An agent's answer with what its driver measured: a `Done` carries the planning time the

@@ -174,6 +174,8 @@ impl Env {
                 agent: {
                     let mut agent = Agent::with_pool(pool.clone());
                     agent.set_leads(group_plans);
+                    // A driven robot's decision is made only when its advice is asked for.
+                    agent.set_acts_early(!driven);
                     agent
                 },
                 driven,
@@ -253,6 +255,7 @@ impl Env {
         for &robot in robots {
             if let Some(slot) = self.slots.get_mut(robot) {
                 slot.driven = false;
+                slot.agent.set_acts_early(true);
             }
         }
         let waiting = self.asked.iter().any(|a| self.slots[a.robot].driven);

@@ -12,7 +12,9 @@
 //! What goes wrong is said to the world as [`ToWorld::Fault`], which fails the robot with the
 //! reason in `violations`: the program exits, gives no answer within the reply timeout (the
 //! step timeout; [`SETUP_TIMEOUT`] for `Setup`; a `{"Working":{"step":t}}` line restarts it), writes a line that is not a message, or answers
-//! `Setup` with another protocol version. An answer of the wrong kind (an `Action` where an
+//! `Setup` with another protocol version (the bridge reads that `Ready` itself: the world
+//! sends `Setup` in one turn with the first step's messages and wants no answer of its own to
+//! it; any other answer to `Setup` is handed to the world as the turn's answer). An answer of the wrong kind (an `Action` where an
 //! `Outbox` was asked for) goes to the world, which rejects it as it rejects any agent's. The
 //! program is killed when its robot is done, and dies with the process that started it
 //! (`PR_SET_PDEATHSIG`).
@@ -158,6 +160,9 @@ pub struct ExternalAgent {
     pending: Option<(&'static str, String, bool)>,
     /// A failure met while sending, reported by the next `receive`.
     pending_fault: Option<String>,
+    /// What the program answered `Setup` with when that was not `Ready`: the world's to reject,
+    /// as the first turn's answer.
+    setup_answer: Option<ToWorld>,
     /// Once set (the run was stopped), `Working` lines no longer put an answer off.
     stop: Option<&'static std::sync::atomic::AtomicBool>,
     /// The longest line the stdout reader takes, read by it at every piece of a line.
@@ -221,6 +226,7 @@ impl ExternalAgent {
             faulted: false,
             pending: None,
             pending_fault: None,
+            setup_answer: None,
             stop: None,
             line_limit,
             limit_given: false,
@@ -269,7 +275,25 @@ impl ExternalAgent {
             return;
         }
         let wanted = match message {
-            ToAgent::Setup(_) => "Ready",
+            ToAgent::Setup(_) => {
+                // `Setup` comes in one turn with the first step's messages, and the world wants
+                // no answer to it: the program's `Ready` is read and checked here.
+                let reason = match self.answer("Ready", what(message)) {
+                    Ok(ToWorld::Ready { version, .. }) if version == PROTOCOL_VERSION => return,
+                    Ok(ToWorld::Ready { version, .. }) => format!(
+                        "answered Setup with protocol version {version}; this world speaks {PROTOCOL_VERSION} (the version in Setup)"
+                    ),
+                    Ok(ToWorld::Fault { reason }) => format!("the program said it cannot go on: {reason}"),
+                    // An answer of the wrong kind goes to the world, which rejects it.
+                    Ok(other) => {
+                        self.setup_answer = Some(other);
+                        return;
+                    }
+                    Err(reason) => reason,
+                };
+                self.pending_fault = Some(reason);
+                return;
+            }
             ToAgent::Observe { .. } => return,
             ToAgent::Round { .. } => "Outbox",
             ToAgent::Act { .. } => "Action",
@@ -287,11 +311,14 @@ impl ExternalAgent {
         if let Some(reason) = self.pending_fault.take() {
             return Some(self.fault(reason));
         }
+        if let Some(answer) = self.setup_answer.take() {
+            // The first turn's answer; what the program says to the turn's other messages is
+            // read in place of later answers.
+            self.pending = None;
+            return Some(answer);
+        }
         let (wanted, about, finish) = self.pending.take()?;
         match self.answer(wanted, about) {
-            Ok(ToWorld::Ready { version, .. }) if version != PROTOCOL_VERSION => Some(self.fault(format!(
-                "answered Setup with protocol version {version}; this world speaks {PROTOCOL_VERSION} (the version in Setup)"
-            ))),
             Ok(ToWorld::Fault { reason }) => Some(self.fault(format!("the program said it cannot go on: {reason}"))),
             Ok(answer) => {
                 if finish {
@@ -455,7 +482,13 @@ pub fn serve_json_agent(algo: Option<String>) -> Result<(), JsonAgentError> {
             setup.algo = algo.clone();
         }
         let finish = matches!(message, ToAgent::Finish);
-        if let Some(answer) = agent.handle(message) {
+        // Programs answer `Setup` with `Ready` (the bridge checks it); the built-in agent, which
+        // takes it with the first step's messages, does not.
+        let ready = match &message {
+            ToAgent::Setup(setup) => Some(ToWorld::Ready { version: PROTOCOL_VERSION, robot: setup.robot }),
+            _ => None,
+        };
+        if let Some(answer) = agent.handle(message).or(ready) {
             // Plain structs and enums of numbers and strings: encoding cannot fail.
             let text = serde_json::to_string(&answer).unwrap_or_default();
             writeln!(stdout, "{text}").and_then(|()| stdout.flush()).map_err(JsonAgentError::Write)?;

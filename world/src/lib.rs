@@ -108,7 +108,6 @@ pub enum Next {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Stage {
-    Setup,
     Rounds { phase: Phase, round: u32 },
     Act,
     Finishing,
@@ -168,8 +167,13 @@ pub struct World {
     bounds: Bounds,
     /// Agents that answered `Setup` with another protocol version, and that version.
     refused: Vec<(usize, u32)>,
+    /// The turn in progress is the first: `Setup` with step 0's messages.
+    first_turn: bool,
     events: Vec<StepEvent>,
     cost_so_far: Cost,
+    /// Actions given in the latest plan round's outboxes, by robot: the step's actions of those
+    /// robots if that round ends the plan phase (they are not sent `Act`).
+    early_actions: Vec<(usize, Action)>,
 }
 
 /// Why a world could not be built.
@@ -235,7 +239,8 @@ impl World {
             radio,
             robots,
             scripts,
-            stage: Stage::Setup,
+            stage: Stage::Done,
+            first_turn: false,
             step: 0,
             stall_count: 0,
             end_reason: None,
@@ -254,6 +259,7 @@ impl World {
             refused: Vec::new(),
             events: Vec::new(),
             cost_so_far: 0,
+            early_actions: Vec::new(),
             config,
         })
     }
@@ -294,13 +300,19 @@ impl World {
         }
     }
 
-    /// The first turn: every robot gets its setup and answers `Ready`.
+    /// The first turn: every robot gets its setup followed by step 0's messages, in one turn,
+    /// and answers those (an agent answers `Setup` only when it refuses it: with a `Fault`, or
+    /// with `Ready` naming another protocol version).
     pub fn start(&mut self) -> Turn {
-        self.stage = Stage::Setup;
-        Turn {
-            messages: (0..self.robots.len()).map(|r| (r, vec![frame(&ToAgent::Setup(self.setup_for(r)))])).collect(),
-            finishing: false,
+        self.first_turn = true;
+        let mut turn = match self.begin_step() {
+            Next::Turn(turn) => turn,
+            Next::Done => Turn { messages: Vec::new(), finishing: true },
+        };
+        for (r, frames) in &mut turn.messages {
+            frames.insert(0, frame(&ToAgent::Setup(self.setup_for(*r))));
         }
+        turn
     }
 
     /// Marks a robot whose agent died or stopped answering: it stays where it is, takes no
@@ -455,26 +467,10 @@ impl World {
             }
             _ => true,
         });
+        if std::mem::take(&mut self.first_turn) {
+            self.after_setup(&mut replies);
+        }
         match self.stage {
-            Stage::Setup => {
-                for (robot_idx, reply) in replies {
-                    match reply {
-                        ToWorld::Ready { version, .. } if version == protocol::PROTOCOL_VERSION => {}
-                        ToWorld::Ready { version, .. } => {
-                            self.refused.push((robot_idx, version));
-                            self.violation(
-                                robot_idx,
-                                format!(
-                                    "speaks protocol version {version}, this world speaks {}",
-                                    protocol::PROTOCOL_VERSION
-                                ),
-                            );
-                        }
-                        other => self.violation(robot_idx, format!("expected Ready, got {}", what_came(&other))),
-                    }
-                }
-                self.begin_step()
-            }
             Stage::Rounds { phase, round } => self.on_outboxes(phase, round, replies),
             Stage::Act => self.on_actions(replies),
             Stage::Finishing => {
@@ -489,6 +485,40 @@ impl World {
                 Next::Done
             }
             Stage::Done => Next::Done,
+        }
+    }
+
+    /// The first turn's answers, before they count as step 0's: a `Ready` is an agent of
+    /// another protocol version refusing its `Setup` (the driver must stop), and robots failed
+    /// in this turn (a `Setup` refused with a `Fault`, an agent gone) take no part in step 0, as
+    /// if they had failed before it: its groups and links are made again without them, and
+    /// nothing of what they were shown is recorded as learned.
+    fn after_setup(&mut self, replies: &mut Vec<(usize, ToWorld)>) {
+        let mut refused = Vec::new();
+        replies.retain(|(robot_idx, reply)| match reply {
+            ToWorld::Ready { version, .. } => {
+                refused.push((*robot_idx, *version));
+                false
+            }
+            _ => true,
+        });
+        for (robot_idx, version) in refused {
+            let what = if version == protocol::PROTOCOL_VERSION {
+                "answered Setup with Ready: in this protocol version Setup wants no answer of its own, only step 0's"
+                    .to_string()
+            } else {
+                self.refused.push((robot_idx, version));
+                format!("speaks protocol version {version}, this world speaks {}", protocol::PROTOCOL_VERSION)
+            };
+            self.mark_failed_because(robot_idx, what);
+        }
+        if self.participants.iter().any(|&r| self.robots[r].failed) {
+            let robots = &self.robots;
+            self.participants.retain(|&r| !robots[r].failed);
+            self.compute_groups();
+            for robot in self.robots.iter_mut().filter(|r| r.failed) {
+                robot.known.take_fresh();
+            }
         }
     }
 
@@ -603,9 +633,18 @@ impl World {
 
     fn on_outboxes(&mut self, phase: Phase, round: u32, replies: Vec<(usize, ToWorld)>) -> Next {
         let mut sent: Vec<(usize, Vec<RadioMessage>)> = Vec::new();
+        self.early_actions.clear();
         for (robot_idx, reply) in replies {
             match reply {
-                ToWorld::Outbox { step, round: r, radio } if step == self.step && r == round => {
+                ToWorld::Outbox { step, round: r, radio, action } if step == self.step && r == round => {
+                    match (action, phase) {
+                        (Some(action), Phase::Plan) => self.early_actions.push((robot_idx, action)),
+                        (Some(_), Phase::Exchange) => self.violation(
+                            robot_idx,
+                            format!("an action in the Outbox of exchange round {round} (only plan rounds take one): ignored"),
+                        ),
+                        (None, _) => {}
+                    }
                     let radio = self.within_bounds(robot_idx, radio);
                     if !radio.is_empty() {
                         sent.push((robot_idx, radio));
@@ -638,10 +677,21 @@ impl World {
                     self.round_turn(Phase::Plan, 0)
                 }
                 Phase::Plan => {
+                    // Robots that gave their action in this, the last round, are not asked again.
                     self.stage = Stage::Act;
+                    let given = &self.early_actions;
+                    let asked: Vec<usize> = self
+                        .participants
+                        .iter()
+                        .copied()
+                        .filter(|r| !self.robots[*r].failed && given.binary_search_by_key(r, |(g, _)| *g).is_err())
+                        .collect();
+                    if asked.is_empty() {
+                        return self.on_actions(Vec::new());
+                    }
                     let act = frame(&ToAgent::Act { step: self.step });
                     Next::Turn(Turn {
-                        messages: self.participants.iter().map(|&r| (r, vec![act.clone()])).collect(),
+                        messages: asked.into_iter().map(|r| (r, vec![act.clone()])).collect(),
                         finishing: false,
                     })
                 }
@@ -734,6 +784,9 @@ impl World {
     fn on_actions(&mut self, replies: Vec<(usize, ToWorld)>) -> Next {
         let n_robots = self.robots.len();
         let mut actions: Vec<Action> = vec![Action::STAY; n_robots];
+        for (robot_idx, action) in std::mem::take(&mut self.early_actions) {
+            actions[robot_idx] = action;
+        }
         for (robot_idx, reply) in replies {
             match reply {
                 ToWorld::Action { step, action } if step == self.step => actions[robot_idx] = action,

@@ -3,7 +3,7 @@
 frontier node (known, never sensed). One JSON message per line in, one answer per line out."""
 import heapq, json, sys
 
-PROTOCOL_VERSION = 6  # the version this program speaks; the world refuses another
+PROTOCOL_VERSION = 7  # the version this program speaks; the world refuses another
 sensed, cost = set(), {}  # sensed node ids; cost[u][v] = cost of edge u-v for this robot's type
 robot_type = goal = here = None
 

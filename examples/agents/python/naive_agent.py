@@ -32,7 +32,7 @@ import sys
 import time
 
 # The protocol version this program speaks (answered in `Ready`; the world refuses another).
-PROTOCOL_VERSION = 6
+PROTOCOL_VERSION = 7
 
 # Costs are fixed-point integers: COST_SCALE units per cost unit. Python ints are exact.
 COST_SCALE = 1_000_000
