@@ -34,7 +34,7 @@ use planner::{Member, PlanCache, ShortestPaths};
 pub use protocol::rng::Stream;
 use protocol::{
     Action, AgentSetup, AgentStats, MapCounts, MapDelta, MemberInfo, MemberStep, NodeId, Phase, RadioMessage, RobotId,
-    ToAgent, ToWorld,
+    Tally, ToAgent, ToWorld,
 };
 use tcgre::solvers::SolverEntry;
 
@@ -190,6 +190,11 @@ impl Agent {
         self.robot.as_ref().map(|r| r.stats).unwrap_or_default()
     }
 
+    /// Its counters and the size of its map, as they stand.
+    pub fn tally(&self) -> Tally {
+        Tally { stats: self.stats(), map: self.robot.as_ref().map_or(MapCounts::default(), |r| r.map.counts()) }
+    }
+
     /// Handles one message from the world; returns the answer if it wants one. `Setup` comes
     /// in the same turn as the first step's messages and wants no answer of its own: a robot
     /// that cannot be built answers it with a `Fault`, and then nothing more.
@@ -225,19 +230,20 @@ impl Agent {
                     }
                     None => (Vec::new(), None),
                 };
-                Some(ToWorld::Outbox { step, round, radio, action })
+                let tally = action.map(|_| self.tally());
+                Some(ToWorld::Outbox { step, round, radio, action, tally })
             }
             ToAgent::Act { step } => {
                 let action = self.robot.as_mut().map_or(Action::STAY, |robot| match robot.early.take() {
                     Some((action, _)) => action,
                     None => robot.act(),
                 });
-                Some(ToWorld::Action { step, action })
+                Some(ToWorld::Action { step, action, tally: Some(self.tally()) })
             }
-            ToAgent::Finish => Some(ToWorld::Done {
-                stats: self.stats(),
-                map: self.robot.as_ref().map_or(MapCounts::default(), |r| r.map.counts()),
-            }),
+            ToAgent::Finish => {
+                let Tally { stats, map } = self.tally();
+                Some(ToWorld::Done { stats, map })
+            }
         }
     }
 

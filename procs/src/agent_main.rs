@@ -181,7 +181,7 @@ fn run_agent<L: bus::AgentLink>(
                 );
                 crate::logs::flush();
             }
-            AgentNote::Answered(ToWorld::Action { step, action }) => {
+            AgentNote::Answered(ToWorld::Action { step, action, .. }) => {
                 tracing::info!(
                     step,
                     robot,

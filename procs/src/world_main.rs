@@ -232,7 +232,7 @@ fn run_world<L: WorldLink>(
             control
         },
         |robot, traffic| {
-            if let Traffic::ToWorld(ToWorld::Action { step, action }) = traffic {
+            if let Traffic::ToWorld(ToWorld::Action { step, action, .. }) = traffic {
                 tracing::debug!(
                     step,
                     robot,

@@ -296,8 +296,11 @@ mod tests {
             let back: ToAgent = decode(&bytes).unwrap();
             assert_eq!(back, message);
         }
-        let action =
-            ToWorld::Action { step: 1, action: Action { move_to: Some(NodeId(2)), supports: Some(RobotId(0)) } };
+        let action = ToWorld::Action {
+            step: 1,
+            action: Action { move_to: Some(NodeId(2)), supports: Some(RobotId(0)) },
+            tally: None,
+        };
         let back: ToWorld = decode(&encode(&action).unwrap()).unwrap();
         assert_eq!(back, action);
     }
@@ -324,6 +327,7 @@ mod tests {
             round: 9,
             radio: vec![RadioMessage { to: vec![RobotId(1), RobotId(400)], body: Radio::MapDelta(delta()) }],
             action: None,
+            tally: None,
         };
         let bytes = encode(&message).unwrap();
         for cut in 0..=bytes.len() {
@@ -364,7 +368,8 @@ mod tests {
     #[test]
     fn a_length_prefix_cannot_claim_more_than_its_share() {
         // An outbox claiming 2^40 radio messages in a handful of bytes.
-        let mut bytes = encode(&ToWorld::Outbox { step: 1, round: 1, radio: Vec::new(), action: None }).unwrap();
+        let mut bytes =
+            encode(&ToWorld::Outbox { step: 1, round: 1, radio: Vec::new(), action: None, tally: None }).unwrap();
         bytes.pop();
         bytes.extend_from_slice(&encode(&(1u64 << 40)).unwrap());
         bytes.extend_from_slice(&[0; 16]);
@@ -390,6 +395,7 @@ mod tests {
                     body: Radio::Sensed { relative: false, ids: vec![NodeId(1), NodeId(2), NodeId(300)] },
                 }],
                 action: None,
+                tally: None,
             };
             let bytes = encode(&message).unwrap();
             let cut = cut.min(bytes.len() - 1);

@@ -381,6 +381,17 @@ pub struct AgentStats {
     pub stale_messages: u32,
 }
 
+/// An agent's counters and the size of its map, as `Done` reports them at the end; also
+/// carried by every answer that gives an action (`Action`, an `Outbox` with one), so that the
+/// world need not wait for `Done` from a robot whose last action told it everything.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+pub struct Tally {
+    #[serde(default)]
+    pub stats: AgentStats,
+    #[serde(default)]
+    pub map: MapCounts,
+}
+
 /// World to agent.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub enum ToAgent {
@@ -406,7 +417,8 @@ pub enum ToAgent {
     Act {
         step: u32,
     },
-    /// The run is over (or this robot is done).
+    /// The run is over (or this robot is done). The world waits for the `Done` only of robots
+    /// whose last answer carried no [`Tally`]; it may be gone before the others answer.
     Finish,
 }
 
@@ -427,10 +439,18 @@ pub enum ToWorld {
         /// gave none is sent `Act`. (In JSON it may be left out: `null`.)
         #[serde(default)]
         action: Option<Action>,
+        /// With `action`: the agent's counters and map as they stand ([`Tally`]).
+        #[serde(default)]
+        tally: Option<Tally>,
     },
     Action {
         step: u32,
         action: Action,
+        /// The agent's counters and map as they stand: a world that has them from a robot's
+        /// last action does not wait for its `Done`. (In JSON it may be left out: then the
+        /// world waits for `Done`.)
+        #[serde(default)]
+        tally: Option<Tally>,
     },
     /// Answer to `Finish`: the agent's counters and the size of its final partial map.
     Done {

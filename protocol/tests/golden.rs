@@ -125,6 +125,7 @@ fn pinned() -> Vec<(&'static str, Vec<u8>)> {
             round: 2,
             radio: vec![RadioMessage { to: vec![RobotId(0), RobotId(5)], body: radio }],
             action: None,
+            tally: None,
         };
         out.push((name, encode(&sent).unwrap()));
     }
@@ -140,14 +141,19 @@ fn pinned() -> Vec<(&'static str, Vec<u8>)> {
     }
     let to_world = vec![
         ToWorld::Ready { version: PROTOCOL_VERSION, robot: RobotId(1) },
-        ToWorld::Outbox { step: 3, round: 1, radio: Vec::new(), action: None },
+        ToWorld::Outbox { step: 3, round: 1, radio: Vec::new(), action: None, tally: None },
         ToWorld::Outbox {
             step: 3,
             round: 2,
             radio: Vec::new(),
             action: Some(Action { move_to: Some(NodeId(4)), supports: None }),
+            tally: Some(Tally {
+                stats: AgentStats { replans_individual: 1, ..AgentStats::default() },
+                map: MapCounts { nodes: 3, sensed: 2, edges: 4 },
+            }),
         },
-        ToWorld::Action { step: 3, action: Action { move_to: None, supports: Some(RobotId(6)) } },
+        ToWorld::Action { step: 3, action: Action { move_to: None, supports: Some(RobotId(6)) }, tally: None },
+        ToWorld::Action { step: 4, action: Action::STAY, tally: Some(Tally::default()) },
         ToWorld::Done {
             stats: AgentStats {
                 replans_individual: 1,

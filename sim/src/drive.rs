@@ -136,6 +136,20 @@ pub fn drive_world<L: WorldLink>(
                 }
             }
         }
+        // Told, not asked: what comes back is dropped (a robot not expected is not listened to).
+        for (robot_idx, frames) in &turn.told {
+            if world.is_failed(*robot_idx) {
+                continue;
+            }
+            for frame in frames {
+                tap(*robot_idx, Traffic::ToAgent(frame));
+                match link.send(*robot_idx, frame.contiguous(&mut outgoing)) {
+                    Ok(()) => {}
+                    Err(BusError::AgentGone(_) | BusError::SendTimeout { .. }) => break,
+                    Err(other) => return Err(other.into()),
+                }
+            }
+        }
         let finishing = turn.finishing;
         let mut replies = Vec::with_capacity(expected.len());
         let started_turn = Instant::now();
@@ -352,10 +366,18 @@ pub fn is_planning(message: &ToAgent) -> bool {
     matches!(message, ToAgent::Act { .. } | ToAgent::Round { phase: Phase::Plan, .. })
 }
 
-/// An agent's answer with what its driver measured: a `Done` carries the planning time the
-/// driver counted and the frames it could not decode (added to the agent's own count).
+/// An agent's answer with what its driver measured: a `Done`, or the tally of an answer that
+/// gives an action, carries the planning time the driver counted and the frames it could not
+/// decode (added to the agent's own count).
 pub fn with_driver_counts(mut reply: ToWorld, planning: Duration, bad_frames: u32) -> ToWorld {
-    if let ToWorld::Done { stats, .. } = &mut reply {
+    let stats = match &mut reply {
+        ToWorld::Done { stats, .. } => Some(stats),
+        ToWorld::Action { tally: Some(tally), .. } | ToWorld::Outbox { tally: Some(tally), .. } => {
+            Some(&mut tally.stats)
+        }
+        _ => None,
+    };
+    if let Some(stats) = stats {
         *stats = AgentStats {
             planning_us: planning.as_micros() as u64,
             bad_messages: stats.bad_messages + bad_frames,
@@ -412,7 +434,9 @@ fn next_message<L: AgentLink>(
 ) -> Result<Incoming, DriveError> {
     match link.recv_into(&mut inbox.buffer, options.poll) {
         Ok(Some(_)) => {}
-        Ok(None) => return Ok(if world_alive() { Incoming::Nothing } else { Incoming::Exit(AgentExit::WorldLost) }),
+        Ok(None) if world_alive() => return Ok(Incoming::Nothing),
+        // Gone after its `Finish`: the run is over.
+        Ok(None) => return Ok(Incoming::Exit(if inbox.finished { AgentExit::Finished } else { AgentExit::WorldLost })),
         Err(BusError::WorldGone) => {
             return Ok(Incoming::Exit(if inbox.finished { AgentExit::Finished } else { AgentExit::EndedEarly }))
         }
@@ -438,19 +462,21 @@ fn next_message<L: AgentLink>(
     Ok(Incoming::Message(message))
 }
 
-/// Sends an answer with the driver's counts; `Some` if the run is over for this agent.
+/// Sends an answer with the driver's counts; `Some` if the run is over for this agent. A world
+/// gone once its `Finish` came ended the run: it waits for no `Done` from an agent whose last
+/// action carried its tally.
 fn send_answer<L: AgentLink>(
     link: &mut L,
     reply: ToWorld,
     planning: Duration,
-    bad_frames: u32,
+    inbox: &Inbox,
     note: &mut impl FnMut(AgentNote<'_>),
 ) -> Result<Option<AgentExit>, DriveError> {
-    let reply = with_driver_counts(reply, planning, bad_frames);
+    let reply = with_driver_counts(reply, planning, inbox.bad_frames);
     note(AgentNote::Answered(&reply));
     match link.send(&encode(&reply)?) {
         Ok(()) => Ok(None),
-        Err(BusError::WorldGone) => Ok(Some(AgentExit::WorldLost)),
+        Err(BusError::WorldGone) => Ok(Some(if inbox.finished { AgentExit::Finished } else { AgentExit::WorldLost })),
         Err(other) => Err(other.into()),
     }
 }
@@ -580,7 +606,7 @@ fn drive_inline<L: AgentLink>(
                     planning += t0.elapsed();
                 }
                 if let Some(reply) = reply {
-                    if let Some(exit) = send_answer(link, reply, planning, inbox.bad_frames, &mut note)? {
+                    if let Some(exit) = send_answer(link, reply, planning, &inbox, &mut note)? {
                         return Ok(exit);
                     }
                 }
@@ -670,7 +696,7 @@ fn drive_with_worker<L: AgentLink>(
                 planning += spent;
             }
             if let Some(reply) = reply {
-                if let Some(exit) = send_answer(link, reply, planning, inbox.bad_frames, &mut note)? {
+                if let Some(exit) = send_answer(link, reply, planning, &inbox, &mut note)? {
                     return Ok(exit);
                 }
             }

@@ -377,7 +377,7 @@ impl Env {
             self.world.auto_supports(&mut actions, &chosen);
         }
         for (robot, step) in steps {
-            replies.push((robot, Answer::Message(ToWorld::Action { step, action: actions[robot] })));
+            replies.push((robot, Answer::Message(ToWorld::Action { step, action: actions[robot], tally: None })));
         }
         replies.sort_by_key(|(r, _)| *r);
         let next = self.world.on_replies(replies);
@@ -460,6 +460,14 @@ impl Env {
             };
             let mut work: Vec<Option<Vec<Frame>>> = vec![None; self.slots.len()];
             let mut bytes = 0;
+            // Told, not asked: handled, and what they answer is dropped.
+            for (robot, frames) in turn.told {
+                if !self.world.is_failed(robot) {
+                    if let Some(slot) = self.slots.get_mut(robot) {
+                        let _ = slot.handle(frames);
+                    }
+                }
+            }
             for (robot, frames) in turn.messages {
                 if self.world.is_failed(robot) {
                     continue;

@@ -112,6 +112,22 @@ fn step_all(
         }
         let mut work: Vec<Option<Vec<Frame>>> = vec![None; n_robots];
         let mut bytes = 0;
+        // Told, not asked: handled here, and what they answer is dropped.
+        for (robot_idx, frames) in turn.told {
+            if world.is_failed(robot_idx) {
+                continue;
+            }
+            for frame in &frames {
+                tap(robot_idx, Traffic::ToAgent(frame));
+            }
+            if let Some(slot) = slots.get_mut(robot_idx) {
+                if slot.program().is_some() {
+                    let _ = submit(slot, frames).map(|()| collect(slot));
+                } else {
+                    let _ = answer(slot, frames);
+                }
+            }
+        }
         for (robot_idx, frames) in turn.messages {
             if world.is_failed(robot_idx) {
                 continue;

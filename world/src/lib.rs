@@ -76,13 +76,16 @@ impl WorldConfig {
     }
 }
 
-/// Messages for some robots, encoded; every robot listed must answer with exactly one
-/// `ToWorld`.
+/// Messages for some robots, encoded; every robot listed in `messages` must answer with
+/// exactly one `ToWorld`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Turn {
     pub messages: Vec<(usize, Vec<Frame>)>,
     /// The `Finish` round.
     pub finishing: bool,
+    /// Messages for robots whose answers are not awaited (a `Finish` to a robot whose last
+    /// action carried its tally): a driver sends them and drops what comes back.
+    pub told: Vec<(usize, Vec<Frame>)>,
 }
 
 impl Turn {
@@ -126,6 +129,8 @@ struct RobotState {
     arrival_step: Option<u32>,
     stats: protocol::AgentStats,
     map: (u32, u32, u32),
+    /// The counters and map its last action carried (`ToWorld::Action`'s tally).
+    tally: Option<protocol::Tally>,
     known: Known,
 }
 
@@ -173,7 +178,7 @@ pub struct World {
     cost_so_far: Cost,
     /// Actions given in the latest plan round's outboxes, by robot: the step's actions of those
     /// robots if that round ends the plan phase (they are not sent `Act`).
-    early_actions: Vec<(usize, Action)>,
+    early_actions: Vec<(usize, Action, Option<protocol::Tally>)>,
 }
 
 /// Why a world could not be built.
@@ -307,7 +312,7 @@ impl World {
         self.first_turn = true;
         let mut turn = match self.begin_step() {
             Next::Turn(turn) => turn,
-            Next::Done => Turn { messages: Vec::new(), finishing: true },
+            Next::Done => Turn { messages: Vec::new(), finishing: true, told: Vec::new() },
         };
         for (r, frames) in &mut turn.messages {
             frames.insert(0, frame(&ToAgent::Setup(self.setup_for(*r))));
@@ -444,6 +449,10 @@ impl World {
     pub fn on_replies(&mut self, replies: Vec<(usize, Answer)>) -> Next {
         let mut messages = Vec::with_capacity(replies.len());
         for (robot_idx, answer) in replies {
+            // A tally stands only while it is the robot's latest answer.
+            if let Some(robot) = self.robots.get_mut(robot_idx) {
+                robot.tally = None;
+            }
             match answer {
                 Answer::Message(message) => messages.push((robot_idx, message)),
                 Answer::Garbled(detail) => {
@@ -589,7 +598,7 @@ impl World {
             }
             messages.push((r, frames));
         }
-        Next::Turn(Turn { messages, finishing: false })
+        Next::Turn(Turn { messages, finishing: false, told: Vec::new() })
     }
 
     /// Links are the pairs of participants within `min(D_n, D_m)`; groups are the connected
@@ -636,9 +645,9 @@ impl World {
         self.early_actions.clear();
         for (robot_idx, reply) in replies {
             match reply {
-                ToWorld::Outbox { step, round: r, radio, action } if step == self.step && r == round => {
+                ToWorld::Outbox { step, round: r, radio, action, tally } if step == self.step && r == round => {
                     match (action, phase) {
-                        (Some(action), Phase::Plan) => self.early_actions.push((robot_idx, action)),
+                        (Some(action), Phase::Plan) => self.early_actions.push((robot_idx, action, tally)),
                         (Some(_), Phase::Exchange) => self.violation(
                             robot_idx,
                             format!("an action in the Outbox of exchange round {round} (only plan rounds take one): ignored"),
@@ -684,7 +693,7 @@ impl World {
                         .participants
                         .iter()
                         .copied()
-                        .filter(|r| !self.robots[*r].failed && given.binary_search_by_key(r, |(g, _)| *g).is_err())
+                        .filter(|r| !self.robots[*r].failed && given.binary_search_by_key(r, |(g, _, _)| *g).is_err())
                         .collect();
                     if asked.is_empty() {
                         return self.on_actions(Vec::new());
@@ -693,6 +702,7 @@ impl World {
                     Next::Turn(Turn {
                         messages: asked.into_iter().map(|r| (r, vec![act.clone()])).collect(),
                         finishing: false,
+                        told: Vec::new(),
                     })
                 }
             };
@@ -751,7 +761,7 @@ impl World {
             let r = self.participants[i];
             messages.push((r, vec![self.inbox_frame(r, phase, round)]));
         }
-        Next::Turn(Turn { messages, finishing: false })
+        Next::Turn(Turn { messages, finishing: false, told: Vec::new() })
     }
 
     /// Robot `r`'s round: its inbox from the radio, recorded in the world's copy of its map
@@ -784,12 +794,16 @@ impl World {
     fn on_actions(&mut self, replies: Vec<(usize, ToWorld)>) -> Next {
         let n_robots = self.robots.len();
         let mut actions: Vec<Action> = vec![Action::STAY; n_robots];
-        for (robot_idx, action) in std::mem::take(&mut self.early_actions) {
+        for (robot_idx, action, tally) in std::mem::take(&mut self.early_actions) {
             actions[robot_idx] = action;
+            self.robots[robot_idx].tally = tally;
         }
         for (robot_idx, reply) in replies {
             match reply {
-                ToWorld::Action { step, action } if step == self.step => actions[robot_idx] = action,
+                ToWorld::Action { step, action, tally } if step == self.step => {
+                    actions[robot_idx] = action;
+                    self.robots[robot_idx].tally = tally;
+                }
                 other => self
                     .violation(robot_idx, format!("expected Action for step {}, got {}", self.step, what_came(&other))),
             }
@@ -893,17 +907,30 @@ impl World {
         self.begin_step()
     }
 
+    /// The `Finish` round: every live robot is told; only those whose last action carried no
+    /// tally (a program that leaves it out, a robot that never acted) must answer `Done`, and
+    /// the others' counters are those of their last action (an agent does nothing between its
+    /// last action and `Finish`, so they are the counters `Done` would give).
     fn end(&mut self, reason: EndReason) -> Next {
         self.end_reason = Some(reason);
         self.stage = Stage::Finishing;
         let finish = frame(&ToAgent::Finish);
-        let messages: Vec<(usize, Vec<Frame>)> =
-            (0..self.robots.len()).filter(|&r| !self.robots[r].failed).map(|r| (r, vec![finish.clone()])).collect();
-        if messages.is_empty() {
+        let (mut messages, mut told) = (Vec::new(), Vec::new());
+        for (r, robot) in self.robots.iter_mut().enumerate().filter(|(_, robot)| !robot.failed) {
+            match robot.tally {
+                Some(tally) => {
+                    robot.stats = tally.stats;
+                    robot.map = (tally.map.nodes, tally.map.sensed, tally.map.edges);
+                    told.push((r, vec![finish.clone()]));
+                }
+                None => messages.push((r, vec![finish.clone()])),
+            }
+        }
+        if messages.is_empty() && told.is_empty() {
             self.stage = Stage::Done;
             return Next::Done;
         }
-        Next::Turn(Turn { messages, finishing: true })
+        Next::Turn(Turn { messages, finishing: true, told })
     }
 
     /// The summary of the run so far (complete once `Next::Done` was returned).

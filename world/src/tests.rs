@@ -20,9 +20,9 @@ fn a_reply_to_another_turn_is_named_with_the_step_and_round_it_claims() {
     let replies = (0..n)
         .map(|r| {
             let reply = match r {
-                0 => ToWorld::Outbox { step: 2, round: 5, radio: Vec::new(), action: None },
-                1 => ToWorld::Action { step: 0, action: protocol::Action::STAY },
-                _ => ToWorld::Outbox { step: 0, round: 0, radio: Vec::new(), action: None },
+                0 => ToWorld::Outbox { step: 2, round: 5, radio: Vec::new(), action: None, tally: None },
+                1 => ToWorld::Action { step: 0, action: protocol::Action::STAY, tally: None },
+                _ => ToWorld::Outbox { step: 0, round: 0, radio: Vec::new(), action: None, tally: None },
             };
             (r, Answer::Message(reply))
         })
@@ -62,11 +62,11 @@ fn a_radio_message_beyond_what_it_can_mean_is_dropped_and_counted() {
     let not_a_node = protocol::Radio::Want(vec![NodeId(n_nodes)]);
     let radio =
         [too_long, hello.clone(), not_a_node].into_iter().map(|body| RadioMessage { to: Vec::new(), body }).collect();
-    let mut replies = vec![(0, Answer::Message(ToWorld::Outbox { step: 0, round: 0, radio, action: None }))];
-    replies.extend(
-        (1..world.n_robots())
-            .map(|r| (r, Answer::Message(ToWorld::Outbox { step: 0, round: 0, radio: Vec::new(), action: None }))),
-    );
+    let mut replies =
+        vec![(0, Answer::Message(ToWorld::Outbox { step: 0, round: 0, radio, action: None, tally: None }))];
+    replies.extend((1..world.n_robots()).map(|r| {
+        (r, Answer::Message(ToWorld::Outbox { step: 0, round: 0, radio: Vec::new(), action: None, tally: None }))
+    }));
     let Next::Turn(turn) = world.on_replies(replies) else { panic!("the run goes on") };
     let summary = world.summary(Timing::default());
     assert_eq!(summary.bad_messages, 2);
@@ -100,7 +100,10 @@ fn an_outbox_of_more_transmissions_than_the_map_can_mean_is_cut() {
     let mut world = started(AlgoSpec::talking("hpr"));
     let most = world.bounds().max_radio_messages();
     let radio = vec![RadioMessage { to: Vec::new(), body: protocol::Radio::Reply }; most + 5];
-    world.on_replies(vec![(0, Answer::Message(ToWorld::Outbox { step: 0, round: 0, radio, action: None }))]);
+    world.on_replies(vec![(
+        0,
+        Answer::Message(ToWorld::Outbox { step: 0, round: 0, radio, action: None, tally: None }),
+    )]);
     let summary = world.summary(Timing::default());
     assert_eq!(summary.bad_messages, 5);
     assert_eq!(summary.violations.len(), 1);
@@ -125,7 +128,7 @@ fn outboxes(world: &World, turn: &Turn, action: impl Fn(usize) -> Option<Action>
                 Some(ToAgent::Round { round, .. }) => *round,
                 other => panic!("robot {r} was sent {other:?}, not a round"),
             };
-            (r, Answer::Message(ToWorld::Outbox { step, round, radio: Vec::new(), action: action(r) }))
+            (r, Answer::Message(ToWorld::Outbox { step, round, radio: Vec::new(), action: action(r), tally: None }))
         })
         .collect()
 }
@@ -211,7 +214,8 @@ fn actions_given_in_the_last_plan_round_need_no_act() {
         if step == 0 {
             assert_eq!(decoded(&next), vec![(3, vec![ToAgent::Act { step: 0 }])]);
             let action = Action { move_to: None, supports: Some(RobotId(5)) };
-            let Next::Turn(after) = world.on_replies(vec![(3, Answer::Message(ToWorld::Action { step: 0, action }))])
+            let Next::Turn(after) =
+                world.on_replies(vec![(3, Answer::Message(ToWorld::Action { step: 0, action, tally: None }))])
             else {
                 panic!()
             };
@@ -229,4 +233,45 @@ fn actions_given_in_the_last_plan_round_need_no_act() {
         texts.iter().filter(|t| t.contains("an action in the Outbox of exchange round 0")).count() == 2,
         "{texts:?}"
     );
+}
+
+/// `Finish` is told to every robot, but only a robot whose last action carried no tally must
+/// answer it: the others' counters and map sizes in the summary are their last tallies.
+#[test]
+fn finish_waits_only_for_robots_whose_last_action_carried_no_tally() {
+    use protocol::{AgentStats, MapCounts, Tally};
+    let scenario = scenarios::builtin_default();
+    let mut world = World::new(&scenario, WorldConfig::new(AlgoSpec::silent("naive"), 1), None).unwrap();
+    let n = world.n_robots();
+    let tally = |r: usize, step: u32| Tally {
+        stats: AgentStats { replans_individual: 10 * r as u32 + step, ..AgentStats::default() },
+        map: MapCounts { nodes: r as u32 + 1, sensed: 1, edges: 2 },
+    };
+    // Every robot stays until the run ends as stalled; robot 2 never gives a tally.
+    let mut turn = world.start();
+    while !turn.finishing {
+        let step = world.step();
+        let replies = turn
+            .robots()
+            .map(|r| {
+                let tally = (r != 2).then(|| tally(r, step));
+                (r, Answer::Message(ToWorld::Action { step, action: Action::STAY, tally }))
+            })
+            .collect();
+        let Next::Turn(next) = world.on_replies(replies) else { panic!("the Finish round comes first") };
+        turn = next;
+    }
+    let last = world.step() - 1;
+    assert_eq!(turn.robots().collect::<Vec<_>>(), vec![2]);
+    assert_eq!(turn.told.iter().map(|(r, _)| *r).collect::<Vec<_>>(), (0..n).filter(|&r| r != 2).collect::<Vec<_>>());
+    let done = ToWorld::Done {
+        stats: AgentStats { replans_individual: 99, ..AgentStats::default() },
+        map: MapCounts { nodes: 7, sensed: 0, edges: 0 },
+    };
+    assert_eq!(world.on_replies(vec![(2, Answer::Message(done))]), Next::Done);
+    let summary = world.summary(Timing::default());
+    for (r, robot) in summary.robots.iter().enumerate() {
+        let (replans, nodes) = if r == 2 { (99, 7) } else { (10 * r as u32 + last, r as u32 + 1) };
+        assert_eq!((robot.replans_individual, robot.map_nodes), (replans, nodes), "robot {r}");
+    }
 }
