@@ -24,8 +24,11 @@ const PER_ROBOT: u64 = 24 << 10;
 /// Bytes of one agent process besides its map and edge descriptions: binary pages it does not
 /// share, thread stacks, its bus segments. Measured at 10,000 nodes (64 agents): 8.7 MB in
 /// all for a robot that knew the map, of which 4.7 MB heap (map and descriptions), 1.6 MB of
-/// bus segments, 1.2 MB of stacks and 0.9 MB of the binary.
-const PER_PROCESS: u64 = 6 << 20;
+/// bus segments, 1.2 MB of stacks and 0.9 MB of the binary's relocated tables; the binary is
+/// linked without PIE since (`hpr/build.rs`), and those 0.9 MB are shared pages now: the median
+/// agent there went from 7.1 to 6.2 MB, and 10,000 nodes with 1000 agent processes from 14.1 to
+/// 12.1 GB summed (this model, with its slack: 15.0 GB).
+const PER_PROCESS: u64 = 5 << 20;
 /// Bytes per edge of an agent process's description index (a hash and a handle per entry).
 const PER_EDGE_INDEX: u64 = 16;
 /// Bytes per distance-table entry.
