@@ -171,26 +171,9 @@ fn run_agent<L: bus::AgentLink>(
                 if given != Some((*step, *action)) =>
             {
                 given = Some((*step, *action));
-                tracing::info!(
-                    step,
-                    robot,
-                    round,
-                    move_to = action.move_to.map(|n| n.0),
-                    supports = action.supports.map(|r| r.0),
-                    "action"
-                );
-                crate::logs::flush();
+                log_action(*step, robot, Some(*round), action);
             }
-            AgentNote::Answered(ToWorld::Action { step, action, .. }) => {
-                tracing::info!(
-                    step,
-                    robot,
-                    move_to = action.move_to.map(|n| n.0),
-                    supports = action.supports.map(|r| r.0),
-                    "action"
-                );
-                crate::logs::flush();
-            }
+            AgentNote::Answered(ToWorld::Action { step, action, .. }) => log_action(*step, robot, None, action),
             AgentNote::Answered(ToWorld::Done { stats, map }) => tracing::info!(
                 robot,
                 replans_individual = stats.replans_individual,
@@ -257,4 +240,18 @@ fn count_kinds<'a>(kinds: impl Iterator<Item = &'a str>) -> String {
         *counts.entry(kind).or_default() += 1;
     }
     counts.iter().map(|(k, n)| format!("{k}:{n}")).collect::<Vec<_>>().join(" ")
+}
+
+/// One line for an action the agent gave, in answer to `Act` or (`round`) in a plan round's
+/// outbox; flushed, so that a log cut short still shows the robot's last decision.
+fn log_action(step: u32, robot: usize, round: Option<u32>, action: &protocol::Action) {
+    tracing::info!(
+        step,
+        robot,
+        round,
+        move_to = action.move_to.map(|n| n.0),
+        supports = action.supports.map(|r| r.0),
+        "action"
+    );
+    crate::logs::flush();
 }
