@@ -232,7 +232,12 @@ fn run_world<L: WorldLink>(
             control
         },
         |robot, traffic| {
-            if let Traffic::ToWorld(ToWorld::Action { step, action, .. }) = traffic {
+            // An action at `Act`, or given in a plan round's outbox (the step's if that round
+            // ends the phase).
+            if let Traffic::ToWorld(
+                ToWorld::Action { step, action, .. } | ToWorld::Outbox { step, action: Some(action), .. },
+            ) = traffic
+            {
                 tracing::debug!(
                     step,
                     robot,

@@ -417,7 +417,7 @@ pub enum ToAgent {
     Act {
         step: u32,
     },
-    /// The run is over (or this robot is done). The world waits for the `Done` only of robots
+    /// The run is over. The world waits for the `Done` only of robots
     /// whose last answer carried no [`Tally`]; it may be gone before the others answer.
     Finish,
 }

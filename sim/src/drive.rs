@@ -232,9 +232,6 @@ pub fn drive_world<L: WorldLink>(
                 expected.remove(&idx);
             }
         }
-        if let Some(&(robot, theirs)) = world.refused_agents().first() {
-            return Err(DriveError::VersionMismatch { robot, theirs, ours: protocol::PROTOCOL_VERSION });
-        }
         next = if stopping && !finishing {
             // Answers of the interrupted turn are dropped: the world ends at the last
             // completed step and asks every live agent to finish.
@@ -242,6 +239,10 @@ pub fn drive_world<L: WorldLink>(
         } else {
             world.on_replies(replies)
         };
+        // An agent of another protocol version answered its `Setup` (the first turn's answers).
+        if let Some(&(robot, theirs)) = world.refused_agents().first() {
+            return Err(DriveError::VersionMismatch { robot, theirs, ours: protocol::PROTOCOL_VERSION });
+        }
         let batch = world.take_events();
         if !batch.is_empty() {
             on_events(&batch);
@@ -392,7 +393,7 @@ pub fn with_driver_counts(mut reply: ToWorld, planning: Duration, bad_frames: u3
 /// this thread while a heartbeat thread beats for answers that take long; otherwise rounds and
 /// `Act` (where a leader runs Alg. 2, and where a big group's exchange may take a while) are
 /// answered on a worker thread while this one sends heartbeats as messages. The time spent on
-/// the plan phase's first round and on `Act` is the agent's planning time.
+/// the plan phase's rounds and on `Act` is the agent's planning time ([`is_planning`]).
 pub fn drive_agent<L: AgentLink>(
     link: &mut L,
     options: &AgentDriveOptions,

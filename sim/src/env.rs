@@ -369,6 +369,10 @@ impl Env {
             steps.push((asked.robot, asked.step));
         }
         if self.auto_supports && chosen.iter().any(|c| *c) {
+            // The built-in robots' actions: given early in the last plan round, or at `Act`.
+            for (robot, action) in self.world.early_actions() {
+                actions[robot] = action;
+            }
             for (robot, reply) in &replies {
                 if let Answer::Message(ToWorld::Action { action, .. }) = reply {
                     actions[*robot] = *action;
@@ -550,14 +554,19 @@ impl Slot {
             if planning {
                 self.planning += t0.elapsed();
             }
-            outcome = match handled {
+            // One message of a turn's frames wants an answer; a refused `Setup`'s `Fault` comes
+            // first and then nothing: the first answer is the turn's.
+            match handled {
                 Err(_) => {
                     self.failed = true;
                     return Outcome::Failed("the agent panicked".into());
                 }
-                Ok(None) => Outcome::Silent,
-                Ok(Some(reply)) => Outcome::Reply(with_driver_counts(reply, self.planning, 0)),
-            };
+                Ok(None) => {}
+                Ok(Some(reply)) if matches!(outcome, Outcome::Silent) => {
+                    outcome = Outcome::Reply(with_driver_counts(reply, self.planning, 0))
+                }
+                Ok(Some(_)) => {}
+            }
         }
         outcome
     }

@@ -247,7 +247,9 @@ fn answer(slot: &mut Slot, frames: Vec<Frame>) -> Option<Result<Vec<u8>, String>
         let answerer = &mut slot.answerer;
         let handled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| answerer.handle(message)));
         match handled {
-            Ok(answer) => reply = answer,
+            // One message of a turn's frames wants an answer; a refused `Setup`'s `Fault` comes
+            // first and then nothing: the first answer is the turn's.
+            Ok(answer) => reply = reply.or(answer),
             Err(_) => {
                 slot.failed = true;
                 return Some(Err("the agent panicked".into()));

@@ -347,6 +347,31 @@ fn a_robot_that_stays_on_a_support_node_supports_with_auto_supports() {
     assert_eq!(supported.actions[1].supports, Some(0));
 }
 
+/// The same with robot 0 a built-in agent, which gives its action early (in the plan round's
+/// outbox, not at `Act`): the driven robot's automatic support still sees its crossing.
+#[test]
+fn auto_supports_see_a_built_in_robots_action_given_early() {
+    let scenario = scenarios::builtin("support-pays").unwrap();
+    let env_options = EnvOptions { auto_supports: true, ..EnvOptions::default() };
+    let mut env = Env::with_options(&scenario, &options("hpr"), &[false, true], env_options).unwrap();
+    let mut crossing = None;
+    for step in 0..8 {
+        if env.is_over() {
+            break;
+        }
+        let to = if step == 0 { Some(NodeId(6)) } else { None };
+        for event in env.act(&[(1, to)]).unwrap().events {
+            if event.positions[0] == 1 && event.next_positions[0] == 2 {
+                crossing = Some(event);
+            }
+        }
+    }
+    let crossing = crossing.expect("robot 0 crosses 1-2");
+    assert_eq!(crossing.positions[1], 6, "robot 1 waits on the support node");
+    assert_eq!(crossing.supports.len(), 1, "{crossing:?}");
+    assert_eq!((crossing.supports[0].supporter, crossing.supports[0].receiver), (1, 0));
+}
+
 #[test]
 fn robots_released_at_home_let_the_run_play_out() {
     // hpr-plus keeps robots at their goal as supporters, so they are asked every step: released

@@ -626,3 +626,18 @@ fn lossy_radio_still_brings_everyone_home() {
         assert!(output.summary.messages.dropped > 0);
     }
 }
+
+/// A built-in agent that cannot be built (a solver it does not have, through the library) refuses
+/// its `Setup` with a `Fault`, which reaches the world although `Setup` shares its turn with step
+/// 0's messages: every robot fails with the reason, and no step is played.
+#[test]
+fn a_refused_setup_fails_its_robot_in_one_process() {
+    let scenario = scenarios::builtin_default();
+    let options = sim::RunOptions { solver: "no-such-solver".into(), ..sim::RunOptions::default() };
+    let output = sim::run_scenario(&scenario, &options, |_| {}).unwrap();
+    let summary = output.summary;
+    assert_eq!(summary.steps, 0);
+    assert!(summary.robots.iter().all(|r| r.failed), "{:?}", summary.robots);
+    assert_eq!(summary.violations.len(), scenario.robots.len());
+    assert!(summary.violations.iter().all(|v| v.what.contains("unknown solver")), "{:?}", summary.violations);
+}

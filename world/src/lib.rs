@@ -434,6 +434,13 @@ impl World {
         &self.bounds
     }
 
+    /// The actions given in the outboxes of the plan round that ended this step's plan phase,
+    /// by robot: the robots that the `Act` turn in progress does not ask (until the step is
+    /// charged).
+    pub fn early_actions(&self) -> impl Iterator<Item = (usize, Action)> + '_ {
+        self.early_actions.iter().map(|&(robot, action, _)| (robot, action))
+    }
+
     /// The violations recorded so far, in the order they happened.
     pub fn violations(&self) -> &[Violation] {
         &self.violations
@@ -478,6 +485,11 @@ impl World {
         });
         if std::mem::take(&mut self.first_turn) {
             self.after_setup(&mut replies);
+            // Nobody left to play step 0 (every robot refused or was gone): the run ends before
+            // it, as it did when the setup was a turn of its own.
+            if self.participants.is_empty() && !matches!(self.stage, Stage::Finishing | Stage::Done) {
+                return self.begin_step();
+            }
         }
         match self.stage {
             Stage::Rounds { phase, round } => self.on_outboxes(phase, round, replies),
@@ -907,10 +919,12 @@ impl World {
         self.begin_step()
     }
 
-    /// The `Finish` round: every live robot is told; only those whose last action carried no
+    /// The `Finish` round: every live robot is told; only those whose last answer carried no
     /// tally (a program that leaves it out, a robot that never acted) must answer `Done`, and
-    /// the others' counters are those of their last action (an agent does nothing between its
-    /// last action and `Finish`, so they are the counters `Done` would give).
+    /// the others' counters are those of their last action. At the end of a run they are the
+    /// counters `Done` would give (an agent does nothing between its last action and `Finish`);
+    /// in a run interrupted in the middle of a turn they are those of the last completed step,
+    /// whatever the agents did in the turn that was cut short.
     fn end(&mut self, reason: EndReason) -> Next {
         self.end_reason = Some(reason);
         self.stage = Stage::Finishing;

@@ -275,3 +275,20 @@ fn finish_waits_only_for_robots_whose_last_action_carried_no_tally() {
         assert_eq!((robot.replans_individual, robot.map_nodes), (replans, nodes), "robot {r}");
     }
 }
+
+/// Every robot refusing its `Setup` ends the run before step 0, as when the setup was a turn
+/// of its own: no step is played.
+#[test]
+fn a_run_whose_every_robot_refuses_its_setup_plays_no_step() {
+    let scenario = scenarios::builtin_default();
+    let mut world = World::new(&scenario, WorldConfig::new(AlgoSpec::talking("hpr"), 1), None).unwrap();
+    let turn = world.start();
+    let refusals =
+        turn.robots().map(|r| (r, Answer::Message(ToWorld::Fault { reason: "no such solver".into() }))).collect();
+    assert_eq!(world.on_replies(refusals), Next::Done);
+    assert_eq!(world.step(), 0);
+    assert!(world.take_events().is_empty());
+    let summary = world.summary(Timing::default());
+    assert_eq!((summary.steps, summary.end_reason), (0, EndReason::AllFailed));
+    assert_eq!(summary.messages.rounds, 0);
+}

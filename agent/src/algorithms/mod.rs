@@ -57,7 +57,12 @@ pub struct Group<'a> {
     pub rng: &'a mut Stream,
 }
 
-/// A robot's decisions. One is made per robot at `Setup`; it may keep state across steps.
+/// A robot's decisions. One is made per robot at `Setup`; it may keep state across steps, in
+/// `plan_group`. `subgoal` and `scripted` may be asked more than once in a step on the same
+/// state: the agent chooses its action early, in a plan round's outbox, and chooses again if a
+/// later round brings something (it undoes what it changed, and restores the random stream).
+/// They must give the same answer to the same question, so keep no state in them that a second
+/// call would see.
 pub trait Policy: Send {
     /// Alg. 1: the node this robot heads to alone (its goal once its map holds a path there,
     /// otherwise a frontier node), or `None` to stay. Asked when the robot has no sub-goal or
