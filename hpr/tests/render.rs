@@ -354,7 +354,17 @@ fn a_large_run_plays_in_headless_chromium() {
         browser::Frames::from_times(&frames.as_array().unwrap().iter().filter_map(Value::as_f64).collect::<Vec<_>>());
     let shown = view(&mut chromium);
     assert_eq!(number(&shown, "step") as u64, steps, "playing did not reach the last step: {shown}");
-    let drawn = chromium.eval("document.getElementById('view').getAttribute('data-drawn-step')");
+    // The canvas draws the step the view shows on its next animation frame: wait for it.
+    let drawn_step =
+        |chromium: &mut Chromium| chromium.eval("document.getElementById('view').getAttribute('data-drawn-step')");
+    let mut drawn = drawn_step(&mut chromium);
+    for _ in 0..100 {
+        if drawn == json!(steps.to_string()) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        drawn = drawn_step(&mut chromium);
+    }
     assert_eq!(drawn, json!(steps.to_string()), "the canvas did not draw the last step");
     eprintln!(
         "128 robots, 1000 nodes: {} frames while playing, p50 {:.1} ms, p95 {:.1} ms",
