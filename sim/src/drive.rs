@@ -109,15 +109,21 @@ pub fn drive_world<L: WorldLink>(
     let mut beats = Vec::new();
     while let Next::Turn(turn) = next {
         let mut expected: BTreeSet<usize> = BTreeSet::new();
-        for (robot_idx, frames) in &turn.messages {
+        // Asked robots must answer; told ones (a `Finish` whose `Done` is not awaited) are sent
+        // their frames and not listened to.
+        let asked = turn.messages.iter().map(|m| (m, true));
+        for ((robot_idx, frames), answers) in asked.chain(turn.told.iter().map(|m| (m, false))) {
             if world.is_failed(*robot_idx) {
                 continue;
             }
-            expected.insert(*robot_idx);
+            if answers {
+                expected.insert(*robot_idx);
+            }
             for frame in frames {
                 tap(*robot_idx, Traffic::ToAgent(frame));
                 match link.send(*robot_idx, frame.contiguous(&mut outgoing)) {
                     Ok(()) => {}
+                    Err(BusError::AgentGone(_) | BusError::SendTimeout { .. }) if !answers => break,
                     Err(BusError::AgentGone(_)) => {
                         world.mark_failed(*robot_idx);
                         expected.remove(robot_idx);
@@ -132,20 +138,6 @@ pub fn drive_world<L: WorldLink>(
                         expected.remove(robot_idx);
                         break;
                     }
-                    Err(other) => return Err(other.into()),
-                }
-            }
-        }
-        // Told, not asked: what comes back is dropped (a robot not expected is not listened to).
-        for (robot_idx, frames) in &turn.told {
-            if world.is_failed(*robot_idx) {
-                continue;
-            }
-            for frame in frames {
-                tap(*robot_idx, Traffic::ToAgent(frame));
-                match link.send(*robot_idx, frame.contiguous(&mut outgoing)) {
-                    Ok(()) => {}
-                    Err(BusError::AgentGone(_) | BusError::SendTimeout { .. }) => break,
                     Err(other) => return Err(other.into()),
                 }
             }

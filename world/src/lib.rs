@@ -127,9 +127,9 @@ struct RobotState {
     supports_given: u32,
     supports_received: u32,
     arrival_step: Option<u32>,
-    stats: protocol::AgentStats,
-    map: (u32, u32, u32),
-    /// The counters and map its last action carried (`ToWorld::Action`'s tally).
+    /// The agent's counters and map size for the summary: its `Done`, or its last tally.
+    report: protocol::Tally,
+    /// The counters and map its latest answer carried (`ToWorld::Action`'s tally).
     tally: Option<protocol::Tally>,
     known: Known,
 }
@@ -498,8 +498,7 @@ impl World {
                 for (robot_idx, reply) in replies {
                     if let ToWorld::Done { stats, map } = reply {
                         let robot = &mut self.robots[robot_idx];
-                        robot.stats = stats;
-                        robot.map = (map.nodes, map.sensed, map.edges);
+                        robot.report = protocol::Tally { stats, map };
                     }
                 }
                 self.stage = Stage::Done;
@@ -933,8 +932,7 @@ impl World {
         for (r, robot) in self.robots.iter_mut().enumerate().filter(|(_, robot)| !robot.failed) {
             match robot.tally {
                 Some(tally) => {
-                    robot.stats = tally.stats;
-                    robot.map = (tally.map.nodes, tally.map.sensed, tally.map.edges);
+                    robot.report = tally;
                     told.push((r, vec![finish.clone()]));
                 }
                 None => messages.push((r, vec![finish.clone()])),
@@ -967,14 +965,14 @@ impl World {
                     supports_given: robot.supports_given,
                     supports_received: robot.supports_received,
                     arrival_step: robot.arrival_step,
-                    replans_individual: robot.stats.replans_individual,
-                    replans_group: robot.stats.replans_group,
-                    fallbacks: robot.stats.fallbacks,
-                    bad_messages: robot.stats.bad_messages,
-                    stale_messages: robot.stats.stale_messages,
-                    map_nodes: robot.map.0,
-                    map_sensed: robot.map.1,
-                    map_edges: robot.map.2,
+                    replans_individual: robot.report.stats.replans_individual,
+                    replans_group: robot.report.stats.replans_group,
+                    fallbacks: robot.report.stats.fallbacks,
+                    bad_messages: robot.report.stats.bad_messages,
+                    stale_messages: robot.report.stats.stale_messages,
+                    map_nodes: robot.report.map.nodes,
+                    map_sensed: robot.report.map.sensed,
+                    map_edges: robot.report.map.edges,
                 }
             })
             .collect();
@@ -1008,7 +1006,7 @@ impl World {
 
     /// Total planning time the agents reported, in microseconds.
     pub fn agents_planning_us(&self) -> u64 {
-        self.robots.iter().map(|r| r.stats.planning_us).sum()
+        self.robots.iter().map(|r| r.report.stats.planning_us).sum()
     }
 }
 
