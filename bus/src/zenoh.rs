@@ -77,6 +77,32 @@ const HEADER: usize = 9;
 /// hpr does not set itself: TLS certificates for `tls/` endpoints, interfaces, buffer sizes.
 pub const CONFIG_ENV: &str = "HPR_ZENOH_CONFIG";
 
+/// The variable Zenoh reads its runtime's threads from (`zenoh-runtime`'s `ZENOH_RUNTIME`).
+pub const RUNTIME_ENV: &str = "ZENOH_RUNTIME";
+
+/// One tokio worker thread for all of a session's Zenoh runtimes (receive, transmit, accept,
+/// network and application), where Zenoh's default is five runtimes with six worker threads.
+pub const ONE_RUNTIME_THREAD: &str =
+    "(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app))";
+
+/// Makes every Zenoh session of this process run on one worker thread
+/// ([`ONE_RUNTIME_THREAD`]) unless the user set [`RUNTIME_ENV`] themselves; the `hpr` binary
+/// calls it first thing in `main`, and its child processes inherit the setting.
+///
+/// Why: a lockstep turn is a frame down and an answer up per robot, and with Zenoh's default
+/// runtimes each crosses threads inside both sessions (the caller, the transmit runtime, the
+/// receive runtime of the other end). With one worker thread the paper-size run
+/// (`hpr bench run`) went from 13.9-18.9 to 10.4-14.1 ms on a 2-core machine, and
+/// `hpr bench bus --transport zenoh` ticked 18-45% faster from 2 to 128 agents. A world serving
+/// many agents on a many-core host may want more receive threads: set `ZENOH_RUNTIME`.
+///
+/// Call it before the process has other threads: it sets an environment variable.
+pub fn prefer_one_runtime_thread() {
+    if std::env::var_os(RUNTIME_ENV).is_none() {
+        std::env::set_var(RUNTIME_ENV, ONE_RUNTIME_THREAD);
+    }
+}
+
 /// How long a connection to a world may take to finish Zenoh's handshake (Zenoh's default is
 /// ten seconds; a joiner on loopback takes milliseconds, across a continent a fraction of a
 /// second).

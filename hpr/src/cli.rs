@@ -120,6 +120,9 @@ fn command() -> clap::Command {
 
 /// Runs the `hpr` command line with `extra` algorithms besides the built-in ones.
 pub fn main_with(extra: Vec<agent::algorithms::AlgorithmEntry>) -> ExitCode {
+    // First, while this is the only thread (it sets an environment variable).
+    #[cfg(feature = "zenoh")]
+    bus::zenoh::prefer_one_runtime_thread();
     if !extra.is_empty() && !agent::algorithms::install(extra) {
         eprintln!("hpr: an added algorithm has the name of another ({})", agent::algorithms::names());
         return ExitCode::from(exit::BAD_INPUT as u8);
