@@ -212,6 +212,23 @@ pub trait WorldLink {
     /// known to be gone.
     fn send(&mut self, to: AgentIdx, msg: &[u8]) -> Result<(), BusError>;
 
+    /// Sends the concatenation of `parts` as one message, as [`WorldLink::send`] does. A
+    /// transport that can copies each part once, straight to where the message goes (the
+    /// iceoryx2 bus: into the shared-memory sample); the others concatenate in `buffer` first.
+    fn send_parts<P: AsRef<[u8]>>(&mut self, to: AgentIdx, parts: &[P], buffer: &mut Vec<u8>) -> Result<(), BusError>
+    where
+        Self: Sized,
+    {
+        if let [only] = parts {
+            return self.send(to, only.as_ref());
+        }
+        buffer.clear();
+        for part in parts {
+            buffer.extend_from_slice(part.as_ref());
+        }
+        self.send(to, buffer)
+    }
+
     /// Receives the next message from any agent into `buf` (cleared first) and returns the
     /// sender, or `None` once `timeout` has passed without a message.
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<AgentIdx>, BusError>;
@@ -287,6 +304,22 @@ pub trait AgentLink {
         Ok(self.recv_into(&mut buf, timeout)?.map(|_| buf))
     }
 
+    /// Like [`AgentLink::recv_into`], handing the message's bytes to `read` and returning what
+    /// it returns. A transport that can lends them where they arrived, without a copy (the
+    /// iceoryx2 bus: in the shared-memory sample, `buf` untouched); the others receive into
+    /// `buf` first.
+    fn recv_with<R>(
+        &mut self,
+        buf: &mut Vec<u8>,
+        timeout: Duration,
+        read: impl FnOnce(&[u8]) -> R,
+    ) -> Result<Option<R>, BusError>
+    where
+        Self: Sized,
+    {
+        Ok(self.recv_into(buf, timeout)?.map(|_| read(buf)))
+    }
+
     /// Heartbeats that another thread can send while this link's thread computes an answer,
     /// out of band (the world learns them from [`WorldLink::take_heartbeats`]): then an agent's
     /// driver answers every message on the link's own thread. `None` (the default): heartbeats
@@ -346,6 +379,16 @@ impl Heartbeats {
 pub(crate) fn check_len(msg: &[u8], options: &BusOptions) -> Result<(), BusError> {
     if msg.len() > options.max_message_len {
         return Err(BusError::MessageTooLarge { len: msg.len(), max: options.max_message_len });
+    }
+    Ok(())
+}
+
+/// [`check_len`] for a message in parts.
+#[cfg_attr(not(feature = "iox"), allow(dead_code))]
+pub(crate) fn check_parts_len<P: AsRef<[u8]>>(parts: &[P], options: &BusOptions) -> Result<(), BusError> {
+    let len: usize = parts.iter().map(|p| p.as_ref().len()).sum();
+    if len > options.max_message_len {
+        return Err(BusError::MessageTooLarge { len, max: options.max_message_len });
     }
     Ok(())
 }

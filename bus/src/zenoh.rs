@@ -1007,6 +1007,26 @@ impl ZenohAgent {
         })
     }
 
+    /// Waits at most `timeout` for the world's next data frame and hands it, opened, to `read`.
+    fn recv_frame<R>(&mut self, timeout: Duration, read: impl FnOnce(&[u8]) -> R) -> Result<Option<R>, BusError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(data) = self.stash.pop_front() {
+                let answer = read(&data);
+                if let Some(count) = self.flow.read_one(self.options.buffer_size) {
+                    let _ = self.put(ACK, count, &[]);
+                }
+                return Ok(Some(answer));
+            }
+            if self.world_gone {
+                return Err(self.gone_error());
+            }
+            if !self.wait_event(deadline.saturating_duration_since(Instant::now()))? {
+                return Ok(None);
+            }
+        }
+    }
+
     /// Seals a frame with the uplink key and sends it.
     fn put(&self, kind: u8, number: u64, payload: &[u8]) -> Result<(), BusError> {
         let bytes = self.keys.up.seal(kind, number, payload);
@@ -1131,23 +1151,20 @@ impl AgentLink for ZenohAgent {
     }
 
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
-        buf.clear();
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Some(data) = self.stash.pop_front() {
-                buf.extend_from_slice(&data);
-                if let Some(count) = self.flow.read_one(self.options.buffer_size) {
-                    let _ = self.put(ACK, count, &[]);
-                }
-                return Ok(Some(buf.len()));
-            }
-            if self.world_gone {
-                return Err(self.gone_error());
-            }
-            if !self.wait_event(deadline.saturating_duration_since(Instant::now()))? {
-                return Ok(None);
-            }
-        }
+        self.recv_frame(timeout, |data| {
+            buf.clear();
+            buf.extend_from_slice(data);
+            data.len()
+        })
+    }
+
+    fn recv_with<R>(
+        &mut self,
+        _buf: &mut Vec<u8>,
+        timeout: Duration,
+        read: impl FnOnce(&[u8]) -> R,
+    ) -> Result<Option<R>, BusError> {
+        self.recv_frame(timeout, read)
     }
 
     fn heartbeats(&self) -> Option<Box<dyn crate::HeartbeatSource>> {

@@ -105,6 +105,44 @@ fn variable_sizes<H: Harness>(harness: &H) {
     );
 }
 
+/// A message sent in parts arrives as their concatenation, and an agent reading it where it
+/// lies (`recv_with`) sees the same bytes; long and short messages alternate, so that slots a
+/// long one used carry short ones after it.
+fn messages_in_parts_and_lent_bytes<H: Harness>(harness: &H) {
+    const SIZES: [usize; 8] = [1 << 20, 5, 300_000, 0, 2 << 20, 17, 70_000, 1];
+    harness.run(
+        1,
+        BusOptions::default(),
+        |world| {
+            let mut buffer = Vec::new();
+            for (round, &len) in SIZES.iter().enumerate() {
+                let whole = pattern(round as u32, len);
+                // Uneven parts, one of them empty.
+                let (a, rest) = whole.split_at(len / 3);
+                let (b, c) = rest.split_at(rest.len() / 2);
+                world.send_parts(0, &[a, &[], b, c], &mut buffer).unwrap();
+                let (_, echo) = world_recv(world);
+                assert!(echo == whole, "round {round}: the echo of {len} bytes in parts differs");
+            }
+            let too_long = vec![0u8; BusOptions::default().max_message_len / 2 + 1];
+            let refused = world.send_parts(0, &[&too_long[..], &too_long[..]], &mut buffer);
+            assert!(matches!(refused, Err(BusError::MessageTooLarge { .. })), "{refused:?}");
+        },
+        |agent| {
+            let mut buf = Vec::new();
+            for (round, &len) in SIZES.iter().enumerate() {
+                let same = agent
+                    .recv_with(&mut buf, WATCHDOG, |bytes| bytes == pattern(round as u32, len).as_slice())
+                    .unwrap()
+                    .expect("a message");
+                assert!(same, "round {round}: {len} bytes read where they lie differ");
+                agent.send(&pattern(round as u32, len)).unwrap();
+            }
+            Then::AwaitShutdown
+        },
+    );
+}
+
 /// 32 agents in lockstep: each tick the world broadcasts and every agent answers.
 fn many_agents<H: Harness>(harness: &H) {
     const N: usize = 32;
@@ -448,6 +486,10 @@ macro_rules! conformance {
             #[test]
             fn variable_sizes() {
                 super::variable_sizes(&$harness);
+            }
+            #[test]
+            fn messages_in_parts_and_lent_bytes() {
+                super::messages_in_parts_and_lent_bytes(&$harness);
             }
             #[test]
             fn many_agents() {

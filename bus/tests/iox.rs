@@ -359,3 +359,45 @@ fn empty_node_folders_a_crash_left_are_removed_once_a_minute_old() {
 fn now_secs() -> libc::time_t {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs() as libc::time_t
 }
+
+/// Bytes of memory the run's shared-memory files hold (their allocated blocks).
+fn shared_memory_held(prefix: &str) -> u64 {
+    use std::os::unix::fs::MetadataExt as _;
+    prefix_files(prefix).iter().filter_map(|path| std::fs::metadata(path).ok()).map(|m| m.blocks() * 512).sum()
+}
+
+#[test]
+fn a_long_frame_leaves_no_memory_behind_once_shorter_ones_follow() {
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let mut world = IoxWorld::create(&prefix, 1, BusOptions::default()).unwrap();
+    let long = vec![7u8; 4 << 20];
+    let (after_long, after_short) = thread::scope(|scope| {
+        let prefix = &prefix;
+        scope.spawn(move || {
+            let mut agent = IoxAgent::open(prefix, 0, BusOptions::default()).expect("opening the agent");
+            echo_until_world_gone(&mut agent);
+        });
+        world.wait_for_agents(WATCHDOG).unwrap();
+        let mut round_trip = |msg: &[u8]| {
+            world.send(0, msg).unwrap();
+            let (from, echoed) = world.recv(WATCHDOG).unwrap().expect("an echo");
+            assert_eq!((from, echoed.len()), (0, msg.len()));
+            assert!(echoed == msg, "the echo differs from what was sent");
+        };
+        round_trip(&long);
+        let after_long = shared_memory_held(prefix);
+        // Enough round trips that every slot the long frames used carries a short one.
+        for _ in 0..16 {
+            round_trip(b"short");
+        }
+        let after_short = shared_memory_held(prefix);
+        // The long frame again, in slots that gave its pages back: it reads back whole.
+        round_trip(&long);
+        drop(world);
+        (after_long, after_short)
+    });
+    assert!(after_long >= 8 << 20, "a 4 MB frame each way, yet the segments hold {after_long} bytes");
+    assert!(after_short < 1 << 20, "after short frames the segments still hold {after_short} bytes");
+    assert_clean_after_run(&prefix);
+}

@@ -95,8 +95,9 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CodecError> {
 
 /// An encoded message as a list of shared byte segments, whose concatenation is the message.
 /// The world builds every robot's round from one encoding per transmission, so a message heard
-/// by five hundred robots is five hundred references, not five hundred copies. A frame is
-/// copied into one buffer only where a transport needs that (a shared-memory sample).
+/// by five hundred robots is five hundred references, not five hundred copies. The iceoryx2
+/// bus copies the parts straight into the shared-memory sample (`WorldLink::send_parts`); the
+/// other transports join them in one buffer first.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Frame {
     parts: Vec<Arc<[u8]>>,

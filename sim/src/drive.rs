@@ -121,7 +121,7 @@ pub fn drive_world<L: WorldLink>(
             }
             for frame in frames {
                 tap(*robot_idx, Traffic::ToAgent(frame));
-                match link.send(*robot_idx, frame.contiguous(&mut outgoing)) {
+                match link.send_parts(*robot_idx, frame.parts(), &mut outgoing) {
                     Ok(()) => {}
                     Err(BusError::AgentGone(_) | BusError::SendTimeout { .. }) if !answers => break,
                     Err(BusError::AgentGone(_)) => {
@@ -277,8 +277,9 @@ pub struct AgentDriveOptions {
     pub heartbeat: Duration,
     /// The protocol version this agent speaks (tests pretend to be another build with it).
     pub protocol_version: u32,
-    /// After answering a message of at least this many bytes, drop the receive buffer and give
-    /// the memory freed back to the operating system (glibc's `malloc_trim`), so that an agent
+    /// After answering a message of at least this many bytes, drop the receive buffer (a
+    /// transport that lends the bytes, iceoryx2, needs none) and give the memory freed back to
+    /// the operating system (glibc's `malloc_trim`), so that an agent
     /// process's resident memory follows what it holds, not its largest message. `None`: keep
     /// it (in one process with many robots the allocator's cache is shared).
     pub release_after: Option<usize>,
@@ -411,7 +412,10 @@ enum Incoming {
 /// decode, and whether the world's `Finish` came (a goodbye before it ends the run early).
 #[derive(Default)]
 struct Inbox {
+    /// Where a transport that cannot lend a message's bytes receives it.
     buffer: Vec<u8>,
+    /// The length of the last message received.
+    last_len: usize,
     bad_frames: u32,
     finished: bool,
 }
@@ -425,8 +429,13 @@ fn next_message<L: AgentLink>(
     world_alive: &impl Fn() -> bool,
     note: &mut impl FnMut(AgentNote<'_>),
 ) -> Result<Incoming, DriveError> {
-    match link.recv_into(&mut inbox.buffer, options.poll) {
-        Ok(Some(_)) => {}
+    // Decoded where it arrived (in shared memory, over iceoryx2): no copy of a long frame.
+    let received = link.recv_with(&mut inbox.buffer, options.poll, |bytes| (bytes.len(), decode::<ToAgent>(bytes)));
+    let decoded = match received {
+        Ok(Some((len, decoded))) => {
+            inbox.last_len = len;
+            decoded
+        }
         Ok(None) if world_alive() => return Ok(Incoming::Nothing),
         // Gone after its `Finish`: the run is over.
         Ok(None) => return Ok(Incoming::Exit(if inbox.finished { AgentExit::Finished } else { AgentExit::WorldLost })),
@@ -434,8 +443,8 @@ fn next_message<L: AgentLink>(
             return Ok(Incoming::Exit(if inbox.finished { AgentExit::Finished } else { AgentExit::EndedEarly }))
         }
         Err(other) => return Err(other.into()),
-    }
-    let message: ToAgent = match decode(&inbox.buffer) {
+    };
+    let message = match decoded {
         Ok(message) => message,
         Err(error) => {
             inbox.bad_frames += 1;
@@ -603,7 +612,7 @@ fn drive_inline<L: AgentLink>(
                         return Ok(exit);
                     }
                 }
-                release_if_big(options, &mut inbox.buffer);
+                release_if_big(options, &mut inbox);
             }
         })();
         busy.stop(beats.thread());
@@ -693,15 +702,16 @@ fn drive_with_worker<L: AgentLink>(
                     return Ok(exit);
                 }
             }
-            release_if_big(options, &mut inbox.buffer);
+            release_if_big(options, &mut inbox);
         }
     })
 }
 
 /// See [`AgentDriveOptions::release_after`].
-fn release_if_big(options: &AgentDriveOptions, buffer: &mut Vec<u8>) {
-    if options.release_after.is_some_and(|big| buffer.len() >= big) {
-        *buffer = Vec::new();
+fn release_if_big(options: &AgentDriveOptions, inbox: &mut Inbox) {
+    if options.release_after.is_some_and(|big| inbox.last_len >= big) {
+        inbox.buffer = Vec::new();
+        inbox.last_len = 0;
         #[cfg(all(target_os = "linux", target_env = "gnu"))]
         // SAFETY: malloc_trim only returns free heap memory to the system.
         unsafe {

@@ -7,9 +7,8 @@ use iceoryx2::service::builder::event::EventOpenError;
 
 use super::{
     agents_of_up_wake, config_for, create_node, create_publisher, down_data, down_wake, poll_for_wake, receive_frame,
-    send_frame, service_name, up_data, DataPublisher, DataService, DataSubscriber, FrameHeader, Hello, Sent,
-    WakeListener, WakeNotifier, Woke, AGENT_SAFETY_SLICE, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START,
-    UP_WAKE,
+    service_name, up_data, DataService, DataSubscriber, FrameHeader, Hello, Outlet, Sent, WakeListener, WakeNotifier,
+    Woke, AGENT_SAFETY_SLICE, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE,
 };
 use crate::{check_len, AgentIdx, AgentLink, BusError, BusOptions, Heartbeat, HeartbeatSource, Peer};
 use std::os::fd::RawFd;
@@ -38,7 +37,7 @@ pub struct IoxAgent {
     up_data_name: String,
     down_subscriber: DataSubscriber,
     down_listener: WakeListener,
-    up_publisher: DataPublisher,
+    up_publisher: Outlet,
     /// Set during [`AgentLink::try_send`]: the publisher gives up at once on a full buffer.
     impatient: std::sync::Arc<std::sync::atomic::AtomicBool>,
     up_notifier: WakeNotifier,
@@ -193,7 +192,7 @@ impl IoxAgent {
 
     fn send_frame(&mut self, kind: u32, msg: &[u8]) -> Result<(), BusError> {
         let header = FrameHeader { seq: self.next_seq_out, agent_idx: self.agent_idx as u32, kind };
-        match send_frame(&self.up_publisher, &self.up_notifier, header, msg, &self.up_data_name)? {
+        match self.up_publisher.send(&self.up_notifier, header, msg, &self.up_data_name)? {
             Sent::Delivered => {
                 self.next_seq_out += 1;
                 Ok(())
@@ -204,10 +203,56 @@ impl IoxAgent {
     }
 
     /// The next downlink frame, with its index and sequence checked.
-    fn receive_checked(&mut self, buf: &mut Vec<u8>) -> Result<Option<FrameHeader>, BusError> {
-        let Some((header, _)) = receive_frame(&self.down_subscriber, buf, &self.down_data_name)? else {
-            return Ok(None);
-        };
+    /// Waits at most `timeout` for the world's next data frame and hands its payload to `read`
+    /// in the shared-memory sample (released right after). The world's BYE is acknowledged and
+    /// ends the link.
+    fn recv_frame<R>(&mut self, timeout: Duration, read: impl FnOnce(&[u8]) -> R) -> Result<Option<R>, BusError> {
+        if self.world_closed {
+            return Err(BusError::WorldGone);
+        }
+        // The clock is read only once a look came up empty.
+        let mut deadline = None;
+        loop {
+            let world_left = self.world_left();
+            let sample = self
+                .down_subscriber
+                .receive()
+                .map_err(|e| BusError::iceoryx(format!("receiving on {}", self.down_data_name), e))?;
+            if let Some(sample) = sample {
+                let header = *sample.user_header();
+                self.check_header(header)?;
+                if header.kind == KIND_BYE {
+                    drop(sample);
+                    self.world_closed = true;
+                    // The world may already have given up waiting; then nobody needs the ack.
+                    let _ = self.send_frame(KIND_BYE_ACK, &[]);
+                    return Err(BusError::WorldGone);
+                }
+                if header.kind != KIND_DATA {
+                    return Err(BusError::Protocol {
+                        peer: Peer::World,
+                        detail: format!("frame kind {} after START", header.kind),
+                    });
+                }
+                return Ok(Some(read(sample.payload())));
+            }
+            if world_left {
+                return Err(BusError::WorldGone);
+            }
+            let now = Instant::now();
+            let deadline = *deadline.get_or_insert(now + timeout);
+            if now >= deadline {
+                return Ok(None);
+            }
+            if self.wait_slice(deadline - now)? == Woke::Watched {
+                // The world process exited: the caller's liveness check says so.
+                return Ok(None);
+            }
+        }
+    }
+
+    /// Checks that a frame from the world is for this agent and the next in sequence.
+    fn check_header(&mut self, header: FrameHeader) -> Result<(), BusError> {
         if header.agent_idx as AgentIdx != self.agent_idx {
             return Err(BusError::Protocol {
                 peer: Peer::World,
@@ -218,6 +263,14 @@ impl IoxAgent {
             return Err(BusError::SequenceGap { peer: Peer::World, expected: self.next_seq_in, got: header.seq });
         }
         self.next_seq_in += 1;
+        Ok(())
+    }
+
+    fn receive_checked(&mut self, buf: &mut Vec<u8>) -> Result<Option<FrameHeader>, BusError> {
+        let Some((header, _)) = receive_frame(&self.down_subscriber, buf, &self.down_data_name)? else {
+            return Ok(None);
+        };
+        self.check_header(header)?;
         Ok(Some(header))
     }
 
@@ -281,42 +334,20 @@ impl AgentLink for IoxAgent {
     }
 
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
-        if self.world_closed {
-            return Err(BusError::WorldGone);
-        }
-        // The clock is read only once a look came up empty.
-        let mut deadline = None;
-        loop {
-            let world_left = self.world_left();
-            if let Some(header) = self.receive_checked(buf)? {
-                if header.kind == KIND_BYE {
-                    self.world_closed = true;
-                    buf.clear();
-                    // The world may already have given up waiting; then nobody needs the ack.
-                    let _ = self.send_frame(KIND_BYE_ACK, &[]);
-                    return Err(BusError::WorldGone);
-                }
-                if header.kind != KIND_DATA {
-                    return Err(BusError::Protocol {
-                        peer: Peer::World,
-                        detail: format!("frame kind {} after START", header.kind),
-                    });
-                }
-                return Ok(Some(buf.len()));
-            }
-            if world_left {
-                return Err(BusError::WorldGone);
-            }
-            let now = Instant::now();
-            let deadline = *deadline.get_or_insert(now + timeout);
-            if now >= deadline {
-                return Ok(None);
-            }
-            if self.wait_slice(deadline - now)? == Woke::Watched {
-                // The world process exited: the caller's liveness check says so.
-                return Ok(None);
-            }
-        }
+        self.recv_frame(timeout, |payload| {
+            buf.clear();
+            buf.extend_from_slice(payload);
+            payload.len()
+        })
+    }
+
+    fn recv_with<R>(
+        &mut self,
+        _buf: &mut Vec<u8>,
+        timeout: Duration,
+        read: impl FnOnce(&[u8]) -> R,
+    ) -> Result<Option<R>, BusError> {
+        self.recv_frame(timeout, read)
     }
 
     fn heartbeats(&self) -> Option<Box<dyn HeartbeatSource>> {

@@ -256,18 +256,20 @@ fn create_node(config: &Config, name: &str) -> Result<Node<ipc::Service>, BusErr
 /// resizable segment costs each publisher, and each subscriber that maps it, a slot map of
 /// iceoryx2's 256 possible segments, about 300 KB of heap at each end (so about 600 KB per
 /// agent in the world). A static segment is a sparse file: only the pages a frame was written
-/// to are memory, as with a grown segment, and the rest is address space. Every message up to
-/// the longest `send` accepts fits, and a receiver never meets a segment it has not mapped.
+/// to are memory, as with a grown segment, and the rest is address space ([`Outlet`] gives
+/// back what a long frame left). Every message up to the longest `send` accepts fits, and a
+/// receiver never meets a segment it has not mapped.
 fn create_publisher(
     service: &DataService,
     options: &BusOptions,
     what: &str,
     impatient: std::sync::Arc<std::sync::atomic::AtomicBool>,
-) -> Result<DataPublisher, BusError> {
+) -> Result<Outlet, BusError> {
     let send_timeout = options.send_timeout;
-    service
+    let max_len = options.max_message_len.max(1);
+    let publisher = service
         .publisher_builder()
-        .initial_max_slice_len(options.max_message_len.max(1))
+        .initial_max_slice_len(max_len)
         .allocation_strategy(AllocationStrategy::Static)
         .max_loaned_samples(2)
         .set_backpressure_handler(move |info: &BackpressureInfo| {
@@ -278,7 +280,114 @@ fn create_publisher(
             }
         })
         .create()
-        .map_err(|e| BusError::iceoryx(format!("creating the publisher of {what}"), e))
+        .map_err(|e| BusError::iceoryx(format!("creating the publisher of {what}"), e))?;
+    Ok(Outlet { publisher, max_len, written: Vec::new() })
+}
+
+/// What a long frame may leave in a sample slot before the next frame there gives it back.
+const KEEP_WRITTEN: usize = 64 << 10;
+
+/// A link's publisher, and how far frames were written into each of its sample slots.
+///
+/// A slot's pages stay memory once a frame was written to them (the segment is a file in
+/// `/dev/shm`), for the writer and for the reader that mapped them. A link takes turns through
+/// a few slots, so without this each slot would keep the longest frame it ever held: at 10,000
+/// nodes about 2.5 MB a downlink and 1.3 MB an uplink, counted half to the agent and half to
+/// the world. When a slot is loaned again for a frame shorter by more than [`KEEP_WRITTEN`],
+/// the pages past the new frame are given back to the system (`MADV_REMOVE` punches them out
+/// of the file): a loaned slot is the publisher's alone, so no reader can be looking at them.
+pub(super) struct Outlet {
+    publisher: DataPublisher,
+    /// Bytes in each slot: at least `max_len` from the payload's start.
+    max_len: usize,
+    /// (payload address, bytes written there) per slot used so far; a handful.
+    written: Vec<(usize, usize)>,
+}
+
+impl Outlet {
+    /// Publishes one frame and wakes the receiver.
+    fn send(&mut self, notifier: &WakeNotifier, header: FrameHeader, msg: &[u8], what: &str) -> Result<Sent, BusError> {
+        self.send_parts(notifier, header, &[msg], what)
+    }
+
+    /// Publishes the concatenation of `parts` as one frame, each part copied once, straight into
+    /// the sample, and wakes the receiver.
+    fn send_parts<P: AsRef<[u8]>>(
+        &mut self,
+        notifier: &WakeNotifier,
+        header: FrameHeader,
+        parts: &[P],
+        what: &str,
+    ) -> Result<Sent, BusError> {
+        let len = parts.iter().map(|p| p.as_ref().len()).sum();
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(len)
+            .map_err(|e| BusError::iceoryx(format!("loaning {len} bytes on {what}"), e))?;
+        let payload = sample.payload_mut();
+        self.give_back_past(payload.as_mut_ptr() as usize, len);
+        let mut at = 0;
+        for part in parts {
+            let part = part.as_ref();
+            let into = &mut payload[at..at + part.len()];
+            // SAFETY: `into` is `part.len()` bytes of the loaned sample, which `part` (memory of
+            // this process's) cannot overlap; `u8` has no invalid values.
+            unsafe { std::ptr::copy_nonoverlapping(part.as_ptr(), into.as_mut_ptr().cast::<u8>(), part.len()) };
+            at += part.len();
+        }
+        *sample.user_header_mut() = header;
+        // SAFETY: the parts' lengths sum to the loaned length, and each byte was written above.
+        let sample = unsafe { sample.assume_init() };
+        match sample.send() {
+            Ok(0) => Ok(Sent::NoReceiver),
+            Ok(_) => {
+                // The data is in place before the notification, so a woken receiver finds it.
+                notifier.notify().map_err(|e| BusError::iceoryx(format!("notifying on {what}"), e))?;
+                Ok(Sent::Delivered)
+            }
+            Err(SendError::UnableToDeliver) => Ok(Sent::TimedOut),
+            Err(e) => Err(BusError::iceoryx(format!("sending on {what}"), e)),
+        }
+    }
+
+    /// Notes that `len` bytes are about to be written to the slot loaned at `payload`, and gives
+    /// back the pages an earlier, longer frame left past them.
+    fn give_back_past(&mut self, payload: usize, len: usize) {
+        if len == 0 {
+            // An empty slice's address need not be its slot's.
+            return;
+        }
+        let slot = match self.written.iter().position(|&(at, _)| at == payload) {
+            Some(slot) => slot,
+            None => {
+                self.written.push((payload, 0));
+                self.written.len() - 1
+            }
+        };
+        let before = std::mem::replace(&mut self.written[slot].1, len);
+        if before <= len + KEEP_WRITTEN {
+            return;
+        }
+        let page = page_size();
+        let start = (payload + len).next_multiple_of(page);
+        let end = (payload + before).next_multiple_of(page).min((payload + self.max_len) / page * page);
+        if start < end {
+            // SAFETY: [start, end) lies inside this slot's payload (`max_len` bytes from
+            // `payload`, page-aligned inwards past the `len` bytes about to be written), which
+            // is this publisher's alone while the slot is loaned: no reference into it exists,
+            // and a reader sees this slot again only once the next frame is sent.
+            // `MADV_REMOVE` on a shared writable mapping of a `/dev/shm` file frees those pages
+            // in the file; reading them later gives zeros. A failure only keeps the memory.
+            let _ = unsafe { libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_REMOVE) };
+        }
+    }
+}
+
+/// The system's page size.
+fn page_size() -> usize {
+    static PAGE: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    // SAFETY: sysconf has no preconditions.
+    *PAGE.get_or_init(|| usize::try_from(unsafe { libc::sysconf(libc::_SC_PAGESIZE) }).unwrap_or(4096).max(1))
 }
 
 /// What became of one send.
@@ -289,31 +398,6 @@ enum Sent {
     NoReceiver,
     /// The receiver's buffer stayed full for the whole send timeout.
     TimedOut,
-}
-
-/// Publishes one frame and wakes the receiver.
-fn send_frame(
-    publisher: &DataPublisher,
-    notifier: &WakeNotifier,
-    header: FrameHeader,
-    msg: &[u8],
-    what: &str,
-) -> Result<Sent, BusError> {
-    let mut sample = publisher
-        .loan_slice_uninit(msg.len())
-        .map_err(|e| BusError::iceoryx(format!("loaning {} bytes on {what}", msg.len()), e))?;
-    *sample.user_header_mut() = header;
-    let sample = sample.write_from_slice(msg);
-    match sample.send() {
-        Ok(0) => Ok(Sent::NoReceiver),
-        Ok(_) => {
-            // The data is in place before the notification, so a woken receiver finds it.
-            notifier.notify().map_err(|e| BusError::iceoryx(format!("notifying on {what}"), e))?;
-            Ok(Sent::Delivered)
-        }
-        Err(SendError::UnableToDeliver) => Ok(Sent::TimedOut),
-        Err(e) => Err(BusError::iceoryx(format!("sending on {what}"), e)),
-    }
 }
 
 /// Takes the next frame off the subscriber, copying its payload into `buf` (cleared first).

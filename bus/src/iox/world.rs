@@ -7,10 +7,9 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
 use super::{
-    config_for, create_node, create_publisher, down_data, down_wake, poll_for_wake, receive_frame, send_frame,
-    service_name, take_wakes, up_data, up_wake_notifiers, DataPublisher, DataService, DataSubscriber, FrameHeader,
-    Hello, Sent, WakeListener, WakeNotifier, Woke, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE,
-    WAIT_SLICE,
+    config_for, create_node, create_publisher, down_data, down_wake, poll_for_wake, receive_frame, service_name,
+    take_wakes, up_data, up_wake_notifiers, DataService, DataSubscriber, FrameHeader, Hello, Outlet, Sent,
+    WakeListener, WakeNotifier, Woke, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE, WAIT_SLICE,
 };
 use crate::memory::gone_indices;
 use crate::{check_len, AgentIdx, BusError, BusOptions, Peer, WorldLink};
@@ -62,7 +61,7 @@ pub struct IoxWorld {
 struct Downlink {
     /// The data service's name, for error messages.
     name: String,
-    publisher: DataPublisher,
+    publisher: Outlet,
     notifier: WakeNotifier,
     _data: DataService,
     _wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
@@ -408,9 +407,13 @@ impl IoxWorld {
     }
 
     fn send_frame_to(&mut self, agent_idx: AgentIdx, kind: u32, msg: &[u8]) -> Result<(), BusError> {
+        self.send_parts_to(agent_idx, kind, &[msg])
+    }
+
+    fn send_parts_to<P: AsRef<[u8]>>(&mut self, agent_idx: AgentIdx, kind: u32, parts: &[P]) -> Result<(), BusError> {
         let header = FrameHeader { seq: self.agents[agent_idx].next_seq_out, agent_idx: agent_idx as u32, kind };
-        let downlink = &self.downlinks[agent_idx];
-        match send_frame(&downlink.publisher, &downlink.notifier, header, msg, &downlink.name)? {
+        let downlink = &mut self.downlinks[agent_idx];
+        match downlink.publisher.send_parts(&downlink.notifier, header, parts, &downlink.name)? {
             Sent::Delivered => {
                 self.agents[agent_idx].next_seq_out += 1;
                 Ok(())
@@ -515,6 +518,20 @@ impl WorldLink for IoxWorld {
         }
         check_len(msg, &self.options)?;
         self.send_frame_to(to, KIND_DATA, msg)
+    }
+
+    fn send_parts<P: AsRef<[u8]>>(&mut self, to: AgentIdx, parts: &[P], _buffer: &mut Vec<u8>) -> Result<(), BusError> {
+        if to >= self.n_agents {
+            return Err(BusError::AgentOutOfRange { agent_idx: to, n_agents: self.n_agents });
+        }
+        if !self.ready {
+            return Err(BusError::NotReady("call IoxWorld::wait_for_agents before sending"));
+        }
+        if self.agents[to].gone {
+            return Err(BusError::AgentGone(to));
+        }
+        crate::check_parts_len(parts, &self.options)?;
+        self.send_parts_to(to, KIND_DATA, parts)
     }
 
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<AgentIdx>, BusError> {
