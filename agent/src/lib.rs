@@ -60,7 +60,6 @@ struct GroupPlan {
 
 /// One robot's agent. Before `Setup` it knows nothing and answers every message with the
 /// neutral reply (an empty outbox, staying, empty counters).
-#[derive(Default)]
 pub struct Agent {
     robot: Option<Box<Robot>>,
     /// The robot never runs Alg. 2 for a group it leads ([`Agent::set_leads`]).
@@ -69,8 +68,15 @@ pub struct Agent {
     never_acts_early: bool,
     /// Its `Setup` was refused (with a `Fault`): nothing else is answered.
     refused: bool,
-    /// Where its map keeps edge descriptions (shared with the other agents of the process).
+    /// Where its map keeps edge descriptions (its own, or shared with the other agents of the
+    /// process).
     pool: std::sync::Arc<pool::EdgePool>,
+}
+
+impl Default for Agent {
+    fn default() -> Agent {
+        Agent::new()
+    }
 }
 
 /// An agent after `Setup`.
@@ -131,8 +137,9 @@ pub struct Knowledge<'a> {
 }
 
 impl Agent {
+    /// An agent whose map has a pool of its own ([`pool::EdgePool::private`]).
     pub fn new() -> Agent {
-        Agent::default()
+        Agent::with_pool(pool::EdgePool::private())
     }
 
     /// An agent whose map shares `pool` with other agents' maps in this process (memory only:

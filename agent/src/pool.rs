@@ -3,7 +3,9 @@
 //! keep one copy of each description instead of a thousand; each map keeps a handle.
 //!
 //! Content-addressed: a map gets back exactly the bytes it put in, whoever else put the same
-//! bytes in first, so sharing changes no map and no decision, only memory. Handles depend on
+//! bytes in first, so sharing changes no map and no decision, only memory. A pool of one map
+//! ([`EdgePool::private`], an agent process's) keeps no index: a map puts each edge in once,
+//! and the index would cost more than the few equal descriptions it finds. Handles depend on
 //! the order in which descriptions arrived (threads may race to put one in) and are never
 //! compared or ordered: they are only ever read through.
 
@@ -21,6 +23,8 @@ pub type Handle = u32;
 struct Inner {
     /// Descriptions, each as a varint length and its bytes.
     arena: Vec<u8>,
+    /// Whether equal descriptions are looked for (`index` and `collided` stay empty if not).
+    shared: bool,
     index: HashMap<u64, Handle>,
     collided: HashMap<Box<[u8]>, Handle>,
 }
@@ -48,7 +52,8 @@ impl Inner {
     }
 
     fn intern(&mut self, bytes: &[u8]) -> Handle {
-        self.intern_under(digest(bytes), bytes)
+        let key = if self.shared { digest(bytes) } else { 0 };
+        self.intern_under(key, bytes)
     }
 
     /// [`Inner::intern`] with the hash given (tests make collisions with it).
@@ -59,6 +64,9 @@ impl Inner {
         let handle = Handle::try_from(self.arena.len()).expect("an edge pool below 4 GB");
         crate::map::put(&mut self.arena, bytes.len() as u64);
         self.arena.extend_from_slice(bytes);
+        if !self.shared {
+            return handle;
+        }
         match self.index.entry(key) {
             std::collections::hash_map::Entry::Vacant(slot) => {
                 slot.insert(handle);
@@ -72,14 +80,27 @@ impl Inner {
 }
 
 /// The pool. Cheap to share: `Arc<EdgePool>`.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct EdgePool {
     inner: RwLock<Inner>,
 }
 
+impl Default for EdgePool {
+    fn default() -> EdgePool {
+        EdgePool { inner: RwLock::new(Inner { shared: true, ..Inner::default() }) }
+    }
+}
+
 impl EdgePool {
+    /// A pool for the maps of many agents: equal descriptions are kept once.
     pub fn new() -> Arc<EdgePool> {
         Arc::new(EdgePool::default())
+    }
+
+    /// A pool for one map: descriptions are kept as they come, without an index (at 50,000
+    /// edges the index was about 1 MB of an agent process's 6).
+    pub fn private() -> Arc<EdgePool> {
+        Arc::new(EdgePool { inner: RwLock::new(Inner::default()) })
     }
 
     /// Puts descriptions in (one lock for all of them) and returns their handles.
@@ -132,11 +153,24 @@ mod tests {
         assert_eq!((reader.get(first[0]), reader.get(first[1])), (a, b));
     }
 
+    #[test]
+    fn a_private_pool_keeps_no_index_and_reads_back_exactly() {
+        let pool = EdgePool::private();
+        let a: &[u8] = &[1, 2, 3];
+        let b: &[u8] = &[4, 5];
+        let handles = pool.intern_all([a, b, a].into_iter());
+        let reader = pool.read();
+        assert_eq!(handles.iter().map(|&h| reader.get(h)).collect::<Vec<_>>(), [a, b, a]);
+        drop(reader);
+        let inner = pool.inner.read().unwrap();
+        assert!(inner.index.is_empty() && inner.collided.is_empty());
+    }
+
     /// Two descriptions whose hashes collide still get two handles, each its own bytes back,
     /// and each the same handle when it comes again.
     #[test]
     fn a_hash_collision_keeps_both_descriptions() {
-        let mut inner = Inner::default();
+        let mut inner = Inner { shared: true, ..Inner::default() };
         let (a, b): (&[u8], &[u8]) = (&[1, 2, 3], &[9, 9]);
         let handle_a = inner.intern_under(7, a);
         let handle_b = inner.intern_under(7, b);
