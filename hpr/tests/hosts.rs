@@ -564,3 +564,47 @@ fn two_network_namespaces_with_delay_and_loss_give_the_in_process_bytes() {
     assert_eq!(outcome(&served), outcome(&reference));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The names of the threads of an `hpr serve` once it listens, with `ZENOH_RUNTIME` set to
+/// `runtime` (or unset).
+#[cfg(target_os = "linux")]
+fn serving_threads(name: &str, runtime: Option<&str>) -> Vec<String> {
+    use std::io::BufRead as _;
+    let dir = scratch(name);
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let out = dir.join("served");
+    let mut cmd = Command::new(HPR);
+    cmd.args(["serve", "--listen", &endpoint, "--out", out.to_str().unwrap(), "--token", TOKEN]);
+    cmd.env("CI", "1").stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::null());
+    match runtime {
+        Some(runtime) => cmd.env("ZENOH_RUNTIME", runtime),
+        None => cmd.env_remove("ZENOH_RUNTIME"),
+    };
+    let mut procs = Procs(vec![cmd.spawn().unwrap()]);
+    let stdout = procs.0[0].stdout.take().unwrap();
+    let listening = std::io::BufReader::new(stdout).lines().map_while(Result::ok).any(|l| l.starts_with("waiting for"));
+    assert!(listening, "hpr serve ended before it listened");
+    let tasks = format!("/proc/{}/task", procs.0[0].id());
+    let names = std::fs::read_dir(&tasks)
+        .unwrap()
+        .filter_map(|task| std::fs::read_to_string(task.ok()?.path().join("comm")).ok())
+        .map(|name| name.trim().to_string())
+        .collect();
+    drop(procs);
+    std::fs::remove_dir_all(&dir).unwrap();
+    names
+}
+
+/// Zenoh's runtimes share one worker thread in an `hpr` process (fewer thread crossings per
+/// frame), unless the user set `ZENOH_RUNTIME`, which is then Zenoh's to read.
+#[cfg(target_os = "linux")]
+#[test]
+fn zenoh_runs_on_one_worker_thread_unless_the_user_sets_its_runtime() {
+    let zenoh_runtime = |name: &String| ["app-", "acc-", "net-", "rx-", "tx-"].iter().any(|p| name.starts_with(p));
+    let ours: Vec<String> = serving_threads("one-thread", None).into_iter().filter(zenoh_runtime).collect();
+    assert_eq!(ours, ["app-0"], "the Zenoh threads of a serving hpr");
+    let theirs = serving_threads("users-runtime", Some("(app: (worker_threads: 3))"));
+    let workers = theirs.iter().filter(|name| name.starts_with("app-")).count();
+    assert_eq!(workers, 3, "the user's ZENOH_RUNTIME asked for 3 application workers: {theirs:?}");
+    assert!(theirs.iter().any(|name| name.starts_with("acc-")), "{theirs:?}");
+}
