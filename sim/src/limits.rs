@@ -7,8 +7,8 @@
 //! node, the edge descriptions once per process), the world's record of every map (two bits per
 //! node and one per edge per robot), a leader's distance tables (at most
 //! `RhocaOptions::table_budget` entries, plus one table per robot), a fixed cost per agent, and
-//! for processes each agent's own edge descriptions and their index, and a fixed cost per
-//! process and its shared-memory buffers. At 1000 robots on 10,000 nodes it says 3.2 GB in one
+//! for processes each agent's own edge descriptions and a fixed cost per process and its
+//! shared-memory buffers. At 1000 robots on 10,000 nodes it says 3.2 GB in one
 //! process; the run's peak was 3.0 GB.
 
 use scenarios::Scenario;
@@ -22,15 +22,14 @@ pub struct TooBig(pub String);
 /// Bytes per robot that do not depend on the map (agent, exchange, world state, frames).
 const PER_ROBOT: u64 = 24 << 10;
 /// Bytes of one agent process besides its map and edge descriptions: binary pages it does not
-/// share, thread stacks, its bus segments. Measured at 10,000 nodes (64 agents): 8.7 MB in
-/// all for a robot that knew the map, of which 4.7 MB heap (map and descriptions), 1.6 MB of
-/// bus segments, 1.2 MB of stacks and 0.9 MB of the binary's relocated tables; the binary is
-/// linked without PIE since (`hpr/build.rs`), and those 0.9 MB are shared pages now: the median
-/// agent there went from 7.1 to 6.2 MB, and 10,000 nodes with 1000 agent processes from 14.1 to
-/// 12.1 GB summed (this model, with its slack: 15.0 GB).
-const PER_PROCESS: u64 = 5 << 20;
-/// Bytes per edge of an agent process's description index (a hash and a handle per entry).
-const PER_EDGE_INDEX: u64 = 16;
+/// share, thread stacks, its bus segments, a frame being decoded. Measured at 10,000 nodes (64
+/// agents, every robot knowing all 50,000 edges by the end): the median agent's peak 5.6-6.2 MB,
+/// of which about 3 MB are its map and descriptions; 3.6 MB at the last sample. An agent
+/// process's edge pool keeps no index (`agent::pool::EdgePool::private`), its bus gives back
+/// the pages long frames left in shared memory, and it decodes frames in place, so 10,000
+/// nodes with 1000 agent processes peaked at 8.3 GB summed (12.2 GB before those three; this
+/// model, with its slack: 10.7 GB).
+const PER_PROCESS: u64 = 3 << 20;
 /// Bytes per distance-table entry.
 const PER_TABLE_ENTRY: u64 = 24;
 /// Room left to everything the model does not count (allocator slack, transient messages).
@@ -45,11 +44,7 @@ pub fn estimate_bytes(scenario: &Scenario, processes: bool) -> u64 {
     let descriptions = (6 + 9 * scenario.n_types() as u64) * edges;
     let record = robots * (2 * nodes + edges) / 8;
     let tables = (tcgre::rhoca::DEFAULT_TABLE_BUDGET as u64 + robots * nodes * 2) * PER_TABLE_ENTRY;
-    let base = if processes {
-        robots * (map + descriptions + PER_EDGE_INDEX * edges + PER_PROCESS)
-    } else {
-        robots * map + descriptions
-    };
+    let base = if processes { robots * (map + descriptions + PER_PROCESS) } else { robots * map + descriptions };
     ((base + record + tables + robots * PER_ROBOT) as f64 * SLACK) as u64
 }
 
@@ -141,5 +136,9 @@ mod tests {
         let scenario = generate(&config);
         let needed = estimate_bytes(&scenario, false);
         assert!((2_500_000_000..6_000_000_000).contains(&needed), "{needed}");
+        // As processes: 8.3 GB measured (`hpr bench scale --cases 10000/1000@0.001
+        // --processes always`); the estimate is above it and within this machine's 24 GB.
+        let as_processes = estimate_bytes(&scenario, true);
+        assert!((8_300_000_000..20_000_000_000).contains(&as_processes), "{as_processes}");
     }
 }
