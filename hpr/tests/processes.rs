@@ -96,6 +96,22 @@ fn agent_pid(run_dir: &Path, id: usize) -> Option<u32> {
     })
 }
 
+/// [`agent_pid`] among the direct children of process `parent` (Linux's
+/// `/proc/PID/task/TID/children`), if that file can be read.
+fn child_agent_pid(parent: u32, run_dir: &Path, id: usize) -> Option<u32> {
+    let needle = run_dir.join(format!("agent-{id}.log")).to_string_lossy().into_owned();
+    let tasks = std::fs::read_dir(format!("/proc/{parent}/task")).ok()?;
+    tasks
+        .flatten()
+        .filter_map(|task| std::fs::read_to_string(task.path().join("children")).ok())
+        .flat_map(|children| children.split_whitespace().filter_map(|p| p.parse::<u32>().ok()).collect::<Vec<_>>())
+        .find(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .map(|c| String::from_utf8_lossy(&c).replace('\0', " ").contains(&needle))
+                .unwrap_or(false)
+        })
+}
+
 fn world_pid(run_dir: &Path) -> Option<u32> {
     processes_mentioning(run_dir).into_iter().find(|&pid| {
         std::fs::read(format!("/proc/{pid}/cmdline"))
@@ -330,7 +346,9 @@ fn a_killed_agent_is_marked_failed_and_the_others_finish() {
 fn signal_agent_at_birth(run_dir: &Path, id: usize, signal: i32, child: &mut Child) {
     let deadline = Instant::now() + WATCHDOG;
     loop {
-        if let Some(pid) = agent_pid(run_dir, id) {
+        // The launcher's children first (a few files): scanning all of /proc on a machine busy
+        // with other tests' processes can take longer than an agent takes to say hello.
+        if let Some(pid) = child_agent_pid(child.id(), run_dir, id).or_else(|| agent_pid(run_dir, id)) {
             unsafe { libc::kill(pid as i32, signal) };
             return;
         }
