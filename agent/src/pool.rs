@@ -58,8 +58,10 @@ impl Inner {
 
     /// [`Inner::intern`] with the hash given (tests make collisions with it).
     fn intern_under(&mut self, key: u64, bytes: &[u8]) -> Handle {
-        if let Some(handle) = self.find(key, bytes) {
-            return handle;
+        if self.shared {
+            if let Some(handle) = self.find(key, bytes) {
+                return handle;
+            }
         }
         let handle = Handle::try_from(self.arena.len()).expect("an edge pool below 4 GB");
         crate::map::put(&mut self.arena, bytes.len() as u64);

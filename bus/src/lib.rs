@@ -305,9 +305,9 @@ pub trait AgentLink {
     }
 
     /// Like [`AgentLink::recv_into`], handing the message's bytes to `read` and returning what
-    /// it returns. A transport that can lends them where they arrived, without a copy (the
-    /// iceoryx2 bus: in the shared-memory sample, `buf` untouched); the others receive into
-    /// `buf` first.
+    /// it returns. A transport that can lends them where they arrived, without a copy, and
+    /// leaves `buf` untouched (iceoryx2: the shared-memory sample; Zenoh: the opened frame); the
+    /// in-memory bus receives into `buf` first.
     fn recv_with<R>(
         &mut self,
         buf: &mut Vec<u8>,

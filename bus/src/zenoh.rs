@@ -80,26 +80,50 @@ pub const CONFIG_ENV: &str = "HPR_ZENOH_CONFIG";
 /// The variable Zenoh reads its runtime's threads from (`zenoh-runtime`'s `ZENOH_RUNTIME`).
 pub const RUNTIME_ENV: &str = "ZENOH_RUNTIME";
 
-/// One tokio worker thread for all of a session's Zenoh runtimes (receive, transmit, accept,
-/// network and application), where Zenoh's default is five runtimes with six worker threads.
-pub const ONE_RUNTIME_THREAD: &str =
+/// An agent's session: one tokio worker thread for all of Zenoh's runtimes (receive, transmit,
+/// accept, network and application), where Zenoh's default is five runtimes with six worker
+/// threads.
+pub const AGENT_RUNTIME: &str =
     "(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app))";
 
-/// Makes every Zenoh session of this process run on one worker thread
-/// ([`ONE_RUNTIME_THREAD`]) unless the user set [`RUNTIME_ENV`] themselves; the `hpr` binary
-/// calls it first thing in `main`, and its child processes inherit the setting.
+/// A world's session: as [`AGENT_RUNTIME`], but transmitting keeps a worker of its own. A
+/// world's session routes for the sessions connected to it, and a receive task that forwards to
+/// a link whose transmit queue is full waits for that queue's transmit task: on one shared
+/// worker that would be a deadlock (Zenoh's link code warns of it), here it is a wait.
+pub const WORLD_RUNTIME: &str = "(rx: (handover: app), acc: (handover: app), net: (handover: app))";
+
+/// Which end a process's Zenoh session is ([`prefer_runtime`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum End {
+    World,
+    Agent,
+}
+
+/// Sets this process's Zenoh runtime threads for `end` ([`WORLD_RUNTIME`], [`AGENT_RUNTIME`])
+/// unless the user set [`RUNTIME_ENV`] themselves (to anything but these two); the `hpr`
+/// binary calls it once it knows its command (`hpr agent`, `hpr join`: an agent; `hpr world`,
+/// `hpr serve`, `hpr bench`: a world).
 ///
 /// Why: a lockstep turn is a frame down and an answer up per robot, and with Zenoh's default
 /// runtimes each crosses threads inside both sessions (the caller, the transmit runtime, the
-/// receive runtime of the other end). With one worker thread the paper-size run
-/// (`hpr bench run`) went from 13.9-18.9 to 10.4-14.1 ms on a 2-core machine, and
-/// `hpr bench bus --transport zenoh` ticked 18-45% faster from 2 to 128 agents. A world serving
-/// many agents on a many-core host may want more receive threads: set `ZENOH_RUNTIME`.
+/// receive runtime of the other end). Measured on a 2-core machine, a paper-size run over Zenoh
+/// (`hpr bench run`) took 13.1-13.9 ms with the defaults, 10.4-11.1 ms with one thread at both
+/// ends and 10.9-11.4 ms with a transmit thread of its own at both ends (docs/scale.md has the
+/// figures for these settings). A world serving many agents on a host with many cores may do
+/// better with more receive threads: set `ZENOH_RUNTIME`.
 ///
-/// Call it before the process has other threads: it sets an environment variable.
-pub fn prefer_one_runtime_thread() {
-    if std::env::var_os(RUNTIME_ENV).is_none() {
-        std::env::set_var(RUNTIME_ENV, ONE_RUNTIME_THREAD);
+/// # Threads
+/// It sets an environment variable: call it while the process has no other thread (first
+/// thing in `main`). The setting reaches the process's children too.
+pub fn prefer_runtime(end: End) {
+    let runtime = match end {
+        End::World => WORLD_RUNTIME,
+        End::Agent => AGENT_RUNTIME,
+    };
+    // One of ours came from the parent (a launcher's world setting, say): not the user's.
+    let users = std::env::var_os(RUNTIME_ENV).filter(|v| v != WORLD_RUNTIME && v != AGENT_RUNTIME);
+    if users.is_none() {
+        std::env::set_var(RUNTIME_ENV, runtime);
     }
 }
 
@@ -1151,8 +1175,8 @@ impl AgentLink for ZenohAgent {
     }
 
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
+        buf.clear();
         self.recv_frame(timeout, |data| {
-            buf.clear();
             buf.extend_from_slice(data);
             data.len()
         })

@@ -8,7 +8,7 @@ use std::thread;
 use std::time::Duration;
 
 use bus::{AgentLink, BusError, BusOptions, IoxAgent, IoxWorld, WorldLink};
-use common::{assert_clean_after_run, prefix_files, PrefixGuard, WATCHDOG};
+use common::{assert_clean_after_run, pattern, prefix_files, PrefixGuard, WATCHDOG};
 
 fn short_open(timeout_ms: u64) -> BusOptions {
     BusOptions { open_timeout: Duration::from_millis(timeout_ms), ..BusOptions::default() }
@@ -372,7 +372,7 @@ fn a_long_frame_leaves_no_memory_behind_once_shorter_ones_follow() {
     let _guard = PrefixGuard(prefix.clone());
     let mut world = IoxWorld::create(&prefix, 1, BusOptions::default()).unwrap();
     let long = vec![7u8; 4 << 20];
-    let (after_long, after_short) = thread::scope(|scope| {
+    let (after_long, after_short, after_staircase) = thread::scope(|scope| {
         let prefix = &prefix;
         scope.spawn(move || {
             let mut agent = IoxAgent::open(prefix, 0, BusOptions::default()).expect("opening the agent");
@@ -394,10 +394,73 @@ fn a_long_frame_leaves_no_memory_behind_once_shorter_ones_follow() {
         let after_short = shared_memory_held(prefix);
         // The long frame again, in slots that gave its pages back: it reads back whole.
         round_trip(&long);
+        // Frames that shrink a little at a time (each by less than what is given back at once),
+        // then short ones: the pages of the longest are still given back.
+        for step in 1..=20 {
+            round_trip(&long[..long.len() - step * (60 << 10)]);
+        }
+        for _ in 0..16 {
+            round_trip(b"short");
+        }
+        let after_staircase = shared_memory_held(prefix);
         drop(world);
-        (after_long, after_short)
+        (after_long, after_short, after_staircase)
     });
     assert!(after_long >= 8 << 20, "a 4 MB frame each way, yet the segments hold {after_long} bytes");
     assert!(after_short < 1 << 20, "after short frames the segments still hold {after_short} bytes");
+    assert!(after_staircase < 1 << 20, "after shrinking frames the segments still hold {after_staircase} bytes");
+    assert_clean_after_run(&prefix);
+}
+
+/// Giving back a slot's pages touches that slot only: a long frame in flight in the slot beside
+/// it (sent, not yet read) reads back whole after a short frame took the slot a long one left.
+#[test]
+fn giving_back_a_slot_s_pages_leaves_a_frame_in_flight_whole() {
+    use std::sync::mpsc;
+    let prefix = bus::unique_prefix("bust");
+    let _guard = PrefixGuard(prefix.clone());
+    let mut world = IoxWorld::create(&prefix, 1, BusOptions::default()).unwrap();
+    // The agent reads as many frames as it is told to, and hands them back.
+    let (read, reads) = mpsc::channel::<usize>();
+    let (hand, got) = mpsc::channel::<Vec<u8>>();
+    thread::scope(|scope| {
+        let prefix = &prefix;
+        scope.spawn(move || {
+            let mut agent = IoxAgent::open(prefix, 0, BusOptions::default()).expect("opening the agent");
+            for count in reads {
+                for _ in 0..count {
+                    hand.send(agent.recv(WATCHDOG).unwrap().expect("a frame")).unwrap();
+                }
+            }
+            loop {
+                match agent.recv(WATCHDOG) {
+                    Ok(Some(_)) => continue,
+                    Ok(None) | Err(BusError::WorldGone) => return,
+                    Err(e) => panic!("agent: {e}"),
+                }
+            }
+        });
+        world.wait_for_agents(WATCHDOG).unwrap();
+        let long = |seed| pattern(seed, 3 << 20);
+        let take = |count: usize| -> Vec<Vec<u8>> {
+            read.send(count).unwrap();
+            (0..count).map(|_| got.recv_timeout(WATCHDOG).expect("the agent's frame")).collect()
+        };
+        world.send(0, &long(1)).unwrap();
+        assert!(take(1)[0] == long(1));
+        world.send(0, &long(2)).unwrap();
+        world.send(0, &long(3)).unwrap();
+        assert!(take(1)[0] == long(2));
+        // Short frames while long(3) waits: one of them takes the slot that held long(2) (once
+        // the publisher has taken that slot back), whose pages past its 5 bytes are given back.
+        for _ in 0..6 {
+            world.send(0, b"short").unwrap();
+        }
+        let frames = take(7);
+        assert!(frames[0] == long(3), "the frame in flight was damaged");
+        assert!(frames[1..].iter().all(|f| f == b"short"), "a short frame was damaged");
+        drop(read);
+        drop(world);
+    });
     assert_clean_after_run(&prefix);
 }

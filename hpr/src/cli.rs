@@ -118,11 +118,10 @@ fn command() -> clap::Command {
         .mut_subcommand("bench", |c| c.mut_subcommand("run", |r| r.mut_arg("algo", |a| a.value_parser(algo_values()))))
 }
 
-/// Runs the `hpr` command line with `extra` algorithms besides the built-in ones.
+/// Runs the `hpr` command line with `extra` algorithms besides the built-in ones. Call it first
+/// thing in `main`, before the process starts threads of its own: it may set `ZENOH_RUNTIME`
+/// (`bus::zenoh::prefer_runtime`).
 pub fn main_with(extra: Vec<agent::algorithms::AlgorithmEntry>) -> ExitCode {
-    // First, while this is the only thread (it sets an environment variable).
-    #[cfg(feature = "zenoh")]
-    bus::zenoh::prefer_one_runtime_thread();
     if !extra.is_empty() && !agent::algorithms::install(extra) {
         eprintln!("hpr: an added algorithm has the name of another ({})", agent::algorithms::names());
         return ExitCode::from(exit::BAD_INPUT as u8);
@@ -131,6 +130,16 @@ pub fn main_with(extra: Vec<agent::algorithms::AlgorithmEntry>) -> ExitCode {
         Ok(cli) => cli,
         Err(e) => e.exit(),
     };
+    // Zenoh's threads for this process's end of the bus (fewer than Zenoh's default). Still
+    // the only thread here: it sets an environment variable.
+    #[cfg(feature = "zenoh")]
+    match &cli.command {
+        Command::Agent(_) | Command::Join(_) | Command::BenchAgent { .. } => {
+            bus::zenoh::prefer_runtime(bus::zenoh::End::Agent)
+        }
+        Command::World(_) | Command::Serve(_) | Command::Bench(_) => bus::zenoh::prefer_runtime(bus::zenoh::End::World),
+        _ => {}
+    }
     let result = match cli.command {
         Command::Run(args) => run::exec(args),
         Command::Solve(args) => solve::exec(args),

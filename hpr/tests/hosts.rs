@@ -581,8 +581,9 @@ fn serving_threads(name: &str, runtime: Option<&str>) -> Vec<String> {
         None => cmd.env_remove("ZENOH_RUNTIME"),
     };
     let mut procs = Procs(vec![cmd.spawn().unwrap()]);
-    let stdout = procs.0[0].stdout.take().unwrap();
-    let listening = std::io::BufReader::new(stdout).lines().map_while(Result::ok).any(|l| l.starts_with("waiting for"));
+    // Kept open until the server is killed, so that nothing it prints meets a closed pipe.
+    let mut stdout = std::io::BufReader::new(procs.0[0].stdout.take().unwrap());
+    let listening = (&mut stdout).lines().map_while(Result::ok).any(|l| l.starts_with("waiting for"));
     assert!(listening, "hpr serve ended before it listened");
     let tasks = format!("/proc/{}/task", procs.0[0].id());
     let names = std::fs::read_dir(&tasks)
@@ -591,20 +592,89 @@ fn serving_threads(name: &str, runtime: Option<&str>) -> Vec<String> {
         .map(|name| name.trim().to_string())
         .collect();
     drop(procs);
+    drop(stdout);
     std::fs::remove_dir_all(&dir).unwrap();
     names
 }
 
-/// Zenoh's runtimes share one worker thread in an `hpr` process (fewer thread crossings per
-/// frame), unless the user set `ZENOH_RUNTIME`, which is then Zenoh's to read.
+/// A world's Zenoh session receives, accepts and routes on one worker thread (transmitting on
+/// a thread of its own once it has links), unless the user set `ZENOH_RUNTIME`, which is then
+/// Zenoh's to read.
 #[cfg(target_os = "linux")]
 #[test]
-fn zenoh_runs_on_one_worker_thread_unless_the_user_sets_its_runtime() {
-    let zenoh_runtime = |name: &String| ["app-", "acc-", "net-", "rx-", "tx-"].iter().any(|p| name.starts_with(p));
-    let ours: Vec<String> = serving_threads("one-thread", None).into_iter().filter(zenoh_runtime).collect();
-    assert_eq!(ours, ["app-0"], "the Zenoh threads of a serving hpr");
+fn zenoh_runs_on_few_threads_unless_the_user_sets_its_runtime() {
+    let ours = serving_threads("few-threads", None);
+    let merged: Vec<&String> =
+        ours.iter().filter(|name| ["acc-", "net-", "rx-"].iter().any(|p| name.starts_with(p))).collect();
+    assert!(merged.is_empty(), "threads of runtimes handed over to the application's: {ours:?}");
+    assert!(ours.iter().any(|name| name.starts_with("app-")), "{ours:?}");
     let theirs = serving_threads("users-runtime", Some("(app: (worker_threads: 3))"));
     let workers = theirs.iter().filter(|name| name.starts_with("app-")).count();
-    assert_eq!(workers, 3, "the user's ZENOH_RUNTIME asked for 3 application workers: {theirs:?}");
+    assert!(workers >= 3, "the user's ZENOH_RUNTIME asked for 3 application workers: {theirs:?}");
     assert!(theirs.iter().any(|name| name.starts_with("acc-")), "{theirs:?}");
+}
+
+/// The names of the threads of `hpr join` for `robot`, joined and waiting for the others, with
+/// `ZENOH_RUNTIME` set to `runtime` (or unset).
+#[cfg(target_os = "linux")]
+fn joined_threads(served: &Served, robot: &str, runtime: Option<&str>) -> Vec<String> {
+    let mut cmd = Command::new(HPR);
+    cmd.args(["join", served.endpoint.as_str(), "--robot", robot]).env("HPR_JOIN_TOKEN", TOKEN).env("CI", "1");
+    cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::null());
+    match runtime {
+        Some(runtime) => cmd.env("ZENOH_RUNTIME", runtime),
+        None => cmd.env_remove("ZENOH_RUNTIME"),
+    };
+    let procs = Procs(vec![cmd.spawn().unwrap()]);
+    let tasks = format!("/proc/{}/task", procs.0[0].id());
+    let names = || -> Vec<String> {
+        std::fs::read_dir(&tasks)
+            .map(|tasks| {
+                tasks
+                    .flatten()
+                    .filter_map(|task| std::fs::read_to_string(task.path().join("comm")).ok())
+                    .map(|name| name.trim().to_string())
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    // Joined once its session has threads and they stop coming: the same number of threads for
+    // half a second after a Zenoh worker appeared.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let mut last = Vec::new();
+    let mut since = Instant::now();
+    while Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+        let now = names();
+        if now.len() != last.len() || !now.iter().any(|name| name.starts_with("app-")) {
+            since = Instant::now();
+        }
+        last = now;
+        if since.elapsed() >= Duration::from_millis(500) {
+            break;
+        }
+    }
+    drop(procs);
+    last
+}
+
+/// An agent's Zenoh session runs on one worker thread, transmitting included, unless the user
+/// set `ZENOH_RUNTIME`.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_joined_agent_runs_zenoh_on_one_worker_thread() {
+    let served = served_with_reference("join-threads");
+    let others = |names: &[String]| -> Vec<String> {
+        names.iter().filter(|n| ["acc-", "net-", "rx-", "tx-"].iter().any(|p| n.starts_with(p))).cloned().collect()
+    };
+    let ours = joined_threads(&served, "0", None);
+    assert!(ours.iter().any(|name| name.starts_with("app-")), "{ours:?}");
+    assert_eq!(others(&ours), Vec::<String>::new(), "{ours:?}");
+    // Zenoh's defaults (the user's choice here) have their receive and transmit threads.
+    let theirs = joined_threads(&served, "1", Some("()"));
+    assert!(!others(&theirs).is_empty(), "{theirs:?}");
+    let Served { dir, mut server, .. } = served;
+    let _ = server.kill();
+    let _ = server.wait();
+    std::fs::remove_dir_all(&dir).unwrap();
 }

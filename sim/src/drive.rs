@@ -278,8 +278,8 @@ pub struct AgentDriveOptions {
     /// The protocol version this agent speaks (tests pretend to be another build with it).
     pub protocol_version: u32,
     /// After answering a message of at least this many bytes, drop the receive buffer (a
-    /// transport that lends the bytes, iceoryx2, needs none) and give the memory freed back to
-    /// the operating system (glibc's `malloc_trim`), so that an agent
+    /// transport that lends the bytes, iceoryx2 or Zenoh, needs none) and give the memory freed
+    /// back to the operating system (glibc's `malloc_trim`), so that an agent
     /// process's resident memory follows what it holds, not its largest message. `None`: keep
     /// it (in one process with many robots the allocator's cache is shared).
     pub release_after: Option<usize>,
@@ -429,7 +429,7 @@ fn next_message<L: AgentLink>(
     world_alive: &impl Fn() -> bool,
     note: &mut impl FnMut(AgentNote<'_>),
 ) -> Result<Incoming, DriveError> {
-    // Decoded where it arrived (in shared memory, over iceoryx2): no copy of a long frame.
+    // Decoded where it arrived (the shared-memory sample, the opened Zenoh frame): no copy.
     let received = link.recv_with(&mut inbox.buffer, options.poll, |bytes| (bytes.len(), decode::<ToAgent>(bytes)));
     let decoded = match received {
         Ok(Some((len, decoded))) => {

@@ -202,7 +202,6 @@ impl IoxAgent {
         }
     }
 
-    /// The next downlink frame, with its index and sequence checked.
     /// Waits at most `timeout` for the world's next data frame and hands its payload to `read`
     /// in the shared-memory sample (released right after). The world's BYE is acknowledged and
     /// ends the link.
@@ -266,6 +265,7 @@ impl IoxAgent {
         Ok(())
     }
 
+    /// The next downlink frame, with its index and sequence checked.
     fn receive_checked(&mut self, buf: &mut Vec<u8>) -> Result<Option<FrameHeader>, BusError> {
         let Some((header, _)) = receive_frame(&self.down_subscriber, buf, &self.down_data_name)? else {
             return Ok(None);
@@ -334,8 +334,8 @@ impl AgentLink for IoxAgent {
     }
 
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
+        buf.clear();
         self.recv_frame(timeout, |payload| {
-            buf.clear();
             buf.extend_from_slice(payload);
             payload.len()
         })

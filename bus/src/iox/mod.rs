@@ -329,14 +329,22 @@ impl Outlet {
         let mut at = 0;
         for part in parts {
             let part = part.as_ref();
-            let into = &mut payload[at..at + part.len()];
-            // SAFETY: `into` is `part.len()` bytes of the loaned sample, which `part` (memory of
-            // this process's) cannot overlap; `u8` has no invalid values.
+            let Some(into) = payload.get_mut(at..at + part.len()) else { break };
+            // SAFETY: `into` is `part.len()` bytes of the loaned sample (checked just above),
+            // which `part`, memory of this process's own, cannot overlap; `u8` has no invalid
+            // values.
             unsafe { std::ptr::copy_nonoverlapping(part.as_ptr(), into.as_mut_ptr().cast::<u8>(), part.len()) };
             at += part.len();
         }
+        if at != len {
+            // Parts whose length changed between two looks (an odd `AsRef`): nothing is sent.
+            return Err(BusError::Iceoryx {
+                operation: format!("writing {len} bytes on {what}"),
+                detail: format!("the frame's parts gave {at} bytes the second time they were read"),
+            });
+        }
         *sample.user_header_mut() = header;
-        // SAFETY: the parts' lengths sum to the loaned length, and each byte was written above.
+        // SAFETY: every one of the `len` loaned bytes was written above (`at == len`).
         let sample = unsafe { sample.assume_init() };
         match sample.send() {
             Ok(0) => Ok(Sent::NoReceiver),
@@ -354,7 +362,7 @@ impl Outlet {
     /// back the pages an earlier, longer frame left past them.
     fn give_back_past(&mut self, payload: usize, len: usize) {
         if len == 0 {
-            // An empty slice's address need not be its slot's.
+            // Nothing to keep track of for an empty frame (its address is still its slot's).
             return;
         }
         let slot = match self.written.iter().position(|&(at, _)| at == payload) {
@@ -364,10 +372,13 @@ impl Outlet {
                 self.written.len() - 1
             }
         };
-        let before = std::mem::replace(&mut self.written[slot].1, len);
+        let before = self.written[slot].1;
         if before <= len + KEEP_WRITTEN {
+            // Kept: the slot still holds pages up to the longer of the two.
+            self.written[slot].1 = before.max(len);
             return;
         }
+        self.written[slot].1 = len;
         let page = page_size();
         let start = (payload + len).next_multiple_of(page);
         let end = (payload + before).next_multiple_of(page).min((payload + self.max_len) / page * page);
