@@ -12,7 +12,7 @@ use super::{
     WakeListener, WakeNotifier, Woke, KIND_BYE, KIND_BYE_ACK, KIND_DATA, KIND_HELLO, KIND_START, UP_WAKE, WAIT_SLICE,
 };
 use crate::memory::gone_indices;
-use crate::{check_len, AgentIdx, BusError, BusOptions, Peer, WorldLink};
+use crate::{AgentIdx, BusError, BusOptions, Peer, WorldLink};
 
 /// Room in each service's node count for nodes that died and are not cleaned up yet.
 const SPARE_NODES: usize = 2;
@@ -507,17 +507,7 @@ impl WorldLink for IoxWorld {
     }
 
     fn send(&mut self, to: AgentIdx, msg: &[u8]) -> Result<(), BusError> {
-        if to >= self.n_agents {
-            return Err(BusError::AgentOutOfRange { agent_idx: to, n_agents: self.n_agents });
-        }
-        if !self.ready {
-            return Err(BusError::NotReady("call IoxWorld::wait_for_agents before sending"));
-        }
-        if self.agents[to].gone {
-            return Err(BusError::AgentGone(to));
-        }
-        check_len(msg, &self.options)?;
-        self.send_frame_to(to, KIND_DATA, msg)
+        self.send_parts(to, &[msg], &mut Vec::new())
     }
 
     fn send_parts<P: AsRef<[u8]>>(&mut self, to: AgentIdx, parts: &[P], _buffer: &mut Vec<u8>) -> Result<(), BusError> {
