@@ -611,7 +611,9 @@ fn zenoh_runs_on_few_threads_unless_the_user_sets_its_runtime() {
     let theirs = serving_threads("users-runtime", Some("(app: (worker_threads: 3))"));
     let workers = theirs.iter().filter(|name| name.starts_with("app-")).count();
     assert!(workers >= 3, "the user's ZENOH_RUNTIME asked for 3 application workers: {theirs:?}");
-    assert!(theirs.iter().any(|name| name.starts_with("acc-")), "{theirs:?}");
+    // Its other runtimes keep their threads (which of them has started by now depends on the
+    // machine's load: accepting, or the network's).
+    assert!(theirs.iter().any(|name| name.starts_with("acc-") || name.starts_with("net-")), "{theirs:?}");
 }
 
 /// The names of the threads of `hpr join` for `robot`, joined and waiting for the others, with
