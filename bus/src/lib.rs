@@ -375,20 +375,31 @@ impl Heartbeats {
     }
 }
 
-/// Checks the message length against the options; shared by both implementations.
+/// Checks the message length against the options; shared by every transport.
 pub(crate) fn check_len(msg: &[u8], options: &BusOptions) -> Result<(), BusError> {
-    if msg.len() > options.max_message_len {
-        return Err(BusError::MessageTooLarge { len: msg.len(), max: options.max_message_len });
-    }
-    Ok(())
+    check_total_len(msg.len(), options)
 }
 
 /// [`check_len`] for a message in parts.
 #[cfg_attr(not(feature = "iox"), allow(dead_code))]
 pub(crate) fn check_parts_len<P: AsRef<[u8]>>(parts: &[P], options: &BusOptions) -> Result<(), BusError> {
-    let len: usize = parts.iter().map(|p| p.as_ref().len()).sum();
+    check_total_len(parts.iter().map(|p| p.as_ref().len()).sum(), options)
+}
+
+fn check_total_len(len: usize, options: &BusOptions) -> Result<(), BusError> {
     if len > options.max_message_len {
         return Err(BusError::MessageTooLarge { len, max: options.max_message_len });
     }
     Ok(())
+}
+
+/// What `recv_into` hands a transport's lending receive: the bytes copied into `buf` (cleared
+/// first), their length returned.
+#[cfg_attr(not(any(feature = "iox", feature = "zenoh")), allow(dead_code))]
+pub(crate) fn copy_into(buf: &mut Vec<u8>) -> impl FnOnce(&[u8]) -> usize + '_ {
+    buf.clear();
+    move |bytes| {
+        buf.extend_from_slice(bytes);
+        bytes.len()
+    }
 }

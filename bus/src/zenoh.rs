@@ -1175,11 +1175,7 @@ impl AgentLink for ZenohAgent {
     }
 
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
-        buf.clear();
-        self.recv_frame(timeout, |data| {
-            buf.extend_from_slice(data);
-            data.len()
-        })
+        self.recv_frame(timeout, crate::copy_into(buf))
     }
 
     fn recv_with<R>(

@@ -565,6 +565,17 @@ fn two_network_namespaces_with_delay_and_loss_give_the_in_process_bytes() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The names of process `pid`'s threads (none if it is gone).
+#[cfg(target_os = "linux")]
+fn thread_names(pid: u32) -> Vec<String> {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else { return Vec::new() };
+    tasks
+        .flatten()
+        .filter_map(|task| std::fs::read_to_string(task.path().join("comm")).ok())
+        .map(|name| name.trim().to_string())
+        .collect()
+}
+
 /// The names of the threads of an `hpr serve` once it listens, with `ZENOH_RUNTIME` set to
 /// `runtime` (or unset).
 #[cfg(target_os = "linux")]
@@ -585,12 +596,8 @@ fn serving_threads(name: &str, runtime: Option<&str>) -> Vec<String> {
     let mut stdout = std::io::BufReader::new(procs.0[0].stdout.take().unwrap());
     let listening = (&mut stdout).lines().map_while(Result::ok).any(|l| l.starts_with("waiting for"));
     assert!(listening, "hpr serve ended before it listened");
-    let tasks = format!("/proc/{}/task", procs.0[0].id());
-    let names = std::fs::read_dir(&tasks)
-        .unwrap()
-        .filter_map(|task| std::fs::read_to_string(task.ok()?.path().join("comm")).ok())
-        .map(|name| name.trim().to_string())
-        .collect();
+    let names = thread_names(procs.0[0].id());
+    assert!(!names.is_empty(), "hpr serve's threads could not be read");
     drop(procs);
     drop(stdout);
     std::fs::remove_dir_all(&dir).unwrap();
@@ -628,18 +635,8 @@ fn joined_threads(served: &Served, robot: &str, runtime: Option<&str>) -> Vec<St
         None => cmd.env_remove("ZENOH_RUNTIME"),
     };
     let procs = Procs(vec![cmd.spawn().unwrap()]);
-    let tasks = format!("/proc/{}/task", procs.0[0].id());
-    let names = || -> Vec<String> {
-        std::fs::read_dir(&tasks)
-            .map(|tasks| {
-                tasks
-                    .flatten()
-                    .filter_map(|task| std::fs::read_to_string(task.path().join("comm")).ok())
-                    .map(|name| name.trim().to_string())
-                    .collect()
-            })
-            .unwrap_or_default()
-    };
+    let pid = procs.0[0].id();
+    let names = || thread_names(pid);
     // Joined once its session has threads and they stop coming: the same number of threads for
     // half a second after a Zenoh worker appeared.
     let deadline = Instant::now() + Duration::from_secs(20);

@@ -87,29 +87,27 @@ fn processes_mentioning(dir: &Path) -> Vec<u32> {
 
 /// Pids of the agent processes of the run in `run_dir`, by robot id.
 fn agent_pid(run_dir: &Path, id: usize) -> Option<u32> {
-    let log = run_dir.join(format!("agent-{id}.log"));
-    let needle = log.to_string_lossy().into_owned();
-    processes_mentioning(run_dir).into_iter().find(|&pid| {
-        std::fs::read(format!("/proc/{pid}/cmdline"))
-            .map(|c| String::from_utf8_lossy(&c).replace('\0', " ").contains(&needle))
-            .unwrap_or(false)
-    })
+    processes_mentioning(run_dir).into_iter().find(|&pid| is_agent(pid, run_dir, id))
+}
+
+/// Whether process `pid` is agent `id` of the run in `run_dir` (its command line names the
+/// agent's log).
+fn is_agent(pid: u32, run_dir: &Path, id: usize) -> bool {
+    let needle = run_dir.join(format!("agent-{id}.log")).to_string_lossy().into_owned();
+    std::fs::read(format!("/proc/{pid}/cmdline"))
+        .map(|c| String::from_utf8_lossy(&c).replace('\0', " ").contains(&needle))
+        .unwrap_or(false)
 }
 
 /// [`agent_pid`] among the direct children of process `parent` (Linux's
 /// `/proc/PID/task/TID/children`), if that file can be read.
 fn child_agent_pid(parent: u32, run_dir: &Path, id: usize) -> Option<u32> {
-    let needle = run_dir.join(format!("agent-{id}.log")).to_string_lossy().into_owned();
     let tasks = std::fs::read_dir(format!("/proc/{parent}/task")).ok()?;
     tasks
         .flatten()
         .filter_map(|task| std::fs::read_to_string(task.path().join("children")).ok())
         .flat_map(|children| children.split_whitespace().filter_map(|p| p.parse::<u32>().ok()).collect::<Vec<_>>())
-        .find(|pid| {
-            std::fs::read(format!("/proc/{pid}/cmdline"))
-                .map(|c| String::from_utf8_lossy(&c).replace('\0', " ").contains(&needle))
-                .unwrap_or(false)
-        })
+        .find(|&pid| is_agent(pid, run_dir, id))
 }
 
 fn world_pid(run_dir: &Path) -> Option<u32> {

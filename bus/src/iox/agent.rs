@@ -334,11 +334,7 @@ impl AgentLink for IoxAgent {
     }
 
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
-        buf.clear();
-        self.recv_frame(timeout, |payload| {
-            buf.extend_from_slice(payload);
-            payload.len()
-        })
+        self.recv_frame(timeout, crate::copy_into(buf))
     }
 
     fn recv_with<R>(
