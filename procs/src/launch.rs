@@ -306,6 +306,10 @@ fn supervise(
         }
     }
     let mut exited = Vec::new();
+    // Children whose pidfd said "exited" before they could be reaped (a process's pidfd can
+    // become readable when its main thread ends, while its other threads are still ending):
+    // looked at again every turn, since their pidfd is no longer watched.
+    let mut unreaped: Vec<u64> = Vec::new();
     let status = loop {
         if failed_to_start {
             let _ = world.child.kill();
@@ -334,15 +338,24 @@ fn supervise(
                 exited.extend(0..agents.len() as u64);
             }
         }
+        exited.append(&mut unreaped);
+        exited.sort_unstable();
+        exited.dedup();
         if exited.contains(&WORLD_KEY) {
-            if let Ok(Some(status)) = world.child.try_wait() {
-                break status;
+            match world.child.try_wait() {
+                Ok(Some(status)) => break status,
+                _ if watch.is_some() => unreaped.push(WORLD_KEY),
+                _ => {}
             }
         }
         for &key in exited.iter().filter(|&&k| k != WORLD_KEY) {
             let agent_idx = key as usize;
             let Some(child) = agents.get_mut(agent_idx).and_then(Option::as_mut) else { continue };
-            if let Ok(Some(status)) = child.try_wait() {
+            let reaped = child.try_wait();
+            if watch.is_some() && !matches!(reaped, Ok(Some(_))) {
+                unreaped.push(key);
+            }
+            if let Ok(Some(status)) = reaped {
                 if finishing {
                     tracing::debug!(robot = agent_idx, %status, "agent exited after the goodbye");
                 } else if !reported_dead[agent_idx] {
