@@ -687,9 +687,8 @@ impl Exchange {
                     continue;
                 }
                 piece.add_node(map, other, &lacking);
-                let info = edges.edge_info(edge);
-                piece.bytes += encoded_len(&info).unwrap_or(64);
-                piece.delta.edges.push(info);
+                edges.push_edge(edge, &mut piece.delta.edges);
+                piece.bytes += piece.delta.edges.last().map_or(64, |info| encoded_len(&info).unwrap_or(64));
             }
         }
         // The nodes of every piece (each piece's once: adding them after every star made this
@@ -796,6 +795,8 @@ impl PieceBuilder {
         self.nodes.clear();
         self.edges.clear();
         self.bytes = 0;
+        // A piece waits in the queue until airtime: no room beyond its values.
+        self.delta.edges.shrink_to_fit();
         std::mem::take(&mut self.delta)
     }
 }

@@ -16,7 +16,7 @@
 
 use crate::pool::{EdgePool, Handle, PoolReader};
 use protocol::bits::BitSet;
-use protocol::{Digest, EdgeInfo, MapCounts, MapDelta, NodeId, NodeInfo};
+use protocol::{Digest, EdgeInfo, EdgeList, EdgeRef, MapCounts, MapDelta, NodeId, NodeInfo};
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::Arc;
@@ -234,8 +234,15 @@ impl PartialMap {
         let mut sensed: Vec<NodeId> = self.sensed_log.iter().map(|&l| self.ids[l as usize]).collect();
         sensed.sort_unstable();
         let reader = self.reader();
-        let mut edges: Vec<EdgeInfo> = (0..self.ends.len() as u32).map(|e| reader.edge_info(e)).collect();
-        edges.sort_by_key(EdgeInfo::key);
+        let mut order: Vec<u32> = (0..self.ends.len() as u32).collect();
+        order.sort_by_key(|&e| {
+            let [a, b] = self.ends[e as usize];
+            (self.ids[a as usize], self.ids[b as usize])
+        });
+        let mut edges = EdgeList::new();
+        for e in order {
+            reader.push_edge(e, &mut edges);
+        }
         MapDelta { nodes, sensed, edges }
     }
 
@@ -433,16 +440,30 @@ impl MapReader<'_> {
 
     /// Edge `edge` as it goes on the wire.
     pub fn edge_info(&self, edge: u32) -> EdgeInfo {
+        let mut list = EdgeList::new();
+        self.push_edge(edge, &mut list);
+        list.last().expect("just pushed").to_info()
+    }
+
+    /// Appends edge `edge` to `list`, as it goes on the wire, built in place.
+    pub fn push_edge(&self, edge: u32, list: &mut EdgeList) {
         let map = self.map;
         let [a, b] = map.ends[edge as usize];
         let bytes = self.pool.get(map.data[edge as usize]);
-        let mut at = 0;
-        let cost = (0..map.n_types).map(|_| get_signed(bytes, &mut at)).collect();
-        let n_support = get(bytes, &mut at) as usize;
-        let support: Vec<NodeId> = (0..n_support).map(|_| NodeId(get(bytes, &mut at) as u32)).collect();
-        let n_c_hat = if support.is_empty() { 0 } else { map.n_types * map.n_types };
-        let c_hat = (0..n_c_hat).map(|_| get_signed(bytes, &mut at)).collect();
-        EdgeInfo { u: map.ids[a as usize], v: map.ids[b as usize], cost, support, c_hat }
+        list.push_with(map.ids[a as usize], map.ids[b as usize], |w| {
+            let mut at = 0;
+            for _ in 0..map.n_types {
+                w.cost(get_signed(bytes, &mut at));
+            }
+            let n_support = get(bytes, &mut at) as usize;
+            for _ in 0..n_support {
+                w.support(NodeId(get(bytes, &mut at) as u32));
+            }
+            let n_c_hat = if n_support == 0 { 0 } else { map.n_types * map.n_types };
+            for _ in 0..n_c_hat {
+                w.c_hat(get_signed(bytes, &mut at));
+            }
+        });
     }
 }
 
@@ -467,7 +488,7 @@ impl protocol::rules::MergeTarget for Merging<'_> {
         }
     }
 
-    fn add_edge(&mut self, edge: &EdgeInfo) {
+    fn add_edge(&mut self, edge: &EdgeRef<'_>) {
         let (a, b) = (self.map.local[&edge.u], self.map.local[&edge.v]);
         if self.map.edge_between(a, b).is_some() {
             return;
@@ -487,15 +508,15 @@ impl protocol::rules::MergeTarget for Merging<'_> {
     }
 }
 
-fn describe(edge: &EdgeInfo, bytes: &mut Vec<u8>) {
-    for &cost in &edge.cost {
+fn describe(edge: &EdgeRef<'_>, bytes: &mut Vec<u8>) {
+    for &cost in edge.cost {
         put_signed(bytes, cost);
     }
     put(bytes, edge.support.len() as u64);
-    for support in &edge.support {
+    for support in edge.support {
         put(bytes, u64::from(support.0));
     }
-    for &c in &edge.c_hat {
+    for &c in edge.c_hat {
         put_signed(bytes, c);
     }
 }
@@ -580,8 +601,9 @@ mod tests {
     fn malformed_items_are_skipped_and_counted() {
         let mut map = PartialMap::new(1);
         let mut bad = delta(&[0, 1], &[5], &[(1, 0)]);
-        bad.edges.push(EdgeInfo { u: NodeId(0), v: NodeId(1), cost: vec![1, 2], support: vec![], c_hat: vec![] });
-        bad.edges.push(edge(0, 9));
+        bad.edges
+            .push(EdgeInfo { u: NodeId(0), v: NodeId(1), cost: vec![1, 2], support: vec![], c_hat: vec![] }.view());
+        bad.edges.push(edge(0, 9).view());
         bad.nodes.push(NodeInfo { id: NodeId(3), x: f64::NAN, y: 0.0 });
         let outcome = map.merge(&bad);
         assert_eq!(
@@ -615,7 +637,7 @@ mod tests {
         map.merge(&MapDelta {
             nodes: vec![node(7, 0.5), node(1, 0.25)],
             sensed: vec![NodeId(1)],
-            edges: vec![risky.clone()],
+            edges: vec![risky.clone()].into(),
         });
         assert_eq!(map.edge_info(0), risky);
         assert_eq!(map.reader().edge_cost(0, 0), 3_000_000);
@@ -627,8 +649,10 @@ mod tests {
     fn the_solver_graph_uses_global_ids_with_unknown_ids_isolated() {
         let mut map = PartialMap::new(1);
         let mut d = delta(&[3, 7], &[3], &[(3, 7)]);
-        d.edges[0].support = vec![5, 9].into_iter().map(NodeId).collect();
-        d.edges[0].c_hat = vec![4];
+        let mut edges = d.edges.to_vec();
+        edges[0].support = vec![5, 9].into_iter().map(NodeId).collect();
+        edges[0].c_hat = vec![4];
+        d.edges = edges.into();
         map.merge(&d);
         let graph = map.graph();
         assert_eq!(graph.graph.n_nodes, 8);
@@ -643,8 +667,10 @@ mod tests {
     fn sparse_ids_are_numbered_in_id_order_keeping_unknown_low_supports() {
         let mut map = PartialMap::new(1);
         let mut d = delta(&[70_000, 3], &[3], &[(3, 70_000)]);
-        d.edges[0].support = vec![5, 90_000].into_iter().map(NodeId).collect();
-        d.edges[0].c_hat = vec![4];
+        let mut edges = d.edges.to_vec();
+        edges[0].support = vec![5, 90_000].into_iter().map(NodeId).collect();
+        edges[0].c_hat = vec![4];
+        d.edges = edges.into();
         map.merge(&d);
         let graph = map.graph();
         assert_eq!(graph.graph.n_nodes, 3, "3, 5 (an unknown support below the highest known id), 70000");

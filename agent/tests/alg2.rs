@@ -43,7 +43,7 @@ fn random_map(seed: u64, n: u32, sensed: u32) -> PartialMap {
     let nodes =
         known.iter().map(|&i| NodeInfo { id: NodeId(i), x: points[i as usize].0, y: points[i as usize].1 }).collect();
     let mut map = PartialMap::new(2);
-    let outcome = map.merge(&MapDelta { nodes, sensed: sensed_ids, edges });
+    let outcome = map.merge(&MapDelta { nodes, sensed: sensed_ids, edges: edges.into() });
     assert_eq!(outcome.rejected, 0);
     map
 }

@@ -124,6 +124,10 @@ pub enum BusError {
     /// The receiver's buffer stayed full for the whole send timeout.
     #[error("sending to {peer} timed out after {timeout:?}: its receive buffer stayed full")]
     SendTimeout { peer: Peer, timeout: Duration },
+    /// A message's writer ([`AgentLink::send_with`]) wrote another number of bytes than the
+    /// message's length said: nothing was sent.
+    #[error("a message of {len} bytes was written as {wrote}: not sent")]
+    WrongLength { len: usize, wrote: usize },
     /// A message longer than [`BusOptions::max_message_len`].
     #[error("a message of {len} bytes exceeds the bus limit of {max} bytes")]
     MessageTooLarge { len: usize, max: usize },
@@ -298,6 +302,20 @@ pub trait AgentLink {
     /// length, or `None` once `timeout` has passed without a message.
     fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError>;
 
+    /// Sends a message of `len` bytes that `write` puts into the buffer it is handed, like
+    /// [`AgentLink::send`]; `write` returns how many bytes it wrote, and a message whose writer
+    /// wrote fewer or more than `len` is not sent. A transport that can hands `write` the memory
+    /// the message goes out in (iceoryx2: the shared-memory sample), so that a long answer never
+    /// has a copy in the agent's heap; the others write into a buffer and send that.
+    fn send_with(&mut self, len: usize, write: impl FnOnce(&mut [u8]) -> usize) -> Result<(), BusError>
+    where
+        Self: Sized,
+    {
+        let mut buf = vec![0; len];
+        check_written(len, write(&mut buf))?;
+        self.send(&buf)
+    }
+
     /// Like [`AgentLink::recv_into`], with a fresh buffer.
     fn recv(&mut self, timeout: Duration) -> Result<Option<Vec<u8>>, BusError> {
         let mut buf = Vec::new();
@@ -386,7 +404,15 @@ pub(crate) fn check_parts_len<P: AsRef<[u8]>>(parts: &[P], options: &BusOptions)
     check_total_len(parts.iter().map(|p| p.as_ref().len()).sum(), options)
 }
 
-fn check_total_len(len: usize, options: &BusOptions) -> Result<(), BusError> {
+/// That a message's writer wrote its whole length ([`AgentLink::send_with`]).
+pub(crate) fn check_written(len: usize, wrote: usize) -> Result<(), BusError> {
+    if wrote != len {
+        return Err(BusError::WrongLength { len, wrote });
+    }
+    Ok(())
+}
+
+pub(crate) fn check_total_len(len: usize, options: &BusOptions) -> Result<(), BusError> {
     if len > options.max_message_len {
         return Err(BusError::MessageTooLarge { len, max: options.max_message_len });
     }

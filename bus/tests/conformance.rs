@@ -107,7 +107,8 @@ fn variable_sizes<H: Harness>(harness: &H) {
 
 /// A message sent in parts arrives as their concatenation, and an agent reading it where it
 /// lies (`recv_with`) sees the same bytes; long and short messages alternate, so that slots a
-/// long one used carry short ones after it.
+/// long one used carry short ones after it. The agent answers by `send` and by `send_with`
+/// (written where it goes out) in turn, and a `send_with` written short or long is not sent.
 fn messages_in_parts_and_lent_bytes<H: Harness>(harness: &H) {
     const SIZES: [usize; 8] = [1 << 20, 5, 300_000, 0, 2 << 20, 17, 70_000, 1];
     harness.run(
@@ -136,7 +137,23 @@ fn messages_in_parts_and_lent_bytes<H: Harness>(harness: &H) {
                     .unwrap()
                     .expect("a message");
                 assert!(same, "round {round}: {len} bytes read where they lie differ");
-                agent.send(&pattern(round as u32, len)).unwrap();
+                let echo = pattern(round as u32, len);
+                if round % 2 == 0 {
+                    agent.send(&echo).unwrap();
+                } else {
+                    // Written where it goes out; first a writer that falls one byte short (and
+                    // one that would write past the end): neither is sent.
+                    for wrong in [len.wrapping_sub(1), len + 1] {
+                        let refused = agent.send_with(len, |_| wrong);
+                        assert!(matches!(refused, Err(BusError::WrongLength { .. })), "{refused:?}");
+                    }
+                    agent
+                        .send_with(len, |into| {
+                            into.copy_from_slice(&echo);
+                            echo.len()
+                        })
+                        .unwrap();
+                }
             }
             Then::AwaitShutdown
         },

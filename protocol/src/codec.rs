@@ -49,6 +49,12 @@ pub fn encode<T: Serialize>(message: &T) -> Result<Vec<u8>, CodecError> {
     bincode::serde::encode_to_vec(message, config()).map_err(|e| CodecError::Encode(e.to_string()))
 }
 
+/// Encodes a message into `buf`, which must be exactly [`encoded_len`] long; returns how many
+/// bytes it wrote (an encoding that does not fit is an error).
+pub fn encode_into<T: Serialize>(message: &T, buf: &mut [u8]) -> Result<usize, CodecError> {
+    bincode::serde::encode_into_slice(message, buf, config()).map_err(|e| CodecError::Encode(e.to_string()))
+}
+
 /// The length of a message's encoding, without building it.
 pub fn encoded_len<T: Serialize>(message: &T) -> Result<usize, CodecError> {
     struct Counter(usize);
@@ -262,12 +268,23 @@ mod tests {
                 cost: vec![10, 12],
                 support: vec![NodeId(2)],
                 c_hat: vec![1, 2, 3, 4],
-            }],
+            }]
+            .into(),
         }
     }
 
     fn heard(from: u32, body: Radio) -> Heard {
         Heard { from: RobotId(from), sent_step: 4, body }
+    }
+
+    #[test]
+    fn a_message_encoded_into_a_buffer_of_its_length_is_its_encoding() {
+        let message = Radio::MapDelta(delta());
+        let len = encoded_len(&message).unwrap();
+        let mut buf = vec![0; len];
+        assert_eq!(encode_into(&message, &mut buf).unwrap(), len);
+        assert_eq!(buf, encode(&message).unwrap());
+        assert!(encode_into(&message, &mut buf[..len - 1]).is_err(), "one byte short");
     }
 
     #[test]
@@ -356,7 +373,7 @@ mod tests {
         let big = MapDelta {
             nodes: (0..n).map(|i| NodeInfo { id: NodeId(i), x: 0.5, y: 0.25 }).collect(),
             sensed: Vec::new(),
-            edges: Vec::new(),
+            edges: Vec::new().into(),
         };
         let bytes = encode(&ToAgent::Observe { step: 0, node: NodeId(0), view: big.clone() }).unwrap();
         assert!(bytes.len() > 6 << 20, "{}", bytes.len());

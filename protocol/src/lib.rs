@@ -56,12 +56,14 @@
 
 pub mod bits;
 pub mod codec;
+pub mod edges;
 pub mod limits;
 pub mod rng;
 pub mod rules;
 pub mod schema;
 
 pub use codec::{decode, decode_frame, encode, encode_frame, encoded_len, round_frame, CodecError, Frame};
+pub use edges::{EdgeList, EdgeRef, EdgeWriter};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -117,13 +119,7 @@ impl EdgeInfo {
     /// costs, one supported cost per pair of types. The one rule for agents' maps and for the
     /// world's record of them.
     pub fn is_well_formed(&self, n_types: usize) -> bool {
-        self.u < self.v
-            && self.cost.len() == n_types
-            && self.cost.iter().all(|&c| c >= 0)
-            && (self.support.is_empty() == self.c_hat.is_empty())
-            && (self.c_hat.is_empty() || self.c_hat.len() == n_types * n_types)
-            && self.c_hat.iter().all(|&c| c >= 0)
-            && self.support.iter().all(|s| s.0 < u32::MAX)
+        self.view().is_well_formed(n_types)
     }
 }
 
@@ -139,7 +135,9 @@ impl NodeInfo {
 pub struct MapDelta {
     pub nodes: Vec<NodeInfo>,
     pub sensed: Vec<NodeId>,
-    pub edges: Vec<EdgeInfo>,
+    // On the wire a list of `EdgeInfo`s, in memory in columns (`EdgeList`); no doc comment, so
+    // that the JSON schema stays what it was.
+    pub edges: EdgeList,
 }
 
 impl MapDelta {

@@ -109,7 +109,7 @@ impl Bounds {
                             self.n_types
                         ));
                     }
-                    self.node_list("MapDelta edge", "support nodes", &edge.support)?;
+                    self.node_list("MapDelta edge", "support nodes", edge.support)?;
                 }
                 Ok(())
             }
@@ -198,7 +198,8 @@ mod tests {
             support: vec![NodeId(0)],
             c_hat: vec![1; 4],
         };
-        let delta = |edges: Vec<EdgeInfo>| message(Radio::MapDelta(MapDelta { edges, ..MapDelta::default() }));
+        let delta =
+            |edges: Vec<EdgeInfo>| message(Radio::MapDelta(MapDelta { edges: edges.into(), ..MapDelta::default() }));
         assert!(b.check(&delta(vec![edge(0, 9); 12])).is_ok());
         assert!(b.check(&delta(vec![edge(0, 9); 13])).unwrap_err().contains("13 edges, more than the map's 12"));
         assert!(b.check(&delta(vec![edge(0, 10)])).unwrap_err().contains("edge end 10"));

@@ -12,7 +12,7 @@
 //!   an earlier step: its stars are facts about the graph, whoever sent them), and a current
 //!   message's in the exchange phase when its sender is linked.
 
-use crate::{EdgeInfo, MapDelta, NodeId, NodeInfo, Phase, Radio, RobotId};
+use crate::{EdgeRef, MapDelta, NodeId, NodeInfo, Phase, Radio, RobotId};
 
 /// A map that takes a delta's items by [`MapDelta::merge_into`]: an agent's partial map, or
 /// the world's record of one.
@@ -22,7 +22,7 @@ pub trait MergeTarget {
     /// A well-formed node (the map may know it already).
     fn add_node(&mut self, node: &NodeInfo);
     /// A well-formed edge whose ends the map knows (the map may know it already).
-    fn add_edge(&mut self, edge: &EdgeInfo);
+    fn add_edge(&mut self, edge: &EdgeRef<'_>);
     /// A sensed id of a node the map knows (the map may have it already).
     fn add_sensed(&mut self, node: NodeId);
 }
@@ -41,7 +41,7 @@ impl MapDelta {
         }
         for edge in &self.edges {
             if map.knows(edge.u) && map.knows(edge.v) && edge.is_well_formed(n_types) {
-                map.add_edge(edge);
+                map.add_edge(&edge);
             } else {
                 rejected += 1;
             }
@@ -76,6 +76,7 @@ pub fn merges_map_items(step: u32, phase: Phase, sent_step: u32, linked: bool) -
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::EdgeInfo;
     use std::collections::BTreeSet;
 
     #[derive(Default)]
@@ -92,7 +93,7 @@ mod tests {
         fn add_node(&mut self, node: &NodeInfo) {
             self.nodes.insert(node.id.0);
         }
-        fn add_edge(&mut self, edge: &EdgeInfo) {
+        fn add_edge(&mut self, edge: &EdgeRef<'_>) {
             self.edges.push((edge.u.0, edge.v.0));
         }
         fn add_sensed(&mut self, node: NodeId) {
@@ -110,7 +111,7 @@ mod tests {
             sensed: vec![NodeId(0), NodeId(2)],
             // 0-1 is fine (both ends came in the delta), 1-2 has an end never accepted, 1-0 is
             // reversed.
-            edges: vec![edge(0, 1), edge(1, 2), edge(1, 0)],
+            edges: vec![edge(0, 1), edge(1, 2), edge(1, 0)].into(),
         };
         let mut record = Record::default();
         assert_eq!(delta.merge_into(1, &mut record), 4);

@@ -26,7 +26,8 @@ fn delta() -> MapDelta {
             cost: vec![1_500_000, 70_000],
             support: vec![NodeId(9)],
             c_hat: vec![1, 2, 3, 4],
-        }],
+        }]
+        .into(),
     }
 }
 

@@ -12,7 +12,8 @@
 use crate::external::ExternalAgent;
 use agent::Agent;
 use bus::{AgentLink, BusError, WorldLink};
-use protocol::{decode, encode, AgentStats, Frame, Phase, ToAgent, ToWorld};
+use protocol::codec::encode_into;
+use protocol::{decode, encode, encoded_len, AgentStats, Frame, Phase, ToAgent, ToWorld};
 use std::collections::BTreeSet;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -476,7 +477,19 @@ fn send_answer<L: AgentLink>(
 ) -> Result<Option<AgentExit>, DriveError> {
     let reply = with_driver_counts(reply, planning, inbox.bad_frames);
     note(AgentNote::Answered(&reply));
-    match link.send(&encode(&reply)?) {
+    // Encoded where it goes out (the shared-memory sample): a long answer has no copy here.
+    let len = encoded_len(&reply)?;
+    let mut failed = None;
+    let sent = link.send_with(len, |buf| {
+        encode_into(&reply, buf).unwrap_or_else(|error| {
+            failed = Some(error);
+            0
+        })
+    });
+    if let Some(error) = failed {
+        return Err(error.into());
+    }
+    match sent {
         Ok(()) => Ok(None),
         Err(BusError::WorldGone) => Ok(Some(if inbox.finished { AgentExit::Finished } else { AgentExit::WorldLost })),
         Err(other) => Err(other.into()),

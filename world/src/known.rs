@@ -11,7 +11,7 @@ use crate::report::Learned;
 use crate::sensing::Observation;
 use protocol::bits::BitSet;
 use protocol::rules::MergeTarget;
-use protocol::{EdgeInfo, MapDelta, NodeId, NodeInfo};
+use protocol::{MapDelta, NodeId, NodeInfo};
 use std::collections::BTreeSet;
 use tcgre::Graph;
 
@@ -69,7 +69,7 @@ impl Known {
                 if self.record {
                     self.fresh.edges.push((info.u.0, info.v.0));
                 }
-                delta.edges.push(info);
+                delta.edges.push(info.view());
             }
         }
         for &node in &observation.sensed {
@@ -130,7 +130,7 @@ impl MergeTarget for Absorbing<'_> {
         }
     }
 
-    fn add_edge(&mut self, edge: &EdgeInfo) {
+    fn add_edge(&mut self, edge: &protocol::EdgeRef<'_>) {
         let (u, v) = (edge.u.0, edge.v.0);
         let true_edge = if self.in_scenario(u) && self.in_scenario(v) {
             let neighbours = self.graph.neighbours(u);

@@ -1034,7 +1034,7 @@ fn observe_frames(step: u32, node: NodeId, sensed: MapDelta) -> Vec<ToAgent> {
         piece.nodes.push(n);
         bytes += 22;
     }
-    for e in sensed.edges {
+    for e in &sensed.edges {
         if bytes >= ROUND_BUDGET {
             flush(&mut piece, &mut bytes, &mut pieces);
         }

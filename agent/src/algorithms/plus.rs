@@ -341,7 +341,8 @@ mod tests {
     fn map_of(points: &[(f64, f64)], edges: Vec<EdgeInfo>, sensed: &[u32]) -> PartialMap {
         let mut map = PartialMap::new(1);
         let nodes = points.iter().enumerate().map(|(i, p)| NodeInfo { id: NodeId(i as u32), x: p.0, y: p.1 }).collect();
-        let outcome = map.merge(&MapDelta { nodes, sensed: sensed.iter().map(|&s| NodeId(s)).collect(), edges });
+        let outcome =
+            map.merge(&MapDelta { nodes, sensed: sensed.iter().map(|&s| NodeId(s)).collect(), edges: edges.into() });
         assert_eq!(outcome.rejected, 0);
         map
     }

@@ -81,7 +81,8 @@ fn late_stars_are_merged_and_late_control_messages_ignored_as_stale() {
             cost: vec![5],
             support: Vec::new(),
             c_hat: Vec::new(),
-        }],
+        }]
+        .into(),
     };
     let late = |from: u32, body: Radio| Heard { from: RobotId(from), sent_step: 4, body };
     let hello = Radio::Hello { version: PROTOCOL_VERSION, robot_type: 0, base: Digest::default() };

@@ -191,8 +191,29 @@ impl IoxAgent {
     }
 
     fn send_frame(&mut self, kind: u32, msg: &[u8]) -> Result<(), BusError> {
-        let header = FrameHeader { seq: self.next_seq_out, agent_idx: self.agent_idx as u32, kind };
-        match self.up_publisher.send(&self.up_notifier, header, msg, &self.up_data_name)? {
+        let header = self.next_header(kind);
+        let sent = self.up_publisher.send_parts(&self.up_notifier, header, &[msg], &self.up_data_name)?;
+        self.sent(sent)
+    }
+
+    /// [`IoxAgent::send_frame`] of a frame of `len` bytes that `write` writes into the sample.
+    fn send_frame_with(
+        &mut self,
+        kind: u32,
+        len: usize,
+        write: impl FnOnce(&mut [u8]) -> usize,
+    ) -> Result<(), BusError> {
+        let header = self.next_header(kind);
+        let sent = self.up_publisher.send_with(&self.up_notifier, header, len, &self.up_data_name, write)?;
+        self.sent(sent)
+    }
+
+    fn next_header(&self, kind: u32) -> FrameHeader {
+        FrameHeader { seq: self.next_seq_out, agent_idx: self.agent_idx as u32, kind }
+    }
+
+    fn sent(&mut self, sent: Sent) -> Result<(), BusError> {
+        match sent {
             Sent::Delivered => {
                 self.next_seq_out += 1;
                 Ok(())
@@ -315,6 +336,14 @@ impl AgentLink for IoxAgent {
         }
         check_len(msg, &self.options)?;
         self.send_frame(KIND_DATA, msg)
+    }
+
+    fn send_with(&mut self, len: usize, write: impl FnOnce(&mut [u8]) -> usize) -> Result<(), BusError> {
+        if self.world_closed {
+            return Err(BusError::WorldGone);
+        }
+        crate::check_total_len(len, &self.options)?;
+        self.send_frame_with(KIND_DATA, len, write)
     }
 
     fn try_send(&mut self, msg: &[u8]) -> Result<bool, BusError> {

@@ -305,11 +305,6 @@ pub(super) struct Outlet {
 }
 
 impl Outlet {
-    /// Publishes one frame and wakes the receiver.
-    fn send(&mut self, notifier: &WakeNotifier, header: FrameHeader, msg: &[u8], what: &str) -> Result<Sent, BusError> {
-        self.send_parts(notifier, header, &[msg], what)
-    }
-
     /// Publishes the concatenation of `parts` as one frame, each part copied once, straight into
     /// the sample, and wakes the receiver.
     fn send_parts<P: AsRef<[u8]>>(
@@ -345,7 +340,41 @@ impl Outlet {
         }
         *sample.user_header_mut() = header;
         // SAFETY: every one of the `len` loaned bytes was written above (`at == len`).
-        let sample = unsafe { sample.assume_init() };
+        Self::publish(unsafe { sample.assume_init() }, notifier, what)
+    }
+
+    /// Publishes a frame of `len` bytes that `write` writes straight into the sample (returning
+    /// how many it wrote: a frame written short or long is not sent), and wakes the receiver.
+    /// The sample is zeroed first, for `write` to be handed initialised bytes.
+    fn send_with(
+        &mut self,
+        notifier: &WakeNotifier,
+        header: FrameHeader,
+        len: usize,
+        what: &str,
+        write: impl FnOnce(&mut [u8]) -> usize,
+    ) -> Result<Sent, BusError> {
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(len)
+            .map_err(|e| BusError::iceoryx(format!("loaning {len} bytes on {what}"), e))?;
+        let payload = sample.payload_mut();
+        self.give_back_past(payload.as_mut_ptr() as usize, len);
+        payload.fill(std::mem::MaybeUninit::new(0));
+        // SAFETY: the `len` bytes were just initialised, and `MaybeUninit<u8>` has the layout of
+        // `u8`.
+        let bytes = unsafe { std::slice::from_raw_parts_mut(payload.as_mut_ptr().cast::<u8>(), len) };
+        crate::check_written(len, write(bytes))?;
+        *sample.user_header_mut() = header;
+        // SAFETY: every byte was initialised above.
+        Self::publish(unsafe { sample.assume_init() }, notifier, what)
+    }
+
+    fn publish(
+        sample: iceoryx2::sample_mut::SampleMut<ipc::Service, [u8], FrameHeader>,
+        notifier: &WakeNotifier,
+        what: &str,
+    ) -> Result<Sent, BusError> {
         match sample.send() {
             Ok(0) => Ok(Sent::NoReceiver),
             Ok(_) => {
