@@ -23,12 +23,12 @@ pub struct TooBig(pub String);
 const PER_ROBOT: u64 = 24 << 10;
 /// Bytes of one agent process besides its map and edge descriptions: binary pages it does not
 /// share, thread stacks, its bus segments, a frame being decoded. Measured at 10,000 nodes (64
-/// agents, every robot knowing all 50,000 edges by the end): the median agent's peak 5.6-6.2 MB,
-/// of which about 3 MB are its map and descriptions; 3.6 MB at the last sample. An agent
+/// agents, every robot knowing all 50,000 edges by the end): the median agent's peak 4.7-5.0 MB,
+/// of which about 3 MB are its map and descriptions; 3.5 MB at the last sample. An agent
 /// process's edge pool keeps no index (`agent::pool::EdgePool::private`), its bus gives back
-/// the pages long frames left in shared memory, and it decodes frames in place, so 10,000
-/// nodes with 1000 agent processes peaked at 8.3 GB summed (12.2 GB before those three; this
-/// model, with its slack: 10.7 GB).
+/// the pages long frames left in shared memory, it decodes frames in place into compact edge
+/// lists and encodes its answers into the sample, so 10,000 nodes with 1000 agent processes
+/// peaked at 8.0 GB summed (12.2 GB before; this model, with its slack: 10.7 GB).
 const PER_PROCESS: u64 = 3 << 20;
 /// Bytes per distance-table entry.
 const PER_TABLE_ENTRY: u64 = 24;
@@ -136,7 +136,7 @@ mod tests {
         let scenario = generate(&config);
         let needed = estimate_bytes(&scenario, false);
         assert!((2_500_000_000..6_000_000_000).contains(&needed), "{needed}");
-        // As processes: 8.3 GB measured (`hpr bench scale --cases 10000/1000@0.001
+        // As processes: 8.0-8.3 GB measured (`hpr bench scale --cases 10000/1000@0.001
         // --processes always`); the estimate is above it and within this machine's 24 GB.
         let as_processes = estimate_bytes(&scenario, true);
         assert!((8_300_000_000..20_000_000_000).contains(&as_processes), "{as_processes}");
