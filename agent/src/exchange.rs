@@ -264,7 +264,12 @@ impl Exchange {
     }
 
     /// One round of the exchange phase: reads the inbox and returns what to transmit.
-    pub fn exchange_round(&mut self, map: &mut PartialMap, round: u32, inbox: Vec<Heard>) -> Vec<RadioMessage> {
+    pub fn exchange_round(
+        &mut self,
+        map: &mut PartialMap,
+        round: u32,
+        inbox: impl IntoIterator<Item = Heard>,
+    ) -> Vec<RadioMessage> {
         let mut fresh = Vec::new();
         if round == 0 {
             fresh.push(RadioMessage {
@@ -289,7 +294,7 @@ impl Exchange {
     }
 
     /// A round of the plan phase: takes the joint step and passes it on to the children.
-    pub fn plan_receive(&mut self, map: &mut PartialMap, inbox: Vec<Heard>) {
+    pub fn plan_receive(&mut self, map: &mut PartialMap, inbox: impl IntoIterator<Item = Heard>) {
         for message in inbox {
             let from = message.from;
             if !self.valid_robot(from) {
@@ -372,7 +377,11 @@ impl Exchange {
         out
     }
 
-    fn receive(&mut self, map: &mut PartialMap, inbox: Vec<Heard>) -> (Vec<RobotId>, Vec<RobotId>) {
+    fn receive(
+        &mut self,
+        map: &mut PartialMap,
+        inbox: impl IntoIterator<Item = Heard>,
+    ) -> (Vec<RobotId>, Vec<RobotId>) {
         let (mut replies, mut confirms) = (Vec::new(), Vec::new());
         for message in inbox {
             let from = message.from;

@@ -228,18 +228,7 @@ impl Agent {
                 }
                 None
             }
-            ToAgent::Round { step, phase, round, inbox } => {
-                let (radio, action) = match &mut self.robot {
-                    Some(robot) => {
-                        let radio = robot.round(phase, round, inbox);
-                        let action = if phase == Phase::Plan && radio.is_empty() { robot.act_early() } else { None };
-                        (radio, action)
-                    }
-                    None => (Vec::new(), None),
-                };
-                let tally = action.map(|_| self.tally());
-                Some(ToWorld::Outbox { step, round, radio, action, tally })
-            }
+            ToAgent::Round { step, phase, round, inbox } => self.handle_round(step, phase, round, inbox),
             ToAgent::Act { step } => {
                 let action = self.robot.as_mut().map_or(Action::STAY, |robot| match robot.early.take() {
                     Some((action, _)) => action,
@@ -252,6 +241,31 @@ impl Agent {
                 Some(ToWorld::Done { stats, map })
             }
         }
+    }
+
+    /// Handles `ToAgent::Round { step, phase, round, inbox }` with the inbox given a message at
+    /// a time, in order: a driver that decodes a round as it goes (`protocol::codec::read_round`)
+    /// so merges each message before the next is decoded. Answers as [`Agent::handle`] does.
+    pub fn handle_round(
+        &mut self,
+        step: u32,
+        phase: Phase,
+        round: u32,
+        inbox: impl IntoIterator<Item = protocol::Heard>,
+    ) -> Option<ToWorld> {
+        if self.refused {
+            return None;
+        }
+        let (radio, action) = match &mut self.robot {
+            Some(robot) => {
+                let radio = robot.round(phase, round, inbox);
+                let action = if phase == Phase::Plan && radio.is_empty() { robot.act_early() } else { None };
+                (radio, action)
+            }
+            None => (Vec::new(), None),
+        };
+        let tally = action.map(|_| self.tally());
+        Some(ToWorld::Outbox { step, round, radio, action, tally })
     }
 
     /// The final map as a delta sorted by ids (tests and reports).
@@ -327,9 +341,15 @@ impl Robot {
     }
 
     /// One communication round.
-    fn round(&mut self, phase: Phase, round: u32, inbox: Vec<protocol::Heard>) -> Vec<RadioMessage> {
+    fn round(
+        &mut self,
+        phase: Phase,
+        round: u32,
+        inbox: impl IntoIterator<Item = protocol::Heard>,
+    ) -> Vec<RadioMessage> {
+        let mut inbox = inbox.into_iter().peekable();
         // Anything heard may change the action: one given early is chosen again.
-        if !inbox.is_empty() {
+        if inbox.peek().is_some() {
             self.undo_early();
         }
         let out = match phase {

@@ -5,7 +5,7 @@ use crate::os::WorldWatch;
 use crate::ProcsError;
 use bus::{BusOptions, IoxAgent};
 use protocol::{ToAgent, ToWorld};
-use sim::drive::{drive_agent, AgentDriveOptions, AgentExit, AgentNote};
+use sim::drive::{drive_agent, radio_kind, AgentDriveOptions, AgentExit, AgentNote};
 use sim::external::AGENT_SECRET_ENV;
 use std::time::Duration;
 
@@ -158,9 +158,9 @@ fn run_agent<L: bus::AgentLink>(
             AgentNote::Received(ToAgent::Observe { step, node, view: sensed }) => {
                 tracing::info!(step, robot, node = node.0, sensed_nodes = sensed.sensed.len(), "observe")
             }
-            AgentNote::Received(ToAgent::Round { step, phase, round, inbox }) if !inbox.is_empty() => {
-                let kinds = count_kinds(inbox.iter().map(|m| radio_kind(&m.body)));
-                tracing::info!(step, robot, phase = phase_name(*phase), round, inbox = kinds, "round")
+            AgentNote::Round { step, phase, round, kinds } if !kinds.is_empty() => {
+                let kinds = count_kinds(kinds.iter().copied());
+                tracing::info!(step, robot, phase = phase_name(phase), round, inbox = kinds, "round")
             }
             AgentNote::Answered(ToWorld::Outbox { step, round, radio, .. }) if !radio.is_empty() => {
                 let kinds = count_kinds(radio.iter().map(|m| radio_kind(&m.body)));
@@ -215,21 +215,6 @@ fn phase_name(phase: protocol::Phase) -> &'static str {
     match phase {
         protocol::Phase::Exchange => "exchange",
         protocol::Phase::Plan => "plan",
-    }
-}
-
-fn radio_kind(body: &protocol::Radio) -> &'static str {
-    match body {
-        protocol::Radio::Hello { .. } => "hello",
-        protocol::Radio::Reply => "reply",
-        protocol::Radio::Confirm => "confirm",
-        protocol::Radio::MapDelta(_) => "map",
-        protocol::Radio::Roster(_) => "roster",
-        protocol::Radio::JointStep { .. } => "joint",
-        protocol::Radio::Tree { .. } => "tree",
-        protocol::Radio::Sensed { .. } => "sensed",
-        protocol::Radio::Want(_) => "want",
-        protocol::Radio::Supporting { .. } => "supporting",
     }
 }
 

@@ -235,6 +235,108 @@ pub fn decode_frame<T: DeserializeOwned>(frame: &Frame) -> Result<T, CodecError>
     }
 }
 
+/// A `ToAgent::Round` read a message at a time from its bytes ([`read_round`]): the header's
+/// fields, then every [`crate::Heard`] of the inbox, in order, by iterating. Whoever consumes a
+/// round can so merge each message before the next is decoded, instead of holding the whole
+/// decoded inbox (at 10,000 nodes, megabytes of stars) at once. After the last message,
+/// [`RoundReader::finish`] checks that nothing follows it.
+pub struct RoundReader<'a> {
+    pub step: u32,
+    pub phase: crate::Phase,
+    pub round: u32,
+    /// Messages not read yet.
+    left: u64,
+    rest: &'a [u8],
+    /// A message did not decode: the round ended there.
+    broken: bool,
+}
+
+/// The fields of a round's header, as bincode lays them out: the variant, then the fields, then
+/// the inbox's length.
+#[derive(serde::Deserialize)]
+struct RoundHead {
+    variant: u32,
+    step: u32,
+    phase: crate::Phase,
+    round: u32,
+    len: u64,
+}
+
+/// `ToAgent::Round`'s position among `ToAgent`'s variants (bincode tags a variant by it).
+const ROUND_VARIANT: u32 = 2;
+
+/// The round in `bytes`, to be read a message at a time, or `None` when `bytes` is not a
+/// `ToAgent::Round` (decode it with [`decode`]). A round whose header does not decode is an
+/// error, as is one longer than [`MAX_MESSAGE_BYTES`].
+pub fn read_round(bytes: &[u8]) -> Option<Result<RoundReader<'_>, CodecError>> {
+    // A variant below 251 is one byte in bincode's varint.
+    if bytes.first() != Some(&(ROUND_VARIANT as u8)) {
+        return None;
+    }
+    if bytes.len() > MAX_MESSAGE_BYTES {
+        return Some(Err(CodecError::TooLong { len: bytes.len(), max: MAX_MESSAGE_BYTES }));
+    }
+    Some(decode_with_limit::<RoundHead, 64>(bytes).map(|(head, used)| {
+        debug_assert_eq!(head.variant, ROUND_VARIANT);
+        RoundReader {
+            step: head.step,
+            phase: head.phase,
+            round: head.round,
+            left: head.len,
+            rest: &bytes[used..],
+            broken: false,
+        }
+    }))
+}
+
+impl RoundReader<'_> {
+    /// The messages not read yet, as the header counts them.
+    pub fn left(&self) -> u64 {
+        self.left
+    }
+
+    /// After the last message: an error if bytes follow it.
+    pub fn finish(&self) -> Result<(), CodecError> {
+        match (self.left, self.rest.len()) {
+            _ if self.broken => Err(CodecError::Decode("the round broke off at a message that did not decode".into())),
+            (0, 0) => Ok(()),
+            (0, trailing) => Err(CodecError::Trailing { trailing }),
+            (left, _) => Err(CodecError::Decode(format!("{left} messages of the round were not read"))),
+        }
+    }
+}
+
+impl Iterator for RoundReader<'_> {
+    type Item = Result<crate::Heard, CodecError>;
+
+    /// The next message; after an error, nothing more.
+    fn next(&mut self) -> Option<Result<crate::Heard, CodecError>> {
+        if self.left == 0 {
+            return None;
+        }
+        // Each message decoded with the limit `decode` gives its whole frame.
+        const E: usize = DECODE_EXPANSION;
+        let decoded = match self.rest.len() {
+            0..=0x1_0000 => decode_with_limit::<crate::Heard, { E << 16 }>(self.rest),
+            0x1_0001..=0x40_0000 => decode_with_limit::<crate::Heard, { E << 22 }>(self.rest),
+            _ => decode_with_limit::<crate::Heard, { E * MAX_MESSAGE_BYTES }>(self.rest),
+        };
+        match decoded {
+            Ok((heard, used)) => {
+                self.left -= 1;
+                self.rest = &self.rest[used..];
+                Some(Ok(heard))
+            }
+            Err(error) => {
+                self.left = 0;
+                self.rest = &[];
+                self.broken = true;
+                Some(Err(error))
+            }
+        }
+    }
+}
+
 /// The frame of `ToAgent::Round { step, phase, round, inbox }` where `inbox` is given as the
 /// already encoded [`crate::Heard`] messages, shared, so the world encodes each transmission
 /// once whatever the number of its recipients. Its bytes equal `encode(&ToAgent::Round { .. })`
@@ -336,6 +438,41 @@ mod tests {
             assert_eq!(frame.len(), direct.len());
             assert_eq!(decode_frame::<ToAgent>(&frame).unwrap(), message, "decoded across segments");
         }
+    }
+
+    #[test]
+    fn a_round_read_a_message_at_a_time_is_the_round_decoded_whole() {
+        for n in [0usize, 1, 5] {
+            let inbox: Vec<Heard> = (0..n as u32).map(|i| heard(i, Radio::MapDelta(delta()))).collect();
+            let message = ToAgent::Round { step: 70_000, phase: Phase::Plan, round: 3, inbox: inbox.clone() };
+            let bytes = encode(&message).unwrap();
+            let mut reader = read_round(&bytes).expect("a round").unwrap();
+            assert_eq!((reader.step, reader.phase, reader.round, reader.left()), (70_000, Phase::Plan, 3, n as u64));
+            let read: Vec<Heard> = reader.by_ref().map(Result::unwrap).collect();
+            assert_eq!(read, inbox);
+            assert!(reader.finish().is_ok());
+        }
+        assert!(read_round(&encode(&ToAgent::Act { step: 2 }).unwrap()).is_none(), "not a round");
+        // A round cut short: the messages before the cut, then an error, then nothing.
+        let message = ToAgent::Round {
+            step: 1,
+            phase: Phase::Exchange,
+            round: 0,
+            inbox: vec![heard(1, Radio::Reply), heard(2, Radio::MapDelta(delta()))],
+        };
+        let bytes = encode(&message).unwrap();
+        let mut reader = read_round(&bytes[..bytes.len() - 3]).unwrap().unwrap();
+        assert_eq!(reader.next().unwrap().unwrap(), heard(1, Radio::Reply));
+        assert!(reader.next().unwrap().is_err());
+        assert!(reader.next().is_none());
+        assert!(reader.finish().is_err());
+        // Bytes after the last message; a header that does not decode.
+        let mut longer = bytes.clone();
+        longer.push(0);
+        let mut reader = read_round(&longer).unwrap().unwrap();
+        assert_eq!(reader.by_ref().count(), 2);
+        assert!(matches!(reader.finish(), Err(CodecError::Trailing { trailing: 1 })));
+        assert!(read_round(&[2, 0xff]).unwrap().is_err());
     }
 
     #[test]

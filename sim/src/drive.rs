@@ -311,7 +311,16 @@ pub enum AgentExit {
 /// Something an agent's driver reports as it goes (for its log).
 #[derive(Clone, Debug)]
 pub enum AgentNote<'a> {
+    /// A message from the world other than a round.
     Received(&'a ToAgent),
+    /// A round, with the kinds of its messages ([`radio_kind`]), in order. A round the driver
+    /// handled as it read it is noted once it was handled.
+    Round {
+        step: u32,
+        phase: Phase,
+        round: u32,
+        kinds: &'a [&'static str],
+    },
     Answered(&'a ToWorld),
     BadMessage(String),
 }
@@ -404,9 +413,33 @@ pub fn drive_agent<L: AgentLink>(
 /// What the driver does with the next frame from the world.
 enum Incoming {
     Message(ToAgent),
+    /// A round handled as it was read (see [`RoundHandler`]): its answer, and the time it took
+    /// if that is planning time ([`is_planning`]).
+    Handled(Option<ToWorld>, Duration),
     /// Nothing to answer (a wait that timed out, a frame that did not decode).
     Nothing,
     Exit(AgentExit),
+}
+
+/// Handles a round given a message at a time, as its frame is read where it arrived
+/// ([`protocol::codec::read_round`]): the built-in agent merges each message before the next is
+/// decoded, so a round of megabytes of stars is never held decoded whole.
+type RoundHandler<'h> =
+    dyn FnMut(u32, Phase, u32, &mut dyn Iterator<Item = protocol::Heard>) -> Result<Option<ToWorld>, DriveError> + 'h;
+
+/// A frame as read where it lies: a round handled as it was read, or a message decoded whole.
+enum Lent {
+    Round {
+        step: u32,
+        phase: Phase,
+        round: u32,
+        kinds: Vec<&'static str>,
+        /// Why the round broke off before its end, if it did.
+        broke: Option<protocol::CodecError>,
+        reply: Result<Option<ToWorld>, DriveError>,
+        spent: Duration,
+    },
+    Whole(Result<ToAgent, protocol::CodecError>),
 }
 
 /// What an agent's driver has received: the buffer of the last frame, the frames that did not
@@ -421,21 +454,68 @@ struct Inbox {
     finished: bool,
 }
 
+/// The kind of a radio message, as an agent's log counts them.
+pub fn radio_kind(body: &protocol::Radio) -> &'static str {
+    match body {
+        protocol::Radio::Hello { .. } => "hello",
+        protocol::Radio::Reply => "reply",
+        protocol::Radio::Confirm => "confirm",
+        protocol::Radio::MapDelta(_) => "map",
+        protocol::Radio::Roster(_) => "roster",
+        protocol::Radio::JointStep { .. } => "joint",
+        protocol::Radio::Tree { .. } => "tree",
+        protocol::Radio::Sensed { .. } => "sensed",
+        protocol::Radio::Want(_) => "want",
+        protocol::Radio::Supporting { .. } => "supporting",
+    }
+}
+
 /// Receives and decodes the world's next message, waiting at most `options.poll`; checks the
-/// protocol version of a `Setup`.
+/// protocol version of a `Setup`. With `stream`, a round is handed to it a message at a time as
+/// its frame is read, and comes back handled.
 fn next_message<L: AgentLink>(
     link: &mut L,
     options: &AgentDriveOptions,
     inbox: &mut Inbox,
     world_alive: &impl Fn() -> bool,
     note: &mut impl FnMut(AgentNote<'_>),
+    stream: Option<&mut RoundHandler<'_>>,
 ) -> Result<Incoming, DriveError> {
     // Decoded where it arrived (the shared-memory sample, the opened Zenoh frame): no copy.
-    let received = link.recv_with(&mut inbox.buffer, options.poll, |bytes| (bytes.len(), decode::<ToAgent>(bytes)));
-    let decoded = match received {
-        Ok(Some((len, decoded))) => {
+    let received = link.recv_with(&mut inbox.buffer, options.poll, |bytes| {
+        let len = bytes.len();
+        if let (Some(stream), Some(Ok(mut reader))) = (stream, protocol::codec::read_round(bytes)) {
+            let (step, phase, round) = (reader.step, reader.phase, reader.round);
+            let mut kinds = Vec::new();
+            let mut broke = None;
+            let t0 = Instant::now();
+            let reply = {
+                let mut heard = reader.by_ref().map_while(|read| match read {
+                    Ok(heard) => {
+                        kinds.push(radio_kind(&heard.body));
+                        Some(heard)
+                    }
+                    Err(error) => {
+                        broke = Some(error);
+                        None
+                    }
+                });
+                let reply = stream(step, phase, round, &mut heard);
+                // What the handler left unread (an agent not set up yet reads nothing) is still
+                // read: a round is checked whole, as one decoded at once.
+                heard.for_each(drop);
+                reply
+            };
+            let spent = if phase == Phase::Plan { t0.elapsed() } else { Duration::ZERO };
+            let broke = broke.or_else(|| reader.finish().err());
+            return (len, Lent::Round { step, phase, round, kinds, broke, reply, spent });
+        }
+        (len, Lent::Whole(decode::<ToAgent>(bytes)))
+    });
+    let lent = match received {
+        Ok(Some((len, lent))) => {
             inbox.last_len = len;
-            decoded
+            lent
         }
         Ok(None) if world_alive() => return Ok(Incoming::Nothing),
         // Gone after its `Finish`: the run is over.
@@ -445,6 +525,18 @@ fn next_message<L: AgentLink>(
         }
         Err(other) => return Err(other.into()),
     };
+    let decoded = match lent {
+        Lent::Round { step, phase, round, kinds, broke, reply, spent } => {
+            note(AgentNote::Round { step, phase, round, kinds: &kinds });
+            if let Some(error) = broke {
+                // What came before the break was handled; the rest of the round is lost.
+                inbox.bad_frames += 1;
+                note(AgentNote::BadMessage(error.to_string()));
+            }
+            return Ok(Incoming::Handled(reply?, spent));
+        }
+        Lent::Whole(decoded) => decoded,
+    };
     let message = match decoded {
         Ok(message) => message,
         Err(error) => {
@@ -453,7 +545,13 @@ fn next_message<L: AgentLink>(
             return Ok(Incoming::Nothing);
         }
     };
-    note(AgentNote::Received(&message));
+    match &message {
+        ToAgent::Round { step, phase, round, inbox } => {
+            let kinds: Vec<&'static str> = inbox.iter().map(|heard| radio_kind(&heard.body)).collect();
+            note(AgentNote::Round { step: *step, phase: *phase, round: *round, kinds: &kinds });
+        }
+        other => note(AgentNote::Received(other)),
+    }
     inbox.finished |= matches!(message, ToAgent::Finish);
     if let ToAgent::Setup(setup) = &message {
         if setup.version != options.protocol_version {
@@ -606,8 +704,35 @@ fn drive_inline<L: AgentLink>(
             let mut planning = Duration::ZERO;
             let mut inbox = Inbox::default();
             loop {
-                let message = match next_message(link, options, &mut inbox, &world_alive, &mut note)? {
+                // The built-in agent takes a round a message at a time, as it is read.
+                let streams = matches!(handler, Answerer::Agent(_));
+                let incoming = {
+                    let mut stream = |step, phase, round, heard: &mut dyn Iterator<Item = protocol::Heard>| {
+                        let Answerer::Agent(agent) = &mut handler else {
+                            unreachable!("only the built-in agent streams")
+                        };
+                        busy.start(beats.thread());
+                        let reply = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                            agent.handle_round(step, phase, round, heard)
+                        }));
+                        busy.finish();
+                        reply.map_err(|panic| DriveError::Panicked(panic_text(&panic)))
+                    };
+                    let stream: Option<&mut RoundHandler<'_>> = if streams { Some(&mut stream) } else { None };
+                    next_message(link, options, &mut inbox, &world_alive, &mut note, stream)?
+                };
+                let message = match incoming {
                     Incoming::Message(message) => message,
+                    Incoming::Handled(reply, spent) => {
+                        planning += spent;
+                        if let Some(reply) = reply {
+                            if let Some(exit) = send_answer(link, reply, planning, &inbox, &mut note)? {
+                                return Ok(exit);
+                            }
+                        }
+                        release_if_big(options, &mut inbox);
+                        continue;
+                    }
                     Incoming::Nothing => continue,
                     Incoming::Exit(exit) => return Ok(exit),
                 };
@@ -672,8 +797,9 @@ fn drive_with_worker<L: AgentLink>(
         let mut planning = Duration::ZERO;
         let mut inbox = Inbox::default();
         loop {
-            let message = match next_message(link, options, &mut inbox, &world_alive, &mut note)? {
+            let message = match next_message(link, options, &mut inbox, &world_alive, &mut note, None)? {
                 Incoming::Message(message) => message,
+                Incoming::Handled(..) => unreachable!("no round is streamed here"),
                 Incoming::Nothing => continue,
                 Incoming::Exit(exit) => return Ok(exit),
             };
@@ -769,6 +895,136 @@ mod tests {
             self.0.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
             Ok(())
         }
+    }
+
+    /// A memory link whose heartbeats go out of band, as iceoryx2's do: the driver answers on
+    /// the link's own thread and takes rounds a message at a time ([`drive_inline`]).
+    struct Inline(bus::MemoryAgent);
+
+    struct QuietSource;
+
+    impl bus::HeartbeatSource for QuietSource {
+        fn open(&self) -> Result<Box<dyn bus::Heartbeat>, BusError> {
+            Ok(Box::new(CountingPort(Default::default())))
+        }
+    }
+
+    impl AgentLink for Inline {
+        fn agent_idx(&self) -> bus::AgentIdx {
+            self.0.agent_idx()
+        }
+        fn send(&mut self, msg: &[u8]) -> Result<(), BusError> {
+            self.0.send(msg)
+        }
+        fn try_send(&mut self, msg: &[u8]) -> Result<bool, BusError> {
+            self.0.try_send(msg)
+        }
+        fn recv_into(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> Result<Option<usize>, BusError> {
+            self.0.recv_into(buf, timeout)
+        }
+        fn heartbeats(&self) -> Option<Box<dyn bus::HeartbeatSource>> {
+            Some(Box::new(QuietSource))
+        }
+    }
+
+    /// The default scenario's run over the memory bus, every agent driven inline (rounds read
+    /// a message at a time) or with a worker (rounds decoded whole): its summary, timing left
+    /// out, and its events.
+    fn memory_run(inline: bool) -> (serde_json::Value, Vec<StepEvent>) {
+        let scenario = scenarios::builtin_default();
+        let world = World::new(&scenario, WorldConfig::new(agent::algorithms::spec("hpr"), 1), None).unwrap();
+        let (mut world_link, agent_links) = bus::memory::pair(world.n_robots());
+        let mut events = Vec::new();
+        let output = std::thread::scope(|scope| {
+            for link in agent_links {
+                scope.spawn(move || {
+                    let (options, agent) = (AgentDriveOptions::default(), Answerer::Agent(Box::default()));
+                    if inline {
+                        drive_agent(&mut Inline(link), &options, agent, || true, |_| {})
+                    } else {
+                        drive_agent(&mut { link }, &options, agent, || true, |_| {})
+                    }
+                });
+            }
+            let output = drive_world(
+                &mut world_link,
+                world,
+                &WorldDriveOptions::default(),
+                Duration::ZERO,
+                |batch| events.extend_from_slice(batch),
+                Control::default,
+                |_, _| {},
+            );
+            let _ = world_link.shutdown(Duration::from_secs(5));
+            output.unwrap()
+        });
+        let mut summary = serde_json::to_value(&output.summary).unwrap();
+        summary.as_object_mut().unwrap().remove("timing");
+        (summary, events)
+    }
+
+    #[test]
+    fn rounds_read_a_message_at_a_time_give_the_run_of_rounds_decoded_whole() {
+        let (whole, whole_events) = memory_run(false);
+        let (streamed, streamed_events) = memory_run(true);
+        assert_eq!(whole["robots_at_goal"], whole["n_robots"]);
+        assert_eq!(streamed, whole);
+        assert_eq!(format!("{streamed_events:?}"), format!("{whole_events:?}"));
+    }
+
+    /// A round whose frame breaks off in its second message: the first is handled, the round
+    /// is answered, and the break counts as one undecodable frame.
+    #[test]
+    fn a_round_broken_off_is_answered_with_what_came_before_the_break() {
+        let (mut world_link, mut agent_links) = bus::memory::pair(1);
+        let link = agent_links.remove(0);
+        let notes = std::sync::Mutex::new(Vec::new());
+        std::thread::scope(|scope| {
+            let notes = &notes;
+            let agent = scope.spawn(move || {
+                drive_agent(
+                    &mut Inline(link),
+                    &AgentDriveOptions::default(),
+                    Answerer::Agent(Box::default()),
+                    || true,
+                    |note| {
+                        notes.lock().unwrap().push(match note {
+                            AgentNote::Round { kinds, .. } => format!("round {kinds:?}"),
+                            AgentNote::BadMessage(_) => "bad".to_string(),
+                            AgentNote::Received(_) | AgentNote::Answered(_) => String::new(),
+                        })
+                    },
+                )
+            });
+            let heard = |from: u32, body: protocol::Radio| protocol::Heard {
+                from: protocol::RobotId(from),
+                sent_step: 0,
+                body,
+            };
+            let round = ToAgent::Round {
+                step: 0,
+                phase: Phase::Exchange,
+                round: 1,
+                inbox: vec![
+                    heard(1, protocol::Radio::Reply),
+                    heard(2, protocol::Radio::Want(vec![protocol::NodeId(3); 9])),
+                ],
+            };
+            let bytes = encode(&round).unwrap();
+            world_link.send(0, &bytes[..bytes.len() - 4]).unwrap();
+            let mut answer = Vec::new();
+            assert!(world_link.recv_into(&mut answer, Duration::from_secs(30)).unwrap().is_some(), "an answer");
+            let outbox: ToWorld = decode(&answer).unwrap();
+            assert!(matches!(outbox, ToWorld::Outbox { step: 0, round: 1, .. }), "{outbox:?}");
+            world_link.send(0, &encode(&ToAgent::Finish).unwrap()).unwrap();
+            assert!(world_link.recv_into(&mut answer, Duration::from_secs(30)).unwrap().is_some(), "Done");
+            let ToWorld::Done { stats, .. } = decode(&answer).unwrap() else { panic!("not Done") };
+            assert_eq!(stats.bad_messages, 1, "the broken round, once");
+            world_link.shutdown(Duration::from_secs(1)).unwrap();
+            assert_eq!(agent.join().unwrap().unwrap(), AgentExit::Finished);
+        });
+        let notes: Vec<String> = notes.into_inner().unwrap().into_iter().filter(|n| !n.is_empty()).collect();
+        assert_eq!(notes, ["round [\"reply\"]", "bad"]);
     }
 
     /// The heartbeat thread says nothing while its agent is idle (and then sleeps without a
