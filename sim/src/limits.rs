@@ -23,11 +23,11 @@ pub struct TooBig(pub String);
 const PER_ROBOT: u64 = 24 << 10;
 /// Bytes of one agent process besides its map and edge descriptions: binary pages it does not
 /// share, thread stacks, its bus segments, a frame being decoded. Measured at 10,000 nodes (64
-/// agents, every robot knowing all 50,000 edges by the end): the median agent's peak 4.7-5.0 MB,
-/// of which about 3 MB are its map and descriptions; 3.5 MB at the last sample. An agent
+/// agents, every robot knowing all 50,000 edges by the end): the median agent's peak 4.3 MB,
+/// of which about 3 MB are its map and descriptions; 3.4 MB at the last sample. An agent
 /// process's edge pool keeps no index (`agent::pool::EdgePool::private`), its bus gives back
-/// the pages long frames left in shared memory, it decodes frames in place into compact edge
-/// lists and encodes its answers into the sample, so 10,000 nodes with 1000 agent processes
+/// the pages long frames left in shared memory, it decodes rounds in place a message at a time
+/// into compact edge lists and encodes its answers into the sample, so 10,000 nodes with 1000 agent processes
 /// peaked at 8.0 GB summed (12.2 GB before; this model, with its slack: 10.7 GB).
 const PER_PROCESS: u64 = 3 << 20;
 /// Bytes per distance-table entry.
