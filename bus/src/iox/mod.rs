@@ -315,12 +315,8 @@ impl Outlet {
         what: &str,
     ) -> Result<Sent, BusError> {
         let len = parts.iter().map(|p| p.as_ref().len()).sum();
-        let mut sample = self
-            .publisher
-            .loan_slice_uninit(len)
-            .map_err(|e| BusError::iceoryx(format!("loaning {len} bytes on {what}"), e))?;
+        let mut sample = self.loan(len, what)?;
         let payload = sample.payload_mut();
-        self.give_back_past(payload.as_mut_ptr() as usize, len);
         let mut at = 0;
         for part in parts {
             let part = part.as_ref();
@@ -354,12 +350,8 @@ impl Outlet {
         what: &str,
         write: impl FnOnce(&mut [u8]) -> usize,
     ) -> Result<Sent, BusError> {
-        let mut sample = self
-            .publisher
-            .loan_slice_uninit(len)
-            .map_err(|e| BusError::iceoryx(format!("loaning {len} bytes on {what}"), e))?;
+        let mut sample = self.loan(len, what)?;
         let payload = sample.payload_mut();
-        self.give_back_past(payload.as_mut_ptr() as usize, len);
         payload.fill(std::mem::MaybeUninit::new(0));
         // SAFETY: the `len` bytes were just initialised, and `MaybeUninit<u8>` has the layout of
         // `u8`.
@@ -368,6 +360,23 @@ impl Outlet {
         *sample.user_header_mut() = header;
         // SAFETY: every byte was initialised above.
         Self::publish(unsafe { sample.assume_init() }, notifier, what)
+    }
+
+    /// A slot for a frame of `len` bytes, the pages a longer frame left past them given back.
+    fn loan(
+        &mut self,
+        len: usize,
+        what: &str,
+    ) -> Result<
+        iceoryx2::sample_mut_uninit::SampleMutUninit<ipc::Service, [std::mem::MaybeUninit<u8>], FrameHeader>,
+        BusError,
+    > {
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(len)
+            .map_err(|e| BusError::iceoryx(format!("loaning {len} bytes on {what}"), e))?;
+        self.give_back_past(sample.payload_mut().as_mut_ptr() as usize, len);
+        Ok(sample)
     }
 
     fn publish(
