@@ -103,24 +103,31 @@ pub fn drive_world<L: WorldLink>(
 ) -> Result<RunOutput, DriveError> {
     let started = Instant::now();
     let mut events = Vec::new();
+    world.build_frames_when_sent();
     let mut next = Next::Turn(world.start());
     let mut stopping = false;
     let mut buffer = Vec::new();
     let mut outgoing = Vec::new();
     let mut beats = Vec::new();
-    while let Next::Turn(turn) = next {
+    while let Next::Turn(mut turn) = next {
         let mut expected: BTreeSet<usize> = BTreeSet::new();
         // Asked robots must answer; told ones (a `Finish` whose `Done` is not awaited) are sent
-        // their frames and not listened to.
-        let asked = turn.messages.iter().map(|m| (m, true));
-        for ((robot_idx, frames), answers) in asked.chain(turn.told.iter().map(|m| (m, false))) {
+        // their frames and not listened to. A step's frames are built robot by robot as they
+        // are sent, and dropped once sent, so the world never holds every robot's observation.
+        let unbuilt = turn.unbuilt;
+        let asked = turn.messages.iter_mut().map(|m| (m, true));
+        for ((robot_idx, frames), answers) in asked.chain(turn.told.iter_mut().map(|m| (m, false))) {
+            if unbuilt && answers {
+                world.build_step_frames(*robot_idx, frames);
+            }
+            let frames = std::mem::take(frames);
             if world.is_failed(*robot_idx) {
                 continue;
             }
             if answers {
                 expected.insert(*robot_idx);
             }
-            for frame in frames {
+            for frame in &frames {
                 tap(*robot_idx, Traffic::ToAgent(frame));
                 match link.send_parts(*robot_idx, frame.parts(), &mut outgoing) {
                     Ok(()) => {}
@@ -970,6 +977,60 @@ mod tests {
         assert_eq!(whole["robots_at_goal"], whole["n_robots"]);
         assert_eq!(streamed, whole);
         assert_eq!(format!("{streamed_events:?}"), format!("{whole_events:?}"));
+    }
+
+    /// A world that builds each robot's step frames as they are sent (as `drive_world` runs it)
+    /// sends, turn by turn, the very frames of a world that builds them all first (as the
+    /// in-process harness runs it), on a scenario whose robots sense and talk; the runs end alike.
+    #[test]
+    fn a_world_building_frames_as_they_are_sent_sends_what_one_building_them_first_sends() {
+        let scenario = scenarios::builtin_default();
+        let make = || World::new(&scenario, WorldConfig::new(agent::algorithms::spec("hpr"), 1), None).unwrap();
+        let (mut eager, mut lazy) = (make(), make());
+        lazy.build_frames_when_sent();
+        let n = eager.n_robots();
+        let mut agents: Vec<Agent> = (0..n).map(|_| Agent::new()).collect();
+        let (mut next_eager, mut next_lazy) = (Next::Turn(eager.start()), Next::Turn(lazy.start()));
+        let mut turns = 0;
+        let mut observed = 0;
+        while let (Next::Turn(first), Next::Turn(mut later)) = (next_eager, next_lazy) {
+            assert!(!first.unbuilt);
+            let unbuilt = later.unbuilt;
+            for (r, frames) in &mut later.messages {
+                if unbuilt {
+                    lazy.build_step_frames(*r, frames);
+                }
+            }
+            assert_eq!(first, world::Turn { unbuilt: false, ..later.clone() }, "turn {turns}");
+            observed += usize::from(unbuilt);
+            let replies: Vec<(usize, Answer)> = first
+                .messages
+                .iter()
+                .filter_map(|(r, frames)| {
+                    let mut reply = None;
+                    for frame in frames {
+                        reply = agents[*r].handle(protocol::decode_frame(frame).unwrap()).or(reply);
+                    }
+                    reply.map(|reply| (*r, Answer::Message(reply)))
+                })
+                .collect();
+            for (r, frames) in &first.told {
+                for frame in frames {
+                    agents[*r].handle(protocol::decode_frame(frame).unwrap());
+                }
+            }
+            next_eager = eager.on_replies(replies.clone());
+            next_lazy = lazy.on_replies(replies);
+            turns += 1;
+        }
+        assert!(observed >= 2 && turns > observed, "{observed} steps begun in {turns} turns");
+        let summary = |world: &World| {
+            let mut value = serde_json::to_value(world.summary(Timing::default())).unwrap();
+            value.as_object_mut().unwrap().remove("timing");
+            value
+        };
+        assert_eq!(summary(&lazy), summary(&eager));
+        assert_eq!(summary(&eager)["robots_at_goal"], summary(&eager)["n_robots"]);
     }
 
     /// A round whose frame breaks off in its second message: the first is handled, the round

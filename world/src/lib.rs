@@ -86,6 +86,11 @@ pub struct Turn {
     /// Messages for robots whose answers are not awaited (a `Finish` to a robot whose last
     /// action carried its tally): a driver sends them and drops what comes back.
     pub told: Vec<(usize, Vec<Frame>)>,
+    /// The first turn of a step of a world that builds frames as they are sent
+    /// ([`World::build_frames_when_sent`]): each robot's step frames (its observation, the first
+    /// round) are still to be appended to its `messages` entry by [`World::build_step_frames`],
+    /// once per entry, in order, whether or not they are sent.
+    pub unbuilt: bool,
 }
 
 impl Turn {
@@ -174,6 +179,10 @@ pub struct World {
     refused: Vec<(usize, u32)>,
     /// The turn in progress is the first: `Setup` with step 0's messages.
     first_turn: bool,
+    /// Robots' step frames are built as they are sent ([`World::build_frames_when_sent`]).
+    build_when_sent: bool,
+    /// The step's first round (or `Act`), as robots without an inbox are sent it.
+    step_first: Frame,
     events: Vec<StepEvent>,
     cost_so_far: Cost,
     /// Actions given in the latest plan round's outboxes, by robot: the step's actions of those
@@ -246,6 +255,8 @@ impl World {
             scripts,
             stage: Stage::Done,
             first_turn: false,
+            build_when_sent: false,
+            step_first: Frame::default(),
             step: 0,
             stall_count: 0,
             end_reason: None,
@@ -312,7 +323,7 @@ impl World {
         self.first_turn = true;
         let mut turn = match self.begin_step() {
             Next::Turn(turn) => turn,
-            Next::Done => Turn { messages: Vec::new(), finishing: true, told: Vec::new() },
+            Next::Done => Turn { messages: Vec::new(), finishing: true, ..Turn::default() },
         };
         for (r, frames) in &mut turn.messages {
             frames.insert(0, frame(&ToAgent::Setup(self.setup_for(*r))));
@@ -591,25 +602,44 @@ impl World {
             self.stage = Stage::Act;
             frame(&ToAgent::Act { step: self.step })
         };
+        self.step_first = first;
         let mut messages = Vec::with_capacity(self.participants.len());
         for i in 0..self.participants.len() {
             let r = self.participants[i];
-            let points = self.scenario.coordinates.as_ref().expect("checked simulatable");
-            let robot = &mut self.robots[r];
-            let robot_type = self.scenario.robots[r].robot_type;
-            let observation = self.sensing.observe(points, &self.problem.graph, robot_type, robot.node);
-            robot.known.links.clear();
-            let sensed = robot.known.take_observation(&observation, &self.problem.graph, points);
-            let mut frames: Vec<Frame> =
-                observe_frames(self.step, NodeId(robot.node), sensed).iter().map(frame).collect();
-            if exchanges && self.radio.has_inbox(r) {
-                frames.push(self.inbox_frame(r, Phase::Exchange, 0));
-            } else {
-                frames.push(first.clone());
+            let mut frames = Vec::new();
+            if !self.build_when_sent {
+                self.build_step_frames(r, &mut frames);
             }
             messages.push((r, frames));
         }
-        Next::Turn(Turn { messages, finishing: false, told: Vec::new() })
+        Next::Turn(Turn { messages, finishing: false, told: Vec::new(), unbuilt: self.build_when_sent })
+    }
+
+    /// Builds the step's first turn's frames of robot `r` (its observation, then the step's
+    /// first round) and appends them to `frames`; it takes the observation into the world's
+    /// record of `r`'s map. For a turn whose `unbuilt` is set, a driver calls it for every
+    /// `messages` entry in order, as it comes to send it (a world building every robot's
+    /// observation before sending the first held all of them at once: at 512 robots, most of its
+    /// memory).
+    pub fn build_step_frames(&mut self, r: usize, frames: &mut Vec<Frame>) {
+        let points = self.scenario.coordinates.as_ref().expect("checked simulatable");
+        let robot = &mut self.robots[r];
+        let robot_type = self.scenario.robots[r].robot_type;
+        let observation = self.sensing.observe(points, &self.problem.graph, robot_type, robot.node);
+        robot.known.links.clear();
+        let sensed = robot.known.take_observation(&observation, &self.problem.graph, points);
+        frames.extend(observe_frames(self.step, NodeId(robot.node), sensed).iter().map(frame));
+        if self.config.algo.exchanges() && self.radio.has_inbox(r) {
+            frames.push(self.inbox_frame(r, Phase::Exchange, 0));
+        } else {
+            frames.push(self.step_first.clone());
+        }
+    }
+
+    /// From now on the first turn of a step leaves each robot's frames to
+    /// [`World::build_step_frames`] (`Turn::unbuilt`), for a driver that sends as it builds.
+    pub fn build_frames_when_sent(&mut self) {
+        self.build_when_sent = true;
     }
 
     /// Links are the pairs of participants within `min(D_n, D_m)`; groups are the connected
@@ -712,8 +742,7 @@ impl World {
                     let act = frame(&ToAgent::Act { step: self.step });
                     Next::Turn(Turn {
                         messages: asked.into_iter().map(|r| (r, vec![act.clone()])).collect(),
-                        finishing: false,
-                        told: Vec::new(),
+                        ..Turn::default()
                     })
                 }
             };
@@ -772,7 +801,7 @@ impl World {
             let r = self.participants[i];
             messages.push((r, vec![self.inbox_frame(r, phase, round)]));
         }
-        Next::Turn(Turn { messages, finishing: false, told: Vec::new() })
+        Next::Turn(Turn { messages, ..Turn::default() })
     }
 
     /// Robot `r`'s round: its inbox from the radio, recorded in the world's copy of its map
@@ -942,7 +971,7 @@ impl World {
             self.stage = Stage::Done;
             return Next::Done;
         }
-        Next::Turn(Turn { messages, finishing: true, told })
+        Next::Turn(Turn { messages, finishing: true, told, unbuilt: false })
     }
 
     /// The summary of the run so far (complete once `Next::Done` was returned).
