@@ -80,19 +80,25 @@ fn decode_with_limit<T: DeserializeOwned, const LIMIT: usize>(bytes: &[u8]) -> R
     })
 }
 
+/// Decodes the message at the start of `bytes`, with the decode limit their length gives;
+/// returns it and the bytes it took.
+fn decode_prefix<T: DeserializeOwned>(bytes: &[u8]) -> Result<(T, usize), CodecError> {
+    // The decode limit is a type parameter in bincode, so it comes in tiers.
+    const E: usize = DECODE_EXPANSION;
+    match bytes.len() {
+        0..=0x1_0000 => decode_with_limit::<T, { E << 16 }>(bytes),
+        0x1_0001..=0x40_0000 => decode_with_limit::<T, { E << 22 }>(bytes),
+        _ => decode_with_limit::<T, { E * MAX_MESSAGE_BYTES }>(bytes),
+    }
+}
+
 /// Decodes a message; the whole buffer must be one message.
 pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CodecError> {
     let len = bytes.len();
     if len > MAX_MESSAGE_BYTES {
         return Err(CodecError::TooLong { len, max: MAX_MESSAGE_BYTES });
     }
-    // The decode limit is a type parameter in bincode, so it comes in tiers.
-    const E: usize = DECODE_EXPANSION;
-    let (message, used) = match len {
-        0..=0x1_0000 => decode_with_limit::<T, { E << 16 }>(bytes)?,
-        0x1_0001..=0x40_0000 => decode_with_limit::<T, { E << 22 }>(bytes)?,
-        _ => decode_with_limit::<T, { E * MAX_MESSAGE_BYTES }>(bytes)?,
-    };
+    let (message, used) = decode_prefix::<T>(bytes)?;
     if used != len {
         return Err(CodecError::Trailing { trailing: len - used });
     }
@@ -314,14 +320,8 @@ impl Iterator for RoundReader<'_> {
         if self.left == 0 {
             return None;
         }
-        // Each message decoded with the limit `decode` gives its whole frame.
-        const E: usize = DECODE_EXPANSION;
-        let decoded = match self.rest.len() {
-            0..=0x1_0000 => decode_with_limit::<crate::Heard, { E << 16 }>(self.rest),
-            0x1_0001..=0x40_0000 => decode_with_limit::<crate::Heard, { E << 22 }>(self.rest),
-            _ => decode_with_limit::<crate::Heard, { E * MAX_MESSAGE_BYTES }>(self.rest),
-        };
-        match decoded {
+        // Each message decoded with the limit of what is left of the frame.
+        match decode_prefix::<crate::Heard>(self.rest) {
             Ok((heard, used)) => {
                 self.left -= 1;
                 self.rest = &self.rest[used..];

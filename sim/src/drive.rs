@@ -513,7 +513,8 @@ fn next_message<L: AgentLink>(
                 heard.for_each(drop);
                 reply
             };
-            let spent = if phase == Phase::Plan { t0.elapsed() } else { Duration::ZERO };
+            let planning = is_planning(&ToAgent::Round { step, phase, round, inbox: Vec::new() });
+            let spent = if planning { t0.elapsed() } else { Duration::ZERO };
             let broke = broke.or_else(|| reader.finish().err());
             return (len, Lent::Round { step, phase, round, kinds, broke, reply, spent });
         }
@@ -711,47 +712,28 @@ fn drive_inline<L: AgentLink>(
             let mut planning = Duration::ZERO;
             let mut inbox = Inbox::default();
             loop {
-                // The built-in agent takes a round a message at a time, as it is read.
-                let streams = matches!(handler, Answerer::Agent(_));
-                let incoming = {
-                    let mut stream = |step, phase, round, heard: &mut dyn Iterator<Item = protocol::Heard>| {
-                        let Answerer::Agent(agent) = &mut handler else {
-                            unreachable!("only the built-in agent streams")
+                let incoming = match &mut handler {
+                    // The built-in agent takes a round a message at a time, as it is read.
+                    Answerer::Agent(agent) => {
+                        let mut stream = |step, phase, round, heard: &mut dyn Iterator<Item = protocol::Heard>| {
+                            while_beating(busy, beats.thread(), || agent.handle_round(step, phase, round, heard))
                         };
-                        busy.start(beats.thread());
-                        let reply = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                            agent.handle_round(step, phase, round, heard)
-                        }));
-                        busy.finish();
-                        reply.map_err(|panic| DriveError::Panicked(panic_text(&panic)))
-                    };
-                    let stream: Option<&mut RoundHandler<'_>> = if streams { Some(&mut stream) } else { None };
-                    next_message(link, options, &mut inbox, &world_alive, &mut note, stream)?
-                };
-                let message = match incoming {
-                    Incoming::Message(message) => message,
-                    Incoming::Handled(reply, spent) => {
-                        planning += spent;
-                        if let Some(reply) = reply {
-                            if let Some(exit) = send_answer(link, reply, planning, &inbox, &mut note)? {
-                                return Ok(exit);
-                            }
-                        }
-                        release_if_big(options, &mut inbox);
-                        continue;
+                        next_message(link, options, &mut inbox, &world_alive, &mut note, Some(&mut stream))?
                     }
+                    Answerer::Program(_) => next_message(link, options, &mut inbox, &world_alive, &mut note, None)?,
+                };
+                let (reply, spent) = match incoming {
+                    Incoming::Message(message) => {
+                        let planning_message = is_planning(&message);
+                        let t0 = Instant::now();
+                        let reply = while_beating(busy, beats.thread(), || handler.handle(message))?;
+                        (reply, if planning_message { t0.elapsed() } else { Duration::ZERO })
+                    }
+                    Incoming::Handled(reply, spent) => (reply, spent),
                     Incoming::Nothing => continue,
                     Incoming::Exit(exit) => return Ok(exit),
                 };
-                let planning_message = is_planning(&message);
-                let t0 = Instant::now();
-                busy.start(beats.thread());
-                let reply = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| handler.handle(message)));
-                busy.finish();
-                let reply = reply.map_err(|panic| DriveError::Panicked(panic_text(&panic)))?;
-                if planning_message {
-                    planning += t0.elapsed();
-                }
+                planning += spent;
                 if let Some(reply) = reply {
                     if let Some(exit) = send_answer(link, reply, planning, &inbox, &mut note)? {
                         return Ok(exit);
@@ -763,6 +745,15 @@ fn drive_inline<L: AgentLink>(
         busy.stop(beats.thread());
         result
     })
+}
+
+/// Runs `answer` while the heartbeat thread `beats` beats for it; a panic in it is the agent's
+/// failure, not the driver's.
+fn while_beating<R>(busy: &BusyFlag, beats: &std::thread::Thread, answer: impl FnOnce() -> R) -> Result<R, DriveError> {
+    busy.start(beats);
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(answer));
+    busy.finish();
+    result.map_err(|panic| DriveError::Panicked(panic_text(&panic)))
 }
 
 /// The message of a caught panic.

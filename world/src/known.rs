@@ -65,11 +65,11 @@ impl Known {
         }
         for &edge in &observation.edges {
             if self.edges.insert(edge as usize) {
-                let info = crate::sensing::edge_info(&graph.edges[edge as usize]);
+                crate::sensing::push_edge(&mut delta.edges, &graph.edges[edge as usize]);
                 if self.record {
+                    let info = delta.edges.last().expect("just pushed");
                     self.fresh.edges.push((info.u.0, info.v.0));
                 }
-                delta.edges.push(info.view());
             }
         }
         for &node in &observation.sensed {

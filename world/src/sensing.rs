@@ -5,7 +5,7 @@
 //! Computed when asked, from a uniform grid over the nodes (cells about a sensing radius wide),
 //! so a query costs what it finds: nothing is stored per (type, node).
 
-use protocol::{EdgeInfo, NodeId};
+use protocol::{EdgeList, NodeId};
 use scenarios::{Point, Scenario};
 use tcgre::Graph;
 
@@ -28,7 +28,13 @@ impl Observation {
                 .map(|&n| protocol::NodeInfo { id: NodeId(n), x: points[n as usize].x, y: points[n as usize].y })
                 .collect(),
             sensed: self.sensed.iter().map(|&n| NodeId(n)).collect(),
-            edges: self.edges.iter().map(|&e| edge_info(&graph.edges[e as usize])).collect(),
+            edges: {
+                let mut edges = EdgeList::new();
+                for &e in &self.edges {
+                    push_edge(&mut edges, &graph.edges[e as usize]);
+                }
+                edges
+            },
         }
     }
 }
@@ -132,16 +138,15 @@ impl Grid {
     }
 }
 
-/// An edge as it goes on the wire, endpoints ordered.
-pub fn edge_info(edge: &tcgre::Edge) -> EdgeInfo {
+/// Appends a graph edge to `list` as it goes on the wire, endpoints ordered (built in place:
+/// no `EdgeInfo` on the way).
+pub fn push_edge(list: &mut EdgeList, edge: &tcgre::Edge) {
     let (u, v) = if edge.u < edge.v { (edge.u, edge.v) } else { (edge.v, edge.u) };
-    EdgeInfo {
-        u: NodeId(u),
-        v: NodeId(v),
-        cost: edge.cost.clone(),
-        support: edge.support.iter().map(|&s| NodeId(s)).collect(),
-        c_hat: edge.c_hat.clone(),
-    }
+    list.push_with(NodeId(u), NodeId(v), |w| {
+        edge.cost.iter().for_each(|&c| w.cost(c));
+        edge.support.iter().for_each(|&s| w.support(NodeId(s)));
+        edge.c_hat.iter().for_each(|&c| w.c_hat(c));
+    });
 }
 
 #[cfg(test)]
