@@ -2,15 +2,18 @@
 //! `hpr`, four changes to its decisions. The world keeps a robot that reached its goal in the
 //! team (it senses, relays and supports, as with `finished_robots_support`); the rest is here.
 //!
-//! 1. **A look at the unknown even when the goal is known.** The paper's robots take `[goal]` as
-//!    their only candidate once the goal is in the map and reachable, and commit to the known
-//!    route however long it is. An `hpr-plus` robot also keeps a frontier node `f` when going
-//!    there is expected to be cheaper: `C1(f) + E(f) < C1(goal)`, with `E(f)` the expected cost
-//!    from `f` to the goal after one look. Each pair `(f, x)` whose edge nobody has observed
-//!    (neither end sensed) holds an edge with the map's edge density `p` (change 2); with the options
-//!    `v_1 <= v_2 <= ... < K(f, g)`, `v_i = w * |f x_i| + K(x_i, g)` (`K`: known-map cost),
-//!    `E(f) = sum_i p (1 - p)^(i - 1) v_i + (1 - p)^m K(f, g)`. The options are the goal and
-//!    the [`OPTIONS`] unsensed nodes nearest the goal in the map.
+//! 1. **Frontier nodes scored by what is expected behind them** ([`expected_to_goal`]). The
+//!    paper scores a frontier node `f` by `C1(f) + |f goal|` (the straight line), and once the
+//!    goal is known and reachable takes `[goal]` alone, however long the known route. An
+//!    `hpr-plus` robot scores `f` by `C1(f) + E(f)`, `E` the expected cost from `f` to the goal:
+//!    standing on an unsensed node it will see that node's edges and take the best of what is
+//!    there, so with the options `v_1 <= v_2 <= ...` (each known edge on, an unseen edge to the
+//!    goal or to one of the [`OPTIONS`] unsensed nodes of lowest `E`, each there with the map's
+//!    edge density `p` of change 2 and costing `w` per unit of length; and last, a way through
+//!    the unknown, `w (|f goal| + `[`THROUGH_THE_UNKNOWN`]` mean edges)`),
+//!    `E(f) = sum_i p_i prod_{j < i} (1 - p_j) v_i`; a sensed node is worth its best known edge
+//!    on. Once the goal is known and reachable a frontier node stays a candidate beside it when
+//!    `C1(f) + E(f) < C1(goal)`.
 //! 2. **The density is estimated without the walk's bias.** Sensed nodes are mostly the nodes
 //!    robots walked through, which are joined by the walk, so the share of sensed pairs that are
 //!    joined overstates `p`. Instead the neighbour sets of sensed nodes are compared: two sets of
@@ -37,6 +40,8 @@ use crate::planner::{
     WaitRule,
 };
 use protocol::NodeId;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 use tcgre::Cost;
 
 /// The `hpr-plus` policy (the registry entry keeps finished robots in the team).
@@ -101,6 +106,8 @@ pub struct Unknowns {
     pub cost_per_length: Vec<f64>,
     /// How that probability depends on the pair's distance, where the map tells.
     pub by_length: Option<LengthProfile>,
+    /// The mean length of the known edges.
+    pub mean_length: f64,
 }
 
 /// Edges by length: pairs at most `split` apart are joined with `near` times [`Unknowns`]'s
@@ -168,6 +175,7 @@ impl Unknowns {
         let reader = map.reader();
         let mut cost = vec![0f64; n_types];
         let mut length = 0f64;
+        let mut n_edges = 0usize;
         // Neighbour sets of the sensed nodes: their sizes, and how many nodes each pair shares.
         let (mut degrees, mut degree_squares, mut shared) = (0f64, 0f64, 0f64);
         let mut sensed = 0usize;
@@ -191,6 +199,7 @@ impl Unknowns {
                 }
                 if len > 0.0 {
                     length += len;
+                    n_edges += 1;
                     for (t, c) in cost.iter_mut().enumerate() {
                         *c += tcgre::cost_to_f64(reader.edge_cost(edge, t));
                     }
@@ -212,7 +221,8 @@ impl Unknowns {
             0.0
         };
         let cost_per_length = cost.iter().map(|&c| if length > 0.0 { (c / length).max(1.0) } else { 1.0 }).collect();
-        Unknowns { density, cost_per_length, by_length: LengthProfile::of(map, sensed_lengths) }
+        let mean_length = if n_edges > 0 { length / n_edges as f64 } else { 0.0 };
+        Unknowns { density, cost_per_length, by_length: LengthProfile::of(map, sensed_lengths), mean_length }
     }
 
     /// The estimated probability that two nodes `distance` apart are joined.
@@ -227,8 +237,8 @@ impl Unknowns {
 }
 
 /// The candidate list of an `hpr-plus` robot (module docs): `[goal]` and the frontier nodes
-/// worth a look when the goal is known and reachable, else the paper's frontier list. Sorted by
-/// `c1 + c2`, then node id; at most `cap` (0: all).
+/// worth a look when the goal is known and reachable, else the frontier nodes, each scored by
+/// `c1 +` its [`expected_to_goal`]. Sorted by `c1 + c2`, then node id; at most `cap` (0: all).
 #[allow(clippy::too_many_arguments)]
 pub fn candidates(
     map: &PartialMap,
@@ -239,59 +249,23 @@ pub fn candidates(
     unknowns: &Unknowns,
     cap: usize,
 ) -> Vec<Candidate> {
-    let Some(c1_goal) = paths.cost_to(goal).filter(|_| map.knows(goal)) else {
-        return crate::planner::candidates(map, paths, goal, goal_point, cap);
-    };
-    let w = unknowns.cost_per_length.get(robot_type).copied().unwrap_or(1.0);
-    let from_goal = ShortestPaths::new(map, goal, robot_type);
-    // The unsensed nodes nearest the goal in the map (the goal first if it is unsensed).
-    let mut near: Vec<(Cost, NodeId)> = (0..map.n_nodes() as u32)
-        .filter(|&l| !map.sensed_local(l))
-        .filter_map(|l| {
-            let id = map.id(l);
-            Some((from_goal.cost_to(id)?, id))
-        })
-        .collect();
-    let keep = (OPTIONS + 1).min(near.len());
-    if keep > 0 && keep < near.len() {
-        near.select_nth_unstable(keep - 1);
-        near.truncate(keep);
+    let c1_goal = paths.cost_to(goal).filter(|_| map.knows(goal));
+    let values = expected_to_goal(map, robot_type, goal, goal_point, unknowns);
+    let mut list = Vec::new();
+    if let Some(c1) = c1_goal {
+        list.push(Candidate { node: goal, c1, c2: 0 });
     }
-    near.sort_unstable();
-    let mut list = vec![Candidate { node: goal, c1: c1_goal, c2: 0 }];
-    let mut values: Vec<(f64, f64)> = Vec::with_capacity(near.len());
-    for f in map.frontier() {
+    for local in 0..map.n_nodes() as u32 {
+        if map.sensed_local(local) {
+            continue;
+        }
+        let f = map.id(local);
         if f == goal {
             continue;
         }
-        let (Some(c1), Some(k), Some(fp)) = (paths.cost_to(f), from_goal.cost_to(f), map.point(f)) else { continue };
-        if c1 >= c1_goal {
-            continue;
-        }
-        let known = tcgre::cost_to_f64(k);
-        values.clear();
-        let local = map.local(f).expect("a frontier node is known");
-        for &(kx, x) in &near {
-            if x == f || map.edges_at(local).any(|(_, next)| map.id(next) == x) {
-                continue;
-            }
-            let Some(xp) = map.point(x) else { continue };
-            let distance = dist(fp, xp);
-            let v = w * distance + tcgre::cost_to_f64(kx);
-            if v < known {
-                values.push((v, unknowns.density_at(distance)));
-            }
-        }
-        values.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut expected = 0.0;
-        let mut none_yet = 1.0;
-        for &(v, p) in &values {
-            expected += none_yet * p * v;
-            none_yet *= 1.0 - p;
-        }
-        expected += none_yet * known;
-        let c2 = tcgre::cost_from_f64(expected);
-        if c1 + c2 < c1_goal {
+        let Some(c1) = paths.cost_to(f) else { continue };
+        let c2 = tcgre::cost_from_f64(values[local as usize]);
+        if c1_goal.is_none_or(|c1_goal| c1 + c2 < c1_goal) {
             list.push(Candidate { node: f, c1, c2 });
         }
     }
@@ -300,6 +274,128 @@ pub fn candidates(
         list.truncate(cap);
     }
     list
+}
+
+/// Rounds of [`expected_to_goal`]'s estimate.
+pub const VALUE_ROUNDS: usize = 4;
+
+/// What a way through the unknown costs beyond the straight line, in mean edge lengths (where
+/// no option an unsensed node offers is there). Measured: the gap closed is flat from 5 to 10
+/// and falls off below 3 and above 12 (docs/experiments.md).
+pub const THROUGH_THE_UNKNOWN: f64 = 7.0;
+
+/// The expected cost from every known node (by local index) to `goal` for `robot_type`: a
+/// sensed node's edges are all known, so it takes its best known edge on; an unsensed node's
+/// edges are seen once a robot stands there, and it takes the best of what is there then: each
+/// known edge, an unseen edge to the goal or one of the [`OPTIONS`] unsensed nodes nearest the
+/// goal by this estimate (each there with [`Unknowns::density_at`] its length, costing `w` per
+/// unit of length), and, if none is, a way through the unknown: `w` times the straight line to
+/// the goal plus [`THROUGH_THE_UNKNOWN`] mean edges. Computed in at most [`VALUE_ROUNDS`]
+/// rounds, each the unsensed nodes' expectations from the last round's values and then a
+/// shortest-path pass over the known edges from the values that fell (values only fall). The
+/// rounds do not tell a node's value from one that runs back through it: a frontier node whose
+/// one known edge leads back to where its value came from counts a second look at itself, so
+/// its value is somewhat optimistic (measured: ruling those out closed 2 points less).
+/// Costs O(rounds * (edges log nodes + unsensed nodes * (degree + OPTIONS))).
+pub fn expected_to_goal(
+    map: &PartialMap,
+    robot_type: usize,
+    goal: NodeId,
+    goal_point: (f64, f64),
+    unknowns: &Unknowns,
+) -> Vec<f64> {
+    let n = map.n_nodes();
+    let w = unknowns.cost_per_length.get(robot_type).copied().unwrap_or(1.0);
+    let reader = map.reader();
+    let goal_local = map.local(goal);
+    let goal_open = goal_local.is_none_or(|g| !map.sensed_local(g));
+    let unsensed: Vec<u32> = (0..n as u32).filter(|&l| !map.sensed_local(l) && Some(l) != goal_local).collect();
+    let mut value = vec![f64::INFINITY; n];
+    if let Some(g) = goal_local {
+        value[g as usize] = 0.0;
+    }
+    let mut options: Vec<(f64, f64)> = Vec::new();
+    let mut near: Vec<(f64, u32)> = Vec::new();
+    let mut changed: Vec<(u32, f64)> = Vec::new();
+    let mut heap: BinaryHeap<Reverse<(Cost, NodeId, u32)>> = BinaryHeap::new();
+    let mut first = true;
+    for _ in 0..VALUE_ROUNDS {
+        // The unsensed nodes an unseen edge may lead to: the goal and the nearest by value.
+        near.clear();
+        near.extend(unsensed.iter().filter(|&&l| value[l as usize].is_finite()).map(|&l| (value[l as usize], l)));
+        let keep = OPTIONS.min(near.len());
+        if keep > 0 && keep < near.len() {
+            near.select_nth_unstable_by(keep - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            near.truncate(keep);
+        }
+        changed.clear();
+        for &x in &unsensed {
+            let here = map.point_of(x);
+            options.clear();
+            for (edge, y) in map.edges_at(x) {
+                let v = value[y as usize];
+                if v.is_finite() {
+                    options.push((tcgre::cost_to_f64(reader.edge_cost(edge, robot_type)) + v, 1.0));
+                }
+            }
+            if goal_open {
+                let d = dist(here, goal_point);
+                if goal_local.is_none_or(|g| map.edges_at(x).all(|(_, y)| y != g)) {
+                    options.push((w * d, unknowns.density_at(d)));
+                }
+            }
+            for &(v, y) in &near {
+                if y == x || map.edges_at(x).any(|(_, z)| z == y) {
+                    continue;
+                }
+                let d = dist(here, map.point_of(y));
+                options.push((w * d + v, unknowns.density_at(d)));
+            }
+            options.push((w * (dist(here, goal_point) + THROUGH_THE_UNKNOWN * unknowns.mean_length), 1.0));
+            options.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let (mut expected, mut none_yet) = (0.0, 1.0);
+            for &(v, p) in &options {
+                expected += none_yet * p * v;
+                none_yet *= 1.0 - p;
+                if none_yet <= 0.0 {
+                    break;
+                }
+            }
+            if expected < value[x as usize] {
+                changed.push((x, expected));
+            }
+        }
+        if changed.is_empty() && !first {
+            break;
+        }
+        // Known edges carry the lowered values on (to sensed nodes, and to unsensed ones where
+        // a known edge beats the expectation). Values only fall, so only what fell is searched.
+        heap.clear();
+        for &(x, v) in &changed {
+            value[x as usize] = v;
+            heap.push(Reverse((tcgre::cost_from_f64(v), map.id(x), x)));
+        }
+        if first {
+            if let Some(g) = goal_local {
+                heap.push(Reverse((0, goal, g)));
+            }
+            first = false;
+        }
+        while let Some(Reverse((key, _, x))) = heap.pop() {
+            let vx = value[x as usize];
+            if key != tcgre::cost_from_f64(vx) {
+                continue;
+            }
+            for (edge, y) in map.edges_at(x) {
+                let v = vx + tcgre::cost_to_f64(reader.edge_cost(edge, robot_type));
+                if v < value[y as usize] {
+                    value[y as usize] = v;
+                    heap.push(Reverse((tcgre::cost_from_f64(v), map.id(y), y)));
+                }
+            }
+        }
+    }
+    value
 }
 
 /// Adds a wait (the member's own node) to the list of each member that explores (its best
@@ -423,29 +519,55 @@ mod tests {
         let map = detour_map();
         let paths = ShortestPaths::new(&map, NodeId(0), 0);
         let goal = NodeId(3);
-        let hopeful = Unknowns { density: 0.5, cost_per_length: vec![1.0], by_length: None };
+        let hopeful = Unknowns { density: 0.5, cost_per_length: vec![1.0], by_length: None, mean_length: 2.375 };
         let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &hopeful, 0);
-        // From 4: the goal at 0.5 with p = 0.5, else back through 0 (1.5 + 10).
-        let expected = 0.5 * 0.5 + 0.5 * 11.5;
+        // From 4: the goal at 0.5 with p = 0.5, else back through 0: worth less than the known
+        // route's 10 - 1.5, more than the half chance of the short edge.
         assert_eq!(list[0].node, NodeId(4), "{list:?}");
         assert_eq!(list[0].c1, tcgre::cost_from_f64(1.5));
-        assert_eq!(list[0].c2, tcgre::cost_from_f64(expected));
+        assert!(list[0].c2 > tcgre::cost_from_f64(0.25) && list[0].c2 < tcgre::cost_from_f64(8.5), "{list:?}");
         assert_eq!(list[1], Candidate { node: goal, c1: tcgre::cost_from_f64(10.0), c2: 0 });
         // On a graph believed sparse the known route wins, as in the paper.
-        let sparse = Unknowns { density: 0.05, cost_per_length: vec![1.0], by_length: None };
+        let sparse = Unknowns { density: 0.05, ..hopeful.clone() };
         let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &sparse, 0);
         assert_eq!(list.iter().map(|c| c.node).collect::<Vec<_>>(), vec![goal]);
-        // Where the map's edges are all short, a gap of 0.5 is hopeless beyond them and likely
-        // within them.
+        // Where the map's edges are all short, a gap of 0.5 is hopeless beyond them and certain
+        // within them (density 0.5 twice over).
         let short =
             |split| Unknowns { by_length: Some(LengthProfile { split, near: 2.0, far: 0.0 }), ..hopeful.clone() };
         let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &short(0.4), 0);
         assert_eq!(list.iter().map(|c| c.node).collect::<Vec<_>>(), vec![goal]);
         let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &short(0.6), 0);
         assert_eq!((list[0].node, list[0].c2), (NodeId(4), tcgre::cost_from_f64(0.5)));
-        // An unknown goal: the paper's frontier list.
-        let far = candidates(&map, &paths, 0, NodeId(9), (5.0, 0.0), &hopeful, 0);
-        assert_eq!(far, crate::planner::candidates(&map, &paths, NodeId(9), (5.0, 0.0), 0));
+    }
+
+    #[test]
+    fn an_unknown_goal_scores_frontier_nodes_between_the_straight_line_and_the_way_through_the_unknown() {
+        let map = detour_map();
+        let paths = ShortestPaths::new(&map, NodeId(0), 0);
+        let far = (5.0, 0.0);
+        let unknowns = Unknowns { density: 0.2, cost_per_length: vec![1.5], by_length: None, mean_length: 2.375 };
+        let values = expected_to_goal(&map, 0, NodeId(9), far, &unknowns);
+        let list = candidates(&map, &paths, 0, NodeId(9), far, &unknowns, 0);
+        // Every frontier node the robot can reach (3 and 4), none of the sensed ones.
+        let mut nodes: Vec<NodeId> = list.iter().map(|c| c.node).collect();
+        nodes.sort();
+        assert_eq!(nodes, vec![NodeId(3), NodeId(4)]);
+        for c in &list {
+            let local = map.local(c.node).unwrap();
+            let line = 1.5 * dist(map.point_of(local), far);
+            let through = 1.5 * (dist(map.point_of(local), far) + THROUGH_THE_UNKNOWN * 2.375);
+            assert_eq!(c.c2, tcgre::cost_from_f64(values[local as usize]));
+            assert!(values[local as usize] >= line - 1e-9 && values[local as usize] <= through + 1e-9, "{c:?}");
+        }
+        // A sensed node is worth its best known edge on.
+        let v1 = values[map.local(NodeId(1)).unwrap() as usize];
+        let best = (3.0 + values[0]).min(2.0 + values[2]);
+        assert!((v1 - best).abs() < 1e-5, "{v1} {best}");
+        // Certain edges: the straight line.
+        let certain = Unknowns { density: 1.0, ..unknowns.clone() };
+        let values = expected_to_goal(&map, 0, NodeId(9), far, &certain);
+        assert!((values[4] - 1.5 * 3.5).abs() < 1e-9, "{values:?}");
     }
 
     #[test]
