@@ -10,7 +10,8 @@
 //!    there, so with the options `v_1 <= v_2 <= ...` (each known edge on, an unseen edge to the
 //!    goal or to one of the [`OPTIONS`] unsensed nodes of lowest `E`, each there with the map's
 //!    edge density `p` of change 2 and costing `w` per unit of length; and last, a way through
-//!    the unknown, `w (|f goal| + `[`THROUGH_THE_UNKNOWN`]` mean edges)`),
+//!    the unknown, `w (b |f goal| + `[`THROUGH_THE_UNKNOWN`]` mean edges)`, `b` how much
+//!    longer than the straight line the map's known routes are on a spatial map, else 1),
 //!    `E(f) = sum_i p_i prod_{j < i} (1 - p_j) v_i`; a sensed node is worth its best known edge
 //!    on. Once the goal is known and reachable a frontier node stays a candidate beside it when
 //!    `C1(f) + E(f) < C1(goal)`.
@@ -121,6 +122,8 @@ pub struct LengthProfile {
     pub split: f64,
     pub near: f64,
     pub far: f64,
+    /// How much longer than the straight line the map's routes are ([`route_bend`]).
+    pub bend: f64,
 }
 
 /// The quantile of the sensed nodes' edge lengths that splits near pairs from far ones.
@@ -164,9 +167,63 @@ impl LengthProfile {
             // Edges about as long as node pairs are far apart: the uniform estimate holds.
             return None;
         }
-        Some(LengthProfile { split, near, far: (1.0 - near_edges) / (1.0 - near_share) })
+        let bend = route_bend(map, split);
+        Some(LengthProfile { split, near, far: (1.0 - near_edges) / (1.0 - near_share), bend })
     }
 }
+
+/// The mean, over the sensed nodes more than `split` from one of [`BEND_SOURCES`] sensed nodes
+/// (the first sensed, the last, and evenly between in the order they were sensed), of the
+/// length of the shortest known route there over the straight line: at least 1, and 1 with
+/// fewer than [`BEND_MIN_SAMPLES`] such pairs. Costs [`BEND_SOURCES`] shortest-path passes over
+/// edge lengths.
+fn route_bend(map: &PartialMap, split: f64) -> f64 {
+    let log = map.sensed_log();
+    if log.is_empty() {
+        return 1.0;
+    }
+    let n = map.n_nodes();
+    let n_sources = BEND_SOURCES.min(log.len());
+    let mut ratios: Vec<f64> = Vec::new();
+    let mut length = vec![f64::INFINITY; n];
+    let mut heap = BinaryHeap::new();
+    for i in 0..n_sources {
+        // The first node sensed, the last, and those evenly between.
+        let source = log[i * (log.len() - 1) / (n_sources - 1).max(1)];
+        length.fill(f64::INFINITY);
+        length[source as usize] = 0.0;
+        heap.clear();
+        heap.push(Reverse((0 as Cost, map.id(source), source)));
+        while let Some(Reverse((key, _, x))) = heap.pop() {
+            let lx = length[x as usize];
+            if key != tcgre::cost_from_f64(lx) {
+                continue;
+            }
+            for (_, y) in map.edges_at(x) {
+                let l = lx + dist(map.point_of(x), map.point_of(y));
+                if l < length[y as usize] {
+                    length[y as usize] = l;
+                    heap.push(Reverse((tcgre::cost_from_f64(l), map.id(y), y)));
+                }
+            }
+        }
+        let from = map.point_of(source);
+        ratios.extend(log.iter().filter_map(|&y| {
+            let d = dist(from, map.point_of(y));
+            (d > split && length[y as usize].is_finite()).then(|| length[y as usize] / d)
+        }));
+    }
+    if ratios.len() < BEND_MIN_SAMPLES {
+        return 1.0;
+    }
+    (ratios.iter().sum::<f64>() / ratios.len() as f64).max(1.0)
+}
+
+/// Pairs beyond `split` needed before [`route_bend`] believes the map's routes.
+const BEND_MIN_SAMPLES: usize = 4;
+
+/// Sensed nodes [`route_bend`] measures routes from.
+const BEND_SOURCES: usize = 3;
 
 impl Unknowns {
     /// The estimates from `map`. Costs O(nodes + edges).
@@ -290,7 +347,8 @@ pub const THROUGH_THE_UNKNOWN: f64 = 7.0;
 /// known edge, an unseen edge to the goal or one of the [`OPTIONS`] unsensed nodes nearest the
 /// goal by this estimate (each there with [`Unknowns::density_at`] its length, costing `w` per
 /// unit of length), and, if none is, a way through the unknown: `w` times the straight line to
-/// the goal plus [`THROUGH_THE_UNKNOWN`] mean edges. Computed in at most [`VALUE_ROUNDS`]
+/// the goal (times the map's [`LengthProfile::bend`] on a spatial map) plus
+/// [`THROUGH_THE_UNKNOWN`] mean edges. Computed in at most [`VALUE_ROUNDS`]
 /// rounds, each the unsensed nodes' expectations from the last round's values and then a
 /// shortest-path pass over the known edges from the values that fell (values only fall). The
 /// rounds do not tell a node's value from one that runs back through it: a frontier node whose
@@ -319,6 +377,7 @@ pub fn expected_to_goal(
     let mut changed: Vec<(u32, f64)> = Vec::new();
     let mut heap: BinaryHeap<Reverse<(Cost, NodeId, u32)>> = BinaryHeap::new();
     let mut first = true;
+    let bend = unknowns.by_length.map_or(1.0, |l| l.bend);
     for _ in 0..VALUE_ROUNDS {
         // The unsensed nodes an unseen edge may lead to: the goal and the nearest by value.
         near.clear();
@@ -351,7 +410,7 @@ pub fn expected_to_goal(
                 let d = dist(here, map.point_of(y));
                 options.push((w * d + v, unknowns.density_at(d)));
             }
-            options.push((w * (dist(here, goal_point) + THROUGH_THE_UNKNOWN * unknowns.mean_length), 1.0));
+            options.push((w * (dist(here, goal_point) * bend + THROUGH_THE_UNKNOWN * unknowns.mean_length), 1.0));
             options.sort_by(|a, b| a.0.total_cmp(&b.0));
             let (mut expected, mut none_yet) = (0.0, 1.0);
             for &(v, p) in &options {
@@ -505,6 +564,33 @@ mod tests {
         assert_eq!(unknowns.density_at(0.01), unknowns.density_at(2.0));
     }
 
+    #[test]
+    fn routes_on_a_lattice_bend_and_on_a_line_do_not() {
+        let points: Vec<(f64, f64)> = (0..100).map(|i| ((i % 10) as f64 * 0.1, (i / 10) as f64 * 0.1)).collect();
+        let mut edges = Vec::new();
+        for i in 0..100u32 {
+            if i % 10 < 9 {
+                edges.push(edge(i, i + 1, 0.1));
+            }
+            if i / 10 < 9 {
+                edges.push(edge(i, i + 10, 0.1));
+            }
+        }
+        let all: Vec<u32> = (0..100).collect();
+        let lattice = map_of(&points, edges, &all);
+        // Routes along the lattice are between 1 and sqrt 2 times the straight line.
+        let bend = route_bend(&lattice, 0.1);
+        assert!(bend > 1.1 && bend < 2f64.sqrt(), "{bend}");
+        assert_eq!(Unknowns::of(&lattice).by_length.map(|l| l.bend), Some(bend));
+        let points: Vec<(f64, f64)> = (0..10).map(|i| (i as f64 * 0.1, 0.0)).collect();
+        let edges = (0..9u32).map(|i| edge(i, i + 1, 0.1)).collect();
+        let all: Vec<u32> = (0..10).collect();
+        let line = map_of(&points, edges, &all);
+        assert!((route_bend(&line, 0.1) - 1.0).abs() < 1e-9);
+        // Too few pairs beyond the split: no bend.
+        assert_eq!(route_bend(&line, 10.0), 1.0);
+    }
+
     /// Robot at 0, goal 3 at (2, 0). Known route 0 - 1 - 2 - 3 around a detour (cost 10); node
     /// 4 at (1.5, 0) is a frontier reached for 1.5, whose edge to the goal (0.5 long) nobody has
     /// seen.
@@ -533,8 +619,10 @@ mod tests {
         assert_eq!(list.iter().map(|c| c.node).collect::<Vec<_>>(), vec![goal]);
         // Where the map's edges are all short, a gap of 0.5 is hopeless beyond them and certain
         // within them (density 0.5 twice over).
-        let short =
-            |split| Unknowns { by_length: Some(LengthProfile { split, near: 2.0, far: 0.0 }), ..hopeful.clone() };
+        let short = |split| Unknowns {
+            by_length: Some(LengthProfile { split, near: 2.0, far: 0.0, bend: 1.0 }),
+            ..hopeful.clone()
+        };
         let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &short(0.4), 0);
         assert_eq!(list.iter().map(|c| c.node).collect::<Vec<_>>(), vec![goal]);
         let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &short(0.6), 0);
