@@ -28,8 +28,9 @@
 //! 3. **Explorers take turns.** Staying costs nothing and a group shares its map, so in Alg. 2 a
 //!    member whose goal is not known may also wait, scored at [`WAIT_SHARE`] of its best move,
 //!    as long as at least one member explores: the others learn from its sensing for free.
-//! 4. **C3 at half weight** ([`C3_WEIGHT`]): on sparse graphs the paper's full weight keeps
-//!    teammates together at a loss.
+//! 4. **No C3** ([`C3_WEIGHT`] 0): the paper's term keeps teammates' sub-goals together, and
+//!    with frontier nodes scored by their expected cost (change 1) it costs more than it saves
+//!    (at full weight, at half weight, as before, and at a quarter: docs/experiments.md).
 //!
 //! Everything is computed from the robot's (or the group's merged) map. ARCHITECTURE.md has the
 //! measurements behind each choice.
@@ -95,8 +96,8 @@ pub const OPTIONS: usize = 8;
 /// What waiting is worth to an exploring member, as a share of its best move's score.
 pub const WAIT_SHARE: f64 = 0.05;
 
-/// The weight of C3 in Alg. 2, as a share of the scenario's `alpha`.
-pub const C3_WEIGHT: f64 = 0.5;
+/// The weight of C3 in Alg. 2, as a share of the scenario's `alpha` (none: change 4).
+pub const C3_WEIGHT: f64 = 0.0;
 
 /// What a map tells about the edges it does not hold.
 #[derive(Clone, Debug, PartialEq)]
