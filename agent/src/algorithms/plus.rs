@@ -378,6 +378,16 @@ pub fn expected_to_goal(
     let mut changed: Vec<(u32, f64)> = Vec::new();
     let mut heap: BinaryHeap<Reverse<(Cost, NodeId, u32)>> = BinaryHeap::new();
     let mut first = true;
+    // The known edges of each unsensed node, once: (other end, cost); `mark[y] == x` while
+    // x's options are weighed says y is a known neighbour of x.
+    let mut starts = Vec::with_capacity(unsensed.len() + 1);
+    let mut known: Vec<(u32, f64)> = Vec::new();
+    for &x in &unsensed {
+        starts.push(known.len());
+        known.extend(map.edges_at(x).map(|(edge, y)| (y, tcgre::cost_to_f64(reader.edge_cost(edge, robot_type)))));
+    }
+    starts.push(known.len());
+    let mut mark = vec![u32::MAX; n];
     let bend = unknowns.by_length.map_or(1.0, |l| l.bend);
     for _ in 0..VALUE_ROUNDS {
         // The unsensed nodes an unseen edge may lead to: the goal and the nearest by value.
@@ -389,23 +399,23 @@ pub fn expected_to_goal(
             near.truncate(keep);
         }
         changed.clear();
-        for &x in &unsensed {
+        for (i, &x) in unsensed.iter().enumerate() {
             let here = map.point_of(x);
             options.clear();
-            for (edge, y) in map.edges_at(x) {
+            let edges = &known[starts[i]..starts[i + 1]];
+            for &(y, cost) in edges {
+                mark[y as usize] = x;
                 let v = value[y as usize];
                 if v.is_finite() {
-                    options.push((tcgre::cost_to_f64(reader.edge_cost(edge, robot_type)) + v, 1.0));
+                    options.push((cost + v, 1.0));
                 }
             }
-            if goal_open {
+            if goal_open && goal_local.is_none_or(|g| mark[g as usize] != x) {
                 let d = dist(here, goal_point);
-                if goal_local.is_none_or(|g| map.edges_at(x).all(|(_, y)| y != g)) {
-                    options.push((w * d, unknowns.density_at(d)));
-                }
+                options.push((w * d, unknowns.density_at(d)));
             }
             for &(v, y) in &near {
-                if y == x || map.edges_at(x).any(|(_, z)| z == y) {
+                if y == x || mark[y as usize] == x {
                     continue;
                 }
                 let d = dist(here, map.point_of(y));
