@@ -576,10 +576,12 @@ fn thread_names(pid: u32) -> Vec<String> {
         .collect()
 }
 
-/// The names of the threads of an `hpr serve` once it listens, with `ZENOH_RUNTIME` set to
-/// `runtime` (or unset).
+/// The names of the threads of an `hpr serve` once it listens and `ready` holds of them (or
+/// after 30 s, whatever they are then: Zenoh starts its runtimes' threads as it needs them, and
+/// on a loaded machine that can be a while after the server said it listens), with
+/// `ZENOH_RUNTIME` set to `runtime` (or unset).
 #[cfg(target_os = "linux")]
-fn serving_threads(name: &str, runtime: Option<&str>) -> Vec<String> {
+fn serving_threads(name: &str, runtime: Option<&str>, ready: impl Fn(&[String]) -> bool) -> Vec<String> {
     use std::io::BufRead as _;
     let dir = scratch(name);
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
@@ -596,7 +598,12 @@ fn serving_threads(name: &str, runtime: Option<&str>) -> Vec<String> {
     let mut stdout = std::io::BufReader::new(procs.0[0].stdout.take().unwrap());
     let listening = (&mut stdout).lines().map_while(Result::ok).any(|l| l.starts_with("waiting for"));
     assert!(listening, "hpr serve ended before it listened");
-    let names = thread_names(procs.0[0].id());
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut names = thread_names(procs.0[0].id());
+    while !ready(&names) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+        names = thread_names(procs.0[0].id());
+    }
     assert!(!names.is_empty(), "hpr serve's threads could not be read");
     drop(procs);
     drop(stdout);
@@ -610,12 +617,15 @@ fn serving_threads(name: &str, runtime: Option<&str>) -> Vec<String> {
 #[cfg(target_os = "linux")]
 #[test]
 fn zenoh_runs_on_few_threads_unless_the_user_sets_its_runtime() {
-    let ours = serving_threads("few-threads", None);
+    let ours = serving_threads("few-threads", None, |names| names.iter().any(|name| name.starts_with("app-")));
     let merged: Vec<&String> =
         ours.iter().filter(|name| ["acc-", "net-", "rx-"].iter().any(|p| name.starts_with(p))).collect();
     assert!(merged.is_empty(), "threads of runtimes handed over to the application's: {ours:?}");
     assert!(ours.iter().any(|name| name.starts_with("app-")), "{ours:?}");
-    let theirs = serving_threads("users-runtime", Some("(app: (worker_threads: 3))"));
+    let theirs = serving_threads("users-runtime", Some("(app: (worker_threads: 3))"), |names| {
+        names.iter().filter(|name| name.starts_with("app-")).count() >= 3
+            && names.iter().any(|name| name.starts_with("acc-") || name.starts_with("net-"))
+    });
     let workers = theirs.iter().filter(|name| name.starts_with("app-")).count();
     assert!(workers >= 3, "the user's ZENOH_RUNTIME asked for 3 application workers: {theirs:?}");
     // Its other runtimes keep their threads (which of them has started by now depends on the
