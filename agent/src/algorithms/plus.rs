@@ -539,10 +539,9 @@ mod tests {
         assert_eq!(Unknowns::of(&blind).density, 0.0);
     }
 
-    #[test]
-    fn short_edges_make_near_pairs_likely_and_far_ones_unlikely_where_the_map_says_so() {
-        // A 10 x 10 lattice, 0.1 apart, every node sensed, each joined to its right and upper
-        // neighbour: every edge is 0.1 long, while few pairs are that close.
+    /// A 10 x 10 lattice, 0.1 apart, every node sensed, each joined to its right and upper
+    /// neighbour: every edge is 0.1 long, while few pairs are that close.
+    fn lattice() -> PartialMap {
         let points: Vec<(f64, f64)> = (0..100).map(|i| ((i % 10) as f64 * 0.1, (i / 10) as f64 * 0.1)).collect();
         let mut edges = Vec::new();
         for i in 0..100u32 {
@@ -554,7 +553,12 @@ mod tests {
             }
         }
         let all: Vec<u32> = (0..100).collect();
-        let unknowns = Unknowns::of(&map_of(&points, edges, &all));
+        map_of(&points, edges, &all)
+    }
+
+    #[test]
+    fn short_edges_make_near_pairs_likely_and_far_ones_unlikely_where_the_map_says_so() {
+        let unknowns = Unknowns::of(&lattice());
         let profile = unknowns.by_length.expect("a profile");
         assert!((profile.split - 0.1).abs() < 1e-9, "{profile:?}");
         assert!(profile.near > 10.0 && profile.far == 0.0, "{profile:?}");
@@ -577,18 +581,7 @@ mod tests {
 
     #[test]
     fn routes_on_a_lattice_bend_and_on_a_line_do_not() {
-        let points: Vec<(f64, f64)> = (0..100).map(|i| ((i % 10) as f64 * 0.1, (i / 10) as f64 * 0.1)).collect();
-        let mut edges = Vec::new();
-        for i in 0..100u32 {
-            if i % 10 < 9 {
-                edges.push(edge(i, i + 1, 0.1));
-            }
-            if i / 10 < 9 {
-                edges.push(edge(i, i + 10, 0.1));
-            }
-        }
-        let all: Vec<u32> = (0..100).collect();
-        let lattice = map_of(&points, edges, &all);
+        let lattice = lattice();
         // Routes along the lattice are between 1 and sqrt 2 times the straight line.
         let bend = route_bend(&lattice, 0.1);
         assert!(bend > 1.1 && bend < 2f64.sqrt(), "{bend}");
