@@ -193,21 +193,8 @@ fn route_bend(map: &PartialMap, split: f64) -> f64 {
         let source = log[i * (log.len() - 1) / (n_sources - 1).max(1)];
         length.fill(f64::INFINITY);
         length[source as usize] = 0.0;
-        heap.clear();
         heap.push(Reverse((0 as Cost, map.id(source), source)));
-        while let Some(Reverse((key, _, x))) = heap.pop() {
-            let lx = length[x as usize];
-            if key != tcgre::cost_from_f64(lx) {
-                continue;
-            }
-            for (_, y) in map.edges_at(x) {
-                let l = lx + dist(map.point_of(x), map.point_of(y));
-                if l < length[y as usize] {
-                    length[y as usize] = l;
-                    heap.push(Reverse((tcgre::cost_from_f64(l), map.id(y), y)));
-                }
-            }
-        }
+        settle(map, &mut length, &mut heap, |_, x, y| dist(map.point_of(x), map.point_of(y)));
         let from = map.point_of(source);
         ratios.extend(log.iter().filter_map(|&y| {
             let d = dist(from, map.point_of(y));
@@ -377,7 +364,9 @@ pub fn expected_to_goal(
     let mut near: Vec<(f64, u32)> = Vec::new();
     let mut changed: Vec<(u32, f64)> = Vec::new();
     let mut heap: BinaryHeap<Reverse<(Cost, NodeId, u32)>> = BinaryHeap::new();
-    let mut first = true;
+    if let Some(g) = goal_local {
+        heap.push(Reverse((0, goal, g)));
+    }
     // The known edges of each unsensed node, once: (other end, cost); `mark[y] == x` while
     // x's options are weighed says y is a known neighbour of x.
     let mut starts = Vec::with_capacity(unsensed.len() + 1);
@@ -435,37 +424,43 @@ pub fn expected_to_goal(
                 changed.push((x, expected));
             }
         }
-        if changed.is_empty() && !first {
-            break;
-        }
         // Known edges carry the lowered values on (to sensed nodes, and to unsensed ones where
-        // a known edge beats the expectation). Values only fall, so only what fell is searched.
-        heap.clear();
+        // a known edge beats the expectation). Values only fall, so only what fell is searched;
+        // in the first round the goal is searched from too.
         for &(x, v) in &changed {
             value[x as usize] = v;
             heap.push(Reverse((tcgre::cost_from_f64(v), map.id(x), x)));
         }
-        if first {
-            if let Some(g) = goal_local {
-                heap.push(Reverse((0, goal, g)));
-            }
-            first = false;
+        if heap.is_empty() {
+            break;
         }
-        while let Some(Reverse((key, _, x))) = heap.pop() {
-            let vx = value[x as usize];
-            if key != tcgre::cost_from_f64(vx) {
-                continue;
-            }
-            for (edge, y) in map.edges_at(x) {
-                let v = vx + tcgre::cost_to_f64(reader.edge_cost(edge, robot_type));
-                if v < value[y as usize] {
-                    value[y as usize] = v;
-                    heap.push(Reverse((tcgre::cost_from_f64(v), map.id(y), y)));
-                }
+        settle(map, &mut value, &mut heap, |edge, _, _| tcgre::cost_to_f64(reader.edge_cost(edge, robot_type)));
+    }
+    value
+}
+
+/// A shortest-path search over the map's known edges from what `heap` holds (`(value as a
+/// cost, id, local)` of each node whose `value` was set), lowering `value` along edges weighted
+/// by `weight(edge, from, to)`; ties go to the lower node id. Leaves `heap` empty.
+fn settle(
+    map: &PartialMap,
+    value: &mut [f64],
+    heap: &mut BinaryHeap<Reverse<(Cost, NodeId, u32)>>,
+    weight: impl Fn(u32, u32, u32) -> f64,
+) {
+    while let Some(Reverse((key, _, x))) = heap.pop() {
+        let vx = value[x as usize];
+        if key != tcgre::cost_from_f64(vx) {
+            continue;
+        }
+        for (edge, y) in map.edges_at(x) {
+            let v = vx + weight(edge, x, y);
+            if v < value[y as usize] {
+                value[y as usize] = v;
+                heap.push(Reverse((tcgre::cost_from_f64(v), map.id(y), y)));
             }
         }
     }
-    value
 }
 
 /// Adds a wait (the member's own node) to the list of each member that explores (its best
