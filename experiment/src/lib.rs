@@ -428,6 +428,7 @@ fn make_row(
         ratio_to_oracle: None,
         lower_bound: None,
         oracle_optimal: None,
+        oracle_in_range: None,
         alone_cost: 0.0,
         support_savings: 0.0,
         shortest_path_cost: 0.0,

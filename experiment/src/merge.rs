@@ -207,6 +207,7 @@ fn deterministic(row: &Row) -> Row {
         ratio_to_oracle: None,
         lower_bound: None,
         oracle_optimal: None,
+        oracle_in_range: None,
         ..row.clone()
     }
 }

@@ -68,6 +68,10 @@ pub struct Row {
     /// Whether the oracle's cost on this scenario (`ratio_to_oracle`'s reference) is proven
     /// optimal; `None` without an oracle run.
     pub oracle_optimal: Option<bool>,
+    /// The oracle's plan with the crossings whose supports the communication range would not
+    /// allow paid alone (`world::report::OracleReport::beyond_range`): what the oracle's plan
+    /// costs a team bound by the range. `None` without an oracle run or coordinates.
+    pub oracle_in_range: Option<f64>,
     /// What the robots' walked paths would cost crossing every edge alone.
     pub alone_cost: f64,
     /// What supports saved: `alone_cost - total_cost`.
@@ -112,6 +116,8 @@ impl Row {
         if let Some(oracle) = &s.oracle {
             self.lower_bound = Some(self.lower_bound.map_or(oracle.lower_bound, |b| b.max(oracle.lower_bound)));
             self.oracle_optimal = Some(oracle.optimal);
+            self.oracle_in_range =
+                oracle.beyond_range.map(|b| tcgre::cost_to_f64(s.total_cost_micro + b.savings_micro));
         }
     }
 
@@ -227,7 +233,7 @@ const fn column(name: &'static str, json: fn(&Row) -> Value, csv: fn(&Row) -> St
 
 /// The columns after the settings, in order: the run (seed, algorithm, how it was made, the
 /// scenario), then its measures.
-const COLUMNS: [Column; 28] = [
+const COLUMNS: [Column; 29] = [
     column("seed", |r| Value::from(r.seed), |r| r.seed.to_string()),
     column("algo", |r| Value::from(r.algo.as_str()), |r| csv_field(&r.algo)),
     column("solver", |r| Value::from(r.solver.as_str()), |r| csv_field(&r.solver)),
@@ -263,6 +269,11 @@ const COLUMNS: [Column; 28] = [
         "oracle_optimal",
         |r| r.oracle_optimal.map_or(Value::Null, |o| Value::from(u8::from(o))),
         |r| r.oracle_optimal.map(|o| u8::from(o).to_string()).unwrap_or_default(),
+    ),
+    column(
+        "oracle_in_range",
+        |r| r.oracle_in_range.map_or(Value::Null, Value::from),
+        |r| r.oracle_in_range.map(|x| format!("{x:.6}")).unwrap_or_default(),
     ),
     column("alone_cost", |r| Value::from(r.alone_cost), |r| format!("{:.6}", r.alone_cost)),
     column("support_savings", |r| Value::from(r.support_savings), |r| format!("{:.6}", r.support_savings)),
@@ -335,6 +346,8 @@ struct Line {
     lower_bound: Option<f64>,
     #[serde(default, with = "zero_one_option")]
     oracle_optimal: Option<bool>,
+    #[serde(default)]
+    oracle_in_range: Option<f64>,
     alone_cost: f64,
     support_savings: f64,
     shortest_path_cost: f64,
@@ -388,6 +401,7 @@ impl<'de> Deserialize<'de> for Row {
             ratio_to_oracle: line.ratio_to_oracle,
             lower_bound: line.lower_bound,
             oracle_optimal: line.oracle_optimal,
+            oracle_in_range: line.oracle_in_range,
             alone_cost: line.alone_cost,
             support_savings: line.support_savings,
             shortest_path_cost: line.shortest_path_cost,
@@ -520,15 +534,16 @@ pub fn read_jsonl(path: &Path) -> Result<ReadRows, String> {
     Ok(read)
 }
 
-/// Fills in `ratio_to_oracle` and `oracle_optimal` from the oracle rows of the same scenarios,
-/// and gives every row of a scenario the best `lower_bound` any of its rows holds.
+/// Fills in `ratio_to_oracle`, `oracle_optimal` and `oracle_in_range` from the oracle rows of
+/// the same scenarios, and gives every row of a scenario the best `lower_bound` any of its rows
+/// holds.
 pub fn fill_ratios(rows: &mut [Row]) {
-    let oracle: BTreeMap<String, (f64, Option<bool>)> = rows
+    let oracle: BTreeMap<String, (f64, Option<bool>, Option<f64>)> = rows
         .iter()
         .filter(|r| {
             agent::algorithms::is_full_knowledge(&r.algo) && r.ok() && r.success_rate == 1.0 && r.total_cost > 0.0
         })
-        .map(|r| (r.scenario_hash.clone(), (r.total_cost, r.oracle_optimal)))
+        .map(|r| (r.scenario_hash.clone(), (r.total_cost, r.oracle_optimal, r.oracle_in_range)))
         .collect();
     let mut bounds: BTreeMap<String, f64> = BTreeMap::new();
     for row in rows.iter().filter(|r| r.ok()) {
@@ -539,8 +554,9 @@ pub fn fill_ratios(rows: &mut [Row]) {
     }
     for row in rows {
         let reference = oracle.get(&row.scenario_hash);
-        row.ratio_to_oracle = if row.ok() { reference.map(|&(o, _)| round6(row.total_cost / o)) } else { None };
-        row.oracle_optimal = reference.and_then(|&(_, optimal)| optimal);
+        row.ratio_to_oracle = if row.ok() { reference.map(|&(o, _, _)| round6(row.total_cost / o)) } else { None };
+        row.oracle_optimal = reference.and_then(|&(_, optimal, _)| optimal);
+        row.oracle_in_range = reference.and_then(|&(_, _, in_range)| in_range);
         row.lower_bound = bounds.get(&row.scenario_hash).copied().or(row.lower_bound);
     }
 }

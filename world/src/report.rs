@@ -191,6 +191,22 @@ pub struct OracleReport {
     /// of the relaxation bound and what the exact search proved before its budget ran out.
     pub lower_bound: f64,
     pub lower_bound_micro: i64,
+    /// The plan's supports whose two robots the communication range would not have joined at
+    /// that step (no chain of robots from one to the other, each within `min(D_n, D_m)` of the
+    /// next; every robot relays, as robots at their goals do in `hpr-stay`), and what they
+    /// saved. The plan with those crossings paid alone is one a team bound by the range could
+    /// walk, knowing the graph: it costs the oracle's cost plus these savings. `None` on a
+    /// scenario without coordinates (no range).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beyond_range: Option<BeyondRange>,
+}
+
+/// The oracle plan's supports beyond the communication range ([`OracleReport::beyond_range`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BeyondRange {
+    pub supports: u32,
+    pub savings: f64,
+    pub savings_micro: i64,
 }
 
 #[cfg(test)]

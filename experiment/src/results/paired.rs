@@ -333,21 +333,19 @@ pub(super) fn section(out: &mut String, rows: &[Row], algos: &[String], settings
 /// The references the gap to the oracle is measured against, with their labels.
 const GAP_REFERENCES: [(&str, &str); 2] = [("hpr-stay", " (the fair baseline)"), ("hpr", " (the paper's)")];
 
-/// `(graph seed, reference - algo, reference - oracle)` of every run of `algo` in `rows`
+/// `(graph seed, reference - algo, reference - target)` of every run of `algo` in `rows`
 /// with a run of the reference and of the oracle on the same setting and graph seed, none of
-/// the three failed; micro-units.
-fn gap_runs(rows: &[&Row], algo: &str, reference: &str, oracle: &str) -> Vec<(u64, i64, i64)> {
+/// the three failed; micro-units. The target is the oracle's cost, or with `in_range` its
+/// `oracle_in_range` (runs without one are left out).
+fn gap_runs(rows: &[&Row], algo: &str, reference: &str, oracle: &str, in_range: bool) -> Vec<(u64, i64, i64)> {
     let (references, oracles) = (runs_of(rows, reference), runs_of(rows, oracle));
     rows.iter()
         .filter(|r| r.algo == algo && r.ok())
         .filter_map(|row| {
             let key = run_key(row);
             let (base, best) = (references.get(&key)?, oracles.get(&key)?);
-            Some((
-                row.seed,
-                base.total_cost_micro - row.total_cost_micro,
-                base.total_cost_micro - best.total_cost_micro,
-            ))
+            let target = if in_range { tcgre::cost_from_f64(best.oracle_in_range?) } else { best.total_cost_micro };
+            Some((row.seed, base.total_cost_micro - row.total_cost_micro, base.total_cost_micro - target))
         })
         .collect()
 }
@@ -379,7 +377,11 @@ pub(super) fn gap_section(out: &mut String, rows: &[Row], algos: &[String]) {
          Per graph: the share on the means over graphs of each graph's mean differences, with its 95% percentile \
          bootstrap interval over {} resamples of the graphs (each resample's share of its own means; \
          - for a single graph or when the gap of a resample is not positive). \
-         No gap: the reference is not dearer than the oracle, so there is nothing to close.\n",
+         No gap: the reference is not dearer than the oracle, so there is nothing to close. \
+         Rows *to the oracle in range* measure the gap to `oracle_in_range` instead: the oracle's plan with the \
+         crossings whose supports the communication range would not allow (no chain of robots in range from the \
+         receiver to the supporter at that step) paid alone, a plan a team bound by the range could walk knowing \
+         the graph.\n",
         stats::BOOTSTRAP_RESAMPLES
     );
     let _ = writeln!(
@@ -391,22 +393,28 @@ pub(super) fn gap_section(out: &mut String, rows: &[Row], algos: &[String]) {
     for (reference, label) in references {
         let others = algos.iter().filter(|a| *a != reference && !agent::algorithms::is_full_knowledge(a));
         for algo in others {
-            let against = format!("`{reference}`{label}");
-            match stats::gap_closed(&gap_runs(&all, algo, reference, oracle)) {
-                None => {
-                    let _ = writeln!(out, "| {algo} | {against} | 0 | - | - | - | - |");
+            for in_range in [false, true] {
+                let runs = gap_runs(&all, algo, reference, oracle, in_range);
+                if in_range && runs.is_empty() {
+                    continue;
                 }
-                Some(g) => {
-                    let _ = writeln!(
-                        out,
-                        "| {algo} | {against} | {} ({}) | {:.3} | {} | {} | {} |",
-                        g.units,
-                        g.runs,
-                        g.gap,
-                        share(g.pooled),
-                        share(g.per_unit),
-                        interval(g.ci, |s| format!("{:.1}%", s * 100.0))
-                    );
+                let against = format!("`{reference}`{label}{}", if in_range { ", to the oracle in range" } else { "" });
+                match stats::gap_closed(&runs) {
+                    None => {
+                        let _ = writeln!(out, "| {algo} | {against} | 0 | - | - | - | - |");
+                    }
+                    Some(g) => {
+                        let _ = writeln!(
+                            out,
+                            "| {algo} | {against} | {} ({}) | {:.3} | {} | {} | {} |",
+                            g.units,
+                            g.runs,
+                            g.gap,
+                            share(g.pooled),
+                            share(g.per_unit),
+                            interval(g.ci, |s| format!("{:.1}%", s * 100.0))
+                        );
+                    }
                 }
             }
         }

@@ -29,6 +29,7 @@ pub(crate) fn row(algo: &str, hash: &str, cost: f64) -> Row {
         ratio_to_oracle: None,
         lower_bound: Some(cost * 0.5),
         oracle_optimal: None,
+        oracle_in_range: None,
         alone_cost: cost * 1.25,
         support_savings: cost * 0.25,
         shortest_path_cost: cost * 1.5,
@@ -55,6 +56,19 @@ fn ratios_come_from_the_oracle_of_the_same_scenario() {
     assert_eq!(rows[1].ratio_to_oracle, Some(1.0));
     assert_eq!(rows[2].ratio_to_oracle, None, "no oracle ran on b");
     assert_eq!(rows[3].ratio_to_oracle, None, "failed runs have no ratio");
+}
+
+#[test]
+fn every_row_of_a_scenario_gets_the_oracle_s_cost_in_range() {
+    let mut rows = vec![row("hpr", "a", 6.0), row("oracle", "a", 4.0), row("hpr", "b", 5.0), row("naive", "a", 8.0)];
+    rows[1].oracle_in_range = Some(4.75);
+    rows[2].oracle_in_range = Some(9.0);
+    fill_ratios(&mut rows);
+    let in_range: Vec<_> = rows.iter().map(|r| r.oracle_in_range).collect();
+    assert_eq!(in_range, [Some(4.75), Some(4.75), None, Some(4.75)], "b had no oracle: its stray value goes");
+    let csv = to_csv(&rows, &["comm_factor".into()]);
+    assert!(csv.lines().next().unwrap().contains(",oracle_optimal,oracle_in_range,alone_cost,"), "{csv}");
+    assert!(csv.contains(",4.750000,"), "{csv}");
 }
 
 #[test]
@@ -93,12 +107,12 @@ fn csv_quotes_what_needs_quoting_and_has_one_column_per_header() {
     // The error column: empty without failure, the reason (quoted as needed) with one.
     assert!(
         lines[0].ends_with(
-            ",ratio_to_oracle,lower_bound,oracle_optimal,alone_cost,support_savings,shortest_path_cost,error"
+            ",ratio_to_oracle,lower_bound,oracle_optimal,oracle_in_range,alone_cost,support_savings,shortest_path_cost,error"
         ),
         "{}",
         lines[0]
     );
-    assert!(lines[1].ends_with(",,3.000000,,7.500000,1.500000,9.000000,"), "{}", lines[1]);
+    assert!(lines[1].ends_with(",,3.000000,,,7.500000,1.500000,9.000000,"), "{}", lines[1]);
     assert!(lines[2].ends_with(",\"the agent of robot 0, 2 failed, \"\"see\"\" its log\""), "{}", lines[2]);
 }
 
@@ -477,6 +491,23 @@ fn the_gap_to_the_oracle_closed_against_hpr_stay_and_hpr() {
         "{md}"
     );
     assert!(!md.contains("| oracle | `"), "{md}");
+    assert!(!md.contains(", to the oracle in range |"), "no oracle_in_range, no such rows: {md}");
+    // The oracle's plans in range cost 5 on both graphs: against hpr-stay, gaps 1 and 0, which
+    // hpr-plus closes (1 and 0: 100%); against hpr, gaps 2 and 1, of which hpr-plus closes 2 and 1.
+    let mut ranged = rows.clone();
+    ranged.iter_mut().filter(|r| r.algo == "oracle").for_each(|r| r.oracle_in_range = Some(5.0));
+    let md = summary_of(&ranged, &algos, &[0.3]);
+    assert!(md.contains("| hpr-plus | `hpr-stay` (the fair baseline) | 2 (2) | 1.000 | 50.0% | 50.0% | - |"), "{md}");
+    assert!(
+        md.contains(
+            "| hpr-plus | `hpr-stay` (the fair baseline), to the oracle in range | 2 (2) | 0.500 | 100.0% | 100.0% | - |"
+        ),
+        "{md}"
+    );
+    assert!(
+        md.contains("| hpr-plus | `hpr` (the paper's), to the oracle in range | 2 (2) | 1.500 | 100.0% | 100.0% |"),
+        "{md}"
+    );
     // The oracle no cheaper than hpr: no gap to close; one graph: no interval.
     let mut even: Vec<Row> = rows.iter().filter(|r| r.seed == 2 && r.algo != "hpr-stay").cloned().collect();
     even.iter_mut().filter(|r| r.algo == "oracle").for_each(|r| r.total_cost_micro = 6_000_000);
