@@ -25,6 +25,11 @@ pub struct ShortestPaths<'m> {
 }
 
 impl<'m> ShortestPaths<'m> {
+    /// The source's local index (`None` when the source is not on the map).
+    pub fn source(&self) -> Option<u32> {
+        self.source
+    }
+
     pub fn new(map: &'m PartialMap, source: NodeId, robot_type: usize) -> ShortestPaths<'m> {
         let n = map.n_nodes();
         let mut dist: Vec<Option<Cost>> = vec![None; n];

@@ -1,5 +1,5 @@
 //! `hpr-plus`, this project's own algorithm (not the paper's): same knowledge and messages as
-//! `hpr`, four changes to its decisions. The world keeps a robot that reached its goal in the
+//! `hpr`, five changes to its decisions. The world keeps a robot that reached its goal in the
 //! team (it senses, relays and supports, as with `finished_robots_support`); the rest is here.
 //!
 //! 1. **Frontier nodes scored by what is expected behind them** ([`expected_to_goal`]). The
@@ -31,6 +31,14 @@
 //! 4. **No C3** ([`C3_WEIGHT`] 0): the paper's term keeps teammates' sub-goals together, and
 //!    with frontier nodes scored by their expected cost (change 1) it costs more than it saves
 //!    (at full weight, at half weight, as before, and at a quarter: docs/experiments.md).
+//!
+//! 5. **A long known way is worth a look beside it.** Where the map has no length profile (an
+//!    Erdős-Rényi map) and the known way to the goal costs more than [`LONG_WAY`] times the
+//!    straight line, frontier nodes are scored at [`LOOK_DISCOUNT`] of their expected cost, both
+//!    against the goal and in Alg. 2: a long way says the map is missing routes, and what a
+//!    look finds every member of the group learns, which the expectation (one robot's cost)
+//!    does not count. Measured, not derived: on spatial maps, or at a lower share, it costs more
+//!    than it saves (docs/experiments.md).
 //!
 //! Everything is computed from the robot's (or the group's merged) map. ARCHITECTURE.md has the
 //! measurements behind each choice.
@@ -297,8 +305,14 @@ pub fn candidates(
     let c1_goal = paths.cost_to(goal).filter(|_| map.knows(goal));
     let values = expected_to_goal(map, robot_type, goal, goal_point, unknowns);
     let mut list = Vec::new();
+    // Change 5 of the module docs: a long known way on a map without a length profile.
+    let mut look = 1.0;
     if let Some(c1) = c1_goal {
         list.push(Candidate { node: goal, c1, c2: 0 });
+        let straight = paths.source().map_or(0.0, |here| dist(map.point_of(here), goal_point));
+        if unknowns.by_length.is_none() && tcgre::cost_to_f64(c1) > LONG_WAY * straight {
+            look = LOOK_DISCOUNT;
+        }
     }
     for local in 0..map.n_nodes() as u32 {
         if map.sensed_local(local) {
@@ -309,7 +323,7 @@ pub fn candidates(
             continue;
         }
         let Some(c1) = paths.cost_to(f) else { continue };
-        let c2 = tcgre::cost_from_f64(values[local as usize]);
+        let c2 = tcgre::cost_from_f64(values[local as usize] * look);
         if c1_goal.is_none_or(|c1_goal| c1 + c2 < c1_goal) {
             list.push(Candidate { node: f, c1, c2 });
         }
@@ -320,6 +334,14 @@ pub fn candidates(
     }
     list
 }
+
+/// A known way to the goal is long when it costs more than this many times the straight line
+/// (change 5 of the module docs).
+pub const LONG_WAY: f64 = 1.5;
+
+/// The share of their expected cost at which frontier nodes beside a long known way are scored
+/// (change 5 of the module docs).
+pub const LOOK_DISCOUNT: f64 = 0.9;
 
 /// Rounds of [`expected_to_goal`]'s estimate.
 pub const VALUE_ROUNDS: usize = 4;
@@ -626,6 +648,44 @@ mod tests {
         assert_eq!(list.iter().map(|c| c.node).collect::<Vec<_>>(), vec![goal]);
         let list = candidates(&map, &paths, 0, goal, (2.0, 0.0), &short(0.6), 0);
         assert_eq!((list[0].node, list[0].c2), (NodeId(4), tcgre::cost_from_f64(0.5)));
+    }
+
+    #[test]
+    fn frontier_nodes_beside_a_long_known_way_are_scored_at_a_discount_where_the_map_has_no_length_profile() {
+        let map = detour_map();
+        let paths = ShortestPaths::new(&map, NodeId(0), 0);
+        let (goal, at) = (NodeId(3), (2.0, 0.0));
+        // The known way costs 10, the straight line 2: a long way.
+        let uniform = Unknowns { density: 0.5, cost_per_length: vec![1.0], by_length: None, mean_length: 2.375 };
+        let four = map.local(NodeId(4)).unwrap() as usize;
+        let value = expected_to_goal(&map, 0, goal, at, &uniform)[four];
+        let list = candidates(&map, &paths, 0, goal, at, &uniform, 0);
+        let c2 = tcgre::cost_from_f64(value * LOOK_DISCOUNT);
+        assert_eq!(list[0], Candidate { node: NodeId(4), c1: tcgre::cost_from_f64(1.5), c2 }, "{list:?}");
+        // A length profile that changes no density (both sides at the mean): the same values,
+        // and no discount.
+        let profiled = Unknowns {
+            by_length: Some(LengthProfile { split: 1.0, near: 1.0, far: 1.0, bend: 1.0 }),
+            ..uniform.clone()
+        };
+        assert_eq!(expected_to_goal(&map, 0, goal, at, &profiled)[four], value);
+        let list = candidates(&map, &paths, 0, goal, at, &profiled, 0);
+        assert_eq!(
+            list[0],
+            Candidate { node: NodeId(4), c1: tcgre::cost_from_f64(1.5), c2: tcgre::cost_from_f64(value) }
+        );
+        // A short known way (the straight line times at most LONG_WAY): no discount either.
+        let mut short = detour_map();
+        let outcome = short.merge(&MapDelta { nodes: vec![], sensed: vec![], edges: vec![edge(0, 3, 2.9)].into() });
+        assert_eq!(outcome.rejected, 0);
+        let paths = ShortestPaths::new(&short, NodeId(0), 0);
+        assert_eq!(paths.cost_to(goal), Some(tcgre::cost_from_f64(2.9)));
+        // (A denser graph believed, so that node 4 is still worth a look beside 2.9.)
+        let dense = Unknowns { density: 0.9, ..uniform.clone() };
+        let local = short.local(NodeId(4)).unwrap() as usize;
+        let value = expected_to_goal(&short, 0, goal, at, &dense)[local];
+        let c2 = candidates(&short, &paths, 0, goal, at, &dense, 0).iter().find(|c| c.node == NodeId(4)).map(|c| c.c2);
+        assert_eq!(c2, Some(tcgre::cost_from_f64(value)), "the frontier node beside the short way, undiscounted");
     }
 
     #[test]
