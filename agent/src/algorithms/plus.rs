@@ -37,8 +37,8 @@
 //!    straight line, frontier nodes are scored at [`LOOK_DISCOUNT`] of their expected cost, both
 //!    against the goal and in Alg. 2: a long way says the map is missing routes, and what a
 //!    look finds every member of the group learns, which the expectation (one robot's cost)
-//!    does not count. Measured, not derived: on spatial maps, or at a lower share, it costs more
-//!    than it saves (docs/experiments.md).
+//!    does not count. Measured, not derived: on spatial maps, or at a share of 0.8 or less, it
+//!    costs more than it saves (docs/experiments.md).
 //!
 //! Everything is computed from the robot's (or the group's merged) map. ARCHITECTURE.md has the
 //! measurements behind each choice.
