@@ -653,18 +653,9 @@ impl World {
             self.is_participant[r] = true;
         }
         if self.config.algo.exchanges() {
-            let scenario = &self.scenario;
-            let points = scenario.coordinates.as_ref().expect("checked simulatable");
+            let points = self.scenario.coordinates.as_ref().expect("checked simulatable");
             let robots = &self.robots;
-            let reach: Vec<f64> = scenario.robots.iter().map(|r| scenario.comm_distance(r.robot_type)).collect();
-            let longest = reach.iter().copied().fold(0.0, f64::max);
-            self.hood = Neighbourhood::new(
-                n_robots,
-                &self.participants,
-                |r| points[robots[r].node as usize],
-                longest,
-                |a, b| reach[a].min(reach[b]),
-            );
+            self.hood = Neighbourhood::of_scenario(&self.scenario, points, &self.participants, |r| robots[r].node);
         } else {
             self.hood = Neighbourhood::empty(n_robots);
         }

@@ -57,16 +57,13 @@ pub fn beyond_range(scenario: &Scenario, problem: &Problem, plan: &JointPlan) ->
     let points = scenario.coordinates.as_ref()?;
     let n_robots = problem.robots.len();
     let everyone: Vec<usize> = (0..n_robots).collect();
-    let reach: Vec<f64> = scenario.robots.iter().map(|r| scenario.comm_distance(r.robot_type)).collect();
-    let longest = reach.iter().copied().fold(0.0, f64::max);
     let n_types = problem.graph.n_types;
     let mut found = BeyondRange::default();
     let mut group_of = vec![0usize; n_robots];
     let mut grouped_step = None;
     for support in &plan.supports {
         if grouped_step != Some(support.step) {
-            let at = |r: usize| points[plan.paths[r][support.step] as usize];
-            let hood = Neighbourhood::new(n_robots, &everyone, at, longest, |a, b| reach[a].min(reach[b]));
+            let hood = Neighbourhood::of_scenario(scenario, points, &everyone, |r| plan.paths[r][support.step]);
             for (g, members) in components(&everyone, &hood.links()).iter().enumerate() {
                 for &m in members {
                     group_of[m] = g;
@@ -136,10 +133,9 @@ mod tests {
             // Everyone within range of everyone: no support is beyond it.
             scenario.params.comm_factor = 10.0;
             assert_eq!(beyond_range(&scenario, &problem, plan), Some(BeyondRange::default()), "seed {seed}");
-            // Nobody within range of anybody but robots on one node (none in these plans.
-            // supports):
-            // every support is beyond it, and together they saved what the plan saves on the
-            // crossings alone.
+            // Nobody within range of anybody but robots on one node (none in these plans'
+            // supports): every support is beyond it, and together they saved what the plan saves
+            // on the crossings alone.
             scenario.params.comm_factor = 1e-9;
             let beyond = beyond_range(&scenario, &problem, plan).expect("coordinates");
             assert_eq!(beyond.supports, supports, "seed {seed}");

@@ -35,7 +35,7 @@ use crate::report::MessageCounts;
 use protocol::codec::ROUND_BUDGET;
 use protocol::rng::Stream;
 use protocol::{encode, encoded_len, Heard, RadioMessage, RobotId};
-use scenarios::{LossModel, Point, RunParams};
+use scenarios::{LossModel, Point, RunParams, Scenario};
 use std::collections::{BTreeSet, VecDeque};
 use std::sync::Arc;
 
@@ -122,6 +122,25 @@ impl Neighbourhood {
             }
         }
         hood
+    }
+
+    /// The scenario's radio: the participants within `min(D_n, D_m)` of each other, robot `r`
+    /// standing on node `node_of(r)` (section 4 of docs/model.md).
+    pub fn of_scenario(
+        scenario: &Scenario,
+        points: &[Point],
+        participants: &[usize],
+        node_of: impl Fn(usize) -> u32,
+    ) -> Neighbourhood {
+        let reach: Vec<f64> = scenario.robots.iter().map(|r| scenario.comm_distance(r.robot_type)).collect();
+        let longest = reach.iter().copied().fold(0.0, f64::max);
+        Neighbourhood::new(
+            scenario.robots.len(),
+            participants,
+            |r| points[node_of(r) as usize],
+            longest,
+            |a, b| reach[a].min(reach[b]),
+        )
     }
 
     pub fn hears(&self, sender: usize, recipient: usize) -> bool {

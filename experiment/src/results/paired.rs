@@ -393,30 +393,29 @@ pub(super) fn gap_section(out: &mut String, rows: &[Row], algos: &[String]) {
     for (reference, label) in references {
         let others = algos.iter().filter(|a| *a != reference && !agent::algorithms::is_full_knowledge(a));
         for algo in others {
-            for in_range in [false, true] {
-                let runs = gap_runs(&all, algo, reference, oracle, in_range);
-                if in_range && runs.is_empty() {
-                    continue;
-                }
-                let against = format!("`{reference}`{label}{}", if in_range { ", to the oracle in range" } else { "" });
-                match stats::gap_closed(&runs) {
-                    None => {
-                        let _ = writeln!(out, "| {algo} | {against} | 0 | - | - | - | - |");
-                    }
-                    Some(g) => {
-                        let _ = writeln!(
-                            out,
-                            "| {algo} | {against} | {} ({}) | {:.3} | {} | {} | {} |",
-                            g.units,
-                            g.runs,
-                            g.gap,
-                            share(g.pooled),
-                            share(g.per_unit),
-                            interval(g.ci, |s| format!("{:.1}%", s * 100.0))
-                        );
-                    }
-                }
+            let against = format!("`{reference}`{label}");
+            gap_row(out, algo, &against, &gap_runs(&all, algo, reference, oracle, false));
+            let in_range = gap_runs(&all, algo, reference, oracle, true);
+            if !in_range.is_empty() {
+                gap_row(out, algo, &format!("{against}, to the oracle in range"), &in_range);
             }
         }
     }
+}
+
+/// One row of the gap table: what `algo` closes of the gap in `runs` ([`gap_runs`]).
+fn gap_row(out: &mut String, algo: &str, against: &str, runs: &[(u64, i64, i64)]) {
+    let _ = match stats::gap_closed(runs) {
+        None => writeln!(out, "| {algo} | {against} | 0 | - | - | - | - |"),
+        Some(g) => writeln!(
+            out,
+            "| {algo} | {against} | {} ({}) | {:.3} | {} | {} | {} |",
+            g.units,
+            g.runs,
+            g.gap,
+            share(g.pooled),
+            share(g.per_unit),
+            interval(g.ci, |s| format!("{:.1}%", s * 100.0))
+        ),
+    };
 }
